@@ -1,0 +1,85 @@
+//! Rays in prism coordinates and their entry/exit by a slab test.
+//!
+//! The prism is the unit cube `[0,1]³` in (s, t, z). A ray is kept as its entry
+//! point `E`, unit direction `d` and the exit parameter `α_X`, so that
+//! `P(α) = E + α·d` for `α ∈ [0, α_X]`. WGSL twin: `prism_entry_exit` in
+//! `shaders/ray.wgsl` (keep in sync).
+
+/// A ray clipped to the prism.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PrismRay {
+    /// Entry point `E` (on the prism boundary, or the origin if it starts inside).
+    pub entry: [f32; 3],
+    /// Unit direction in prism coordinates.
+    pub dir: [f32; 3],
+    /// Exit parameter `α_X ≥ 0` (distance from `E` to the exit `X`).
+    pub alpha_exit: f32,
+}
+
+impl PrismRay {
+    /// Point at parameter `alpha`.
+    #[inline]
+    pub fn at(&self, alpha: f32) -> [f32; 3] {
+        [
+            self.entry[0] + alpha * self.dir[0],
+            self.entry[1] + alpha * self.dir[1],
+            self.entry[2] + alpha * self.dir[2],
+        ]
+    }
+
+    /// Clips the ray `origin + τ·dir` (τ ≥ 0, `dir` non-zero) to the unit cube.
+    /// `dir` is normalized here. Returns `None` when the ray misses the cube.
+    /// A zero direction component gives infinite slab distances, handled by
+    /// comparison only (never multiplied).
+    pub fn clip(origin: [f32; 3], dir: [f32; 3]) -> Option<PrismRay> {
+        let len = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+        if !(len > 0.0) || !len.is_finite() {
+            return None;
+        }
+        let d = [dir[0] / len, dir[1] / len, dir[2] / len];
+        let mut t_near = 0.0f32;
+        let mut t_far = f32::INFINITY;
+        for k in 0..3 {
+            if d[k] == 0.0 {
+                if origin[k] < 0.0 || origin[k] > 1.0 {
+                    return None;
+                }
+                continue;
+            }
+            let inv = 1.0 / d[k];
+            let a = (0.0 - origin[k]) * inv;
+            let b = (1.0 - origin[k]) * inv;
+            let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+            t_near = t_near.max(lo);
+            t_far = t_far.min(hi);
+        }
+        if !(t_near <= t_far) || !t_far.is_finite() {
+            return None;
+        }
+        let mut entry = [origin[0] + t_near * d[0], origin[1] + t_near * d[1], origin[2] + t_near * d[2]];
+        for v in &mut entry {
+            *v = v.clamp(0.0, 1.0);
+        }
+        Some(PrismRay { entry, dir: d, alpha_exit: t_far - t_near })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vertical_ray_through_lid() {
+        let r = PrismRay::clip([0.3, 0.7, 2.0], [0.0, 0.0, -1.0]).unwrap();
+        assert_eq!(r.entry, [0.3, 0.7, 1.0]);
+        assert_eq!(r.alpha_exit, 1.0);
+        assert!(PrismRay::clip([1.3, 0.7, 2.0], [0.0, 0.0, -1.0]).is_none());
+    }
+
+    #[test]
+    fn oblique_ray_exits_side() {
+        let r = PrismRay::clip([-1.0, 0.5, 0.5], [1.0, 0.0, 0.0]).unwrap();
+        assert_eq!(r.entry, [0.0, 0.5, 0.5]);
+        assert!((r.alpha_exit - 1.0).abs() < 1e-6);
+    }
+}

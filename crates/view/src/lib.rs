@@ -3,6 +3,8 @@
 //!
 //! Conventions: `docs/design.md` at the workspace root.
 
+pub mod exact;
+pub mod march;
 pub mod ray;
 pub mod surface;
 

@@ -6,6 +6,7 @@
 pub mod exact;
 pub mod march;
 pub mod ray;
+pub mod report;
 pub mod surface;
 
 pub use ray::PrismRay;

@@ -1,0 +1,267 @@
+//! Error and cost statistics of one rendering against the exact ground truth.
+//!
+//! Everything here is deterministic: sums in pixel order, percentiles by the
+//! nearest-rank rule on a totally ordered sort, so the same inputs give the
+//! same numbers whatever the thread count of the renderer that made them.
+
+use serde::{Deserialize, Serialize};
+
+use super::flip::RgbImage;
+
+/// Nearest-rank percentile (`p` in `[0, 100]`) of `values`: the smallest value
+/// with at least `p`% of the values at or below it. `None` for an empty slice.
+/// NaNs sort last (`total_cmp`), so a NaN shows up in high percentiles rather
+/// than being silently dropped.
+pub fn percentile(values: &[f64], p: f64) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(|a, b| a.total_cmp(b));
+    Some(percentile_sorted(&v, p))
+}
+
+/// Nearest-rank percentile of an already sorted non-empty slice.
+pub fn percentile_sorted(sorted: &[f64], p: f64) -> f64 {
+    let n = sorted.len();
+    let rank = ((p / 100.0) * n as f64).ceil() as usize;
+    sorted[rank.clamp(1, n) - 1]
+}
+
+/// Mean, 99th percentile and maximum of a sample (all 0 for an empty sample).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Distribution {
+    /// Arithmetic mean.
+    pub mean: f64,
+    /// 99th percentile (nearest rank).
+    pub p99: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+impl Distribution {
+    /// Statistics of `values`; an empty sample gives zeros (there is nothing
+    /// to be wrong about), the caller reports the sample size beside it.
+    pub fn of(values: &[f64]) -> Self {
+        if values.is_empty() {
+            return Distribution::default();
+        }
+        let mut v = values.to_vec();
+        v.sort_by(|a, b| a.total_cmp(b));
+        let mean = values.iter().sum::<f64>() / values.len() as f64;
+        Distribution {
+            mean,
+            p99: percentile_sorted(&v, 99.0),
+            max: v[v.len() - 1],
+        }
+    }
+}
+
+/// One pixel's outcome for the comparison: `None` when the pixel's ray never
+/// enters the prism; otherwise the hit point `(s, t, z)` or `None` for a miss.
+pub type PixelOutcome = Option<Option<[f64; 3]>>;
+
+/// How one method's hits compare with the exact ones over an image.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct HitComparison {
+    /// Pixels whose ray enters the prism (the population of every rate here).
+    pub prism_pixels: usize,
+    /// Exact hit, method miss.
+    pub false_misses: usize,
+    /// Exact miss, method hit.
+    pub false_hits: usize,
+    /// Pixels where both hit (the population of the hit errors).
+    pub both_hit: usize,
+    /// `|(Δs·W, Δt·H)|` over pixels where both hit, in texels.
+    pub texel_error: Distribution,
+    /// `|Δz|` over pixels where both hit, in prism height units (1 = full depth).
+    pub height_error: Distribution,
+}
+
+impl HitComparison {
+    /// Wrong hit/miss decisions as a percentage of the prism pixels.
+    pub fn wrong_percent(&self) -> f64 {
+        if self.prism_pixels == 0 {
+            0.0
+        } else {
+            100.0 * (self.false_misses + self.false_hits) as f64 / self.prism_pixels as f64
+        }
+    }
+}
+
+/// Compares a method's per-pixel outcomes with the exact ones on a map of
+/// `width × height` texels. Both slices are in the same pixel order. A pixel
+/// that only one side sees entering the prism counts as a wrong decision
+/// (it cannot happen when both use the same camera, but is not hidden).
+pub fn compare_hits(
+    method: &[PixelOutcome],
+    exact: &[PixelOutcome],
+    width: usize,
+    height: usize,
+) -> HitComparison {
+    assert_eq!(
+        method.len(),
+        exact.len(),
+        "outcome buffers differ in length"
+    );
+    let mut c = HitComparison::default();
+    let mut texel = Vec::new();
+    let mut dz = Vec::new();
+    for (m, e) in method.iter().zip(exact) {
+        match (m, e) {
+            (None, None) => {}
+            (Some(mh), Some(eh)) => {
+                c.prism_pixels += 1;
+                match (mh, eh) {
+                    (Some(p), Some(q)) => {
+                        c.both_hit += 1;
+                        let ds = (p[0] - q[0]) * width as f64;
+                        let dt = (p[1] - q[1]) * height as f64;
+                        texel.push(ds.hypot(dt));
+                        dz.push((p[2] - q[2]).abs());
+                    }
+                    (None, Some(_)) => c.false_misses += 1,
+                    (Some(_), None) => c.false_hits += 1,
+                    (None, None) => {}
+                }
+            }
+            (Some(mh), None) => {
+                c.prism_pixels += 1;
+                if mh.is_some() {
+                    c.false_hits += 1;
+                }
+            }
+            (None, Some(eh)) => {
+                c.prism_pixels += 1;
+                if eh.is_some() {
+                    c.false_misses += 1;
+                }
+            }
+        }
+    }
+    c.texel_error = Distribution::of(&texel);
+    c.height_error = Distribution::of(&dz);
+    c
+}
+
+/// Root-mean-square difference of two sRGB images over all pixels and
+/// channels, in sRGB units (1 = full scale).
+pub fn rmse(a: &RgbImage, b: &RgbImage) -> f64 {
+    assert_eq!(
+        (a.width, a.height),
+        (b.width, b.height),
+        "image sizes differ"
+    );
+    let n = a.pixels.len() * 3;
+    if n == 0 {
+        return 0.0;
+    }
+    let mut sum = 0.0f64;
+    for (p, q) in a.pixels.iter().zip(&b.pixels) {
+        for c in 0..3 {
+            let d = p[c] as f64 - q[c] as f64;
+            sum += d * d;
+        }
+    }
+    (sum / n as f64).sqrt()
+}
+
+/// Fetch statistics over the pixels whose ray enters the prism.
+pub fn fetch_distribution(fetches: &[u32], in_prism: &[bool]) -> Distribution {
+    let v: Vec<f64> = fetches
+        .iter()
+        .zip(in_prism)
+        .filter(|(_, p)| **p)
+        .map(|(f, _)| *f as f64)
+        .collect();
+    Distribution::of(&v)
+}
+
+/// Median of a non-empty sample of timings (mean of the two middle values
+/// for an even count).
+pub fn median(values: &[f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn percentile_nearest_rank() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(percentile(&v, 99.0), Some(99.0));
+        assert_eq!(percentile(&v, 100.0), Some(100.0));
+        assert_eq!(percentile(&v, 0.0), Some(1.0));
+        assert_eq!(percentile(&[3.0, 1.0, 2.0], 50.0), Some(2.0));
+        assert_eq!(percentile(&[], 50.0), None);
+        assert_eq!(
+            percentile(&[1.0, f64::NAN], 100.0).map(f64::is_nan),
+            Some(true)
+        );
+    }
+
+    proptest! {
+        #[test]
+        fn percentile_bounds_its_share(v in proptest::collection::vec(-1e3f64..1e3, 1..200), p in 0.0f64..100.0) {
+            let q = percentile(&v, p).unwrap();
+            let at_or_below = v.iter().filter(|x| **x <= q).count() as f64;
+            let below = v.iter().filter(|x| **x < q).count() as f64;
+            let n = v.len() as f64;
+            prop_assert!(at_or_below >= p / 100.0 * n - 1e-9);
+            prop_assert!(below < (p / 100.0 * n).max(1.0));
+        }
+    }
+
+    #[test]
+    fn compare_counts_every_case() {
+        let m = vec![
+            None,
+            Some(None),
+            Some(Some([0.5, 0.5, 0.5])),
+            Some(Some([0.1, 0.1, 0.1])),
+            Some(Some([0.25, 0.5, 0.2])),
+        ];
+        let e = vec![
+            None,
+            Some(Some([0.5, 0.5, 0.5])),
+            Some(None),
+            Some(Some([0.1, 0.1, 0.1])),
+            Some(Some([0.5, 0.5, 0.5])),
+        ];
+        let c = compare_hits(&m, &e, 4, 8);
+        assert_eq!(c.prism_pixels, 4);
+        assert_eq!(c.false_misses, 1);
+        assert_eq!(c.false_hits, 1);
+        assert_eq!(c.both_hit, 2);
+        assert_eq!(c.wrong_percent(), 50.0);
+        // Second pair: Δs = 0.25 → 1 texel at W = 4, Δz = 0.3.
+        assert!((c.texel_error.max - 1.0).abs() < 1e-12);
+        assert!((c.texel_error.mean - 0.5).abs() < 1e-12);
+        assert!((c.height_error.max - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rmse_and_median() {
+        let a = RgbImage::filled(2, 2, [0.0; 3]);
+        let b = RgbImage::filled(2, 2, [0.5; 3]);
+        assert!((rmse(&a, &b) - 0.5).abs() < 1e-12);
+        assert_eq!(rmse(&a, &a), 0.0);
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        let d = fetch_distribution(&[10, 0, 30], &[true, false, true]);
+        assert_eq!(d.mean, 20.0);
+        assert_eq!(d.max, 30.0);
+    }
+}

@@ -1,0 +1,75 @@
+//! One row of the report: a (bundle, view, method, parameters) combination
+//! with its error against the exact ground truth and its cost.
+
+use serde::{Deserialize, Serialize};
+
+/// Error and cost of one method setting on one view of one bundle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// Bundle name (its directory name).
+    pub bundle: String,
+    /// View label (`"0°"`, …, `"close-up"`).
+    pub view: String,
+    /// Camera angle from the surface normal, degrees.
+    pub angle_deg: f64,
+    /// `linear`, `pom`, `relief` or `zones`.
+    pub method: String,
+    /// Samples per unit prism length.
+    pub samples: u32,
+    /// Refinements (relief: bisections, zones: secant steps; 0 for linear and pom).
+    pub refine: u32,
+    /// Skips each way for zones (`"0"`, `"1"`, …, `"until"`); `"-"` for the other methods.
+    pub skips: String,
+    /// Pixels whose ray enters the prism.
+    pub prism_pixels: usize,
+    /// Wrong hit/miss decisions, % of prism pixels.
+    pub wrong_pct: f64,
+    /// Exact hit reported as a miss, % of prism pixels.
+    pub false_miss_pct: f64,
+    /// Exact miss reported as a hit, % of prism pixels.
+    pub false_hit_pct: f64,
+    /// Pixels (of the exact hits) that this zones setting misses but the same
+    /// samples/refine with 0 skips hits: a skip jumped a hit. Always 0 for a
+    /// correct implementation; `None` for other methods.
+    pub skip_losses: Option<usize>,
+    /// Mean `|(Δs·W, Δt·H)|` over pixels where both hit, texels.
+    pub texel_err_mean: f64,
+    /// 99th percentile of the same.
+    pub texel_err_p99: f64,
+    /// Mean `|Δz|` over pixels where both hit, in units of the full depth.
+    pub height_err_mean: f64,
+    /// 99th percentile of the same.
+    pub height_err_p99: f64,
+    /// RMSE of the shaded image against the shaded exact image (sRGB, 1 = full scale).
+    pub rmse: f64,
+    /// Mean LDR-FLIP of the shaded image against the shaded exact image.
+    pub flip: f64,
+    /// Mean fetches (height + zone) per prism pixel, CPU reference.
+    pub fetches_mean: f64,
+    /// 99th percentile of fetches per prism pixel.
+    pub fetches_p99: f64,
+    /// Mean height fetches per prism pixel.
+    pub height_fetches_mean: f64,
+    /// Mean zone fetches per prism pixel.
+    pub zone_fetches_mean: f64,
+    /// Pixels where some loop stopped at its cap.
+    pub capped_pixels: usize,
+    /// Median time per frame, milliseconds (`None` when not measured).
+    pub time_ms: Option<f64>,
+}
+
+impl Record {
+    /// Frames per second from the median frame time.
+    pub fn fps(&self) -> Option<f64> {
+        self.time_ms.filter(|t| *t > 0.0).map(|t| 1000.0 / t)
+    }
+
+    /// A short description of the setting, e.g. `zones s75 r2 k1`.
+    pub fn setting(&self) -> String {
+        match self.method.as_str() {
+            "zones" => format!("zones s{} r{} k{}", self.samples, self.refine, self.skips),
+            "relief" => format!("relief s{} r{}", self.samples, self.refine),
+            m => format!("{m} s{}", self.samples),
+        }
+    }
+}

@@ -1,0 +1,379 @@
+//! CPU reference ray marchers (`docs/design.md` §6). The WGSL renderer mirrors
+//! these functions name for name and loop for loop (`shaders/march.wgsl`), so
+//! everything here is plain f32 arithmetic in a fixed order, with explicit caps
+//! on every loop and no infinities (a finite sentinel [`FAR`] stands for
+//! "unbounded", since WGSL has no infinity literal).
+//!
+//! The ray is `P(α) = E + α·d` with `|d| = 1` in prism coordinates,
+//! `α ∈ [0, α_X]`, and `f(α) = z(α) − M(s(α), t(α))` with `M` the bilinear
+//! surface. A hit is the first `α` with `f(α) ≤ 0`; a ray that enters the
+//! prism below the surface (`f(0) < 0`) is a miss for every method.
+//!
+//! Sample grid (shared by all methods): `Δ = 1/samples` in f32, grid points
+//! `α_k = f32(k)·Δ` (one multiply, no accumulation, so every method and both
+//! backends sample bit-identical parameters), the last one clamped to the end
+//! of the searched segment.
+//!
+//! Counting: one bilinear height sample (`f(α)`) is one height fetch; one zone
+//! texel read (all channels at once) is one zone fetch. `iterations` counts the
+//! bodies of every loop executed (samples, skips both ways, refinements).
+
+mod linear;
+mod pom;
+mod relief;
+mod zones;
+
+pub use linear::{linear_search, march_linear, Search};
+pub use pom::{chord_root, march_pom};
+pub use relief::{bisect_refine, march_relief};
+pub use zones::{
+    backward_skips, forward_skips, march_zones, regular_sampling, secant_refine, zone_step,
+    zones_segment, zones_segment_probe, Bracket, EndState, ZoneSegment, ZONE_EPS,
+};
+
+use crate::{PrismRay, Surface};
+
+/// Most samples one ray may take (grid samples, `f(0)` included).
+pub const MAX_STEPS: u32 = 4096;
+/// Most refinement iterations (bisection or secant).
+pub const MAX_REFINE: u32 = 32;
+/// Most zone skips in each direction.
+pub const MAX_SKIPS: u32 = 64;
+/// Finite stand-in for "no limit" in step computations (larger than any
+/// distance inside the unit prism, small enough that sums stay finite).
+pub const FAR: f32 = 1.0e30;
+
+/// A ray-marching method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// Uniform steps; the first sample below the surface is the hit.
+    Linear,
+    /// Linear, then bisection of the last interval.
+    Relief,
+    /// Linear, then one linear interpolation between the last two samples.
+    Pom,
+    /// Safety-zone skips, regular sampling of what is left, secant refinement.
+    Zones,
+    /// Exact first intersection with the bilinear surface (`crate::exact`).
+    Exact,
+}
+
+impl Method {
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Linear => "linear",
+            Method::Relief => "relief",
+            Method::Pom => "pom",
+            Method::Zones => "zones",
+            Method::Exact => "exact",
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "linear" => Ok(Method::Linear),
+            "relief" => Ok(Method::Relief),
+            "pom" => Ok(Method::Pom),
+            "zones" => Ok(Method::Zones),
+            "exact" => Ok(Method::Exact),
+            other => Err(format!(
+                "unknown method `{other}` (expected linear, relief, pom, zones or exact)"
+            )),
+        }
+    }
+}
+
+/// How many safety-zone skips to take in each direction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Skips {
+    /// Exactly this many (fewer if a skip makes no progress); at most [`MAX_SKIPS`].
+    Count(u32),
+    /// Until a skip makes no progress, capped at [`MAX_SKIPS`].
+    UntilNoProgress,
+}
+
+impl Skips {
+    /// Skips to attempt in one direction and whether the request exceeds the cap.
+    pub fn budget(self) -> (u32, bool) {
+        match self {
+            Skips::Count(n) => (n.min(MAX_SKIPS), n > MAX_SKIPS),
+            Skips::UntilNoProgress => (MAX_SKIPS, true),
+        }
+    }
+}
+
+/// Bad marcher parameters (the caller's fault).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// `samples` must be a positive finite number.
+    #[error("samples must be a positive finite number, got {0}")]
+    Samples(f32),
+    /// More refinements than [`MAX_REFINE`].
+    #[error("refine must be at most {MAX_REFINE}, got {0}")]
+    Refine(u32),
+    /// More skips than [`MAX_SKIPS`].
+    #[error("skips must be at most {MAX_SKIPS} (or `max`), got {0}")]
+    Skips(u32),
+}
+
+/// Parameters shared by the marchers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarchParams {
+    /// Samples per unit ray length in prism coordinates (`Δ = 1/samples`).
+    pub samples: f32,
+    /// Refinement iterations (relief: bisections, zones: secant steps; pom ignores it).
+    pub refine: u32,
+    /// Zone skips in each direction (zones only).
+    pub skips: Skips,
+}
+
+impl MarchParams {
+    /// Validated parameters: `samples > 0` finite, `refine ≤ 32`, `skips ≤ 64`.
+    pub fn new(samples: f32, refine: u32, skips: Skips) -> Result<Self, ParamError> {
+        if !(samples > 0.0 && samples.is_finite()) {
+            return Err(ParamError::Samples(samples));
+        }
+        if refine > MAX_REFINE {
+            return Err(ParamError::Refine(refine));
+        }
+        if let Skips::Count(n) = skips {
+            if n > MAX_SKIPS {
+                return Err(ParamError::Skips(n));
+            }
+        }
+        Ok(MarchParams {
+            samples,
+            refine,
+            skips,
+        })
+    }
+
+    /// Grid spacing `Δ = 1/samples` (f32 division, as the shader does).
+    #[inline]
+    pub fn delta(&self) -> f32 {
+        1.0 / self.samples
+    }
+
+    /// Refinements to run and whether the request exceeded [`MAX_REFINE`].
+    #[inline]
+    pub fn refine_budget(&self) -> (u32, bool) {
+        (self.refine.min(MAX_REFINE), self.refine > MAX_REFINE)
+    }
+}
+
+/// Outcome of marching one ray.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarchResult {
+    /// Whether the method reports an intersection.
+    pub hit: bool,
+    /// Hit parameter along the ray (0 for a miss).
+    pub alpha: f32,
+    /// Hit point `P(α)` in prism coordinates (the entry point for a miss).
+    pub point: [f32; 3],
+    /// Bilinear height samples taken.
+    pub height_fetches: u32,
+    /// Zone-map texel reads (all channels of a texel count once).
+    pub zone_fetches: u32,
+    /// Loop bodies executed (samples, skips, refinements).
+    pub iterations: u32,
+    /// A loop stopped at its cap rather than by its own rule.
+    pub capped: bool,
+}
+
+/// The per-ray state every marcher threads through: the ray, the surface and
+/// the counters. `f` is the only way to read heights, so counting is exact.
+pub struct Probe<'a> {
+    /// Surface being marched.
+    pub surface: &'a Surface,
+    /// Ray in prism coordinates.
+    pub ray: &'a PrismRay,
+    /// Height fetches so far.
+    pub height_fetches: u32,
+    /// Zone fetches so far.
+    pub zone_fetches: u32,
+    /// Loop iterations so far.
+    pub iterations: u32,
+    /// Whether any loop reached its cap.
+    pub capped: bool,
+}
+
+impl<'a> Probe<'a> {
+    /// Fresh counters for `ray` over `surface`.
+    pub fn new(surface: &'a Surface, ray: &'a PrismRay) -> Self {
+        Probe {
+            surface,
+            ray,
+            height_fetches: 0,
+            zone_fetches: 0,
+            iterations: 0,
+            capped: false,
+        }
+    }
+
+    /// `f(α) = z(α) − M(s(α), t(α))`: one height fetch. Twin of `f_at` in WGSL.
+    #[inline]
+    pub fn f(&mut self, alpha: f32) -> f32 {
+        let p = self.ray.at(alpha);
+        self.height_fetches += 1;
+        p[2] - self.surface.height_bilinear(p[0], p[1])
+    }
+
+    /// The zone texel nearest to `P(α)` of `map`: one zone fetch.
+    #[inline]
+    pub fn zone_texel(&mut self, map: &crate::ZoneMap, p: [f32; 3]) -> [f32; 4] {
+        self.zone_fetches += 1;
+        map.texels[self.surface.nearest_index(p[0], p[1])]
+    }
+
+    /// A miss with the counters so far.
+    pub fn miss(&self) -> MarchResult {
+        MarchResult {
+            hit: false,
+            alpha: 0.0,
+            point: self.ray.entry,
+            height_fetches: self.height_fetches,
+            zone_fetches: self.zone_fetches,
+            iterations: self.iterations,
+            capped: self.capped,
+        }
+    }
+
+    /// A hit at `alpha` with the counters so far.
+    pub fn hit(&self, alpha: f32) -> MarchResult {
+        MarchResult {
+            hit: true,
+            alpha,
+            point: self.ray.at(alpha),
+            height_fetches: self.height_fetches,
+            zone_fetches: self.zone_fetches,
+            iterations: self.iterations,
+            capped: self.capped,
+        }
+    }
+}
+
+/// Grid point `α_k = f32(k)·Δ`, clamped to `end`. Twin of `grid_alpha` in WGSL.
+#[inline]
+pub fn grid_alpha(k: u32, delta: f32, end: f32) -> f32 {
+    (k as f32 * delta).min(end)
+}
+
+/// Smallest `k` with `f32(k)·Δ > alpha` (the first grid point strictly after
+/// `alpha`). `floor(alpha/Δ)` is only a guess — the division and the product
+/// round differently — so it is corrected in both directions by comparing the
+/// very products [`grid_alpha`] computes (each correction loop runs at most a
+/// couple of times; capped at 4 for the shader's sake).
+pub fn first_grid_index_after(alpha: f32, delta: f32) -> u32 {
+    let guess = (alpha / delta).floor();
+    let mut k = if guess > 0.0 {
+        guess.min(u32::MAX as f32 / 2.0) as u32
+    } else {
+        0
+    };
+    let mut n = 0;
+    while k > 0 && ((k - 1) as f32 * delta) > alpha && n < 4 {
+        k -= 1;
+        n += 1;
+    }
+    n = 0;
+    while (k as f32 * delta) <= alpha && n < 4 {
+        k += 1;
+        n += 1;
+    }
+    k
+}
+
+/// Marches `ray` over `surface` with `method`.
+///
+/// `Method::Exact` builds an [`crate::exact::ExactTracer`] per call (it owns a
+/// mip pyramid); for many rays build the tracer once and call it directly, as
+/// the renderer does. Parameters should come from [`MarchParams::new`]; a
+/// non-positive `samples` gives a capped miss rather than a NaN.
+pub fn march(
+    surface: &Surface,
+    ray: &PrismRay,
+    method: Method,
+    params: &MarchParams,
+) -> MarchResult {
+    match method {
+        Method::Linear => march_linear(surface, ray, params),
+        Method::Relief => march_relief(surface, ray, params),
+        Method::Pom => march_pom(surface, ray, params),
+        Method::Zones => march_zones(surface, ray, params),
+        Method::Exact => {
+            let tracer = crate::exact::ExactTracer::new(surface);
+            exact_result(ray, &tracer.trace(ray))
+        }
+    }
+}
+
+/// Converts the exact tracer's answer to a [`MarchResult`] (no fetch counts:
+/// the oracle does not sample textures the way the marchers do).
+pub fn exact_result(ray: &PrismRay, h: &crate::exact::ExactHit) -> MarchResult {
+    MarchResult {
+        hit: h.hit,
+        alpha: if h.hit { h.alpha as f32 } else { 0.0 },
+        point: if h.hit {
+            [h.point[0] as f32, h.point[1] as f32, h.point[2] as f32]
+        } else {
+            ray.entry
+        },
+        height_fetches: 0,
+        zone_fetches: 0,
+        iterations: 0,
+        capped: false,
+    }
+}
+
+/// `max(|d_s|, |d_t|)`: how fast the ray leaves a square box horizontally.
+#[inline]
+pub fn horizontal_rate(dir: [f32; 3]) -> f32 {
+    dir[0].abs().max(dir[1].abs())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_grid_index_is_strictly_after() {
+        for &samples in &[1.0f32, 3.0, 7.0, 75.0, 100.0, 333.0, 1000.0] {
+            let delta = 1.0 / samples;
+            for k in 0..200u32 {
+                let a = k as f32 * delta;
+                for probe in [
+                    a,
+                    f32::from_bits(a.to_bits().wrapping_add(1)),
+                    a * 0.999_999,
+                    a + delta * 0.5,
+                ] {
+                    if !(probe >= 0.0) {
+                        continue;
+                    }
+                    let j = first_grid_index_after(probe, delta);
+                    assert!(
+                        j as f32 * delta > probe,
+                        "samples {samples} probe {probe} k {j}"
+                    );
+                    assert!(
+                        j == 0 || ((j - 1) as f32 * delta) <= probe,
+                        "samples {samples} probe {probe} k {j}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn params_validate() {
+        assert!(MarchParams::new(0.0, 0, Skips::Count(0)).is_err());
+        assert!(MarchParams::new(f32::NAN, 0, Skips::Count(0)).is_err());
+        assert!(MarchParams::new(10.0, 33, Skips::Count(0)).is_err());
+        assert!(MarchParams::new(10.0, 3, Skips::Count(65)).is_err());
+        assert!(MarchParams::new(10.0, 32, Skips::UntilNoProgress).is_ok());
+    }
+}

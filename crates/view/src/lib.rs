@@ -4,6 +4,7 @@
 //! Conventions: `docs/design.md` at the workspace root.
 
 pub mod exact;
+pub mod gpu;
 pub mod march;
 pub mod ray;
 pub mod report;

@@ -1,0 +1,119 @@
+//! Adapter and device creation.
+//!
+//! The device asks for the adapter's own limits (large maps need more than the
+//! WebGPU defaults) and for the optional features the renderer can use:
+//! `TEXTURE_FORMAT_16BIT_NORM` (exact `unorm16` textures) and `TIMESTAMP_QUERY`
+//! (GPU frame times). Everything else degrades: without 16-bit norm formats a
+//! `unorm16` map is uploaded as `Rgba32Float` (exact), without timestamps frame
+//! times come from the wall clock.
+
+use super::GpuError;
+
+/// A device with the facts about its adapter the renderer needs.
+pub struct GpuContext {
+    /// The instance (kept for surface creation in the window).
+    pub instance: wgpu::Instance,
+    /// The adapter the device came from.
+    pub adapter: wgpu::Adapter,
+    /// The logical device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// Features enabled on the device (a subset of the adapter's).
+    pub features: wgpu::Features,
+    /// Limits of the device (the adapter's).
+    pub limits: wgpu::Limits,
+    /// Adapter name and backend, for reports.
+    pub adapter_name: String,
+}
+
+/// Features the renderer uses when the adapter offers them.
+pub fn wanted_features() -> wgpu::Features {
+    wgpu::Features::TEXTURE_FORMAT_16BIT_NORM | wgpu::Features::TIMESTAMP_QUERY
+}
+
+impl GpuContext {
+    /// Creates a device on the default adapter (high performance preference).
+    /// `compatible_surface` restricts the choice to adapters that can present
+    /// to a window surface.
+    pub fn new(
+        instance: wgpu::Instance,
+        compatible_surface: Option<&wgpu::Surface<'_>>,
+    ) -> Result<Self, GpuError> {
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface,
+            apply_limit_buckets: false,
+        }))
+        .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+        Self::from_adapter(instance, adapter)
+    }
+
+    /// Creates a headless device (no surface).
+    pub fn headless() -> Result<Self, GpuError> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        Self::new(instance, None)
+    }
+
+    /// Creates the device on a chosen adapter.
+    pub fn from_adapter(
+        instance: wgpu::Instance,
+        adapter: wgpu::Adapter,
+    ) -> Result<Self, GpuError> {
+        let info = adapter.get_info();
+        let downlevel = adapter.get_downlevel_capabilities();
+        if !downlevel
+            .flags
+            .contains(wgpu::DownlevelFlags::FRAGMENT_WRITABLE_STORAGE)
+        {
+            return Err(GpuError::Unsupported {
+                adapter: info.name.clone(),
+                what: "storage buffers written from the fragment stage (the hit buffer)".into(),
+            });
+        }
+        let features = adapter.features() & wanted_features();
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("safezone"),
+            required_features: features,
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| GpuError::Device(e.to_string()))?;
+        let adapter_name = format!("{} ({:?}, {})", info.name, info.backend, info.driver_info)
+            .replace(" ()", "")
+            .replace(", )", ")");
+        Ok(GpuContext {
+            instance,
+            adapter,
+            device,
+            queue,
+            features,
+            limits,
+            adapter_name,
+        })
+    }
+
+    /// Whether timestamp queries are available.
+    pub fn has_timestamps(&self) -> bool {
+        self.features.contains(wgpu::Features::TIMESTAMP_QUERY)
+    }
+
+    /// Whether `Rgba16Unorm` textures are available.
+    pub fn has_16bit_norm(&self) -> bool {
+        self.features
+            .contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM)
+    }
+
+    /// Waits until all submitted work is done.
+    pub fn wait_idle(&self) -> Result<(), GpuError> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| GpuError::Device(format!("waiting for the GPU: {e}")))
+    }
+}

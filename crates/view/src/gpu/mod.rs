@@ -1,0 +1,81 @@
+//! The wgpu renderer: rasterizes the bounding prism and ray-marches every
+//! fragment with the WGSL twins (`shaders/`) of the CPU reference marchers.
+//!
+//! * [`device`]: adapter and device (the adapter's limits, optional features).
+//! * [`textures`]: texture formats from the bundle's encodings and the features.
+//! * [`shader`]: WGSL composition and variants (only the needed code compiled).
+//! * [`pipeline`]: bind group layouts and pipelines per variant.
+//! * [`uniforms`]: `#[repr(C)]` twins of the WGSL structs.
+//! * [`headless`]: [`GpuRenderer`], offscreen rendering and readback.
+//! * [`timing`]: median frame times (timestamp queries or wall clock).
+//! * `window` (feature `window`): interactive viewer.
+
+pub mod device;
+pub mod headless;
+pub mod pipeline;
+pub mod shader;
+pub mod textures;
+pub mod timing;
+pub mod uniforms;
+
+pub use device::GpuContext;
+pub use headless::{GpuCamera, GpuFrame, GpuRenderer, GpuSettings, MapEncodings, Shading};
+pub use shader::{GpuMethod, ShaderVariant};
+pub use textures::Encoding;
+pub use timing::{Timing, TimingSource};
+pub use uniforms::DebugView;
+
+/// Why the GPU renderer cannot do what was asked, split by who is at fault.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GpuError {
+    /// Environment: no adapter (no Vulkan/Metal/DX12/GL driver, or none usable).
+    #[error("no GPU adapter: {0}")]
+    NoAdapter(String),
+    /// Environment: the adapter lacks a capability the renderer needs.
+    #[error("GPU adapter {adapter} does not support {what}")]
+    Unsupported {
+        /// Adapter name.
+        adapter: String,
+        /// The missing capability.
+        what: String,
+    },
+    /// Environment: device creation, submission, readback or a lost device.
+    #[error("GPU device error: {0}")]
+    Device(String),
+    /// Bad data or parameters: the method or view needs a map the bundle lacks.
+    #[error("{needed_by} needs the {map} map, which the bundle does not have")]
+    MissingMap {
+        /// The map (`dilation`, `erosion`, `height-normal`).
+        map: &'static str,
+        /// What needs it (method or view).
+        needed_by: String,
+    },
+    /// Limits: a texture or the image exceeds the adapter's limits.
+    #[error("{what} is {width}×{height}, larger than this adapter's maximum of {max} ({adapter})")]
+    TooLarge {
+        /// The map or target.
+        what: String,
+        /// Width in texels or pixels.
+        width: u64,
+        /// Height in texels or pixels.
+        height: u64,
+        /// The adapter's limit.
+        max: u64,
+        /// Adapter name.
+        adapter: String,
+    },
+    /// Bad data: map values not representable in the declared encoding.
+    #[error("{map} map: {reason}")]
+    Encoding {
+        /// The map.
+        map: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Bad parameters (image size, sample rate, …).
+    #[error("bad render parameters: {0}")]
+    Params(String),
+    /// Internal: a shader failed to compose or compile (a bug).
+    #[error("shader error: {0}")]
+    Shader(String),
+}

@@ -1,0 +1,154 @@
+//! Bind group layouts and render pipelines, one per [`ShaderVariant`].
+//!
+//! Bindings (group 0), each present only when the variant uses it:
+//! 0 `params` (uniform), 1 height(-normal) map, 2 dilation map (zones with
+//! skips), 3 erosion map (zones with skips, bundle has erosion), 4 hit buffer
+//! (storage, when a hit readback is asked for).
+
+use super::{GpuContext, GpuError, ShaderVariant};
+
+/// Depth format of every target.
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// A compiled variant.
+pub struct Pipeline {
+    /// What was compiled.
+    pub variant: ShaderVariant,
+    /// Its bind group layout.
+    pub layout: wgpu::BindGroupLayout,
+    /// The pipeline.
+    pub pipeline: wgpu::RenderPipeline,
+    /// The colour target format it was built for.
+    pub color_format: wgpu::TextureFormat,
+}
+
+fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable: false },
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
+/// The bind group layout entries of `v`.
+pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
+    let mut e = vec![
+        wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: wgpu::BufferSize::new(
+                    std::mem::size_of::<super::uniforms::Params>() as u64,
+                ),
+            },
+            count: None,
+        },
+        texture_entry(1),
+    ];
+    if v.dilation {
+        e.push(texture_entry(2));
+    }
+    if v.erosion {
+        e.push(texture_entry(3));
+    }
+    if v.hit_buffer {
+        e.push(wgpu::BindGroupLayoutEntry {
+            binding: 4,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: false },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        });
+    }
+    e
+}
+
+impl Pipeline {
+    /// Composes, compiles and links `variant` for a colour target of `color_format`.
+    pub fn new(
+        ctx: &GpuContext,
+        variant: ShaderVariant,
+        color_format: wgpu::TextureFormat,
+    ) -> Result<Self, GpuError> {
+        let source = variant.source()?;
+        let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = ctx
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("safezone prism"),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
+        let layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("safezone bindings"),
+                entries: &layout_entries(&variant),
+            });
+        let pipeline_layout = ctx
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("safezone layout"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+        let pipeline = ctx
+            .device
+            .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("safezone prism"),
+                layout: Some(&pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    front_face: wgpu::FrontFace::Ccw,
+                    // Back faces only: exactly one fragment per covered pixel
+                    // (the prism is convex), and the camera may be inside it.
+                    cull_mode: Some(wgpu::Face::Front),
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some("fs_main"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: color_format,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            });
+        if let Some(err) = pollster::block_on(scope.pop()) {
+            return Err(GpuError::Shader(format!("variant {variant:?}: {err}")));
+        }
+        Ok(Pipeline {
+            variant,
+            layout,
+            pipeline,
+            color_format,
+        })
+    }
+}

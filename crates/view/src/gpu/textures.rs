@@ -1,0 +1,301 @@
+//! Map textures: formats chosen from the bundle's encodings and the adapter's
+//! features, values uploaded so that the GPU decodes exactly what the CPU
+//! reference reads.
+//!
+//! | encoding | format (1 / 4 channels) | exact? |
+//! |---|---|---|
+//! | `unorm8`  | `R8Unorm` / `Rgba8Unorm` | decode `v/255` |
+//! | `unorm16` | `R16Unorm` / `Rgba16Unorm` with `TEXTURE_FORMAT_16BIT_NORM`, else `R32Float` / `Rgba32Float` | `v/65535` either way |
+//! | `f16`     | `R16Float` / `Rgba16Float` | yes |
+//! | `f32`     | `R32Float` / `Rgba32Float` | yes |
+//!
+//! `Rgba16Float` cannot stand in for `unorm16` (11 significant bits), hence the
+//! 32-bit fallback. Every texture is read with `textureLoad` only (the bilinear
+//! filter is done by hand, see `shaders/surface.wgsl`), so the float formats
+//! need no filtering support. Heights and zone values are checked on upload to
+//! be representable in the chosen encoding (the same f32 comes back); normals
+//! are shading data and are rounded to the nearest representable value.
+
+use super::{GpuContext, GpuError};
+
+/// How a map's values are stored (the manifest's `encoding`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Encoding {
+    /// 8-bit unsigned normalized, `v/255`.
+    Unorm8,
+    /// 16-bit unsigned normalized, `v/65535`.
+    Unorm16,
+    /// IEEE half float.
+    F16,
+    /// IEEE single float.
+    F32,
+}
+
+impl Encoding {
+    /// The manifest name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Encoding::Unorm8 => "unorm8",
+            Encoding::Unorm16 => "unorm16",
+            Encoding::F16 => "f16",
+            Encoding::F32 => "f32",
+        }
+    }
+
+    /// Parses a manifest name.
+    pub fn from_name(s: &str) -> Option<Encoding> {
+        match s {
+            "unorm8" => Some(Encoding::Unorm8),
+            "unorm16" => Some(Encoding::Unorm16),
+            "f16" => Some(Encoding::F16),
+            "f32" => Some(Encoding::F32),
+            _ => None,
+        }
+    }
+
+    /// Whether `x` is exactly a decoded value of this encoding.
+    pub fn represents(self, x: f32) -> bool {
+        match self {
+            Encoding::Unorm8 => {
+                (0.0..=1.0).contains(&x) && ((x * 255.0).round() as u8 as f32 / 255.0) == x
+            }
+            Encoding::Unorm16 => {
+                (0.0..=1.0).contains(&x) && ((x * 65535.0).round() as u16 as f32 / 65535.0) == x
+            }
+            Encoding::F16 => half::f16::from_f32(x).to_f32() == x,
+            Encoding::F32 => x.is_finite(),
+        }
+    }
+
+    /// The narrowest encoding that represents every value exactly (for
+    /// surfaces that do not say how they were stored).
+    pub fn detect<'a>(values: impl Iterator<Item = &'a f32> + Clone) -> Encoding {
+        for e in [Encoding::Unorm8, Encoding::Unorm16, Encoding::F16] {
+            if values.clone().all(|&x| e.represents(x)) {
+                return e;
+            }
+        }
+        Encoding::F32
+    }
+}
+
+/// The texture format for `channels` (1 or 4) values of `encoding`.
+pub fn texture_format(
+    encoding: Encoding,
+    channels: u32,
+    has_16bit_norm: bool,
+) -> wgpu::TextureFormat {
+    use wgpu::TextureFormat as F;
+    let four = channels > 1;
+    match (encoding, four) {
+        (Encoding::Unorm8, false) => F::R8Unorm,
+        (Encoding::Unorm8, true) => F::Rgba8Unorm,
+        (Encoding::Unorm16, false) if has_16bit_norm => F::R16Unorm,
+        (Encoding::Unorm16, true) if has_16bit_norm => F::Rgba16Unorm,
+        (Encoding::F16, false) => F::R16Float,
+        (Encoding::F16, true) => F::Rgba16Float,
+        (_, false) => F::R32Float,
+        (_, true) => F::Rgba32Float,
+    }
+}
+
+/// Texel bytes of `values` (row-major, `channels` per texel) in `format`.
+/// Values of channels where `exact[c]` must decode back to the same f32 (else
+/// an error naming the texel); the others are rounded to the nearest value.
+pub fn encode_texels(
+    map: &'static str,
+    values: &[f32],
+    channels: usize,
+    exact: &[bool],
+    format: wgpu::TextureFormat,
+    width: usize,
+) -> Result<Vec<u8>, GpuError> {
+    use wgpu::TextureFormat as F;
+    let enc = match format {
+        F::R8Unorm | F::Rgba8Unorm => Encoding::Unorm8,
+        F::R16Unorm | F::Rgba16Unorm => Encoding::Unorm16,
+        F::R16Float | F::Rgba16Float => Encoding::F16,
+        _ => Encoding::F32,
+    };
+    let mut out = Vec::with_capacity(values.len() * 4);
+    for (n, &x) in values.iter().enumerate() {
+        let c = n % channels;
+        if exact[c] && !enc.represents(x) {
+            let texel = n / channels;
+            return Err(GpuError::Encoding {
+                map,
+                reason: format!(
+                    "value {x} at texel ({}, {}) channel {c} is not exactly representable as {}",
+                    texel % width,
+                    texel / width,
+                    enc.name()
+                ),
+            });
+        }
+        match enc {
+            Encoding::Unorm8 => out.push((x.clamp(0.0, 1.0) * 255.0).round() as u8),
+            Encoding::Unorm16 => {
+                out.extend_from_slice(&((x.clamp(0.0, 1.0) * 65535.0).round() as u16).to_le_bytes())
+            }
+            Encoding::F16 => out.extend_from_slice(&half::f16::from_f32(x).to_le_bytes()),
+            Encoding::F32 => out.extend_from_slice(&x.to_le_bytes()),
+        }
+    }
+    Ok(out)
+}
+
+/// A map uploaded to the GPU.
+pub struct MapTexture {
+    /// The texture.
+    pub texture: wgpu::Texture,
+    /// Its default view.
+    pub view: wgpu::TextureView,
+    /// Its format.
+    pub format: wgpu::TextureFormat,
+}
+
+/// Checks a map's size against the adapter's texture limit.
+pub fn check_size(
+    ctx: &GpuContext,
+    what: &str,
+    width: usize,
+    height: usize,
+) -> Result<(), GpuError> {
+    let max = ctx.limits.max_texture_dimension_2d as usize;
+    if width > max || height > max {
+        return Err(GpuError::TooLarge {
+            what: what.to_string(),
+            width: width as u64,
+            height: height as u64,
+            max: max as u64,
+            adapter: ctx.adapter_name.clone(),
+        });
+    }
+    Ok(())
+}
+
+/// Creates a sampled 2-D texture holding `bytes` (tightly packed rows).
+pub fn upload(
+    ctx: &GpuContext,
+    label: &str,
+    width: usize,
+    height: usize,
+    format: wgpu::TextureFormat,
+    bytes: &[u8],
+) -> Result<MapTexture, GpuError> {
+    check_size(ctx, label, width, height)?;
+    let size = wgpu::Extent3d {
+        width: width as u32,
+        height: height as u32,
+        depth_or_array_layers: 1,
+    };
+    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size,
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    let bpt = format.block_copy_size(None).unwrap_or(4);
+    ctx.queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture: &texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        bytes,
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(width as u32 * bpt),
+            rows_per_image: None,
+        },
+        size,
+    );
+    let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+    Ok(MapTexture {
+        texture,
+        view,
+        format,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn detect_picks_the_narrowest_exact_encoding() {
+        let u8s: Vec<f32> = (0..=255u32).map(|v| v as f32 / 255.0).collect();
+        assert_eq!(Encoding::detect(u8s.iter()), Encoding::Unorm8);
+        let u16s: Vec<f32> = (0..=65535u32)
+            .step_by(7)
+            .map(|v| v as f32 / 65535.0)
+            .collect();
+        assert_eq!(Encoding::detect(u16s.iter()), Encoding::Unorm16);
+        assert_eq!(Encoding::detect([0.5f32, 0.25].iter()), Encoding::F16);
+        assert_eq!(Encoding::detect([0.1f32].iter()), Encoding::F32);
+    }
+
+    #[test]
+    fn encoding_round_trips_and_rejects_unrepresentable() {
+        let vals = [0.0f32, 1.0, 128.0 / 255.0, 3.0 / 255.0];
+        let b =
+            encode_texels("height", &vals, 1, &[true], wgpu::TextureFormat::R8Unorm, 4).unwrap();
+        assert_eq!(b, [0, 255, 128, 3]);
+        let b = encode_texels(
+            "height",
+            &[1.0 / 65535.0],
+            1,
+            &[true],
+            wgpu::TextureFormat::R16Unorm,
+            1,
+        )
+        .unwrap();
+        assert_eq!(b, [1, 0]);
+        let e = encode_texels(
+            "height",
+            &[0.3],
+            1,
+            &[true],
+            wgpu::TextureFormat::R8Unorm,
+            1,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("texel (0, 0)"), "{e}");
+        // Non-exact channels are rounded.
+        let b = encode_texels(
+            "height-normal",
+            &[0.3, 1.0],
+            2,
+            &[false, true],
+            wgpu::TextureFormat::Rgba8Unorm,
+            1,
+        )
+        .unwrap();
+        assert_eq!(b, [77, 255]);
+    }
+
+    #[test]
+    fn unorm16_falls_back_to_f32_not_f16() {
+        assert_eq!(
+            texture_format(Encoding::Unorm16, 4, false),
+            wgpu::TextureFormat::Rgba32Float
+        );
+        assert_eq!(
+            texture_format(Encoding::Unorm16, 4, true),
+            wgpu::TextureFormat::Rgba16Unorm
+        );
+        assert_eq!(
+            texture_format(Encoding::Unorm16, 1, false),
+            wgpu::TextureFormat::R32Float
+        );
+        assert_eq!(
+            texture_format(Encoding::F16, 4, false),
+            wgpu::TextureFormat::Rgba16Float
+        );
+    }
+}

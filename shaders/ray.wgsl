@@ -1,0 +1,78 @@
+// Rays in prism coordinates. Twin of crates/view/src/ray.rs (PrismRay::clip)
+// and of Camera::pixel_ray in crates/view/src/camera.rs (keep in sync).
+
+// A ray clipped to the prism [0,1]³: P(α) = entry + α·dir, α ∈ [0, alpha_exit].
+// Twin of PrismRay (plus `valid`, the CPU's Option).
+struct PrismRay {
+    entry: vec3<f32>,
+    dir: vec3<f32>,
+    alpha_exit: f32,
+    valid: bool,
+}
+
+// Larger than any slab distance inside the prism; stands for the CPU's
+// initial f32::INFINITY (WGSL has no infinity literal). With |dir| = 1 at
+// least one component is non-zero, so t_far always ends finite, as on the CPU.
+const SLAB_FAR: f32 = 3.0e38;
+
+// Point at parameter alpha; twin of PrismRay::at.
+fn ray_at(r: PrismRay, alpha: f32) -> vec3<f32> {
+    return vec3<f32>(r.entry.x + alpha * r.dir.x, r.entry.y + alpha * r.dir.y, r.entry.z + alpha * r.dir.z);
+}
+
+// Clips origin + τ·dir (τ ≥ 0) to the unit cube; twin of PrismRay::clip.
+// A zero direction component gives no slab (compared, never multiplied).
+fn prism_entry_exit(origin: vec3<f32>, dir_in: vec3<f32>) -> PrismRay {
+    var r: PrismRay;
+    r.valid = false;
+    let len = sqrt(dir_in.x * dir_in.x + dir_in.y * dir_in.y + dir_in.z * dir_in.z);
+    if !(len > 0.0) {
+        return r;
+    }
+    let d = vec3<f32>(dir_in.x / len, dir_in.y / len, dir_in.z / len);
+    var t_near = 0.0;
+    var t_far = SLAB_FAR;
+    for (var k = 0; k < 3; k++) {
+        if d[k] == 0.0 {
+            if origin[k] < 0.0 || origin[k] > 1.0 {
+                return r;
+            }
+            continue;
+        }
+        let inv = 1.0 / d[k];
+        let a = (0.0 - origin[k]) * inv;
+        let b = (1.0 - origin[k]) * inv;
+        let lo = select(b, a, a < b);
+        let hi = select(a, b, a < b);
+        t_near = max(t_near, lo);
+        t_far = min(t_far, hi);
+    }
+    if !(t_near <= t_far) {
+        return r;
+    }
+    let e = vec3<f32>(origin.x + t_near * d.x, origin.y + t_near * d.y, origin.z + t_near * d.z);
+    r.entry = clamp(e, vec3<f32>(0.0), vec3<f32>(1.0));
+    r.dir = d;
+    r.alpha_exit = t_far - t_near;
+    r.valid = true;
+    return r;
+}
+
+// Clip → world of an NDC point; twin of the CPU's unprojection.
+fn unproject(ndc: vec3<f32>) -> vec3<f32> {
+    let h = params.inv_view_proj * vec4<f32>(ndc, 1.0);
+    return h.xyz / h.w;
+}
+
+// The prism ray through a pixel centre (px + 0.5, py + 0.5); twin of
+// Camera::pixel_ray: NDC from the centre, near and far points unprojected,
+// world → prism scaling, then the slab clip.
+fn pixel_ray(centre: vec2<f32>) -> PrismRay {
+    let nx = centre.x / params.viewport.x * 2.0 - 1.0;
+    let ny = 1.0 - centre.y / params.viewport.y * 2.0;
+    let near = unproject(vec3<f32>(nx, ny, 0.0));
+    let far = unproject(vec3<f32>(nx, ny, 1.0));
+    let origin = near * params.prism_scale.xyz;
+    let dir = (far - near) * params.prism_scale.xyz;
+    return prism_entry_exit(origin, dir);
+}

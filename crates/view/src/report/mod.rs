@@ -5,6 +5,7 @@ pub mod flip;
 pub mod metrics;
 pub mod plot;
 pub mod record;
+pub mod stiff;
 pub mod tables;
 
 pub use record::Record;

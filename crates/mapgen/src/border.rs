@@ -42,7 +42,9 @@ impl std::str::FromStr for Border {
         match s {
             "wrap" => Ok(Border::Wrap),
             "clamp" => Ok(Border::Clamp),
-            other => Err(format!("unknown border mode `{other}` (expected wrap or clamp)")),
+            other => Err(format!(
+                "unknown border mode `{other}` (expected wrap or clamp)"
+            )),
         }
     }
 }

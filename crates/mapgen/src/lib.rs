@@ -6,3 +6,15 @@
 pub mod border;
 
 pub use border::Border;
+pub mod bundle;
+pub mod decode;
+pub mod encode;
+pub mod error;
+pub mod filter;
+pub mod manifest;
+pub mod normals;
+pub mod quantize;
+pub mod zones;
+
+pub use bundle::{build, read_bundle, BuildOptions, Bundle, ZonePlanes};
+pub use error::{MapgenError, Result};

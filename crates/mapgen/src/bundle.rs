@@ -1,0 +1,721 @@
+//! Building a bundle (only the maps asked for, written atomically) and reading one
+//! back exactly as the GPU decodes it.
+//!
+//! Atomic write: everything goes to a fresh temporary directory beside the target
+//! (`.NAME.mapgen-tmp-PID-N`), every file and the directory are fsynced, then the
+//! previous bundle (if any) is renamed aside, the new one renamed into place and the
+//! old one deleted. A failure before the swap removes the temporary directory and
+//! leaves the previous bundle untouched; a failing second rename puts the old bundle
+//! back. A target that exists but is not a bundle (nor an empty directory) is never
+//! replaced.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use half::f16;
+use rayon::prelude::*;
+use sha2::{Digest, Sha256};
+
+use crate::decode::{decode_heightmap, hex, read_raw, DecodeOptions, Heightfield};
+use crate::encode::{write_map, Format, MapImage};
+use crate::error::{MapgenError, Result};
+use crate::filter::Which;
+use crate::manifest::{
+    ChannelInfo, Manifest, MapEntry, MapKind, NormalInfo, Tool, MANIFEST_FILE, SCHEMA,
+    SCHEMA_VERSION,
+};
+use crate::normals::{normals_rows, stored_to_stu, NormalConvention, NormalMethod};
+use crate::quantize::{Encoding, Rounding, Sample, Samples};
+use crate::zones::{store_heights, zone_maps, zone_specs, ZoneSpec, DEFAULT_DELTAS};
+use crate::Border;
+
+/// Everything a build needs, validated by [`BuildOptions::validate`] before any work.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuildOptions {
+    /// Maps to compute and write (any non-empty subset).
+    pub maps: Vec<MapKind>,
+    /// Box half-widths δ, 1 to 4, each in (0, 1].
+    pub deltas: Vec<f64>,
+    /// Output format of every map.
+    pub format: Format,
+    /// Border mode.
+    pub border: Border,
+    /// Displacement depth relative to the texture width (> 0, finite).
+    pub depth: f64,
+    /// Normal gradient operator.
+    pub normal_method: NormalMethod,
+    /// Normal storage convention.
+    pub normal_convention: NormalConvention,
+    /// How the source becomes heights.
+    pub decode: DecodeOptions,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        BuildOptions {
+            maps: vec![MapKind::HeightNormal, MapKind::Dilation, MapKind::Erosion],
+            deltas: DEFAULT_DELTAS.to_vec(),
+            format: Format::Png16,
+            border: Border::Wrap,
+            depth: 0.05,
+            normal_method: NormalMethod::Central,
+            normal_convention: NormalConvention::Gl,
+            decode: DecodeOptions::default(),
+        }
+    }
+}
+
+impl BuildOptions {
+    /// Checks every option; sorts and de-duplicates `maps`.
+    pub fn validate(&mut self) -> Result<()> {
+        self.maps.sort();
+        self.maps.dedup();
+        if self.maps.is_empty() {
+            return Err(MapgenError::bad_params(
+                "--maps must name at least one of height-normal, dilation, erosion",
+            ));
+        }
+        if self.deltas.is_empty() || self.deltas.len() > 4 {
+            return Err(MapgenError::bad_params(format!(
+                "1 to 4 deltas required, got {}",
+                self.deltas.len()
+            )));
+        }
+        if let Some(d) = self
+            .deltas
+            .iter()
+            .find(|d| !(d.is_finite() && **d > 0.0 && **d <= 1.0))
+        {
+            return Err(MapgenError::bad_params(format!("δ {d} must lie in (0, 1]")));
+        }
+        if !(self.depth.is_finite() && self.depth > 0.0) {
+            return Err(MapgenError::bad_params(format!(
+                "--depth {} must be a positive number",
+                self.depth
+            )));
+        }
+        if let Some((lo, hi)) = self.decode.range {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(MapgenError::bad_params(format!(
+                    "--range {lo}:{hi} needs finite LO < HI"
+                )));
+            }
+        }
+        if self.decode.max_pixels == 0 {
+            return Err(MapgenError::bad_params("--max-pixels must be positive"));
+        }
+        Ok(())
+    }
+
+    fn wants(&self, k: MapKind) -> bool {
+        self.maps.contains(&k)
+    }
+}
+
+/// Build stages reported to a progress callback.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Input decoded.
+    Decoded,
+    /// Normal map computed.
+    Normals,
+    /// One zone channel (dilation and/or erosion for one δ) computed.
+    Zone,
+    /// One map file written.
+    Written,
+    /// Bundle in place.
+    Done,
+}
+
+impl Stage {
+    /// Number of progress ticks a build with `opts` reports (for a progress bar).
+    pub fn total(opts: &BuildOptions) -> u64 {
+        let zones = opts.wants(MapKind::Dilation) || opts.wants(MapKind::Erosion);
+        1 + opts.wants(MapKind::HeightNormal) as u64
+            + if zones { opts.deltas.len() as u64 } else { 0 }
+            + opts.maps.len() as u64
+            + 1
+    }
+}
+
+/// Builds the bundle for `input` into directory `out` (see the module docs for the
+/// atomic replacement). `opts` must have passed [`BuildOptions::validate`].
+pub fn build(
+    input: &Path,
+    out: &Path,
+    opts: &BuildOptions,
+    progress: &(dyn Fn(Stage) + Sync),
+) -> Result<Manifest> {
+    check_target(out)?;
+    let hf = decode_heightmap(input, &opts.decode)?;
+    progress(Stage::Decoded);
+    build_from_heightfield(hf, out, opts, progress)
+}
+
+/// The target must be absent, an empty directory, or a previous bundle.
+fn check_target(out: &Path) -> Result<()> {
+    match fs::symlink_metadata(out) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(MapgenError::io(out, "cannot inspect output", e)),
+        Ok(m) if m.is_dir() => {
+            let empty = fs::read_dir(out)
+                .map_err(|e| MapgenError::io(out, "cannot list output", e))?
+                .next()
+                .is_none();
+            if !empty && read_manifest(out).is_err() {
+                return Err(MapgenError::bad_params_for(
+                    out,
+                    "output exists and is not a mapgen bundle; refusing to replace it",
+                ));
+            }
+        }
+        Ok(_) => {
+            return Err(MapgenError::bad_params_for(
+                out,
+                "output exists and is not a directory; refusing to replace it",
+            ))
+        }
+    }
+    let parent = parent_of(out);
+    if !parent.is_dir() {
+        return Err(MapgenError::io(
+            &parent,
+            "output's parent directory does not exist",
+            std::io::Error::from(std::io::ErrorKind::NotFound),
+        ));
+    }
+    Ok(())
+}
+
+fn parent_of(out: &Path) -> PathBuf {
+    match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// Removes the temporary directory unless the build committed it.
+struct TempDir {
+    path: PathBuf,
+    keep: bool,
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if !self.keep {
+            let _ = fs::remove_dir_all(&self.path);
+        }
+    }
+}
+
+fn sibling(out: &Path, tag: &str) -> PathBuf {
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "bundle".into());
+    let n = TMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+    parent_of(out).join(format!(".{name}.mapgen-{tag}-{}-{n}", std::process::id()))
+}
+
+fn fsync_dir(dir: &Path) -> Result<()> {
+    fs::File::open(dir)
+        .and_then(|f| f.sync_all())
+        .map_err(|e| MapgenError::io(dir, "cannot sync directory", e))
+}
+
+/// The pipeline after decoding: quantize heights, compute the asked maps, write, swap.
+pub fn build_from_heightfield(
+    hf: Heightfield,
+    out: &Path,
+    opts: &BuildOptions,
+    progress: &(dyn Fn(Stage) + Sync),
+) -> Result<Manifest> {
+    let Heightfield {
+        width: w,
+        height: h,
+        mut heights,
+        source,
+    } = hf;
+    let enc = opts.format.encoding();
+    match enc {
+        Encoding::Unorm8 => store_heights::<u8>(&mut heights),
+        Encoding::Unorm16 => store_heights::<u16>(&mut heights),
+        Encoding::F16 => store_heights::<f16>(&mut heights),
+        Encoding::F32 => store_heights::<f32>(&mut heights),
+    }
+    let specs = zone_specs(&opts.deltas, w, h);
+    let mut images: Vec<(MapKind, MapImage, Vec<ChannelInfo>)> = Vec::new();
+    if opts.wants(MapKind::HeightNormal) {
+        let samples = match enc {
+            Encoding::Unorm8 => Samples::U8(height_normal::<u8>(&heights, w, h, opts)),
+            Encoding::Unorm16 => Samples::U16(height_normal::<u16>(&heights, w, h, opts)),
+            Encoding::F16 => Samples::F16(height_normal::<f16>(&heights, w, h, opts)),
+            Encoding::F32 => Samples::F32(height_normal::<f32>(&heights, w, h, opts)),
+        };
+        let names = ["normal.x", "normal.y", "normal.z", "height"];
+        let ch = names
+            .iter()
+            .map(|n| ChannelInfo {
+                name: n.to_string(),
+                delta: None,
+                radius: None,
+            })
+            .collect();
+        images.push((
+            MapKind::HeightNormal,
+            MapImage {
+                width: w,
+                height: h,
+                channels: 4,
+                samples,
+            },
+            ch,
+        ));
+        progress(Stage::Normals);
+    }
+    let which = Which {
+        max: opts.wants(MapKind::Dilation),
+        min: opts.wants(MapKind::Erosion),
+    };
+    if which.max || which.min {
+        let tick = || progress(Stage::Zone);
+        let (d, e) = match enc {
+            Encoding::Unorm8 => wrap(
+                zone_maps::<u8>(&heights, w, h, opts.border, &specs, which, &tick),
+                Samples::U8,
+            ),
+            Encoding::Unorm16 => wrap(
+                zone_maps::<u16>(&heights, w, h, opts.border, &specs, which, &tick),
+                Samples::U16,
+            ),
+            Encoding::F16 => wrap(
+                zone_maps::<f16>(&heights, w, h, opts.border, &specs, which, &tick),
+                Samples::F16,
+            ),
+            Encoding::F32 => wrap(
+                zone_maps::<f32>(&heights, w, h, opts.border, &specs, which, &tick),
+                Samples::F32,
+            ),
+        };
+        let ch: Vec<ChannelInfo> = specs
+            .iter()
+            .enumerate()
+            .map(|(k, s)| ChannelInfo {
+                name: format!("delta{k}"),
+                delta: Some(s.delta),
+                radius: Some([s.rs as u32, s.rt as u32]),
+            })
+            .collect();
+        let c = specs.len();
+        for (kind, s) in [(MapKind::Dilation, d), (MapKind::Erosion, e)] {
+            if let Some(samples) = s {
+                images.push((
+                    kind,
+                    MapImage {
+                        width: w,
+                        height: h,
+                        channels: c,
+                        samples,
+                    },
+                    ch.clone(),
+                ));
+            }
+        }
+    }
+    drop(heights);
+
+    let tmp = TempDir {
+        path: sibling(out, "tmp"),
+        keep: false,
+    };
+    fs::create_dir(&tmp.path)
+        .map_err(|e| MapgenError::io(&tmp.path, "cannot create temporary bundle directory", e))?;
+    let entries: Vec<MapEntry> = images
+        .into_par_iter()
+        .map(|(kind, img, channels)| -> Result<MapEntry> {
+            let file = format!("{}.{}", kind.file_stem(), opts.format.extension());
+            let path = tmp.path.join(&file);
+            write_map(&path, opts.format, &img)?;
+            drop(img);
+            let (bytes, sha256) = hash_file(&path)?;
+            progress(Stage::Written);
+            Ok(MapEntry {
+                kind,
+                file,
+                format: opts.format,
+                encoding: enc,
+                channels,
+                bytes,
+                sha256,
+            })
+        })
+        .collect::<Result<_>>()?;
+    let manifest = Manifest {
+        schema: SCHEMA.into(),
+        schema_version: SCHEMA_VERSION,
+        tool: Tool {
+            name: "mapgen".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+        },
+        source,
+        width: w as u32,
+        height: h as u32,
+        border: opts.border,
+        depth: opts.depth,
+        normal: NormalInfo {
+            convention: opts.normal_convention,
+            method: opts.normal_method,
+        },
+        maps: entries,
+    };
+    let mpath = tmp.path.join(MANIFEST_FILE);
+    let json = serde_json::to_vec_pretty(&manifest).expect("manifest serializes");
+    write_synced(&mpath, &json)?;
+    fsync_dir(&tmp.path)?;
+    swap_into_place(tmp, out)?;
+    progress(Stage::Done);
+    Ok(manifest)
+}
+
+fn wrap<S>(
+    p: (Option<Vec<S>>, Option<Vec<S>>),
+    f: fn(Vec<S>) -> Samples,
+) -> (Option<Samples>, Option<Samples>) {
+    (p.0.map(f), p.1.map(f))
+}
+
+fn write_synced(path: &Path, data: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let mut f =
+        fs::File::create(path).map_err(|e| MapgenError::io(path, "cannot create file", e))?;
+    f.write_all(data)
+        .and_then(|_| f.sync_all())
+        .map_err(|e| MapgenError::io(path, "cannot write file", e))
+}
+
+fn swap_into_place(mut tmp: TempDir, out: &Path) -> Result<()> {
+    let parent = parent_of(out);
+    if fs::symlink_metadata(out).is_ok() {
+        let old = sibling(out, "old");
+        fs::rename(out, &old)
+            .map_err(|e| MapgenError::io(out, "cannot move the previous bundle aside", e))?;
+        if let Err(e) = fs::rename(&tmp.path, out) {
+            let _ = fs::rename(&old, out);
+            return Err(MapgenError::io(
+                out,
+                "cannot move the new bundle into place",
+                e,
+            ));
+        }
+        tmp.keep = true;
+        let _ = fs::remove_dir_all(&old);
+    } else {
+        fs::rename(&tmp.path, out)
+            .map_err(|e| MapgenError::io(out, "cannot move the new bundle into place", e))?;
+        tmp.keep = true;
+    }
+    fsync_dir(&parent)
+}
+
+/// Size and SHA-256 of a file.
+pub fn hash_file(path: &Path) -> Result<(u64, String)> {
+    use std::io::Read;
+    let mut f = fs::File::open(path).map_err(|e| MapgenError::io(path, "cannot read file", e))?;
+    let mut hasher = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    let mut n = 0u64;
+    loop {
+        let k = f
+            .read(&mut buf)
+            .map_err(|e| MapgenError::io(path, "cannot read file", e))?;
+        if k == 0 {
+            break;
+        }
+        hasher.update(&buf[..k]);
+        n += k as u64;
+    }
+    Ok((n, hex(&hasher.finalize())))
+}
+
+/// RGBA texels: biased normal (convention applied) in RGB, stored height in A.
+fn height_normal<S: Sample + Default>(
+    heights: &[f32],
+    w: usize,
+    h: usize,
+    opts: &BuildOptions,
+) -> Vec<S> {
+    let mut out = vec![S::default(); w * h * 4];
+    let conv = opts.normal_convention;
+    normals_rows(
+        heights,
+        w,
+        h,
+        opts.border,
+        opts.depth,
+        opts.normal_method,
+        &mut out,
+        |j, normals, row| {
+            for (i, n) in normals.iter().enumerate() {
+                let s = conv.flip(*n);
+                let t = &mut row[i * 4..i * 4 + 4];
+                for c in 0..3 {
+                    t[c] = S::encode((s[c] + 1.0) * 0.5, Rounding::Nearest);
+                }
+                // Already representable: the heights are the decoded stored values.
+                t[3] = S::encode(heights[j * w + i], Rounding::Nearest);
+            }
+        },
+    );
+    out
+}
+
+/// A zone map decoded to f32 as the GPU reads it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZonePlanes {
+    /// δ of each channel, in channel order.
+    pub deltas: Vec<f64>,
+    /// Window radius `[R_s, R_t]` of each channel.
+    pub radii: Vec<[u32; 2]>,
+    /// Row-major texels; channels beyond `deltas.len()` are 0.
+    pub texels: Vec<[f32; 4]>,
+}
+
+/// A bundle read back: every map decoded to f32 exactly as the GPU decodes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bundle {
+    /// The bundle directory.
+    pub dir: PathBuf,
+    /// The parsed manifest.
+    pub manifest: Manifest,
+    /// Texels per row.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Border mode.
+    pub border: Border,
+    /// Displacement depth relative to the quad width.
+    pub depth: f32,
+    /// Convention of the stored normals (already undone in `normals`).
+    pub normal_convention: NormalConvention,
+    /// Stored heights in `[0, 1]` (the height-normal map's A), if present.
+    pub heights: Option<Vec<f32>>,
+    /// Normals in (s, t, up) axes (`2v − 1`, convention undone, not renormalized), if present.
+    pub normals: Option<Vec<[f32; 3]>>,
+    /// Dilation map, if present.
+    pub dilation: Option<ZonePlanes>,
+    /// Erosion map, if present.
+    pub erosion: Option<ZonePlanes>,
+}
+
+/// Parses and checks `DIR/manifest.json` (schema name and version, file names).
+pub fn read_manifest(dir: &Path) -> Result<Manifest> {
+    let path = dir.join(MANIFEST_FILE);
+    let text = fs::read(&path).map_err(|e| MapgenError::io(&path, "cannot read manifest", e))?;
+    let m: Manifest = serde_json::from_slice(&text)
+        .map_err(|e| MapgenError::bad_data(&path, format!("invalid manifest: {e}")))?;
+    if m.schema != SCHEMA {
+        return Err(MapgenError::bad_data(
+            &path,
+            format!("schema is `{}`, expected `{SCHEMA}`", m.schema),
+        ));
+    }
+    if m.schema_version != SCHEMA_VERSION {
+        return Err(MapgenError::bad_data(
+            &path,
+            format!(
+                "unsupported schema_version {} (this reader knows {SCHEMA_VERSION})",
+                m.schema_version
+            ),
+        ));
+    }
+    if m.width == 0 || m.height == 0 {
+        return Err(MapgenError::bad_data(&path, "zero width or height"));
+    }
+    for e in &m.maps {
+        let bad_name =
+            e.file.is_empty() || e.file.contains(['/', '\\']) || e.file == "." || e.file == "..";
+        if bad_name {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!("map file name `{}` is not a plain file name", e.file),
+            ));
+        }
+        if e.encoding != e.format.encoding() {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!("{}: encoding does not match format", e.file),
+            ));
+        }
+        let n = e.channels.len();
+        let ok = match e.kind {
+            MapKind::HeightNormal => n == 4,
+            _ => {
+                (1..=4).contains(&n)
+                    && e.channels
+                        .iter()
+                        .all(|c| c.delta.is_some() && c.radius.is_some())
+            }
+        };
+        if !ok {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!("{}: invalid channel list", e.file),
+            ));
+        }
+    }
+    Ok(m)
+}
+
+/// Checks every map file's size and SHA-256 against the manifest.
+pub fn verify_bundle(dir: &Path) -> Result<Manifest> {
+    let m = read_manifest(dir)?;
+    m.maps.par_iter().try_for_each(|e| verify_entry(dir, e))?;
+    Ok(m)
+}
+
+fn verify_entry(dir: &Path, e: &MapEntry) -> Result<()> {
+    let path = dir.join(&e.file);
+    let (bytes, sha) = hash_file(&path)?;
+    if bytes != e.bytes {
+        return Err(MapgenError::bad_data(
+            &path,
+            format!("size {bytes} bytes, manifest says {}", e.bytes),
+        ));
+    }
+    if sha != e.sha256 {
+        return Err(MapgenError::bad_data(
+            &path,
+            "SHA-256 does not match the manifest (file modified or corrupt)",
+        ));
+    }
+    Ok(())
+}
+
+/// Reads a bundle: manifest, verification of every file, and decoding of every
+/// map to f32 planes exactly as the GPU decodes them (docs/design.md §3).
+pub fn read_bundle(dir: &Path) -> Result<Bundle> {
+    let m = read_manifest(dir)?;
+    let (w, h) = (m.width as usize, m.height as usize);
+    let mut heights = None;
+    let mut normals = None;
+    let mut dilation = None;
+    let mut erosion = None;
+    for e in &m.maps {
+        let path = dir.join(&e.file);
+        let data = fs::read(&path).map_err(|err| MapgenError::io(&path, "cannot read map", err))?;
+        if data.len() as u64 != e.bytes {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!("size {} bytes, manifest says {}", data.len(), e.bytes),
+            ));
+        }
+        if hex(&Sha256::digest(&data)) != e.sha256 {
+            return Err(MapgenError::bad_data(
+                &path,
+                "SHA-256 does not match the manifest (file modified or corrupt)",
+            ));
+        }
+        let raw = read_raw(&path, &data, (w * h) as u64)?;
+        drop(data);
+        if raw.width != w || raw.height != h {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!("is {}x{}, manifest says {w}x{h}", raw.width, raw.height),
+            ));
+        }
+        if raw.channels.len() != e.channels.len() {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!(
+                    "has {} channels, manifest says {}",
+                    raw.channels.len(),
+                    e.channels.len()
+                ),
+            ));
+        }
+        if let Some(c) = raw
+            .channels
+            .iter()
+            .find(|c| c.samples.encoding() != e.encoding)
+        {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!(
+                    "channel {} is {}, manifest says {}",
+                    c.name,
+                    c.samples.encoding().name(),
+                    e.encoding.name()
+                ),
+            ));
+        }
+        let planes: Vec<Vec<f32>> = raw
+            .channels
+            .par_iter()
+            .map(|c| c.samples.decode_all())
+            .collect();
+        match e.kind {
+            MapKind::HeightNormal => {
+                let conv = m.normal.convention;
+                normals = Some(
+                    (0..w * h)
+                        .into_par_iter()
+                        .map(|k| stored_to_stu(conv, [planes[0][k], planes[1][k], planes[2][k]]))
+                        .collect(),
+                );
+                heights = Some(planes.into_iter().nth(3).unwrap());
+            }
+            kind => {
+                let texels = (0..w * h)
+                    .into_par_iter()
+                    .map(|k| {
+                        let mut t = [0f32; 4];
+                        for (c, p) in planes.iter().enumerate() {
+                            t[c] = p[k];
+                        }
+                        t
+                    })
+                    .collect();
+                let z = ZonePlanes {
+                    deltas: e.channels.iter().map(|c| c.delta.unwrap()).collect(),
+                    radii: e.channels.iter().map(|c| c.radius.unwrap()).collect(),
+                    texels,
+                };
+                if kind == MapKind::Dilation {
+                    dilation = Some(z);
+                } else {
+                    erosion = Some(z);
+                }
+            }
+        }
+    }
+    Ok(Bundle {
+        dir: dir.to_path_buf(),
+        width: w,
+        height: h,
+        border: m.border,
+        depth: m.depth as f32,
+        normal_convention: m.normal.convention,
+        heights,
+        normals,
+        dilation,
+        erosion,
+        manifest: m,
+    })
+}
+
+/// Zone specs of a manifest's zone map (δ and radii), for checks and reports.
+pub fn specs_of(e: &MapEntry) -> Vec<ZoneSpec> {
+    e.channels
+        .iter()
+        .filter_map(|c| {
+            Some(ZoneSpec {
+                delta: c.delta?,
+                rs: c.radius?[0] as usize,
+                rt: c.radius?[1] as usize,
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,572 @@
+//! Reading images: PNG 8/16-bit, TIFF 8/16-bit integer and 16/32-bit float, EXR half/float.
+//!
+//! [`read_raw`] decodes any supported file into planar channels of its own sample
+//! type (also used to read a bundle's maps back). [`decode_heightmap`] picks one
+//! channel and maps it to heights in `[0, 1]` (docs/design.md §1, issue 2 point 1).
+//! The pixel limit is checked from the header, before the decoder allocates.
+
+use std::io::Cursor;
+use std::path::Path;
+
+use half::f16;
+use rayon::prelude::*;
+use sha2::{Digest, Sha256};
+
+use crate::error::{MapgenError, Result};
+use crate::manifest::{FillMode, MappingKind, NonfiniteFill, SampleType, Source, ValueMapping};
+use crate::quantize::Samples;
+
+/// Default `--max-pixels`: 2^28, so a 16384² map fits.
+pub const DEFAULT_MAX_PIXELS: u64 = 1 << 28;
+
+/// Container of an image file, recognised by its magic bytes (not its name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Container {
+    /// PNG.
+    Png,
+    /// TIFF (classic or BigTIFF).
+    Tiff,
+    /// OpenEXR.
+    Exr,
+}
+
+/// Recognises the container from the first bytes.
+pub fn sniff(bytes: &[u8]) -> Option<Container> {
+    if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+        Some(Container::Png)
+    } else if bytes.starts_with(b"II*\0")
+        || bytes.starts_with(b"MM\0*")
+        || bytes.starts_with(b"II+\0")
+        || bytes.starts_with(b"MM\0+")
+    {
+        Some(Container::Tiff)
+    } else if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
+        Some(Container::Exr)
+    } else {
+        None
+    }
+}
+
+/// One named channel of a decoded image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawChannel {
+    /// `gray`, `r`, `g`, `b`, `a` (PNG/TIFF) or the EXR channel name.
+    pub name: String,
+    /// `width * height` samples, row-major.
+    pub samples: Samples,
+}
+
+/// A decoded image, planar.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawImage {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Channels in storage order (EXR: R, G, B, A first, then the rest in file order).
+    pub channels: Vec<RawChannel>,
+    /// Where it came from.
+    pub container: Container,
+}
+
+fn check_size(path: &Path, w: u64, h: u64, max_pixels: u64) -> Result<()> {
+    if w == 0 || h == 0 {
+        return Err(MapgenError::bad_data(
+            path,
+            format!("image is empty ({w}x{h})"),
+        ));
+    }
+    if w.saturating_mul(h) > max_pixels {
+        return Err(MapgenError::limits(
+            path,
+            format!(
+                "{w}x{h} = {} pixels exceeds the limit of {max_pixels} (raise --max-pixels)",
+                w * h
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn deinterleave<T: Copy>(data: &[T], n: usize) -> Vec<Vec<T>> {
+    (0..n)
+        .map(|c| data.iter().skip(c).step_by(n).copied().collect())
+        .collect()
+}
+
+fn planar(names: &[&str], samples: Samples) -> Vec<RawChannel> {
+    let n = names.len();
+    let split: Vec<Samples> = if n == 1 {
+        vec![samples]
+    } else {
+        match samples {
+            Samples::U8(v) => deinterleave(&v, n).into_iter().map(Samples::U8).collect(),
+            Samples::U16(v) => deinterleave(&v, n).into_iter().map(Samples::U16).collect(),
+            Samples::F16(v) => deinterleave(&v, n).into_iter().map(Samples::F16).collect(),
+            Samples::F32(v) => deinterleave(&v, n).into_iter().map(Samples::F32).collect(),
+        }
+    };
+    names
+        .iter()
+        .zip(split)
+        .map(|(n, s)| RawChannel {
+            name: n.to_string(),
+            samples: s,
+        })
+        .collect()
+}
+
+fn color_names(n: usize) -> &'static [&'static str] {
+    match n {
+        1 => &["gray"],
+        2 => &["gray", "a"],
+        3 => &["r", "g", "b"],
+        _ => &["r", "g", "b", "a"],
+    }
+}
+
+/// Decodes `bytes` (the content of `path`) into planar channels.
+pub fn read_raw(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
+    match sniff(bytes) {
+        Some(Container::Png) => read_png(path, bytes, max_pixels),
+        Some(Container::Tiff) => read_tiff(path, bytes, max_pixels),
+        Some(Container::Exr) => read_exr(path, bytes, max_pixels),
+        None if bytes.is_empty() => Err(MapgenError::bad_data(path, "file is empty")),
+        None => Err(MapgenError::bad_data(
+            path,
+            "not a PNG, TIFF or OpenEXR file (unrecognised signature)",
+        )),
+    }
+}
+
+fn read_png(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
+    let bad = |e: png::DecodingError| MapgenError::bad_data(path, format!("invalid PNG: {e}"));
+    let mut dec = png::Decoder::new(Cursor::new(bytes));
+    // 8 bytes per pixel is the most a 16-bit RGBA image needs; the limit is ours, checked below.
+    dec.set_limits(png::Limits {
+        bytes: (max_pixels as usize).saturating_mul(8).max(64 << 20),
+    });
+    dec.set_transformations(png::Transformations::EXPAND);
+    let mut reader = dec.read_info().map_err(bad)?;
+    let (w, h) = (reader.info().width as u64, reader.info().height as u64);
+    check_size(path, w, h, max_pixels)?;
+    let (color, depth) = reader.output_color_type();
+    let n = color.samples();
+    let size = reader
+        .output_buffer_size()
+        .ok_or_else(|| MapgenError::limits(path, "PNG frame too large for this machine"))?;
+    let mut buf = vec![0u8; size];
+    let frame = reader.next_frame(&mut buf).map_err(bad)?;
+    buf.truncate(frame.buffer_size());
+    let samples = match depth {
+        png::BitDepth::Eight => Samples::U8(buf),
+        png::BitDepth::Sixteen => Samples::U16(
+            buf.chunks_exact(2)
+                .map(|c| u16::from_be_bytes([c[0], c[1]]))
+                .collect(),
+        ),
+        other => {
+            return Err(MapgenError::bad_data(
+                path,
+                format!("unsupported PNG bit depth {other:?} after expansion"),
+            ))
+        }
+    };
+    Ok(RawImage {
+        width: w as usize,
+        height: h as usize,
+        channels: planar(color_names(n), samples),
+        container: Container::Png,
+    })
+}
+
+fn read_tiff(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
+    use tiff::decoder::{Decoder, DecodingResult, Limits};
+    use tiff::ColorType;
+    let bad = |e: tiff::TiffError| MapgenError::bad_data(path, format!("invalid TIFF: {e}"));
+    let mut limits = Limits::default();
+    limits.decoding_buffer_size = (max_pixels as usize).saturating_mul(16).max(256 << 20);
+    let mut dec = Decoder::new(Cursor::new(bytes))
+        .map_err(bad)?
+        .with_limits(limits);
+    let (w, h) = dec.dimensions().map_err(bad)?;
+    check_size(path, w as u64, h as u64, max_pixels)?;
+    let names: &[&str] = match dec.colortype().map_err(bad)? {
+        ColorType::Gray(_) => color_names(1),
+        ColorType::Multiband { num_samples: 2, .. } | ColorType::GrayA(_) => color_names(2),
+        ColorType::RGB(_) => color_names(3),
+        ColorType::RGBA(_) => color_names(4),
+        other => {
+            return Err(MapgenError::bad_data(
+                path,
+                format!("unsupported TIFF color type {other:?}"),
+            ))
+        }
+    };
+    let samples = match dec.read_image().map_err(bad)? {
+        DecodingResult::U8(v) => Samples::U8(v),
+        DecodingResult::U16(v) => Samples::U16(v),
+        DecodingResult::F16(v) => Samples::F16(v),
+        DecodingResult::F32(v) => Samples::F32(v),
+        other => {
+            let t = match other {
+                DecodingResult::U32(_) => "32-bit unsigned integer",
+                DecodingResult::U64(_) => "64-bit unsigned integer",
+                DecodingResult::F64(_) => "64-bit float",
+                _ => "signed integer",
+            };
+            return Err(MapgenError::bad_data(
+                path,
+                format!("unsupported TIFF sample type: {t} (expected 8/16-bit unsigned integer or 16/32-bit float)"),
+            ));
+        }
+    };
+    let expect = w as usize * h as usize * names.len();
+    if samples.len() != expect {
+        return Err(MapgenError::bad_data(
+            path,
+            format!("TIFF holds {} samples, expected {expect}", samples.len()),
+        ));
+    }
+    Ok(RawImage {
+        width: w as usize,
+        height: h as usize,
+        channels: planar(names, samples),
+        container: Container::Tiff,
+    })
+}
+
+fn read_exr(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
+    use exr::prelude::*;
+    let bad = |e: exr::error::Error| MapgenError::bad_data(path, format!("invalid OpenEXR: {e}"));
+    let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false).map_err(bad)?;
+    let header = meta
+        .headers
+        .first()
+        .ok_or_else(|| MapgenError::bad_data(path, "OpenEXR file has no layer"))?;
+    let size = header.layer_size;
+    check_size(path, size.0 as u64, size.1 as u64, max_pixels)?;
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(Cursor::new(bytes))
+        .map_err(bad)?;
+    let layer = image.layer_data;
+    let (w, h) = (layer.size.0, layer.size.1);
+    let mut chans = Vec::new();
+    for ch in layer.channel_data.list.iter() {
+        let name = ch.name.to_string();
+        let samples = match &ch.sample_data {
+            FlatSamples::F16(v) => Samples::F16(v.clone()),
+            FlatSamples::F32(v) => Samples::F32(v.clone()),
+            FlatSamples::U32(_) => {
+                return Err(MapgenError::bad_data(
+                    path,
+                    format!("unsupported OpenEXR sample type u32 in channel `{name}` (expected half or float)"),
+                ))
+            }
+        };
+        if samples.len() != w * h {
+            return Err(MapgenError::bad_data(
+                path,
+                format!("OpenEXR channel `{name}` is subsampled (unsupported)"),
+            ));
+        }
+        chans.push(RawChannel { name, samples });
+    }
+    // EXR stores channels sorted by name; present R, G, B, A in colour order first.
+    let rank = |n: &str| {
+        ["R", "G", "B", "A"]
+            .iter()
+            .position(|c| *c == n)
+            .unwrap_or(4)
+    };
+    chans.sort_by_key(|c| rank(&c.name)); // stable: other channels keep file order
+    if chans.is_empty() {
+        return Err(MapgenError::bad_data(path, "OpenEXR layer has no channels"));
+    }
+    Ok(RawImage {
+        width: w,
+        height: h,
+        channels: chans,
+        container: Container::Exr,
+    })
+}
+
+/// Replacement rule for NaN/±∞ float samples (`--fill-nonfinite`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Fill {
+    /// The minimum finite sample.
+    Min,
+    /// The maximum finite sample.
+    Max,
+    /// A finite value in source units.
+    Value(f64),
+}
+
+impl std::str::FromStr for Fill {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "min" => Ok(Fill::Min),
+            "max" => Ok(Fill::Max),
+            v => match v.parse::<f64>() {
+                Ok(x) if x.is_finite() => Ok(Fill::Value(x)),
+                _ => Err(format!(
+                    "invalid --fill-nonfinite `{v}` (expected min, max or a finite number)"
+                )),
+            },
+        }
+    }
+}
+
+/// How to turn the source into heights.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DecodeOptions {
+    /// Channel to use; `None`: `gray` for gray images, `luma` for colour, the first EXR channel.
+    pub channel: Option<String>,
+    /// Float samples: map `[lo, hi]` to `[0, 1]` instead of `[min, max]`.
+    pub range: Option<(f64, f64)>,
+    /// Float samples: how to replace NaN/±∞ (rejected when `None`).
+    pub fill: Option<Fill>,
+    /// `h = 1 − normalized` (depth maps: white = deepest).
+    pub invert: bool,
+    /// Refuse images with more pixels than this.
+    pub max_pixels: u64,
+}
+
+impl Default for DecodeOptions {
+    fn default() -> Self {
+        DecodeOptions {
+            channel: None,
+            range: None,
+            fill: None,
+            invert: false,
+            max_pixels: DEFAULT_MAX_PIXELS,
+        }
+    }
+}
+
+/// Heights normalized to `[0, 1]` (not yet quantized to the output encoding) and their provenance.
+#[derive(Debug, Clone)]
+pub struct Heightfield {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// `width * height` heights in `[0, 1]`, row-major.
+    pub heights: Vec<f32>,
+    /// Manifest record of the source.
+    pub source: Source,
+}
+
+/// Reads `path`, hashes it, and maps the chosen channel to heights.
+pub fn decode_heightmap(path: &Path, opts: &DecodeOptions) -> Result<Heightfield> {
+    let bytes = std::fs::read(path).map_err(|e| MapgenError::io(path, "cannot read input", e))?;
+    let sha = hex(&Sha256::digest(&bytes));
+    let raw = read_raw(path, &bytes, opts.max_pixels)?;
+    drop(bytes);
+    heights_from_raw(path, raw, opts, sha)
+}
+
+/// Lowercase hex of a digest.
+pub fn hex(d: &[u8]) -> String {
+    d.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn sample_type(s: &Samples) -> SampleType {
+    match s {
+        Samples::U8(_) => SampleType::U8,
+        Samples::U16(_) => SampleType::U16,
+        Samples::F16(_) => SampleType::F16,
+        Samples::F32(_) => SampleType::F32,
+    }
+}
+
+/// Source values of one channel in f64 (integers as unorm), in parallel.
+fn values(s: &Samples) -> Vec<f64> {
+    match s {
+        Samples::U8(v) => v.par_iter().map(|&x| x as f64 / 255.0).collect(),
+        Samples::U16(v) => v.par_iter().map(|&x| x as f64 / 65535.0).collect(),
+        Samples::F16(v) => v.par_iter().map(|&x| f16::to_f64(x)).collect(),
+        Samples::F32(v) => v.par_iter().map(|&x| x as f64).collect(),
+    }
+}
+
+/// Channel selection, normalization, non-finite handling and inversion.
+pub fn heights_from_raw(
+    path: &Path,
+    raw: RawImage,
+    opts: &DecodeOptions,
+    sha256: String,
+) -> Result<Heightfield> {
+    let names: Vec<&str> = raw.channels.iter().map(|c| c.name.as_str()).collect();
+    let find = |n: &str| {
+        raw.channels.iter().position(|c| c.name == n).or_else(|| {
+            raw.channels
+                .iter()
+                .position(|c| c.name.eq_ignore_ascii_case(n) && n.len() == 1)
+        })
+    };
+    let has_rgb = find("r").is_some() && find("g").is_some() && find("b").is_some();
+    let want = opts.channel.as_deref();
+    // (recorded channel name, source values)
+    let (channel, src_type, vals) = match want {
+        None | Some("luma") if has_rgb && find("gray").is_none() => {
+            let (r, g, b) = (find("r").unwrap(), find("g").unwrap(), find("b").unwrap());
+            let t = sample_type(&raw.channels[r].samples);
+            let (vr, vg, vb) = (
+                values(&raw.channels[r].samples),
+                values(&raw.channels[g].samples),
+                values(&raw.channels[b].samples),
+            );
+            // Rec. 709 / sRGB luma weights on the stored (unorm or float) values.
+            let v = vr
+                .par_iter()
+                .zip(vg.par_iter())
+                .zip(vb.par_iter())
+                .map(|((r, g), b)| 0.2126 * r + 0.7152 * g + 0.0722 * b)
+                .collect();
+            ("luma".to_string(), t, v)
+        }
+        None | Some("luma") | Some("gray") if find("gray").is_some() => {
+            let c = &raw.channels[find("gray").unwrap()];
+            (
+                "gray".to_string(),
+                sample_type(&c.samples),
+                values(&c.samples),
+            )
+        }
+        None => {
+            let c = &raw.channels[0];
+            (c.name.clone(), sample_type(&c.samples), values(&c.samples))
+        }
+        Some(n) => match find(n) {
+            Some(i) => {
+                let c = &raw.channels[i];
+                (c.name.clone(), sample_type(&c.samples), values(&c.samples))
+            }
+            None => {
+                return Err(MapgenError::bad_params_for(
+                    path,
+                    format!(
+                        "channel `{n}` not in the image (it has: {})",
+                        names.join(", ")
+                    ),
+                ))
+            }
+        },
+    };
+    drop(raw.channels);
+    let is_float = matches!(src_type, SampleType::F16 | SampleType::F32);
+    let mut vals = vals;
+    let mut fill_record = None;
+    let (kind, lo, hi) = if !is_float {
+        if opts.range.is_some() {
+            return Err(MapgenError::bad_params_for(
+                path,
+                "--range applies to float samples only; integer samples are unorm (value/max)",
+            ));
+        }
+        (MappingKind::Unorm, 0.0, 1.0)
+    } else {
+        let nonfinite = vals.iter().filter(|v| !v.is_finite()).count();
+        let (mut min, mut max) = (f64::INFINITY, f64::NEG_INFINITY);
+        for &v in vals.iter().filter(|v| v.is_finite()) {
+            min = min.min(v);
+            max = max.max(v);
+        }
+        if nonfinite > 0 {
+            let first = vals.iter().position(|v| !v.is_finite()).unwrap();
+            let Some(fill) = opts.fill else {
+                return Err(MapgenError::bad_data(
+                    path,
+                    format!(
+                        "{nonfinite} non-finite samples (first {} at column {}, row {}); use --fill-nonfinite min|max|VALUE",
+                        vals[first],
+                        first % raw.width,
+                        first / raw.width
+                    ),
+                ));
+            };
+            let (mode, value) = match fill {
+                Fill::Min => (FillMode::Min, min),
+                Fill::Max => (FillMode::Max, max),
+                Fill::Value(v) => (FillMode::Value, v),
+            };
+            if !value.is_finite() {
+                return Err(MapgenError::bad_data(
+                    path,
+                    "no finite samples to take --fill-nonfinite min|max from",
+                ));
+            }
+            vals.par_iter_mut()
+                .filter(|v| !v.is_finite())
+                .for_each(|v| *v = value);
+            min = min.min(value);
+            max = max.max(value);
+            fill_record = Some(NonfiniteFill {
+                mode,
+                value,
+                count: nonfinite as u64,
+            });
+        }
+        match opts.range {
+            Some((lo, hi)) => {
+                if let Some(i) = vals.iter().position(|&v| v < lo || v > hi) {
+                    return Err(MapgenError::bad_data(
+                        path,
+                        format!(
+                            "sample {} at column {}, row {} lies outside --range {lo}:{hi} (data spans {min}..{max})",
+                            vals[i],
+                            i % raw.width,
+                            i / raw.width
+                        ),
+                    ));
+                }
+                (MappingKind::Range, lo, hi)
+            }
+            None => (MappingKind::Range, min, max),
+        }
+    };
+    let span = hi - lo;
+    let invert = opts.invert;
+    // (v − lo)/(hi − lo) is exactly 0 at lo and 1 at hi and monotone between, so it
+    // stays in [0, 1] without clamping. A flat image (hi == lo) maps to 0.
+    let heights: Vec<f32> = vals
+        .par_iter()
+        .map(|&v| {
+            let n = if span > 0.0 { (v - lo) / span } else { 0.0 };
+            let h = if invert { 1.0 - n } else { n };
+            (h + 0.0) as f32 // + 0.0 turns a -0 into +0
+        })
+        .collect();
+    let (mlo, mhi) = if invert { (hi, lo) } else { (lo, hi) };
+    let file = path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    Ok(Heightfield {
+        width: raw.width,
+        height: raw.height,
+        heights,
+        source: Source {
+            file,
+            width: raw.width as u32,
+            height: raw.height as u32,
+            sample_type: src_type,
+            channel,
+            value_mapping: ValueMapping {
+                kind,
+                lo: mlo,
+                hi: mhi,
+            },
+            nonfinite_fill: fill_record,
+            invert,
+            sha256,
+        },
+    })
+}

@@ -1,0 +1,261 @@
+//! Writing map files: png8/png16, tiff8/tiff16/tiff32, exr16/exr32, 1 to 4 channels.
+//!
+//! All formats are lossless. PNG uses the png crate's fast (fdeflate) compression,
+//! which is still lossless; TIFF uses fast Deflate; EXR uses RLE scanlines written
+//! in increasing order by one thread, so the bytes do not depend on scheduling.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{MapgenError, Result};
+use crate::quantize::{Encoding, Samples};
+
+/// Output file format (`--format`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Format {
+    /// 8-bit PNG (unorm8).
+    Png8,
+    /// 16-bit PNG (unorm16), the default.
+    #[default]
+    Png16,
+    /// Half-float OpenEXR (f16).
+    Exr16,
+    /// Float OpenEXR (f32).
+    Exr32,
+    /// 8-bit TIFF (unorm8).
+    Tiff8,
+    /// 16-bit TIFF (unorm16).
+    Tiff16,
+    /// 32-bit float TIFF (f32).
+    Tiff32,
+}
+
+impl Format {
+    /// Every format, for help texts and tests.
+    pub const ALL: [Format; 7] = [
+        Format::Png8,
+        Format::Png16,
+        Format::Exr16,
+        Format::Exr32,
+        Format::Tiff8,
+        Format::Tiff16,
+        Format::Tiff32,
+    ];
+
+    /// The sample encoding this format stores.
+    pub fn encoding(self) -> Encoding {
+        match self {
+            Format::Png8 | Format::Tiff8 => Encoding::Unorm8,
+            Format::Png16 | Format::Tiff16 => Encoding::Unorm16,
+            Format::Exr16 => Encoding::F16,
+            Format::Exr32 | Format::Tiff32 => Encoding::F32,
+        }
+    }
+
+    /// File extension (without the dot).
+    pub fn extension(self) -> &'static str {
+        match self {
+            Format::Png8 | Format::Png16 => "png",
+            Format::Exr16 | Format::Exr32 => "exr",
+            Format::Tiff8 | Format::Tiff16 | Format::Tiff32 => "tiff",
+        }
+    }
+
+    /// The name used on the command line and in manifests.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Png8 => "png8",
+            Format::Png16 => "png16",
+            Format::Exr16 => "exr16",
+            Format::Exr32 => "exr32",
+            Format::Tiff8 => "tiff8",
+            Format::Tiff16 => "tiff16",
+            Format::Tiff32 => "tiff32",
+        }
+    }
+}
+
+impl std::str::FromStr for Format {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        Format::ALL
+            .iter()
+            .copied()
+            .find(|f| f.name() == s)
+            .ok_or_else(|| format!("unknown format `{s}` (expected png16, png8, exr16, exr32, tiff8, tiff16 or tiff32)"))
+    }
+}
+
+/// An interleaved image ready to be written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapImage {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Channels per texel, 1 to 4.
+    pub channels: usize,
+    /// `width * height * channels` samples in the format's encoding.
+    pub samples: Samples,
+}
+
+/// EXR channel names by storage position.
+pub const EXR_NAMES: [&str; 4] = ["R", "G", "B", "A"];
+
+/// Writes `img` to `path` in `format`, then fsyncs the file.
+pub fn write_map(path: &Path, format: Format, img: &MapImage) -> Result<()> {
+    assert!((1..=4).contains(&img.channels), "1 to 4 channels");
+    assert_eq!(img.samples.len(), img.width * img.height * img.channels);
+    assert_eq!(
+        img.samples.encoding(),
+        format.encoding(),
+        "samples must be in the format's encoding"
+    );
+    let io = |e: std::io::Error| MapgenError::io(path, "cannot write map", e);
+    let file = File::create(path).map_err(io)?;
+    let mut out = BufWriter::with_capacity(1 << 20, file);
+    match format {
+        Format::Png8 | Format::Png16 => write_png(path, &mut out, img)?,
+        Format::Tiff8 | Format::Tiff16 | Format::Tiff32 => write_tiff(path, &mut out, img)?,
+        Format::Exr16 | Format::Exr32 => write_exr(path, &mut out, img)?,
+    }
+    let file = out.into_inner().map_err(|e| io(e.into_error()))?;
+    file.sync_all().map_err(io)?;
+    Ok(())
+}
+
+fn write_png<W: Write>(path: &Path, out: &mut W, img: &MapImage) -> Result<()> {
+    let err = |e: png::EncodingError| {
+        MapgenError::io(
+            path,
+            "cannot write PNG",
+            std::io::Error::other(e.to_string()),
+        )
+    };
+    let mut enc = png::Encoder::new(out, img.width as u32, img.height as u32);
+    enc.set_color(match img.channels {
+        1 => png::ColorType::Grayscale,
+        2 => png::ColorType::GrayscaleAlpha,
+        3 => png::ColorType::Rgb,
+        _ => png::ColorType::Rgba,
+    });
+    enc.set_compression(png::Compression::Fast);
+    match &img.samples {
+        Samples::U8(v) => {
+            enc.set_depth(png::BitDepth::Eight);
+            let mut w = enc.write_header().map_err(err)?;
+            w.write_image_data(v).map_err(err)?;
+            w.finish().map_err(err)?;
+        }
+        Samples::U16(v) => {
+            enc.set_depth(png::BitDepth::Sixteen);
+            let mut w = enc.write_header().map_err(err)?;
+            // PNG is big-endian; convert a block of rows at a time instead of the whole image.
+            let row = img.width * img.channels;
+            let mut s = w.stream_writer().map_err(err)?;
+            let mut buf = Vec::with_capacity(row * 2 * 64);
+            for rows in v.chunks(row * 64) {
+                buf.clear();
+                buf.extend(rows.iter().flat_map(|x| x.to_be_bytes()));
+                s.write_all(&buf)
+                    .map_err(|e| MapgenError::io(path, "cannot write PNG", e))?;
+            }
+            s.finish().map_err(err)?;
+        }
+        _ => unreachable!("PNG stores unorm8/unorm16"),
+    }
+    Ok(())
+}
+
+macro_rules! gray_alpha {
+    ($name:ident, $inner:ty, $bits:expr, $fmt:expr) => {
+        /// Two-channel TIFF colour type (gray + extra sample), decoded back as 2-band.
+        struct $name;
+        impl tiff::encoder::colortype::ColorType for $name {
+            type Inner = $inner;
+            const TIFF_VALUE: tiff::tags::PhotometricInterpretation =
+                tiff::tags::PhotometricInterpretation::BlackIsZero;
+            const BITS_PER_SAMPLE: &'static [u16] = &[$bits, $bits];
+            const SAMPLE_FORMAT: &'static [tiff::tags::SampleFormat] = &[$fmt, $fmt];
+            fn horizontal_predict(row: &[$inner], result: &mut Vec<$inner>) {
+                // Only used with a predictor, which mapgen never enables; a plain copy keeps it valid.
+                result.extend_from_slice(row);
+            }
+        }
+    };
+}
+gray_alpha!(GrayA8, u8, 8, tiff::tags::SampleFormat::Uint);
+gray_alpha!(GrayA16, u16, 16, tiff::tags::SampleFormat::Uint);
+gray_alpha!(GrayA32Float, f32, 32, tiff::tags::SampleFormat::IEEEFP);
+
+fn write_tiff<W: Write + std::io::Seek>(path: &Path, out: &mut W, img: &MapImage) -> Result<()> {
+    use tiff::encoder::{colortype as ct, compression::DeflateLevel, Compression, TiffEncoder};
+    let err = |e: tiff::TiffError| {
+        MapgenError::io(
+            path,
+            "cannot write TIFF",
+            std::io::Error::other(e.to_string()),
+        )
+    };
+    let mut enc = TiffEncoder::new(out)
+        .map_err(err)?
+        .with_compression(Compression::Deflate(DeflateLevel::Fast));
+    let (w, h) = (img.width as u32, img.height as u32);
+    let r = match (&img.samples, img.channels) {
+        (Samples::U8(v), 1) => enc.write_image::<ct::Gray8>(w, h, v),
+        (Samples::U8(v), 2) => enc.write_image::<GrayA8>(w, h, v),
+        (Samples::U8(v), 3) => enc.write_image::<ct::RGB8>(w, h, v),
+        (Samples::U8(v), _) => enc.write_image::<ct::RGBA8>(w, h, v),
+        (Samples::U16(v), 1) => enc.write_image::<ct::Gray16>(w, h, v),
+        (Samples::U16(v), 2) => enc.write_image::<GrayA16>(w, h, v),
+        (Samples::U16(v), 3) => enc.write_image::<ct::RGB16>(w, h, v),
+        (Samples::U16(v), _) => enc.write_image::<ct::RGBA16>(w, h, v),
+        (Samples::F32(v), 1) => enc.write_image::<ct::Gray32Float>(w, h, v),
+        (Samples::F32(v), 2) => enc.write_image::<GrayA32Float>(w, h, v),
+        (Samples::F32(v), 3) => enc.write_image::<ct::RGB32Float>(w, h, v),
+        (Samples::F32(v), _) => enc.write_image::<ct::RGBA32Float>(w, h, v),
+        (Samples::F16(_), _) => unreachable!("TIFF output has no f16 format"),
+    };
+    r.map_err(err)
+}
+
+fn write_exr<W: Write + std::io::Seek>(path: &Path, out: &mut W, img: &MapImage) -> Result<()> {
+    use exr::prelude::*;
+    let n = img.channels;
+    let list: SmallVec<[AnyChannel<FlatSamples>; 4]> = (0..n)
+        .map(|c| {
+            let data = match &img.samples {
+                Samples::F16(v) => FlatSamples::F16(v.iter().skip(c).step_by(n).copied().collect()),
+                Samples::F32(v) => FlatSamples::F32(v.iter().skip(c).step_by(n).copied().collect()),
+                _ => unreachable!("EXR stores f16/f32"),
+            };
+            AnyChannel::new(EXR_NAMES[c], data)
+        })
+        .collect();
+    let encoding = exr::image::Encoding {
+        compression: Compression::RLE,
+        blocks: Blocks::ScanLines,
+        line_order: LineOrder::Increasing,
+    };
+    let layer = Layer::new(
+        (img.width, img.height),
+        LayerAttributes::default(),
+        encoding,
+        AnyChannels::sort(list),
+    );
+    Image::from_layer(layer)
+        .write()
+        .non_parallel()
+        .to_buffered(out)
+        .map_err(|e| {
+            MapgenError::io(
+                path,
+                "cannot write OpenEXR",
+                std::io::Error::other(e.to_string()),
+            )
+        })
+}

@@ -1,0 +1,545 @@
+//! Running max/min filters (van Herk / Gil-Werman), 1-D and separable 2-D.
+//!
+//! For a window of `w = 2r + 1` positions the padded line (length `n + 2r`, padding
+//! resolved by the border mode) is cut into blocks of `w`. Within each block a
+//! forward prefix extremum `g` and a backward suffix extremum `s` are computed;
+//! the window starting at padded position `i` covers the end of one block and the
+//! start of the next (or exactly one block), so its extremum is `max(s[i], g[i+w−1])`.
+//! That is three comparisons per position whatever the window size.
+//!
+//! Windows at least as wide as the line (wrap: `2r + 1 ≥ n`, clamp: `r ≥ n − 1`)
+//! cover the whole line, so every output is the line's extremum (wrap then covers
+//! several periods, clamp the whole row).
+//!
+//! Speed: every pass works on `LANES` independent lines at once, stored as
+//! `[f32; LANES]` per position, so each comparison is a SIMD lane-wise max/min and
+//! the dependency chains of the scans are spread over the lanes. The vertical pass
+//! reads `LANES` adjacent columns straight from the row-major image; the horizontal
+//! pass transposes blocks of `LANES` rows into that layout first.
+//!
+//! Max and min are exact operations, so the result is bit-identical to a brute-force
+//! window scan (tests below) and independent of the thread count.
+
+use rayon::prelude::*;
+
+use crate::Border;
+
+/// Lines processed together (16 × f32 = one cache line).
+pub const LANES: usize = 16;
+
+/// Which extrema a pass computes (only what is asked for is computed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Which {
+    /// Running maximum (dilation).
+    pub max: bool,
+    /// Running minimum (erosion).
+    pub min: bool,
+}
+
+impl Which {
+    /// Both extrema.
+    pub const BOTH: Which = Which {
+        max: true,
+        min: true,
+    };
+}
+
+#[inline(always)]
+fn vmax<const B: usize>(a: [f32; B], b: [f32; B]) -> [f32; B] {
+    let mut o = a;
+    for l in 0..B {
+        o[l] = if b[l] > a[l] { b[l] } else { a[l] };
+    }
+    o
+}
+
+#[inline(always)]
+fn vmin<const B: usize>(a: [f32; B], b: [f32; B]) -> [f32; B] {
+    let mut o = a;
+    for l in 0..B {
+        o[l] = if b[l] < a[l] { b[l] } else { a[l] };
+    }
+    o
+}
+
+/// 1-D vHGW over positions `0..n` for `B` lanes at once.
+///
+/// `fetch(p)` gives the lanes at position `p ∈ [0, n)`; outputs hold `n` entries
+/// each (they may be empty when that extremum is not computed).
+#[inline(always)]
+fn kernel<const B: usize, const MAX: bool, const MIN: bool>(
+    n: usize,
+    r: usize,
+    border: Border,
+    fetch: impl Fn(usize) -> [f32; B],
+    out_max: &mut [[f32; B]],
+    out_min: &mut [[f32; B]],
+) {
+    let full = match border {
+        Border::Wrap => 2 * r + 1 >= n,
+        Border::Clamp => r + 1 >= n,
+    };
+    if full {
+        let mut amax = fetch(0);
+        let mut amin = amax;
+        for p in 1..n {
+            let v = fetch(p);
+            if MAX {
+                amax = vmax(amax, v);
+            }
+            if MIN {
+                amin = vmin(amin, v);
+            }
+        }
+        if MAX {
+            out_max[..n].fill(amax);
+        }
+        if MIN {
+            out_min[..n].fill(amin);
+        }
+        return;
+    }
+    let w = 2 * r + 1;
+    let len = n + 2 * r;
+    // Padded position k is source position k − r, resolved. Here r < n, so wrap needs
+    // at most one period of correction.
+    let ext = |k: usize| -> usize {
+        let p = k as isize - r as isize;
+        match border {
+            Border::Wrap => {
+                if p < 0 {
+                    (p + n as isize) as usize
+                } else if p >= n as isize {
+                    (p - n as isize) as usize
+                } else {
+                    p as usize
+                }
+            }
+            Border::Clamp => p.clamp(0, n as isize - 1) as usize,
+        }
+    };
+    // Backward suffix extrema within each block, stored for k < n.
+    let blocks: Vec<usize> = (0..len).step_by(w).collect();
+    for &bs in blocks.iter().rev() {
+        let be = (bs + w).min(len);
+        let mut amax = fetch(ext(be - 1));
+        let mut amin = amax;
+        for k in (bs..be).rev() {
+            if k != be - 1 {
+                let v = fetch(ext(k));
+                if MAX {
+                    amax = vmax(amax, v);
+                }
+                if MIN {
+                    amin = vmin(amin, v);
+                }
+            }
+            if k < n {
+                if MAX {
+                    out_max[k] = amax;
+                }
+                if MIN {
+                    out_min[k] = amin;
+                }
+            }
+        }
+    }
+    // Forward prefix extrema; the window starting at i ends at k = i + w − 1.
+    for &bs in blocks.iter() {
+        let be = (bs + w).min(len);
+        let mut amax = fetch(ext(bs));
+        let mut amin = amax;
+        for k in bs..be {
+            if k != bs {
+                let v = fetch(ext(k));
+                if MAX {
+                    amax = vmax(amax, v);
+                }
+                if MIN {
+                    amin = vmin(amin, v);
+                }
+            }
+            if k + 1 >= w {
+                let i = k + 1 - w;
+                if MAX {
+                    out_max[i] = vmax(out_max[i], amax);
+                }
+                if MIN {
+                    out_min[i] = vmin(out_min[i], amin);
+                }
+            }
+        }
+    }
+}
+
+/// Dispatches the runtime `Which` to the monomorphized kernel.
+#[inline(always)]
+fn kernel_dyn<const B: usize>(
+    which: Which,
+    n: usize,
+    r: usize,
+    border: Border,
+    fetch: impl Fn(usize) -> [f32; B],
+    out_max: &mut [[f32; B]],
+    out_min: &mut [[f32; B]],
+) {
+    match (which.max, which.min) {
+        (true, true) => kernel::<B, true, true>(n, r, border, fetch, out_max, out_min),
+        (true, false) => kernel::<B, true, false>(n, r, border, fetch, out_max, out_min),
+        (false, true) => kernel::<B, false, true>(n, r, border, fetch, out_max, out_min),
+        (false, false) => {}
+    }
+}
+
+/// Running max and min of one line over windows `[i − r, i + r]`.
+pub fn max_min_1d(line: &[f32], r: usize, border: Border) -> (Vec<f32>, Vec<f32>) {
+    let n = line.len();
+    if n == 0 {
+        return (Vec::new(), Vec::new());
+    }
+    let mut mx = vec![[0f32; 1]; n];
+    let mut mn = vec![[0f32; 1]; n];
+    kernel::<1, true, true>(n, r, border, |p| [line[p]], &mut mx, &mut mn);
+    (
+        mx.into_iter().map(|v| v[0]).collect(),
+        mn.into_iter().map(|v| v[0]).collect(),
+    )
+}
+
+/// Raw pointer that may cross threads; used only for provably disjoint writes.
+#[derive(Clone, Copy)]
+struct SyncPtr(*mut f32);
+unsafe impl Send for SyncPtr {}
+unsafe impl Sync for SyncPtr {}
+impl SyncPtr {
+    /// A method (not field access) so closures capture the whole Sync wrapper.
+    #[inline(always)]
+    fn get(self) -> *mut f32 {
+        self.0
+    }
+}
+
+/// Vertical pass: running extrema down each column with radius `r`, row-major out.
+fn vertical(
+    src: &[f32],
+    w: usize,
+    h: usize,
+    r: usize,
+    border: Border,
+    which: Which,
+) -> (Vec<f32>, Vec<f32>) {
+    let mut out_max = if which.max {
+        vec![0f32; w * h]
+    } else {
+        Vec::new()
+    };
+    let mut out_min = if which.min {
+        vec![0f32; w * h]
+    } else {
+        Vec::new()
+    };
+    let pmax = SyncPtr(out_max.as_mut_ptr());
+    let pmin = SyncPtr(out_min.as_mut_ptr());
+    let scatter = move |col0: usize,
+                        cols: std::ops::Range<usize>,
+                        lanes_max: &[[f32; LANES]],
+                        lanes_min: &[[f32; LANES]]| {
+        // SAFETY: every strip writes only the columns in `cols`, and the strips' column
+        // ranges partition [0, w); indices stay below w * h; the vectors outlive the
+        // parallel loop, which joins before they are returned.
+        for (j, (m, n)) in lanes_max.iter().zip(lanes_min.iter()).enumerate().take(h) {
+            for c in cols.clone() {
+                if which.max {
+                    unsafe { *pmax.get().add(j * w + c) = m[c - col0] };
+                }
+                if which.min {
+                    unsafe { *pmin.get().add(j * w + c) = n[c - col0] };
+                }
+            }
+        }
+    };
+    if w >= LANES {
+        let strips = w.div_ceil(LANES);
+        (0..strips).into_par_iter().for_each_init(
+            || (vec![[0f32; LANES]; h], vec![[0f32; LANES]; h]),
+            |(bmax, bmin), s| {
+                // The last strip overlaps its neighbour so it stays LANES wide; it
+                // writes only its own columns.
+                let col0 = (s * LANES).min(w - LANES);
+                let fetch = |p: usize| -> [f32; LANES] {
+                    src[p * w + col0..p * w + col0 + LANES].try_into().unwrap()
+                };
+                kernel_dyn::<LANES>(which, h, r, border, fetch, bmax, bmin);
+                let cols = s * LANES..((s + 1) * LANES).min(w);
+                let mx: &[[f32; LANES]] = if which.max { bmax } else { bmin };
+                let mn: &[[f32; LANES]] = if which.min { bmin } else { bmax };
+                scatter(col0, cols, mx, mn);
+            },
+        );
+    } else {
+        // Narrow image: one column at a time.
+        for c in 0..w {
+            let mut bmax = vec![[0f32; 1]; h];
+            let mut bmin = vec![[0f32; 1]; h];
+            kernel_dyn::<1>(
+                which,
+                h,
+                r,
+                border,
+                |p| [src[p * w + c]],
+                &mut bmax,
+                &mut bmin,
+            );
+            for j in 0..h {
+                if which.max {
+                    out_max[j * w + c] = bmax[j][0];
+                }
+                if which.min {
+                    out_min[j * w + c] = bmin[j][0];
+                }
+            }
+        }
+    }
+    (out_max, out_min)
+}
+
+/// Separable 2-D running extrema over the window `[i − rs, i + rs] × [j − rt, j + rt]`
+/// (column index i, row index j), indices beyond the edge resolved by `border`.
+///
+/// Results are handed out row by row: `sink(j, max_row, min_row, &mut rows[j])`, each
+/// row exactly once, rows in parallel (`max_row`/`min_row` are `None` when not asked).
+/// `rows` has one element per image row (e.g. the output row slices).
+#[allow(clippy::too_many_arguments)]
+pub fn filter_2d_rows<T: Send>(
+    src: &[f32],
+    w: usize,
+    h: usize,
+    rs: usize,
+    rt: usize,
+    border: Border,
+    which: Which,
+    rows: &mut [T],
+    sink: impl Fn(usize, Option<&[f32]>, Option<&[f32]>, &mut T) + Sync,
+) {
+    assert_eq!(src.len(), w * h, "src must hold w*h values");
+    assert_eq!(rows.len(), h, "one sink row per image row");
+    if w == 0 || h == 0 || !(which.max || which.min) {
+        return;
+    }
+    let (vmax_, vmin_) = vertical(src, w, h, rt, border, which);
+    let (vmax_, vmin_) = (&vmax_, &vmin_);
+    let sink = &sink;
+    if h >= LANES {
+        rows.par_chunks_mut(LANES)
+            .enumerate()
+            .for_each(|(b, chunk)| {
+                let row0 = (b * LANES).min(h - LANES);
+                let gather = |plane: &Vec<f32>| -> Vec<[f32; LANES]> {
+                    let mut t = vec![[0f32; LANES]; w];
+                    for l in 0..LANES {
+                        let row = &plane[(row0 + l) * w..(row0 + l + 1) * w];
+                        for (i, v) in row.iter().enumerate() {
+                            t[i][l] = *v;
+                        }
+                    }
+                    t
+                };
+                // The pass reads the max plane for the max and the min plane for the min.
+                let tmax = if which.max { gather(vmax_) } else { Vec::new() };
+                let tmin = if which.min { gather(vmin_) } else { Vec::new() };
+                let mut omax = vec![[0f32; LANES]; if which.max { w } else { 0 }];
+                let mut omin = vec![[0f32; LANES]; if which.min { w } else { 0 }];
+                if which.max {
+                    kernel::<LANES, true, false>(w, rs, border, |p| tmax[p], &mut omax, &mut []);
+                }
+                if which.min {
+                    kernel::<LANES, false, true>(w, rs, border, |p| tmin[p], &mut [], &mut omin);
+                }
+                let mut rmax = vec![0f32; if which.max { w } else { 0 }];
+                let mut rmin = vec![0f32; if which.min { w } else { 0 }];
+                for (k, t) in chunk.iter_mut().enumerate() {
+                    let j = b * LANES + k;
+                    let l = j - row0;
+                    for i in 0..rmax.len() {
+                        rmax[i] = omax[i][l];
+                    }
+                    for i in 0..rmin.len() {
+                        rmin[i] = omin[i][l];
+                    }
+                    sink(
+                        j,
+                        which.max.then_some(&rmax[..]),
+                        which.min.then_some(&rmin[..]),
+                        t,
+                    );
+                }
+            });
+    } else {
+        rows.par_iter_mut().enumerate().for_each(|(j, t)| {
+            let mut rmax = vec![0f32; if which.max { w } else { 0 }];
+            let mut rmin = vec![0f32; if which.min { w } else { 0 }];
+            if which.max {
+                let (m, _) = max_min_1d(&vmax_[j * w..(j + 1) * w], rs, border);
+                rmax.copy_from_slice(&m);
+            }
+            if which.min {
+                let (_, m) = max_min_1d(&vmin_[j * w..(j + 1) * w], rs, border);
+                rmin.copy_from_slice(&m);
+            }
+            sink(
+                j,
+                which.max.then_some(&rmax[..]),
+                which.min.then_some(&rmin[..]),
+                t,
+            );
+        });
+    }
+}
+
+/// Separable 2-D running max and min as row-major planes (see [`filter_2d_rows`]).
+pub fn max_min_2d(
+    src: &[f32],
+    w: usize,
+    h: usize,
+    rs: usize,
+    rt: usize,
+    border: Border,
+) -> (Vec<f32>, Vec<f32>) {
+    let mut rows: Vec<(Vec<f32>, Vec<f32>)> = vec![(Vec::new(), Vec::new()); h];
+    filter_2d_rows(
+        src,
+        w,
+        h,
+        rs,
+        rt,
+        border,
+        Which::BOTH,
+        &mut rows,
+        |_, mx, mn, out| {
+            *out = (mx.unwrap().to_vec(), mn.unwrap().to_vec());
+        },
+    );
+    let mut mx = Vec::with_capacity(w * h);
+    let mut mn = Vec::with_capacity(w * h);
+    for (a, b) in rows {
+        mx.extend(a);
+        mn.extend(b);
+    }
+    (mx, mn)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Deliberately naive reference: scan every window texel, indices resolved one by one.
+    fn brute_2d(
+        src: &[f32],
+        w: usize,
+        h: usize,
+        rs: usize,
+        rt: usize,
+        b: Border,
+    ) -> (Vec<f32>, Vec<f32>) {
+        let mut mx = vec![f32::NEG_INFINITY; w * h];
+        let mut mn = vec![f32::INFINITY; w * h];
+        for j in 0..h {
+            for i in 0..w {
+                for dj in -(rt as i64)..=rt as i64 {
+                    for di in -(rs as i64)..=rs as i64 {
+                        let x = b.resolve(i as i64 + di, w);
+                        let y = b.resolve(j as i64 + dj, h);
+                        let v = src[y * w + x];
+                        let k = j * w + i;
+                        if v > mx[k] {
+                            mx[k] = v;
+                        }
+                        if v < mn[k] {
+                            mn[k] = v;
+                        }
+                    }
+                }
+            }
+        }
+        (mx, mn)
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    fn values(len: usize, seed: u64, levels: u64) -> Vec<f32> {
+        let mut s = seed | 1;
+        (0..len)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s % levels) as f32 / (levels - 1) as f32
+            })
+            .collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        #[test]
+        fn one_d_matches_brute_force(n in 1usize..80, r in 0usize..100, seed in any::<u64>(), wrap in any::<bool>(), levels in 2u64..1000) {
+            let b = if wrap { Border::Wrap } else { Border::Clamp };
+            let line = values(n, seed, levels);
+            let (mx, mn) = max_min_1d(&line, r, b);
+            let (bmx, bmn) = brute_2d(&line, n, 1, r, 0, b);
+            prop_assert_eq!(bits(&mx), bits(&bmx));
+            prop_assert_eq!(bits(&mn), bits(&bmn));
+        }
+
+        #[test]
+        fn two_d_matches_brute_force(w in 1usize..40, h in 1usize..40, rs in 0usize..45, rt in 0usize..45,
+                                     seed in any::<u64>(), wrap in any::<bool>(), levels in 2u64..70000) {
+            let b = if wrap { Border::Wrap } else { Border::Clamp };
+            let src = values(w * h, seed, levels);
+            let (mx, mn) = max_min_2d(&src, w, h, rs, rt, b);
+            let (bmx, bmn) = brute_2d(&src, w, h, rs, rt, b);
+            prop_assert_eq!(bits(&mx), bits(&bmx));
+            prop_assert_eq!(bits(&mn), bits(&bmn));
+        }
+
+        #[test]
+        fn single_extremum_matches_both(w in 1usize..40, h in 1usize..40, rs in 0usize..20, rt in 0usize..20, seed in any::<u64>()) {
+            let src = values(w * h, seed, 256);
+            let (mx, mn) = max_min_2d(&src, w, h, rs, rt, Border::Wrap);
+            let mut only_max = vec![Vec::new(); h];
+            filter_2d_rows(&src, w, h, rs, rt, Border::Wrap, Which { max: true, min: false }, &mut only_max, |_, a, b, o| {
+                assert!(b.is_none());
+                *o = a.unwrap().to_vec();
+            });
+            let mut only_min = vec![Vec::new(); h];
+            filter_2d_rows(&src, w, h, rs, rt, Border::Wrap, Which { max: false, min: true }, &mut only_min, |_, a, b, o| {
+                assert!(a.is_none());
+                *o = b.unwrap().to_vec();
+            });
+            prop_assert_eq!(only_max.concat(), mx);
+            prop_assert_eq!(only_min.concat(), mn);
+        }
+    }
+
+    /// Larger than the LANES paths' thresholds in both axes, odd sizes, one fixed case
+    /// with radius wider than the image.
+    #[test]
+    fn wide_and_tall_cases() {
+        for &(w, h, rs, rt) in &[
+            (67, 35, 3, 40),
+            (35, 67, 70, 1),
+            (100, 100, 17, 17),
+            (48, 32, 0, 0),
+        ] {
+            for b in [Border::Wrap, Border::Clamp] {
+                let src = values(w * h, (w * 31 + h) as u64, 65536);
+                let (mx, mn) = max_min_2d(&src, w, h, rs, rt, b);
+                let (bmx, bmn) = brute_2d(&src, w, h, rs, rt, b);
+                assert_eq!(bits(&mx), bits(&bmx), "{w}x{h} r=({rs},{rt}) {b:?}");
+                assert_eq!(bits(&mn), bits(&bmn), "{w}x{h} r=({rs},{rt}) {b:?}");
+            }
+        }
+    }
+}

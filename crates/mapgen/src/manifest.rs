@@ -1,0 +1,227 @@
+//! `manifest.json` of a bundle, schema version 1 (docs/design.md §5, docs/manifest.md).
+
+use serde::{Deserialize, Serialize};
+
+use crate::encode::Format;
+use crate::normals::{NormalConvention, NormalMethod};
+use crate::quantize::Encoding;
+use crate::Border;
+
+/// Value of the `schema` field.
+pub const SCHEMA: &str = "safezone-bundle";
+/// Value of the `schema_version` field written by this version.
+pub const SCHEMA_VERSION: u32 = 1;
+/// File name of the manifest inside a bundle.
+pub const MANIFEST_FILE: &str = "manifest.json";
+
+/// The whole manifest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Always [`SCHEMA`].
+    pub schema: String,
+    /// Always [`SCHEMA_VERSION`] for bundles this reader understands.
+    pub schema_version: u32,
+    /// The program that wrote the bundle.
+    pub tool: Tool,
+    /// Where the heights came from and how they were mapped to `[0, 1]`.
+    pub source: Source,
+    /// Texels per row of every map.
+    pub width: u32,
+    /// Rows of every map.
+    pub height: u32,
+    /// Border mode used by the filters and normals; the renderer must use it too.
+    pub border: Border,
+    /// Displacement depth relative to the quad width (world height = z · depth).
+    pub depth: f64,
+    /// How the normal map was made (recorded even when no normal map was asked for).
+    pub normal: NormalInfo,
+    /// The maps present, in the order height-normal, dilation, erosion.
+    pub maps: Vec<MapEntry>,
+}
+
+/// The writing program.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tool {
+    /// `mapgen`.
+    pub name: String,
+    /// Crate version.
+    pub version: String,
+}
+
+/// Sample type of the source image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SampleType {
+    /// 8-bit unsigned integer.
+    U8,
+    /// 16-bit unsigned integer.
+    U16,
+    /// IEEE half.
+    F16,
+    /// IEEE single.
+    F32,
+}
+
+/// How source values became heights in `[0, 1]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MappingKind {
+    /// Integer samples divided by their maximum (`lo`/`hi` are then 0/1, or 1/0 inverted).
+    Unorm,
+    /// Float samples mapped from `[lo, hi]` (or `[hi, lo]` inverted).
+    Range,
+}
+
+/// `original = lo + h · (hi − lo)`, with `original` in the source's units
+/// (for unorm sources: the integer value divided by its maximum). With `--invert`
+/// `lo` and `hi` are swapped, so the formula holds unchanged.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValueMapping {
+    /// Unorm or range.
+    pub kind: MappingKind,
+    /// Source value at height 0.
+    pub lo: f64,
+    /// Source value at height 1.
+    pub hi: f64,
+}
+
+/// How non-finite samples were replaced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FillMode {
+    /// By the minimum finite sample.
+    Min,
+    /// By the maximum finite sample.
+    Max,
+    /// By a given value.
+    Value,
+}
+
+/// Record of a non-finite fill (`--fill-nonfinite`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NonfiniteFill {
+    /// The rule asked for.
+    pub mode: FillMode,
+    /// The source value written in place of NaN/±∞.
+    pub value: f64,
+    /// How many samples were replaced.
+    pub count: u64,
+}
+
+/// The source image.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Source {
+    /// File name (no directories).
+    pub file: String,
+    /// Source width.
+    pub width: u32,
+    /// Source height.
+    pub height: u32,
+    /// Sample type of the chosen channel.
+    pub sample_type: SampleType,
+    /// Channel used: `gray`, `luma`, `r`, `g`, `b`, `a`, or an EXR channel name.
+    pub channel: String,
+    /// Source value ↔ height mapping.
+    pub value_mapping: ValueMapping,
+    /// Non-finite replacement, `null` when none was needed or asked.
+    pub nonfinite_fill: Option<NonfiniteFill>,
+    /// Whether heights were inverted (`h = 1 − normalized`), e.g. for depth maps.
+    pub invert: bool,
+    /// SHA-256 of the source file, lowercase hex.
+    pub sha256: String,
+}
+
+/// Normal map provenance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NormalInfo {
+    /// Tangent-space convention of the stored normals.
+    pub convention: NormalConvention,
+    /// Gradient operator.
+    pub method: NormalMethod,
+}
+
+/// Which map a file holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "kebab-case")]
+pub enum MapKind {
+    /// RGBA: biased normal xyz, height in A.
+    HeightNormal,
+    /// Max-filtered heights, one channel per δ, rounded up.
+    Dilation,
+    /// Min-filtered heights, one channel per δ, rounded down.
+    Erosion,
+}
+
+impl MapKind {
+    /// The name used on the command line and in manifests.
+    pub fn name(self) -> &'static str {
+        match self {
+            MapKind::HeightNormal => "height-normal",
+            MapKind::Dilation => "dilation",
+            MapKind::Erosion => "erosion",
+        }
+    }
+
+    /// File stem inside a bundle.
+    pub fn file_stem(self) -> &'static str {
+        match self {
+            MapKind::HeightNormal => "height_normal",
+            MapKind::Dilation => "dilation",
+            MapKind::Erosion => "erosion",
+        }
+    }
+}
+
+impl std::str::FromStr for MapKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "height-normal" => Ok(MapKind::HeightNormal),
+            "dilation" => Ok(MapKind::Dilation),
+            "erosion" => Ok(MapKind::Erosion),
+            o => Err(format!(
+                "unknown map `{o}` (expected height-normal, dilation or erosion)"
+            )),
+        }
+    }
+}
+
+/// One map file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapEntry {
+    /// What it holds.
+    pub kind: MapKind,
+    /// File name inside the bundle.
+    pub file: String,
+    /// Container format.
+    pub format: Format,
+    /// Sample encoding.
+    pub encoding: Encoding,
+    /// Channel meanings, in storage order (R, G, B, A).
+    pub channels: Vec<ChannelInfo>,
+    /// File size in bytes.
+    pub bytes: u64,
+    /// SHA-256 of the file, lowercase hex.
+    pub sha256: String,
+}
+
+/// Meaning of one stored channel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelInfo {
+    /// `normal.x`, `normal.y`, `normal.z`, `height`, or `delta0`..`delta3`.
+    pub name: String,
+    /// Zone channels: box half-width δ as a fraction of the texture size.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delta: Option<f64>,
+    /// Zone channels: filter window half-width `[R_s, R_t]` in texels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<[u32; 2]>,
+}

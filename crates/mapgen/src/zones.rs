@@ -1,0 +1,193 @@
+//! Safety-zone maps: δ parsing, window radius, dilation/erosion (docs/design.md §2–3).
+//!
+//! Derivation of the radius (also in docs/mapgen.md). The renderer reads a zone map
+//! by nearest texel, so texel `i` must bound the bilinear surface over the boxes of
+//! every `p` inside the texel: `s ∈ [i/W − δ, (i+1)/W + δ]`. A bilinear tap `k` has
+//! non-zero weight at `s` iff `|s·W − 0.5 − k| < 1`, i.e. `k ∈ (s·W − 1.5, s·W + 0.5)`.
+//! Over that range of `s`: `k ∈ (i − δW − 1.5, i + δW + 1.5)`, i.e. `|k − i| < δW + 1.5`;
+//! for integers `|k − i| ≤ ceil(δW + 1.5) − 1 = ceil(δW + 0.5)`. Per axis:
+//! `R_s = ceil(δ·W + 0.5)`, `R_t = ceil(δ·H + 0.5)`.
+//!
+//! The renderer holds δ as f32, which may be a hair larger than the f64 δ; the radius
+//! is computed from the larger of the two so the f32 box is covered too.
+
+use rayon::prelude::*;
+
+use crate::error::{MapgenError, Result};
+use crate::filter::{filter_2d_rows, Which};
+use crate::quantize::{Rounding, Sample};
+use crate::Border;
+
+/// The paper's δ set (half-widths as fractions of the texture size).
+pub const DEFAULT_DELTAS: [f64; 4] = [1.0 / 32.0, 1.0 / 16.0, 1.0 / 8.0, 1.0 / 4.0];
+
+/// Parses `1/32,1/16,0.125` (fractions or decimals, 1 to 4 values, each in (0, 1]).
+pub fn parse_deltas(s: &str) -> Result<Vec<f64>> {
+    let mut out = Vec::new();
+    for part in s.split(',') {
+        let p = part.trim();
+        let v = if let Some((a, b)) = p.split_once('/') {
+            let a: f64 = a
+                .trim()
+                .parse()
+                .map_err(|_| MapgenError::bad_params(format!("invalid δ `{p}` in --deltas")))?;
+            let b: f64 = b
+                .trim()
+                .parse()
+                .map_err(|_| MapgenError::bad_params(format!("invalid δ `{p}` in --deltas")))?;
+            a / b
+        } else {
+            p.parse()
+                .map_err(|_| MapgenError::bad_params(format!("invalid δ `{p}` in --deltas")))?
+        };
+        if !(v.is_finite() && v > 0.0 && v <= 1.0) {
+            return Err(MapgenError::bad_params(format!(
+                "δ `{p}` must lie in (0, 1] (a fraction of the texture size)"
+            )));
+        }
+        out.push(v);
+    }
+    if out.is_empty() || out.len() > 4 {
+        return Err(MapgenError::bad_params(format!(
+            "--deltas takes 1 to 4 values, got {}",
+            out.len()
+        )));
+    }
+    Ok(out)
+}
+
+/// Window half-width in texels for box half-width `delta` on an axis of `n` texels.
+pub fn radius(delta: f64, n: usize) -> usize {
+    let d = delta.max(delta as f32 as f64);
+    let mut r = (d * n as f64 + 0.5).ceil();
+    // The product may have rounded down across an integer. Check R ≥ d·n + 0.5
+    // exactly: 2·d·n − (2R − 1) ≤ 0, with one rounding (fma), so its sign is exact.
+    while d.mul_add(2.0 * n as f64, -(2.0 * r - 1.0)) > 0.0 {
+        r += 1.0;
+    }
+    r as usize
+}
+
+/// One zone channel: δ and its window radius per axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZoneSpec {
+    /// Box half-width as a fraction of the texture size.
+    pub delta: f64,
+    /// Radius along s (columns).
+    pub rs: usize,
+    /// Radius along t (rows).
+    pub rt: usize,
+}
+
+/// Specs for `deltas` on a `w × h` map.
+pub fn zone_specs(deltas: &[f64], w: usize, h: usize) -> Vec<ZoneSpec> {
+    deltas
+        .iter()
+        .map(|&d| ZoneSpec {
+            delta: d,
+            rs: radius(d, w),
+            rt: radius(d, h),
+        })
+        .collect()
+}
+
+/// One output row of the dilation and of the erosion map (each optional).
+type RowPair<'a, S> = (Option<&'a mut [S]>, Option<&'a mut [S]>);
+
+/// Dilation (max, rounded up) and/or erosion (min, rounded down) of the stored
+/// heights, interleaved with one channel per spec, in sample type `S`.
+/// Only the maps asked for in `which` are computed.
+pub fn zone_maps<S: Sample + Default>(
+    heights: &[f32],
+    w: usize,
+    h: usize,
+    border: Border,
+    specs: &[ZoneSpec],
+    which: Which,
+    progress: &(dyn Fn() + Sync),
+) -> (Option<Vec<S>>, Option<Vec<S>>) {
+    let c = specs.len();
+    assert!((1..=4).contains(&c));
+    let mut dil = which.max.then(|| vec![S::default(); w * h * c]);
+    let mut ero = which.min.then(|| vec![S::default(); w * h * c]);
+    for (k, spec) in specs.iter().enumerate() {
+        let mut rows: Vec<RowPair<'_, S>> = Vec::with_capacity(h);
+        let mut di = dil.as_mut().map(|v| v.chunks_mut(w * c));
+        let mut ei = ero.as_mut().map(|v| v.chunks_mut(w * c));
+        for _ in 0..h {
+            rows.push((
+                di.as_mut().map(|it| it.next().unwrap()),
+                ei.as_mut().map(|it| it.next().unwrap()),
+            ));
+        }
+        filter_2d_rows(
+            heights,
+            w,
+            h,
+            spec.rs,
+            spec.rt,
+            border,
+            which,
+            &mut rows,
+            |_, mx, mn, (d, e)| {
+                if let (Some(mx), Some(d)) = (mx, d.as_mut()) {
+                    for (i, v) in mx.iter().enumerate() {
+                        d[i * c + k] = S::encode(*v, Rounding::Up);
+                    }
+                }
+                if let (Some(mn), Some(e)) = (mn, e.as_mut()) {
+                    for (i, v) in mn.iter().enumerate() {
+                        e[i * c + k] = S::encode(*v, Rounding::Down);
+                    }
+                }
+            },
+        );
+        progress();
+    }
+    (dil, ero)
+}
+
+/// Quantizes normalized heights to `S` with round-to-nearest and returns the
+/// stored values decoded as the GPU will (what every later stage works on).
+pub fn store_heights<S: Sample>(heights: &mut [f32]) {
+    heights
+        .par_iter_mut()
+        .for_each(|x| *x = S::encode(*x, Rounding::Nearest).decode());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_fractions_and_decimals() {
+        assert_eq!(
+            parse_deltas("1/32,1/16,1/8,1/4").unwrap(),
+            DEFAULT_DELTAS.to_vec()
+        );
+        assert_eq!(parse_deltas(" 0.5 , 1/10").unwrap(), vec![0.5, 0.1]);
+        for bad in [
+            "",
+            "0",
+            "1/0",
+            "-1/4",
+            "2",
+            "a",
+            "1/32,1/16,1/8,1/4,1/2",
+            "nan",
+            "1/x",
+        ] {
+            assert!(parse_deltas(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn radius_formula() {
+        assert_eq!(radius(1.0 / 32.0, 512), 17); // 16 + 0.5 -> 17
+        assert_eq!(radius(1.0 / 4.0, 512), 129);
+        assert_eq!(radius(1e-6, 512), 1); // sub-texel δ still needs one neighbour
+        assert_eq!(radius(1.0 / 64.0, 32), 1); // δW + 0.5 = 1 exactly
+                                               // 0.1 as f32 is larger than 0.1: 0.1*5 + 0.5 = 1.0 in f64 but the f32 box is wider.
+        assert_eq!(radius(0.1, 5), 2);
+    }
+}

@@ -22,6 +22,16 @@ use view::{Border, PrismRay, Surface};
 const SAMPLES: usize = 100_000;
 
 fn check(surf: &Surface, tracer: &ExactTracer, ray: &PrismRay) -> Result<(), String> {
+    check_n(surf, tracer, ray, SAMPLES)
+}
+
+/// All the checks of the module docs with `samples` dense samples.
+fn check_n(
+    surf: &Surface,
+    tracer: &ExactTracer,
+    ray: &PrismRay,
+    samples: usize,
+) -> Result<(), String> {
     let got = tracer.trace(ray);
     let (e, d, ax) = ray64(ray);
     let ctx = || {
@@ -41,7 +51,7 @@ fn check(surf: &Surface, tracer: &ExactTracer, ray: &PrismRay) -> Result<(), Str
     if got.point != want_point {
         return Err(format!("point is not E + α·d: {}", ctx()));
     }
-    let dn = dense(surf, ray, SAMPLES);
+    let dn = dense(surf, ray, samples);
     if dn.enters_below {
         if got.hit {
             return Err(format!("f(0) < 0 must be a miss: {}", ctx()));
@@ -49,7 +59,7 @@ fn check(surf: &Surface, tracer: &ExactTracer, ray: &PrismRay) -> Result<(), Str
         return Ok(());
     }
     if got.hit {
-        if !(got.alpha >= 0.0 && got.alpha <= ax) {
+        if got.alpha < 0.0 || got.alpha > ax {
             return Err(format!("hit outside [0, α_X]: {}", ctx()));
         }
         let fh = f_ref(surf, ray, got.alpha);
@@ -61,7 +71,7 @@ fn check(surf: &Surface, tracer: &ExactTracer, ray: &PrismRay) -> Result<(), Str
     }
     match (dn.first, dn.bisected) {
         (Some(k), Some(b)) => {
-            let ak = if k == SAMPLES { ax } else { k as f64 * dn.step };
+            let ak = if k == samples { ax } else { k as f64 * dn.step };
             if !got.hit {
                 return Err(format!(
                     "dense sample {k} (α = {ak}) is below the surface but the oracle misses: {}",
@@ -133,7 +143,7 @@ proptest! {
         (w, h) in size_strategy(),
         wrap in any::<bool>(),
         seed in any::<u64>(),
-        rays in proptest::collection::vec((0usize..8, proptest::array::uniform8(0.0f64..1.0)), 8),
+        rays in proptest::collection::vec((0usize..RAY_KINDS, proptest::array::uniform8(0.0f64..1.0)), 8),
     ) {
         let border = if wrap { Border::Wrap } else { Border::Clamp };
         let surf = make_map(kind, w, h, border, seed);
@@ -158,10 +168,31 @@ fn larger_map_with_deep_pyramid() {
             let mut n = 0;
             while n < 150 {
                 let p = std::array::from_fn(|_| rng.unit());
-                if let Some(ray) = make_ray((rng.next_u64() % 8) as usize, p, 64, 48) {
+                if let Some(ray) = make_ray((rng.next_u64() % RAY_KINDS as u64) as usize, p, 64, 48)
+                {
                     check(s, &tracer, &ray).unwrap_or_else(|e| panic!("{e}"));
                     n += 1;
                 }
+            }
+        }
+    }
+}
+
+/// A 256² map (9-level pyramid, walks of hundreds of cells): smooth and
+/// 8-bit noise, both borders, against dense sampling at 4·10^5 samples
+/// (step ≤ 4.4e−6, a cell is 3.9e−3 wide).
+#[test]
+fn big_map_spot_check() {
+    for (kind, border) in [(8usize, Border::Wrap), (9, Border::Clamp)] {
+        let surf = make_map(kind, 256, 256, border, 7);
+        let tracer = ExactTracer::new(&surf);
+        let mut rng = Rng(99 + kind as u64);
+        let mut n = 0;
+        while n < 40 {
+            let p = std::array::from_fn(|_| rng.unit());
+            if let Some(ray) = make_ray((rng.next_u64() % RAY_KINDS as u64) as usize, p, 256, 256) {
+                check_n(&surf, &tracer, &ray, 400_000).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
             }
         }
     }

@@ -176,7 +176,7 @@ fn diagonal_through_cell_corners_over_a_checkerboard() {
     // the first cell centre past the entry.
     let n = 6;
     let cb: Vec<f32> = (0..n * n)
-        .map(|k| if (k % n + k / n) % 2 == 0 { 0.0 } else { 1.0 })
+        .map(|k| if (k % n + k / n) & 1 == 0 { 0.0 } else { 1.0 })
         .collect();
     for border in [Border::Wrap, Border::Clamp] {
         let s = surf(n, n, border, cb.clone());
@@ -331,7 +331,7 @@ fn entries_on_cell_boundaries_and_hit_at_alpha_zero() {
         }
     }
     // Entry exactly on the surface: hit at α = 0 (texel (0, 1), centre (1/8, 1/2), exact in f32).
-    let h = f32::from(s.heights[4]);
+    let h = s.heights[4];
     let ray = PrismRay::clip([0.125, 0.5, h], [0.5, 0.5, 0.3]).unwrap();
     let hit = tracer.trace(&ray);
     assert!(hit.hit && hit.alpha == 0.0, "{hit:?}");

@@ -71,7 +71,7 @@ impl PatchRay {
             return Some(a0);
         }
         let len = a1 - a0;
-        if !(len > 0.0) {
+        if len.is_nan() || len <= 0.0 {
             return None;
         }
         let [h00, h10, h01, h11] = self.h;
@@ -133,7 +133,7 @@ impl PatchRay {
     fn bisect(&self, mut lo: f64, mut hi: f64) -> f64 {
         for _ in 0..MAX_BISECT {
             let mid = lo + 0.5 * (hi - lo);
-            if !(mid > lo && mid < hi) {
+            if mid <= lo || mid >= hi {
                 break;
             }
             if self.f(mid) <= 0.0 {

@@ -71,7 +71,7 @@ pub fn dense(surf: &Surface, r: &PrismRay, n: usize) -> Dense {
         let (mut lo, mut hi) = (alpha(k - 1), alpha(k));
         for _ in 0..80 {
             let mid = lo + 0.5 * (hi - lo);
-            if !(mid > lo && mid < hi) {
+            if mid <= lo || mid >= hi {
                 break;
             }
             if f_ref(surf, r, mid) <= 0.0 {
@@ -194,7 +194,7 @@ pub fn make_map(kind: usize, w: usize, h: usize, border: Border, seed: u64) -> S
         }
         4 => vec![rng.unit() as f32; n],
         5 => (0..n)
-            .map(|k| if (k % w + k / w) % 2 == 0 { 1.0 } else { 0.0 })
+            .map(|k| if (k % w + k / w) & 1 == 0 { 1.0 } else { 0.0 })
             .collect(),
         6 => vec![0.0; n],
         7 => vec![1.0; n],
@@ -214,9 +214,12 @@ pub fn make_map(kind: usize, w: usize, h: usize, border: Border, seed: u64) -> S
     Surface::from_heights(w, h, border, heights, 0.1)
 }
 
+/// Number of ray kinds [`make_ray`] knows.
+pub const RAY_KINDS: usize = 9;
+
 /// A ray of kind `kind` from parameters `p ∈ [0,1)^8`: views from above, rays
 /// from anywhere, rays starting inside, grazing rays, vertical rays, rays
-/// along texel-centre lines or texel edges, diagonals. `None` when the ray
+/// along texel-centre lines or texel edges, diagonals, nearly vertical rays. `None` when the ray
 /// misses the prism.
 pub fn make_ray(kind: usize, p: [f64; 8], w: usize, h: usize) -> Option<PrismRay> {
     let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
@@ -232,7 +235,7 @@ pub fn make_ray(kind: usize, p: [f64; 8], w: usize, h: usize) -> Option<PrismRay
         }
     };
     let target = [p[0], p[1], p[2]];
-    let (origin, dir): ([f64; 3], [f64; 3]) = match kind % 8 {
+    let (origin, dir): ([f64; 3], [f64; 3]) = match kind % RAY_KINDS {
         // From above, looking at a point of the prism.
         0 => {
             let o = [
@@ -283,7 +286,7 @@ pub fn make_ray(kind: usize, p: [f64; 8], w: usize, h: usize) -> Option<PrismRay
             )
         }
         // Diagonal through texel centres (cell corners) from a snapped start.
-        _ => {
+        7 => {
             let o = [snap(p[0], w, 0.0), snap(p[1], h, 0.0), lerp(0.5, 1.0, p[4])];
             let sx = if p[3] < 0.5 { 1.0 } else { -1.0 };
             let sy = if p[5] < 0.5 { 1.0 } else { -1.0 };
@@ -294,6 +297,14 @@ pub fn make_ray(kind: usize, p: [f64; 8], w: usize, h: usize) -> Option<PrismRay
                     sy / h as f64,
                     -lerp(0.0, 2.0, p[7]) / w.max(h) as f64,
                 ],
+            )
+        }
+        // Nearly vertical: horizontal components 0, ±1e−7 or ±1e−4.
+        _ => {
+            let tiny = |q: f64| [0.0, 1e-7, -1e-7, 1e-4, -1e-4][(q * 5.0) as usize % 5];
+            (
+                [snap(p[0], w, p[6]), snap(p[1], h, p[7]), 2.0],
+                [tiny(p[3]), tiny(p[4]), -1.0],
             )
         }
     };

@@ -20,14 +20,14 @@ use sha2::{Digest, Sha256};
 use crate::decode::{decode_heightmap, hex, read_raw, DecodeOptions, Heightfield};
 use crate::encode::{write_map, Format, MapImage};
 use crate::error::{MapgenError, Result};
-use crate::filter::Which;
+use crate::filter::{Lane, Which};
 use crate::manifest::{
     ChannelInfo, Manifest, MapEntry, MapKind, NormalInfo, Tool, MANIFEST_FILE, SCHEMA,
     SCHEMA_VERSION,
 };
 use crate::normals::{normals_rows, stored_to_stu, NormalConvention, NormalMethod};
 use crate::quantize::{Encoding, Rounding, Sample, Samples};
-use crate::zones::{store_heights, zone_maps, zone_specs, ZoneSpec, DEFAULT_DELTAS};
+use crate::zones::{encode_heights, zone_maps_stored, zone_specs, ZoneSpec, DEFAULT_DELTAS};
 use crate::Border;
 
 /// Everything a build needs, validated by [`BuildOptions::validate`] before any work.
@@ -236,25 +236,70 @@ pub fn build_from_heightfield(
     let Heightfield {
         width: w,
         height: h,
-        mut heights,
+        heights,
         source,
     } = hf;
     let enc = opts.format.encoding();
-    match enc {
-        Encoding::Unorm8 => store_heights::<u8>(&mut heights),
-        Encoding::Unorm16 => store_heights::<u16>(&mut heights),
-        Encoding::F16 => store_heights::<f16>(&mut heights),
-        Encoding::F32 => store_heights::<f32>(&mut heights),
-    }
     let specs = zone_specs(&opts.deltas, w, h);
+    let which = Which {
+        max: opts.wants(MapKind::Dilation),
+        min: opts.wants(MapKind::Erosion),
+    };
+    let tick = || progress(Stage::Zone);
+    // Quantize (round to nearest) to the stored samples; later stages use those.
+    let (stored_f32, hn, zones) = match enc {
+        Encoding::Unorm8 => stage::<u8, u8>(
+            heights,
+            w,
+            h,
+            opts,
+            &specs,
+            which,
+            &tick,
+            |v| v,
+            |v| v,
+            Samples::U8,
+        ),
+        Encoding::Unorm16 => stage::<u16, u16>(
+            heights,
+            w,
+            h,
+            opts,
+            &specs,
+            which,
+            &tick,
+            |v| v,
+            |v| v,
+            Samples::U16,
+        ),
+        Encoding::F16 => stage::<f16, u16>(
+            heights,
+            w,
+            h,
+            opts,
+            &specs,
+            which,
+            &tick,
+            f16::to_bits,
+            f16::from_bits,
+            Samples::F16,
+        ),
+        Encoding::F32 => stage::<f32, f32>(
+            heights,
+            w,
+            h,
+            opts,
+            &specs,
+            which,
+            &tick,
+            |v| v,
+            |v| v,
+            Samples::F32,
+        ),
+    };
+    drop(stored_f32);
     let mut images: Vec<(MapKind, MapImage, Vec<ChannelInfo>)> = Vec::new();
-    if opts.wants(MapKind::HeightNormal) {
-        let samples = match enc {
-            Encoding::Unorm8 => Samples::U8(height_normal::<u8>(&heights, w, h, opts)),
-            Encoding::Unorm16 => Samples::U16(height_normal::<u16>(&heights, w, h, opts)),
-            Encoding::F16 => Samples::F16(height_normal::<f16>(&heights, w, h, opts)),
-            Encoding::F32 => Samples::F32(height_normal::<f32>(&heights, w, h, opts)),
-        };
+    if let Some(samples) = hn {
         let names = ["normal.x", "normal.y", "normal.z", "height"];
         let ch = names
             .iter()
@@ -276,30 +321,8 @@ pub fn build_from_heightfield(
         ));
         progress(Stage::Normals);
     }
-    let which = Which {
-        max: opts.wants(MapKind::Dilation),
-        min: opts.wants(MapKind::Erosion),
-    };
-    if which.max || which.min {
-        let tick = || progress(Stage::Zone);
-        let (d, e) = match enc {
-            Encoding::Unorm8 => wrap(
-                zone_maps::<u8>(&heights, w, h, opts.border, &specs, which, &tick),
-                Samples::U8,
-            ),
-            Encoding::Unorm16 => wrap(
-                zone_maps::<u16>(&heights, w, h, opts.border, &specs, which, &tick),
-                Samples::U16,
-            ),
-            Encoding::F16 => wrap(
-                zone_maps::<f16>(&heights, w, h, opts.border, &specs, which, &tick),
-                Samples::F16,
-            ),
-            Encoding::F32 => wrap(
-                zone_maps::<f32>(&heights, w, h, opts.border, &specs, which, &tick),
-                Samples::F32,
-            ),
-        };
+    {
+        let (d, e) = zones;
         let ch: Vec<ChannelInfo> = specs
             .iter()
             .enumerate()
@@ -325,7 +348,6 @@ pub fn build_from_heightfield(
             }
         }
     }
-    drop(heights);
 
     let tmp = TempDir {
         path: sibling(out, "tmp"),
@@ -380,11 +402,44 @@ pub fn build_from_heightfield(
     Ok(manifest)
 }
 
-fn wrap<S>(
-    p: (Option<Vec<S>>, Option<Vec<S>>),
-    f: fn(Vec<S>) -> Samples,
-) -> (Option<Samples>, Option<Samples>) {
-    (p.0.map(f), p.1.map(f))
+/// Stored heights (decoded), the height-normal samples and the zone maps, each only if asked.
+type Staged = (
+    Vec<f32>,
+    Option<Samples>,
+    (Option<Samples>, Option<Samples>),
+);
+
+/// Quantizes the heights to `S`, computes the normal map from the decoded stored
+/// heights and the zone maps from the stored samples (viewed as lanes `T`).
+#[allow(clippy::too_many_arguments)]
+fn stage<S: Sample + Default, T: Lane>(
+    heights: Vec<f32>,
+    w: usize,
+    h: usize,
+    opts: &BuildOptions,
+    specs: &[ZoneSpec],
+    which: Which,
+    tick: &(dyn Fn() + Sync),
+    to_lane: fn(S) -> T,
+    from_lane: fn(T) -> S,
+    wrap: fn(Vec<S>) -> Samples,
+) -> Staged {
+    let stored: Vec<S> = encode_heights(&heights);
+    drop(heights);
+    let decoded: Vec<f32> = stored.par_iter().map(|s| s.decode()).collect();
+    let hn = opts
+        .wants(MapKind::HeightNormal)
+        .then(|| wrap(height_normal::<S>(&decoded, w, h, opts)));
+    let zones = if which.max || which.min {
+        let lanes: Vec<T> = stored.par_iter().map(|s| to_lane(*s)).collect();
+        drop(stored);
+        let (d, e) = zone_maps_stored::<T>(&lanes, w, h, opts.border, specs, which, tick);
+        let back = |v: Vec<T>| wrap(v.into_par_iter().map(from_lane).collect());
+        (d.map(back), e.map(back))
+    } else {
+        (None, None)
+    };
+    (decoded, hn, zones)
 }
 
 fn write_synced(path: &Path, data: &[u8]) -> Result<()> {

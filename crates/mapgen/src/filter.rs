@@ -27,6 +27,14 @@ use crate::Border;
 /// Lines processed together (16 × f32 = one cache line).
 pub const LANES: usize = 16;
 
+/// An element type the filters work on: totally ordered for the values that occur
+/// (heights are finite and never -0, so `f32` qualifies; unorm samples are integers,
+/// and decoding is monotone, so filtering stored integers equals filtering decoded values).
+pub trait Lane: Copy + PartialOrd + Send + Sync + Default + 'static {}
+impl Lane for u8 {}
+impl Lane for u16 {}
+impl Lane for f32 {}
+
 /// Which extrema a pass computes (only what is asked for is computed).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Which {
@@ -45,7 +53,7 @@ impl Which {
 }
 
 #[inline(always)]
-fn vmax<const B: usize>(a: [f32; B], b: [f32; B]) -> [f32; B] {
+fn vmax<T: Lane, const B: usize>(a: [T; B], b: [T; B]) -> [T; B] {
     let mut o = a;
     for l in 0..B {
         o[l] = if b[l] > a[l] { b[l] } else { a[l] };
@@ -54,7 +62,7 @@ fn vmax<const B: usize>(a: [f32; B], b: [f32; B]) -> [f32; B] {
 }
 
 #[inline(always)]
-fn vmin<const B: usize>(a: [f32; B], b: [f32; B]) -> [f32; B] {
+fn vmin<T: Lane, const B: usize>(a: [T; B], b: [T; B]) -> [T; B] {
     let mut o = a;
     for l in 0..B {
         o[l] = if b[l] < a[l] { b[l] } else { a[l] };
@@ -67,13 +75,13 @@ fn vmin<const B: usize>(a: [f32; B], b: [f32; B]) -> [f32; B] {
 /// `fetch(p)` gives the lanes at position `p ∈ [0, n)`; outputs hold `n` entries
 /// each (they may be empty when that extremum is not computed).
 #[inline(always)]
-fn kernel<const B: usize, const MAX: bool, const MIN: bool>(
+fn kernel<T: Lane, const B: usize, const MAX: bool, const MIN: bool>(
     n: usize,
     r: usize,
     border: Border,
-    fetch: impl Fn(usize) -> [f32; B],
-    out_max: &mut [[f32; B]],
-    out_min: &mut [[f32; B]],
+    fetch: impl Fn(usize) -> [T; B],
+    out_max: &mut [[T; B]],
+    out_min: &mut [[T; B]],
 ) {
     let full = match border {
         Border::Wrap => 2 * r + 1 >= n,
@@ -174,133 +182,104 @@ fn kernel<const B: usize, const MAX: bool, const MIN: bool>(
 
 /// Dispatches the runtime `Which` to the monomorphized kernel.
 #[inline(always)]
-fn kernel_dyn<const B: usize>(
+fn kernel_dyn<T: Lane, const B: usize>(
     which: Which,
     n: usize,
     r: usize,
     border: Border,
-    fetch: impl Fn(usize) -> [f32; B],
-    out_max: &mut [[f32; B]],
-    out_min: &mut [[f32; B]],
+    fetch: impl Fn(usize) -> [T; B],
+    out_max: &mut [[T; B]],
+    out_min: &mut [[T; B]],
 ) {
     match (which.max, which.min) {
-        (true, true) => kernel::<B, true, true>(n, r, border, fetch, out_max, out_min),
-        (true, false) => kernel::<B, true, false>(n, r, border, fetch, out_max, out_min),
-        (false, true) => kernel::<B, false, true>(n, r, border, fetch, out_max, out_min),
+        (true, true) => kernel::<T, B, true, true>(n, r, border, fetch, out_max, out_min),
+        (true, false) => kernel::<T, B, true, false>(n, r, border, fetch, out_max, out_min),
+        (false, true) => kernel::<T, B, false, true>(n, r, border, fetch, out_max, out_min),
         (false, false) => {}
     }
 }
 
 /// Running max and min of one line over windows `[i − r, i + r]`.
-pub fn max_min_1d(line: &[f32], r: usize, border: Border) -> (Vec<f32>, Vec<f32>) {
+pub fn max_min_1d<T: Lane>(line: &[T], r: usize, border: Border) -> (Vec<T>, Vec<T>) {
     let n = line.len();
     if n == 0 {
         return (Vec::new(), Vec::new());
     }
-    let mut mx = vec![[0f32; 1]; n];
-    let mut mn = vec![[0f32; 1]; n];
-    kernel::<1, true, true>(n, r, border, |p| [line[p]], &mut mx, &mut mn);
+    let mut mx = vec![[T::default(); 1]; n];
+    let mut mn = vec![[T::default(); 1]; n];
+    kernel::<T, 1, true, true>(n, r, border, |p| [line[p]], &mut mx, &mut mn);
     (
         mx.into_iter().map(|v| v[0]).collect(),
         mn.into_iter().map(|v| v[0]).collect(),
     )
 }
 
-/// Raw pointer that may cross threads; used only for provably disjoint writes.
-#[derive(Clone, Copy)]
-struct SyncPtr(*mut f32);
-unsafe impl Send for SyncPtr {}
-unsafe impl Sync for SyncPtr {}
-impl SyncPtr {
-    /// A method (not field access) so closures capture the whole Sync wrapper.
-    #[inline(always)]
-    fn get(self) -> *mut f32 {
-        self.0
-    }
+/// First column of vertical strip `s`. The last strip is moved left so it stays
+/// `LANES` wide (it recomputes a few columns of its neighbour, same values); an
+/// image narrower than `LANES` has one strip whose extra lanes repeat column `w − 1`.
+#[inline]
+fn strip_col0(s: usize, w: usize) -> usize {
+    (s * LANES).min(w.saturating_sub(LANES))
 }
 
-/// Vertical pass: running extrema down each column with radius `r`, row-major out.
-fn vertical(
-    src: &[f32],
+/// Vertical pass: running extrema down every column with radius `r`.
+///
+/// Output is strip-major: entry `s * h + j` holds row `j` of the `LANES` columns of
+/// strip `s` (exactly the kernel's own layout, so nothing is scattered); the
+/// horizontal pass reads it back by 16×16 tile transposes.
+fn vertical_strips<T: Lane>(
+    src: &[T],
     w: usize,
     h: usize,
     r: usize,
     border: Border,
     which: Which,
-) -> (Vec<f32>, Vec<f32>) {
-    let mut out_max = if which.max {
-        vec![0f32; w * h]
-    } else {
-        Vec::new()
-    };
-    let mut out_min = if which.min {
-        vec![0f32; w * h]
-    } else {
-        Vec::new()
-    };
-    let pmax = SyncPtr(out_max.as_mut_ptr());
-    let pmin = SyncPtr(out_min.as_mut_ptr());
-    let scatter = move |col0: usize,
-                        cols: std::ops::Range<usize>,
-                        lanes_max: &[[f32; LANES]],
-                        lanes_min: &[[f32; LANES]]| {
-        // SAFETY: every strip writes only the columns in `cols`, and the strips' column
-        // ranges partition [0, w); indices stay below w * h; the vectors outlive the
-        // parallel loop, which joins before they are returned.
-        for (j, (m, n)) in lanes_max.iter().zip(lanes_min.iter()).enumerate().take(h) {
-            for c in cols.clone() {
-                if which.max {
-                    unsafe { *pmax.get().add(j * w + c) = m[c - col0] };
-                }
-                if which.min {
-                    unsafe { *pmin.get().add(j * w + c) = n[c - col0] };
-                }
-            }
+) -> (Vec<[T; LANES]>, Vec<[T; LANES]>) {
+    let strips = w.div_ceil(LANES);
+    let alloc = |on: bool| {
+        if on {
+            vec![[T::default(); LANES]; strips * h]
+        } else {
+            Vec::new()
         }
     };
-    if w >= LANES {
-        let strips = w.div_ceil(LANES);
-        (0..strips).into_par_iter().for_each_init(
-            || (vec![[0f32; LANES]; h], vec![[0f32; LANES]; h]),
-            |(bmax, bmin), s| {
-                // The last strip overlaps its neighbour so it stays LANES wide; it
-                // writes only its own columns.
-                let col0 = (s * LANES).min(w - LANES);
-                let fetch = |p: usize| -> [f32; LANES] {
-                    src[p * w + col0..p * w + col0 + LANES].try_into().unwrap()
-                };
-                kernel_dyn::<LANES>(which, h, r, border, fetch, bmax, bmin);
-                let cols = s * LANES..((s + 1) * LANES).min(w);
-                let mx: &[[f32; LANES]] = if which.max { bmax } else { bmin };
-                let mn: &[[f32; LANES]] = if which.min { bmin } else { bmax };
-                scatter(col0, cols, mx, mn);
-            },
-        );
-    } else {
-        // Narrow image: one column at a time.
-        for c in 0..w {
-            let mut bmax = vec![[0f32; 1]; h];
-            let mut bmin = vec![[0f32; 1]; h];
-            kernel_dyn::<1>(
-                which,
-                h,
-                r,
-                border,
-                |p| [src[p * w + c]],
-                &mut bmax,
-                &mut bmin,
-            );
-            for j in 0..h {
-                if which.max {
-                    out_max[j * w + c] = bmax[j][0];
+    let (mut vmax, mut vmin) = (alloc(which.max), alloc(which.min));
+    let run = |s: usize, bmax: &mut [[T; LANES]], bmin: &mut [[T; LANES]]| {
+        let col0 = strip_col0(s, w);
+        if w >= LANES {
+            let fetch = |p: usize| -> [T; LANES] {
+                let o = p * w + col0;
+                src[o..o + LANES].try_into().unwrap()
+            };
+            kernel_dyn::<T, LANES>(which, h, r, border, fetch, bmax, bmin);
+        } else {
+            let fetch = |p: usize| -> [T; LANES] {
+                let mut a = [T::default(); LANES];
+                for (c, v) in a.iter_mut().enumerate() {
+                    *v = src[p * w + c.min(w - 1)];
                 }
-                if which.min {
-                    out_min[j * w + c] = bmin[j][0];
-                }
-            }
+                a
+            };
+            kernel_dyn::<T, LANES>(which, h, r, border, fetch, bmax, bmin);
         }
+    };
+    match (which.max, which.min) {
+        (true, true) => vmax
+            .par_chunks_mut(h)
+            .zip(vmin.par_chunks_mut(h))
+            .enumerate()
+            .for_each(|(s, (a, b))| run(s, a, b)),
+        (true, false) => vmax
+            .par_chunks_mut(h)
+            .enumerate()
+            .for_each(|(s, a)| run(s, a, &mut [])),
+        (false, true) => vmin
+            .par_chunks_mut(h)
+            .enumerate()
+            .for_each(|(s, b)| run(s, &mut [], b)),
+        (false, false) => {}
     }
-    (out_max, out_min)
+    (vmax, vmin)
 }
 
 /// Separable 2-D running extrema over the window `[i − rs, i + rs] × [j − rt, j + rt]`
@@ -310,102 +289,91 @@ fn vertical(
 /// row exactly once, rows in parallel (`max_row`/`min_row` are `None` when not asked).
 /// `rows` has one element per image row (e.g. the output row slices).
 #[allow(clippy::too_many_arguments)]
-pub fn filter_2d_rows<T: Send>(
-    src: &[f32],
+pub fn filter_2d_rows<T: Lane, R: Send>(
+    src: &[T],
     w: usize,
     h: usize,
     rs: usize,
     rt: usize,
     border: Border,
     which: Which,
-    rows: &mut [T],
-    sink: impl Fn(usize, Option<&[f32]>, Option<&[f32]>, &mut T) + Sync,
+    rows: &mut [R],
+    sink: impl Fn(usize, Option<&[T]>, Option<&[T]>, &mut R) + Sync,
 ) {
     assert_eq!(src.len(), w * h, "src must hold w*h values");
     assert_eq!(rows.len(), h, "one sink row per image row");
     if w == 0 || h == 0 || !(which.max || which.min) {
         return;
     }
-    let (vmax_, vmin_) = vertical(src, w, h, rt, border, which);
-    let (vmax_, vmin_) = (&vmax_, &vmin_);
+    let (vmax, vmin) = vertical_strips(src, w, h, rt, border, which);
+    let (vmax, vmin) = (&vmax, &vmin);
+    let strips = w.div_ceil(LANES);
+    let cols = LANES.min(w);
     let sink = &sink;
-    if h >= LANES {
-        rows.par_chunks_mut(LANES)
-            .enumerate()
-            .for_each(|(b, chunk)| {
-                let row0 = (b * LANES).min(h - LANES);
-                let gather = |plane: &Vec<f32>| -> Vec<[f32; LANES]> {
-                    let mut t = vec![[0f32; LANES]; w];
+    rows.par_chunks_mut(LANES)
+        .enumerate()
+        .for_each(|(b, chunk)| {
+            // Lanes are rows row0 .. row0 + LANES (repeating row h − 1 when h < LANES).
+            let row0 = (b * LANES).min(h.saturating_sub(LANES));
+            let lane_row = |l: usize| (row0 + l).min(h - 1);
+            // Transpose the strips' 16×16 tiles into position-major lanes: t[i][l] = row l, column i.
+            let gather = |plane: &[[T; LANES]]| -> Vec<[T; LANES]> {
+                let mut t = vec![[T::default(); LANES]; w];
+                for s in 0..strips {
+                    let col0 = strip_col0(s, w);
+                    let tile = &mut t[col0..col0 + cols];
                     for l in 0..LANES {
-                        let row = &plane[(row0 + l) * w..(row0 + l + 1) * w];
-                        for (i, v) in row.iter().enumerate() {
-                            t[i][l] = *v;
+                        let v = &plane[s * h + lane_row(l)];
+                        for (c, dst) in tile.iter_mut().enumerate() {
+                            dst[l] = v[c];
                         }
                     }
-                    t
-                };
-                // The pass reads the max plane for the max and the min plane for the min.
-                let tmax = if which.max { gather(vmax_) } else { Vec::new() };
-                let tmin = if which.min { gather(vmin_) } else { Vec::new() };
-                let mut omax = vec![[0f32; LANES]; if which.max { w } else { 0 }];
-                let mut omin = vec![[0f32; LANES]; if which.min { w } else { 0 }];
-                if which.max {
-                    kernel::<LANES, true, false>(w, rs, border, |p| tmax[p], &mut omax, &mut []);
                 }
-                if which.min {
-                    kernel::<LANES, false, true>(w, rs, border, |p| tmin[p], &mut [], &mut omin);
-                }
-                let mut rmax = vec![0f32; if which.max { w } else { 0 }];
-                let mut rmin = vec![0f32; if which.min { w } else { 0 }];
-                for (k, t) in chunk.iter_mut().enumerate() {
-                    let j = b * LANES + k;
-                    let l = j - row0;
-                    for i in 0..rmax.len() {
-                        rmax[i] = omax[i][l];
-                    }
-                    for i in 0..rmin.len() {
-                        rmin[i] = omin[i][l];
-                    }
-                    sink(
-                        j,
-                        which.max.then_some(&rmax[..]),
-                        which.min.then_some(&rmin[..]),
-                        t,
-                    );
-                }
-            });
-    } else {
-        rows.par_iter_mut().enumerate().for_each(|(j, t)| {
-            let mut rmax = vec![0f32; if which.max { w } else { 0 }];
-            let mut rmin = vec![0f32; if which.min { w } else { 0 }];
+                t
+            };
+            let mut rmax = vec![T::default(); if which.max { w } else { 0 }];
+            let mut rmin = vec![T::default(); if which.min { w } else { 0 }];
+            let mut omax = Vec::new();
+            let mut omin = Vec::new();
             if which.max {
-                let (m, _) = max_min_1d(&vmax_[j * w..(j + 1) * w], rs, border);
-                rmax.copy_from_slice(&m);
+                let t = gather(vmax);
+                omax = vec![[T::default(); LANES]; w];
+                kernel::<T, LANES, true, false>(w, rs, border, |p| t[p], &mut omax, &mut []);
             }
             if which.min {
-                let (_, m) = max_min_1d(&vmin_[j * w..(j + 1) * w], rs, border);
-                rmin.copy_from_slice(&m);
+                let t = gather(vmin);
+                omin = vec![[T::default(); LANES]; w];
+                kernel::<T, LANES, false, true>(w, rs, border, |p| t[p], &mut [], &mut omin);
             }
-            sink(
-                j,
-                which.max.then_some(&rmax[..]),
-                which.min.then_some(&rmin[..]),
-                t,
-            );
+            for (k, out) in chunk.iter_mut().enumerate() {
+                let j = b * LANES + k;
+                let l = j - row0;
+                for (d, o) in rmax.iter_mut().zip(omax.iter()) {
+                    *d = o[l];
+                }
+                for (d, o) in rmin.iter_mut().zip(omin.iter()) {
+                    *d = o[l];
+                }
+                sink(
+                    j,
+                    which.max.then_some(&rmax[..]),
+                    which.min.then_some(&rmin[..]),
+                    out,
+                );
+            }
         });
-    }
 }
 
 /// Separable 2-D running max and min as row-major planes (see [`filter_2d_rows`]).
-pub fn max_min_2d(
-    src: &[f32],
+pub fn max_min_2d<T: Lane>(
+    src: &[T],
     w: usize,
     h: usize,
     rs: usize,
     rt: usize,
     border: Border,
-) -> (Vec<f32>, Vec<f32>) {
-    let mut rows: Vec<(Vec<f32>, Vec<f32>)> = vec![(Vec::new(), Vec::new()); h];
+) -> (Vec<T>, Vec<T>) {
+    let mut rows: Vec<(Vec<T>, Vec<T>)> = vec![(Vec::new(), Vec::new()); h];
     filter_2d_rows(
         src,
         w,

@@ -6,6 +6,7 @@
 pub mod border;
 
 pub use border::Border;
+pub mod bench;
 pub mod bundle;
 pub mod decode;
 pub mod encode;

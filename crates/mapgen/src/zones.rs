@@ -14,7 +14,7 @@
 use rayon::prelude::*;
 
 use crate::error::{MapgenError, Result};
-use crate::filter::{filter_2d_rows, Which};
+use crate::filter::{filter_2d_rows, Lane, Which};
 use crate::quantize::{Rounding, Sample};
 use crate::Border;
 
@@ -147,6 +147,79 @@ pub fn zone_maps<S: Sample + Default>(
     (dil, ero)
 }
 
+/// Fast path of [`zone_maps`] when heights and zone maps share the encoding (always
+/// the case in a bundle): decoding is strictly monotone, so the extremum of decoded
+/// values is the decode of the extremum of the stored samples, and a stored sample
+/// is representable, so directed rounding leaves it unchanged. Filtering the stored
+/// samples (u8, u16, f16 bits as u16 — heights are ≥ +0, where f16 bit order is
+/// value order — or f32) therefore gives exactly the same bytes with half the
+/// memory traffic and no rounding work. `tests::stored_path_equals_reference` checks it.
+pub fn zone_maps_stored<T: Lane>(
+    stored: &[T],
+    w: usize,
+    h: usize,
+    border: Border,
+    specs: &[ZoneSpec],
+    which: Which,
+    progress: &(dyn Fn() + Sync),
+) -> (Option<Vec<T>>, Option<Vec<T>>) {
+    let c = specs.len();
+    assert!((1..=4).contains(&c));
+    let mut dil = which.max.then(|| vec![T::default(); w * h * c]);
+    let mut ero = which.min.then(|| vec![T::default(); w * h * c]);
+    for (k, spec) in specs.iter().enumerate() {
+        let mut rows: Vec<RowPair<'_, T>> = Vec::with_capacity(h);
+        let mut di = dil.as_mut().map(|v| v.chunks_mut(w * c));
+        let mut ei = ero.as_mut().map(|v| v.chunks_mut(w * c));
+        for _ in 0..h {
+            rows.push((
+                di.as_mut().map(|it| it.next().unwrap()),
+                ei.as_mut().map(|it| it.next().unwrap()),
+            ));
+        }
+        filter_2d_rows(
+            stored,
+            w,
+            h,
+            spec.rs,
+            spec.rt,
+            border,
+            which,
+            &mut rows,
+            |_, mx, mn, (d, e)| {
+                if let (Some(mx), Some(d)) = (mx, d.as_mut()) {
+                    if c == 1 {
+                        d.copy_from_slice(mx);
+                    } else {
+                        for (i, v) in mx.iter().enumerate() {
+                            d[i * c + k] = *v;
+                        }
+                    }
+                }
+                if let (Some(mn), Some(e)) = (mn, e.as_mut()) {
+                    if c == 1 {
+                        e.copy_from_slice(mn);
+                    } else {
+                        for (i, v) in mn.iter().enumerate() {
+                            e[i * c + k] = *v;
+                        }
+                    }
+                }
+            },
+        );
+        progress();
+    }
+    (dil, ero)
+}
+
+/// Encodes normalized heights to `S` with round-to-nearest (the stored heights).
+pub fn encode_heights<S: Sample>(heights: &[f32]) -> Vec<S> {
+    heights
+        .par_iter()
+        .map(|&x| S::encode(x, Rounding::Nearest))
+        .collect()
+}
+
 /// Quantizes normalized heights to `S` with round-to-nearest and returns the
 /// stored values decoded as the GPU will (what every later stage works on).
 pub fn store_heights<S: Sample>(heights: &mut [f32]) {
@@ -178,6 +251,47 @@ mod tests {
             "1/x",
         ] {
             assert!(parse_deltas(bad).is_err(), "{bad}");
+        }
+    }
+
+    use crate::quantize::Encoding;
+    use half::f16;
+    use proptest::prelude::*;
+
+    fn check_stored<S: Sample + Default + PartialEq + std::fmt::Debug, T: Lane>(
+        x: &[f32],
+        w: usize,
+        h: usize,
+        b: Border,
+        specs: &[ZoneSpec],
+        to_lane: impl Fn(S) -> T,
+        from_lane: impl Fn(T) -> S,
+    ) {
+        let stored: Vec<S> = encode_heights(x);
+        let decoded: Vec<f32> = stored.iter().map(|s| s.decode()).collect();
+        let (rd, re) = zone_maps::<S>(&decoded, w, h, b, specs, Which::BOTH, &|| {});
+        let lanes: Vec<T> = stored.iter().map(|s| to_lane(*s)).collect();
+        let (fd, fe) = zone_maps_stored::<T>(&lanes, w, h, b, specs, Which::BOTH, &|| {});
+        let fd: Vec<S> = fd.unwrap().into_iter().map(&from_lane).collect();
+        let fe: Vec<S> = fe.unwrap().into_iter().map(&from_lane).collect();
+        assert_eq!(fd, rd.unwrap(), "{:?} dilation", S::ENCODING);
+        assert_eq!(fe, re.unwrap(), "{:?} erosion", S::ENCODING);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn stored_path_equals_reference(w in 1usize..40, h in 1usize..40, nd in 1usize..=4, seed in any::<u64>(), wrap in any::<bool>()) {
+            let mut s = seed | 1;
+            let x: Vec<f32> = (0..w * h).map(|_| { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s % 100_001) as f32 / 100_000.0 }).collect();
+            let b = if wrap { Border::Wrap } else { Border::Clamp };
+            let deltas: Vec<f64> = (0..nd).map(|k| 0.02 + 0.15 * k as f64).collect();
+            let specs = zone_specs(&deltas, w, h);
+            check_stored::<u8, u8>(&x, w, h, b, &specs, |v| v, |v| v);
+            check_stored::<u16, u16>(&x, w, h, b, &specs, |v| v, |v| v);
+            check_stored::<f16, u16>(&x, w, h, b, &specs, |v| v.to_bits(), f16::from_bits);
+            check_stored::<f32, f32>(&x, w, h, b, &specs, |v| v, |v| v);
+            let _ = Encoding::F32;
         }
     }
 

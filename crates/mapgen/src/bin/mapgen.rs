@@ -1,1 +1,458 @@
-fn main(){}
+//! `mapgen`: heightmaps to safety-zone bundles (thin CLI over the library).
+//!
+//! Exit codes: 0 success, 1 a build/verification failed, 2 usage error.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+use mapgen::bundle::{build, verify_bundle, BuildOptions, Stage};
+use mapgen::decode::{DecodeOptions, Fill, DEFAULT_MAX_PIXELS};
+use mapgen::encode::Format;
+use mapgen::manifest::MapKind;
+use mapgen::normals::{NormalConvention, NormalMethod};
+use mapgen::zones::parse_deltas;
+use mapgen::{Border, MapgenError};
+
+#[derive(Parser)]
+#[command(
+    name = "mapgen",
+    version,
+    about = "Heightmaps to safety-zone asset bundles"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Build one bundle per input (one input: OUT is the bundle; several: OUT/<stem>/).
+    Build(BuildArgs),
+    /// Print a bundle's summary and verify its files against the manifest.
+    Info {
+        /// Bundle directory.
+        bundle: PathBuf,
+    },
+    /// Time the zone filters (and a whole build) on INPUT or a synthetic map.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct MapArgs {
+    /// Maps to build, comma-separated subset of height-normal,dilation,erosion.
+    #[arg(long, default_value = "height-normal,dilation,erosion")]
+    maps: String,
+    /// Box half-widths δ (fractions of the texture size), 1 to 4, fractions or decimals.
+    #[arg(long, default_value = "1/32,1/16,1/8,1/4")]
+    deltas: String,
+    /// Output format: png16, png8, exr16, exr32, tiff8, tiff16, tiff32.
+    #[arg(long, default_value = "png16")]
+    format: Format,
+    /// Border mode: wrap (tiling) or clamp.
+    #[arg(long, default_value = "wrap")]
+    border: Border,
+    /// Displacement depth relative to the texture width.
+    #[arg(long, default_value_t = 0.05)]
+    depth: f64,
+    /// Normal gradient: central or sobel.
+    #[arg(long, default_value = "central")]
+    normal_method: NormalMethod,
+    /// Normal convention: gl (+Y up) or dx.
+    #[arg(long, default_value = "gl")]
+    normal_convention: NormalConvention,
+    /// Source channel: r, g, b, a, luma, gray, or an EXR channel name.
+    #[arg(long)]
+    channel: Option<String>,
+    /// Float samples: map LO:HI to [0, 1] instead of the data's min:max.
+    #[arg(long, value_name = "LO:HI")]
+    range: Option<String>,
+    /// Float samples: replace NaN/Inf by min, max or VALUE (rejected otherwise).
+    #[arg(long, value_name = "min|max|VALUE")]
+    fill_nonfinite: Option<Fill>,
+    /// Invert heights (h = 1 - value), e.g. for depth maps where white is deepest.
+    #[arg(long)]
+    invert: bool,
+    /// Refuse inputs with more pixels than this.
+    #[arg(long, default_value_t = DEFAULT_MAX_PIXELS)]
+    max_pixels: u64,
+}
+
+#[derive(Args)]
+struct BuildArgs {
+    /// Input heightmaps (PNG, TIFF, OpenEXR).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Output bundle directory (several inputs: parent of one bundle per input).
+    #[arg(short, long)]
+    out: PathBuf,
+    #[command(flatten)]
+    map: MapArgs,
+    /// No progress bar, no summary lines.
+    #[arg(short, long)]
+    quiet: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Heightmap to benchmark on (default: a synthetic SIZE x SIZE map).
+    input: Option<PathBuf>,
+    /// Size of the synthetic map.
+    #[arg(long, default_value_t = 4096)]
+    size: usize,
+    /// Box half-widths δ.
+    #[arg(long, default_value = "1/32,1/16,1/8,1/4")]
+    deltas: String,
+    /// Border mode.
+    #[arg(long, default_value = "wrap")]
+    border: Border,
+    /// Repetitions (best is reported).
+    #[arg(long, default_value_t = 3)]
+    reps: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Skip the whole-build timing.
+    #[arg(long)]
+    filters_only: bool,
+}
+
+/// A usage error (exit 2) or a failure (exit 1).
+enum Fail {
+    Usage(String),
+    Failed,
+}
+
+fn options(a: &MapArgs) -> Result<BuildOptions, String> {
+    let maps = a
+        .maps
+        .split(',')
+        .map(|s| s.trim().parse::<MapKind>())
+        .collect::<Result<Vec<_>, _>>()?;
+    let deltas = parse_deltas(&a.deltas).map_err(|e| e.to_string())?;
+    let range = match &a.range {
+        None => None,
+        Some(r) => {
+            let (lo, hi) = r
+                .split_once(':')
+                .ok_or_else(|| format!("--range `{r}` must be LO:HI"))?;
+            let p = |s: &str| {
+                s.trim()
+                    .parse::<f64>()
+                    .map_err(|_| format!("--range `{r}`: `{s}` is not a number"))
+            };
+            Some((p(lo)?, p(hi)?))
+        }
+    };
+    let mut o = BuildOptions {
+        maps,
+        deltas,
+        format: a.format,
+        border: a.border,
+        depth: a.depth,
+        normal_method: a.normal_method,
+        normal_convention: a.normal_convention,
+        decode: DecodeOptions {
+            channel: a.channel.clone(),
+            range,
+            fill: a.fill_nonfinite,
+            invert: a.invert,
+            max_pixels: a.max_pixels,
+        },
+    };
+    o.validate().map_err(|e| e.to_string())?;
+    Ok(o)
+}
+
+fn threads(n: Option<usize>) -> Result<(), Fail> {
+    if let Some(n) = n {
+        if n == 0 {
+            return Err(Fail::Usage("--threads must be at least 1".into()));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| Fail::Usage(format!("cannot set --threads: {e}")))?;
+    }
+    Ok(())
+}
+
+fn cmd_build(a: BuildArgs) -> Result<(), Fail> {
+    let opts = options(&a.map).map_err(Fail::Usage)?;
+    threads(a.threads)?;
+    let jobs: Vec<(PathBuf, PathBuf)> = if a.inputs.len() == 1 {
+        vec![(a.inputs[0].clone(), a.out.clone())]
+    } else {
+        let mut seen = std::collections::HashMap::new();
+        let mut jobs = Vec::new();
+        for i in &a.inputs {
+            let stem = i
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            if stem.is_empty() {
+                return Err(Fail::Usage(format!(
+                    "{}: input has no file name",
+                    i.display()
+                )));
+            }
+            if let Some(prev) = seen.insert(stem.clone(), i.clone()) {
+                return Err(Fail::Usage(format!(
+                    "{} and {} would both write bundle {}",
+                    prev.display(),
+                    i.display(),
+                    a.out.join(&stem).display()
+                )));
+            }
+            jobs.push((i.clone(), a.out.join(stem)));
+        }
+        if let Err(e) = std::fs::create_dir_all(&a.out) {
+            eprintln!(
+                "error: {}",
+                MapgenError::io(&a.out, "cannot create output directory", e)
+            );
+            return Err(Fail::Failed);
+        }
+        jobs
+    };
+    let show = !a.quiet && std::io::stderr().is_terminal();
+    let bar = if show {
+        let total: u64 = jobs.len() as u64 * Stage::total(&opts);
+        let b = ProgressBar::new(total);
+        b.set_style(
+            ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} {msg}")
+                .unwrap()
+                .progress_chars("=> "),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let t0 = Instant::now();
+    let results: Vec<(
+        PathBuf,
+        PathBuf,
+        Result<mapgen::manifest::Manifest, MapgenError>,
+    )> = jobs
+        .into_par_iter()
+        .map(|(input, out)| {
+            let r = build(&input, &out, &opts, &|_| bar.inc(1));
+            (input, out, r)
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut failed = 0;
+    for (_input, out, r) in &results {
+        match r {
+            Ok(m) if !a.quiet => {
+                let maps: Vec<&str> = m.maps.iter().map(|e| e.kind.name()).collect();
+                println!(
+                    "wrote {} ({}x{}, {})",
+                    out.display(),
+                    m.width,
+                    m.height,
+                    maps.join(", ")
+                );
+            }
+            Ok(_) => {}
+            Err(e) => {
+                failed += 1;
+                eprintln!("error: {e}");
+            }
+        }
+    }
+    if failed > 0 {
+        eprintln!("{failed} of {} inputs failed", results.len());
+        return Err(Fail::Failed);
+    }
+    if !a.quiet {
+        eprintln!("done in {:.2} s", t0.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+fn cmd_info(dir: &Path) -> Result<(), Fail> {
+    let m = match verify_bundle(dir) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Err(Fail::Failed);
+        }
+    };
+    let s = &m.source;
+    println!("bundle     {}", dir.display());
+    println!(
+        "schema     {} v{} (by {} {})",
+        m.schema, m.schema_version, m.tool.name, m.tool.version
+    );
+    println!(
+        "source     {} ({}x{}, {:?}, channel {}, {:?} {}..{}{}{})",
+        s.file,
+        s.width,
+        s.height,
+        s.sample_type,
+        s.channel,
+        s.value_mapping.kind,
+        s.value_mapping.lo,
+        s.value_mapping.hi,
+        if s.invert { ", inverted" } else { "" },
+        s.nonfinite_fill
+            .map(|f| format!(", {} non-finite filled with {}", f.count, f.value))
+            .unwrap_or_default()
+    );
+    println!(
+        "size       {}x{}, border {}, depth {}",
+        m.width,
+        m.height,
+        m.border.name(),
+        m.depth
+    );
+    println!(
+        "normals    {} convention, {}",
+        m.normal.convention.name(),
+        m.normal.method.name()
+    );
+    for e in &m.maps {
+        let ch: Vec<String> = e
+            .channels
+            .iter()
+            .map(|c| match (c.delta, c.radius) {
+                (Some(d), Some(r)) => format!("δ={d} R={}x{}", r[0], r[1]),
+                _ => c.name.clone(),
+            })
+            .collect();
+        println!(
+            "map        {:<13} {:<20} {:<7} {:>10} B  [{}]",
+            e.kind.name(),
+            e.file,
+            e.encoding.name(),
+            e.bytes,
+            ch.join(", ")
+        );
+    }
+    println!("verified   {} files: sizes and SHA-256 match", m.maps.len());
+    Ok(())
+}
+
+fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
+    threads(a.threads)?;
+    let deltas = parse_deltas(&a.deltas).map_err(|e| Fail::Usage(e.to_string()))?;
+    let tmp = std::env::temp_dir().join(format!("mapgen-bench-{}", std::process::id()));
+    let (input, heights, w, h) = match &a.input {
+        Some(p) => {
+            let hf =
+                mapgen::decode::decode_heightmap(p, &DecodeOptions::default()).map_err(|e| {
+                    eprintln!("error: {e}");
+                    Fail::Failed
+                })?;
+            let mut heights = hf.heights;
+            mapgen::zones::store_heights::<u16>(&mut heights);
+            (p.clone(), heights, hf.width, hf.height)
+        }
+        None => {
+            if a.size == 0 {
+                return Err(Fail::Usage("--size must be positive".into()));
+            }
+            let n = a.size;
+            let heights = mapgen::bench::synthetic(n, n);
+            (tmp.join("synthetic.png"), heights, n, n)
+        }
+    };
+    println!(
+        "mapgen bench: {}x{} from {}, border {}, {} threads",
+        w,
+        h,
+        a.input
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_else(|| "synthetic".into()),
+        a.border.name(),
+        rayon::current_num_threads()
+    );
+    let t = mapgen::bench::time_filters(&heights, w, h, a.border, &deltas, a.reps);
+    println!(
+        "zone filters (on unorm16 stored heights, as a png16 build; best of {}):\n{t}",
+        a.reps
+    );
+    if a.filters_only {
+        return Ok(());
+    }
+    let fail = |e: MapgenError| {
+        eprintln!("error: {e}");
+        Fail::Failed
+    };
+    if a.input.is_none() {
+        std::fs::create_dir_all(&tmp)
+            .map_err(|e| fail(MapgenError::io(&tmp, "cannot create", e)))?;
+        let img = mapgen::encode::MapImage {
+            width: w,
+            height: h,
+            channels: 1,
+            samples: mapgen::quantize::Samples::U16(
+                heights
+                    .iter()
+                    .map(|&x| {
+                        <u16 as mapgen::quantize::Sample>::encode(
+                            x,
+                            mapgen::quantize::Rounding::Nearest,
+                        )
+                    })
+                    .collect(),
+            ),
+        };
+        mapgen::encode::write_map(&input, Format::Png16, &img).map_err(fail)?;
+    }
+    drop(heights);
+    let out = tmp.join("bundle");
+    let opts = BuildOptions {
+        deltas,
+        border: a.border,
+        ..Default::default()
+    };
+    let mut best = f64::INFINITY;
+    for _ in 0..a.reps.max(1) {
+        let t0 = Instant::now();
+        build(&input, &out, &opts, &|_| {}).map_err(fail)?;
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    println!(
+        "whole build ({} -> png16 default bundle, best of {}): {:.3} s",
+        input.display(),
+        a.reps,
+        best
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let r = match cli.cmd {
+        Cmd::Build(a) => cmd_build(a),
+        Cmd::Info { bundle } => cmd_info(&bundle),
+        Cmd::Bench(a) => cmd_bench(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Fail::Failed) => ExitCode::from(1),
+        Err(Fail::Usage(msg)) => {
+            eprintln!("error: {msg}");
+            ExitCode::from(2)
+        }
+    }
+}

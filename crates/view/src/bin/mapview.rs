@@ -1,1 +1,23 @@
-fn main(){}
+//! `mapview`: renders a safezone bundle (see `view::cli` for the flags).
+
+use clap::Parser;
+
+fn main() -> anyhow::Result<()> {
+    let args = view::cli::Args::parse();
+    let cfg = args.validate()?;
+    let s = view::cli::run(&cfg)?;
+    eprintln!(
+        "mapview: {} {:?} {}x{} in {:.3} s: {} of {} prism pixels hit, mean fetches {:.2} height + {:.2} zone{}",
+        cfg.method.name(),
+        s.backend,
+        cfg.size.0,
+        cfg.size.1,
+        s.seconds,
+        s.hits,
+        s.in_prism,
+        s.mean_fetches.0,
+        s.mean_fetches.1,
+        if s.capped > 0 { format!(", {} capped", s.capped) } else { String::new() }
+    );
+    Ok(())
+}

@@ -18,6 +18,10 @@
 //! texel read (all channels at once) is one zone fetch. `iterations` counts the
 //! bodies of every loop executed (samples, skips both ways, refinements).
 
+// `!(a > b)` is deliberate throughout: it is true when either side is NaN,
+// so a NaN can never pass a guard.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod linear;
 mod pom;
 mod relief;

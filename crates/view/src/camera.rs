@@ -1,0 +1,461 @@
+//! Camera: orbit or look-at, a perspective projection, and the per-pixel ray
+//! in world and prism coordinates (`docs/design.md` §1).
+//!
+//! World space: the base quad spans `x ∈ [0, 1]`, `y ∈ [0, H/W]`, `Z` up,
+//! world height `= z·depth`. The camera basis is a proper rotation
+//! (right × up = back), so seen from straight above at the default azimuth
+//! (−90°, camera on the −y side) `s` runs to the right and `t` (rows) runs
+//! *up* the screen: the map appears flipped vertically relative to the image
+//! file, because the image's row order makes (s, t, z) with z up a
+//! right-handed frame seen from below.
+//!
+//! # Per-pixel op order (the WGSL twin `camera_ray` in `shaders/camera.wgsl` replicates it)
+//!
+//! 1. `nx = ((px + 0.5)/w)·2 − 1`, `ny = 1 − ((py + 0.5)/h)·2` (f32, in that order).
+//! 2. `a = M·(nx, ny, 0, 1)`, `b = M·(nx, ny, 1, 1)` with `M = inv_view_proj`
+//!    column-major (`M[c]` is column `c`) and each row summed left to right:
+//!    `v_r = M[0][r]·nx + M[1][r]·ny + M[2][r]·z + M[3][r]`.
+//! 3. `near = a.xyz / a.w`, `far = b.xyz / b.w` (three divisions each).
+//! 4. World ray: `origin = near`, `dir = far − near`.
+//! 5. Prism ray: `origin·k`, `dir·k` componentwise with `k = prism_scale =
+//!    (1, W/H, 1/depth)` (computed once: `W as f32 / H as f32`, `1.0 / depth`),
+//!    then [`PrismRay::clip`] (normalizes `dir`, slab test).
+//!
+//! The projection maps depth to `[0, 1]` (wgpu convention) with near plane at
+//! `distance/100` and far plane at `100·distance`: anything closer to the eye
+//! than the near plane is not rendered.
+
+// `!(a > b)` is deliberate throughout: it is true when either side is NaN,
+// so a NaN can never pass a guard.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use crate::PrismRay;
+
+/// Bad camera parameters (the caller's fault).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CameraError {
+    /// Field of view outside `(0, 180)` degrees.
+    #[error("field of view must be in (0, 180) degrees, got {0}")]
+    Fov(f32),
+    /// Orbit distance not positive.
+    #[error("camera distance must be positive, got {0}")]
+    Distance(f32),
+    /// Angle from the normal outside `[0, 180]` degrees.
+    #[error("angle from the normal must be in [0, 180] degrees, got {0}")]
+    Angle(f32),
+    /// A non-finite value.
+    #[error("camera parameter `{0}` is not finite")]
+    NotFinite(&'static str),
+    /// Eye and target coincide.
+    #[error("look-at eye and target coincide")]
+    Degenerate,
+    /// Image size zero.
+    #[error("image size must be at least 1x1, got {0}x{1}")]
+    Size(u32, u32),
+}
+
+/// How the camera is placed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CameraSpec {
+    /// Orbit around the prism centre `(0.5, 0.5·H/W, depth/2)`.
+    Orbit {
+        /// Angle between the view direction and the surface normal, degrees (0 = straight down).
+        angle_deg: f32,
+        /// Azimuth of the eye around the normal, degrees from +x towards +y.
+        azimuth_deg: f32,
+        /// Distance from the eye to the prism centre, in quad widths.
+        distance: f32,
+        /// Vertical field of view, degrees.
+        fov_deg: f32,
+    },
+    /// Eye and target in world coordinates.
+    LookAt {
+        /// Eye position.
+        eye: [f32; 3],
+        /// Point looked at.
+        target: [f32; 3],
+        /// Vertical field of view, degrees.
+        fov_deg: f32,
+    },
+}
+
+/// A placed camera for one image size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    /// Eye position (world).
+    pub eye: [f32; 3],
+    /// Inverse of projection·view, column-major (`m[c][r]`), f32.
+    pub inv_view_proj: [[f32; 4]; 4],
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+}
+
+/// The camera uniform block. Keep in sync with `CameraUniform` in
+/// `shaders/camera.wgsl` (std140-compatible: four vec4s after the matrix).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct CameraUniform {
+    /// [`Camera::inv_view_proj`].
+    pub inv_view_proj: [[f32; 4]; 4],
+    /// Eye, `w = 1`.
+    pub eye: [f32; 4],
+    /// `(1, W/H, 1/depth, 0)`: world → prism scaling.
+    pub prism_scale: [f32; 4],
+    /// `(width, height, 0, 0)` in pixels.
+    pub viewport: [f32; 4],
+}
+
+fn check(v: f32, name: &'static str) -> Result<f32, CameraError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(CameraError::NotFinite(name))
+    }
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn normalize(a: [f64; 3]) -> [f64; 3] {
+    let l = dot(a, a).sqrt();
+    [a[0] / l, a[1] / l, a[2] / l]
+}
+
+/// Inverse of a column-major 4×4 matrix by Gauss–Jordan with partial pivoting.
+fn invert(m: [[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
+    // Work row-major: a[r][c] = m[c][r], augmented with the identity.
+    let mut a = [[0.0f64; 8]; 4];
+    for (r, row) in a.iter_mut().enumerate() {
+        for c in 0..4 {
+            row[c] = m[c][r];
+        }
+        row[4 + r] = 1.0;
+    }
+    for col in 0..4 {
+        let piv = (col..4).max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))?;
+        if a[piv][col].abs() < 1e-300 {
+            return None;
+        }
+        a.swap(col, piv);
+        let p = a[col][col];
+        for v in a[col].iter_mut() {
+            *v /= p;
+        }
+        let pivot_row = a[col];
+        for (r, row) in a.iter_mut().enumerate() {
+            let f = row[col];
+            if r != col && f != 0.0 {
+                for (v, p) in row.iter_mut().zip(pivot_row) {
+                    *v -= f * p;
+                }
+            }
+        }
+    }
+    let mut out = [[0.0f64; 4]; 4];
+    for (c, col) in out.iter_mut().enumerate() {
+        for (r, v) in col.iter_mut().enumerate() {
+            *v = a[r][4 + c];
+        }
+    }
+    Some(out)
+}
+
+fn mul(a: [[f64; 4]; 4], b: [[f64; 4]; 4]) -> [[f64; 4]; 4] {
+    let mut o = [[0.0f64; 4]; 4];
+    for (c, col) in o.iter_mut().enumerate() {
+        for (r, v) in col.iter_mut().enumerate() {
+            *v = (0..4).map(|k| a[k][r] * b[c][k]).sum();
+        }
+    }
+    o
+}
+
+impl Camera {
+    /// Places a camera for a `map_width × map_height` map of `depth` and an
+    /// image of `width × height` pixels.
+    pub fn new(
+        spec: &CameraSpec,
+        map_width: usize,
+        map_height: usize,
+        depth: f32,
+        width: u32,
+        height: u32,
+    ) -> Result<Camera, CameraError> {
+        if width == 0 || height == 0 {
+            return Err(CameraError::Size(width, height));
+        }
+        let centre = [
+            0.5f64,
+            0.5 * map_height as f64 / map_width as f64,
+            0.5 * depth as f64,
+        ];
+        let (eye, back, right, fov) = match *spec {
+            CameraSpec::Orbit {
+                angle_deg,
+                azimuth_deg,
+                distance,
+                fov_deg,
+            } => {
+                let th = check(angle_deg, "angle")? as f64;
+                let ph = check(azimuth_deg, "azimuth")? as f64;
+                let dist = check(distance, "distance")? as f64;
+                if !(0.0..=180.0).contains(&th) {
+                    return Err(CameraError::Angle(angle_deg));
+                }
+                if !(dist > 0.0) {
+                    return Err(CameraError::Distance(distance));
+                }
+                let (th, ph) = (th.to_radians(), ph.to_radians());
+                // Back vector (towards the eye) and the azimuth tangent; at θ = 0
+                // the tangent still fixes the roll, so there is no singularity.
+                let back = [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()];
+                let right = [-ph.sin(), ph.cos(), 0.0];
+                let eye = [
+                    centre[0] + dist * back[0],
+                    centre[1] + dist * back[1],
+                    centre[2] + dist * back[2],
+                ];
+                (eye, back, right, fov_deg)
+            }
+            CameraSpec::LookAt {
+                eye,
+                target,
+                fov_deg,
+            } => {
+                let e = [
+                    check(eye[0], "eye")? as f64,
+                    check(eye[1], "eye")? as f64,
+                    check(eye[2], "eye")? as f64,
+                ];
+                let t = [
+                    check(target[0], "target")? as f64,
+                    check(target[1], "target")? as f64,
+                    check(target[2], "target")? as f64,
+                ];
+                let bv = sub(e, t);
+                if dot(bv, bv) == 0.0 {
+                    return Err(CameraError::Degenerate);
+                }
+                let back = normalize(bv);
+                // right ∝ forward × Z = (−back_y, back_x, 0) (forward = −back);
+                // looking straight down, fall back to +x (the orbit's azimuth −90°).
+                let h = [-back[1], back[0], 0.0];
+                let right = if dot(h, h) > 1e-20 {
+                    normalize(h)
+                } else {
+                    [1.0, 0.0, 0.0]
+                };
+                (e, back, right, fov_deg)
+            }
+        };
+        let fov = check(fov, "fov")?;
+        if !(fov > 0.0 && fov < 180.0) {
+            return Err(CameraError::Fov(fov));
+        }
+        let up = cross(back, right);
+        let dist = dot(sub(eye, centre), sub(eye, centre)).sqrt().max(1e-6);
+        let (near, far) = (dist / 100.0, dist * 100.0);
+        let aspect = width as f64 / height as f64;
+        let f = 1.0 / (fov as f64 * 0.5).to_radians().tan();
+        // View: rows right, up, back; translation −(r·e, u·e, b·e). Column-major.
+        let view = [
+            [right[0], up[0], back[0], 0.0],
+            [right[1], up[1], back[1], 0.0],
+            [right[2], up[2], back[2], 0.0],
+            [-dot(right, eye), -dot(up, eye), -dot(back, eye), 1.0],
+        ];
+        // Right-handed perspective, depth in [0, 1] (near → 0, far → 1).
+        let proj = [
+            [f / aspect, 0.0, 0.0, 0.0],
+            [0.0, f, 0.0, 0.0],
+            [0.0, 0.0, far / (near - far), -1.0],
+            [0.0, 0.0, near * far / (near - far), 0.0],
+        ];
+        let inv = invert(mul(proj, view)).ok_or(CameraError::Degenerate)?;
+        let mut inv32 = [[0.0f32; 4]; 4];
+        for c in 0..4 {
+            for r in 0..4 {
+                inv32[c][r] = inv[c][r] as f32;
+            }
+        }
+        Ok(Camera {
+            eye: [eye[0] as f32, eye[1] as f32, eye[2] as f32],
+            inv_view_proj: inv32,
+            width,
+            height,
+        })
+    }
+
+    /// World-space ray through the centre of pixel `(px, py)` of a `w × h`
+    /// image: `(origin on the near plane, far − near)` (op order in the module docs).
+    pub fn pixel_ray(&self, px: u32, py: u32, w: u32, h: u32) -> ([f32; 3], [f32; 3]) {
+        let nx = ((px as f32 + 0.5) / w as f32) * 2.0 - 1.0;
+        let ny = 1.0 - ((py as f32 + 0.5) / h as f32) * 2.0;
+        let m = &self.inv_view_proj;
+        let un = |z: f32| -> [f32; 3] {
+            let mut v = [0.0f32; 4];
+            for (r, out) in v.iter_mut().enumerate() {
+                *out = m[0][r] * nx + m[1][r] * ny + m[2][r] * z + m[3][r];
+            }
+            [v[0] / v[3], v[1] / v[3], v[2] / v[3]]
+        };
+        let near = un(0.0);
+        let far = un(1.0);
+        (near, [far[0] - near[0], far[1] - near[1], far[2] - near[2]])
+    }
+
+    /// The uniform block for this camera over a `map_width × map_height` map of `depth`.
+    pub fn uniform(&self, map_width: usize, map_height: usize, depth: f32) -> CameraUniform {
+        let k = world_to_prism(map_width, map_height, depth);
+        CameraUniform {
+            inv_view_proj: self.inv_view_proj,
+            eye: [self.eye[0], self.eye[1], self.eye[2], 1.0],
+            prism_scale: [k[0], k[1], k[2], 0.0],
+            viewport: [self.width as f32, self.height as f32, 0.0, 0.0],
+        }
+    }
+}
+
+/// The world → prism scaling `(1, W/H, 1/depth)` of design §1, in f32.
+pub fn world_to_prism(map_width: usize, map_height: usize, depth: f32) -> [f32; 3] {
+    [1.0, map_width as f32 / map_height as f32, 1.0 / depth]
+}
+
+/// A world ray in prism coordinates, clipped to the prism (`None`: it misses).
+pub fn prism_ray(scale: [f32; 3], origin: [f32; 3], dir: [f32; 3]) -> Option<PrismRay> {
+    let o = [
+        origin[0] * scale[0],
+        origin[1] * scale[1],
+        origin[2] * scale[2],
+    ];
+    let d = [dir[0] * scale[0], dir[1] * scale[1], dir[2] * scale[2]];
+    PrismRay::clip(o, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn orbit(angle: f32, az: f32) -> Camera {
+        let spec = CameraSpec::Orbit {
+            angle_deg: angle,
+            azimuth_deg: az,
+            distance: 2.0,
+            fov_deg: 40.0,
+        };
+        Camera::new(&spec, 64, 64, 0.1, 64, 48).unwrap()
+    }
+
+    #[test]
+    fn centre_pixel_looks_at_the_prism_centre() {
+        for (angle, az) in [
+            (0.0f32, -90.0f32),
+            (60.0, -90.0),
+            (30.0, 10.0),
+            (89.0, 200.0),
+        ] {
+            let c = orbit(angle, az);
+            // Even image sizes: the centre lies between pixels; average the four.
+            let mut dir = [0.0f64; 3];
+            for (px, py) in [(31, 23), (32, 23), (31, 24), (32, 24)] {
+                let (_, d) = c.pixel_ray(px, py, 64, 48);
+                let l = (d.iter().map(|v| (*v as f64).powi(2)).sum::<f64>()).sqrt();
+                for k in 0..3 {
+                    dir[k] += d[k] as f64 / l;
+                }
+            }
+            let want = [
+                0.5 - c.eye[0] as f64,
+                0.5 - c.eye[1] as f64,
+                0.05 - c.eye[2] as f64,
+            ];
+            let wl = want.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let dl = dir.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let cos = (0..3).map(|k| dir[k] * want[k]).sum::<f64>() / (wl * dl);
+            assert!(cos > 0.99999, "angle {angle} az {az}: cos {cos}");
+            // The near point lies between eye and target, 1/100 of the way.
+            let (o, _) = c.pixel_ray(31, 23, 64, 48);
+            let de =
+                ((o[0] - c.eye[0]).powi(2) + (o[1] - c.eye[1]).powi(2) + (o[2] - c.eye[2]).powi(2))
+                    .sqrt();
+            assert!((de - 0.02).abs() < 2e-3, "near distance {de}");
+        }
+    }
+
+    #[test]
+    fn screen_axes_follow_the_basis() {
+        // From straight above at azimuth −90°: right = +x, up = +y.
+        let c = orbit(0.0, -90.0);
+        let (_, l) = c.pixel_ray(0, 24, 64, 48);
+        let (_, r) = c.pixel_ray(63, 24, 64, 48);
+        assert!(r[0] / r[2].abs() > l[0] / l[2].abs());
+        let (_, top) = c.pixel_ray(32, 0, 64, 48);
+        let (_, bottom) = c.pixel_ray(32, 47, 64, 48);
+        assert!(top[1] / top[2].abs() > bottom[1] / bottom[2].abs());
+        // Look-at straight down agrees with the orbit's roll.
+        let spec = CameraSpec::LookAt {
+            eye: [0.5, 0.5, 2.05],
+            target: [0.5, 0.5, 0.05],
+            fov_deg: 40.0,
+        };
+        let la = Camera::new(&spec, 64, 64, 0.1, 64, 48).unwrap();
+        for k in 0..4 {
+            for r in 0..4 {
+                assert!((la.inv_view_proj[k][r] - c.inv_view_proj[k][r]).abs() < 1e-4);
+            }
+        }
+    }
+
+    #[test]
+    fn rejects_bad_parameters() {
+        let bad = [
+            CameraSpec::Orbit {
+                angle_deg: 30.0,
+                azimuth_deg: 0.0,
+                distance: 0.0,
+                fov_deg: 40.0,
+            },
+            CameraSpec::Orbit {
+                angle_deg: 30.0,
+                azimuth_deg: 0.0,
+                distance: 1.0,
+                fov_deg: 180.0,
+            },
+            CameraSpec::Orbit {
+                angle_deg: f32::NAN,
+                azimuth_deg: 0.0,
+                distance: 1.0,
+                fov_deg: 40.0,
+            },
+            CameraSpec::LookAt {
+                eye: [1.0, 1.0, 1.0],
+                target: [1.0, 1.0, 1.0],
+                fov_deg: 40.0,
+            },
+        ];
+        for s in bad {
+            assert!(Camera::new(&s, 8, 8, 0.1, 8, 8).is_err(), "{s:?}");
+        }
+    }
+
+    #[test]
+    fn prism_scaling_of_non_square_maps() {
+        let k = world_to_prism(200, 100, 0.05);
+        assert_eq!(k, [1.0, 2.0, 20.0]);
+        // The quad's far corner (1, H/W, depth) is the prism's (1, 1, 1).
+        let r = prism_ray(k, [1.0, 0.5, 0.1], [0.0, 0.0, -1.0]).unwrap();
+        assert_eq!(r.entry, [1.0, 1.0, 1.0]);
+    }
+}

@@ -1,0 +1,127 @@
+//! Per-pixel results as a float EXR: channels `E.s E.t E.z` (entry), `D.s D.t
+//! D.z` (unit direction, prism coordinates), `alpha` (NaN for a miss), `P.s
+//! P.t P.z` (hit point, NaN for a miss), `fetches` (height + zone fetches).
+//! Pixels whose ray misses the prism have NaN entry and direction. All
+//! channels are f32, scanline order top row first (EXR stores channels sorted
+//! by name; readers find them by name).
+
+use std::path::Path;
+
+use crate::render::Frame;
+
+/// Channel names in the order documented above.
+pub const CHANNELS: [&str; 11] = [
+    "E.s", "E.t", "E.z", "D.s", "D.t", "D.z", "alpha", "P.s", "P.t", "P.z", "fetches",
+];
+
+/// Error writing the hits file.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write hits file {path}: {source}")]
+pub struct HitsError {
+    /// Output path.
+    pub path: std::path::PathBuf,
+    /// Underlying EXR error.
+    #[source]
+    pub source: exr::error::Error,
+}
+
+/// The eleven channel planes of `frame`, in [`CHANNELS`] order.
+pub fn planes(frame: &Frame) -> Vec<Vec<f32>> {
+    let mut out = vec![Vec::with_capacity(frame.hits.len()); CHANNELS.len()];
+    for h in &frame.hits {
+        let v = [
+            h.entry[0],
+            h.entry[1],
+            h.entry[2],
+            h.dir[0],
+            h.dir[1],
+            h.dir[2],
+            h.alpha,
+            h.point[0],
+            h.point[1],
+            h.point[2],
+            h.fetches() as f32,
+        ];
+        for (plane, x) in out.iter_mut().zip(v) {
+            plane.push(x);
+        }
+    }
+    out
+}
+
+/// Writes the per-pixel results of `frame` to `path`.
+pub fn write_hits_exr(frame: &Frame, path: &Path) -> Result<(), HitsError> {
+    use exr::prelude::*;
+    let size = (frame.width as usize, frame.height as usize);
+    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = CHANNELS
+        .iter()
+        .zip(planes(frame))
+        .map(|(name, plane)| AnyChannel::new(*name, FlatSamples::F32(plane)))
+        .collect();
+    let layer = Layer::new(
+        size,
+        LayerAttributes::named("hits"),
+        Encoding::FAST_LOSSLESS,
+        AnyChannels::sort(channels),
+    );
+    Image::from_layer(layer)
+        .write()
+        .to_file(path)
+        .map_err(|source| HitsError {
+            path: path.to_path_buf(),
+            source,
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::HitRecord;
+
+    #[test]
+    fn round_trips_named_channels_with_nan_misses() {
+        let hit = HitRecord {
+            in_prism: true,
+            hit: true,
+            entry: [0.1, 0.2, 1.0],
+            dir: [0.0, 0.6, -0.8],
+            alpha: 0.5,
+            point: [0.1, 0.5, 0.6],
+            height_fetches: 7,
+            zone_fetches: 2,
+            iterations: 9,
+            capped: false,
+        };
+        let mut miss = hit;
+        miss.hit = false;
+        miss.alpha = f32::NAN;
+        miss.point = [f32::NAN; 3];
+        let frame = Frame {
+            width: 2,
+            height: 1,
+            hits: vec![hit, miss],
+            rgba: vec![0; 8],
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("hits.exr");
+        write_hits_exr(&frame, &path).unwrap();
+        let img = exr::prelude::read_all_flat_layers_from_file(&path).unwrap();
+        let layer = &img.layer_data[0];
+        let get = |name: &str| {
+            let c = layer
+                .channel_data
+                .list
+                .iter()
+                .find(|c| c.name.to_string() == name)
+                .unwrap();
+            c.sample_data.values_as_f32().collect::<Vec<f32>>()
+        };
+        assert_eq!(get("alpha")[0], 0.5);
+        assert!(get("alpha")[1].is_nan());
+        assert_eq!(get("fetches"), vec![9.0, 9.0]);
+        assert_eq!(get("D.t")[0], 0.6);
+        assert_eq!(get("P.z")[0], 0.6);
+        assert!(get("P.s")[1].is_nan());
+        assert_eq!(layer.channel_data.list.len(), 11);
+    }
+}

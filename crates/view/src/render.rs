@@ -1,0 +1,364 @@
+//! CPU renderer: one ray per pixel through [`crate::march`], rayon-parallel
+//! over pixels, shaded with [`crate::shade`] or drawn as a debug view.
+//!
+//! Deterministic: every pixel is computed independently and collected in
+//! pixel order, so the bytes do not depend on the thread count. Debug views
+//! that normalize by a frame maximum take it after all pixels are known.
+
+use rayon::prelude::*;
+
+use crate::camera::{prism_ray, world_to_prism, Camera};
+use crate::exact::ExactTracer;
+use crate::march::{exact_result, march, MarchParams, MarchResult, Method};
+use crate::shade::{height_normals, normal_at, normalize, shade, to_srgb8, Light};
+use crate::Surface;
+
+/// What the image shows instead of the shaded surface.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DebugView {
+    /// Loop iterations per pixel, black → red → yellow → white, scaled to the frame maximum.
+    Steps,
+    /// Hit parameter `α`, near white → far black, scaled to the frame's range.
+    Depth,
+    /// Normal at the hit, `(n + 1)/2` as RGB.
+    Normal,
+    /// White: hit; grey: ray in the prism but no hit; black: outside; red: a loop cap was reached.
+    Hits,
+    /// Difference to the exact hit: green (≤ 1e-6) through yellow to red (≥ 1e-1) on a log scale of
+    /// `|α − α_exact|`; magenta: missed an exact hit; cyan: hit where the exact ray misses.
+    Error,
+}
+
+impl std::str::FromStr for DebugView {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "steps" => Ok(DebugView::Steps),
+            "depth" => Ok(DebugView::Depth),
+            "normal" => Ok(DebugView::Normal),
+            "hits" => Ok(DebugView::Hits),
+            "error" => Ok(DebugView::Error),
+            o => Err(format!(
+                "unknown debug view `{o}` (expected steps, depth, normal, hits or error)"
+            )),
+        }
+    }
+}
+
+/// Everything one CPU frame needs besides the surface.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderConfig {
+    /// Placed camera (its width/height are the image size).
+    pub camera: Camera,
+    /// Marching method.
+    pub method: Method,
+    /// Marcher parameters.
+    pub params: MarchParams,
+    /// Light and material.
+    pub light: Light,
+    /// Debug view, or `None` for the shaded image.
+    pub debug: Option<DebugView>,
+}
+
+/// Per-pixel result, in prism coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HitRecord {
+    /// Whether the pixel's ray meets the prism at all.
+    pub in_prism: bool,
+    /// Whether the method reports a hit.
+    pub hit: bool,
+    /// Entry point `E` (NaN when the ray misses the prism).
+    pub entry: [f32; 3],
+    /// Unit direction (NaN when the ray misses the prism).
+    pub dir: [f32; 3],
+    /// Hit parameter, NaN for a miss.
+    pub alpha: f32,
+    /// Hit point, NaN for a miss.
+    pub point: [f32; 3],
+    /// Height fetches.
+    pub height_fetches: u32,
+    /// Zone fetches.
+    pub zone_fetches: u32,
+    /// Loop iterations.
+    pub iterations: u32,
+    /// A loop cap was reached.
+    pub capped: bool,
+}
+
+impl HitRecord {
+    /// Height plus zone fetches.
+    pub fn fetches(&self) -> u32 {
+        self.height_fetches + self.zone_fetches
+    }
+
+    fn outside() -> HitRecord {
+        let n = f32::NAN;
+        HitRecord {
+            in_prism: false,
+            hit: false,
+            entry: [n; 3],
+            dir: [n; 3],
+            alpha: n,
+            point: [n; 3],
+            height_fetches: 0,
+            zone_fetches: 0,
+            iterations: 0,
+            capped: false,
+        }
+    }
+
+    fn from_result(ray: &crate::PrismRay, r: &MarchResult) -> HitRecord {
+        let n = f32::NAN;
+        HitRecord {
+            in_prism: true,
+            hit: r.hit,
+            entry: ray.entry,
+            dir: ray.dir,
+            alpha: if r.hit { r.alpha } else { n },
+            point: if r.hit { r.point } else { [n; 3] },
+            height_fetches: r.height_fetches,
+            zone_fetches: r.zone_fetches,
+            iterations: r.iterations,
+            capped: r.capped,
+        }
+    }
+}
+
+/// A rendered frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Per-pixel results, row-major from the top-left pixel.
+    pub hits: Vec<HitRecord>,
+    /// 8-bit sRGB RGBA, row-major from the top-left pixel.
+    pub rgba: Vec<u8>,
+}
+
+/// Marches every pixel's ray with `method` (exact: one tracer for the frame).
+pub fn trace_pixels(
+    surface: &Surface,
+    camera: &Camera,
+    method: Method,
+    params: &MarchParams,
+) -> Vec<HitRecord> {
+    let (w, h) = (camera.width, camera.height);
+    let scale = world_to_prism(surface.width, surface.height, surface.depth);
+    let tracer = (method == Method::Exact).then(|| ExactTracer::new(surface));
+    (0..w as usize * h as usize)
+        .into_par_iter()
+        .map(|i| {
+            let (px, py) = ((i % w as usize) as u32, (i / w as usize) as u32);
+            let (o, d) = camera.pixel_ray(px, py, w, h);
+            let Some(ray) = prism_ray(scale, o, d) else {
+                return HitRecord::outside();
+            };
+            let r = match &tracer {
+                Some(t) => exact_result(&ray, &t.trace(&ray)),
+                None => march(surface, &ray, method, params),
+            };
+            HitRecord::from_result(&ray, &r)
+        })
+        .collect()
+}
+
+const BACKGROUND: [u8; 4] = [28, 30, 38, 255];
+
+fn ramp(x: f32) -> [u8; 4] {
+    // Black → red → yellow → white.
+    let x = x.clamp(0.0, 1.0) * 3.0;
+    let r = x.min(1.0);
+    let g = (x - 1.0).clamp(0.0, 1.0);
+    let b = (x - 2.0).clamp(0.0, 1.0);
+    [
+        (r * 255.0 + 0.5) as u8,
+        (g * 255.0 + 0.5) as u8,
+        (b * 255.0 + 0.5) as u8,
+        255,
+    ]
+}
+
+/// Renders one frame on the CPU. The `Error` view also traces the exact
+/// ground truth for every pixel.
+pub fn render_cpu(surface: &Surface, cfg: &RenderConfig) -> Frame {
+    let cam = &cfg.camera;
+    let hits = trace_pixels(surface, cam, cfg.method, &cfg.params);
+    let exact = (cfg.debug == Some(DebugView::Error)).then(|| {
+        if cfg.method == Method::Exact {
+            hits.clone()
+        } else {
+            trace_pixels(surface, cam, Method::Exact, &cfg.params)
+        }
+    });
+    let computed;
+    let normals: &[[f32; 3]] = match &surface.normals {
+        Some(n) => n,
+        None => {
+            computed = height_normals(surface);
+            &computed
+        }
+    };
+    let scale = world_to_prism(surface.width, surface.height, surface.depth);
+    let max_iter = hits.iter().map(|h| h.iterations).max().unwrap_or(0).max(1) as f32;
+    let (amin, amax) = hits
+        .iter()
+        .filter(|h| h.hit)
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), h| {
+            (a.min(h.alpha), b.max(h.alpha))
+        });
+    let rgba: Vec<u8> = hits
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(i, h)| {
+            let px = match cfg.debug {
+                _ if !h.in_prism => [0, 0, 0, 255],
+                Some(DebugView::Hits) => {
+                    if h.capped {
+                        [255, 0, 0, 255]
+                    } else if h.hit {
+                        [255, 255, 255, 255]
+                    } else {
+                        [96, 96, 96, 255]
+                    }
+                }
+                Some(DebugView::Steps) => ramp(h.iterations as f32 / max_iter),
+                Some(DebugView::Depth) if h.hit => {
+                    let x = if amax > amin {
+                        (h.alpha - amin) / (amax - amin)
+                    } else {
+                        0.0
+                    };
+                    let v = ((1.0 - x) * 255.0 + 0.5) as u8;
+                    [v, v, v, 255]
+                }
+                Some(DebugView::Normal) if h.hit => {
+                    let n = normal_at(surface, normals, h.point[0], h.point[1]);
+                    let c = |v: f32| ((v * 0.5 + 0.5) * 255.0 + 0.5) as u8;
+                    [c(n[0]), c(n[1]), c(n[2]), 255]
+                }
+                Some(DebugView::Error) => {
+                    let e = &exact.as_ref().expect("exact traced for the error view")[i];
+                    match (h.hit, e.hit) {
+                        (true, true) => {
+                            let err = (h.alpha - e.alpha).abs().max(1e-6);
+                            let x = (err.log10() + 6.0) / 5.0;
+                            let x = x.clamp(0.0, 1.0);
+                            [
+                                (x.min(0.5) * 2.0 * 255.0 + 0.5) as u8,
+                                ((1.0 - (x - 0.5).max(0.0) * 2.0) * 255.0) as u8,
+                                0,
+                                255,
+                            ]
+                        }
+                        (false, true) => [255, 0, 255, 255],
+                        (true, false) => [0, 255, 255, 255],
+                        (false, false) => BACKGROUND,
+                    }
+                }
+                _ if !h.hit => BACKGROUND,
+                Some(DebugView::Depth) | Some(DebugView::Normal) => BACKGROUND,
+                None => {
+                    let n = normal_at(surface, normals, h.point[0], h.point[1]);
+                    // View vector: the prism direction back in world units, reversed.
+                    let dw = normalize([
+                        -h.dir[0] / scale[0],
+                        -h.dir[1] / scale[1],
+                        -h.dir[2] / scale[2],
+                    ]);
+                    let c = shade(n, dw, &cfg.light, h.point[2]);
+                    [to_srgb8(c[0]), to_srgb8(c[1]), to_srgb8(c[2]), 255]
+                }
+            };
+            px
+        })
+        .collect();
+    Frame {
+        width: cam.width,
+        height: cam.height,
+        hits,
+        rgba,
+    }
+}
+
+/// Writes `frame.rgba` as an 8-bit sRGB RGBA PNG.
+pub fn write_png(frame: &Frame, path: &std::path::Path) -> std::io::Result<()> {
+    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut enc = png::Encoder::new(file, frame.width, frame.height);
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut w = enc.write_header().map_err(std::io::Error::other)?;
+    w.write_image_data(&frame.rgba)
+        .map_err(std::io::Error::other)?;
+    w.finish().map_err(std::io::Error::other)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::CameraSpec;
+    use crate::march::Skips;
+    use crate::Border;
+
+    fn scene() -> (Surface, RenderConfig) {
+        let hs: Vec<f32> = (0..16 * 16)
+            .map(|i| (((i * 37) % 11) as f32) / 10.0)
+            .collect();
+        let s = Surface::from_heights(16, 16, Border::Wrap, hs, 0.1);
+        let spec = CameraSpec::Orbit {
+            angle_deg: 40.0,
+            azimuth_deg: -90.0,
+            distance: 2.0,
+            fov_deg: 35.0,
+        };
+        let camera = Camera::new(&spec, 16, 16, 0.1, 24, 16).unwrap();
+        let cfg = RenderConfig {
+            camera,
+            method: Method::Linear,
+            params: MarchParams::new(64.0, 4, Skips::Count(0)).unwrap(),
+            light: Light::default(),
+            debug: None,
+        };
+        (s, cfg)
+    }
+
+    #[test]
+    fn frame_matches_per_pixel_marching() {
+        let (s, cfg) = scene();
+        let f = render_cpu(&s, &cfg);
+        assert_eq!(f.rgba.len(), 24 * 16 * 4);
+        assert!(f.hits.iter().any(|h| h.hit), "the prism is in view");
+        let scale = world_to_prism(16, 16, 0.1);
+        for (i, h) in f.hits.iter().enumerate() {
+            let (o, d) = cfg
+                .camera
+                .pixel_ray((i % 24) as u32, (i / 24) as u32, 24, 16);
+            match prism_ray(scale, o, d) {
+                None => assert!(!h.in_prism),
+                Some(r) => {
+                    let m = march(&s, &r, Method::Linear, &cfg.params);
+                    assert_eq!(m.hit, h.hit);
+                    if m.hit {
+                        assert_eq!(m.alpha, h.alpha);
+                    } else {
+                        assert!(h.alpha.is_nan());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn deterministic_across_thread_counts() {
+        let (s, mut cfg) = scene();
+        cfg.debug = Some(DebugView::Steps);
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let a = one.install(|| render_cpu(&s, &cfg));
+        let b = render_cpu(&s, &cfg);
+        assert_eq!(a.rgba, b.rgba);
+    }
+}

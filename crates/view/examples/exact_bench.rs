@@ -1,7 +1,10 @@
 //! Times the exact tracer: a 512² image of a synthetic 2048² map, rayon over
 //! pixels, for a perpendicular, a 60° and a grazing 80° view.
 //!
-//! `cargo run --release -p view --example exact_bench [-- MAP_SIZE IMAGE_SIZE]`
+//! `cargo run --release -p view --example exact_bench [-- MAP_SIZE IMAGE_SIZE [smooth|noise]]`
+//!
+//! `smooth`: five octaves of sines plus 2 % texel noise; `noise`: uniform
+//! per-texel noise (the worst case for the pyramid: every block is tall).
 
 use rayon::prelude::*;
 use std::time::Instant;
@@ -9,7 +12,7 @@ use view::exact::ExactTracer;
 use view::{Border, PrismRay, Surface};
 
 /// Smooth multi-octave bumps plus a little per-texel noise, in [0, 1].
-fn synthetic_map(n: usize) -> Surface {
+fn synthetic_map(n: usize, pure_noise: bool) -> Surface {
     let mut state = 0x1234_5678_9abc_def0u64;
     let mut noise = || {
         state ^= state << 13;
@@ -21,6 +24,10 @@ fn synthetic_map(n: usize) -> Surface {
     let mut h = Vec::with_capacity(n * n);
     for j in 0..n {
         for i in 0..n {
+            if pure_noise {
+                h.push(noise() as f32);
+                continue;
+            }
             let (s, t) = ((i as f64 + 0.5) / n as f64, (j as f64 + 0.5) / n as f64);
             let mut v = 0.0;
             let mut amp = 0.5;
@@ -65,20 +72,27 @@ fn camera_ray(px: usize, py: usize, size: usize, angle_deg: f64) -> Option<Prism
 }
 
 fn main() {
-    let args: Vec<usize> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse().expect("sizes are integers"))
-        .collect();
-    let map = args.first().copied().unwrap_or(2048);
-    let size = args.get(1).copied().unwrap_or(512);
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let num = |k: usize, default: usize| {
+        args.get(k)
+            .map_or(default, |a| a.parse().expect("sizes are integers"))
+    };
+    let map = num(0, 2048);
+    let size = num(1, 512);
+    let pure_noise = match args.get(2).map(String::as_str) {
+        None | Some("smooth") => false,
+        Some("noise") => true,
+        Some(other) => panic!("unknown map kind `{other}` (expected smooth or noise)"),
+    };
     let t0 = Instant::now();
-    let surf = synthetic_map(map);
+    let surf = synthetic_map(map, pure_noise);
     let t_map = t0.elapsed();
     let t0 = Instant::now();
     let tracer = ExactTracer::new(&surf);
     let t_build = t0.elapsed();
     println!(
-        "map {map}x{map} generated in {:.3}s, ExactTracer::new in {:.3}s, {} rayon threads",
+        "{} map {map}x{map} generated in {:.3}s, ExactTracer::new in {:.3}s, {} rayon threads",
+        if pure_noise { "noise" } else { "smooth" },
         t_map.as_secs_f64(),
         t_build.as_secs_f64(),
         rayon::current_num_threads()

@@ -13,6 +13,7 @@
 //! and log–log plots with Pareto fronts ([`plot`]) as SVG and PNG. Everything
 //! except the timing columns is deterministic.
 
+pub mod cli;
 pub mod flip;
 pub mod mapgen_section;
 pub mod metrics;

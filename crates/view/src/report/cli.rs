@@ -1,0 +1,134 @@
+//! Flags of `mapview report BUNDLE... -o DIR` (parsed by `src/bin/mapview.rs`
+//! when the first argument is `report`).
+
+use std::path::PathBuf;
+
+use super::{ReportConfig, ReportError, ReportSummary, TimingMode};
+
+/// `mapview report`: error against run time for every method setting.
+#[derive(Debug, clap::Parser)]
+#[command(
+    name = "mapview report",
+    about = "Sweep methods x settings x views against the exact ground truth"
+)]
+pub struct ReportArgs {
+    /// Bundle directories (from `mapgen build`).
+    #[arg(required = true)]
+    pub bundles: Vec<PathBuf>,
+    /// Output directory (results.csv, results.json, summary.md, plots).
+    #[arg(short, long)]
+    pub out: PathBuf,
+    /// Small sweep (4 angles + close-up, 36 settings, 128² images, under a minute).
+    #[arg(long)]
+    pub quick: bool,
+    /// Image size per view, WxH (default 128x128 with --quick, else 256x256).
+    #[arg(long)]
+    pub size: Option<String>,
+    /// Frame timing: auto (GPU if an adapter exists, else CPU), gpu, cpu, off.
+    #[arg(long, default_value = "auto")]
+    pub timing: TimingMode,
+    /// Timed frames per setting (after one warm-up).
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Override every bundle's displacement depth.
+    #[arg(long)]
+    pub depth: Option<f32>,
+    /// Leave out the stiff-case section.
+    #[arg(long)]
+    pub no_stiff: bool,
+    /// Leave out the mapgen section.
+    #[arg(long)]
+    pub no_mapgen: bool,
+    /// No progress bar.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+impl ReportArgs {
+    /// The report configuration; `command` is the command line to print in the summary.
+    pub fn to_config(&self, command: String) -> Result<ReportConfig, ReportError> {
+        let size = match &self.size {
+            None => None,
+            Some(s) => {
+                let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| {
+                    ReportError::Params(format!("--size `{s}`: expected WxH, e.g. 256x256"))
+                })?;
+                let p = |v: &str| {
+                    v.trim().parse::<u32>().map_err(|_| {
+                        ReportError::Params(format!(
+                            "--size `{s}`: `{v}` is not a positive integer"
+                        ))
+                    })
+                };
+                Some((p(w)?, p(h)?))
+            }
+        };
+        Ok(ReportConfig {
+            bundles: self.bundles.clone(),
+            out_dir: self.out.clone(),
+            quick: self.quick,
+            size,
+            timing: self.timing,
+            frames: self.frames,
+            depth: self.depth,
+            progress: !self.quiet,
+            stiff_section: !self.no_stiff,
+            mapgen_section: !self.no_mapgen,
+            command,
+        })
+    }
+}
+
+/// Parses `mapview report …` (`args` without the program name, starting at
+/// `report`), runs the report and prints where the outputs are.
+pub fn run_from_args(args: Vec<std::ffi::OsString>) -> Result<ReportSummary, ReportError> {
+    use clap::Parser;
+    let command = std::iter::once("mapview".to_string())
+        .chain(args.iter().map(|a| a.to_string_lossy().into_owned()))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let parsed = match ReportArgs::try_parse_from(args.iter()) {
+        Ok(p) => p,
+        Err(e) => e.exit(),
+    };
+    let cfg = parsed.to_config(command)?;
+    let summary = super::run(&cfg)?;
+    for n in &summary.notices {
+        eprintln!("mapview report: {n}");
+    }
+    if !parsed.quiet {
+        eprintln!(
+            "mapview report: {} records ({}), wrote {} files to {}",
+            summary.records.len(),
+            summary.timing_label,
+            summary.files.len(),
+            cfg.out_dir.display()
+        );
+    }
+    Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[test]
+    fn parses_flags() {
+        let a = ReportArgs::try_parse_from([
+            "report", "b1", "b2", "-o", "out", "--quick", "--size", "64x32", "--timing", "off",
+        ])
+        .unwrap();
+        let c = a.to_config("x".into()).unwrap();
+        assert_eq!(c.bundles.len(), 2);
+        assert_eq!(c.size, Some((64, 32)));
+        assert_eq!(c.timing, TimingMode::Off);
+        assert!(c.quick && c.stiff_section && c.mapgen_section);
+        let bad = ReportArgs::try_parse_from(["report", "b", "-o", "o", "--size", "64"]).unwrap();
+        assert!(bad.to_config(String::new()).is_err());
+        assert!(
+            ReportArgs::try_parse_from(["report", "-o", "o"]).is_err(),
+            "a bundle is required"
+        );
+    }
+}

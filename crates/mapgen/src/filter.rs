@@ -14,7 +14,7 @@
 //! Speed: every pass works on `LANES` independent lines at once, stored as
 //! `[f32; LANES]` per position, so each comparison is a SIMD lane-wise max/min and
 //! the dependency chains of the scans are spread over the lanes. The vertical pass
-//! reads `LANES` adjacent columns straight from the row-major image; the horizontal
+//! reads `VLANES` adjacent columns straight from the row-major image; the horizontal
 //! pass transposes blocks of `LANES` rows into that layout first.
 //!
 //! Max and min are exact operations, so the result is bit-identical to a brute-force
@@ -26,6 +26,11 @@ use crate::Border;
 
 /// Lines processed together (16 × f32 = one cache line).
 pub const LANES: usize = 16;
+
+/// Columns per strip of the vertical pass. Wider than `LANES` so each row visit
+/// reads 128+ contiguous bytes: with 32 bytes per visit and an 8 KiB row stride every
+/// load touched a new page and the pass stalled on TLB and cache misses.
+pub const VLANES: usize = 64;
 
 /// An element type the filters work on: totally ordered for the values that occur
 /// (heights are finite and never -0, so `f32` qualifies; unorm samples are integers,
@@ -214,17 +219,90 @@ pub fn max_min_1d<T: Lane>(line: &[T], r: usize, border: Border) -> (Vec<T>, Vec
     )
 }
 
+/// Whether to run the AVX2 builds of the hot loops (the default x86-64 target has
+/// only SSE2, which lacks unsigned 16-bit max/min). Results are identical either
+/// way: max and min are exact.
+#[inline]
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Declares `$name` (portable) calling the inline-always `$body`, dispatching to an
+/// AVX2-compiled copy when the CPU has it.
+macro_rules! multiversion {
+    ($name:ident, $avx:ident, $body:ident, <$($g:ident : $b:path),*>, ($($a:ident : $t:ty),*)) => {
+        #[allow(clippy::too_many_arguments)]
+        fn $name<$($g: $b),*>($($a: $t),*) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                #[allow(clippy::too_many_arguments)]
+                unsafe fn $avx<$($g: $b),*>($($a: $t),*) {
+                    $body($($a),*)
+                }
+                if has_avx2() {
+                    // SAFETY: the CPU supports AVX2 (checked just above).
+                    return unsafe { $avx($($a),*) };
+                }
+            }
+            $body($($a),*)
+        }
+    };
+}
+
 /// First column of vertical strip `s`. The last strip is moved left so it stays
-/// `LANES` wide (it recomputes a few columns of its neighbour, same values); an
-/// image narrower than `LANES` has one strip whose extra lanes repeat column `w − 1`.
+/// `VLANES` wide (it recomputes a few columns of its neighbour, same values); an
+/// image narrower than `VLANES` has one strip whose extra lanes repeat column `w − 1`.
 #[inline]
 fn strip_col0(s: usize, w: usize) -> usize {
-    (s * LANES).min(w.saturating_sub(LANES))
+    (s * VLANES).min(w.saturating_sub(VLANES))
 }
+
+/// Vertical pass of strip `s` into its own output slices.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn strip_body<T: Lane>(
+    s: usize,
+    src: &[T],
+    w: usize,
+    h: usize,
+    r: usize,
+    border: Border,
+    which: Which,
+    bmax: &mut [[T; VLANES]],
+    bmin: &mut [[T; VLANES]],
+) {
+    let col0 = strip_col0(s, w);
+    if w >= VLANES {
+        let fetch = |p: usize| -> [T; VLANES] {
+            let o = p * w + col0;
+            src[o..o + VLANES].try_into().unwrap()
+        };
+        kernel_dyn::<T, VLANES>(which, h, r, border, fetch, bmax, bmin);
+    } else {
+        let fetch = |p: usize| -> [T; VLANES] {
+            let mut a = [T::default(); VLANES];
+            for (c, v) in a.iter_mut().enumerate() {
+                *v = src[p * w + c.min(w - 1)];
+            }
+            a
+        };
+        kernel_dyn::<T, VLANES>(which, h, r, border, fetch, bmax, bmin);
+    }
+}
+
+multiversion!(strip, strip_avx2, strip_body, <T: Lane>, (s: usize, src: &[T], w: usize, h: usize, r: usize, border: Border, which: Which, bmax: &mut [[T; VLANES]], bmin: &mut [[T; VLANES]]));
 
 /// Vertical pass: running extrema down every column with radius `r`.
 ///
-/// Output is strip-major: entry `s * h + j` holds row `j` of the `LANES` columns of
+/// Output is strip-major: entry `s * h + j` holds row `j` of the `VLANES` columns of
 /// strip `s` (exactly the kernel's own layout, so nothing is scattered); the
 /// horizontal pass reads it back by 16×16 tile transposes.
 fn vertical_strips<T: Lane>(
@@ -234,34 +312,18 @@ fn vertical_strips<T: Lane>(
     r: usize,
     border: Border,
     which: Which,
-) -> (Vec<[T; LANES]>, Vec<[T; LANES]>) {
-    let strips = w.div_ceil(LANES);
-    let alloc = |on: bool| {
-        if on {
-            vec![[T::default(); LANES]; strips * h]
-        } else {
-            Vec::new()
-        }
+    scratch: &mut FilterScratch<T>,
+) {
+    let strips = w.div_ceil(VLANES);
+    // Every entry is overwritten by the kernel, so stale contents do not matter.
+    let size = |v: &mut Vec<[T; VLANES]>, on: bool| {
+        v.resize(if on { strips * h } else { 0 }, [T::default(); VLANES])
     };
-    let (mut vmax, mut vmin) = (alloc(which.max), alloc(which.min));
-    let run = |s: usize, bmax: &mut [[T; LANES]], bmin: &mut [[T; LANES]]| {
-        let col0 = strip_col0(s, w);
-        if w >= LANES {
-            let fetch = |p: usize| -> [T; LANES] {
-                let o = p * w + col0;
-                src[o..o + LANES].try_into().unwrap()
-            };
-            kernel_dyn::<T, LANES>(which, h, r, border, fetch, bmax, bmin);
-        } else {
-            let fetch = |p: usize| -> [T; LANES] {
-                let mut a = [T::default(); LANES];
-                for (c, v) in a.iter_mut().enumerate() {
-                    *v = src[p * w + c.min(w - 1)];
-                }
-                a
-            };
-            kernel_dyn::<T, LANES>(which, h, r, border, fetch, bmax, bmin);
-        }
+    size(&mut scratch.vmax, which.max);
+    size(&mut scratch.vmin, which.min);
+    let FilterScratch { vmax, vmin } = scratch;
+    let run = |s: usize, bmax: &mut [[T; VLANES]], bmin: &mut [[T; VLANES]]| {
+        strip(s, src, w, h, r, border, which, bmax, bmin)
     };
     match (which.max, which.min) {
         (true, true) => vmax
@@ -279,7 +341,114 @@ fn vertical_strips<T: Lane>(
             .for_each(|(s, b)| run(s, &mut [], b)),
         (false, false) => {}
     }
-    (vmax, vmin)
+}
+
+/// The row callback of [`filter_2d_rows`] (an alias so macros can name the bound).
+pub trait RowSink<T, R>: Fn(usize, Option<&[T]>, Option<&[T]>, &mut R) + Sync {}
+impl<T, R, F: Fn(usize, Option<&[T]>, Option<&[T]>, &mut R) + Sync> RowSink<T, R> for F {}
+
+/// Transposes the strips' 16×64 tiles of rows `lane_row(0..LANES)` into
+/// position-major lanes: `t[i][l]` = row `lane_row(l)`, column `i`.
+#[inline(always)]
+fn gather<T: Lane>(plane: &[[T; VLANES]], w: usize, h: usize, row0: usize, t: &mut [[T; LANES]]) {
+    let strips = w.div_ceil(VLANES);
+    let cols = VLANES.min(w);
+    for s in 0..strips {
+        let col0 = strip_col0(s, w);
+        let tile = &mut t[col0..col0 + cols];
+        for l in 0..LANES {
+            // Lanes are rows row0 .. row0 + LANES (repeating row h − 1 when h < LANES).
+            let v = &plane[s * h + (row0 + l).min(h - 1)];
+            for (c, dst) in tile.iter_mut().enumerate() {
+                dst[l] = v[c];
+            }
+        }
+    }
+}
+
+/// Per-thread buffers of the horizontal pass (reused across row blocks: allocating
+/// them per block costs more in page faults than the filtering itself).
+pub struct BlockBufs<T> {
+    t: Vec<[T; LANES]>,
+    omax: Vec<[T; LANES]>,
+    omin: Vec<[T; LANES]>,
+    rmax: Vec<T>,
+    rmin: Vec<T>,
+}
+
+impl<T: Lane> BlockBufs<T> {
+    fn new(w: usize, which: Which) -> Self {
+        let z = [T::default(); LANES];
+        BlockBufs {
+            t: vec![z; w],
+            omax: vec![z; if which.max { w } else { 0 }],
+            omin: vec![z; if which.min { w } else { 0 }],
+            rmax: vec![T::default(); if which.max { w } else { 0 }],
+            rmin: vec![T::default(); if which.min { w } else { 0 }],
+        }
+    }
+}
+
+/// Horizontal pass of row block `b` (rows `b·LANES ..`), handing each row to `sink`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn block_body<T: Lane, R: Send, F: RowSink<T, R>>(
+    b: usize,
+    chunk: &mut [R],
+    bufs: &mut BlockBufs<T>,
+    vmax: &[[T; VLANES]],
+    vmin: &[[T; VLANES]],
+    w: usize,
+    h: usize,
+    rs: usize,
+    border: Border,
+    which: Which,
+    sink: &F,
+) {
+    let row0 = (b * LANES).min(h.saturating_sub(LANES));
+    let BlockBufs {
+        t,
+        omax,
+        omin,
+        rmax,
+        rmin,
+    } = bufs;
+    if which.max {
+        gather(vmax, w, h, row0, t);
+        let t = &*t;
+        kernel::<T, LANES, true, false>(w, rs, border, |p| t[p], omax, &mut []);
+    }
+    if which.min {
+        gather(vmin, w, h, row0, t);
+        let t = &*t;
+        kernel::<T, LANES, false, true>(w, rs, border, |p| t[p], &mut [], omin);
+    }
+    for (k, out) in chunk.iter_mut().enumerate() {
+        let j = b * LANES + k;
+        let l = j - row0;
+        for (d, o) in rmax.iter_mut().zip(omax.iter()) {
+            *d = o[l];
+        }
+        for (d, o) in rmin.iter_mut().zip(omin.iter()) {
+            *d = o[l];
+        }
+        sink(
+            j,
+            which.max.then_some(&rmax[..]),
+            which.min.then_some(&rmin[..]),
+            out,
+        );
+    }
+}
+
+multiversion!(block, block_avx2, block_body, <T: Lane, R: Send, F: RowSink<T, R>>,
+    (b: usize, chunk: &mut [R], bufs: &mut BlockBufs<T>, vmax: &[[T; VLANES]], vmin: &[[T; VLANES]], w: usize, h: usize, rs: usize, border: Border, which: Which, sink: &F));
+
+/// Reusable memory of [`filter_2d_rows_with`]: the vertical pass's strip planes.
+#[derive(Default)]
+pub struct FilterScratch<T> {
+    vmax: Vec<[T; VLANES]>,
+    vmin: Vec<[T; VLANES]>,
 }
 
 /// Separable 2-D running extrema over the window `[i − rs, i + rs] × [j − rt, j + rt]`
@@ -300,68 +469,39 @@ pub fn filter_2d_rows<T: Lane, R: Send>(
     rows: &mut [R],
     sink: impl Fn(usize, Option<&[T]>, Option<&[T]>, &mut R) + Sync,
 ) {
+    let mut scratch = FilterScratch {
+        vmax: Vec::new(),
+        vmin: Vec::new(),
+    };
+    filter_2d_rows_with(&mut scratch, src, w, h, rs, rt, border, which, rows, sink)
+}
+
+/// [`filter_2d_rows`] reusing `scratch` between calls (same results).
+#[allow(clippy::too_many_arguments)]
+pub fn filter_2d_rows_with<T: Lane, R: Send>(
+    scratch: &mut FilterScratch<T>,
+    src: &[T],
+    w: usize,
+    h: usize,
+    rs: usize,
+    rt: usize,
+    border: Border,
+    which: Which,
+    rows: &mut [R],
+    sink: impl Fn(usize, Option<&[T]>, Option<&[T]>, &mut R) + Sync,
+) {
     assert_eq!(src.len(), w * h, "src must hold w*h values");
     assert_eq!(rows.len(), h, "one sink row per image row");
     if w == 0 || h == 0 || !(which.max || which.min) {
         return;
     }
-    let (vmax, vmin) = vertical_strips(src, w, h, rt, border, which);
-    let (vmax, vmin) = (&vmax, &vmin);
-    let strips = w.div_ceil(LANES);
-    let cols = LANES.min(w);
+    vertical_strips(src, w, h, rt, border, which, scratch);
+    let (vmax, vmin) = (&scratch.vmax[..], &scratch.vmin[..]);
     let sink = &sink;
-    rows.par_chunks_mut(LANES)
-        .enumerate()
-        .for_each(|(b, chunk)| {
-            // Lanes are rows row0 .. row0 + LANES (repeating row h − 1 when h < LANES).
-            let row0 = (b * LANES).min(h.saturating_sub(LANES));
-            let lane_row = |l: usize| (row0 + l).min(h - 1);
-            // Transpose the strips' 16×16 tiles into position-major lanes: t[i][l] = row l, column i.
-            let gather = |plane: &[[T; LANES]]| -> Vec<[T; LANES]> {
-                let mut t = vec![[T::default(); LANES]; w];
-                for s in 0..strips {
-                    let col0 = strip_col0(s, w);
-                    let tile = &mut t[col0..col0 + cols];
-                    for l in 0..LANES {
-                        let v = &plane[s * h + lane_row(l)];
-                        for (c, dst) in tile.iter_mut().enumerate() {
-                            dst[l] = v[c];
-                        }
-                    }
-                }
-                t
-            };
-            let mut rmax = vec![T::default(); if which.max { w } else { 0 }];
-            let mut rmin = vec![T::default(); if which.min { w } else { 0 }];
-            let mut omax = Vec::new();
-            let mut omin = Vec::new();
-            if which.max {
-                let t = gather(vmax);
-                omax = vec![[T::default(); LANES]; w];
-                kernel::<T, LANES, true, false>(w, rs, border, |p| t[p], &mut omax, &mut []);
-            }
-            if which.min {
-                let t = gather(vmin);
-                omin = vec![[T::default(); LANES]; w];
-                kernel::<T, LANES, false, true>(w, rs, border, |p| t[p], &mut [], &mut omin);
-            }
-            for (k, out) in chunk.iter_mut().enumerate() {
-                let j = b * LANES + k;
-                let l = j - row0;
-                for (d, o) in rmax.iter_mut().zip(omax.iter()) {
-                    *d = o[l];
-                }
-                for (d, o) in rmin.iter_mut().zip(omin.iter()) {
-                    *d = o[l];
-                }
-                sink(
-                    j,
-                    which.max.then_some(&rmax[..]),
-                    which.min.then_some(&rmin[..]),
-                    out,
-                );
-            }
-        });
+    rows.par_chunks_mut(LANES).enumerate().for_each_init(
+        || BlockBufs::new(w, which),
+        |bufs, (b, chunk)| block(b, chunk, bufs, vmax, vmin, w, h, rs, border, which, sink),
+    );
 }
 
 /// Separable 2-D running max and min as row-major planes (see [`filter_2d_rows`]).
@@ -462,7 +602,7 @@ mod tests {
         }
 
         #[test]
-        fn two_d_matches_brute_force(w in 1usize..40, h in 1usize..40, rs in 0usize..45, rt in 0usize..45,
+        fn two_d_matches_brute_force(w in 1usize..150, h in 1usize..40, rs in 0usize..30, rt in 0usize..45,
                                      seed in any::<u64>(), wrap in any::<bool>(), levels in 2u64..70000) {
             let b = if wrap { Border::Wrap } else { Border::Clamp };
             let src = values(w * h, seed, levels);

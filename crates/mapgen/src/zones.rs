@@ -14,7 +14,7 @@
 use rayon::prelude::*;
 
 use crate::error::{MapgenError, Result};
-use crate::filter::{filter_2d_rows, Lane, Which};
+use crate::filter::{filter_2d_rows, filter_2d_rows_with, FilterScratch, Lane, Which};
 use crate::quantize::{Rounding, Sample};
 use crate::Border;
 
@@ -167,6 +167,7 @@ pub fn zone_maps_stored<T: Lane>(
     assert!((1..=4).contains(&c));
     let mut dil = which.max.then(|| vec![T::default(); w * h * c]);
     let mut ero = which.min.then(|| vec![T::default(); w * h * c]);
+    let mut scratch = FilterScratch::default();
     for (k, spec) in specs.iter().enumerate() {
         let mut rows: Vec<RowPair<'_, T>> = Vec::with_capacity(h);
         let mut di = dil.as_mut().map(|v| v.chunks_mut(w * c));
@@ -177,7 +178,8 @@ pub fn zone_maps_stored<T: Lane>(
                 ei.as_mut().map(|it| it.next().unwrap()),
             ));
         }
-        filter_2d_rows(
+        filter_2d_rows_with(
+            &mut scratch,
             stored,
             w,
             h,

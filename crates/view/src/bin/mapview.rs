@@ -1,8 +1,14 @@
 //! `mapview`: renders a safezone bundle (see `view::cli` for the flags).
+//! `mapview report BUNDLE... -o DIR`: the error-against-run-time report
+//! (see `view::report::cli`).
 
 use clap::Parser;
 
 fn main() -> anyhow::Result<()> {
+    if std::env::args_os().nth(1).is_some_and(|a| a == "report") {
+        view::report::cli::run_from_args(std::env::args_os().skip(1).collect())?;
+        return Ok(());
+    }
     let args = view::cli::Args::parse();
     let cfg = args.validate()?;
     let s = view::cli::run(&cfg)?;

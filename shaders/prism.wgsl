@@ -78,11 +78,25 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
         vec4<f32>(res.alpha, res.point),
         vec4<u32>(res.height_fetches, res.zone_fetches, res.iterations, flags));
 //#endif
+    var out: FragOut;
     if !res.hit {
+//#if VIEW_STEPS
+        if r.valid {
+            out.color = shade_pixel(res, r);
+            out.depth = frag.z;
+            return out;
+        }
+//#endif
+//#if VIEW_HITS
+        if r.valid {
+            out.color = shade_pixel(res, r);
+            out.depth = frag.z;
+            return out;
+        }
+//#endif
         discard;
     }
-    var out: FragOut;
-    out.color = shade_hit(res);
+    out.color = shade_pixel(res, r);
     let clip = params.view_proj * vec4<f32>(prism_to_world(res.point), 1.0);
     out.depth = clamp(clip.z / clip.w, 0.0, 1.0);
     return out;

@@ -58,21 +58,27 @@ fn prism_entry_exit(origin: vec3<f32>, dir_in: vec3<f32>) -> PrismRay {
     return r;
 }
 
-// Clip → world of an NDC point; twin of the CPU's unprojection.
-fn unproject(ndc: vec3<f32>) -> vec3<f32> {
-    let h = params.inv_view_proj * vec4<f32>(ndc, 1.0);
-    return h.xyz / h.w;
+// Clip → world of the NDC point (nx, ny, z); twin of the unprojection in
+// Camera::pixel_ray: each row summed left to right, M column-major.
+fn unproject(nx: f32, ny: f32, z: f32) -> vec3<f32> {
+    let m = params.inv_view_proj;
+    var v: vec4<f32>;
+    for (var r = 0; r < 4; r++) {
+        v[r] = m[0][r] * nx + m[1][r] * ny + m[2][r] * z + m[3][r];
+    }
+    return vec3<f32>(v.x / v.w, v.y / v.w, v.z / v.w);
 }
 
 // The prism ray through a pixel centre (px + 0.5, py + 0.5); twin of
-// Camera::pixel_ray: NDC from the centre, near and far points unprojected,
-// world → prism scaling, then the slab clip.
+// Camera::pixel_ray + camera::prism_ray: NDC from the centre, near and far
+// points unprojected, world → prism scaling, then the slab clip.
 fn pixel_ray(centre: vec2<f32>) -> PrismRay {
-    let nx = centre.x / params.viewport.x * 2.0 - 1.0;
-    let ny = 1.0 - centre.y / params.viewport.y * 2.0;
-    let near = unproject(vec3<f32>(nx, ny, 0.0));
-    let far = unproject(vec3<f32>(nx, ny, 1.0));
-    let origin = near * params.prism_scale.xyz;
-    let dir = (far - near) * params.prism_scale.xyz;
-    return prism_entry_exit(origin, dir);
+    let nx = (centre.x / params.viewport.x) * 2.0 - 1.0;
+    let ny = 1.0 - (centre.y / params.viewport.y) * 2.0;
+    let near = unproject(nx, ny, 0.0);
+    let far = unproject(nx, ny, 1.0);
+    let k = params.prism_scale.xyz;
+    let origin = vec3<f32>(near.x * k.x, near.y * k.y, near.z * k.z);
+    let d = vec3<f32>(far.x - near.x, far.y - near.y, far.z - near.z);
+    return prism_entry_exit(origin, vec3<f32>(d.x * k.x, d.y * k.y, d.z * k.z));
 }

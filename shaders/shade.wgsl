@@ -1,53 +1,135 @@
-// Shading and debug views. Twin of crates/view/src/shade.rs (keep in sync).
+// Shading and debug views. Twin of crates/view/src/shade.rs and of the colour
+// code of render_cpu in crates/view/src/render.rs (keep in sync).
 
-// Colour of pixels whose loops reached a cap (any debug view and shaded).
-const CAP_COLOUR: vec4<f32> = vec4<f32>(1.0, 0.0, 1.0, 1.0);
+// In-prism miss colour of the shaded, depth and normal views (render.rs
+// BACKGROUND; the GPU discards those pixels, this is for the views that draw
+// misses).
+const MISS_GREY: vec4<f32> = vec4<f32>(96.0 / 255.0, 96.0 / 255.0, 96.0 / 255.0, 1.0);
+// Hits view: a loop reached its cap.
+const CAP_COLOUR: vec4<f32> = vec4<f32>(1.0, 0.0, 0.0, 1.0);
 
 //#if NEEDS_NORMAL
-// Unit surface normal at prism point p, world axes (s, t, up).
-fn surface_normal(p: vec3<f32>) -> vec3<f32> {
 //#if NORMAL_MAP
-    return normal_from_map(p.x, p.y);
+// Normal of texel (i, j) from the normal map (stored biased, (n + 1)/2, in
+// (s, t, up) axes: the bundle reader undoes the convention, the renderer
+// re-encodes what it got), as the CPU holds it (2v − 1, not renormalized).
+fn texel_normal(i: i32, j: i32) -> vec3<f32> {
+    let c = vec2<i32>(resolve_index(i, params.map_size_i.x), resolve_index(j, params.map_size_i.y));
+    return textureLoad(height_map, c, 0).xyz * 2.0 - 1.0;
+}
 //#else
-    // Central differences of the bilinear surface one texel apart (design §4).
-    let ex = 1.0 / params.map_size.x;
-    let ey = 1.0 / params.map_size.y;
-    let depth = 1.0 / params.prism_scale.z;
-    let gx = depth * params.map_size.x * (height_bilinear(p.x + ex, p.y) - height_bilinear(p.x - ex, p.y)) * 0.5;
-    let gy = depth * params.map_size.x * (height_bilinear(p.x, p.y + ey) - height_bilinear(p.x, p.y - ey)) * 0.5;
-    return normalize(vec3<f32>(-gx, -gy, 1.0));
-//#endif
+// Normal of texel (i, j) by central differences of the stored heights (design
+// §4); twin of shade::height_normals: k = depth·W/2, n = normalize(−gx, −gy, 1).
+fn texel_normal(i: i32, j: i32) -> vec3<f32> {
+    let k = (1.0 / params.prism_scale.z) * params.map_size.x * 0.5;
+    let gx = k * (texel_height(i + 1, j) - texel_height(i - 1, j));
+    let gy = k * (texel_height(i, j + 1) - texel_height(i, j - 1));
+    return normalize3(vec3<f32>(-gx, -gy, 1.0));
 }
 //#endif
 
-// Colour of a hit.
-fn shade_hit(res: MarchResult) -> vec4<f32> {
+// v / |v| with the CPU's operation order (sqrt of the left-to-right sum).
+fn normalize3(v: vec3<f32>) -> vec3<f32> {
+    let l = sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
+    return vec3<f32>(v.x / l, v.y / l, v.z / l);
+}
+
+// Bilinear normal at (s, t) from the texel normals, same taps and weights as
+// height_bilinear, renormalized; straight up if it degenerates. Twin of
+// shade::normal_at.
+fn normal_at(s: f32, t: f32) -> vec3<f32> {
+    let x = s * params.map_size.x - 0.5;
+    let y = t * params.map_size.y - 0.5;
+    let x0 = floor(x);
+    let y0 = floor(y);
+    let fx = x - x0;
+    let fy = y - y0;
+    let i0 = i32(x0);
+    let j0 = i32(y0);
+    let n00 = texel_normal(i0, j0);
+    let n10 = texel_normal(i0 + 1, j0);
+    let n01 = texel_normal(i0, j0 + 1);
+    let n11 = texel_normal(i0 + 1, j0 + 1);
+    var n: vec3<f32>;
+    for (var k = 0; k < 3; k++) {
+        n[k] = lerp(lerp(n00[k], n10[k], fx), lerp(n01[k], n11[k], fx), fy);
+    }
+    let l = sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
+    if l > 1e-12 {
+        return vec3<f32>(n.x / l, n.y / l, n.z / l);
+    }
+    return vec3<f32>(0.0, 0.0, 1.0);
+}
+//#endif
+
+//#if VIEW_SHADED
+// Linear [0, 1] → sRGB-encoded value (the target is Rgba8Unorm, so the
+// shader encodes, as shade::to_srgb8 does before its 8-bit rounding).
+fn to_srgb(v_in: f32) -> f32 {
+    let v = clamp(v_in, 0.0, 1.0);
+    if v <= 0.0031308 {
+        return 12.92 * v;
+    }
+    return 1.055 * pow(v, 1.0 / 2.4) - 0.055;
+}
+
+// Blinn-Phong; twin of shade::shade. `view` points from the hit to the eye.
+fn shade(normal: vec3<f32>, view: vec3<f32>, z: f32) -> vec3<f32> {
+    let l = params.light_dir.xyz;
+    let m = params.material;
+    let ndl = max(dot(normal, l), 0.0);
+    let h = normalize3(l + view);
+    var spec = 0.0;
+    if ndl > 0.0 {
+        spec = pow(max(dot(normal, h), 0.0), m.w);
+    }
+    let bright = 0.6 + 0.4 * clamp(z, 0.0, 1.0);
+    let albedo = vec3<f32>(0.78 * bright, 0.72 * bright, 0.64 * bright);
+    return albedo * (m.x + m.y * ndl) + vec3<f32>(m.z * spec);
+}
+//#endif
+
+//#if VIEW_STEPS
+// Black → red → yellow → white; twin of render.rs `ramp`.
+fn ramp(x_in: f32) -> vec4<f32> {
+    let x = clamp(x_in, 0.0, 1.0) * 3.0;
+    return vec4<f32>(min(x, 1.0), clamp(x - 1.0, 0.0, 1.0), clamp(x - 2.0, 0.0, 1.0), 1.0);
+}
+//#endif
+
+// Colour of an in-prism pixel; misses reach here only for the views that draw
+// them (steps, hits).
+fn shade_pixel(res: MarchResult, r: PrismRay) -> vec4<f32> {
+//#if VIEW_HITS
     if res.capped {
         return CAP_COLOUR;
     }
-//#if VIEW_SHADED
-    let n = surface_normal(res.point);
-    let l = params.light_dir.xyz;
-    let v = normalize(params.eye.xyz - prism_to_world(res.point));
-    let hv = normalize(l + v);
-    let diffuse = max(dot(n, l), 0.0);
-    let spec = pow(max(dot(n, hv), 0.0), params.material.w);
-    let c = params.albedo.rgb * (params.material.x + params.material.y * diffuse) + vec3<f32>(params.material.z * spec);
-    return vec4<f32>(clamp(c, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+    if res.hit {
+        return vec4<f32>(1.0, 1.0, 1.0, 1.0);
+    }
+    return MISS_GREY;
 //#endif
 //#if VIEW_STEPS
-    let g = clamp(f32(res.iterations) / params.steps_scale, 0.0, 1.0);
-    return vec4<f32>(g, g, g, 1.0);
+    return ramp(f32(res.iterations) / params.steps_scale);
 //#endif
 //#if VIEW_DEPTH
-    let g = clamp((res.alpha - params.depth_range.x) / (params.depth_range.y - params.depth_range.x), 0.0, 1.0);
+    var x = 0.0;
+    if params.depth_range.y > params.depth_range.x {
+        x = (res.alpha - params.depth_range.x) / (params.depth_range.y - params.depth_range.x);
+    }
+    let g = 1.0 - x;
     return vec4<f32>(g, g, g, 1.0);
 //#endif
 //#if VIEW_NORMAL
-    let n = surface_normal(res.point);
+    let n = normal_at(res.point.x, res.point.y);
     return vec4<f32>(n * 0.5 + 0.5, 1.0);
 //#endif
-//#if VIEW_HITS
-    return vec4<f32>(1.0, 1.0, 1.0, 1.0);
+//#if VIEW_SHADED
+    let n = normal_at(res.point.x, res.point.y);
+    // View vector: the prism direction back in world units, reversed.
+    let s = params.prism_scale.xyz;
+    let dw = normalize3(vec3<f32>(-r.dir.x / s.x, -r.dir.y / s.y, -r.dir.z / s.z));
+    let c = shade(n, dw, res.point.z);
+    return vec4<f32>(to_srgb(c.x), to_srgb(c.y), to_srgb(c.z), 1.0);
 //#endif
 }

@@ -76,12 +76,3 @@ fn zone_texel(s: f32, t: f32) -> vec2<i32> {
     return vec2<i32>(resolve_index(i, params.map_size_i.x), resolve_index(j, params.map_size_i.y));
 }
 
-//#if NORMAL_MAP
-// Unit normal in (s, t, up) axes from the normal map (stored biased, (n + 1)/2,
-// already in (s, t, up) axes: the renderer converts the bundle's tangent-space
-// convention on upload), texel nearest to (s, t).
-fn normal_from_map(s: f32, t: f32) -> vec3<f32> {
-    let n = textureLoad(height_map, zone_texel(s, t), 0).xyz * 2.0 - 1.0;
-    return normalize(n);
-}
-//#endif

@@ -52,8 +52,11 @@ impl GpuContext {
 
     /// Creates a headless device (no surface).
     pub fn headless() -> Result<Self, GpuError> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        // Vulkan/Metal/DX12 by default (the GL backend's EGL probing only adds
+        // noise on headless Linux); WGPU_BACKEND overrides.
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = wgpu::Backends::PRIMARY;
+        let instance = wgpu::Instance::new(desc.with_env());
         Self::new(instance, None)
     }
 

@@ -8,9 +8,12 @@ use std::collections::HashMap;
 use super::pipeline::{Pipeline, DEPTH_FORMAT};
 use super::textures::{self, Encoding, MapTexture};
 use super::timing::{median, PassTimer, Timing, TimingSource};
-use super::uniforms::{DebugView, GpuHit, Params};
+use super::uniforms::{DebugView, GpuHit, Params, HIT_FLAG_CAPPED, HIT_FLAG_HIT, HIT_FLAG_RAY};
 use super::{GpuContext, GpuError, GpuMethod, ShaderVariant};
-use crate::march::{MarchParams, MAX_REFINE, MAX_SKIPS};
+use crate::camera::{world_to_prism, Camera};
+use crate::march::{MarchParams, Method, MAX_REFINE, MAX_SKIPS};
+use crate::render::{DebugView as RenderDebug, Frame, HitRecord, RenderConfig};
+use crate::shade::Light;
 use crate::Surface;
 
 /// Format of the offscreen colour target.
@@ -28,6 +31,23 @@ pub struct MapEncodings {
     pub erosion: Option<Encoding>,
 }
 
+impl MapEncodings {
+    /// The encodings a bundle's manifest declares (absent maps stay `None`).
+    pub fn from_manifest(m: &mapgen::manifest::Manifest) -> Self {
+        use mapgen::manifest::MapKind;
+        let mut e = MapEncodings::default();
+        for map in &m.maps {
+            let enc = Encoding::from_mapgen(map.encoding);
+            match map.kind {
+                MapKind::HeightNormal => e.height = Some(enc),
+                MapKind::Dilation => e.dilation = Some(enc),
+                MapKind::Erosion => e.erosion = Some(enc),
+            }
+        }
+        e
+    }
+}
+
 /// Camera matrices as the shaders use them (world axes, wgpu clip space with
 /// depth in `[0, 1]`), column-major.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,21 +60,56 @@ pub struct GpuCamera {
     pub eye: [f32; 3],
 }
 
-/// Blinn-Phong parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Shading {
-    /// Unit vector towards the light (world axes).
-    pub light_dir: [f32; 3],
-    /// Ambient weight.
-    pub ambient: f32,
-    /// Diffuse weight.
-    pub diffuse: f32,
-    /// Specular weight.
-    pub specular: f32,
-    /// Specular exponent.
-    pub shininess: f32,
-    /// Base colour.
-    pub albedo: [f32; 3],
+impl GpuCamera {
+    /// The GPU matrices of a CPU camera: `inv_view_proj` as is (so both
+    /// backends unproject with the same f32 matrix), `view_proj` its inverse
+    /// (f64 Gauss-Jordan, only used to rasterize the prism and write depth).
+    pub fn from_camera(c: &Camera) -> Result<GpuCamera, GpuError> {
+        let m: [[f64; 4]; 4] = c.inv_view_proj.map(|col| col.map(|x| x as f64));
+        let inv = invert4(m).ok_or_else(|| GpuError::Params("camera matrix is singular".into()))?;
+        Ok(GpuCamera {
+            view_proj: inv.map(|col| col.map(|x| x as f32)),
+            inv_view_proj: c.inv_view_proj,
+            eye: c.eye,
+        })
+    }
+}
+
+/// Inverse of a column-major 4×4 matrix (Gauss-Jordan, partial pivoting).
+fn invert4(m: [[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
+    let mut a = [[0.0f64; 8]; 4];
+    for (r, row) in a.iter_mut().enumerate() {
+        for c in 0..4 {
+            row[c] = m[c][r];
+        }
+        row[4 + r] = 1.0;
+    }
+    for col in 0..4 {
+        let piv = (col..4).max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))?;
+        if !(a[piv][col].abs() > 1e-300) {
+            return None;
+        }
+        a.swap(col, piv);
+        let p = a[col][col];
+        for v in a[col].iter_mut() {
+            *v /= p;
+        }
+        for r in 0..4 {
+            if r != col {
+                let f = a[r][col];
+                for c in 0..8 {
+                    a[r][c] -= f * a[col][c];
+                }
+            }
+        }
+    }
+    let mut out = [[0.0f64; 4]; 4];
+    for (c, col) in out.iter_mut().enumerate() {
+        for (r, v) in col.iter_mut().enumerate() {
+            *v = a[r][4 + c];
+        }
+    }
+    Some(out)
 }
 
 /// What to render.
@@ -72,12 +127,54 @@ pub struct GpuSettings {
     pub view: DebugView,
     /// Write and read back the per-pixel hit buffer.
     pub hits: bool,
-    /// Shading parameters.
-    pub shading: Shading,
-    /// Steps view: iterations shown white.
+    /// Light and material.
+    pub light: Light,
+    /// Steps view: the iteration count drawn white (the CPU uses the frame
+    /// maximum; [`GpuRenderer::render_config`] measures it first).
     pub steps_scale: f32,
-    /// Depth view: α range shown black to white.
+    /// Depth view: the α range drawn white to black (the CPU uses the frame's).
     pub depth_range: [f32; 2],
+}
+
+impl GpuSettings {
+    /// The GPU settings of a CPU render configuration. `exact` and the `error`
+    /// view need the exact tracer, which only the CPU has.
+    pub fn from_config(cfg: &RenderConfig, hits: bool) -> Result<GpuSettings, GpuError> {
+        let method = match cfg.method {
+            Method::Linear => GpuMethod::Linear,
+            Method::Relief => GpuMethod::Relief,
+            Method::Pom => GpuMethod::Pom,
+            Method::Zones => GpuMethod::Zones,
+            Method::Exact => {
+                return Err(GpuError::Params(
+                    "method `exact` runs on the CPU only (--backend cpu)".into(),
+                ))
+            }
+        };
+        let view = match cfg.debug {
+            None => DebugView::Shaded,
+            Some(RenderDebug::Steps) => DebugView::Steps,
+            Some(RenderDebug::Depth) => DebugView::Depth,
+            Some(RenderDebug::Normal) => DebugView::Normal,
+            Some(RenderDebug::Hits) => DebugView::Hits,
+            Some(RenderDebug::Error) => {
+                return Err(GpuError::Params(
+                    "debug view `error` needs the exact tracer, CPU only (--backend cpu)".into(),
+                ))
+            }
+        };
+        Ok(GpuSettings {
+            width: cfg.camera.width,
+            height: cfg.camera.height,
+            method,
+            params: cfg.params,
+            view,
+            hits,
+            light: cfg.light,
+            steps_scale: 1.0,
+            depth_range: [0.0, 0.0],
+        })
+    }
 }
 
 /// A rendered frame read back from the GPU.
@@ -87,7 +184,7 @@ pub struct GpuFrame {
     pub width: u32,
     /// Height in pixels.
     pub height: u32,
-    /// RGBA8, row-major, tightly packed; pixels without a hit are (0, 0, 0, 0).
+    /// RGBA8, row-major, tightly packed; pixels without a fragment are opaque black.
     pub rgba: Vec<u8>,
     /// Per-pixel hit records (row-major) when asked for.
     pub hits: Option<Vec<GpuHit>>,
@@ -284,22 +381,18 @@ impl GpuRenderer {
             }
             a
         };
-        let sh = &s.shading;
+        let l = &s.light;
         Ok(Params {
             view_proj: camera.view_proj,
             inv_view_proj: camera.inv_view_proj,
-            light_dir: [sh.light_dir[0], sh.light_dir[1], sh.light_dir[2], 0.0],
-            eye: [camera.eye[0], camera.eye[1], camera.eye[2], 1.0],
-            prism_scale: [
-                1.0,
-                self.map_width as f32 / self.map_height as f32,
-                1.0 / self.depth,
-                1.0,
-            ],
+            light_dir: [l.dir[0], l.dir[1], l.dir[2], 0.0],
+            prism_scale: {
+                let k = world_to_prism(self.map_width, self.map_height, self.depth);
+                [k[0], k[1], k[2], 1.0]
+            },
             dil_deltas: deltas(&self.dil_deltas),
             ero_deltas: deltas(&self.ero_deltas),
-            material: [sh.ambient, sh.diffuse, sh.specular, sh.shininess],
-            albedo: [sh.albedo[0], sh.albedo[1], sh.albedo[2], 1.0],
+            material: [l.ambient, l.diffuse, l.specular, l.shininess],
             viewport: [s.width as f32, s.height as f32],
             map_size: [self.map_width as f32, self.map_height as f32],
             map_size_i: [self.map_width as i32, self.map_height as i32],
@@ -310,7 +403,7 @@ impl GpuRenderer {
             skip_over: skip_over as u32,
             dil_channels: self.dil_deltas.len().min(4) as u32,
             ero_channels: self.ero_deltas.len().min(4) as u32,
-            steps_scale: s.steps_scale,
+            steps_scale: s.steps_scale.max(1.0),
             _pad: 0.0,
         })
     }
@@ -415,7 +508,7 @@ impl GpuRenderer {
                     depth_slice: None,
                     resolve_target: None,
                     ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
                         store: wgpu::StoreOp::Store,
                     },
                 })],
@@ -605,6 +698,50 @@ impl GpuRenderer {
         })
     }
 
+    /// Renders a CPU render configuration on the GPU and returns the same
+    /// [`Frame`] the CPU path does (hit records always read back). The steps
+    /// and depth views are scaled to the frame's maximum iteration count and α
+    /// range like the CPU's, measured from the hit buffer of the same frame.
+    pub fn render_config(&mut self, cfg: &RenderConfig) -> Result<Frame, GpuError> {
+        let cam = GpuCamera::from_camera(&cfg.camera)?;
+        let mut s = GpuSettings::from_config(cfg, true)?;
+        let mut frame = self.render(&cam, &s)?;
+        if matches!(s.view, DebugView::Steps | DebugView::Depth) {
+            let hits = frame.hits.as_ref().expect("hits asked for");
+            s.steps_scale = hits.iter().map(|h| h.counts[2]).max().unwrap_or(0).max(1) as f32;
+            let (lo, hi) = hits
+                .iter()
+                .filter(|h| h.counts[3] & HIT_FLAG_HIT != 0)
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), h| {
+                    (a.min(h.hit[0]), b.max(h.hit[0]))
+                });
+            s.depth_range = if lo <= hi { [lo, hi] } else { [0.0, 0.0] };
+            frame = self.render(&cam, &s)?;
+        }
+        let hits = frame
+            .hits
+            .take()
+            .expect("hits asked for")
+            .iter()
+            .map(hit_record)
+            .collect();
+        Ok(Frame {
+            width: frame.width,
+            height: frame.height,
+            hits,
+            rgba: frame.rgba,
+        })
+    }
+
+    /// The GPU time of the last pass recorded with `timed` (after the submission
+    /// completed), or `None` without timestamp queries.
+    pub fn last_pass_ms(&self) -> Result<Option<f64>, GpuError> {
+        match &self.timer {
+            Some(t) => t.read_ms(&self.ctx).map(Some),
+            None => Ok(None),
+        }
+    }
+
     /// Renders `frames` frames (after one warm-up frame that also compiles the
     /// pipeline) and returns the median time per frame, from GPU timestamps
     /// when the device has them, else the wall clock around submit-and-wait.
@@ -666,6 +803,38 @@ impl GpuRenderer {
             },
             adapter_name: self.ctx.adapter_name.clone(),
         })
+    }
+}
+
+/// The CPU's [`HitRecord`] of one hit-buffer pixel (NaN where the CPU has NaN).
+pub fn hit_record(g: &GpuHit) -> HitRecord {
+    let n = f32::NAN;
+    let flags = g.counts[3];
+    let in_prism = flags & HIT_FLAG_RAY != 0;
+    let hit = flags & HIT_FLAG_HIT != 0;
+    HitRecord {
+        in_prism,
+        hit,
+        entry: if in_prism {
+            [g.entry[0], g.entry[1], g.entry[2]]
+        } else {
+            [n; 3]
+        },
+        dir: if in_prism {
+            [g.dir[0], g.dir[1], g.dir[2]]
+        } else {
+            [n; 3]
+        },
+        alpha: if hit { g.hit[0] } else { n },
+        point: if hit {
+            [g.hit[1], g.hit[2], g.hit[3]]
+        } else {
+            [n; 3]
+        },
+        height_fetches: g.counts[0],
+        zone_fetches: g.counts[1],
+        iterations: g.counts[2],
+        capped: flags & HIT_FLAG_CAPPED != 0,
     }
 }
 

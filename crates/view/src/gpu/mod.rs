@@ -17,13 +17,17 @@ pub mod shader;
 pub mod textures;
 pub mod timing;
 pub mod uniforms;
+#[cfg(feature = "window")]
+pub mod window;
 
 pub use device::GpuContext;
-pub use headless::{GpuCamera, GpuFrame, GpuRenderer, GpuSettings, MapEncodings, Shading};
+pub use headless::{GpuCamera, GpuFrame, GpuRenderer, GpuSettings, MapEncodings};
 pub use shader::{GpuMethod, ShaderVariant};
 pub use textures::Encoding;
 pub use timing::{Timing, TimingSource};
 pub use uniforms::DebugView;
+#[cfg(feature = "window")]
+pub use window::{run_window, Orbit, WindowOptions};
 
 /// Why the GPU renderer cannot do what was asked, split by who is at fault.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -53,6 +53,16 @@ impl Encoding {
         }
     }
 
+    /// The same encoding as mapgen names it.
+    pub fn from_mapgen(e: mapgen::quantize::Encoding) -> Encoding {
+        match e {
+            mapgen::quantize::Encoding::Unorm8 => Encoding::Unorm8,
+            mapgen::quantize::Encoding::Unorm16 => Encoding::Unorm16,
+            mapgen::quantize::Encoding::F16 => Encoding::F16,
+            mapgen::quantize::Encoding::F32 => Encoding::F32,
+        }
+    }
+
     /// Whether `x` is exactly a decoded value of this encoding.
     pub fn represents(self, x: f32) -> bool {
         match self {

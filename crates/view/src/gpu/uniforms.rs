@@ -55,8 +55,6 @@ pub struct Params {
     pub inv_view_proj: [[f32; 4]; 4],
     /// Unit vector towards the light (world), w unused.
     pub light_dir: [f32; 4],
-    /// Eye position (world), w unused.
-    pub eye: [f32; 4],
     /// World → prism scaling `(1, W/H, 1/depth)`, w unused.
     pub prism_scale: [f32; 4],
     /// Dilation channel half-widths δ.
@@ -65,8 +63,6 @@ pub struct Params {
     pub ero_deltas: [f32; 4],
     /// Blinn-Phong ambient, diffuse, specular weights and shininess.
     pub material: [f32; 4],
-    /// Base colour (rgb).
-    pub albedo: [f32; 4],
     /// Image size in pixels.
     pub viewport: [f32; 2],
     /// Map size as f32.

@@ -77,7 +77,7 @@ fn check(s: &view::Surface, ray: &view::PrismRay, skips: Skips) -> Result<(), Te
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 1500, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 4000, ..ProptestConfig::default() })]
 
     #[test]
     fn zone_segment_contains_first_hit(

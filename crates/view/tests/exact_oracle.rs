@@ -69,23 +69,20 @@ fn check_n(
     } else if got.alpha != ax {
         return Err(format!("a miss reports α_X: {}", ctx()));
     }
-    match (dn.first, dn.bisected) {
-        (Some(k), Some(b)) => {
-            let ak = if k == samples { ax } else { k as f64 * dn.step };
-            if !got.hit {
-                return Err(format!(
-                    "dense sample {k} (α = {ak}) is below the surface but the oracle misses: {}",
-                    ctx()
-                ));
-            }
-            if got.alpha > ak + 1e-12 || got.alpha > b + 1e-12 {
-                return Err(format!(
-                    "oracle later than dense (sample α {ak}, bisected {b}): {}",
-                    ctx()
-                ));
-            }
+    if let (Some(k), Some(b)) = (dn.first, dn.bisected) {
+        let ak = if k == samples { ax } else { k as f64 * dn.step };
+        if !got.hit {
+            return Err(format!(
+                "dense sample {k} (α = {ak}) is below the surface but the oracle misses: {}",
+                ctx()
+            ));
         }
-        _ => {}
+        if got.alpha > ak + 1e-12 || got.alpha > b + 1e-12 {
+            return Err(format!(
+                "oracle later than dense (sample α {ak}, bisected {b}): {}",
+                ctx()
+            ));
+        }
     }
     if got.hit {
         // Earlier than the dense bracket: a dip between samples; Lipschitz check.

@@ -49,6 +49,10 @@ pub struct BuildOptions {
     pub normal_convention: NormalConvention,
     /// How the source becomes heights.
     pub decode: DecodeOptions,
+    /// Testing aid: fail after every file is written and synced, just before the
+    /// swap (what a crash at the worst moment looks like). Never set by the CLI.
+    #[doc(hidden)]
+    pub fail_before_swap: bool,
 }
 
 impl Default for BuildOptions {
@@ -62,6 +66,7 @@ impl Default for BuildOptions {
             normal_method: NormalMethod::Central,
             normal_convention: NormalConvention::Gl,
             decode: DecodeOptions::default(),
+            fail_before_swap: false,
         }
     }
 }
@@ -397,6 +402,13 @@ pub fn build_from_heightfield(
     let json = serde_json::to_vec_pretty(&manifest).expect("manifest serializes");
     write_synced(&mpath, &json)?;
     fsync_dir(&tmp.path)?;
+    if opts.fail_before_swap {
+        return Err(MapgenError::io(
+            out,
+            "simulated failure before the swap",
+            std::io::Error::other("injected"),
+        ));
+    }
     swap_into_place(tmp, out)?;
     progress(Stage::Done);
     Ok(manifest)

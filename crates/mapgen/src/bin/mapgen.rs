@@ -167,6 +167,7 @@ fn options(a: &MapArgs) -> Result<BuildOptions, String> {
             invert: a.invert,
             max_pixels: a.max_pixels,
         },
+        fail_before_swap: false,
     };
     o.validate().map_err(|e| e.to_string())?;
     Ok(o)

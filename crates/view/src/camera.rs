@@ -9,7 +9,7 @@
 //! file, because the image's row order makes (s, t, z) with z up a
 //! right-handed frame seen from below.
 //!
-//! # Per-pixel op order (the WGSL twin `camera_ray` in `shaders/camera.wgsl` replicates it)
+//! # Per-pixel op order (the WGSL twins `unproject` and `pixel_ray` in `shaders/ray.wgsl` replicate it)
 //!
 //! 1. `nx = ((px + 0.5)/w)·2 − 1`, `ny = 1 − ((py + 0.5)/h)·2` (f32, in that order).
 //! 2. `a = M·(nx, ny, 0, 1)`, `b = M·(nx, ny, 1, 1)` with `M = inv_view_proj`
@@ -92,8 +92,10 @@ pub struct Camera {
     pub height: u32,
 }
 
-/// The camera uniform block. Keep in sync with `CameraUniform` in
-/// `shaders/camera.wgsl` (std140-compatible: four vec4s after the matrix).
+/// The camera's part of a uniform block, `#[repr(C)]` and Pod for upload. The
+/// GPU renderer's block is `Params` in `shaders/uniforms.wgsl`, which carries
+/// these fields (`inv_view_proj`, `prism_scale`, `viewport`) with the same
+/// meaning: keep them in sync.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct CameraUniform {

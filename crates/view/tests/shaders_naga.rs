@@ -90,7 +90,7 @@ fn only_the_chosen_method_is_compiled() {
         }
         assert_eq!(names.contains("backward_skips"), v.dilation, "{v:?}");
         assert_eq!(
-            names.contains("surface_normal"),
+            names.contains("normal_at"),
             matches!(v.view, DebugView::Shaded | DebugView::Normal)
         );
     }

@@ -111,54 +111,84 @@ pub fn flip(
     test: &RgbImage,
     pixels_per_degree: f64,
 ) -> Result<FlipResult, FlipError> {
-    let (w, h) = (reference.width, reference.height);
-    if w == 0 || h == 0 || reference.pixels.len() != w * h {
-        return Err(FlipError::BadImage(w, h));
-    }
-    if test.width == 0 || test.height == 0 || test.pixels.len() != test.width * test.height {
-        return Err(FlipError::BadImage(test.width, test.height));
-    }
-    if test.width != w || test.height != h {
-        return Err(FlipError::SizeMismatch(w, h, test.width, test.height));
-    }
-    if !(pixels_per_degree > 0.0 && pixels_per_degree.is_finite()) {
-        return Err(FlipError::BadPixelsPerDegree(pixels_per_degree));
-    }
-    let ppd = pixels_per_degree;
-    let csf = CsfKernels::new(ppd);
-    let feat = feature_kernels(ppd);
+    FlipReference::new(reference, pixels_per_degree)?.compare(test)
+}
 
-    let prep_ref = Prepared::new(reference, &csf, &feat);
-    let prep_test = Prepared::new(test, &csf, &feat);
-
-    let green = hunt(linrgb_to_lab([0.0, 1.0, 0.0]));
-    let blue = hunt(linrgb_to_lab([0.0, 0.0, 1.0]));
-    let cmax = hyab(green, blue).powf(QC);
-    let pccmax = PC * cmax;
-
-    let n = w * h;
-    let mut map = Vec::with_capacity(n);
-    let mut sum = 0.0f64;
-    for k in 0..n {
-        let de = hyab(prep_ref.lab[k], prep_test.lab[k]).powf(QC);
-        // Redistribution: [0, p_c·c_max) → [0, p_t), the rest → [p_t, 1].
-        let de_c = if de < pccmax {
-            (PT / pccmax) * de
-        } else {
-            PT + ((de - pccmax) / (cmax - pccmax)) * (1.0 - PT)
-        };
-        let de_f_raw = (prep_ref.edge[k] - prep_test.edge[k])
-            .abs()
-            .max((prep_test.point[k] - prep_ref.point[k]).abs());
-        let de_f = (de_f_raw / std::f64::consts::SQRT_2).powf(QF);
-        let v = de_c.powf(1.0 - de_f);
-        sum += v;
-        map.push(v as f32);
+fn check_image(img: &RgbImage) -> Result<(), FlipError> {
+    if img.width == 0 || img.height == 0 || img.pixels.len() != img.width * img.height {
+        return Err(FlipError::BadImage(img.width, img.height));
     }
-    Ok(FlipResult {
-        map,
-        mean: sum / n as f64,
-    })
+    Ok(())
+}
+
+/// A reference image prepared once (filtered Lab and feature responses), to
+/// compare many test images against it at the cost of one image each.
+pub struct FlipReference {
+    width: usize,
+    height: usize,
+    csf: CsfKernels,
+    feat: FeatureKernels,
+    prepared: Prepared,
+}
+
+impl FlipReference {
+    /// Prepares `reference` for comparisons at `pixels_per_degree`.
+    pub fn new(reference: &RgbImage, pixels_per_degree: f64) -> Result<Self, FlipError> {
+        check_image(reference)?;
+        if !(pixels_per_degree > 0.0 && pixels_per_degree.is_finite()) {
+            return Err(FlipError::BadPixelsPerDegree(pixels_per_degree));
+        }
+        let csf = CsfKernels::new(pixels_per_degree);
+        let feat = feature_kernels(pixels_per_degree);
+        let prepared = Prepared::new(reference, &csf, &feat);
+        Ok(FlipReference {
+            width: reference.width,
+            height: reference.height,
+            csf,
+            feat,
+            prepared,
+        })
+    }
+
+    /// LDR-FLIP of `test` against the prepared reference.
+    pub fn compare(&self, test: &RgbImage) -> Result<FlipResult, FlipError> {
+        check_image(test)?;
+        let (w, h) = (self.width, self.height);
+        if test.width != w || test.height != h {
+            return Err(FlipError::SizeMismatch(w, h, test.width, test.height));
+        }
+        let prep_ref = &self.prepared;
+        let prep_test = Prepared::new(test, &self.csf, &self.feat);
+
+        let green = hunt(linrgb_to_lab([0.0, 1.0, 0.0]));
+        let blue = hunt(linrgb_to_lab([0.0, 0.0, 1.0]));
+        let cmax = hyab(green, blue).powf(QC);
+        let pccmax = PC * cmax;
+
+        let n = w * h;
+        let mut map = Vec::with_capacity(n);
+        let mut sum = 0.0f64;
+        for k in 0..n {
+            let de = hyab(prep_ref.lab[k], prep_test.lab[k]).powf(QC);
+            // Redistribution: [0, p_c·c_max) → [0, p_t), the rest → [p_t, 1].
+            let de_c = if de < pccmax {
+                (PT / pccmax) * de
+            } else {
+                PT + ((de - pccmax) / (cmax - pccmax)) * (1.0 - PT)
+            };
+            let de_f_raw = (prep_ref.edge[k] - prep_test.edge[k])
+                .abs()
+                .max((prep_test.point[k] - prep_ref.point[k]).abs());
+            let de_f = (de_f_raw / std::f64::consts::SQRT_2).powf(QF);
+            let v = de_c.powf(1.0 - de_f);
+            sum += v;
+            map.push(v as f32);
+        }
+        Ok(FlipResult {
+            map,
+            mean: sum / n as f64,
+        })
+    }
 }
 
 /// Per-image quantities: Hunt-adjusted Lab of the CSF-filtered image and the
@@ -327,30 +357,32 @@ fn reflect(i: i64, n: usize) -> usize {
 /// magnitudes of antisymmetric responses are used, so correlation and
 /// convolution give the same FLIP.
 fn convolve_sep(img: &[f64], w: usize, h: usize, kx: &[f64], ky: &[f64]) -> Vec<f64> {
+    use rayon::prelude::*;
     let rx = (kx.len() / 2) as i64;
     let ry = (ky.len() / 2) as i64;
+    // Rows in parallel; every output value is the same sum in the same order
+    // whatever the thread count.
     let mut tmp = vec![0.0; w * h];
-    for y in 0..h {
+    tmp.par_chunks_mut(w).enumerate().for_each(|(y, dst)| {
         let row = &img[y * w..(y + 1) * w];
-        for x in 0..w {
+        for (x, d) in dst.iter_mut().enumerate() {
             let mut acc = 0.0;
             for (k, kv) in kx.iter().enumerate() {
                 acc += kv * row[reflect(x as i64 + k as i64 - rx, w)];
             }
-            tmp[y * w + x] = acc;
+            *d = acc;
         }
-    }
+    });
     let mut out = vec![0.0; w * h];
-    for y in 0..h {
+    out.par_chunks_mut(w).enumerate().for_each(|(y, dst)| {
         for (k, kv) in ky.iter().enumerate() {
             let sy = reflect(y as i64 + k as i64 - ry, h);
             let src = &tmp[sy * w..(sy + 1) * w];
-            let dst = &mut out[y * w..(y + 1) * w];
             for x in 0..w {
                 dst[x] += kv * src[x];
             }
         }
-    }
+    });
     out
 }
 

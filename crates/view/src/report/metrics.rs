@@ -68,8 +68,14 @@ pub struct HitComparison {
     pub prism_pixels: usize,
     /// Exact hit, method miss.
     pub false_misses: usize,
-    /// Exact miss, method hit.
+    /// Exact miss, method hit — except floor ties.
     pub false_hits: usize,
+    /// Exact miss, method hit on the floor (`z ≤ FLOOR_TIE_Z`): the ray
+    /// reached the floor, where every surface point is at or above it, so in
+    /// exact arithmetic it touches the surface there; the oracle evaluates the
+    /// f32 exit point in f64 a few 1e-8 above the floor and misses. Counted
+    /// apart, not as wrong.
+    pub floor_ties: usize,
     /// Pixels where both hit (the population of the hit errors).
     pub both_hit: usize,
     /// `|(Δs·W, Δt·H)|` over pixels where both hit, in texels.
@@ -88,6 +94,10 @@ impl HitComparison {
         }
     }
 }
+
+/// Height below which a method's hit counts as on the floor (prism units; the
+/// f32 exit point lies within ~1e-7 of it).
+pub const FLOOR_TIE_Z: f64 = 1e-6;
 
 /// Compares a method's per-pixel outcomes with the exact ones on a map of
 /// `width × height` texels. Both slices are in the same pixel order. A pixel
@@ -121,6 +131,7 @@ pub fn compare_hits(
                         dz.push((p[2] - q[2]).abs());
                     }
                     (None, Some(_)) => c.false_misses += 1,
+                    (Some(p), None) if p[2] <= FLOOR_TIE_Z => c.floor_ties += 1,
                     (Some(_), None) => c.false_hits += 1,
                     (None, None) => {}
                 }
@@ -232,6 +243,7 @@ mod tests {
             Some(Some([0.5, 0.5, 0.5])),
             Some(Some([0.1, 0.1, 0.1])),
             Some(Some([0.25, 0.5, 0.2])),
+            Some(Some([0.3, 0.3, 0.0])),
         ];
         let e = vec![
             None,
@@ -239,13 +251,16 @@ mod tests {
             Some(None),
             Some(Some([0.1, 0.1, 0.1])),
             Some(Some([0.5, 0.5, 0.5])),
+            Some(None),
         ];
         let c = compare_hits(&m, &e, 4, 8);
-        assert_eq!(c.prism_pixels, 4);
+        // The last pixel: a method hit on the floor where the oracle misses.
+        assert_eq!(c.floor_ties, 1);
+        assert_eq!(c.prism_pixels, 5);
         assert_eq!(c.false_misses, 1);
         assert_eq!(c.false_hits, 1);
         assert_eq!(c.both_hit, 2);
-        assert_eq!(c.wrong_percent(), 50.0);
+        assert_eq!(c.wrong_percent(), 40.0);
         // Second pair: Δs = 0.25 → 1 texel at W = 4, Δz = 0.3.
         assert!((c.texel_error.max - 1.0).abs() < 1e-12);
         assert!((c.texel_error.mean - 0.5).abs() < 1e-12);

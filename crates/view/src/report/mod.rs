@@ -112,7 +112,7 @@ pub struct ReportConfig {
     pub size: Option<(u32, u32)>,
     /// Frame timing.
     pub timing: TimingMode,
-    /// Timed frames per setting (after one warm-up); default 5 quick, 9 full.
+    /// Timed frames per setting (after one warm-up); default 3 quick, 7 full.
     pub frames: Option<usize>,
     /// Depth override for every bundle.
     pub depth: Option<f32>,
@@ -338,7 +338,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         };
         for view in &views {
             bar.set_message(format!("{name} {}", view.label));
-            let vd = sweep::prepare_view(surface, view, size)?;
+            let vd = sweep::prepare_view(surface, view, size, ppd)?;
             let mut zero_skip: Option<((u32, u32), Vec<bool>)> = None;
             for st in &settings {
                 let frame = sweep::render_setting(surface, &vd, st);
@@ -390,7 +390,6 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
                     &frame,
                     z0.as_deref(),
                     time_ms,
-                    ppd,
                 )?);
                 bar.inc(1);
             }

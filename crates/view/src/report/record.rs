@@ -28,6 +28,9 @@ pub struct Record {
     pub false_miss_pct: f64,
     /// Exact miss reported as a hit, % of prism pixels.
     pub false_hit_pct: f64,
+    /// Method hits on the floor where the oracle misses by rounding
+    /// (`metrics::HitComparison::floor_ties`), % of prism pixels; not in `wrong_pct`.
+    pub floor_tie_pct: f64,
     /// Pixels (of the exact hits) that this zones setting misses but the same
     /// samples/refine with 0 skips hits: a skip jumped a hit. Always 0 for a
     /// correct implementation; `None` for other methods.

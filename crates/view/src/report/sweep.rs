@@ -10,7 +10,7 @@ use crate::render::{render_cpu, Frame, HitRecord, RenderConfig};
 use crate::shade::Light;
 use crate::Surface;
 
-use super::flip::{flip, RgbImage};
+use super::flip::{FlipReference, RgbImage};
 use super::metrics::{compare_hits, fetch_distribution, rmse, PixelOutcome};
 use super::record::Record;
 use super::scene::ViewSpec;
@@ -103,6 +103,8 @@ pub struct ViewData {
     pub exact: Vec<PixelOutcome>,
     /// The exact shaded image.
     pub exact_image: RgbImage,
+    /// The exact image prepared as FLIP's reference.
+    pub flip_ref: FlipReference,
 }
 
 /// The render configuration of `method`/`params` for a view.
@@ -121,15 +123,20 @@ pub fn prepare_view(
     surface: &Surface,
     view: &ViewSpec,
     size: (u32, u32),
+    ppd: f64,
 ) -> Result<ViewData, ReportError> {
     let camera = view.camera(surface, size.0, size.1)?;
     let params = MarchParams::new(1.0, 0, Skips::Count(0)).expect("valid placeholder parameters");
     let frame = render_cpu(surface, &config(&camera, Method::Exact, params));
+    let exact_image = image_of(&frame);
+    let flip_ref =
+        FlipReference::new(&exact_image, ppd).map_err(|e| ReportError::Params(e.to_string()))?;
     Ok(ViewData {
         view: view.clone(),
         camera,
         exact: outcomes(&frame.hits),
-        exact_image: image_of(&frame),
+        exact_image,
+        flip_ref,
     })
 }
 
@@ -182,13 +189,15 @@ pub fn evaluate(
     frame: &Frame,
     zero_skip_hits: Option<&[bool]>,
     time_ms: Option<f64>,
-    ppd: f64,
 ) -> Result<Record, ReportError> {
     let hits = &frame.hits;
     let out = outcomes(hits);
     let cmp = compare_hits(&out, &vd.exact, surface.width, surface.height);
     let img = image_of(frame);
-    let fl = flip(&vd.exact_image, &img, ppd).map_err(|e| ReportError::Params(e.to_string()))?;
+    let fl = vd
+        .flip_ref
+        .compare(&img)
+        .map_err(|e| ReportError::Params(e.to_string()))?;
     let in_prism: Vec<bool> = hits.iter().map(|h| h.in_prism).collect();
     let total: Vec<u32> = hits
         .iter()
@@ -227,6 +236,7 @@ pub fn evaluate(
         wrong_pct: cmp.wrong_percent(),
         false_miss_pct: pct(cmp.false_misses),
         false_hit_pct: pct(cmp.false_hits),
+        floor_tie_pct: pct(cmp.floor_ties),
         skip_losses: if setting.method == Method::Zones {
             Some(skip_losses.unwrap_or(0))
         } else {
@@ -308,7 +318,7 @@ mod tests {
             &[0.02, 0.1],
         );
         let v = super::super::scene::views(true)[1].clone();
-        let vd = prepare_view(&s, &v, (48, 40)).unwrap();
+        let vd = prepare_view(&s, &v, (48, 40), 67.0).unwrap();
         let mut recs = Vec::new();
         for st in [
             Setting {
@@ -326,7 +336,7 @@ mod tests {
         ] {
             let f = render_setting(&s, &vd, &st);
             let z0: Vec<bool> = f.hits.iter().map(|h| h.hit).collect();
-            recs.push(evaluate("spike", &s, &vd, &st, &f, Some(&z0), None, 67.0).unwrap());
+            recs.push(evaluate("spike", &s, &vd, &st, &f, Some(&z0), None).unwrap());
         }
         let (lin, z0, z2) = (&recs[0], &recs[1], &recs[2]);
         assert!(lin.prism_pixels > 0);

@@ -15,14 +15,14 @@ use super::record::Record;
 /// `results.csv`: one line per record, timing last.
 pub fn csv(records: &[Record]) -> String {
     let mut s = String::from(
-        "bundle,view,angle_deg,method,samples,refine,skips,prism_pixels,wrong_pct,false_miss_pct,false_hit_pct,skip_losses,\
+        "bundle,view,angle_deg,method,samples,refine,skips,prism_pixels,wrong_pct,false_miss_pct,false_hit_pct,floor_tie_pct,skip_losses,\
 texel_err_mean,texel_err_p99,height_err_mean,height_err_p99,rmse,flip,fetches_mean,fetches_p99,height_fetches_mean,\
 zone_fetches_mean,capped_pixels,time_ms\n",
     );
     for r in records {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{},{:.6},{:.6},{:.8},{:.8},{:.6},{:.6},{:.3},{:.3},{:.3},{:.3},{},{}",
+            "{},{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{},{:.6},{:.6},{:.8},{:.8},{:.6},{:.6},{:.3},{:.3},{:.3},{:.3},{},{}",
             csv_field(&r.bundle),
             csv_field(&r.view),
             r.angle_deg,
@@ -34,6 +34,7 @@ zone_fetches_mean,capped_pixels,time_ms\n",
             r.wrong_pct,
             r.false_miss_pct,
             r.false_hit_pct,
+            r.floor_tie_pct,
             r.skip_losses.map(|v| v.to_string()).unwrap_or_default(),
             r.texel_err_mean,
             r.texel_err_p99,
@@ -644,6 +645,24 @@ pub fn weaknesses(records: &[Record], threshold: f64, limit: usize) -> String {
             );
         }
     }
+    let ties: Vec<&Record> = records.iter().filter(|r| r.floor_tie_pct > 0.0).collect();
+    if let Some(w) = ties
+        .iter()
+        .max_by(|a, b| a.floor_tie_pct.total_cmp(&b.floor_tie_pct))
+    {
+        let _ = writeln!(
+            s,
+            "\nFloor ties: in {} renderings some pixels' rays end on the floor where the surface is at height 0; the method \
+reports a hit there and the oracle, evaluating the f32 exit point in f64 a few 1e-8 above the floor, a miss (up to \
+{:.2}% of the prism pixels, {} {} {}). By the definition (a ray reaching the floor meets a surface that is ≥ 0) these \
+are hits; they are counted apart (`floor_tie_pct`), not as wrong. The oracle should treat a floor exit as z = 0.",
+            ties.len(),
+            w.floor_tie_pct,
+            w.bundle,
+            w.view,
+            w.setting()
+        );
+    }
     let capped: usize = records.iter().map(|r| r.capped_pixels).sum();
     let _ = writeln!(
         s,
@@ -684,6 +703,7 @@ mod tests {
             wrong_pct: flip * 10.0,
             false_miss_pct: flip * 10.0,
             false_hit_pct: 0.0,
+            floor_tie_pct: 0.0,
             skip_losses: (method == "zones").then_some(0),
             texel_err_mean: flip,
             texel_err_p99: flip * 2.0,

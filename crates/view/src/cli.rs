@@ -1,10 +1,11 @@
 //! The `mapview` command line: clap arguments → a validated [`ViewConfig`] →
 //! library calls. The binary (`src/bin/mapview.rs`) only parses and reports.
 //!
-//! Backends: `cpu` renders with [`crate::render`]; `gpu` is not wired into
-//! this command yet (an error); `auto` uses the GPU when it is available and
-//! otherwise falls back to the CPU with a one-line notice. Adding the GPU path
-//! is one arm in [`run`].
+//! Backends: `cpu` renders with [`crate::render`]; `gpu` with
+//! [`crate::gpu::GpuRenderer`] (an error without an adapter); `auto` uses the
+//! GPU when it is available and otherwise falls back to the CPU with a
+//! one-line notice. `--window` opens the interactive viewer (cargo feature
+//! `window`); `--frames N` prints the median GPU frame time.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -42,9 +43,9 @@ pub struct Args {
     /// Renderer.
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
-    /// Output PNG (8-bit sRGB RGBA).
-    #[arg(short = 'o', long)]
-    pub output: PathBuf,
+    /// Output PNG (8-bit sRGB RGBA); not needed with `--window`.
+    #[arg(short = 'o', long, required_unless_present = "window")]
+    pub output: Option<PathBuf>,
     /// linear | relief | pom | zones | exact.
     #[arg(long, default_value = "zones")]
     pub method: Method,
@@ -87,6 +88,16 @@ pub struct Args {
     /// Override the manifest's displacement depth (relative to the quad width).
     #[arg(long)]
     pub depth: Option<f32>,
+    /// Open an interactive window (GPU; needs the `window` cargo feature).
+    #[arg(long)]
+    pub window: bool,
+    /// With `--window`: save the last of `--frames` frames here and exit.
+    #[arg(long, requires = "window")]
+    pub screenshot: Option<PathBuf>,
+    /// GPU: render this many frames and print the median frame time (with
+    /// `--window --screenshot`: frames before the screenshot).
+    #[arg(long)]
+    pub frames: Option<usize>,
 }
 
 /// Bad command-line values (the user's fault).
@@ -123,8 +134,8 @@ pub struct ViewConfig {
     pub bundle: PathBuf,
     /// Renderer.
     pub backend: Backend,
-    /// Output PNG.
-    pub output: PathBuf,
+    /// Output PNG (absent with `--window`).
+    pub output: Option<PathBuf>,
     /// Method.
     pub method: Method,
     /// Marcher parameters.
@@ -141,6 +152,12 @@ pub struct ViewConfig {
     pub hits: Option<PathBuf>,
     /// Depth override.
     pub depth: Option<f32>,
+    /// Interactive window.
+    pub window: bool,
+    /// Window screenshot file.
+    pub screenshot: Option<PathBuf>,
+    /// Frames to time (GPU) or to render before the screenshot.
+    pub frames: Option<usize>,
 }
 
 fn numbers(flag: &'static str, value: &str, n: usize) -> Result<Vec<f32>, CliError> {
@@ -223,6 +240,9 @@ impl Args {
             debug: self.debug,
             hits: self.hits.clone(),
             depth: self.depth,
+            window: self.window,
+            screenshot: self.screenshot.clone(),
+            frames: self.frames,
         })
     }
 }
@@ -239,9 +259,13 @@ pub enum RunError {
     /// `--method zones` with skips on a bundle without a dilation map.
     #[error("bundle {0}: --method zones with skips needs a dilation map (rebuild it with one, or pass --skips 0)")]
     NoDilation(PathBuf),
-    /// `--backend gpu` is not available in this build.
-    #[error("--backend gpu: the GPU backend is not built into mapview yet (use --backend cpu)")]
-    GpuNotBuilt,
+    /// The GPU renderer failed (no adapter with `--backend gpu`, a map it
+    /// needs is missing, a limit is exceeded, …).
+    #[error("--backend gpu: {0}")]
+    Gpu(#[from] crate::gpu::GpuError),
+    /// `--window` in a build without the `window` feature, or the window failed.
+    #[error("--window: {0}")]
+    Window(String),
     /// Writing the PNG failed.
     #[error("cannot write {path}: {source}")]
     Png {
@@ -270,12 +294,105 @@ pub struct RunSummary {
     pub mean_fetches: (f64, f64),
     /// Pixels where a loop cap was reached.
     pub capped: usize,
+    /// `--frames`: the GPU frame timing.
+    pub timing: Option<crate::gpu::Timing>,
+}
+
+fn summarize(backend: Backend, seconds: f64, frame: &Frame) -> RunSummary {
+    let inside: Vec<_> = frame.hits.iter().filter(|h| h.in_prism).collect();
+    let n = inside.len().max(1) as f64;
+    RunSummary {
+        backend,
+        seconds,
+        in_prism: inside.len(),
+        hits: inside.iter().filter(|h| h.hit).count(),
+        mean_fetches: (
+            inside.iter().map(|h| h.height_fetches as f64).sum::<f64>() / n,
+            inside.iter().map(|h| h.zone_fetches as f64).sum::<f64>() / n,
+        ),
+        capped: inside.iter().filter(|h| h.capped).count(),
+        timing: None,
+    }
+}
+
+/// The GPU path: `Ok(None)` when there is no adapter and `auto` may fall back.
+fn render_on_gpu(cfg: &ViewConfig, fallback: bool) -> Result<Option<(Frame, RunSummary)>, RunError> {
+    use crate::gpu::{GpuCamera, GpuError, GpuRenderer, GpuSettings, MapEncodings};
+    let surface = load_surface(&cfg.bundle, cfg.depth)?;
+    let encodings = mapgen::bundle::read_manifest(&cfg.bundle)
+        .map(|m| MapEncodings::from_manifest(&m))
+        .unwrap_or_default();
+    let mut renderer = match GpuRenderer::new(&surface, &encodings) {
+        Ok(r) => r,
+        Err(GpuError::NoAdapter(e)) if fallback => {
+            eprintln!("mapview: no GPU adapter ({e}); rendering on the CPU");
+            return Ok(None);
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let camera = Camera::new(&cfg.camera, surface.width, surface.height, surface.depth, cfg.size.0, cfg.size.1)?;
+    let rc = RenderConfig { camera, method: cfg.method, params: cfg.params, light: cfg.light, debug: cfg.debug };
+    let t = Instant::now();
+    let frame = renderer.render_config(&rc)?;
+    let seconds = t.elapsed().as_secs_f64();
+    let mut summary = summarize(Backend::Gpu, seconds, &frame);
+    if let Some(n) = cfg.frames {
+        let s = GpuSettings::from_config(&rc, false)?;
+        summary.timing = Some(renderer.time_frames(&GpuCamera::from_camera(&camera)?, &s, n.max(1))?);
+    }
+    Ok(Some((frame, summary)))
+}
+
+#[cfg(feature = "window")]
+fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
+    use crate::gpu::window::{run_window, Orbit, WindowOptions};
+    use crate::gpu::{GpuCamera, GpuSettings, MapEncodings};
+    let surface = load_surface(&cfg.bundle, cfg.depth)?;
+    let encodings = mapgen::bundle::read_manifest(&cfg.bundle)
+        .map(|m| MapEncodings::from_manifest(&m))
+        .unwrap_or_default();
+    let (angle, azimuth, distance, fov) = match cfg.camera {
+        CameraSpec::Orbit { angle_deg, azimuth_deg, distance, fov_deg } => (angle_deg, azimuth_deg, distance, fov_deg),
+        CameraSpec::LookAt { fov_deg, .. } => (0.0, -90.0, 1.6, fov_deg),
+    };
+    let camera = Camera::new(&cfg.camera, surface.width, surface.height, surface.depth, cfg.size.0, cfg.size.1)?;
+    let rc = RenderConfig { camera, method: cfg.method, params: cfg.params, light: cfg.light, debug: cfg.debug };
+    let mut settings = GpuSettings::from_config(&rc, false)?;
+    // Fixed debug scales in the window (the CPU scales each frame to its own
+    // maximum; a live view keeps them steady): iterations of a full march, α to √3.
+    settings.steps_scale = (cfg.params.samples * 1.75).max(1.0);
+    settings.depth_range = [0.0, 3.0f32.sqrt()];
+    let (mw, mh, depth) = (surface.width, surface.height, surface.depth);
+    let make = move |o: &Orbit, w: u32, h: u32| -> GpuCamera {
+        let spec = CameraSpec::Orbit { angle_deg: o.theta_deg, azimuth_deg: o.phi_deg, distance: o.distance, fov_deg: fov };
+        let c = Camera::new(&spec, mw, mh, depth, w.max(1), h.max(1)).expect("orbit values kept in range");
+        GpuCamera::from_camera(&c).expect("invertible camera")
+    };
+    let opts = WindowOptions {
+        orbit: Orbit { theta_deg: angle, phi_deg: azimuth, distance },
+        settings,
+        screenshot: cfg.screenshot.clone(),
+        frames: cfg.frames,
+    };
+    run_window(&surface, &encodings, opts, Box::new(make)).map_err(|e| RunError::Window(e.to_string()))?;
+    Ok(RunSummary {
+        backend: Backend::Gpu,
+        seconds: 0.0,
+        in_prism: 0,
+        hits: 0,
+        mean_fetches: (0.0, 0.0),
+        capped: 0,
+        timing: None,
+    })
+}
+
+#[cfg(not(feature = "window"))]
+fn run_window(_cfg: &ViewConfig) -> Result<RunSummary, RunError> {
+    Err(RunError::Window("this mapview was built without the `window` feature".into()))
 }
 
 fn render_on_cpu(cfg: &ViewConfig, notice: bool) -> Result<(Frame, RunSummary), RunError> {
-    if notice {
-        eprintln!("mapview: the GPU backend is not built yet; rendering on the CPU");
-    }
+    let _ = notice;
     let surface = load_surface(&cfg.bundle, cfg.depth)?;
     if cfg.method == Method::Zones
         && surface.dilation.is_none()
@@ -301,33 +418,29 @@ fn render_on_cpu(cfg: &ViewConfig, notice: bool) -> Result<(Frame, RunSummary), 
     let t = Instant::now();
     let frame = render_cpu(&surface, &rc);
     let seconds = t.elapsed().as_secs_f64();
-    let inside: Vec<_> = frame.hits.iter().filter(|h| h.in_prism).collect();
-    let n = inside.len().max(1) as f64;
-    let summary = RunSummary {
-        backend: Backend::Cpu,
-        seconds,
-        in_prism: inside.len(),
-        hits: inside.iter().filter(|h| h.hit).count(),
-        mean_fetches: (
-            inside.iter().map(|h| h.height_fetches as f64).sum::<f64>() / n,
-            inside.iter().map(|h| h.zone_fetches as f64).sum::<f64>() / n,
-        ),
-        capped: inside.iter().filter(|h| h.capped).count(),
-    };
+    let summary = summarize(Backend::Cpu, seconds, &frame);
     Ok((frame, summary))
 }
 
 /// Renders as `cfg` says and writes the outputs.
 pub fn run(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
+    if cfg.window {
+        return run_window(cfg);
+    }
+    // `exact` and the `error` view need the exact tracer: CPU only (auto
+    // picks the CPU for them; --backend gpu reports it).
+    let cpu_only = cfg.method == Method::Exact || cfg.debug == Some(DebugView::Error);
     let (frame, summary) = match cfg.backend {
         Backend::Cpu => render_on_cpu(cfg, false)?,
-        Backend::Auto => render_on_cpu(cfg, true)?,
-        Backend::Gpu => return Err(RunError::GpuNotBuilt),
+        Backend::Auto if cpu_only => render_on_cpu(cfg, false)?,
+        Backend::Auto => match render_on_gpu(cfg, true)? {
+            Some(r) => r,
+            None => render_on_cpu(cfg, true)?,
+        },
+        Backend::Gpu => render_on_gpu(cfg, false)?.expect("no fallback asked for"),
     };
-    write_png(&frame, &cfg.output).map_err(|source| RunError::Png {
-        path: cfg.output.clone(),
-        source,
-    })?;
+    let output = cfg.output.clone().expect("-o is required without --window");
+    write_png(&frame, &output).map_err(|source| RunError::Png { path: output.clone(), source })?;
     if let Some(p) = &cfg.hits {
         write_hits_exr(&frame, p)?;
     }

@@ -12,6 +12,12 @@ fn main() -> anyhow::Result<()> {
     let args = view::cli::Args::parse();
     let cfg = args.validate()?;
     let s = view::cli::run(&cfg)?;
+    if cfg.window {
+        return Ok(());
+    }
+    if let Some(t) = &s.timing {
+        eprintln!("mapview: {t}");
+    }
     eprintln!(
         "mapview: {} {:?} {}x{} in {:.3} s: {} of {} prism pixels hit, mean fetches {:.2} height + {:.2} zone{}",
         cfg.method.name(),

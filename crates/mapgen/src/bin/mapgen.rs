@@ -123,6 +123,9 @@ struct BenchArgs {
     /// Skip the whole-build timing.
     #[arg(long)]
     filters_only: bool,
+    /// Keep the synthetic input as a 16-bit PNG at this path (to time `mapgen build` on it).
+    #[arg(long, value_name = "PATH")]
+    save_input: Option<PathBuf>,
 }
 
 /// A usage error (exit 2) or a failure (exit 1).
@@ -364,7 +367,14 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
             }
             let n = a.size;
             let heights = mapgen::bench::synthetic(n, n);
-            (tmp.join("synthetic.png"), heights, n, n)
+            (
+                a.save_input
+                    .clone()
+                    .unwrap_or_else(|| tmp.join("synthetic.png")),
+                heights,
+                n,
+                n,
+            )
         }
     };
     println!(

@@ -131,10 +131,11 @@ const BOTTOM: f64 = 70.0;
 const GRID: [u8; 3] = [225, 225, 225];
 const INK: [u8; 3] = [30, 30, 30];
 
-/// A log axis spanning whole decades `[10^lo, 10^hi]`.
+/// A log axis from `10^lo` to `10^hi`, both snapped outwards to 1, 2 or 5
+/// times a power of ten.
 struct LogAxis {
-    lo: i32,
-    hi: i32,
+    lo: f64,
+    hi: f64,
 }
 
 impl LogAxis {
@@ -145,10 +146,24 @@ impl LogAxis {
             mx = mx.max(v);
         }
         if !mn.is_finite() {
-            return LogAxis { lo: 0, hi: 1 };
+            return LogAxis { lo: 0.0, hi: 1.0 };
         }
-        let lo = mn.log10().floor() as i32;
-        let hi = (mx.log10().ceil() as i32).max(lo + 1);
+        let snaps = |e: f64| [e, e + 2f64.log10(), e + 5f64.log10(), e + 1.0];
+        let (lmn, lmx) = (mn.log10(), mx.log10());
+        let lo = snaps(lmn.floor())
+            .into_iter()
+            .filter(|v| *v <= lmn + 1e-12)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let hi = snaps(lmx.floor())
+            .into_iter()
+            .filter(|v| *v >= lmx - 1e-12)
+            .fold(f64::INFINITY, f64::min);
+        // At least a factor of two, so a single value still gets an axis.
+        let hi = if hi - lo < 2f64.log10() {
+            lo + 2f64.log10()
+        } else {
+            hi
+        };
         LogAxis { lo, hi }
     }
     /// Position in [0, 1]; non-positive values map to 0 (the axis edge).
@@ -156,7 +171,21 @@ impl LogAxis {
         if !(v > 0.0) {
             return 0.0;
         }
-        ((v.log10() - self.lo as f64) / (self.hi - self.lo) as f64).clamp(0.0, 1.0)
+        ((v.log10() - self.lo) / (self.hi - self.lo)).clamp(0.0, 1.0)
+    }
+    /// Tick values `m·10^e` inside the axis, with whether each gets a label.
+    fn ticks(&self) -> Vec<(i32, u32, bool)> {
+        let minor_labels = self.hi - self.lo <= 2.0;
+        let mut v = Vec::new();
+        for e in self.lo.floor() as i32..=self.hi.ceil() as i32 {
+            for m in 1..10u32 {
+                let l = (m as f64).log10() + e as f64;
+                if l >= self.lo - 1e-9 && l <= self.hi + 1e-9 {
+                    v.push((e, m, m == 1 || (minor_labels && (m == 2 || m == 5))));
+                }
+            }
+        }
+        v
     }
 }
 
@@ -188,56 +217,42 @@ impl Scatter {
         let py = |v: f64| y0 + ys.frac(v) * (y1 - y0);
         let mut out = Vec::new();
         // Grid and ticks.
-        let label_minor_x = xs.hi - xs.lo <= 2;
-        let label_minor_y = ys.hi - ys.lo <= 2;
-        for e in xs.lo..=xs.hi {
-            for m in 1..10u32 {
-                if e == xs.hi && m > 1 {
-                    break;
-                }
-                let v = m as f64 * 10f64.powi(e);
-                let x = px(v);
-                out.push(Prim::Line {
-                    a: (x, y0),
-                    b: (x, y1),
-                    color: GRID,
-                    width: if m == 1 { 1.0 } else { 0.5 },
+        for (e, m, labelled) in xs.ticks() {
+            let x = px(m as f64 * 10f64.powi(e));
+            out.push(Prim::Line {
+                a: (x, y0),
+                b: (x, y1),
+                color: GRID,
+                width: if m == 1 { 1.0 } else { 0.5 },
+            });
+            if labelled {
+                out.push(Prim::Text {
+                    at: (x, y0 + 8.0),
+                    text: tick_label(e, m),
+                    scale: 1,
+                    anchor: Anchor::Middle,
+                    vertical: false,
+                    color: INK,
                 });
-                if m == 1 || (label_minor_x && (m == 2 || m == 5)) {
-                    out.push(Prim::Text {
-                        at: (x, y0 + 8.0),
-                        text: tick_label(e, m),
-                        scale: 1,
-                        anchor: Anchor::Middle,
-                        vertical: false,
-                        color: INK,
-                    });
-                }
             }
         }
-        for e in ys.lo..=ys.hi {
-            for m in 1..10u32 {
-                if e == ys.hi && m > 1 {
-                    break;
-                }
-                let v = m as f64 * 10f64.powi(e);
-                let y = py(v);
-                out.push(Prim::Line {
-                    a: (x0, y),
-                    b: (x1, y),
-                    color: GRID,
-                    width: if m == 1 { 1.0 } else { 0.5 },
+        for (e, m, labelled) in ys.ticks() {
+            let y = py(m as f64 * 10f64.powi(e));
+            out.push(Prim::Line {
+                a: (x0, y),
+                b: (x1, y),
+                color: GRID,
+                width: if m == 1 { 1.0 } else { 0.5 },
+            });
+            if labelled {
+                out.push(Prim::Text {
+                    at: (x0 - 6.0, y - 4.0),
+                    text: tick_label(e, m),
+                    scale: 1,
+                    anchor: Anchor::End,
+                    vertical: false,
+                    color: INK,
                 });
-                if m == 1 || (label_minor_y && (m == 2 || m == 5)) {
-                    out.push(Prim::Text {
-                        at: (x0 - 6.0, y - 4.0),
-                        text: tick_label(e, m),
-                        scale: 1,
-                        anchor: Anchor::End,
-                        vertical: false,
-                        color: INK,
-                    });
-                }
             }
         }
         // Frame.
@@ -306,14 +321,22 @@ impl Scatter {
             vertical: false,
             color: INK,
         });
-        out.push(Prim::Text {
-            at: ((x0 + x1) / 2.0, H - 30.0),
-            text: self.x_label.clone(),
-            scale: 1,
-            anchor: Anchor::Middle,
-            vertical: false,
-            color: INK,
-        });
+        // The x label on up to two lines of at most the plot width.
+        let max_chars = ((x1 - x0) / 8.0) as usize;
+        for (k, line) in wrap(&self.x_label, max_chars)
+            .into_iter()
+            .take(2)
+            .enumerate()
+        {
+            out.push(Prim::Text {
+                at: ((x0 + x1) / 2.0, H - 34.0 + 14.0 * k as f64),
+                text: line,
+                scale: 1,
+                anchor: Anchor::Middle,
+                vertical: false,
+                color: INK,
+            });
+        }
         out.push(Prim::Text {
             at: (20.0, (y0 + y1) / 2.0),
             text: self.y_label.clone(),
@@ -509,6 +532,26 @@ impl Scatter {
         }
         c.encode()
     }
+}
+
+/// Greedy word wrap to lines of at most `n` characters (a longer word is cut).
+fn wrap(text: &str, n: usize) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    let mut cur = String::new();
+    for word in text.split(' ') {
+        if !cur.is_empty() && cur.chars().count() + 1 + word.chars().count() > n {
+            lines.push(std::mem::take(&mut cur));
+        }
+        if !cur.is_empty() {
+            cur.push(' ');
+        }
+        cur.push_str(word);
+    }
+    lines.push(cur);
+    lines
+        .into_iter()
+        .map(|l| l.chars().take(n.max(1)).collect())
+        .collect()
 }
 
 fn hex(c: [u8; 3]) -> String {
@@ -778,6 +821,19 @@ mod tests {
         assert!(px.iter().any(|p| *p == [31, 119, 180]));
         let white = px.iter().filter(|p| **p == [255, 255, 255]).count();
         assert!(white > px.len() / 2);
+    }
+
+    #[test]
+    fn axis_snaps_to_1_2_5_and_wraps_labels() {
+        let a = LogAxis::fit([0.013, 0.13].into_iter());
+        assert!((10f64.powf(a.lo) - 0.01).abs() < 1e-12 && (10f64.powf(a.hi) - 0.2).abs() < 1e-12);
+        let t = a.ticks();
+        assert_eq!(t.first(), Some(&(-2, 1, true)));
+        assert_eq!(t.last(), Some(&(-1, 2, true)));
+        let one = LogAxis::fit([3.0].into_iter());
+        assert!(one.hi > one.lo);
+        assert_eq!(wrap("aa bb cc", 5), vec!["aa bb", "cc"]);
+        assert_eq!(wrap("abcdefgh", 3), vec!["abc"]);
     }
 
     #[test]

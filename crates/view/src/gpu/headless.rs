@@ -86,7 +86,7 @@ fn invert4(m: [[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
     }
     for col in 0..4 {
         let piv = (col..4).max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))?;
-        if !(a[piv][col].abs() > 1e-300) {
+        if a[piv][col].abs() <= 1e-300 || a[piv][col].is_nan() {
             return None;
         }
         a.swap(col, piv);
@@ -97,8 +97,9 @@ fn invert4(m: [[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
         for r in 0..4 {
             if r != col {
                 let f = a[r][col];
-                for c in 0..8 {
-                    a[r][c] -= f * a[col][c];
+                let pivot_row = a[col];
+                for (x, p) in a[r].iter_mut().zip(pivot_row) {
+                    *x -= f * p;
                 }
             }
         }
@@ -545,7 +546,10 @@ impl GpuRenderer {
         textures::check_size(&self.ctx, "image", width as usize, height as usize)?;
         let hit_bytes = width as u64 * height as u64 * std::mem::size_of::<GpuHit>() as u64;
         if hits {
-            let max = (self.ctx.limits.max_storage_buffer_binding_size as u64)
+            let max = self
+                .ctx
+                .limits
+                .max_storage_buffer_binding_size
                 .min(self.ctx.limits.max_buffer_size);
             if hit_bytes > max {
                 return Err(GpuError::TooLarge {

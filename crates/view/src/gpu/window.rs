@@ -440,11 +440,9 @@ impl ApplicationHandler for App {
                     }
                 }
             }
-            WindowEvent::RedrawRequested => {
-                if self.state.is_some() {
-                    if let Err(e) = self.redraw(event_loop) {
-                        self.fail(event_loop, e);
-                    }
+            WindowEvent::RedrawRequested if self.state.is_some() => {
+                if let Err(e) = self.redraw(event_loop) {
+                    self.fail(event_loop, e);
                 }
             }
             WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {

@@ -150,19 +150,17 @@ fn brick_bundle_loads_renders_and_its_zones_are_safe() {
         assert_eq!(img.layer_data[0].channel_data.list.len(), 11);
         assert!(std::fs::metadata(&png).unwrap().len() > 100);
     }
-    // --backend gpu is refused with a clear error (for now), bad bundles name the file.
+    // A bad bundle path is a one-line error naming it.
     let mut cfg = parse(&[
         "mapview",
         dir.to_str().unwrap(),
         "-o",
         "x.png",
         "--backend",
-        "gpu",
+        "cpu",
     ])
     .validate()
     .unwrap();
-    assert!(view::cli::run(&cfg).is_err());
-    cfg.backend = view::cli::Backend::Cpu;
     cfg.bundle = tmp.path().join("missing");
     let err = view::cli::run(&cfg).unwrap_err().to_string();
     assert!(err.contains("missing"), "{err}");

@@ -168,7 +168,7 @@ impl LogAxis {
     }
     /// Position in [0, 1]; non-positive values map to 0 (the axis edge).
     fn frac(&self, v: f64) -> f64 {
-        if !(v > 0.0) {
+        if v.is_nan() || v <= 0.0 {
             return 0.0;
         }
         ((v.log10() - self.lo) / (self.hi - self.lo)).clamp(0.0, 1.0)
@@ -277,7 +277,8 @@ impl Scatter {
             let on_front: std::collections::HashSet<usize> = front.iter().copied().collect();
             for (i, p) in s.points.iter().enumerate() {
                 let c = (px(p.x), py(p.y));
-                if !(p.y > 0.0) || !(p.x > 0.0) {
+                let positive = |v: f64| v > 0.0;
+                if !positive(p.y) || !positive(p.x) {
                     any_zero = true;
                     out.push(Prim::Triangle {
                         c,

@@ -681,6 +681,7 @@ are hits; they are counted apart (`floor_tie_pct`), not as wrong. The oracle sho
 mod tests {
     use super::*;
 
+    #[allow(clippy::too_many_arguments)]
     fn rec(
         bundle: &str,
         view: &str,
@@ -753,7 +754,7 @@ mod tests {
         );
         assert!(z.iter().all(|a| a.count == 2));
         assert_eq!(z[1].time_ms, Some(1.0));
-        assert_eq!(skip_key("10") > skip_key("4"), true);
+        assert!(skip_key("10") > skip_key("4"));
     }
 
     #[test]

@@ -5,6 +5,9 @@
 //! `P(α) = E + α·d` for `α ∈ [0, α_X]`. WGSL twin: `prism_entry_exit` in
 //! `shaders/ray.wgsl` (keep in sync).
 
+// `!(a > b)` is deliberate: it is true when either side is NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 /// A ray clipped to the prism.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PrismRay {

@@ -9,7 +9,11 @@
 //! is a brute-force oracle (no hierarchy), independent of the marchers.
 #![allow(dead_code)]
 // Modulo tests read like the maps they build; `!(a >= b)` is NaN-aware on purpose.
-#![allow(clippy::manual_is_multiple_of, clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+#![allow(
+    clippy::manual_is_multiple_of,
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::needless_range_loop
+)]
 
 use proptest::prelude::*;
 use view::{Border, PrismRay, Surface, ZoneMap};

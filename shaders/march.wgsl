@@ -464,32 +464,17 @@ fn regular_sampling(seg: ZoneSegment) -> Bracket {
     }
     let a2 = seg.alpha2;
     var k = first_grid_index_after(seg.alpha1, delta);
+    // The CPU returns from inside the loop at the segment's last point; here
+    // the loop only breaks there and the end is handled after it (same
+    // samples, same counts), so the loop body has a single height fetch —
+    // divergent lanes on SIMD rasterizers otherwise run both fetch sites.
+    var at_end = false;
     while probe_height_fetches < MAX_STEPS {
         probe_iterations += 1u;
         let a = grid_alpha(k, delta, a2);
         if a >= a2 {
-            // The last point of the segment.
-            if seg.end == END_ABOVE {
-                return b;
-            }
-            if seg.end == END_BELOW {
-                b.found = true;
-                b.hi = a2;
-                b.f_hi = seg.f_end;
-                b.hi_fetched = seg.end_fetched;
-                return b;
-            }
-            var fa = seg.f_end;
-            if !seg.end_fetched {
-                fa = f_at(a2);
-            }
-            if fa <= 0.0 {
-                b.found = true;
-                b.hi = a2;
-                b.f_hi = fa;
-                b.hi_fetched = true;
-            }
-            return b;
+            at_end = true;
+            break;
         }
         let fa = f_at(a);
         if fa <= 0.0 {
@@ -504,7 +489,31 @@ fn regular_sampling(seg: ZoneSegment) -> Bracket {
         b.lo_fetched = true;
         k += 1u;
     }
-    probe_capped = true;
+    if !at_end {
+        probe_capped = true;
+        return b;
+    }
+    // The last point of the segment.
+    if seg.end == END_ABOVE {
+        return b;
+    }
+    if seg.end == END_BELOW {
+        b.found = true;
+        b.hi = a2;
+        b.f_hi = seg.f_end;
+        b.hi_fetched = seg.end_fetched;
+        return b;
+    }
+    var fa = seg.f_end;
+    if !seg.end_fetched {
+        fa = f_at(a2);
+    }
+    if fa <= 0.0 {
+        b.found = true;
+        b.hi = a2;
+        b.f_hi = fa;
+        b.hi_fetched = true;
+    }
     return b;
 }
 

@@ -193,8 +193,8 @@ pub fn zone_maps_stored<T: Lane>(
                     if c == 1 {
                         d.copy_from_slice(mx);
                     } else {
-                        for (i, v) in mx.iter().enumerate() {
-                            d[i * c + k] = *v;
+                        for (px, v) in d.chunks_exact_mut(c).zip(mx) {
+                            px[k] = *v;
                         }
                     }
                 }
@@ -202,8 +202,8 @@ pub fn zone_maps_stored<T: Lane>(
                     if c == 1 {
                         e.copy_from_slice(mn);
                     } else {
-                        for (i, v) in mn.iter().enumerate() {
-                            e[i * c + k] = *v;
+                        for (px, v) in e.chunks_exact_mut(c).zip(mn) {
+                            px[k] = *v;
                         }
                     }
                 }

@@ -545,6 +545,13 @@ warm-up, **{}**; CPU model {}, {} threads. Timing columns vary between runs; eve
         cpu_model(),
         rayon::current_num_threads()
     );
+    let _ = writeln!(s, "## Findings\n");
+    s += &tables::findings(
+        aggs,
+        records.iter().all(|r| r.time_ms.is_some()),
+        timing_label,
+    );
+    s.push('\n');
     if !plots.is_empty() {
         let _ = writeln!(s, "## Plots\n");
         for p in plots {

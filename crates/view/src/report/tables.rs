@@ -450,15 +450,30 @@ fn cost_of(a: &Aggregate, c: Cost) -> Option<f64> {
     }
 }
 
-/// For each relief setting on relief's Pareto front (cost vs FLIP), the
-/// cheapest zones setting whose FLIP is no worse, and the cost ratio.
-/// Returns markdown rows (one table per data set).
-pub fn zones_vs_relief(aggs: &[Aggregate], cost: Cost) -> String {
-    let unit = match cost {
-        Cost::Time => "ms",
-        Cost::Fetches => "fetches/px",
-    };
-    let mut s = String::new();
+/// One relief setting on relief's Pareto front (cost vs FLIP) and the
+/// cheapest zones setting whose FLIP is no worse.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Match {
+    /// Data set.
+    pub bundle: String,
+    /// The relief setting.
+    pub relief: Aggregate,
+    /// Its cost.
+    pub relief_cost: f64,
+    /// The zones setting and its cost, if any reaches the relief FLIP.
+    pub zones: Option<(Aggregate, f64)>,
+}
+
+impl Match {
+    /// `relief cost / zones cost` (> 1: zones cheaper at equal or better error).
+    pub fn ratio(&self) -> Option<f64> {
+        self.zones.as_ref().map(|(_, c)| self.relief_cost / c)
+    }
+}
+
+/// Every relief front setting matched with the cheapest no-worse zones setting, per data set.
+pub fn match_zones_to_relief(aggs: &[Aggregate], cost: Cost) -> Vec<Match> {
+    let mut out = Vec::new();
     let mut names: Vec<String> = aggs.iter().map(|a| a.bundle.clone()).collect();
     names.dedup();
     for b in names {
@@ -466,56 +481,154 @@ pub fn zones_vs_relief(aggs: &[Aggregate], cost: Cost) -> String {
             .iter()
             .filter(|a| a.bundle == b && a.method == "relief")
             .collect();
-        let zones: Vec<&Aggregate> = aggs
+        let zones: Vec<(&Aggregate, f64)> = aggs
             .iter()
             .filter(|a| a.bundle == b && a.method == "zones")
+            .filter_map(|a| cost_of(a, cost).map(|c| (a, c)))
             .collect();
         let pts: Vec<(f64, f64)> = relief
             .iter()
             .map(|a| (cost_of(a, cost).unwrap_or(f64::NAN), a.flip))
             .collect();
-        let front = pareto_front(&pts);
-        if front.is_empty() || zones.is_empty() {
+        if zones.is_empty() {
             continue;
         }
-        let _ = writeln!(s, "\n*{b}* (averaged over views; cost in {unit}):\n");
-        let _ = writeln!(s, "| relief setting | FLIP | cost | cheapest zones with FLIP ≤ | its FLIP | its cost | relief cost / zones cost |");
-        let _ = writeln!(s, "| --- | ---: | ---: | --- | ---: | ---: | ---: |");
-        for i in front {
+        for i in pareto_front(&pts) {
             let r = relief[i];
-            let rc = pts[i].0;
             let best = zones
                 .iter()
-                .filter(|z| z.flip <= r.flip && cost_of(z, cost).is_some())
-                .min_by(|a, b| {
-                    cost_of(a, cost)
-                        .unwrap()
-                        .total_cmp(&cost_of(b, cost).unwrap())
-                });
-            match best {
-                Some(z) => {
-                    let zc = cost_of(z, cost).unwrap();
-                    let _ = writeln!(
-                        s,
-                        "| {} | {:.4} | {:.3} | {} | {:.4} | {:.3} | {:.2}× |",
-                        r.setting(),
-                        r.flip,
-                        rc,
-                        z.setting(),
-                        z.flip,
-                        zc,
-                        rc / zc
-                    );
-                }
-                None => {
-                    let _ = writeln!(
-                        s,
-                        "| {} | {:.4} | {:.3} | none reaches this error | — | — | — |",
-                        r.setting(),
-                        r.flip,
-                        rc
-                    );
-                }
+                .filter(|(z, _)| z.flip <= r.flip)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            out.push(Match {
+                bundle: b.clone(),
+                relief: r.clone(),
+                relief_cost: pts[i].0,
+                zones: best.map(|(z, c)| ((*z).clone(), *c)),
+            });
+        }
+    }
+    out
+}
+
+/// For each relief setting on relief's Pareto front, the cheapest zones
+/// setting whose FLIP is no worse, and the cost ratio (markdown, one table per data set).
+pub fn zones_vs_relief(aggs: &[Aggregate], cost: Cost) -> String {
+    let unit = match cost {
+        Cost::Time => "ms",
+        Cost::Fetches => "fetches/px",
+    };
+    let mut s = String::new();
+    let mut last = String::new();
+    for m in match_zones_to_relief(aggs, cost) {
+        if m.bundle != last {
+            let _ = writeln!(
+                s,
+                "\n*{}* (averaged over views; cost in {unit}):\n",
+                m.bundle
+            );
+            let _ = writeln!(
+                s,
+                "| relief setting | FLIP | cost | cheapest zones with FLIP ≤ | its FLIP | its cost | relief cost / zones cost |"
+            );
+            let _ = writeln!(s, "| --- | ---: | ---: | --- | ---: | ---: | ---: |");
+            last = m.bundle.clone();
+        }
+        match (&m.zones, m.ratio()) {
+            (Some((z, zc)), Some(ratio)) => {
+                let _ = writeln!(
+                    s,
+                    "| {} | {:.4} | {:.3} | {} | {:.4} | {:.3} | {:.2}× |",
+                    m.relief.setting(),
+                    m.relief.flip,
+                    m.relief_cost,
+                    z.setting(),
+                    z.flip,
+                    zc,
+                    ratio
+                );
+            }
+            _ => {
+                let _ = writeln!(
+                    s,
+                    "| {} | {:.4} | {:.3} | none reaches this error | — | — | — |",
+                    m.relief.setting(),
+                    m.relief.flip,
+                    m.relief_cost
+                );
+            }
+        }
+    }
+    s
+}
+
+/// Plain sentences: per data set, the range of `relief cost / zones cost`
+/// at equal or better FLIP over relief's Pareto front, by fetches and (when
+/// measured) by frame time, and where zones do not win.
+pub fn findings(aggs: &[Aggregate], timed: bool, timing_label: &str) -> String {
+    let mut s = String::new();
+    let mut costs = vec![(
+        Cost::Fetches,
+        "fetches per pixel (CPU reference)".to_string(),
+    )];
+    if timed {
+        costs.push((Cost::Time, format!("frame time ({timing_label})")));
+    }
+    for (cost, what) in costs {
+        let ms = match_zones_to_relief(aggs, cost);
+        let mut names: Vec<String> = ms.iter().map(|m| m.bundle.clone()).collect();
+        names.dedup();
+        for b in names {
+            let mine: Vec<&Match> = ms.iter().filter(|m| m.bundle == b).collect();
+            let ratios: Vec<(f64, &Match)> = mine
+                .iter()
+                .filter_map(|m| m.ratio().map(|r| (r, *m)))
+                .collect();
+            if ratios.is_empty() {
+                let _ = writeln!(
+                    s,
+                    "- {b}, {what}: no zones setting reaches relief's errors."
+                );
+                continue;
+            }
+            let (lo, lo_m) = ratios
+                .iter()
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(r, m)| (*r, *m))
+                .unwrap();
+            let (hi, hi_m) = ratios
+                .iter()
+                .max_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(r, m)| (*r, *m))
+                .unwrap();
+            let losses: Vec<String> = ratios
+                .iter()
+                .filter(|(r, _)| *r < 1.0)
+                .map(|(r, m)| format!("{} ({r:.2}×)", m.relief.setting()))
+                .collect();
+            let _ = write!(
+                s,
+                "- {b}, {what}: at equal or better mean FLIP, relief costs {:.2}× to {:.2}× what zones cost \
+(> 1: zones cheaper; best for zones against {}, worst against {})",
+                lo,
+                hi,
+                hi_m.relief.setting(),
+                lo_m.relief.setting()
+            );
+            if losses.is_empty() {
+                let _ = writeln!(s, "; zones never lose.");
+            } else {
+                let _ = writeln!(
+                    s,
+                    "; zones are **more expensive** against {}.",
+                    losses.join(", ")
+                );
+            }
+            let unmatched = mine.len() - ratios.len();
+            if unmatched > 0 {
+                let _ = writeln!(
+                    s,
+                    "  ({unmatched} relief front settings have no zones setting as accurate.)"
+                );
             }
         }
     }
@@ -786,6 +899,23 @@ mod tests {
         );
         // relief s10 (FLIP 0.2, 0.5 ms) → zones kuntil too (0.7 ms): 0.71×, zones slower there.
         assert!(t.contains("0.71×"), "{t}");
+    }
+
+    #[test]
+    fn findings_state_ranges_and_losses() {
+        let a = aggregate(&sample(), true);
+        let f = findings(&a, true, "test clock");
+        // Fetches: relief s75 r2 (20 fetches) vs zones kuntil (7): 2.86×;
+        // relief s10 r2 (5) vs zones kuntil (7): 0.71× — a loss, stated.
+        assert!(
+            f.contains("relief costs 0.71× to 2.86× what zones cost"),
+            "{f}"
+        );
+        assert!(
+            f.contains("**more expensive** against relief s10 r2 (0.71×)"),
+            "{f}"
+        );
+        assert!(f.contains("frame time (test clock)"), "{f}");
     }
 
     #[test]

@@ -1,9 +1,9 @@
 // Shading and debug views. Twin of crates/view/src/shade.rs and of the colour
 // code of render_cpu in crates/view/src/render.rs (keep in sync).
 
-// In-prism miss colour of the shaded, depth and normal views (render.rs
-// BACKGROUND; the GPU discards those pixels, this is for the views that draw
-// misses).
+// Hits view: a ray in the prism without a hit (render.rs draws [96, 96, 96]).
+// The shaded, depth and normal views discard such pixels; the CPU paints them
+// its BACKGROUND colour instead.
 const MISS_GREY: vec4<f32> = vec4<f32>(96.0 / 255.0, 96.0 / 255.0, 96.0 / 255.0, 1.0);
 // Hits view: a loop reached its cap.
 const CAP_COLOUR: vec4<f32> = vec4<f32>(1.0, 0.0, 0.0, 1.0);

@@ -70,7 +70,7 @@ pub enum WindowError {
 }
 
 /// Opens the window and runs until it is closed (or the screenshot is saved).
-/// Returns the median frame time line printed in the title at the end.
+/// `camera` builds the GPU camera of the current orbit for the window size.
 pub fn run_window(
     surface: &Surface,
     encodings: &MapEncodings,

@@ -298,13 +298,13 @@ fn cmd_info(dir: &Path) -> Result<(), Fail> {
         m.schema, m.schema_version, m.tool.name, m.tool.version
     );
     println!(
-        "source     {} ({}x{}, {:?}, channel {}, {:?} {}..{}{}{})",
+        "source     {} ({}x{}, {}, channel {}, {} {}..{}{}{})",
         s.file,
         s.width,
         s.height,
-        s.sample_type,
+        format!("{:?}", s.sample_type).to_lowercase(),
         s.channel,
-        s.value_mapping.kind,
+        format!("{:?}", s.value_mapping.kind).to_lowercase(),
         s.value_mapping.lo,
         s.value_mapping.hi,
         if s.invert { ", inverted" } else { "" },

@@ -25,6 +25,8 @@ pub struct GpuContext {
     pub limits: wgpu::Limits,
     /// Adapter name and backend, for reports.
     pub adapter_name: String,
+    /// Whether fragment shaders may write storage buffers (needed for the hit buffer).
+    pub fragment_storage: bool,
 }
 
 /// Features the renderer uses when the adapter offers them.
@@ -66,16 +68,12 @@ impl GpuContext {
         adapter: wgpu::Adapter,
     ) -> Result<Self, GpuError> {
         let info = adapter.get_info();
-        let downlevel = adapter.get_downlevel_capabilities();
-        if !downlevel
+        // Storage writes from the fragment stage (the hit buffer) are checked
+        // when a hit buffer is asked for, so adapters without them still preview.
+        let fragment_storage = adapter
+            .get_downlevel_capabilities()
             .flags
-            .contains(wgpu::DownlevelFlags::FRAGMENT_WRITABLE_STORAGE)
-        {
-            return Err(GpuError::Unsupported {
-                adapter: info.name.clone(),
-                what: "storage buffers written from the fragment stage (the hit buffer)".into(),
-            });
-        }
+            .contains(wgpu::DownlevelFlags::FRAGMENT_WRITABLE_STORAGE);
         let features = adapter.features() & wanted_features();
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
@@ -98,6 +96,7 @@ impl GpuContext {
             features,
             limits,
             adapter_name,
+            fragment_storage,
         })
     }
 

@@ -545,6 +545,12 @@ impl GpuRenderer {
         }
         textures::check_size(&self.ctx, "image", width as usize, height as usize)?;
         let hit_bytes = width as u64 * height as u64 * std::mem::size_of::<GpuHit>() as u64;
+        if hits && !self.ctx.fragment_storage {
+            return Err(GpuError::Unsupported {
+                adapter: self.ctx.adapter_name.clone(),
+                what: "storage buffers written from the fragment stage (the hit buffer)".into(),
+            });
+        }
         if hits {
             let max = self
                 .ctx

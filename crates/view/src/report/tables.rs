@@ -700,6 +700,27 @@ pub fn weaknesses(records: &[Record], threshold: f64, limit: usize) -> String {
             .then(a.setting().cmp(&b.setting()))
             .then(a.bundle.cmp(&b.bundle))
     });
+    // Every method samples the same grid and skips only drop grid points known
+    // to be above the surface, so hit/miss decisions depend on the sample rate
+    // alone: group settings whose worst view and rates coincide.
+    let mut groups: Vec<(&Record, Vec<&Record>)> = Vec::new();
+    for r in &bad {
+        match groups.iter_mut().find(|(g, _)| {
+            g.bundle == r.bundle
+                && g.samples == r.samples
+                && g.view == r.view
+                && format!(
+                    "{:.2}/{:.2}/{:.2}",
+                    g.wrong_pct, g.false_miss_pct, g.false_hit_pct
+                ) == format!(
+                    "{:.2}/{:.2}/{:.2}",
+                    r.wrong_pct, r.false_miss_pct, r.false_hit_pct
+                )
+        }) {
+            Some((_, members)) => members.push(r),
+            None => groups.push((r, vec![r])),
+        }
+    }
     let total = bad.len();
     if bad.is_empty() {
         let _ = writeln!(
@@ -709,22 +730,42 @@ pub fn weaknesses(records: &[Record], threshold: f64, limit: usize) -> String {
     } else {
         let _ = writeln!(
             s,
-            "{total} settings get ≥ {threshold}% of the hit/miss decisions wrong in their worst view{}:\n",
-            if total > limit { format!(" (the worst {limit} shown; all are in results.csv)") } else { String::new() }
+            "{total} settings get ≥ {threshold}% of the hit/miss decisions wrong in their worst view, in {} groups of \
+settings with the same sample rate and the same wrong pixels (all methods sample one grid; refinement moves a hit \
+but cannot find one the grid stepped over){}:\n",
+            groups.len(),
+            if groups.len() > limit { format!(" (the worst {limit} groups shown; all are in results.csv)") } else { String::new() }
         );
-        let _ = writeln!(s, "| data set | setting | worst view | wrong % | false miss % | false hit % | p99 texel error |");
+        let _ = writeln!(s, "| data set | settings | worst view | wrong % | false miss % | false hit % | p99 texel error |");
         let _ = writeln!(s, "| --- | --- | --- | ---: | ---: | ---: | ---: |");
-        for r in bad.iter().take(limit) {
+        for (g, members) in groups.iter().take(limit) {
+            let all_at_rate = records
+                .iter()
+                .filter(|r| r.bundle == g.bundle && r.samples == g.samples && r.view == g.view)
+                .count();
+            let names = if members.len() == all_at_rate && all_at_rate > 1 {
+                format!("all {} settings at s{}", members.len(), g.samples)
+            } else {
+                members
+                    .iter()
+                    .map(|m| m.setting())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            let (lo, hi) = members
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), m| {
+                    (a.min(m.texel_err_p99), b.max(m.texel_err_p99))
+                });
+            let p99 = if hi - lo < 0.005 {
+                format!("{hi:.2}")
+            } else {
+                format!("{lo:.2}–{hi:.2}")
+            };
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
-                r.bundle,
-                r.setting(),
-                r.view,
-                r.wrong_pct,
-                r.false_miss_pct,
-                r.false_hit_pct,
-                r.texel_err_p99
+                "| {} | {} | {} | {:.2} | {:.2} | {:.2} | {} |",
+                g.bundle, names, g.view, g.wrong_pct, g.false_miss_pct, g.false_hit_pct, p99
             );
         }
         s.push('\n');

@@ -602,6 +602,62 @@ mod tests {
         }
     }
 
+    /// Cross-check against NVIDIA's own implementation: the PyPI package
+    /// `flip-evaluator` 1.7, `flip_evaluator.evaluate(ref, test, "LDR")` on
+    /// the same 64×48 float images (built in numpy with the formulas below),
+    /// gave mean FLIP 0.0802328 (block), 0.0833987 (edge), 0.00140692 (point).
+    /// This implementation follows the paper's v1.0 Python code, which differs
+    /// from 1.7 in details of the spatial filter and the image border; the
+    /// means agree to 0.05% here (and to 1.3% on white noise, where the
+    /// border weighs most).
+    #[test]
+    fn matches_nvidia_flip_evaluator() {
+        let (w, h) = (64usize, 48usize);
+        let img = |f: &dyn Fn(usize, usize) -> [f64; 3]| RgbImage {
+            width: w,
+            height: h,
+            pixels: (0..w * h)
+                .map(|k| f(k % w, k / w).map(|v| v as f32))
+                .collect(),
+        };
+        let base = |x: usize, y: usize| {
+            [
+                x as f64 / w as f64,
+                y as f64 / h as f64,
+                0.5 + 0.5 * (x as f64 / 5.0).sin(),
+            ]
+        };
+        let block_a = img(&base);
+        let block_b = img(&|x, y| {
+            if (10..20).contains(&y) && (10..30).contains(&x) {
+                [0.9, 0.1, 0.2]
+            } else {
+                base(x, y)
+            }
+        });
+        let edge_a = img(&|x, _| if x >= w / 2 { [1.0; 3] } else { [0.0; 3] });
+        let edge_b = img(&|x, _| if x >= w / 2 + 2 { [1.0; 3] } else { [0.0; 3] });
+        let point_a = img(&|_, _| [0.5; 3]);
+        let point_b = img(&|x, y| {
+            if (x, y) == (32, 24) {
+                [1.0; 3]
+            } else {
+                [0.5; 3]
+            }
+        });
+        for (name, a, b, nvidia) in [
+            ("block", &block_a, &block_b, 0.080_232_78),
+            ("edge", &edge_a, &edge_b, 0.083_398_67),
+            ("point", &point_a, &point_b, 0.001_406_921),
+        ] {
+            let m = flip(a, b, default_pixels_per_degree()).unwrap().mean;
+            assert!(
+                ((m - nvidia) / nvidia).abs() < 2e-3,
+                "{name}: {m} vs flip-evaluator {nvidia}"
+            );
+        }
+    }
+
     #[test]
     fn reflect_matches_scipy_symm() {
         let got: Vec<usize> = (-4..8).map(|i| reflect(i, 3)).collect();

@@ -536,6 +536,338 @@ pub fn max_min_2d<T: Lane>(
     (mx, mn)
 }
 
+// ---------------------------------------------------------------------------
+// Several radius pairs at once, interleaved output (the zone maps of a bundle).
+// ---------------------------------------------------------------------------
+
+/// Whether `T` is `u16` (the AVX2 transposes exist for u16 only: png16, tiff16 and
+/// exr16 bundles all filter u16 samples).
+#[inline(always)]
+fn is_u16<T: 'static>() -> bool {
+    std::any::TypeId::of::<T>() == std::any::TypeId::of::<u16>()
+}
+
+/// 16×16 transpose of u16: output row `l` (at `out + l·out_stride`) gets element `l`
+/// of every input row `q` (at `rows[q]`), in `q` order. Two 128-bit lane swaps split
+/// the matrix into 8×8 blocks, then three unpack rounds transpose each block in-lane.
+///
+/// # Safety
+/// AVX2 present; every `rows[q]` valid for 16 reads, every output row for 16 writes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn transpose16_u16(rows: &[*const u16; 16], out: *mut u16, out_stride: usize) {
+    use std::arch::x86_64::*;
+    let mut r = [_mm256_setzero_si256(); 16];
+    for q in 0..16 {
+        r[q] = _mm256_loadu_si256(rows[q] as *const __m256i);
+    }
+    // x[i] = [A_i | C_i] (columns 0..8 of rows i and 8+i), y[i] = [B_i | D_i] (columns 8..16).
+    let mut x = [_mm256_setzero_si256(); 8];
+    let mut y = [_mm256_setzero_si256(); 8];
+    for i in 0..8 {
+        x[i] = _mm256_permute2x128_si256::<0x20>(r[i], r[8 + i]);
+        y[i] = _mm256_permute2x128_si256::<0x31>(r[i], r[8 + i]);
+    }
+    // In-lane 8×8 transposes: out row c (c < 8) from x, 8 + c from y.
+    #[inline(always)]
+    unsafe fn tr8(e: &[__m256i; 8]) -> [__m256i; 8] {
+        let t0 = _mm256_unpacklo_epi16(e[0], e[1]);
+        let t1 = _mm256_unpackhi_epi16(e[0], e[1]);
+        let t2 = _mm256_unpacklo_epi16(e[2], e[3]);
+        let t3 = _mm256_unpackhi_epi16(e[2], e[3]);
+        let t4 = _mm256_unpacklo_epi16(e[4], e[5]);
+        let t5 = _mm256_unpackhi_epi16(e[4], e[5]);
+        let t6 = _mm256_unpacklo_epi16(e[6], e[7]);
+        let t7 = _mm256_unpackhi_epi16(e[6], e[7]);
+        let u0 = _mm256_unpacklo_epi32(t0, t2);
+        let u1 = _mm256_unpackhi_epi32(t0, t2);
+        let u2 = _mm256_unpacklo_epi32(t1, t3);
+        let u3 = _mm256_unpackhi_epi32(t1, t3);
+        let u4 = _mm256_unpacklo_epi32(t4, t6);
+        let u5 = _mm256_unpackhi_epi32(t4, t6);
+        let u6 = _mm256_unpacklo_epi32(t5, t7);
+        let u7 = _mm256_unpackhi_epi32(t5, t7);
+        [
+            _mm256_unpacklo_epi64(u0, u4),
+            _mm256_unpackhi_epi64(u0, u4),
+            _mm256_unpacklo_epi64(u1, u5),
+            _mm256_unpackhi_epi64(u1, u5),
+            _mm256_unpacklo_epi64(u2, u6),
+            _mm256_unpackhi_epi64(u2, u6),
+            _mm256_unpacklo_epi64(u3, u7),
+            _mm256_unpackhi_epi64(u3, u7),
+        ]
+    }
+    let a = tr8(&x);
+    let b = tr8(&y);
+    for c in 0..8 {
+        _mm256_storeu_si256(out.add(c * out_stride) as *mut __m256i, a[c]);
+        _mm256_storeu_si256(out.add((8 + c) * out_stride) as *mut __m256i, b[c]);
+    }
+}
+
+/// Transposes the 16×64 tiles of plane `k` (rows `row0 .. row0 + LANES`) into
+/// `t[i][l]` = row `row0 + l`, column `i` (as [`gather`], planes laid out
+/// `[(s·c + k)·h + j]`). `simd`: use the AVX2 u16 transpose where it applies.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn gather_multi<T: Lane>(
+    plane: &[[T; VLANES]],
+    w: usize,
+    h: usize,
+    c: usize,
+    k: usize,
+    row0: usize,
+    t: &mut [[T; LANES]],
+    simd: bool,
+) {
+    let strips = w.div_ceil(VLANES);
+    #[cfg(target_arch = "x86_64")]
+    if simd && h >= LANES && w >= VLANES && is_u16::<T>() {
+        for s in 0..strips {
+            let col0 = strip_col0(s, w);
+            let base = &plane[(s * c + k) * h + row0..][..LANES];
+            for cc in (0..VLANES).step_by(16) {
+                let rows: [*const u16; 16] =
+                    std::array::from_fn(|l| base[l][cc..].as_ptr() as *const u16);
+                let out = t[col0 + cc..col0 + cc + 16].as_mut_ptr() as *mut u16;
+                // SAFETY: AVX2 checked by the caller (`simd`); T is u16; 16 rows of 16
+                // valid u16 each, and 16 output rows `t[col0 + cc + q]` of 16 u16.
+                unsafe { transpose16_u16(&rows, out, LANES) };
+            }
+        }
+        return;
+    }
+    let _ = simd;
+    let cols = VLANES.min(w);
+    for s in 0..strips {
+        let col0 = strip_col0(s, w);
+        let tile = &mut t[col0..col0 + cols];
+        for l in 0..LANES {
+            let v = &plane[(s * c + k) * h + (row0 + l).min(h - 1)];
+            for (cix, dst) in tile.iter_mut().enumerate() {
+                dst[l] = v[cix];
+            }
+        }
+    }
+}
+
+/// Writes the block's rows interleaved: `dst` holds rows `row0 + first ..` (each
+/// `w·c` long) and gets `dst[r][i·c + k] = o[k][i][first + r]`.
+#[inline(always)]
+fn scatter_multi<T: Lane>(
+    dst: &mut [T],
+    o: &[Vec<[T; LANES]>],
+    w: usize,
+    first: usize,
+    simd: bool,
+) {
+    let c = o.len();
+    let nrows = dst.len() / (w * c);
+    #[cfg(target_arch = "x86_64")]
+    if simd && first == 0 && nrows == LANES && matches!(c, 1 | 2 | 4) && is_u16::<T>() {
+        // One transpose writes 16/c columns × c channels of all 16 rows: input row
+        // q = (column i0 + q / c, channel q % c) lands at output position i0·c + q.
+        let g = 16 / c;
+        let stride = w * c;
+        let groups = w / g;
+        let base = dst.as_mut_ptr() as *mut u16;
+        for gi in 0..groups {
+            let i0 = gi * g;
+            let rows: [*const u16; 16] =
+                std::array::from_fn(|q| o[q % c][i0 + q / c].as_ptr() as *const u16);
+            // SAFETY: AVX2 checked by the caller; T is u16; inputs are 16 lanes each;
+            // output row l covers dst[l·stride + i0·c ..][..16], inside row l since
+            // (i0 + g)·c ≤ w·c.
+            unsafe { transpose16_u16(&rows, base.add(i0 * c), stride) };
+        }
+        for (r, row) in dst.chunks_exact_mut(stride).enumerate() {
+            for i in groups * g..w {
+                for (k, ok) in o.iter().enumerate() {
+                    row[i * c + k] = ok[i][r];
+                }
+            }
+        }
+        return;
+    }
+    let _ = simd;
+    for (r, row) in dst.chunks_exact_mut(w * c).enumerate() {
+        let l = first + r;
+        for (k, ok) in o.iter().enumerate() {
+            for (px, v) in row.chunks_exact_mut(c).zip(ok.iter()) {
+                px[k] = v[l];
+            }
+        }
+    }
+}
+
+/// One row block of the max and of the min output (each optional).
+type OutPair<'a, T> = (Option<&'a mut [T]>, Option<&'a mut [T]>);
+
+/// Per-thread buffers of the multi-radius horizontal pass.
+struct MultiBufs<T> {
+    t: Vec<[T; LANES]>,
+    omax: Vec<Vec<[T; LANES]>>,
+    omin: Vec<Vec<[T; LANES]>>,
+}
+
+/// Horizontal pass of row block `b` for every radius, written interleaved.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn mblock_body<T: Lane>(
+    b: usize,
+    dmax: Option<&mut [T]>,
+    dmin: Option<&mut [T]>,
+    bufs: &mut MultiBufs<T>,
+    vmax: &[[T; VLANES]],
+    vmin: &[[T; VLANES]],
+    w: usize,
+    h: usize,
+    radii: &[(usize, usize)],
+    border: Border,
+    simd: bool,
+) {
+    let c = radii.len();
+    let row0 = (b * LANES).min(h.saturating_sub(LANES));
+    let first = b * LANES - row0;
+    let MultiBufs { t, omax, omin } = bufs;
+    for (k, &(rs, _)) in radii.iter().enumerate() {
+        if dmax.is_some() {
+            gather_multi(vmax, w, h, c, k, row0, t, simd);
+            let t = &*t;
+            kernel::<T, LANES, true, false>(w, rs, border, |p| t[p], &mut omax[k], &mut []);
+        }
+        if dmin.is_some() {
+            gather_multi(vmin, w, h, c, k, row0, t, simd);
+            let t = &*t;
+            kernel::<T, LANES, false, true>(w, rs, border, |p| t[p], &mut [], &mut omin[k]);
+        }
+    }
+    if let Some(d) = dmax {
+        scatter_multi(d, omax, w, first, simd);
+    }
+    if let Some(d) = dmin {
+        scatter_multi(d, omin, w, first, simd);
+    }
+}
+
+multiversion!(mblock, mblock_avx2, mblock_body, <T: Lane>,
+    (b: usize, dmax: Option<&mut [T]>, dmin: Option<&mut [T]>, bufs: &mut MultiBufs<T>, vmax: &[[T; VLANES]], vmin: &[[T; VLANES]], w: usize, h: usize, radii: &[(usize, usize)], border: Border, simd: bool));
+
+/// Separable 2-D running extrema for several radius pairs `radii[k] = (rs, rt)` at
+/// once, written interleaved: `out[(j·w + i)·c + k]` (c = `radii.len()`) is the
+/// extremum over `[i − rs, i + rs] × [j − rt, j + rt]` for `radii[k]`. Only the
+/// outputs given are computed. Same values as [`filter_2d_rows`] per radius pair
+/// (tests), whatever the thread count.
+///
+/// Why not c calls of [`filter_2d_rows`]: each would read the source again and
+/// write its channel at stride c over the whole output (c read-modify-write
+/// passes over memory). Here one task runs the vertical pass of a strip for every
+/// radius while the strip is in cache, and one horizontal task per row block writes
+/// each output texel once.
+pub fn filter_2d_multi<T: Lane>(
+    src: &[T],
+    w: usize,
+    h: usize,
+    radii: &[(usize, usize)],
+    border: Border,
+    out_max: Option<&mut [T]>,
+    out_min: Option<&mut [T]>,
+) {
+    filter_2d_multi_impl(src, w, h, radii, border, out_max, out_min, has_avx2())
+}
+
+/// [`filter_2d_multi`]; `simd = false` forces the portable transposes (tests
+/// compare both).
+#[allow(clippy::too_many_arguments)]
+fn filter_2d_multi_impl<T: Lane>(
+    src: &[T],
+    w: usize,
+    h: usize,
+    radii: &[(usize, usize)],
+    border: Border,
+    out_max: Option<&mut [T]>,
+    out_min: Option<&mut [T]>,
+    simd: bool,
+) {
+    let c = radii.len();
+    assert_eq!(src.len(), w * h, "src must hold w*h values");
+    for o in [&out_max, &out_min].into_iter().flatten() {
+        assert_eq!(o.len(), w * h * c, "outputs must hold w*h*c values");
+    }
+    let which = Which {
+        max: out_max.is_some(),
+        min: out_min.is_some(),
+    };
+    if w == 0 || h == 0 || c == 0 || !(which.max || which.min) {
+        return;
+    }
+    // Vertical pass, planes `[(s·c + k)·h + j]`: one task per strip, all radii.
+    let strips = w.div_ceil(VLANES);
+    let z = [T::default(); VLANES];
+    let mut vmax = vec![z; if which.max { strips * c * h } else { 0 }];
+    let mut vmin = vec![z; if which.min { strips * c * h } else { 0 }];
+    let run = |s: usize, a: &mut [[T; VLANES]], b: &mut [[T; VLANES]]| {
+        for (k, &(_, rt)) in radii.iter().enumerate() {
+            let a: &mut [[T; VLANES]] = if which.max {
+                &mut a[k * h..(k + 1) * h]
+            } else {
+                &mut []
+            };
+            let b: &mut [[T; VLANES]] = if which.min {
+                &mut b[k * h..(k + 1) * h]
+            } else {
+                &mut []
+            };
+            strip(s, src, w, h, rt, border, which, a, b);
+        }
+    };
+    match (which.max, which.min) {
+        (true, true) => vmax
+            .par_chunks_mut(c * h)
+            .zip(vmin.par_chunks_mut(c * h))
+            .enumerate()
+            .for_each(|(s, (a, b))| run(s, a, b)),
+        (true, false) => vmax
+            .par_chunks_mut(c * h)
+            .enumerate()
+            .for_each(|(s, a)| run(s, a, &mut [])),
+        _ => vmin
+            .par_chunks_mut(c * h)
+            .enumerate()
+            .for_each(|(s, b)| run(s, &mut [], b)),
+    }
+    // Horizontal pass, one task per block of LANES rows.
+    let blocks = h.div_ceil(LANES);
+    let chunk = LANES * w * c;
+    let mut mi = out_max.map(|o| o.chunks_mut(chunk));
+    let mut ni = out_min.map(|o| o.chunks_mut(chunk));
+    let tasks: Vec<OutPair<'_, T>> = (0..blocks)
+        .map(|_| {
+            (
+                mi.as_mut().map(|it| it.next().unwrap()),
+                ni.as_mut().map(|it| it.next().unwrap()),
+            )
+        })
+        .collect();
+    let (vmax, vmin) = (&vmax[..], &vmin[..]);
+    let zl = [T::default(); LANES];
+    tasks.into_par_iter().enumerate().for_each_init(
+        || MultiBufs {
+            t: vec![zl; w],
+            omax: (0..if which.max { c } else { 0 })
+                .map(|_| vec![zl; w])
+                .collect(),
+            omin: (0..if which.min { c } else { 0 })
+                .map(|_| vec![zl; w])
+                .collect(),
+        },
+        |bufs, (b, (dmax, dmin))| {
+            mblock(b, dmax, dmin, bufs, vmax, vmin, w, h, radii, border, simd)
+        },
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -628,6 +960,121 @@ mod tests {
             });
             prop_assert_eq!(only_max.concat(), mx);
             prop_assert_eq!(only_min.concat(), mn);
+        }
+    }
+
+    /// Interleaves per-radius `max_min_2d` results (the brute-force-tested path) the
+    /// way [`filter_2d_multi`] lays them out.
+    fn multi_reference<T: Lane>(
+        src: &[T],
+        w: usize,
+        h: usize,
+        radii: &[(usize, usize)],
+        b: Border,
+    ) -> (Vec<T>, Vec<T>) {
+        let c = radii.len();
+        let mut mx = vec![T::default(); w * h * c];
+        let mut mn = vec![T::default(); w * h * c];
+        for (k, &(rs, rt)) in radii.iter().enumerate() {
+            let (a, bb) = max_min_2d(src, w, h, rs, rt, b);
+            for p in 0..w * h {
+                mx[p * c + k] = a[p];
+                mn[p * c + k] = bb[p];
+            }
+        }
+        (mx, mn)
+    }
+
+    /// Runs the multi path with and without the AVX2 transposes, for each subset of
+    /// outputs, and checks every result equals the reference.
+    fn check_multi<T: Lane + std::fmt::Debug + PartialEq>(
+        src: &[T],
+        w: usize,
+        h: usize,
+        radii: &[(usize, usize)],
+        b: Border,
+    ) {
+        let c = radii.len();
+        let (rmx, rmn) = multi_reference(src, w, h, radii, b);
+        for simd in [false, true] {
+            for (want_max, want_min) in [(true, true), (true, false), (false, true)] {
+                let mut mx = vec![T::default(); if want_max { w * h * c } else { 0 }];
+                let mut mn = vec![T::default(); if want_min { w * h * c } else { 0 }];
+                filter_2d_multi_impl(
+                    src,
+                    w,
+                    h,
+                    radii,
+                    b,
+                    want_max.then_some(&mut mx[..]),
+                    want_min.then_some(&mut mn[..]),
+                    simd,
+                );
+                if want_max {
+                    assert_eq!(mx, rmx, "max {w}x{h} {radii:?} {b:?} simd={simd}");
+                }
+                if want_min {
+                    assert_eq!(mn, rmn, "min {w}x{h} {radii:?} {b:?} simd={simd}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn transpose16_matches_scalar() {
+        if !has_avx2() {
+            return;
+        }
+        #[cfg(target_arch = "x86_64")]
+        for seed in 1..20u64 {
+            let v: Vec<u16> = values(16 * 40, seed, 65536)
+                .iter()
+                .map(|x| (x * 65535.0) as u16)
+                .collect();
+            // Input rows at irregular offsets, output with a stride wider than 16.
+            let rows: [*const u16; 16] = std::array::from_fn(|q| v[(q * 37) % 500..].as_ptr());
+            let stride = 21;
+            let mut out = vec![0u16; 16 * stride];
+            // SAFETY: AVX2 checked; every input row has 16+ elements; output 16 rows of `stride`.
+            unsafe { transpose16_u16(&rows, out.as_mut_ptr(), stride) };
+            for l in 0..16 {
+                for q in 0..16 {
+                    assert_eq!(out[l * stride + q], v[(q * 37) % 500 + l]);
+                }
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        /// Sizes from tiny to several strips and row blocks (odd ones included), 1–4
+        /// radius pairs up to wider than the image, both borders, u16/u8/f32.
+        #[test]
+        fn multi_matches_per_radius(w in 1usize..200, h in 1usize..70, radii in proptest::collection::vec((0usize..220, 0usize..90), 1..=4),
+                                    seed in any::<u64>(), wrap in any::<bool>(), levels in 2u64..70000) {
+            let b = if wrap { Border::Wrap } else { Border::Clamp };
+            let f = values(w * h, seed, levels);
+            let u16s: Vec<u16> = f.iter().map(|x| (x * 65535.0) as u16).collect();
+            check_multi(&u16s, w, h, &radii, b);
+            let u8s: Vec<u8> = f.iter().map(|x| (x * 255.0) as u8).collect();
+            check_multi(&u8s, w, h, &radii[..1], b);
+            check_multi(&f, w, h, &radii[..1], b);
+        }
+    }
+
+    #[test]
+    fn multi_fixed_large_cases() {
+        for &(w, h) in &[(64, 16), (129, 33), (300, 48), (65, 17)] {
+            for b in [Border::Wrap, Border::Clamp] {
+                let src: Vec<u16> = values(w * h, (w * 7 + h) as u64, 65536)
+                    .iter()
+                    .map(|x| (x * 65535.0) as u16)
+                    .collect();
+                check_multi(&src, w, h, &[(1, 1), (5, 2), (40, 9), (w + 3, h + 2)], b);
+                check_multi(&src, w, h, &[(3, 4), (w, 1)], b);
+                check_multi(&src, w, h, &[(2, 7)], b);
+                check_multi(&src, w, h, &[(0, 0), (9, 9), (17, 3)], b);
+            }
         }
     }
 

@@ -14,7 +14,7 @@
 use rayon::prelude::*;
 
 use crate::error::{MapgenError, Result};
-use crate::filter::{filter_2d_rows, filter_2d_rows_with, FilterScratch, Lane, Which};
+use crate::filter::{filter_2d_multi, filter_2d_rows, Lane, Which};
 use crate::quantize::{Rounding, Sample};
 use crate::Border;
 
@@ -167,48 +167,19 @@ pub fn zone_maps_stored<T: Lane>(
     assert!((1..=4).contains(&c));
     let mut dil = which.max.then(|| vec![T::default(); w * h * c]);
     let mut ero = which.min.then(|| vec![T::default(); w * h * c]);
-    let mut scratch = FilterScratch::default();
-    for (k, spec) in specs.iter().enumerate() {
-        let mut rows: Vec<RowPair<'_, T>> = Vec::with_capacity(h);
-        let mut di = dil.as_mut().map(|v| v.chunks_mut(w * c));
-        let mut ei = ero.as_mut().map(|v| v.chunks_mut(w * c));
-        for _ in 0..h {
-            rows.push((
-                di.as_mut().map(|it| it.next().unwrap()),
-                ei.as_mut().map(|it| it.next().unwrap()),
-            ));
-        }
-        filter_2d_rows_with(
-            &mut scratch,
-            stored,
-            w,
-            h,
-            spec.rs,
-            spec.rt,
-            border,
-            which,
-            &mut rows,
-            |_, mx, mn, (d, e)| {
-                if let (Some(mx), Some(d)) = (mx, d.as_mut()) {
-                    if c == 1 {
-                        d.copy_from_slice(mx);
-                    } else {
-                        for (px, v) in d.chunks_exact_mut(c).zip(mx) {
-                            px[k] = *v;
-                        }
-                    }
-                }
-                if let (Some(mn), Some(e)) = (mn, e.as_mut()) {
-                    if c == 1 {
-                        e.copy_from_slice(mn);
-                    } else {
-                        for (px, v) in e.chunks_exact_mut(c).zip(mn) {
-                            px[k] = *v;
-                        }
-                    }
-                }
-            },
-        );
+    // All δ in one call: the source strip is read once for every radius and each
+    // interleaved output texel is written once (filter_2d_multi's docs).
+    let radii: Vec<(usize, usize)> = specs.iter().map(|s| (s.rs, s.rt)).collect();
+    filter_2d_multi(
+        stored,
+        w,
+        h,
+        &radii,
+        border,
+        dil.as_deref_mut(),
+        ero.as_deref_mut(),
+    );
+    for _ in specs {
         progress();
     }
     (dil, ero)

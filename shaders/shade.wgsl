@@ -125,7 +125,10 @@ fn shade_pixel(res: MarchResult, r: PrismRay) -> vec4<f32> {
     return vec4<f32>(n * 0.5 + 0.5, 1.0);
 //#endif
 //#if VIEW_SHADED
-    let n = normal_at(res.point.x, res.point.y);
+    // (s, t, up) normal → world: the y mirror of world_to_prism negates t
+    // (twin of camera::stu_normal_to_world).
+    let n_stu = normal_at(res.point.x, res.point.y);
+    let n = vec3<f32>(n_stu.x, -n_stu.y, n_stu.z);
     // View vector: the prism direction back in world units, reversed.
     let s = params.prism_scale.xyz;
     let dw = normalize3(vec3<f32>(-r.dir.x / s.x, -r.dir.y / s.y, -r.dir.z / s.z));

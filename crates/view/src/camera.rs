@@ -1,13 +1,16 @@
 //! Camera: orbit or look-at, a perspective projection, and the per-pixel ray
 //! in world and prism coordinates (`docs/design.md` §1).
 //!
-//! World space: the base quad spans `x ∈ [0, 1]`, `y ∈ [0, H/W]`, `Z` up,
-//! world height `= z·depth`. The camera basis is a proper rotation
-//! (right × up = back), so seen from straight above at the default azimuth
-//! (−90°, camera on the −y side) `s` runs to the right and `t` (rows) runs
-//! *up* the screen: the map appears flipped vertically relative to the image
-//! file, because the image's row order makes (s, t, z) with z up a
-//! right-handed frame seen from below.
+//! World space (right-handed, `Z` up): the base quad spans `x ∈ [0, 1]`,
+//! `y ∈ [−H/W, 0]` — the image's top-left corner at the origin, rows running
+//! towards −y (`y = −t·H/W`) — and world height `= z·depth`. The image's row
+//! order makes (s, t, z) a left-handed frame, so this mirror is what lets a
+//! proper-rotation camera (right × up = back) show the map as the image file
+//! shows it: seen from straight above at the default azimuth (−90°, camera on
+//! the −y side, screen up = +y) `s` runs right and row 0 is at the top.
+//! The mirror is in `world_to_prism` (a negative y scale), so every prism
+//! quantity is unchanged; normals in (s, t, up) axes become world normals by
+//! negating their t component, and the rasterized prism's winding flips.
 //!
 //! # Per-pixel op order (the WGSL twins `unproject` and `pixel_ray` in `shaders/ray.wgsl` replicate it)
 //!
@@ -18,7 +21,7 @@
 //! 3. `near = a.xyz / a.w`, `far = b.xyz / b.w` (three divisions each).
 //! 4. World ray: `origin = near`, `dir = far − near`.
 //! 5. Prism ray: `origin·k`, `dir·k` componentwise with `k = prism_scale =
-//!    (1, W/H, 1/depth)` (computed once: `W as f32 / H as f32`, `1.0 / depth`),
+//!    (1, −W/H, 1/depth)` (computed once: `-(W as f32 / H as f32)`, `1.0 / depth`),
 //!    then [`PrismRay::clip`] (normalizes `dir`, slab test).
 //!
 //! The projection maps depth to `[0, 1]` (wgpu convention) with near plane at
@@ -57,7 +60,7 @@ pub enum CameraError {
 /// How the camera is placed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CameraSpec {
-    /// Orbit around the prism centre `(0.5, 0.5·H/W, depth/2)`.
+    /// Orbit around the prism centre, world `(0.5, −0.5·H/W, depth/2)`.
     Orbit {
         /// Angle between the view direction and the surface normal, degrees (0 = straight down).
         angle_deg: f32,
@@ -200,7 +203,7 @@ impl Camera {
         }
         let centre = [
             0.5f64,
-            0.5 * map_height as f64 / map_width as f64,
+            -0.5 * map_height as f64 / map_width as f64,
             0.5 * depth as f64,
         ];
         let (eye, back, right, fov) = match *spec {
@@ -330,9 +333,18 @@ impl Camera {
     }
 }
 
-/// The world → prism scaling `(1, W/H, 1/depth)` of design §1, in f32.
+/// The world → prism scaling `(1, −W/H, 1/depth)` of design §1, in f32 (the
+/// negative y is the mirror that puts image row 0 at the top; module docs).
 pub fn world_to_prism(map_width: usize, map_height: usize, depth: f32) -> [f32; 3] {
-    [1.0, map_width as f32 / map_height as f32, 1.0 / depth]
+    [1.0, -(map_width as f32 / map_height as f32), 1.0 / depth]
+}
+
+/// A normal in (s, t, up) axes (bundle normals, `shade::normal_at`) as a world
+/// normal: the y mirror of [`world_to_prism`] negates the t component.
+/// Twin of the `VIEW_SHADED` branch of `shaders/shade.wgsl`.
+#[inline]
+pub fn stu_normal_to_world(n: [f32; 3]) -> [f32; 3] {
+    [n[0], -n[1], n[2]]
 }
 
 /// A world ray in prism coordinates, clipped to the prism (`None`: it misses).
@@ -380,7 +392,7 @@ mod tests {
             }
             let want = [
                 0.5 - c.eye[0] as f64,
-                0.5 - c.eye[1] as f64,
+                -0.5 - c.eye[1] as f64,
                 0.05 - c.eye[2] as f64,
             ];
             let wl = want.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -408,8 +420,8 @@ mod tests {
         assert!(top[1] / top[2].abs() > bottom[1] / bottom[2].abs());
         // Look-at straight down agrees with the orbit's roll.
         let spec = CameraSpec::LookAt {
-            eye: [0.5, 0.5, 2.05],
-            target: [0.5, 0.5, 0.05],
+            eye: [0.5, -0.5, 2.05],
+            target: [0.5, -0.5, 0.05],
             fov_deg: 40.0,
         };
         let la = Camera::new(&spec, 64, 64, 0.1, 64, 48).unwrap();
@@ -418,6 +430,23 @@ mod tests {
                 assert!((la.inv_view_proj[k][r] - c.inv_view_proj[k][r]).abs() < 1e-4);
             }
         }
+    }
+
+    #[test]
+    fn top_down_view_shows_the_image_unmirrored() {
+        // Straight down at the default azimuth: the top-left pixel sees texel
+        // row 0, column 0 (s ≈ 0, t ≈ 0), as the image file shows it.
+        let c = orbit(0.0, -90.0);
+        let k = world_to_prism(64, 64, 0.1);
+        let at = |px, py| {
+            let (o, d) = c.pixel_ray(px, py, 64, 48);
+            prism_ray(k, o, d).map(|r| [r.entry[0], r.entry[1]])
+        };
+        let centre = at(32, 24).unwrap();
+        let left = at(20, 24).unwrap();
+        let up = at(32, 12).unwrap();
+        assert!(left[0] < centre[0], "screen left is −s");
+        assert!(up[1] < centre[1], "screen up is −t (towards image row 0)");
     }
 
     #[test]
@@ -455,9 +484,9 @@ mod tests {
     #[test]
     fn prism_scaling_of_non_square_maps() {
         let k = world_to_prism(200, 100, 0.05);
-        assert_eq!(k, [1.0, 2.0, 20.0]);
-        // The quad's far corner (1, H/W, depth) is the prism's (1, 1, 1).
-        let r = prism_ray(k, [1.0, 0.5, 0.1], [0.0, 0.0, -1.0]).unwrap();
+        assert_eq!(k, [1.0, -2.0, 20.0]);
+        // The quad's corner (1, −H/W, depth) is the prism's (1, 1, 1).
+        let r = prism_ray(k, [1.0, -0.5, 0.1], [0.0, 0.0, -1.0]).unwrap();
         assert_eq!(r.entry, [1.0, 1.0, 1.0]);
     }
 }

@@ -7,7 +7,7 @@
 
 use rayon::prelude::*;
 
-use crate::camera::{prism_ray, world_to_prism, Camera};
+use crate::camera::{prism_ray, stu_normal_to_world, world_to_prism, Camera};
 use crate::exact::ExactTracer;
 use crate::march::{exact_result, march, MarchParams, MarchResult, Method};
 use crate::shade::{height_normals, normal_at, normalize, shade, to_srgb8, Light};
@@ -260,7 +260,8 @@ pub fn render_cpu(surface: &Surface, cfg: &RenderConfig) -> Frame {
                 _ if !h.hit => BACKGROUND,
                 Some(DebugView::Depth) | Some(DebugView::Normal) => BACKGROUND,
                 None => {
-                    let n = normal_at(surface, normals, h.point[0], h.point[1]);
+                    let n =
+                        stu_normal_to_world(normal_at(surface, normals, h.point[0], h.point[1]));
                     // View vector: the prism direction back in world units, reversed.
                     let dw = normalize([
                         -h.dir[0] / scale[0],

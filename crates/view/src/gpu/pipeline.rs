@@ -114,7 +114,10 @@ impl Pipeline {
                 },
                 primitive: wgpu::PrimitiveState {
                     topology: wgpu::PrimitiveTopology::TriangleList,
-                    front_face: wgpu::FrontFace::Ccw,
+                    // The prism's triangles are counter-clockwise seen from
+                    // outside in prism axes; world_to_prism mirrors y (image
+                    // row 0 at the top), which makes them clockwise in world.
+                    front_face: wgpu::FrontFace::Cw,
                     // Back faces only: exactly one fragment per covered pixel
                     // (the prism is convex), and the camera may be inside it.
                     cull_mode: Some(wgpu::Face::Front),

@@ -82,12 +82,15 @@ impl ReportArgs {
 /// Parses `mapview report …` (`args` without the program name, starting at
 /// `report`), runs the report and prints where the outputs are.
 pub fn run_from_args(args: Vec<std::ffi::OsString>) -> Result<ReportSummary, ReportError> {
-    use clap::Parser;
     let command = std::iter::once("mapview".to_string())
         .chain(args.iter().map(|a| a.to_string_lossy().into_owned()))
         .collect::<Vec<_>>()
         .join(" ");
-    let parsed = match ReportArgs::try_parse_from(args.iter()) {
+    use clap::{CommandFactory, FromArgMatches};
+    let matches = ReportArgs::command()
+        .bin_name("mapview report")
+        .try_get_matches_from(args.iter());
+    let parsed = match matches.and_then(|m| ReportArgs::from_arg_matches(&m)) {
         Ok(p) => p,
         Err(e) => e.exit(),
     };

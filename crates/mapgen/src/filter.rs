@@ -283,7 +283,9 @@ fn strip_body<T: Lane>(
     if w >= VLANES {
         let fetch = |p: usize| -> [T; VLANES] {
             let o = p * w + col0;
-            src[o..o + VLANES].try_into().unwrap()
+            // A slice-to-array-reference cast (no per-element copy loop).
+            let a: &[T; VLANES] = src[o..o + VLANES].try_into().unwrap();
+            *a
         };
         kernel_dyn::<T, VLANES>(which, h, r, border, fetch, bmax, bmin);
     } else {
@@ -606,47 +608,120 @@ unsafe fn transpose16_u16(rows: &[*const u16; 16], out: *mut u16, out_stride: us
     }
 }
 
-/// Transposes the 16×64 tiles of plane `k` (rows `row0 .. row0 + LANES`) into
-/// `t[i][l]` = row `row0 + l`, column `i` (as [`gather`], planes laid out
-/// `[(s·c + k)·h + j]`). `simd`: use the AVX2 u16 transpose where it applies.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn gather_multi<T: Lane>(
-    plane: &[[T; VLANES]],
+/// Where the vertical results live (no scratch planes): in the output buffer itself.
+/// Row block `B` (rows `16B ..`, `rb` of them) owns exactly the `rb·w·c` elements of
+/// its output rows, and holds there its vertical results, for each strip `s` and
+/// radius `k`, as `rb` rows of the strip's `ws(s)` columns (64, or the columns the
+/// last strip adds). Every block reads only its own region, copies it aside and
+/// overwrites it with its horizontal results, so the block tasks stay independent.
+#[derive(Clone, Copy)]
+struct Regions {
     w: usize,
     h: usize,
     c: usize,
+    strips: usize,
+}
+
+impl Regions {
+    /// Columns strip `s` stores and the first lane of the strip kernel they are in
+    /// (the last strip is moved left by [`strip_col0`], its new columns are at its end).
+    #[inline(always)]
+    fn cols(&self, s: usize) -> (usize, usize) {
+        if s + 1 < self.strips {
+            (VLANES, 0)
+        } else {
+            let ws = self.w - VLANES * (self.strips - 1);
+            let col0 = strip_col0(s, self.w);
+            (ws, VLANES * (self.strips - 1) - col0)
+        }
+    }
+
+    /// Rows of block `b`.
+    #[inline(always)]
+    fn rows(&self, b: usize) -> usize {
+        LANES.min(self.h - b * LANES)
+    }
+
+    /// Offset, inside a block region of `rb` rows, of strip `s`, radius `k`.
+    #[inline(always)]
+    fn offset(&self, s: usize, k: usize, rb: usize) -> usize {
+        let (ws, _) = self.cols(s);
+        s * self.c * rb * VLANES + k * rb * ws
+    }
+}
+
+/// A raw pointer the vertical tasks share to write disjoint parts of one buffer.
+#[derive(Clone, Copy)]
+struct SharedOut<T>(*mut T);
+// SAFETY: only used for writes to disjoint indices (see `vertical_into_regions`),
+// completed before any other access to the buffer.
+unsafe impl<T: Send> Send for SharedOut<T> {}
+unsafe impl<T: Send> Sync for SharedOut<T> {}
+
+/// Copies a strip's vertical results (`v[j]`, lanes of strip `s`) into the regions.
+///
+/// # Safety
+/// `out` points at a buffer of `w·h·c` elements; no other access to the indices of
+/// (`s`, `k`) happens meanwhile (each (strip, radius, row) has its own indices).
+#[inline(always)]
+unsafe fn store_strip<T: Lane>(
+    out: SharedOut<T>,
+    g: Regions,
+    s: usize,
     k: usize,
-    row0: usize,
+    v: &[[T; VLANES]],
+) {
+    let (ws, lo) = g.cols(s);
+    for (b, rows) in v.chunks(LANES).enumerate() {
+        let rb = rows.len();
+        let base = b * LANES * g.w * g.c + g.offset(s, k, rb);
+        for (l, row) in rows.iter().enumerate() {
+            let dst = out.0.add(base + l * ws);
+            if ws == VLANES {
+                // Fixed size: a few vector moves instead of a memmove call per row.
+                (dst as *mut [T; VLANES]).write_unaligned(*row);
+            } else {
+                std::ptr::copy_nonoverlapping(row[lo..lo + ws].as_ptr(), dst, ws);
+            }
+        }
+    }
+}
+
+/// Transposes radius `k`'s vertical results of a block region `reg` (`rb` rows) into
+/// `t[i][l]` = row `min(l, rb − 1)` of the block, column `i`. `simd`: use the AVX2
+/// u16 transpose where it applies (full 16-row blocks, full 64-column strips).
+#[inline(always)]
+fn gather_region<T: Lane>(
+    reg: &[T],
+    g: Regions,
+    k: usize,
+    rb: usize,
     t: &mut [[T; LANES]],
     simd: bool,
 ) {
-    let strips = w.div_ceil(VLANES);
-    #[cfg(target_arch = "x86_64")]
-    if simd && h >= LANES && w >= VLANES && is_u16::<T>() {
-        for s in 0..strips {
-            let col0 = strip_col0(s, w);
-            let base = &plane[(s * c + k) * h + row0..][..LANES];
+    for s in 0..g.strips {
+        let (ws, _) = g.cols(s);
+        let off = g.offset(s, k, rb);
+        let col0 = s * VLANES;
+        #[cfg(target_arch = "x86_64")]
+        if simd && rb == LANES && ws == VLANES && is_u16::<T>() {
             for cc in (0..VLANES).step_by(16) {
-                let rows: [*const u16; 16] =
-                    std::array::from_fn(|l| base[l][cc..].as_ptr() as *const u16);
+                let mut rows = [std::ptr::null::<u16>(); 16];
+                for (l, r) in rows.iter_mut().enumerate() {
+                    *r = reg[off + l * VLANES + cc..][..16].as_ptr() as *const u16;
+                }
                 let out = t[col0 + cc..col0 + cc + 16].as_mut_ptr() as *mut u16;
-                // SAFETY: AVX2 checked by the caller (`simd`); T is u16; 16 rows of 16
-                // valid u16 each, and 16 output rows `t[col0 + cc + q]` of 16 u16.
+                // SAFETY: AVX2 checked by the caller (`simd`); T is u16; 16 input rows
+                // of 16 u16 (bounds-checked slices), 16 output rows t[col0 + cc + q].
                 unsafe { transpose16_u16(&rows, out, LANES) };
             }
+            continue;
         }
-        return;
-    }
-    let _ = simd;
-    let cols = VLANES.min(w);
-    for s in 0..strips {
-        let col0 = strip_col0(s, w);
-        let tile = &mut t[col0..col0 + cols];
+        let _ = simd;
         for l in 0..LANES {
-            let v = &plane[(s * c + k) * h + (row0 + l).min(h - 1)];
-            for (cix, dst) in tile.iter_mut().enumerate() {
-                dst[l] = v[cix];
+            let row = &reg[off + l.min(rb - 1) * ws..][..ws];
+            for (dst, v) in t[col0..col0 + ws].iter_mut().zip(row) {
+                dst[l] = *v;
             }
         }
     }
@@ -674,8 +749,10 @@ fn scatter_multi<T: Lane>(
         let base = dst.as_mut_ptr() as *mut u16;
         for gi in 0..groups {
             let i0 = gi * g;
-            let rows: [*const u16; 16] =
-                std::array::from_fn(|q| o[q % c][i0 + q / c].as_ptr() as *const u16);
+            let mut rows = [std::ptr::null::<u16>(); 16];
+            for (q, r) in rows.iter_mut().enumerate() {
+                *r = o[q % c][i0 + q / c].as_ptr() as *const u16;
+            }
             // SAFETY: AVX2 checked by the caller; T is u16; inputs are 16 lanes each;
             // output row l covers dst[l·stride + i0·c ..][..16], inside row l since
             // (i0 + g)·c ≤ w·c.
@@ -706,12 +783,14 @@ type OutPair<'a, T> = (Option<&'a mut [T]>, Option<&'a mut [T]>);
 
 /// Per-thread buffers of the multi-radius horizontal pass.
 struct MultiBufs<T> {
-    t: Vec<[T; LANES]>,
-    omax: Vec<Vec<[T; LANES]>>,
-    omin: Vec<Vec<[T; LANES]>>,
+    /// Transposed vertical results, one per radius.
+    t: Vec<Vec<[T; LANES]>>,
+    /// Horizontal results, one per radius.
+    o: Vec<Vec<[T; LANES]>>,
 }
 
-/// Horizontal pass of row block `b` for every radius, written interleaved.
+/// Horizontal pass of row block `b` for every radius: reads the block's vertical
+/// results from its region and overwrites the region with the interleaved output.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn mblock_body<T: Lane>(
@@ -719,40 +798,33 @@ fn mblock_body<T: Lane>(
     dmax: Option<&mut [T]>,
     dmin: Option<&mut [T]>,
     bufs: &mut MultiBufs<T>,
-    vmax: &[[T; VLANES]],
-    vmin: &[[T; VLANES]],
-    w: usize,
-    h: usize,
+    g: Regions,
     radii: &[(usize, usize)],
     border: Border,
     simd: bool,
 ) {
-    let c = radii.len();
-    let row0 = (b * LANES).min(h.saturating_sub(LANES));
-    let first = b * LANES - row0;
-    let MultiBufs { t, omax, omin } = bufs;
-    for (k, &(rs, _)) in radii.iter().enumerate() {
-        if dmax.is_some() {
-            gather_multi(vmax, w, h, c, k, row0, t, simd);
-            let t = &*t;
-            kernel::<T, LANES, true, false>(w, rs, border, |p| t[p], &mut omax[k], &mut []);
+    let rb = g.rows(b);
+    let MultiBufs { t, o } = bufs;
+    for (d, max) in [(dmax, true), (dmin, false)] {
+        let Some(d) = d else { continue };
+        // Read the whole region (every radius) before overwriting it.
+        for (k, tk) in t.iter_mut().enumerate() {
+            gather_region(d, g, k, rb, tk, simd);
         }
-        if dmin.is_some() {
-            gather_multi(vmin, w, h, c, k, row0, t, simd);
-            let t = &*t;
-            kernel::<T, LANES, false, true>(w, rs, border, |p| t[p], &mut [], &mut omin[k]);
+        for (k, &(rs, _)) in radii.iter().enumerate() {
+            let tk = &t[k][..];
+            if max {
+                kernel::<T, LANES, true, false>(g.w, rs, border, |p| tk[p], &mut o[k], &mut []);
+            } else {
+                kernel::<T, LANES, false, true>(g.w, rs, border, |p| tk[p], &mut [], &mut o[k]);
+            }
         }
-    }
-    if let Some(d) = dmax {
-        scatter_multi(d, omax, w, first, simd);
-    }
-    if let Some(d) = dmin {
-        scatter_multi(d, omin, w, first, simd);
+        scatter_multi(d, o, g.w, 0, simd);
     }
 }
 
 multiversion!(mblock, mblock_avx2, mblock_body, <T: Lane>,
-    (b: usize, dmax: Option<&mut [T]>, dmin: Option<&mut [T]>, bufs: &mut MultiBufs<T>, vmax: &[[T; VLANES]], vmin: &[[T; VLANES]], w: usize, h: usize, radii: &[(usize, usize)], border: Border, simd: bool));
+    (b: usize, dmax: Option<&mut [T]>, dmin: Option<&mut [T]>, bufs: &mut MultiBufs<T>, g: Regions, radii: &[(usize, usize)], border: Border, simd: bool));
 
 /// Separable 2-D running extrema for several radius pairs `radii[k] = (rs, rt)` at
 /// once, written interleaved: `out[(j·w + i)·c + k]` (c = `radii.len()`) is the
@@ -762,9 +834,11 @@ multiversion!(mblock, mblock_avx2, mblock_body, <T: Lane>,
 ///
 /// Why not c calls of [`filter_2d_rows`]: each would read the source again and
 /// write its channel at stride c over the whole output (c read-modify-write
-/// passes over memory). Here one task runs the vertical pass of a strip for every
-/// radius while the strip is in cache, and one horizontal task per row block writes
-/// each output texel once.
+/// passes over memory), and each needs scratch planes as large as the output
+/// (fresh pages: page faults). Here one task runs the vertical pass of a strip for
+/// every radius while the strip is in cache, into per-thread buffers, and stores
+/// the results in the output buffer itself ([`Regions`]); then one horizontal task
+/// per row block turns its own region into its interleaved output rows.
 pub fn filter_2d_multi<T: Lane>(
     src: &[T],
     w: usize,
@@ -786,8 +860,8 @@ fn filter_2d_multi_impl<T: Lane>(
     h: usize,
     radii: &[(usize, usize)],
     border: Border,
-    out_max: Option<&mut [T]>,
-    out_min: Option<&mut [T]>,
+    mut out_max: Option<&mut [T]>,
+    mut out_min: Option<&mut [T]>,
     simd: bool,
 ) {
     let c = radii.len();
@@ -802,42 +876,41 @@ fn filter_2d_multi_impl<T: Lane>(
     if w == 0 || h == 0 || c == 0 || !(which.max || which.min) {
         return;
     }
-    // Vertical pass, planes `[(s·c + k)·h + j]`: one task per strip, all radii.
-    let strips = w.div_ceil(VLANES);
-    let z = [T::default(); VLANES];
-    let mut vmax = vec![z; if which.max { strips * c * h } else { 0 }];
-    let mut vmin = vec![z; if which.min { strips * c * h } else { 0 }];
-    let run = |s: usize, a: &mut [[T; VLANES]], b: &mut [[T; VLANES]]| {
-        for (k, &(_, rt)) in radii.iter().enumerate() {
-            let a: &mut [[T; VLANES]] = if which.max {
-                &mut a[k * h..(k + 1) * h]
-            } else {
-                &mut []
-            };
-            let b: &mut [[T; VLANES]] = if which.min {
-                &mut b[k * h..(k + 1) * h]
-            } else {
-                &mut []
-            };
-            strip(s, src, w, h, rt, border, which, a, b);
-        }
+    let g = Regions {
+        w,
+        h,
+        c,
+        strips: w.div_ceil(VLANES),
     };
-    match (which.max, which.min) {
-        (true, true) => vmax
-            .par_chunks_mut(c * h)
-            .zip(vmin.par_chunks_mut(c * h))
-            .enumerate()
-            .for_each(|(s, (a, b))| run(s, a, b)),
-        (true, false) => vmax
-            .par_chunks_mut(c * h)
-            .enumerate()
-            .for_each(|(s, a)| run(s, a, &mut [])),
-        _ => vmin
-            .par_chunks_mut(c * h)
-            .enumerate()
-            .for_each(|(s, b)| run(s, &mut [], b)),
-    }
-    // Horizontal pass, one task per block of LANES rows.
+    // Vertical pass: one task per strip, all radii, through per-thread buffers.
+    let pmax = out_max.as_mut().map(|o| SharedOut(o.as_mut_ptr()));
+    let pmin = out_min.as_mut().map(|o| SharedOut(o.as_mut_ptr()));
+    let z = [T::default(); VLANES];
+    (0..g.strips).into_par_iter().for_each_init(
+        || {
+            (
+                vec![z; if which.max { h } else { 0 }],
+                vec![z; if which.min { h } else { 0 }],
+            )
+        },
+        |(a, b), s| {
+            for (k, &(_, rt)) in radii.iter().enumerate() {
+                strip(s, src, w, h, rt, border, which, a, b);
+                // SAFETY: the buffers hold w·h·c elements (asserted above); (s, k)
+                // indices are disjoint from every other task's; the buffers are not
+                // otherwise accessed until this parallel loop has finished.
+                unsafe {
+                    if let Some(p) = pmax {
+                        store_strip(p, g, s, k, a);
+                    }
+                    if let Some(p) = pmin {
+                        store_strip(p, g, s, k, b);
+                    }
+                }
+            }
+        },
+    );
+    // Horizontal pass, one task per block of LANES rows, in place.
     let blocks = h.div_ceil(LANES);
     let chunk = LANES * w * c;
     let mut mi = out_max.map(|o| o.chunks_mut(chunk));
@@ -850,21 +923,13 @@ fn filter_2d_multi_impl<T: Lane>(
             )
         })
         .collect();
-    let (vmax, vmin) = (&vmax[..], &vmin[..]);
     let zl = [T::default(); LANES];
     tasks.into_par_iter().enumerate().for_each_init(
         || MultiBufs {
-            t: vec![zl; w],
-            omax: (0..if which.max { c } else { 0 })
-                .map(|_| vec![zl; w])
-                .collect(),
-            omin: (0..if which.min { c } else { 0 })
-                .map(|_| vec![zl; w])
-                .collect(),
+            t: (0..c).map(|_| vec![zl; w]).collect(),
+            o: (0..c).map(|_| vec![zl; w]).collect(),
         },
-        |bufs, (b, (dmax, dmin))| {
-            mblock(b, dmax, dmin, bufs, vmax, vmin, w, h, radii, border, simd)
-        },
+        |bufs, (b, (dmax, dmin))| mblock(b, dmax, dmin, bufs, g, radii, border, simd),
     );
 }
 

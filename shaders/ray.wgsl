@@ -22,6 +22,10 @@ fn ray_at(r: PrismRay, alpha: f32) -> vec3<f32> {
 
 // Clips origin + τ·dir (τ ≥ 0) to the unit cube; twin of PrismRay::clip.
 // A zero direction component gives no slab (compared, never multiplied).
+// The z slab is [PRISM_FLOOR, 1]: a hair below the floor so that a ray reaching
+// a height-0 surface is still inside when it does (twin of ray.rs PRISM_FLOOR).
+const PRISM_FLOOR: f32 = -9.5367431640625e-7;
+
 fn prism_entry_exit(origin: vec3<f32>, dir_in: vec3<f32>) -> PrismRay {
     var r: PrismRay;
     r.valid = false;
@@ -32,15 +36,16 @@ fn prism_entry_exit(origin: vec3<f32>, dir_in: vec3<f32>) -> PrismRay {
     let d = vec3<f32>(dir_in.x / len, dir_in.y / len, dir_in.z / len);
     var t_near = 0.0;
     var t_far = SLAB_FAR;
+    let lower = vec3<f32>(0.0, 0.0, PRISM_FLOOR);
     for (var k = 0; k < 3; k++) {
         if d[k] == 0.0 {
-            if origin[k] < 0.0 || origin[k] > 1.0 {
+            if origin[k] < lower[k] || origin[k] > 1.0 {
                 return r;
             }
             continue;
         }
         let inv = 1.0 / d[k];
-        let a = (0.0 - origin[k]) * inv;
+        let a = (lower[k] - origin[k]) * inv;
         let b = (1.0 - origin[k]) * inv;
         let lo = select(b, a, a < b);
         let hi = select(a, b, a < b);
@@ -51,7 +56,7 @@ fn prism_entry_exit(origin: vec3<f32>, dir_in: vec3<f32>) -> PrismRay {
         return r;
     }
     let e = vec3<f32>(origin.x + t_near * d.x, origin.y + t_near * d.y, origin.z + t_near * d.z);
-    r.entry = clamp(e, vec3<f32>(0.0), vec3<f32>(1.0));
+    r.entry = clamp(e, lower, vec3<f32>(1.0));
     r.dir = d;
     r.alpha_exit = t_far - t_near;
     r.valid = true;

@@ -4,9 +4,24 @@
 //! point `E`, unit direction `d` and the exit parameter `α_X`, so that
 //! `P(α) = E + α·d` for `α ∈ [0, α_X]`. WGSL twin: `prism_entry_exit` in
 //! `shaders/ray.wgsl` (keep in sync).
+//!
+//! # The floor sits a hair below z = 0
+//!
+//! The slab test clips `z` to `[PRISM_FLOOR, 1]` with `PRISM_FLOOR = −2⁻²⁰`,
+//! not `[0, 1]`. A ray that reaches a height-0 part of the surface meets it
+//! exactly where it would leave a `[0, 1]` prism, and `z(α_X) = E_z + α_X·d_z`
+//! then rounds to ±1 ulp: hit or miss would be decided by rounding (and by
+//! whether a GPU contracts the expression into an fma), leaving speckled holes
+//! in every 0-height groove of an 8-bit map. Continuing the ray ≈ 16 ulps
+//! below the floor makes `f(α_X) ≤ −2⁻²⁰ < 0` there for every surface
+//! (heights are ≥ 0), so the hit is found and refined back to `z ≈ 0`.
 
 // `!(a > b)` is deliberate: it is true when either side is NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+/// Lower `z` bound of the slab test (module docs): just below the floor so
+/// that a ray reaching a height-0 surface is inside the prism when it does.
+pub const PRISM_FLOOR: f32 = -1.0 / 1_048_576.0;
 
 /// A ray clipped to the prism.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,15 +57,16 @@ impl PrismRay {
         let d = [dir[0] / len, dir[1] / len, dir[2] / len];
         let mut t_near = 0.0f32;
         let mut t_far = f32::INFINITY;
+        let lower = [0.0, 0.0, PRISM_FLOOR];
         for k in 0..3 {
             if d[k] == 0.0 {
-                if origin[k] < 0.0 || origin[k] > 1.0 {
+                if origin[k] < lower[k] || origin[k] > 1.0 {
                     return None;
                 }
                 continue;
             }
             let inv = 1.0 / d[k];
-            let a = (0.0 - origin[k]) * inv;
+            let a = (lower[k] - origin[k]) * inv;
             let b = (1.0 - origin[k]) * inv;
             let (lo, hi) = if a < b { (a, b) } else { (b, a) };
             t_near = t_near.max(lo);
@@ -59,11 +75,19 @@ impl PrismRay {
         if !(t_near <= t_far) || !t_far.is_finite() {
             return None;
         }
-        let mut entry = [origin[0] + t_near * d[0], origin[1] + t_near * d[1], origin[2] + t_near * d[2]];
-        for v in &mut entry {
-            *v = v.clamp(0.0, 1.0);
+        let mut entry = [
+            origin[0] + t_near * d[0],
+            origin[1] + t_near * d[1],
+            origin[2] + t_near * d[2],
+        ];
+        for (v, lo) in entry.iter_mut().zip(lower) {
+            *v = v.clamp(lo, 1.0);
         }
-        Some(PrismRay { entry, dir: d, alpha_exit: t_far - t_near })
+        Some(PrismRay {
+            entry,
+            dir: d,
+            alpha_exit: t_far - t_near,
+        })
     }
 }
 
@@ -72,10 +96,35 @@ mod tests {
     use super::*;
 
     #[test]
+    fn rays_reaching_the_floor_end_below_it() {
+        // A ray ending on z = 0 continues to PRISM_FLOOR, so f(α_X) < 0 on a
+        // height-0 surface whatever the rounding of E_z + α_X·d_z.
+        for k in 0..200 {
+            let a = k as f32 * 0.037;
+            let dir = [a.cos() * 0.7, a.sin() * 0.7, -0.3 - 0.002 * k as f32];
+            let r = PrismRay::clip([0.5, 0.5, 1.0], dir).unwrap();
+            // Leaves through the floor (not a side wall), decided in f64 with margin.
+            let (e, d) = (r.entry.map(f64::from), r.dir.map(f64::from));
+            let floor = (e[2] - f64::from(PRISM_FLOOR)) / -d[2];
+            let wall = |k: usize| {
+                if d[k] > 0.0 {
+                    (1.0 - e[k]) / d[k]
+                } else {
+                    -e[k] / d[k]
+                }
+            };
+            if floor < wall(0).min(wall(1)) - 1e-4 {
+                let x = r.at(r.alpha_exit);
+                assert!(x[2] < 0.0 && x[2] > 2.0 * PRISM_FLOOR, "exit z {}", x[2]);
+            }
+        }
+    }
+
+    #[test]
     fn vertical_ray_through_lid() {
         let r = PrismRay::clip([0.3, 0.7, 2.0], [0.0, 0.0, -1.0]).unwrap();
         assert_eq!(r.entry, [0.3, 0.7, 1.0]);
-        assert_eq!(r.alpha_exit, 1.0);
+        assert_eq!(r.alpha_exit, 1.0 - PRISM_FLOOR);
         assert!(PrismRay::clip([1.3, 0.7, 2.0], [0.0, 0.0, -1.0]).is_none());
     }
 

@@ -221,3 +221,53 @@ fn caps_are_reported() {
     let r = march(&s, &v, Method::Zones, &p(10.0, 4, Skips::UntilNoProgress));
     assert!(r.hit && (r.alpha - 1.0).abs() < 1e-5, "{r:?}");
 }
+
+/// A map whose texels are 0 (8-bit black, common in grooves): rays from above
+/// meet the surface exactly where they reach the floor. Before the prism floor
+/// moved to `PRISM_FLOOR`, `z(α_X)` rounded to ±1 ulp there and about half of
+/// these rays missed. Every method, every skip setting, every direction must hit.
+#[test]
+fn rays_into_a_zero_floor_always_hit() {
+    let mut h = vec![0.0f32; 16 * 16];
+    // A plateau so that the zones have something to skip over.
+    for j in 0..16 {
+        for i in 0..6 {
+            h[j * 16 + i] = 0.6;
+        }
+    }
+    let s = with_zones(
+        Surface::from_heights(16, 16, Border::Wrap, h, 0.1),
+        &[1.0 / 16.0, 0.25],
+    );
+    let ex = view::exact::ExactTracer::new(&s);
+    let mut rays = 0;
+    for k in 0..400 {
+        let a = k as f32 * 0.731;
+        let tilt = 0.05 + 0.9 * ((k * 37 % 100) as f32 / 100.0);
+        let dir = [a.cos() * tilt, a.sin() * tilt, -1.0];
+        let o = [
+            0.55 + 0.4 * (a * 1.3).sin(),
+            0.5 + 0.45 * (a * 0.7).cos(),
+            1.0,
+        ];
+        let Some(r) = PrismRay::clip(o, dir) else {
+            continue;
+        };
+        let x = r.at(r.alpha_exit);
+        // Only rays that leave through the floor inside the 0-height region.
+        if !(x[0] > 0.45 && x[0] < 0.95 && x[1] > 0.0 && x[1] < 1.0 && x[2] < 0.0) {
+            continue;
+        }
+        rays += 1;
+        assert!(ex.trace(&r).hit, "exact misses ray {k}");
+        for m in GRID {
+            for skips in [Skips::Count(0), Skips::Count(2), Skips::UntilNoProgress] {
+                let res = march(&s, &r, m, &p(40.0, 4, skips));
+                assert!(res.hit, "{m:?} {skips:?} misses ray {k} into the floor");
+                let z = res.point[2];
+                assert!((2.0 * view::ray::PRISM_FLOOR..=1.0).contains(&z), "{m:?} z {z}");
+            }
+        }
+    }
+    assert!(rays > 50, "only {rays} rays reached the floor");
+}

@@ -1143,6 +1143,45 @@ mod tests {
         }
     }
 
+    /// A bundle-sized case with partial strips and row blocks (1000 = 15·64 + 40 =
+    /// 62·16 + 8) and the default δ radii; `multi_equals_reference_4096` (ignored,
+    /// run with `--ignored`) checks the benchmark's 4096² size.
+    fn check_large(w: usize, h: usize) {
+        let src: Vec<u16> = values(w * h, 12345, 65536)
+            .iter()
+            .map(|x| (x * 65535.0) as u16)
+            .collect();
+        let radii: Vec<(usize, usize)> = [32usize, 16, 8, 4]
+            .iter()
+            .map(|d| (w / d + 1, h / d + 1))
+            .collect();
+        let c = radii.len();
+        let (rmx, rmn) = multi_reference(&src, w, h, &radii, Border::Wrap);
+        let mut mx = vec![0u16; w * h * c];
+        let mut mn = vec![0u16; w * h * c];
+        filter_2d_multi(
+            &src,
+            w,
+            h,
+            &radii,
+            Border::Wrap,
+            Some(&mut mx),
+            Some(&mut mn),
+        );
+        assert!(mx == rmx && mn == rmn, "{w}x{h}");
+    }
+
+    #[test]
+    fn multi_equals_reference_1000() {
+        check_large(1000, 1000);
+    }
+
+    #[test]
+    #[ignore]
+    fn multi_equals_reference_4096() {
+        check_large(4096, 4096);
+    }
+
     /// Larger than the LANES paths' thresholds in both axes, odd sizes, one fixed case
     /// with radius wider than the image.
     #[test]

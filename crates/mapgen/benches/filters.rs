@@ -39,6 +39,40 @@ fn filters(c: &mut Criterion) {
     g.bench_function("all_4_deltas_8_filters", |b| {
         b.iter(|| zone_maps_stored::<u16>(&stored, n, n, Border::Wrap, &specs, Which::BOTH, &|| {}))
     });
+    // The previous approach, for comparison: one separable filter per δ, each writing
+    // its channel at stride 4 over the whole interleaved output.
+    g.bench_function("all_4_deltas_8_filters_per_delta_path", |b| {
+        b.iter(|| {
+            let c = specs.len();
+            let mut dil = vec![0u16; n * n * c];
+            let mut ero = vec![0u16; n * n * c];
+            let mut scratch = mapgen::filter::FilterScratch::default();
+            for (k, s) in specs.iter().enumerate() {
+                let mut rows: Vec<(&mut [u16], &mut [u16])> =
+                    dil.chunks_mut(n * c).zip(ero.chunks_mut(n * c)).collect();
+                mapgen::filter::filter_2d_rows_with(
+                    &mut scratch,
+                    &stored,
+                    n,
+                    n,
+                    s.rs,
+                    s.rt,
+                    Border::Wrap,
+                    Which::BOTH,
+                    &mut rows,
+                    |_, mx, mn, (d, e)| {
+                        for (px, v) in d.chunks_exact_mut(c).zip(mx.unwrap()) {
+                            px[k] = *v;
+                        }
+                        for (px, v) in e.chunks_exact_mut(c).zip(mn.unwrap()) {
+                            px[k] = *v;
+                        }
+                    },
+                );
+            }
+            (dil, ero)
+        })
+    });
     g.finish();
 }
 

@@ -58,7 +58,16 @@ fn prism_entry_exit(origin: vec3<f32>, dir_in: vec3<f32>) -> PrismRay {
     let e = vec3<f32>(origin.x + t_near * d.x, origin.y + t_near * d.y, origin.z + t_near * d.z);
     r.entry = clamp(e, lower, vec3<f32>(1.0));
     r.dir = d;
-    r.alpha_exit = t_far - t_near;
+    // α_X measured from E (twin of PrismRay::clip: t_far − t_near loses the
+    // PRISM_FLOOR margin when the eye is far away in prism units).
+    var a_exit = SLAB_FAR;
+    for (var k = 0; k < 3; k++) {
+        if d[k] != 0.0 {
+            let bound = select(lower[k], 1.0, d[k] > 0.0);
+            a_exit = min(a_exit, (bound - r.entry[k]) / d[k]);
+        }
+    }
+    r.alpha_exit = max(a_exit, 0.0);
     r.valid = true;
     return r;
 }

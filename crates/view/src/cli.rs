@@ -73,7 +73,8 @@ pub struct Args {
     /// Vertical field of view, degrees.
     #[arg(long, default_value_t = 40.0)]
     pub fov: f32,
-    /// Look-at camera instead of the orbit: `EX,EY,EZ,TX,TY,TZ` (world coordinates).
+    /// Look-at camera instead of the orbit: `EX,EY,EZ,TX,TY,TZ` (world coordinates:
+    /// the quad spans x ∈ [0, 1], y ∈ [−H/W, 0] with image row 0 at y = 0, height = z·depth).
     #[arg(long, allow_hyphen_values = true)]
     pub look_at: Option<String>,
     /// Direction towards the light, `X,Y,Z` (world).

@@ -83,10 +83,21 @@ impl PrismRay {
         for (v, lo) in entry.iter_mut().zip(lower) {
             *v = v.clamp(lo, 1.0);
         }
+        // α_X measured from E, not as t_far − t_near: an eye far away in prism
+        // units (the z scale is 1/depth) makes both large, and their
+        // difference would carry an error of their ulp (≈ 4e-6 at 32), more
+        // than the PRISM_FLOOR margin.
+        let mut alpha_exit = f32::INFINITY;
+        for k in 0..3 {
+            if d[k] != 0.0 {
+                let bound = if d[k] > 0.0 { 1.0 } else { lower[k] };
+                alpha_exit = alpha_exit.min((bound - entry[k]) / d[k]);
+            }
+        }
         Some(PrismRay {
             entry,
             dir: d,
-            alpha_exit: t_far - t_near,
+            alpha_exit: alpha_exit.max(0.0),
         })
     }
 }

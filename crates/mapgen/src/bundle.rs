@@ -184,11 +184,19 @@ fn check_target(out: &Path) -> Result<()> {
     }
     let parent = parent_of(out);
     if !parent.is_dir() {
-        return Err(MapgenError::io(
-            &parent,
-            "output's parent directory does not exist",
-            std::io::Error::from(std::io::ErrorKind::NotFound),
-        ));
+        if parent.exists() {
+            return Err(MapgenError::io(
+                &parent,
+                "output's parent is not a directory",
+                std::io::Error::from(std::io::ErrorKind::NotADirectory),
+            ));
+        }
+        // Like `mkdir -p`: `-o out/brick` works on a clean checkout. Only the
+        // (empty) parents are made here; the bundle itself still appears
+        // atomically by rename.
+        fs::create_dir_all(&parent).map_err(|e| {
+            MapgenError::io(&parent, "cannot create the output's parent directory", e)
+        })?;
     }
     Ok(())
 }

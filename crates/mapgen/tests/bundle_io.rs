@@ -277,3 +277,14 @@ fn cli_exit_codes_multi_input_and_info() {
         assert!(m.source.invert);
     }
 }
+
+#[test]
+fn missing_parents_of_the_output_are_created() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.png");
+    write_png8(&a, 9, 7, 3);
+    let out = dir.path().join("x").join("y").join("bundle");
+    build(&a, &out, &BuildOptions::default(), &noop).unwrap();
+    verify_bundle(&out).unwrap();
+    assert_eq!(siblings(out.parent().unwrap()), vec!["bundle".to_string()]);
+}

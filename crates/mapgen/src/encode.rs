@@ -153,6 +153,13 @@ fn write_png<W: Write>(path: &Path, out: &mut W, img: &MapImage) -> Result<()> {
         }
         Samples::U16(v) => {
             enc.set_depth(png::BitDepth::Sixteen);
+            // fdeflate's streaming mode expands incompressible data (a 4096² noisy
+            // height-normal map became 167 MB for 134 MB of samples) and spends most of
+            // the build compressing it. Decide from a sample of the first rows, so the
+            // choice depends on the data only (same bytes whatever the thread count).
+            if compresses_poorly(img.width, img.channels, v) {
+                enc.set_compression(png::Compression::NoCompression);
+            }
             let mut w = enc.write_header().map_err(err)?;
             // PNG is big-endian; convert a block of rows at a time instead of the whole image.
             let row = img.width * img.channels;
@@ -169,6 +176,37 @@ fn write_png<W: Write>(path: &Path, out: &mut W, img: &MapImage) -> Result<()> {
         _ => unreachable!("PNG stores unorm8/unorm16"),
     }
     Ok(())
+}
+
+/// Whether png's fast streaming compression of the first 32 rows of a 16-bit image
+/// saves less than 5% (then stored deflate blocks are both faster and smaller).
+fn compresses_poorly(width: usize, channels: usize, v: &[u16]) -> bool {
+    let row = width * channels;
+    let rows = (v.len() / row.max(1)).min(32);
+    if rows == 0 {
+        return false;
+    }
+    let raw: Vec<u8> = v[..rows * row]
+        .iter()
+        .flat_map(|x| x.to_be_bytes())
+        .collect();
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, width as u32, rows as u32);
+    enc.set_color(match channels {
+        1 => png::ColorType::Grayscale,
+        2 => png::ColorType::GrayscaleAlpha,
+        3 => png::ColorType::Rgb,
+        _ => png::ColorType::Rgba,
+    });
+    enc.set_depth(png::BitDepth::Sixteen);
+    enc.set_compression(png::Compression::Fast);
+    let ok = (|| -> std::result::Result<(), png::EncodingError> {
+        let mut w = enc.write_header()?;
+        let mut s = w.stream_writer()?;
+        s.write_all(&raw)?;
+        s.finish()
+    })();
+    ok.is_ok() && out.len() as f64 > 0.95 * raw.len() as f64
 }
 
 macro_rules! gray_alpha {
@@ -258,4 +296,59 @@ fn write_exr<W: Write + std::io::Seek>(path: &Path, out: &mut W, img: &MapImage)
                 std::io::Error::other(e.to_string()),
             )
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Writes `v` as a 4-channel png16 and decodes it back with the png crate.
+    fn roundtrip(w: usize, h: usize, v: Vec<u16>) -> (Vec<u16>, u64) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("m.png");
+        let img = MapImage {
+            width: w,
+            height: h,
+            channels: 4,
+            samples: Samples::U16(v),
+        };
+        write_map(&path, Format::Png16, &img).unwrap();
+        let size = std::fs::metadata(&path).unwrap().len();
+        let dec = png::Decoder::new(std::io::BufReader::new(File::open(&path).unwrap()));
+        let mut r = dec.read_info().unwrap();
+        let mut buf = vec![0; r.output_buffer_size().unwrap()];
+        let info = r.next_frame(&mut buf).unwrap();
+        assert_eq!((info.width as usize, info.height as usize), (w, h));
+        let back = buf[..info.buffer_size()]
+            .chunks_exact(2)
+            .map(|b| u16::from_be_bytes([b[0], b[1]]))
+            .collect();
+        (back, size)
+    }
+
+    /// Noise takes the stored-blocks path (file about the raw size, never larger),
+    /// a smooth ramp the compressed one; both decode to exactly the samples.
+    #[test]
+    fn png16_stored_and_compressed_paths_decode_exactly() {
+        let (w, h) = (300, 70);
+        let mut s = 0x9E37_79B9_7F4A_7C15u64;
+        let noise: Vec<u16> = (0..w * h * 4)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                s as u16
+            })
+            .collect();
+        assert!(compresses_poorly(w, 4, &noise));
+        let (back, size) = roundtrip(w, h, noise.clone());
+        assert_eq!(back, noise);
+        let raw = (w * 8 + 1) * h;
+        assert!(size < raw as u64 + 4096, "stored file {size} vs raw {raw}");
+        let ramp: Vec<u16> = (0..w * h * 4).map(|k| (k / 4 % w) as u16 * 7).collect();
+        assert!(!compresses_poorly(w, 4, &ramp));
+        let (back, size) = roundtrip(w, h, ramp.clone());
+        assert_eq!(back, ramp);
+        assert!(size < raw as u64 / 4, "compressed file {size} vs raw {raw}");
+    }
 }

@@ -317,7 +317,10 @@ fn summarize(backend: Backend, seconds: f64, frame: &Frame) -> RunSummary {
 }
 
 /// The GPU path: `Ok(None)` when there is no adapter and `auto` may fall back.
-fn render_on_gpu(cfg: &ViewConfig, fallback: bool) -> Result<Option<(Frame, RunSummary)>, RunError> {
+fn render_on_gpu(
+    cfg: &ViewConfig,
+    fallback: bool,
+) -> Result<Option<(Frame, RunSummary)>, RunError> {
     use crate::gpu::{GpuCamera, GpuError, GpuRenderer, GpuSettings, MapEncodings};
     let surface = load_surface(&cfg.bundle, cfg.depth)?;
     let encodings = mapgen::bundle::read_manifest(&cfg.bundle)
@@ -331,15 +334,29 @@ fn render_on_gpu(cfg: &ViewConfig, fallback: bool) -> Result<Option<(Frame, RunS
         }
         Err(e) => return Err(e.into()),
     };
-    let camera = Camera::new(&cfg.camera, surface.width, surface.height, surface.depth, cfg.size.0, cfg.size.1)?;
-    let rc = RenderConfig { camera, method: cfg.method, params: cfg.params, light: cfg.light, debug: cfg.debug };
+    let camera = Camera::new(
+        &cfg.camera,
+        surface.width,
+        surface.height,
+        surface.depth,
+        cfg.size.0,
+        cfg.size.1,
+    )?;
+    let rc = RenderConfig {
+        camera,
+        method: cfg.method,
+        params: cfg.params,
+        light: cfg.light,
+        debug: cfg.debug,
+    };
     let t = Instant::now();
     let frame = renderer.render_config(&rc)?;
     let seconds = t.elapsed().as_secs_f64();
     let mut summary = summarize(Backend::Gpu, seconds, &frame);
     if let Some(n) = cfg.frames {
         let s = GpuSettings::from_config(&rc, false)?;
-        summary.timing = Some(renderer.time_frames(&GpuCamera::from_camera(&camera)?, &s, n.max(1))?);
+        summary.timing =
+            Some(renderer.time_frames(&GpuCamera::from_camera(&camera)?, &s, n.max(1))?);
     }
     Ok(Some((frame, summary)))
 }
@@ -353,11 +370,29 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
     let (angle, azimuth, distance, fov) = match cfg.camera {
-        CameraSpec::Orbit { angle_deg, azimuth_deg, distance, fov_deg } => (angle_deg, azimuth_deg, distance, fov_deg),
+        CameraSpec::Orbit {
+            angle_deg,
+            azimuth_deg,
+            distance,
+            fov_deg,
+        } => (angle_deg, azimuth_deg, distance, fov_deg),
         CameraSpec::LookAt { fov_deg, .. } => (0.0, -90.0, 1.6, fov_deg),
     };
-    let camera = Camera::new(&cfg.camera, surface.width, surface.height, surface.depth, cfg.size.0, cfg.size.1)?;
-    let rc = RenderConfig { camera, method: cfg.method, params: cfg.params, light: cfg.light, debug: cfg.debug };
+    let camera = Camera::new(
+        &cfg.camera,
+        surface.width,
+        surface.height,
+        surface.depth,
+        cfg.size.0,
+        cfg.size.1,
+    )?;
+    let rc = RenderConfig {
+        camera,
+        method: cfg.method,
+        params: cfg.params,
+        light: cfg.light,
+        debug: cfg.debug,
+    };
     let mut settings = GpuSettings::from_config(&rc, false)?;
     // Fixed debug scales in the window (the CPU scales each frame to its own
     // maximum; a live view keeps them steady): iterations of a full march, α to √3.
@@ -365,17 +400,28 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     settings.depth_range = [0.0, 3.0f32.sqrt()];
     let (mw, mh, depth) = (surface.width, surface.height, surface.depth);
     let make = move |o: &Orbit, w: u32, h: u32| -> GpuCamera {
-        let spec = CameraSpec::Orbit { angle_deg: o.theta_deg, azimuth_deg: o.phi_deg, distance: o.distance, fov_deg: fov };
-        let c = Camera::new(&spec, mw, mh, depth, w.max(1), h.max(1)).expect("orbit values kept in range");
+        let spec = CameraSpec::Orbit {
+            angle_deg: o.theta_deg,
+            azimuth_deg: o.phi_deg,
+            distance: o.distance,
+            fov_deg: fov,
+        };
+        let c = Camera::new(&spec, mw, mh, depth, w.max(1), h.max(1))
+            .expect("orbit values kept in range");
         GpuCamera::from_camera(&c).expect("invertible camera")
     };
     let opts = WindowOptions {
-        orbit: Orbit { theta_deg: angle, phi_deg: azimuth, distance },
+        orbit: Orbit {
+            theta_deg: angle,
+            phi_deg: azimuth,
+            distance,
+        },
         settings,
         screenshot: cfg.screenshot.clone(),
         frames: cfg.frames,
     };
-    run_window(&surface, &encodings, opts, Box::new(make)).map_err(|e| RunError::Window(e.to_string()))?;
+    run_window(&surface, &encodings, opts, Box::new(make))
+        .map_err(|e| RunError::Window(e.to_string()))?;
     Ok(RunSummary {
         backend: Backend::Gpu,
         seconds: 0.0,
@@ -389,7 +435,9 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
 
 #[cfg(not(feature = "window"))]
 fn run_window(_cfg: &ViewConfig) -> Result<RunSummary, RunError> {
-    Err(RunError::Window("this mapview was built without the `window` feature".into()))
+    Err(RunError::Window(
+        "this mapview was built without the `window` feature".into(),
+    ))
 }
 
 fn render_on_cpu(cfg: &ViewConfig, notice: bool) -> Result<(Frame, RunSummary), RunError> {
@@ -441,7 +489,10 @@ pub fn run(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
         Backend::Gpu => render_on_gpu(cfg, false)?.expect("no fallback asked for"),
     };
     let output = cfg.output.clone().expect("-o is required without --window");
-    write_png(&frame, &output).map_err(|source| RunError::Png { path: output.clone(), source })?;
+    write_png(&frame, &output).map_err(|source| RunError::Png {
+        path: output.clone(),
+        source,
+    })?;
     if let Some(p) = &cfg.hits {
         write_hits_exr(&frame, p)?;
     }

@@ -47,10 +47,29 @@ pub struct Surface {
 
 impl Surface {
     /// A surface from heights alone (no normals, no zone maps).
-    pub fn from_heights(width: usize, height: usize, border: Border, heights: Vec<f32>, depth: f32) -> Self {
-        assert_eq!(heights.len(), width * height, "heights must hold width*height values");
+    pub fn from_heights(
+        width: usize,
+        height: usize,
+        border: Border,
+        heights: Vec<f32>,
+        depth: f32,
+    ) -> Self {
+        assert_eq!(
+            heights.len(),
+            width * height,
+            "heights must hold width*height values"
+        );
         assert!(width > 0 && height > 0, "surface must be at least 1x1");
-        Surface { width, height, border, heights, normals: None, dilation: None, erosion: None, depth }
+        Surface {
+            width,
+            height,
+            border,
+            heights,
+            normals: None,
+            dilation: None,
+            erosion: None,
+            depth,
+        }
     }
 
     /// Stored height of texel `(i, j)`, indices resolved by the border mode.

@@ -265,7 +265,10 @@ fn rays_into_a_zero_floor_always_hit() {
                 let res = march(&s, &r, m, &p(40.0, 4, skips));
                 assert!(res.hit, "{m:?} {skips:?} misses ray {k} into the floor");
                 let z = res.point[2];
-                assert!((2.0 * view::ray::PRISM_FLOOR..=1.0).contains(&z), "{m:?} z {z}");
+                assert!(
+                    (2.0 * view::ray::PRISM_FLOOR..=1.0).contains(&z),
+                    "{m:?} z {z}"
+                );
             }
         }
     }

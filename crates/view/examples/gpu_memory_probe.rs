@@ -1,0 +1,62 @@
+//! Reproducer of the GPU path's memory growth (README "Known defect"): renders a
+//! 32² frame of `out/brick` 400 times and prints the RSS every 100.
+//! `cargo run --release -p view --example gpu_memory_probe -- time|render`.
+//! Seen on lavapipe (Mesa 22.3.6): ≈ 1.4 MB per submission in both modes;
+//! caching the bind group and skipping the uniform write did not change it (so
+//! it is neither the per-frame bind group nor `write_buffer`).
+
+use view::camera::{Camera, CameraSpec};
+use view::gpu::{GpuCamera, GpuRenderer, GpuSettings, MapEncodings};
+use view::march::{MarchParams, Method, Skips};
+use view::render::RenderConfig;
+fn rss() -> String {
+    std::fs::read_to_string("/proc/self/status")
+        .unwrap()
+        .lines()
+        .find(|l| l.starts_with("VmRSS"))
+        .unwrap()
+        .to_string()
+}
+fn main() {
+    let mode = std::env::args().nth(1).unwrap();
+    let dir = std::path::Path::new("out/brick");
+    let s = view::load::load_surface(dir, None).unwrap();
+    let m = mapgen::bundle::read_manifest(dir).unwrap();
+    let mut r = GpuRenderer::new(&s, &MapEncodings::from_manifest(&m)).unwrap();
+    let cam = Camera::new(
+        &CameraSpec::Orbit {
+            angle_deg: 30.0,
+            azimuth_deg: 30.0,
+            distance: 1.6,
+            fov_deg: 40.0,
+        },
+        s.width,
+        s.height,
+        s.depth,
+        32,
+        32,
+    )
+    .unwrap();
+    let cfg = RenderConfig {
+        camera: cam,
+        method: Method::Relief,
+        params: MarchParams::new(25.0, 2, Skips::Count(0)).unwrap(),
+        light: Default::default(),
+        debug: None,
+    };
+    let gc = GpuCamera::from_camera(&cam).unwrap();
+    let gs = GpuSettings::from_config(&cfg, false).unwrap();
+    for i in 0..=400 {
+        match mode.as_str() {
+            "time" => {
+                r.time_frames(&gc, &gs, 1).unwrap();
+            }
+            _ => {
+                r.render(&gc, &gs).unwrap();
+            }
+        }
+        if i % 100 == 0 {
+            println!("{mode} {i} {}", rss());
+        }
+    }
+}

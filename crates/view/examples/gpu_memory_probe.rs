@@ -3,7 +3,10 @@
 //! `cargo run --release -p view --example gpu_memory_probe -- time|render`.
 //! Seen on lavapipe (Mesa 22.3.6): ≈ 1.4 MB per submission in both modes;
 //! caching the bind group and skipping the uniform write did not change it (so
-//! it is neither the per-frame bind group nor `write_buffer`).
+//! it is neither the per-frame bind group nor `write_buffer`); an empty clear
+//! pass submitted the same way does not grow at all, so it comes with our draw —
+//! possibly llvmpipe re-JITting the fragment shader per draw. Not seen on a real
+//! GPU (none was available).
 
 use view::camera::{Camera, CameraSpec};
 use view::gpu::{GpuCamera, GpuRenderer, GpuSettings, MapEncodings};

@@ -37,7 +37,7 @@ impl MapEncodings {
         use mapgen::manifest::MapKind;
         let mut e = MapEncodings::default();
         for map in &m.maps {
-            let enc = Encoding::from_mapgen(map.encoding);
+            let enc = map.encoding;
             match map.kind {
                 MapKind::HeightNormal => e.height = Some(enc),
                 MapKind::Dilation => e.dilation = Some(enc),
@@ -239,7 +239,7 @@ impl GpuRenderer {
         let norm16 = ctx.has_16bit_norm();
         let height_enc = encodings
             .height
-            .unwrap_or_else(|| Encoding::detect(surface.heights.iter()));
+            .unwrap_or_else(|| textures::detect_encoding(surface.heights.iter()));
         let height_tex = match &surface.normals {
             Some(normals) => {
                 let mut v = Vec::with_capacity(w * h * 4);
@@ -279,7 +279,7 @@ impl GpuRenderer {
                 .iter()
                 .flat_map(|t| t[..map.channels()].iter().copied())
                 .collect::<Vec<_>>();
-            let enc = enc.unwrap_or_else(|| Encoding::detect(used.iter()));
+            let enc = enc.unwrap_or_else(|| textures::detect_encoding(used.iter()));
             let format = textures::texture_format(enc, 4, norm16);
             let exact: Vec<bool> = (0..4).map(|c| c < map.channels()).collect();
             let bytes = textures::encode_texels(name, &flat, 4, &exact, format, w)?;

@@ -18,75 +18,32 @@
 
 use super::{GpuContext, GpuError};
 
-/// How a map's values are stored (the manifest's `encoding`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Encoding {
-    /// 8-bit unsigned normalized, `v/255`.
-    Unorm8,
-    /// 16-bit unsigned normalized, `v/65535`.
-    Unorm16,
-    /// IEEE half float.
-    F16,
-    /// IEEE single float.
-    F32,
+/// How a map's values are stored: mapgen's encoding (the manifest's `encoding`).
+pub use mapgen::quantize::Encoding;
+
+/// Whether `x` is exactly a decoded value of `e`.
+pub fn represents(e: Encoding, x: f32) -> bool {
+    match e {
+        Encoding::Unorm8 => {
+            (0.0..=1.0).contains(&x) && ((x * 255.0).round() as u8 as f32 / 255.0) == x
+        }
+        Encoding::Unorm16 => {
+            (0.0..=1.0).contains(&x) && ((x * 65535.0).round() as u16 as f32 / 65535.0) == x
+        }
+        Encoding::F16 => half::f16::from_f32(x).to_f32() == x,
+        Encoding::F32 => x.is_finite(),
+    }
 }
 
-impl Encoding {
-    /// The manifest name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Encoding::Unorm8 => "unorm8",
-            Encoding::Unorm16 => "unorm16",
-            Encoding::F16 => "f16",
-            Encoding::F32 => "f32",
+/// The narrowest encoding that represents every value exactly (for surfaces
+/// that do not say how they were stored).
+pub fn detect_encoding<'a>(values: impl Iterator<Item = &'a f32> + Clone) -> Encoding {
+    for e in [Encoding::Unorm8, Encoding::Unorm16, Encoding::F16] {
+        if values.clone().all(|&x| represents(e, x)) {
+            return e;
         }
     }
-
-    /// Parses a manifest name.
-    pub fn from_name(s: &str) -> Option<Encoding> {
-        match s {
-            "unorm8" => Some(Encoding::Unorm8),
-            "unorm16" => Some(Encoding::Unorm16),
-            "f16" => Some(Encoding::F16),
-            "f32" => Some(Encoding::F32),
-            _ => None,
-        }
-    }
-
-    /// The same encoding as mapgen names it.
-    pub fn from_mapgen(e: mapgen::quantize::Encoding) -> Encoding {
-        match e {
-            mapgen::quantize::Encoding::Unorm8 => Encoding::Unorm8,
-            mapgen::quantize::Encoding::Unorm16 => Encoding::Unorm16,
-            mapgen::quantize::Encoding::F16 => Encoding::F16,
-            mapgen::quantize::Encoding::F32 => Encoding::F32,
-        }
-    }
-
-    /// Whether `x` is exactly a decoded value of this encoding.
-    pub fn represents(self, x: f32) -> bool {
-        match self {
-            Encoding::Unorm8 => {
-                (0.0..=1.0).contains(&x) && ((x * 255.0).round() as u8 as f32 / 255.0) == x
-            }
-            Encoding::Unorm16 => {
-                (0.0..=1.0).contains(&x) && ((x * 65535.0).round() as u16 as f32 / 65535.0) == x
-            }
-            Encoding::F16 => half::f16::from_f32(x).to_f32() == x,
-            Encoding::F32 => x.is_finite(),
-        }
-    }
-
-    /// The narrowest encoding that represents every value exactly (for
-    /// surfaces that do not say how they were stored).
-    pub fn detect<'a>(values: impl Iterator<Item = &'a f32> + Clone) -> Encoding {
-        for e in [Encoding::Unorm8, Encoding::Unorm16, Encoding::F16] {
-            if values.clone().all(|&x| e.represents(x)) {
-                return e;
-            }
-        }
-        Encoding::F32
-    }
+    Encoding::F32
 }
 
 /// The texture format for `channels` (1 or 4) values of `encoding`.
@@ -130,7 +87,7 @@ pub fn encode_texels(
     let mut out = Vec::with_capacity(values.len() * 4);
     for (n, &x) in values.iter().enumerate() {
         let c = n % channels;
-        if exact[c] && !enc.represents(x) {
+        if exact[c] && !represents(enc, x) {
             let texel = n / channels;
             return Err(GpuError::Encoding {
                 map,
@@ -240,14 +197,14 @@ mod tests {
     #[test]
     fn detect_picks_the_narrowest_exact_encoding() {
         let u8s: Vec<f32> = (0..=255u32).map(|v| v as f32 / 255.0).collect();
-        assert_eq!(Encoding::detect(u8s.iter()), Encoding::Unorm8);
+        assert_eq!(detect_encoding(u8s.iter()), Encoding::Unorm8);
         let u16s: Vec<f32> = (0..=65535u32)
             .step_by(7)
             .map(|v| v as f32 / 65535.0)
             .collect();
-        assert_eq!(Encoding::detect(u16s.iter()), Encoding::Unorm16);
-        assert_eq!(Encoding::detect([0.5f32, 0.25].iter()), Encoding::F16);
-        assert_eq!(Encoding::detect([0.1f32].iter()), Encoding::F32);
+        assert_eq!(detect_encoding(u16s.iter()), Encoding::Unorm16);
+        assert_eq!(detect_encoding([0.5f32, 0.25].iter()), Encoding::F16);
+        assert_eq!(detect_encoding([0.1f32].iter()), Encoding::F32);
     }
 
     #[test]

@@ -18,6 +18,7 @@ use crate::load::{load_surface, LoadError};
 use crate::march::{MarchParams, Method, ParamError, Skips};
 use crate::render::{render_cpu, write_png, DebugView, Frame, RenderConfig};
 use crate::shade::Light;
+use crate::Surface;
 
 /// Which renderer draws the frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -316,6 +317,26 @@ fn summarize(backend: Backend, seconds: f64, frame: &Frame) -> RunSummary {
     }
 }
 
+/// The render configuration of `cfg` over `surface` (its camera placed for the
+/// surface's size and depth); shared by the CPU, GPU and window paths.
+fn render_config(cfg: &ViewConfig, surface: &Surface) -> Result<RenderConfig, CameraError> {
+    let camera = Camera::new(
+        &cfg.camera,
+        surface.width,
+        surface.height,
+        surface.depth,
+        cfg.size.0,
+        cfg.size.1,
+    )?;
+    Ok(RenderConfig {
+        camera,
+        method: cfg.method,
+        params: cfg.params,
+        light: cfg.light,
+        debug: cfg.debug,
+    })
+}
+
 /// The GPU path: `Ok(None)` when there is no adapter and `auto` may fall back.
 fn render_on_gpu(
     cfg: &ViewConfig,
@@ -334,21 +355,7 @@ fn render_on_gpu(
         }
         Err(e) => return Err(e.into()),
     };
-    let camera = Camera::new(
-        &cfg.camera,
-        surface.width,
-        surface.height,
-        surface.depth,
-        cfg.size.0,
-        cfg.size.1,
-    )?;
-    let rc = RenderConfig {
-        camera,
-        method: cfg.method,
-        params: cfg.params,
-        light: cfg.light,
-        debug: cfg.debug,
-    };
+    let rc = render_config(cfg, &surface)?;
     let t = Instant::now();
     let frame = renderer.render_config(&rc)?;
     let seconds = t.elapsed().as_secs_f64();
@@ -356,7 +363,7 @@ fn render_on_gpu(
     if let Some(n) = cfg.frames {
         let s = GpuSettings::from_config(&rc, false)?;
         summary.timing =
-            Some(renderer.time_frames(&GpuCamera::from_camera(&camera)?, &s, n.max(1))?);
+            Some(renderer.time_frames(&GpuCamera::from_camera(&rc.camera)?, &s, n.max(1))?);
     }
     Ok(Some((frame, summary)))
 }
@@ -378,21 +385,7 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
         } => (angle_deg, azimuth_deg, distance, fov_deg),
         CameraSpec::LookAt { fov_deg, .. } => (0.0, -90.0, 1.6, fov_deg),
     };
-    let camera = Camera::new(
-        &cfg.camera,
-        surface.width,
-        surface.height,
-        surface.depth,
-        cfg.size.0,
-        cfg.size.1,
-    )?;
-    let rc = RenderConfig {
-        camera,
-        method: cfg.method,
-        params: cfg.params,
-        light: cfg.light,
-        debug: cfg.debug,
-    };
+    let rc = render_config(cfg, &surface)?;
     let mut settings = GpuSettings::from_config(&rc, false)?;
     // Fixed debug scales in the window (the CPU scales each frame to its own
     // maximum; a live view keeps them steady): iterations of a full march, α to √3.
@@ -449,21 +442,7 @@ fn render_on_cpu(cfg: &ViewConfig, notice: bool) -> Result<(Frame, RunSummary), 
     {
         return Err(RunError::NoDilation(cfg.bundle.clone()));
     }
-    let camera = Camera::new(
-        &cfg.camera,
-        surface.width,
-        surface.height,
-        surface.depth,
-        cfg.size.0,
-        cfg.size.1,
-    )?;
-    let rc = RenderConfig {
-        camera,
-        method: cfg.method,
-        params: cfg.params,
-        light: cfg.light,
-        debug: cfg.debug,
-    };
+    let rc = render_config(cfg, &surface)?;
     let t = Instant::now();
     let frame = render_cpu(&surface, &rc);
     let seconds = t.elapsed().as_secs_f64();

@@ -1,6 +1,7 @@
 //! `cargo bench -p mapgen`: zone filters (dilation + erosion) per δ and all δ at once
 //! on a synthetic unorm16 map (default 2048², `MAPGEN_BENCH_SIZE` to change; the
 //! issue's 4096² figures come from `mapgen bench --size 4096`).
+#![allow(missing_docs)] // criterion_group! generates an undocumented pub fn
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use mapgen::filter::Which;

@@ -1,10 +1,10 @@
-//! view: consumes safezone bundles — CPU reference marchers, exact ground truth,
-//! wgpu renderer and the error-against-run-time report.
+//! view: consumes safezone bundles — CPU reference marchers, exact ground truth
+//! and an embeddable wgpu renderer. The `mapview` command (CLI, window, report)
+//! is a separate package built on this library.
 //!
 //! Conventions: `docs/design.md` at the workspace root.
 
 pub mod camera;
-pub mod cli;
 pub mod exact;
 pub mod gpu;
 pub mod hits_exr;
@@ -12,7 +12,6 @@ pub mod load;
 pub mod march;
 pub mod ray;
 pub mod render;
-pub mod report;
 pub mod shade;
 pub mod surface;
 

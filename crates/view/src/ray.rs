@@ -35,6 +35,47 @@ pub struct PrismRay {
 }
 
 impl PrismRay {
+    /// The ray aimed at the floor point `(s, t, 0)` of a `width × height` map at
+    /// `depth`, coming from `angle` degrees off the normal at `azimuth` degrees
+    /// (world axes, as the camera's orbit): the world direction is mapped to
+    /// prism coordinates (`docs/design.md` §1), the origin backed off above the
+    /// lid (or far outside for grazing rays), and the ray clipped to the prism.
+    /// Exact zeros for the axis-aligned cases. `None` when it misses the prism.
+    pub fn aimed(
+        width: usize,
+        height: usize,
+        depth: f32,
+        target: [f64; 2],
+        angle: f64,
+        azimuth: f64,
+    ) -> Option<PrismRay> {
+        let (th, ph) = (angle.to_radians(), azimuth.to_radians());
+        let clean = |v: f64| if v.abs() < 1e-15 { 0.0 } else { v };
+        let world = [
+            clean(th.sin() * ph.cos()),
+            clean(th.sin() * ph.sin()),
+            -th.cos(),
+        ];
+        let d = [
+            world[0],
+            world[1] * width as f64 / height as f64,
+            world[2] / depth as f64,
+        ];
+        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let d = d.map(|v| v / len);
+        let back = if d[2] < -1e-6 {
+            (1.5 / -d[2]).min(1e4)
+        } else {
+            10.0
+        };
+        let o = [
+            target[0] - back * d[0],
+            target[1] - back * d[1],
+            -back * d[2],
+        ];
+        PrismRay::clip(o.map(|v| v as f32), d.map(|v| v as f32))
+    }
+
     /// Point at parameter `alpha`.
     #[inline]
     pub fn at(&self, alpha: f32) -> [f32; 3] {

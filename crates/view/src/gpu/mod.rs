@@ -8,7 +8,6 @@
 //! * [`uniforms`]: `#[repr(C)]` twins of the WGSL structs.
 //! * [`headless`]: [`GpuRenderer`], offscreen rendering and readback.
 //! * [`timing`]: median frame times (timestamp queries or wall clock).
-//! * `window` (feature `window`): interactive viewer.
 
 pub mod device;
 pub mod headless;
@@ -17,8 +16,6 @@ pub mod shader;
 pub mod textures;
 pub mod timing;
 pub mod uniforms;
-#[cfg(feature = "window")]
-pub mod window;
 
 pub use device::GpuContext;
 pub use headless::{GpuCamera, GpuFrame, GpuRenderer, GpuSettings, MapEncodings};
@@ -26,8 +23,6 @@ pub use shader::{GpuMethod, ShaderVariant};
 pub use textures::Encoding;
 pub use timing::{Timing, TimingSource};
 pub use uniforms::DebugView;
-#[cfg(feature = "window")]
-pub use window::{run_window, Orbit, WindowOptions};
 
 /// Why the GPU renderer cannot do what was asked, split by who is at fault.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

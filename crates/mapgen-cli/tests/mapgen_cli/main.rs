@@ -1,0 +1,4 @@
+//! The `mapgen` command's tests: the binary of this package as a user runs it.
+
+mod cli;
+mod stiff_inputs;

@@ -1,0 +1,150 @@
+//! `mapview --backend`: `gpu` renders on the adapter (and the GPU hits EXR
+//! matches the CPU's hit/miss), `gpu` without an adapter fails with a clear
+//! one-line error, `auto` without one falls back to the CPU with a notice.
+//! "No adapter" is simulated by pointing the Vulkan loader at no driver
+//! (`VK_ICD_FILENAMES`), which leaves wgpu's primary backends on Linux empty.
+
+use std::path::Path;
+use std::process::Command;
+
+fn require_gpu() -> bool {
+    std::env::var("SAFEZONE_REQUIRE_GPU").is_ok_and(|v| v == "1")
+}
+
+fn bundle(dir: &Path) -> std::path::PathBuf {
+    let out = dir.join("brick.bundle");
+    let input = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../testdata/brick.png"
+    ));
+    let mut opts = mapgen::BuildOptions::default();
+    opts.validate().unwrap();
+    mapgen::build(input, &out, &opts, &|_| {}).unwrap();
+    out
+}
+
+fn mapview(b: &Path, extra: &[&str], no_driver: bool) -> std::process::Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_mapview"));
+    c.arg(b)
+        .args([
+            "--size",
+            "96x64",
+            "--angle",
+            "40",
+            "--samples",
+            "30",
+            "--refine",
+            "2",
+        ])
+        .args(extra);
+    if no_driver {
+        c.env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+            .env("VK_DRIVER_FILES", "/nonexistent/icd.json");
+        c.env_remove("WGPU_BACKEND");
+    }
+    c.output().unwrap()
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn gpu_without_adapter_fails_and_auto_falls_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = bundle(dir.path());
+    let png = dir.path().join("x.png");
+    let out = mapview(&b, &["--backend", "gpu", "-o", png.to_str().unwrap()], true);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "--backend gpu without a driver succeeded"
+    );
+    assert!(err.contains("--backend gpu: no GPU adapter"), "{err}");
+    let out = mapview(
+        &b,
+        &["--backend", "auto", "-o", png.to_str().unwrap()],
+        true,
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("rendering on the CPU"), "{err}");
+    assert!(err.contains(" Cpu "), "{err}");
+}
+
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/mapview/build.rs)")]
+fn gpu_backend_renders_and_writes_hits() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = bundle(dir.path());
+    let (gpng, cpng) = (dir.path().join("g.png"), dir.path().join("c.png"));
+    let (gexr, cexr) = (dir.path().join("g.exr"), dir.path().join("c.exr"));
+    let out = mapview(
+        &b,
+        &[
+            "--backend",
+            "gpu",
+            "-o",
+            gpng.to_str().unwrap(),
+            "--hits",
+            gexr.to_str().unwrap(),
+            "--frames",
+            "2",
+        ],
+        false,
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() && err.contains("no GPU adapter") && !require_gpu() {
+        eprintln!("skipped: no adapter");
+        return;
+    }
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("median") && err.contains("frames"),
+        "--frames prints the timing: {err}"
+    );
+    let out = mapview(
+        &b,
+        &[
+            "--backend",
+            "cpu",
+            "-o",
+            cpng.to_str().unwrap(),
+            "--hits",
+            cexr.to_str().unwrap(),
+        ],
+        false,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Same per-pixel hit/miss in the two EXRs (the alpha channel is NaN for a miss).
+    let read = |p: &Path| -> Vec<f32> {
+        let img = exr::prelude::read_first_flat_layer_from_file(p).unwrap();
+        let ch = img
+            .layer_data
+            .channel_data
+            .list
+            .iter()
+            .find(|c| c.name.to_string() == "alpha")
+            .expect("alpha channel");
+        (0..ch.sample_data.len())
+            .map(|i| ch.sample_data.value_by_flat_index(i).to_f32())
+            .collect()
+    };
+    let (g, c) = (read(&gexr), read(&cexr));
+    assert_eq!(g.len(), c.len());
+    let differ = g
+        .iter()
+        .zip(&c)
+        .filter(|(a, b)| a.is_nan() != b.is_nan())
+        .count();
+    assert!(
+        differ * 1000 <= g.len(),
+        "{differ} of {} pixels differ in hit/miss",
+        g.len()
+    );
+    assert!(
+        g.iter().filter(|a| !a.is_nan()).count() > g.len() / 4,
+        "the surface is in view"
+    );
+}

@@ -1,0 +1,7 @@
+//! The `mapview` command's tests: the binary of this package as a user runs it,
+//! and the report.
+
+mod cli;
+mod gpu_cli;
+
+mod window_smoke;

@@ -1,0 +1,711 @@
+//! GPU hit buffers against the CPU reference marchers, pixel by pixel.
+//!
+//! Runs on whatever adapter wgpu finds (lavapipe in CI). Ignored where the
+//! build found no Vulkan driver (`build.rs`); with `SAFEZONE_REQUIRE_GPU=1` a
+//! missing adapter fails.
+
+use view::camera::{prism_ray, world_to_prism, Camera, CameraSpec};
+use view::gpu::headless::{GpuCamera, MapEncodings};
+use view::gpu::uniforms::{GpuHit, HIT_FLAG_CAPPED, HIT_FLAG_HIT, HIT_FLAG_RAY};
+use view::gpu::{DebugView, GpuError, GpuMethod, GpuRenderer, GpuSettings};
+use view::march::{self, MarchParams, MarchResult, Method, Skips};
+use view::shade::Light;
+use view::{Border, PrismRay, Surface, ZoneMap};
+
+const SIZE: u32 = 128;
+
+fn require_gpu() -> bool {
+    std::env::var("SAFEZONE_REQUIRE_GPU").is_ok_and(|v| v == "1")
+}
+
+// ---------------------------------------------------------------- camera ---
+
+/// Orbit camera `theta` degrees from the normal, CPU and GPU forms.
+fn orbit(surface: &Surface, theta: f32) -> (Camera, GpuCamera) {
+    let spec = CameraSpec::Orbit {
+        angle_deg: theta,
+        azimuth_deg: -60.0,
+        distance: 1.6,
+        fov_deg: 40.0,
+    };
+    let cam = Camera::new(
+        &spec,
+        surface.width,
+        surface.height,
+        surface.depth,
+        SIZE,
+        SIZE,
+    )
+    .unwrap();
+    (cam, GpuCamera::from_camera(&cam).unwrap())
+}
+
+// -------------------------------------------------------------- surfaces ---
+
+/// Zone map by brute force over the design's window `R = ceil(δN + 0.5)`.
+fn zone_map(s: &Surface, deltas: &[f32], dilate: bool) -> ZoneMap {
+    let (w, h) = (s.width as i64, s.height as i64);
+    let mut texels = vec![[0.0f32; 4]; s.width * s.height];
+    for (c, &d) in deltas.iter().enumerate() {
+        let rs = (d as f64 * w as f64 + 0.5).ceil() as i64;
+        let rt = (d as f64 * h as f64 + 0.5).ceil() as i64;
+        // Separable: rows then columns.
+        let mut tmp = vec![0.0f32; s.width * s.height];
+        for j in 0..h {
+            for i in 0..w {
+                let mut v = if dilate { f32::MIN } else { f32::MAX };
+                for k in -rs..=rs {
+                    let x = s.texel(i + k, j);
+                    v = if dilate { v.max(x) } else { v.min(x) };
+                }
+                tmp[(j * w + i) as usize] = v;
+            }
+        }
+        for j in 0..h {
+            for i in 0..w {
+                let mut v = if dilate { f32::MIN } else { f32::MAX };
+                for k in -rt..=rt {
+                    let y = s.border.resolve(j + k, s.height) as i64;
+                    let x = tmp[(y * w + i) as usize];
+                    v = if dilate { v.max(x) } else { v.min(x) };
+                }
+                texels[(j * w + i) as usize][c] = v;
+            }
+        }
+    }
+    ZoneMap {
+        deltas: deltas.to_vec(),
+        texels,
+    }
+}
+
+/// Normals by central differences (design §4), in (s, t, up) axes.
+fn normals(s: &Surface) -> Vec<[f32; 3]> {
+    let mut n = Vec::with_capacity(s.width * s.height);
+    for j in 0..s.height as i64 {
+        for i in 0..s.width as i64 {
+            let gx = s.depth * s.width as f32 * (s.texel(i + 1, j) - s.texel(i - 1, j)) / 2.0;
+            let gy = s.depth * s.width as f32 * (s.texel(i, j + 1) - s.texel(i, j - 1)) / 2.0;
+            let l = (gx * gx + gy * gy + 1.0).sqrt();
+            n.push([-gx / l, -gy / l, 1.0 / l]);
+        }
+    }
+    n
+}
+
+fn brick() -> Surface {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../testdata/brick.png");
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0u8; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Grayscale);
+    let heights = buf[..info.buffer_size()]
+        .iter()
+        .map(|&v| v as f32 / 255.0)
+        .collect();
+    let mut s = Surface::from_heights(
+        info.width as usize,
+        info.height as usize,
+        Border::Wrap,
+        heights,
+        0.05,
+    );
+    s.normals = Some(normals(&s));
+    s.dilation = Some(zone_map(&s, &[1.0 / 128.0, 1.0 / 32.0], true));
+    s.erosion = Some(zone_map(&s, &[1.0 / 128.0, 1.0 / 32.0], false));
+    s
+}
+
+/// One 1-texel spike on a flat 16² map at height `base` (8-bit values), clamp
+/// border, dilation only (zones skip backwards through dilation only), no
+/// normals (shading from the height gradient).
+fn spike(base: f32) -> Surface {
+    let mut h = vec![base; 16 * 16];
+    h[7 * 16 + 9] = 1.0;
+    let mut s = Surface::from_heights(16, 16, Border::Clamp, h, 0.3);
+    s.dilation = Some(zone_map(&s, &[1.0 / 32.0], true));
+    s
+}
+
+/// Smooth value noise, 64×48 (non-square texels per axis), unorm16, wrap.
+fn noise() -> Surface {
+    let (w, h) = (64usize, 48usize);
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut rnd = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let coarse: Vec<f64> = (0..16 * 12).map(|_| rnd()).collect();
+    let mut heights = Vec::with_capacity(w * h);
+    for j in 0..h {
+        for i in 0..w {
+            let x = i as f64 / 4.0;
+            let y = j as f64 / 4.0;
+            let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+            let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+            let g = |a: usize, b: usize| coarse[(b % 12) * 16 + (a % 16)];
+            let v = g(x0, y0) * (1.0 - fx) * (1.0 - fy)
+                + g(x0 + 1, y0) * fx * (1.0 - fy)
+                + g(x0, y0 + 1) * (1.0 - fx) * fy
+                + g(x0 + 1, y0 + 1) * fx * fy;
+            let v = (v * 0.8 + 0.2 * rnd()).clamp(0.0, 1.0);
+            heights.push(((v * 65535.0).round() as u16) as f32 / 65535.0);
+        }
+    }
+    let mut s = Surface::from_heights(w, h, Border::Wrap, heights, 0.15);
+    s.dilation = Some(zone_map(&s, &[1.0 / 128.0, 1.0 / 32.0, 1.0 / 8.0], true));
+    s.erosion = Some(zone_map(&s, &[1.0 / 128.0, 1.0 / 32.0, 1.0 / 8.0], false));
+    s
+}
+
+// ------------------------------------------------------------ comparison ---
+
+fn cpu_method(m: GpuMethod) -> Method {
+    match m {
+        GpuMethod::Linear => Method::Linear,
+        GpuMethod::Relief => Method::Relief,
+        GpuMethod::Pom => Method::Pom,
+        GpuMethod::Zones => Method::Zones,
+    }
+}
+
+fn settings(method: GpuMethod, params: MarchParams) -> GpuSettings {
+    GpuSettings {
+        width: SIZE,
+        height: SIZE,
+        method,
+        params,
+        view: DebugView::Hits,
+        hits: true,
+        light: Light::default(),
+        steps_scale: 100.0,
+        depth_range: [0.0, 2.0],
+    }
+}
+
+/// Per-pixel tallies of one render against the CPU.
+#[derive(Default, Debug)]
+struct Stats {
+    pixels: usize,
+    /// (A) ray generation: prism coverage differs.
+    coverage_mismatch: usize,
+    /// (A) largest |E_gpu − E_cpu|∞ and |d_gpu − d_cpu|∞ where both have a ray.
+    entry_err: f32,
+    dir_err: f32,
+    /// (B) the CPU marcher on the GPU's own ray (entry, dir, α_X read back).
+    same_ray_hit_mismatch: usize,
+    same_ray_both_hit: usize,
+    same_ray_alpha_max: f32,
+    same_ray_alpha_over: usize,
+    same_ray_zone_fetch_mismatch: usize,
+    same_ray_height_fetch_over: usize,
+    /// (C) end to end: the CPU's own pixel ray and marcher.
+    hit_mismatch: usize,
+    both_hit: usize,
+    alpha_over: usize,
+    alpha_over_step: usize,
+    capped: usize,
+}
+
+/// Bound on |α_gpu − α_cpu| for the same ray and the same decisions. The
+/// marchers are the same f32 operations in the same order; what the GPU may do
+/// differently is contract `a + b·c` into one fused multiply-add (ray points,
+/// lerps, chord roots) and round divisions within the Vulkan bound, each worth
+/// ≤ 1–3 ulp of its result. Grid points and bisection midpoints are exact, so
+/// linear/relief agree to the bit unless a decision flips; a chord root
+/// `lo + (hi − lo)·frac` inherits the error of `frac = f_lo/(f_lo − f_hi)`,
+/// whose f values carry ≈ 4 ulp of the heights (≤ 1, ulp 6e-8) each; over up to
+/// 32 secant steps with brackets ≤ Δ this stays below 2⁻¹⁶ ≈ 1.5e-5 (64 ulp at
+/// α ≈ 2). Measured on lavapipe: ≤ 9.2e-6.
+const TAU_ALPHA: f32 = 1.0 / 65536.0;
+
+/// End to end, the GPU computes its own pixel ray. The near-plane origin has
+/// prism coordinates up to `reach` = |o|∞ (≈ distance/depth along z), so the
+/// unprojection (4-term dot products and a division, ≈ 8 roundings) and the
+/// slab clip `E = o + t·d` carry absolute errors of tens of ulps of `reach`
+/// (measured: entry differences up to 3e-6 at 0°, more at grazing entries).
+/// A hit parameter that depends continuously on the ray (pom, zones' secant)
+/// moves by about that much: bound `reach · 2⁻¹⁷` (128 ulp of `reach`) per
+/// pixel, on ≥ 80% of common hits, and within one grid step on ≥ 99.9%.
+const TAU_RAY: f32 = 1.0 / 131072.0;
+
+fn check(name: &str, st: &Stats, end_to_end_hits: bool) -> Vec<String> {
+    let mut bad = Vec::new();
+    let frac = |n: usize, of: usize| n as f64 / of.max(1) as f64;
+    if frac(st.coverage_mismatch, st.pixels) > 1e-3 {
+        bad.push(format!(
+            "{name}: prism coverage differs on {} px",
+            st.coverage_mismatch
+        ));
+    }
+    if frac(st.same_ray_hit_mismatch, st.pixels) > 1e-3 {
+        bad.push(format!(
+            "{name}: same ray, hit/miss differs on {} px",
+            st.same_ray_hit_mismatch
+        ));
+    }
+    if frac(st.same_ray_alpha_over, st.same_ray_both_hit) > 1e-3 {
+        bad.push(format!(
+            "{name}: same ray, α beyond {TAU_ALPHA} on {} px",
+            st.same_ray_alpha_over
+        ));
+    }
+    if frac(st.same_ray_zone_fetch_mismatch, st.pixels) > 1e-3
+        || frac(st.same_ray_height_fetch_over, st.pixels) > 1e-3
+    {
+        bad.push(format!(
+            "{name}: same ray, fetch counts differ (zone {} px, height {} px)",
+            st.same_ray_zone_fetch_mismatch, st.same_ray_height_fetch_over
+        ));
+    }
+    if end_to_end_hits && frac(st.hit_mismatch, st.pixels) > 1e-3 {
+        bad.push(format!(
+            "{name}: hit/miss differs on {} px",
+            st.hit_mismatch
+        ));
+    }
+    // End to end the rays differ by ulps (entry_err/dir_err), which may flip a
+    // sample decision where f(α_k) ≈ 0: α then moves by up to one grid step Δ
+    // (or to another surface crossing for grazing thin features).
+    // At oblique views the perturbation is amplified by 1/|f'(α)| (grazing
+    // rays, steep walls), so the ray-precision bound holds on most but not all
+    // pixels (measured on lavapipe: ≥ 87% at 80°, ≥ 94% at 45°, ≥ 99% at 0°);
+    // the strict twin check is (B) on the same ray.
+    if frac(st.alpha_over, st.both_hit) > 0.2 || frac(st.alpha_over_step, st.both_hit) > 1e-3 {
+        bad.push(format!(
+            "{name}: α beyond the ray-precision bound on {} px, beyond one step on {} px (of {})",
+            st.alpha_over, st.alpha_over_step, st.both_hit
+        ));
+    }
+    bad
+}
+
+#[allow(clippy::too_many_arguments)]
+fn compare(
+    _name: &str,
+    surface: &Surface,
+    cam: &Camera,
+    method: GpuMethod,
+    params: MarchParams,
+    gpu: &[GpuHit],
+) -> (Stats, Vec<u8>) {
+    let scale = world_to_prism(surface.width, surface.height, surface.depth);
+    let m = cpu_method(method);
+    let mut st = Stats::default();
+    let mut diff = vec![0u8; (SIZE * SIZE * 4) as usize];
+    for py in 0..SIZE {
+        for px in 0..SIZE {
+            let idx = (py * SIZE + px) as usize;
+            let g = &gpu[idx];
+            st.pixels += 1;
+            let g_ray = g.counts[3] & HIT_FLAG_RAY != 0;
+            let g_hit = g.counts[3] & HIT_FLAG_HIT != 0;
+            if g.counts[3] & HIT_FLAG_CAPPED != 0 {
+                st.capped += 1;
+            }
+            let (o, d) = cam.pixel_ray(px, py, SIZE, SIZE);
+            let ray = prism_ray(scale, o, d);
+            // Length scale of the ray's f32 arithmetic: the unclipped origin on
+            // the near plane, in prism units (z is scaled by 1/depth).
+            let reach = (0..3)
+                .map(|k| (o[k] * scale[k]).abs())
+                .fold(1.0f32, f32::max);
+            let mut bad = false;
+            if g_ray != ray.is_some() {
+                st.coverage_mismatch += 1;
+                bad = true;
+            }
+            // (B) the same ray on both.
+            if g_ray {
+                let gr = PrismRay {
+                    entry: [g.entry[0], g.entry[1], g.entry[2]],
+                    dir: [g.dir[0], g.dir[1], g.dir[2]],
+                    alpha_exit: g.entry[3],
+                };
+                if let Some(r) = ray {
+                    for k in 0..3 {
+                        st.entry_err = st.entry_err.max((r.entry[k] - gr.entry[k]).abs());
+                        st.dir_err = st.dir_err.max((r.dir[k] - gr.dir[k]).abs());
+                    }
+                }
+                let c2 = march::march(surface, &gr, m, &params);
+                if c2.hit != g_hit {
+                    st.same_ray_hit_mismatch += 1;
+                    bad = true;
+                } else if g_hit {
+                    st.same_ray_both_hit += 1;
+                    let d = (g.hit[0] - c2.alpha).abs();
+                    st.same_ray_alpha_max = st.same_ray_alpha_max.max(d);
+                    if d > TAU_ALPHA {
+                        st.same_ray_alpha_over += 1;
+                        bad = true;
+                    }
+                }
+                // Until-no-progress skips end when a step rounds to nothing,
+                // which ulp-level differences move by a skip or two.
+                if c2.zone_fetches != g.counts[1] && params.skips != Skips::UntilNoProgress {
+                    st.same_ray_zone_fetch_mismatch += 1;
+                }
+                // A secant step that rounds onto a bracket end stops the loop
+                // (zones.rs), so ulp-level differences may end refinement a few
+                // iterations apart; every other loop must count the same.
+                let slack = if method == GpuMethod::Zones {
+                    params.refine
+                } else {
+                    0
+                };
+                if c2.height_fetches.abs_diff(g.counts[0]) > slack {
+                    st.same_ray_height_fetch_over += 1;
+                }
+            }
+            // (C) end to end.
+            let cpu: Option<MarchResult> = ray.map(|r| march::march(surface, &r, m, &params));
+            let c_hit = cpu.is_some_and(|c| c.hit);
+            if g_hit != c_hit {
+                st.hit_mismatch += 1;
+            } else if g_hit {
+                st.both_hit += 1;
+                let d = (g.hit[0] - cpu.unwrap().alpha).abs();
+                if d > TAU_ALPHA + reach * TAU_RAY {
+                    st.alpha_over += 1;
+                }
+                if d > params.delta() + TAU_ALPHA {
+                    st.alpha_over_step += 1;
+                }
+            }
+            let o = idx * 4;
+            let c = if bad {
+                [255, 0, 0, 255]
+            } else if g_hit != c_hit {
+                [255, 160, 0, 255]
+            } else if g_hit {
+                [90, 90, 90, 255]
+            } else {
+                [0, 0, 0, 255]
+            };
+            diff[o..o + 4].copy_from_slice(&c);
+        }
+    }
+    (st, diff)
+}
+
+fn write_png(path: &std::path::Path, rgba: &[u8]) {
+    let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let mut e = png::Encoder::new(f, SIZE, SIZE);
+    e.set_color(png::ColorType::Rgba);
+    e.set_depth(png::BitDepth::Eight);
+    e.write_header().unwrap().write_image_data(rgba).unwrap();
+}
+
+fn run_surface(name: &str, surface: Surface, encodings: MapEncodings, end_to_end_hits: bool) {
+    let r = match GpuRenderer::new(&surface, &encodings) {
+        Ok(r) => r,
+        Err(GpuError::NoAdapter(e)) if !require_gpu() => {
+            eprintln!("skipped: no adapter ({e})");
+            return;
+        }
+        Err(e) => panic!("GPU renderer: {e}"),
+    };
+    let mut r = r;
+    let methods: Vec<(GpuMethod, MarchParams, &str)> = vec![
+        (
+            GpuMethod::Linear,
+            MarchParams::new(40.0, 0, Skips::Count(0)).unwrap(),
+            "linear40",
+        ),
+        (
+            GpuMethod::Relief,
+            MarchParams::new(75.0, 2, Skips::Count(0)).unwrap(),
+            "relief75r2",
+        ),
+        (
+            GpuMethod::Pom,
+            MarchParams::new(75.0, 0, Skips::Count(0)).unwrap(),
+            "pom75",
+        ),
+        (
+            GpuMethod::Zones,
+            MarchParams::new(75.0, 3, Skips::Count(0)).unwrap(),
+            "zones75s0",
+        ),
+        (
+            GpuMethod::Zones,
+            MarchParams::new(75.0, 3, Skips::Count(1)).unwrap(),
+            "zones75s1",
+        ),
+        (
+            GpuMethod::Zones,
+            MarchParams::new(75.0, 3, Skips::Count(2)).unwrap(),
+            "zones75s2",
+        ),
+        (
+            GpuMethod::Zones,
+            MarchParams::new(30.0, 5, Skips::UntilNoProgress).unwrap(),
+            "zones30max",
+        ),
+    ];
+    let mut failures = Vec::new();
+    for theta in [0.0, 45.0, 80.0] {
+        let (cam, gcam) = orbit(&surface, theta);
+        for (m, p, label) in &methods {
+            let frame = r.render(&gcam, &settings(*m, *p)).unwrap();
+            let tag = format!("{name}-{theta}-{label}");
+            let hits = frame.hits.as_ref().unwrap();
+            let (st, diff) = compare(&tag, &surface, &cam, *m, *p, hits);
+            eprintln!("{tag}: {st:?}");
+            let bad = check(&tag, &st, end_to_end_hits);
+            if !bad.is_empty() {
+                let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+                let actual: Vec<u8> = hits
+                    .iter()
+                    .flat_map(|g| {
+                        if g.counts[3] & HIT_FLAG_HIT != 0 {
+                            [255; 4]
+                        } else {
+                            [0, 0, 0, 255]
+                        }
+                    })
+                    .collect();
+                write_png(&dir.join(format!("{tag}-actual.png")), &actual);
+                write_png(&dir.join(format!("{tag}-difference.png")), &diff);
+                eprintln!(
+                    "wrote {tag}-actual.png and {tag}-difference.png to {}",
+                    dir.display()
+                );
+                failures.extend(bad);
+            }
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "disagreements:\n{}",
+        failures.join("\n")
+    );
+}
+
+/// The brick sample through mapgen (16-bit PNG bundle: heights with normals,
+/// dilation and erosion at mapgen's default δs) and back through read_bundle.
+fn brick_bundle() -> (Surface, MapEncodings) {
+    let input = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../testdata/brick.png"
+    ));
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("brick.bundle");
+    let mut opts = mapgen::BuildOptions::default();
+    opts.validate().unwrap();
+    mapgen::build(input, &out, &opts, &|_| {}).unwrap();
+    let b = mapgen::read_bundle(&out).unwrap();
+    let zone = |z: mapgen::ZonePlanes| ZoneMap {
+        deltas: z.deltas.iter().map(|&d| d as f32).collect(),
+        texels: z.texels,
+    };
+    let enc = MapEncodings::from_manifest(&b.manifest);
+    let mut s = Surface::from_heights(b.width, b.height, b.border, b.heights.unwrap(), b.depth);
+    s.normals = b.normals;
+    s.dilation = b.dilation.map(zone);
+    s.erosion = b.erosion.map(zone);
+    (s, enc)
+}
+
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
+fn brick_bundle_agrees() {
+    let (s, enc) = brick_bundle();
+    run_surface("brick", s, enc, true);
+}
+
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
+fn brick_8bit_hand_built_agrees() {
+    run_surface("brick8", brick(), MapEncodings::default(), true);
+}
+
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
+fn spike_agrees() {
+    run_surface("spike", spike(0.25), MapEncodings::default(), true);
+}
+
+/// A spike on a floor at height exactly 0: a ray leaving the prism through the
+/// floor has f(α_X) = z(α_X) − 0 = ±(a few ulps), so whether the CPU reference
+/// itself reports the floor as hit is decided by rounding, and rays that
+/// differ by an ulp (entry_err/dir_err) disagree on about half of the floor
+/// pixels. The marchers must still agree on the same ray (criteria A and B);
+/// end-to-end hit/miss is reported, not asserted.
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
+fn spike_on_zero_floor_agrees_on_the_same_ray() {
+    run_surface("spike0", spike(0.0), MapEncodings::default(), false);
+}
+
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
+fn noise_agrees() {
+    run_surface("noise", noise(), MapEncodings::default(), true);
+}
+
+// ---------------------------------------------------------------- images ---
+
+/// Shaded images and the debug views, GPU `render_config` against
+/// `render_cpu`, on the pixels both backends hit (the GPU discards misses,
+/// the CPU paints them a background colour). Shading is the same f32
+/// Blinn-Phong on normals interpolated at hit points that agree to ≈ 1e-5, so
+/// a pixel differs by the final 8-bit rounding (≤ 1 level; pow/sqrt on the GPU
+/// are within a few ulps) — except where end-to-end rays flip a sample
+/// decision (≤ 1% of pixels above) and the hit lands a step away. Criterion:
+/// ≥ 99% of common pixels within 2 levels in every channel, and RGB RMSE ≤ 4
+/// levels over all common pixels (a 1% flip population at full contrast
+/// would give 25; the measured RMSE on lavapipe is printed).
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
+fn shaded_and_debug_images_agree() {
+    use view::render::{render_cpu, DebugView as Dv, RenderConfig};
+    let (surface, enc) = brick_bundle();
+    let mut r = match GpuRenderer::new(&surface, &enc) {
+        Ok(r) => r,
+        Err(GpuError::NoAdapter(e)) if !require_gpu() => {
+            eprintln!("skipped: no adapter ({e})");
+            return;
+        }
+        Err(e) => panic!("GPU renderer: {e}"),
+    };
+    let mut failures = Vec::new();
+    for theta in [0.0f32, 45.0, 80.0] {
+        for (method, params, debug) in [
+            (
+                Method::Relief,
+                MarchParams::new(75.0, 2, Skips::Count(0)).unwrap(),
+                None,
+            ),
+            (
+                Method::Zones,
+                MarchParams::new(75.0, 3, Skips::Count(2)).unwrap(),
+                None,
+            ),
+            (
+                Method::Zones,
+                MarchParams::new(75.0, 3, Skips::Count(2)).unwrap(),
+                Some(Dv::Normal),
+            ),
+            (
+                Method::Pom,
+                MarchParams::new(40.0, 0, Skips::Count(0)).unwrap(),
+                Some(Dv::Depth),
+            ),
+            // Steps: relief's iteration counts are exact on the same ray; zones'
+            // secant may stop an iteration apart (checked with slack above).
+            (
+                Method::Relief,
+                MarchParams::new(75.0, 3, Skips::Count(0)).unwrap(),
+                Some(Dv::Steps),
+            ),
+            (
+                Method::Linear,
+                MarchParams::new(40.0, 0, Skips::Count(0)).unwrap(),
+                Some(Dv::Hits),
+            ),
+        ] {
+            let (camera, _) = orbit(&surface, theta);
+            let cfg = RenderConfig {
+                camera,
+                method,
+                params,
+                light: Light::default(),
+                debug,
+            };
+            let cpu = render_cpu(&surface, &cfg);
+            let gpu = r.render_config(&cfg).unwrap();
+            let (mut n, mut close, mut sq) = (0usize, 0usize, 0f64);
+            let mut diff = vec![0u8; cpu.rgba.len()];
+            // Steps and hits draw in-prism misses too; the others only hits.
+            let draws_misses = matches!(debug, Some(Dv::Steps) | Some(Dv::Hits));
+            for (i, (c, g)) in cpu.hits.iter().zip(&gpu.hits).enumerate() {
+                let common = if draws_misses {
+                    c.in_prism && g.in_prism
+                } else {
+                    c.hit && g.hit
+                };
+                if !common {
+                    continue;
+                }
+                n += 1;
+                let (a, b) = (&cpu.rgba[i * 4..i * 4 + 3], &gpu.rgba[i * 4..i * 4 + 3]);
+                let worst = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+                if worst <= 2 {
+                    close += 1;
+                }
+                sq += a
+                    .iter()
+                    .zip(b)
+                    .map(|(x, y)| (*x as f64 - *y as f64).powi(2))
+                    .sum::<f64>()
+                    / 3.0;
+                diff[i * 4..i * 4 + 4].copy_from_slice(&[worst.saturating_mul(16), 0, 0, 255]);
+            }
+            let rmse = (sq / n.max(1) as f64).sqrt();
+            let tag = format!("image-{theta}-{}-{:?}", method.name(), debug);
+            eprintln!("{tag}: {n} common px, {close} within 2 levels, RMSE {rmse:.3}");
+            if n == 0 || (close as f64) < 0.99 * n as f64 || rmse > 4.0 {
+                let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+                write_png(&dir.join(format!("{tag}-actual.png")), &gpu.rgba);
+                write_png(&dir.join(format!("{tag}-difference.png")), &diff);
+                failures.push(format!(
+                    "{tag}: {close}/{n} within 2 levels, RMSE {rmse:.3}"
+                ));
+            }
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "image disagreements:\n{}",
+        failures.join("\n")
+    );
+}
+
+// ---------------------------------------------------------------- errors ---
+
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
+fn missing_maps_and_oversized_maps_are_clear_errors() {
+    let flat = Surface::from_heights(8, 8, Border::Wrap, vec![0.5; 64], 0.1);
+    let mut r = match GpuRenderer::new(&flat, &MapEncodings::default()) {
+        Ok(r) => r,
+        Err(GpuError::NoAdapter(e)) if !require_gpu() => {
+            eprintln!("skipped: no adapter ({e})");
+            return;
+        }
+        Err(e) => panic!("GPU renderer: {e}"),
+    };
+    let (_, gcam) = orbit(&flat, 30.0);
+    // zones with skips needs the dilation map…
+    let s = settings(
+        GpuMethod::Zones,
+        MarchParams::new(20.0, 2, Skips::Count(1)).unwrap(),
+    );
+    match r.render(&gcam, &s) {
+        Err(GpuError::MissingMap {
+            map: "dilation", ..
+        }) => {}
+        other => panic!("expected MissingMap(dilation), got {other:?}"),
+    }
+    // …but not without skips (the zone maps are then not bound at all).
+    let s0 = settings(
+        GpuMethod::Zones,
+        MarchParams::new(20.0, 2, Skips::Count(0)).unwrap(),
+    );
+    assert!(r.render(&gcam, &s0).is_ok());
+    // A map wider than the adapter's limit.
+    let max = r.ctx.limits.max_texture_dimension_2d as usize;
+    let wide = Surface::from_heights(max + 1, 1, Border::Clamp, vec![0.0; max + 1], 0.1);
+    match GpuRenderer::new(&wide, &MapEncodings::default()) {
+        Err(e @ GpuError::TooLarge { .. }) => {
+            assert!(e.to_string().contains(&format!("{}", max + 1)), "{e}")
+        }
+        Err(e) => panic!("expected TooLarge, got {e}"),
+        Ok(_) => panic!("expected TooLarge, got a renderer"),
+    }
+}

@@ -1,0 +1,19 @@
+//! The `view` library's integration tests, one binary (modules by concept).
+//!
+//! GPU tests are compiled as ignored where the build found no Vulkan driver
+//! (see `build.rs`); `SAFEZONE_REQUIRE_GPU=1` makes a missing adapter a failure.
+
+mod common;
+mod exact_support;
+mod stiff_support;
+
+mod exact_oracle;
+mod exact_stiff;
+mod gpu_agreement;
+mod march_bundle;
+mod march_convergence;
+mod march_safety;
+mod march_stiff;
+mod shaders_naga;
+mod stiff_maps;
+mod stiff_views;

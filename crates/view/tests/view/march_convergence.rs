@@ -1,0 +1,170 @@
+//! Convergence (issue 3, test 2) and sanity (test 3) of the marchers.
+//!
+//! * For a ray whose first hit `α*` (f64 referee) is a clear crossing — `f`
+//!   is clearly negative (`≤ −1e-5`) on `[α* + Δ/100, α* + 2Δ]` — every grid
+//!   method must land within one grid step: linear in `[α*, α* + 1.01Δ]`
+//!   (the grid point just after `α*` may round either way in f32, the next
+//!   one is clearly below), relief within `Δ/2^r` more of `α*`, pom and zones
+//!   within the bracket. A linear/relief result before `α*` is allowed only where the ray
+//!   is within `1e-6` of the surface in f64 (f32 evaluation noise, see
+//!   `march_safety`). As `samples` grows the bound shrinks with `Δ`, so this
+//!   is convergence with the expected rate.
+//! * Zones with skips equals zones without skips whenever the skip-free
+//!   search brackets the crossing inside `[α1, α2]`: the same grid points are
+//!   sampled, so the bracket and the secant result must be bit-identical.
+//! * No NaN/Inf anywhere, caps respected.
+
+
+
+use crate::common::*;
+use proptest::prelude::*;
+use view::march::{
+    march, regular_sampling, zones_segment_probe, EndState, MarchParams, Method, Probe, Skips,
+    MAX_REFINE, MAX_SKIPS, MAX_STEPS,
+};
+
+const NEAR: f64 = 1e-6;
+
+fn params(samples: f32, refine: u32, skips: Skips) -> MarchParams {
+    MarchParams::new(samples, refine, skips).unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    #[test]
+    fn grid_methods_converge_to_the_first_hit(
+        surface in map_strategy(),
+        deltas in deltas_strategy(),
+        rays in proptest::collection::vec(ray_strategy(), 8),
+    ) {
+        let s = with_zones(surface, &deltas);
+        for (kind, o, d, g) in rays {
+            let Some(ray) = make_ray(&s, kind, o, d, g) else { continue };
+            let Some(h) = first_hit(&s, &ray) else { continue };
+            let end = ray.alpha_exit as f64;
+            for samples in [16.0f32, 64.0, 256.0, 1024.0] {
+                let dl = 1.0 / samples as f64;
+                if h + 2.0 * dl > end || h == 0.0 {
+                    continue;
+                }
+                let (_, hi) = f_range(&s, &ray, h + dl / 100.0, h + 2.0 * dl);
+                if hi > -1e-5 {
+                    continue;
+                }
+                // (method, refine, may it land before α* by interpolation, allowed distance)
+                for (method, refine, before, width) in [
+                    (Method::Linear, 0, false, 1.01 * dl),
+                    (Method::Relief, 6, false, 1.01 * dl / 64.0 + 1e-6),
+                    (Method::Pom, 0, true, 1.01 * dl),
+                    (Method::Zones, 6, true, 1.01 * dl),
+                ] {
+                    for skips in [Skips::Count(0), Skips::Count(2), Skips::UntilNoProgress] {
+                        if method != Method::Zones && skips != Skips::Count(0) {
+                            continue;
+                        }
+                        let r = march(&s, &ray, method, &params(samples, refine, skips));
+                        prop_assert!(r.hit, "{method:?} {skips:?} @ {samples} missed the hit at {h}");
+                        let a = r.alpha as f64;
+                        // Chord/secant roots stay in the bracketing grid interval;
+                        // linear/relief never land before α*, except where f32
+                        // rounding already sees a touching point (|f| < 1e-6).
+                        let in_bounds = if before { (a - h).abs() <= width } else { a >= h && a <= h + width };
+                        let touching = a < h && f64_at(&s, &ray, a) < NEAR;
+                        prop_assert!(in_bounds || touching,
+                            "{method:?} {skips:?} @ {samples}: {a} vs hit {h} (allowed {width}), f64 f = {}",
+                            f64_at(&s, &ray, a));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn zones_skips_do_not_change_the_answer(
+        surface in map_strategy(),
+        deltas in deltas_strategy(),
+        rays in proptest::collection::vec(ray_strategy(), 10),
+        samples in 3.0f32..300.0,
+        refine in 0u32..8,
+    ) {
+        let s = with_zones(surface, &deltas);
+        for (kind, o, d, g) in rays {
+            let Some(ray) = make_ray(&s, kind, o, d, g) else { continue };
+            let p0 = params(samples, refine, Skips::Count(0));
+            let mut probe0 = Probe::new(&s, &ray);
+            let seg0 = zones_segment_probe(&mut probe0, Skips::Count(0));
+            let b0 = if seg0.empty { None } else { regular_sampling(&mut probe0, &seg0, &p0) };
+            let r0 = march(&s, &ray, Method::Zones, &p0);
+            if !seg0.entered_below && seg0.f_start == 0.0 {
+                // The entry is on the surface: every variant reports α = 0.
+                for skips in [Skips::Count(1), Skips::UntilNoProgress] {
+                    let r = march(&s, &ray, Method::Zones, &params(samples, refine, skips));
+                    prop_assert!(r.hit && r.alpha == 0.0 && r0.hit && r0.alpha == 0.0);
+                }
+                continue;
+            }
+            for skips in [Skips::Count(1), Skips::Count(3), Skips::UntilNoProgress] {
+                let p = params(samples, refine, skips);
+                let mut probe = Probe::new(&s, &ray);
+                let seg = zones_segment_probe(&mut probe, skips);
+                let r = march(&s, &ray, Method::Zones, &p);
+                let Some(b0) = b0 else {
+                    // Plain sampling found nothing; skipping cannot find more
+                    // (its samples are a subset plus known ends).
+                    if r.hit {
+                        // Only a known-below end can add a hit plain sampling missed.
+                        prop_assert!(seg.end == EndState::Below, "{ray:?} {seg0:?} {seg:?} {r:?} {r0:?}");
+                    }
+                    continue;
+                };
+                let inside = seg.alpha1 <= b0.lo && b0.hi <= seg.alpha2
+                    && !(seg.end == EndState::Below && seg.backward > 0 && seg.alpha2 < b0.hi);
+                if !inside || seg.empty {
+                    continue;
+                }
+                let b = regular_sampling(&mut probe, &seg, &p);
+                prop_assert!(b.is_some(), "skips {skips:?} lost the bracket {b0:?}, seg {seg:?}");
+                let b = b.unwrap();
+                prop_assert_eq!((b.lo, b.hi), (b0.lo, b0.hi));
+                prop_assert_eq!(r.alpha.to_bits(), r0.alpha.to_bits());
+                prop_assert!(r.hit && r0.hit);
+                prop_assert!(r.height_fetches <= r0.height_fetches + 2,
+                    "skips cost more height fetches: {} vs {}", r.height_fetches, r0.height_fetches);
+            }
+        }
+    }
+
+    #[test]
+    fn results_are_finite_and_capped(
+        surface in map_strategy(),
+        deltas in deltas_strategy(),
+        rays in proptest::collection::vec(ray_strategy(), 6),
+        samples in prop_oneof![0.01f32..5.0, 5.0f32..3000.0, Just(1.0e7f32)],
+        refine in 0u32..=MAX_REFINE,
+    ) {
+        let s = with_zones(surface, &deltas);
+        for (kind, o, d, g) in rays {
+            let Some(ray) = make_ray(&s, kind, o, d, g) else { continue };
+            for method in [Method::Linear, Method::Relief, Method::Pom, Method::Zones] {
+                for skips in [Skips::Count(0), Skips::Count(MAX_SKIPS), Skips::UntilNoProgress] {
+                    let r = march(&s, &ray, method, &params(samples, refine, skips));
+                    prop_assert!(r.alpha.is_finite() && r.point.iter().all(|v| v.is_finite()), "{r:?}");
+                    prop_assert!(r.alpha >= 0.0 && r.alpha <= ray.alpha_exit, "{r:?} exit {}", ray.alpha_exit);
+                    let cap = MAX_STEPS + 2 + MAX_REFINE + 2;
+                    prop_assert!(r.height_fetches <= cap, "{r:?}");
+                    prop_assert!(r.zone_fetches <= 2 * MAX_SKIPS, "{r:?}");
+                    prop_assert!(r.iterations <= MAX_STEPS + 2 * MAX_SKIPS + MAX_REFINE + 3, "{r:?}");
+                    if method != Method::Zones {
+                        prop_assert_eq!(r.zone_fetches, 0);
+                    }
+                    // Huge sample rates on long rays must report the cap.
+                    if (samples as f64) * (ray.alpha_exit as f64) > 1.01 * MAX_STEPS as f64 && !r.hit
+                        && method != Method::Zones && crate::common::f64_at(&s, &ray, 0.0) > 1e-6 {
+                        prop_assert!(r.capped, "{method:?} @ {samples} over {}: {r:?}", ray.alpha_exit);
+                    }
+                }
+            }
+        }
+    }
+}

@@ -36,6 +36,9 @@ fn prism_entry_exit(origin: vec3<f32>, dir_in: vec3<f32>) -> PrismRay {
     let d = vec3<f32>(dir_in.x / len, dir_in.y / len, dir_in.z / len);
     var t_near = 0.0;
     var t_far = SLAB_FAR;
+    // The slab that sets t_near: the face the ray enters by (3: none, the
+    // origin is inside); twin of entry_axis in PrismRay::clip.
+    var entry_axis = 3;
     let lower = vec3<f32>(0.0, 0.0, PRISM_FLOOR);
     for (var k = 0; k < 3; k++) {
         if d[k] == 0.0 {
@@ -49,7 +52,10 @@ fn prism_entry_exit(origin: vec3<f32>, dir_in: vec3<f32>) -> PrismRay {
         let b = (1.0 - origin[k]) * inv;
         let lo = select(b, a, a < b);
         let hi = select(a, b, a < b);
-        t_near = max(t_near, lo);
+        if lo > t_near {
+            t_near = lo;
+            entry_axis = k;
+        }
         t_far = min(t_far, hi);
     }
     if !(t_near <= t_far) {
@@ -57,6 +63,10 @@ fn prism_entry_exit(origin: vec3<f32>, dir_in: vec3<f32>) -> PrismRay {
     }
     let e = vec3<f32>(origin.x + t_near * d.x, origin.y + t_near * d.y, origin.z + t_near * d.z);
     r.entry = clamp(e, lower, vec3<f32>(1.0));
+    // E exactly on its entry face (twin of PrismRay::clip; design §6).
+    if entry_axis < 3 {
+        r.entry[entry_axis] = select(1.0, lower[entry_axis], d[entry_axis] > 0.0);
+    }
     r.dir = d;
     // α_X measured from E (twin of PrismRay::clip: t_far − t_near loses the
     // PRISM_FLOOR margin when the eye is far away in prism units).

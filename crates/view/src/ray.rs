@@ -15,6 +15,15 @@
 //! in every 0-height groove of an 8-bit map. Continuing the ray ≈ 16 ulps
 //! below the floor makes `f(α_X) ≤ −2⁻²⁰ < 0` there for every surface
 //! (heights are ≥ 0), so the hit is found and refined back to `z ≈ 0`.
+//!
+//! # The entry point lies exactly on its face
+//!
+//! The same kind of rounding at the other end: `E = o + τ_near·d` lands within
+//! an ulp or so of the face the ray enters by, on either side. Through the lid
+//! that gave `E_z = 1 − ε`, below a surface at full height, so the ray counted
+//! as entering below it and was discarded (holes on every plateau at h = 1).
+//! The coordinate of the entry face is therefore set to the face's value
+//! (`z = 1` for the lid): a lid entry has `f(0) = 1 − M ≥ 0` always.
 
 // `!(a > b)` is deliberate: it is true when either side is NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -98,6 +107,9 @@ impl PrismRay {
         let d = [dir[0] / len, dir[1] / len, dir[2] / len];
         let mut t_near = 0.0f32;
         let mut t_far = f32::INFINITY;
+        // The slab that sets t_near: the face the ray enters by (none when the
+        // origin is inside the prism).
+        let mut entry_axis = usize::MAX;
         let lower = [0.0, 0.0, PRISM_FLOOR];
         for k in 0..3 {
             if d[k] == 0.0 {
@@ -110,7 +122,10 @@ impl PrismRay {
             let a = (lower[k] - origin[k]) * inv;
             let b = (1.0 - origin[k]) * inv;
             let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-            t_near = t_near.max(lo);
+            if lo > t_near {
+                t_near = lo;
+                entry_axis = k;
+            }
             t_far = t_far.min(hi);
         }
         if !(t_near <= t_far) || !t_far.is_finite() {
@@ -123,6 +138,13 @@ impl PrismRay {
         ];
         for (v, lo) in entry.iter_mut().zip(lower) {
             *v = v.clamp(lo, 1.0);
+        }
+        // E lies exactly on the face it enters by (design §6, the entry rule):
+        // `o + τ·d` rounds to either side of it, and a lid entry at
+        // z = 1 − ulp would be "below" a full-height surface and discarded.
+        if entry_axis < 3 {
+            let k = entry_axis;
+            entry[k] = if d[k] > 0.0 { lower[k] } else { 1.0 };
         }
         // α_X measured from E, not as t_far − t_near: an eye far away in prism
         // units (the z scale is 1/depth) makes both large, and their

@@ -14,6 +14,7 @@ mod march_bundle;
 mod march_convergence;
 mod march_safety;
 mod march_stiff;
+mod plateau;
 mod shaders_naga;
 mod stiff_maps;
 mod stiff_views;

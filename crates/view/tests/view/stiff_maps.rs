@@ -1,11 +1,9 @@
 //! Stiff and extreme maps (issue 5): constant 0 and 1, a single 1-texel
 //! spike, a 1-texel ridge, a cliff, a checkerboard at the texel frequency,
 //! white noise, and the degenerate sizes 1×1, 1×N, N×1, 3×5, 8193×3 and
-//! 8192². Every marcher setting and the oracle must stay finite and within
+//! 8192², and full-height plateaus. Every marcher setting and the oracle must stay finite and within
 //! their loop caps, and the zone skips must never lose an intersection (see
 //! `crate::stiff_support::check_ray` for the exact assertions).
-
-
 
 use crate::stiff_support::{check_views, map, noise, with_zones, Tally};
 use view::{Border, Surface};
@@ -216,4 +214,90 @@ fn zone_maps_match_a_naive_filter() {
             }
         }
     }
+}
+
+/// Full-height plateaus (issue 9 §1): a large area at exactly 1, a single
+/// texel at 1, and a plateau on the border (both border modes via `run`).
+/// Rays entering through the lid over them hit at the entry point; the
+/// oracle must agree (every segment contains its hit, nothing NaN).
+#[test]
+fn full_height_plateaus() {
+    let large = run(
+        map(32, 32, Border::Wrap, 0.1, |i, j| {
+            if (6..26).contains(&i) && (8..24).contains(&j) {
+                1.0
+            } else {
+                0.25
+            }
+        }),
+        "large plateau at 1",
+        17,
+    );
+    assert!(large.exact_hits > 0 && large.segments_checked > 0);
+    run(
+        map(24, 24, Border::Wrap, 0.1, |i, j| {
+            if (i, j) == (12, 12) {
+                1.0
+            } else {
+                0.1
+            }
+        }),
+        "single texel at 1",
+        13,
+    );
+    run(
+        map(24, 20, Border::Wrap, 0.1, |i, j| {
+            if i < 5 || j >= 15 {
+                1.0
+            } else {
+                0.5
+            }
+        }),
+        "plateau on the border",
+        13,
+    );
+}
+
+/// The whole map at 1: every ray through the lid hits at `α = 0`, for every
+/// method and the oracle (before the entry point was put on the lid exactly,
+/// about half of them were discarded as entering below the surface).
+#[test]
+fn whole_map_at_one_hits_at_the_entry() {
+    use view::exact::ExactTracer;
+    use view::march::{march, MarchParams, Method, Skips};
+    let s = with_zones(map(16, 16, Border::Wrap, 0.1, |_, _| 1.0), &DELTAS, true);
+    let tracer = ExactTracer::new(&s);
+    let mut rays = 0;
+    // Origins above the lid at heights and directions that are not round
+    // numbers (as a camera's are), so E = o + τ·d rounds off the lid.
+    let mut x = 0x2545_f491_4f6c_dd1du64;
+    let mut uni = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x >> 40) as f32 / (1u64 << 24) as f32
+    };
+    for _ in 0..400 {
+        let o = [uni(), uni(), 1.0 + 0.01 + 3.0 * uni()];
+        let d = [0.6 * (uni() - 0.5), 0.6 * (uni() - 0.5), -0.2 - uni()];
+        let Some(ray) = view::PrismRay::clip(o, d) else {
+            continue;
+        };
+        if ray.entry[2] < 0.999 {
+            continue; // entered through a side wall below the surface: a miss by design
+        }
+        rays += 1;
+        let ex = tracer.trace(&ray);
+        assert!(ex.hit && ex.alpha == 0.0, "oracle {ex:?} {ray:?}");
+        for m in [Method::Linear, Method::Relief, Method::Pom, Method::Zones] {
+            let r = march(
+                &s,
+                &ray,
+                m,
+                &MarchParams::new(20.0, 4, Skips::UntilNoProgress).unwrap(),
+            );
+            assert!(r.hit && r.alpha == 0.0, "{} {r:?} {ray:?}", m.name());
+        }
+    }
+    assert!(rays > 150, "only {rays} lid rays");
 }

@@ -49,7 +49,8 @@ pub fn planes(frame: &Frame) -> Vec<Vec<f32>> {
     out
 }
 
-/// Writes the per-pixel results of `frame` to `path`.
+/// Writes the per-pixel results of `frame` to `path` (atomically: an earlier
+/// file there survives a failed write).
 pub fn write_hits_exr(frame: &Frame, path: &Path) -> Result<(), HitsError> {
     use exr::prelude::*;
     let size = (frame.width as usize, frame.height as usize);
@@ -64,13 +65,19 @@ pub fn write_hits_exr(frame: &Frame, path: &Path) -> Result<(), HitsError> {
         Encoding::FAST_LOSSLESS,
         AnyChannels::sort(channels),
     );
-    Image::from_layer(layer)
-        .write()
-        .to_file(path)
-        .map_err(|source| HitsError {
-            path: path.to_path_buf(),
-            source,
+    let image = Image::from_layer(layer);
+    // Written aside and renamed into place (crate::atomic): a failed write
+    // leaves an earlier file at `path` as it was.
+    crate::atomic::write_atomically(path, |w| {
+        image.write().to_buffered(w).map_err(|e| match e {
+            exr::error::Error::Io(io) => io,
+            other => std::io::Error::other(other),
         })
+    })
+    .map_err(|e| HitsError {
+        path: path.to_path_buf(),
+        source: e.into(),
+    })
 }
 
 #[cfg(test)]

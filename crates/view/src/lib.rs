@@ -4,6 +4,7 @@
 //!
 //! Conventions: `docs/design.md` at the workspace root.
 
+pub mod atomic;
 pub mod camera;
 pub mod exact;
 pub mod gpu;

@@ -283,16 +283,18 @@ pub fn render_cpu(surface: &Surface, cfg: &RenderConfig) -> Frame {
     }
 }
 
-/// Writes `frame.rgba` as an 8-bit sRGB RGBA PNG.
+/// Writes `frame.rgba` as an 8-bit sRGB RGBA PNG, atomically (written aside
+/// and renamed into place: an earlier file at `path` survives a failed write).
 pub fn write_png(frame: &Frame, path: &std::path::Path) -> std::io::Result<()> {
-    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
-    let mut enc = png::Encoder::new(file, frame.width, frame.height);
-    enc.set_color(png::ColorType::Rgba);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().map_err(std::io::Error::other)?;
-    w.write_image_data(&frame.rgba)
-        .map_err(std::io::Error::other)?;
-    w.finish().map_err(std::io::Error::other)
+    crate::atomic::write_atomically(path, |file| {
+        let mut enc = png::Encoder::new(file, frame.width, frame.height);
+        enc.set_color(png::ColorType::Rgba);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc.write_header().map_err(std::io::Error::other)?;
+        w.write_image_data(&frame.rgba)
+            .map_err(std::io::Error::other)?;
+        w.finish().map_err(std::io::Error::other)
+    })
 }
 
 #[cfg(test)]

@@ -42,6 +42,7 @@ pub struct RgbImage {
     pub pixels: Vec<[f32; 3]>,
 }
 
+#[cfg(test)]
 impl RgbImage {
     /// An image filled with one colour.
     pub fn filled(width: usize, height: usize, rgb: [f32; 3]) -> Self {
@@ -105,7 +106,9 @@ const RGB2XYZ: [[f64; 3]; 3] = [
     ],
 ];
 
-/// LDR-FLIP of `test` against `reference` at the given pixels per degree.
+/// LDR-FLIP of `test` against `reference` at the given pixels per degree
+/// (the report reuses one [`FlipReference`] per view instead).
+#[cfg(test)]
 pub fn flip(
     reference: &RgbImage,
     test: &RgbImage,

@@ -11,7 +11,9 @@ use super::flip::RgbImage;
 /// Nearest-rank percentile (`p` in `[0, 100]`) of `values`: the smallest value
 /// with at least `p`% of the values at or below it. `None` for an empty slice.
 /// NaNs sort last (`total_cmp`), so a NaN shows up in high percentiles rather
-/// than being silently dropped.
+/// than being silently dropped. (The report sorts once and calls
+/// [`percentile_sorted`].)
+#[cfg(test)]
 pub fn percentile(values: &[f64], p: f64) -> Option<f64> {
     if values.is_empty() {
         return None;

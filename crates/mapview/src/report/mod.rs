@@ -19,12 +19,12 @@ pub mod mapgen_section;
 pub mod metrics;
 pub mod plot;
 pub mod record;
+#[cfg(test)]
+mod run_tests;
 pub mod scene;
 pub mod stiff;
 pub mod sweep;
 pub mod tables;
-#[cfg(test)]
-mod run_tests;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -61,6 +61,9 @@ pub enum ReportError {
     /// Environment: `--timing gpu` without a usable adapter, or a GPU failure.
     #[error("GPU timing: {0}")]
     Gpu(#[from] view::gpu::GpuError),
+    /// Environment: the plot font is missing, or a plot could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] plot::PlotError),
 }
 
 impl ReportError {
@@ -128,8 +131,9 @@ pub struct ReportConfig {
     pub command: String,
 }
 
+#[cfg(test)]
 impl ReportConfig {
-    /// Defaults for `bundles` → `out_dir`.
+    /// Defaults for `bundles` → `out_dir` (the command line sets every field itself).
     pub fn new(bundles: Vec<PathBuf>, out_dir: PathBuf) -> Self {
         ReportConfig {
             bundles,
@@ -278,6 +282,8 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         .frames
         .unwrap_or(if config.quick { 5 } else { 9 })
         .max(1);
+    // The plots come last: a missing font fails before the sweep.
+    plot::ensure_font()?;
     std::fs::create_dir_all(&config.out_dir).map_err(|e| ReportError::io(&config.out_dir, e))?;
     let ppd = flip::default_pixels_per_degree();
     let views = scene::views(config.quick);
@@ -471,10 +477,10 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
             );
             write(
                 &out.join(format!("{stem}.svg")),
-                sc.to_svg().as_bytes(),
+                sc.to_svg()?.as_bytes(),
                 &mut files,
             )?;
-            write(&out.join(format!("{stem}.png")), &sc.to_png(), &mut files)?;
+            write(&out.join(format!("{stem}.png")), &sc.to_png()?, &mut files)?;
             plots.push(stem);
         }
     }

@@ -1,19 +1,33 @@
-//! Log–log scatter plots with each series' Pareto front, as SVG and PNG.
+//! Log–log scatter plots with each series' Pareto front, as SVG and PNG,
+//! drawn with [`plotters`].
 //!
-//! A plot is first laid out as a list of primitives (lines, circles, text) in
-//! pixel coordinates; the SVG writer prints them and the PNG writer rasterizes
-//! the same list (anti-aliased by distance coverage, text from the public-domain
-//! 8×8 bitmap font of the `font8x8` crate), so both files show the same plot
-//! and neither needs a system font.
+//! One drawing routine lays a plot out on a plotters backend: the SVG backend
+//! for `*.svg` (plus an invisible hover layer giving each point's setting as a
+//! tooltip) and the bitmap backend, into an RGB buffer encoded with `png`, for
+//! `*.png`, so both files show the same plot. Text is set in DejaVu Sans, read
+//! at run time from [`FONT_PATH`] (Debian's `fonts-dejavu-core`) or from the
+//! file named by the environment variable [`FONT_ENV`]; the SVG names the
+//! family, with `sans-serif` as the fallback.
 
+use std::collections::HashSet;
 use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, PoisonError};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// One point of a series.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Point {
-    /// Cost (x), plotted on a log axis; non-positive values are drawn on the left edge.
+    /// Cost (x), plotted on a log axis; non-positive values are drawn on the
+    /// left edge (as a triangle), a point with a NaN or infinite coordinate is
+    /// left out.
     pub x: f64,
-    /// Error (y), plotted on a log axis; non-positive values are drawn on the bottom edge.
+    /// Error (y), plotted on a log axis; non-positive values are drawn on the
+    /// bottom edge (as a triangle), a point with a NaN or infinite coordinate
+    /// is left out.
     pub y: f64,
     /// Short description (the SVG shows it as the point's tooltip).
     pub label: String,
@@ -82,63 +96,101 @@ pub fn pareto_front(points: &[(f64, f64)]) -> Vec<usize> {
     front
 }
 
-/// Text anchor of a label.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Anchor {
-    Start,
-    Middle,
-    End,
+/// The font file read when [`FONT_ENV`] is unset (package `fonts-dejavu-core`).
+pub const FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+
+/// Environment variable naming another TrueType/OpenType font file for the plots.
+pub const FONT_ENV: &str = "MAPVIEW_PLOT_FONT";
+
+/// The family name the font is registered under; the SVG files name it as is,
+/// so a viewer without DejaVu Sans falls back to its sans-serif font.
+const FAMILY: &str = "DejaVu Sans, sans-serif";
+
+/// Why a plot could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// The font file could not be read.
+    #[error(
+        "plot font {}: {source} (install fonts-dejavu-core, or set {FONT_ENV} to a TrueType font file)",
+        path.display()
+    )]
+    FontMissing {
+        /// The font file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The font file is not a font.
+    #[error("plot font {}: not a TrueType/OpenType font", path.display())]
+    FontInvalid {
+        /// The font file.
+        path: PathBuf,
+    },
+    /// plotters or the PNG encoder failed.
+    #[error("plot: {0}")]
+    Draw(String),
 }
 
-/// Drawing primitives in pixel coordinates (y down).
-#[derive(Debug, Clone, PartialEq)]
-enum Prim {
-    Line {
-        a: (f64, f64),
-        b: (f64, f64),
-        color: [u8; 3],
-        width: f64,
-    },
-    Circle {
-        c: (f64, f64),
-        r: f64,
-        color: [u8; 3],
-        filled: bool,
-        tooltip: String,
-    },
-    Triangle {
-        c: (f64, f64),
-        r: f64,
-        color: [u8; 3],
-        tooltip: String,
-    },
-    Text {
-        at: (f64, f64),
-        text: String,
-        scale: u32,
-        anchor: Anchor,
-        vertical: bool,
-        color: [u8; 3],
-    },
+fn draw_err(e: impl std::fmt::Display) -> PlotError {
+    PlotError::Draw(e.to_string())
 }
 
-const W: f64 = 960.0;
-const H: f64 = 600.0;
-const LEFT: f64 = 90.0;
-const RIGHT: f64 = 230.0;
-const TOP: f64 = 50.0;
-const BOTTOM: f64 = 70.0;
-const GRID: [u8; 3] = [225, 225, 225];
-const INK: [u8; 3] = [30, 30, 30];
+/// The font file the plots use: [`FONT_ENV`] if set and not empty, else [`FONT_PATH`].
+pub fn font_path() -> PathBuf {
+    std::env::var_os(FONT_ENV)
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(FONT_PATH))
+}
+
+fn read_font(path: &Path) -> Result<Vec<u8>, PlotError> {
+    std::fs::read(path).map_err(|source| PlotError::FontMissing {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Loads the plot font ([`font_path`]) into plotters' font table, once per
+/// process. Drawing calls it; the report calls it before its sweep so that a
+/// missing font fails at once.
+pub fn ensure_font() -> Result<(), PlotError> {
+    static REGISTERED: Mutex<bool> = Mutex::new(false);
+    let mut done = REGISTERED.lock().unwrap_or_else(PoisonError::into_inner);
+    if *done {
+        return Ok(());
+    }
+    let path = font_path();
+    let bytes = read_font(&path)?;
+    // plotters keeps registered fonts for the life of the process.
+    let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+    plotters::style::register_font(FAMILY, FontStyle::Normal, bytes)
+        .map_err(|_| PlotError::FontInvalid { path })?;
+    *done = true;
+    Ok(())
+}
+
+const W: u32 = 960;
+const H: u32 = 600;
+/// Width of the legend column right of the plot.
+const LEGEND_W: u32 = 230;
+const GRID_BOLD: RGBColor = RGBColor(215, 215, 215);
+const GRID_LIGHT: RGBColor = RGBColor(238, 238, 238);
+const INK: RGBColor = RGBColor(30, 30, 30);
+
+fn text_style(size: f64) -> TextStyle<'static> {
+    (FAMILY, size).into_font().color(&INK)
+}
 
 /// A log axis from `10^lo` to `10^hi`, both snapped outwards to 1, 2 or 5
 /// times a power of ten.
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct LogAxis {
     lo: f64,
     hi: f64,
 }
 
 impl LogAxis {
+    /// The axis over the positive finite values (1 to 10 when there are none).
     fn fit(values: impl Iterator<Item = f64>) -> Self {
         let (mut mn, mut mx) = (f64::INFINITY, f64::NEG_INFINITY);
         for v in values.filter(|v| *v > 0.0 && v.is_finite()) {
@@ -166,14 +218,14 @@ impl LogAxis {
         };
         LogAxis { lo, hi }
     }
-    /// Position in [0, 1]; non-positive values map to 0 (the axis edge).
-    fn frac(&self, v: f64) -> f64 {
-        if v.is_nan() || v <= 0.0 {
-            return 0.0;
-        }
-        ((v.log10() - self.lo) / (self.hi - self.lo)).clamp(0.0, 1.0)
+
+    /// The axis' value range.
+    fn range(&self) -> std::ops::Range<f64> {
+        10f64.powf(self.lo)..10f64.powf(self.hi)
     }
-    /// Tick values `m·10^e` inside the axis, with whether each gets a label.
+
+    /// Tick values `m·10^e` inside the axis, with whether each gets a label:
+    /// every decade, and 2 and 5 times one when the axis spans at most two decades.
     fn ticks(&self) -> Vec<(i32, u32, bool)> {
         let minor_labels = self.hi - self.lo <= 2.0;
         let mut v = Vec::new();
@@ -186,6 +238,15 @@ impl LogAxis {
             }
         }
         v
+    }
+
+    /// The tick values, the labelled ones only or all of them.
+    fn tick_values(&self, labelled_only: bool) -> Vec<f64> {
+        self.ticks()
+            .into_iter()
+            .filter(|t| t.2 || !labelled_only)
+            .map(|(e, m, _)| m as f64 * 10f64.powi(e))
+            .collect()
     }
 }
 
@@ -200,347 +261,20 @@ fn tick_label(e: i32, m: u32) -> String {
     }
 }
 
-impl Scatter {
-    fn layout(&self) -> Vec<Prim> {
-        let xs = LogAxis::fit(
-            self.series
-                .iter()
-                .flat_map(|s| s.points.iter().map(|p| p.x)),
-        );
-        let ys = LogAxis::fit(
-            self.series
-                .iter()
-                .flat_map(|s| s.points.iter().map(|p| p.y)),
-        );
-        let (x0, x1, y0, y1) = (LEFT, W - RIGHT, H - BOTTOM, TOP);
-        let px = |v: f64| x0 + xs.frac(v) * (x1 - x0);
-        let py = |v: f64| y0 + ys.frac(v) * (y1 - y0);
-        let mut out = Vec::new();
-        // Grid and ticks.
-        for (e, m, labelled) in xs.ticks() {
-            let x = px(m as f64 * 10f64.powi(e));
-            out.push(Prim::Line {
-                a: (x, y0),
-                b: (x, y1),
-                color: GRID,
-                width: if m == 1 { 1.0 } else { 0.5 },
-            });
-            if labelled {
-                out.push(Prim::Text {
-                    at: (x, y0 + 8.0),
-                    text: tick_label(e, m),
-                    scale: 1,
-                    anchor: Anchor::Middle,
-                    vertical: false,
-                    color: INK,
-                });
-            }
-        }
-        for (e, m, labelled) in ys.ticks() {
-            let y = py(m as f64 * 10f64.powi(e));
-            out.push(Prim::Line {
-                a: (x0, y),
-                b: (x1, y),
-                color: GRID,
-                width: if m == 1 { 1.0 } else { 0.5 },
-            });
-            if labelled {
-                out.push(Prim::Text {
-                    at: (x0 - 6.0, y - 4.0),
-                    text: tick_label(e, m),
-                    scale: 1,
-                    anchor: Anchor::End,
-                    vertical: false,
-                    color: INK,
-                });
-            }
-        }
-        // Frame.
-        for (a, b) in [
-            ((x0, y0), (x1, y0)),
-            ((x1, y0), (x1, y1)),
-            ((x1, y1), (x0, y1)),
-            ((x0, y1), (x0, y0)),
-        ] {
-            out.push(Prim::Line {
-                a,
-                b,
-                color: INK,
-                width: 1.0,
-            });
-        }
-        // Series: points, then the front as a staircase (the front's attainable region).
-        let mut any_zero = false;
-        for s in &self.series {
-            let pts: Vec<(f64, f64)> = s.points.iter().map(|p| (p.x, p.y)).collect();
-            let front = pareto_front(&pts);
-            let on_front: std::collections::HashSet<usize> = front.iter().copied().collect();
-            for (i, p) in s.points.iter().enumerate() {
-                let c = (px(p.x), py(p.y));
-                let positive = |v: f64| v > 0.0;
-                if !positive(p.y) || !positive(p.x) {
-                    any_zero = true;
-                    out.push(Prim::Triangle {
-                        c,
-                        r: 5.0,
-                        color: s.color,
-                        tooltip: format!("{}: {}", s.name, p.label),
-                    });
-                } else {
-                    out.push(Prim::Circle {
-                        c,
-                        r: if on_front.contains(&i) { 4.0 } else { 3.0 },
-                        color: s.color,
-                        filled: on_front.contains(&i),
-                        tooltip: format!("{}: {}", s.name, p.label),
-                    });
-                }
-            }
-            for w in front.windows(2) {
-                let (a, b) = (&s.points[w[0]], &s.points[w[1]]);
-                let (ax, ay, bx, by) = (px(a.x), py(a.y), px(b.x), py(b.y));
-                out.push(Prim::Line {
-                    a: (ax, ay),
-                    b: (bx, ay),
-                    color: s.color,
-                    width: 2.0,
-                });
-                out.push(Prim::Line {
-                    a: (bx, ay),
-                    b: (bx, by),
-                    color: s.color,
-                    width: 2.0,
-                });
-            }
-        }
-        // Labels and legend.
-        out.push(Prim::Text {
-            at: (W / 2.0, 16.0),
-            text: self.title.clone(),
-            scale: 2,
-            anchor: Anchor::Middle,
-            vertical: false,
-            color: INK,
-        });
-        // The x label on up to two lines of at most the plot width.
-        let max_chars = ((x1 - x0) / 8.0) as usize;
-        for (k, line) in wrap(&self.x_label, max_chars)
-            .into_iter()
-            .take(2)
-            .enumerate()
-        {
-            out.push(Prim::Text {
-                at: ((x0 + x1) / 2.0, H - 34.0 + 14.0 * k as f64),
-                text: line,
-                scale: 1,
-                anchor: Anchor::Middle,
-                vertical: false,
-                color: INK,
-            });
-        }
-        out.push(Prim::Text {
-            at: (20.0, (y0 + y1) / 2.0),
-            text: self.y_label.clone(),
-            scale: 1,
-            anchor: Anchor::Middle,
-            vertical: true,
-            color: INK,
-        });
-        let lx = x1 + 20.0;
-        let mut ly = TOP + 10.0;
-        for s in &self.series {
-            out.push(Prim::Circle {
-                c: (lx + 6.0, ly + 4.0),
-                r: 4.0,
-                color: s.color,
-                filled: true,
-                tooltip: String::new(),
-            });
-            out.push(Prim::Text {
-                at: (lx + 18.0, ly),
-                text: s.name.clone(),
-                scale: 1,
-                anchor: Anchor::Start,
-                vertical: false,
-                color: INK,
-            });
-            ly += 18.0;
-        }
-        ly += 8.0;
-        for line in ["filled+line: Pareto front", "hollow: dominated"] {
-            out.push(Prim::Text {
-                at: (lx, ly),
-                text: line.to_string(),
-                scale: 1,
-                anchor: Anchor::Start,
-                vertical: false,
-                color: INK,
-            });
-            ly += 14.0;
-        }
-        if any_zero {
-            out.push(Prim::Text {
-                at: (lx, ly),
-                text: "triangle: 0 (on the axis)".to_string(),
-                scale: 1,
-                anchor: Anchor::Start,
-                vertical: false,
-                color: INK,
-            });
-        }
-        out
-    }
-
-    /// The plot as an SVG document.
-    pub fn to_svg(&self) -> String {
-        let mut s = String::new();
-        let _ = writeln!(
-            s,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}">"#
-        );
-        let _ = writeln!(s, r#"<rect width="{W}" height="{H}" fill="white"/>"#);
-        for p in self.layout() {
-            match p {
-                Prim::Line { a, b, color, width } => {
-                    let _ = writeln!(
-                        s,
-                        r#"<line x1="{:.2}" y1="{:.2}" x2="{:.2}" y2="{:.2}" stroke="{}" stroke-width="{width}"/>"#,
-                        a.0,
-                        a.1,
-                        b.0,
-                        b.1,
-                        hex(color)
-                    );
-                }
-                Prim::Circle {
-                    c,
-                    r,
-                    color,
-                    filled,
-                    tooltip,
-                } => {
-                    let fill = if filled {
-                        hex(color)
-                    } else {
-                        "white".to_string()
-                    };
-                    let _ = write!(
-                        s,
-                        r#"<circle cx="{:.2}" cy="{:.2}" r="{r}" fill="{fill}" stroke="{}" stroke-width="1.5">"#,
-                        c.0,
-                        c.1,
-                        hex(color)
-                    );
-                    if !tooltip.is_empty() {
-                        let _ = write!(s, "<title>{}</title>", esc(&tooltip));
-                    }
-                    let _ = writeln!(s, "</circle>");
-                }
-                Prim::Triangle {
-                    c,
-                    r,
-                    color,
-                    tooltip,
-                } => {
-                    let _ = writeln!(
-                        s,
-                        r#"<polygon points="{:.2},{:.2} {:.2},{:.2} {:.2},{:.2}" fill="{}"><title>{}</title></polygon>"#,
-                        c.0,
-                        c.1 - r,
-                        c.0 - r,
-                        c.1 + r * 0.8,
-                        c.0 + r,
-                        c.1 + r * 0.8,
-                        hex(color),
-                        esc(&tooltip)
-                    );
-                }
-                Prim::Text {
-                    at,
-                    text,
-                    scale,
-                    anchor,
-                    vertical,
-                    color,
-                } => {
-                    let a = match anchor {
-                        Anchor::Start => "start",
-                        Anchor::Middle => "middle",
-                        Anchor::End => "end",
-                    };
-                    let size = 10 * scale + 2;
-                    // The PNG writer places the glyph box's top at `at.1`; SVG
-                    // places the baseline, so shift by the font's ascent.
-                    let base = at.1 + 0.8 * size as f64;
-                    if vertical {
-                        let _ = writeln!(
-                            s,
-                            r#"<text x="{:.2}" y="{:.2}" font-family="monospace" font-size="{size}" text-anchor="{a}" fill="{}" transform="rotate(-90 {:.2} {:.2})">{}</text>"#,
-                            at.0,
-                            at.1,
-                            hex(color),
-                            at.0,
-                            at.1,
-                            esc(&text)
-                        );
-                    } else {
-                        let _ = writeln!(
-                            s,
-                            r#"<text x="{:.2}" y="{:.2}" font-family="monospace" font-size="{size}" text-anchor="{a}" fill="{}">{}</text>"#,
-                            at.0,
-                            base,
-                            hex(color),
-                            esc(&text)
-                        );
-                    }
-                }
-            }
-        }
-        s.push_str("</svg>\n");
-        s
-    }
-
-    /// The plot rasterized to an RGB PNG file's bytes.
-    pub fn to_png(&self) -> Vec<u8> {
-        let mut c = Canvas::new(W as usize, H as usize);
-        for p in self.layout() {
-            match p {
-                Prim::Line { a, b, color, width } => c.segment(a, b, width, color),
-                Prim::Circle {
-                    c: ctr,
-                    r,
-                    color,
-                    filled,
-                    ..
-                } => {
-                    c.disc(ctr, r + 0.75, color);
-                    if !filled {
-                        c.disc(ctr, r - 0.75, [255, 255, 255]);
-                    }
-                }
-                Prim::Triangle {
-                    c: ctr, r, color, ..
-                } => c.triangle(ctr, r, color),
-                Prim::Text {
-                    at,
-                    text,
-                    scale,
-                    anchor,
-                    vertical,
-                    color,
-                } => c.text(at, &text, scale, anchor, vertical, color),
-            }
-        }
-        c.encode()
-    }
+/// The label of a tick value `m·10^e` (as made by [`LogAxis::tick_values`]).
+fn tick_text(v: f64) -> String {
+    let e = (v.log10() + 1e-9).floor() as i32;
+    let m = (v / 10f64.powi(e)).round() as u32;
+    tick_label(e, m)
 }
 
-/// Greedy word wrap to lines of at most `n` characters (a longer word is cut).
-fn wrap(text: &str, n: usize) -> Vec<String> {
+/// Greedy word wrap into lines at most `width` pixels wide as `measure`s them
+/// (a longer word stays on a line of its own).
+fn wrap(text: &str, width: u32, measure: impl Fn(&str) -> u32) -> Vec<String> {
     let mut lines: Vec<String> = Vec::new();
     let mut cur = String::new();
     for word in text.split(' ') {
-        if !cur.is_empty() && cur.chars().count() + 1 + word.chars().count() > n {
+        if !cur.is_empty() && measure(&format!("{cur} {word}")) > width {
             lines.push(std::mem::take(&mut cur));
         }
         if !cur.is_empty() {
@@ -550,159 +284,374 @@ fn wrap(text: &str, n: usize) -> Vec<String> {
     }
     lines.push(cur);
     lines
-        .into_iter()
-        .map(|l| l.chars().take(n.max(1)).collect())
-        .collect()
 }
 
-fn hex(c: [u8; 3]) -> String {
-    format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
+/// A point's position and tooltip in pixels, for the SVG hover layer.
+struct Hover {
+    at: (i32, i32),
+    text: String,
 }
+
+impl Scatter {
+    /// Draws the plot on `root` (`W`×`H`); returns where the points went.
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+    ) -> Result<Vec<Hover>, PlotError> {
+        ensure_font()?;
+        // Points with a NaN or infinite coordinate are left out everywhere.
+        let series: Vec<(&Series, Vec<&Point>)> = self
+            .series
+            .iter()
+            .map(|s| {
+                let finite = s
+                    .points
+                    .iter()
+                    .filter(|p| p.x.is_finite() && p.y.is_finite())
+                    .collect();
+                (s, finite)
+            })
+            .collect();
+        let all = || series.iter().flat_map(|(_, p)| p.iter());
+        let xs = LogAxis::fit(all().map(|p| p.x));
+        let ys = LogAxis::fit(all().map(|p| p.y));
+        let (xr, yr) = (xs.range(), ys.range());
+
+        root.fill(&WHITE).map_err(draw_err)?;
+        let body = root
+            .titled(&self.title, text_style(22.0))
+            .map_err(draw_err)?;
+        let (plot_area, legend_area) = body.split_horizontally(W - LEGEND_W);
+
+        // The x label, wrapped to the plot's width, is drawn below the tick labels.
+        let label_style = text_style(14.0);
+        let measure = |t: &str| {
+            root.estimate_text_size(t, &label_style)
+                .map(|(w, _)| w)
+                .unwrap_or(u32::MAX)
+        };
+        let x_lines = wrap(&self.x_label, W - LEGEND_W - 110, measure);
+        let mut chart = ChartBuilder::on(&plot_area)
+            .margin_top(8)
+            .margin_left(6)
+            .margin_right(16)
+            .x_label_area_size(28 + 18 * x_lines.len() as u32)
+            .y_label_area_size(72)
+            .build_cartesian_2d(
+                xr.clone()
+                    .log_scale()
+                    .with_key_points(xs.tick_values(true))
+                    .with_light_points(xs.tick_values(false)),
+                yr.clone()
+                    .log_scale()
+                    .with_key_points(ys.tick_values(true))
+                    .with_light_points(ys.tick_values(false)),
+            )
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .x_label_formatter(&|v| tick_text(*v))
+            .y_label_formatter(&|v| tick_text(*v))
+            .label_style(text_style(13.0))
+            .bold_line_style(GRID_BOLD)
+            .light_line_style(GRID_LIGHT)
+            .axis_style(INK)
+            .y_desc(self.y_label.as_str())
+            .axis_desc_style(label_style.clone())
+            .draw()
+            .map_err(draw_err)?;
+        chart
+            .plotting_area()
+            .draw(&Rectangle::new(
+                [(xr.start, yr.start), (xr.end, yr.end)],
+                INK.stroke_width(1),
+            ))
+            .map_err(draw_err)?;
+        let (px, py) = chart.plotting_area().get_pixel_range();
+        for (k, line) in x_lines.iter().enumerate() {
+            root.draw(&Text::new(
+                line.as_str(),
+                ((px.start + px.end) / 2, py.end + 26 + 18 * k as i32),
+                label_style.pos(Pos::new(HPos::Center, VPos::Top)),
+            ))
+            .map_err(draw_err)?;
+        }
+
+        // Series: each front as a staircase (its attainable region), then the
+        // points: filled on the front, hollow when dominated, a triangle on the
+        // axis edge for a zero (or negative) coordinate.
+        let on_axis = |p: &Point| {
+            (
+                if p.x > 0.0 { p.x } else { xr.start },
+                if p.y > 0.0 { p.y } else { yr.start },
+            )
+        };
+        let mut hovers = Vec::new();
+        let mut any_edge = false;
+        for (s, points) in &series {
+            let color = RGBColor(s.color[0], s.color[1], s.color[2]);
+            let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.x, p.y)).collect();
+            let front = pareto_front(&xy);
+            let mut stair = Vec::new();
+            for (k, &i) in front.iter().enumerate() {
+                let (x, y) = on_axis(points[i]);
+                if k > 0 {
+                    let (_, prev_y) = on_axis(points[front[k - 1]]);
+                    stair.push((x, prev_y));
+                }
+                stair.push((x, y));
+            }
+            chart
+                .draw_series(LineSeries::new(stair, color.stroke_width(2)))
+                .map_err(draw_err)?;
+            let on_front: HashSet<usize> = front.iter().copied().collect();
+            let area = chart.plotting_area();
+            for (i, p) in points.iter().enumerate() {
+                let c = on_axis(p);
+                if p.x <= 0.0 || p.y <= 0.0 {
+                    any_edge = true;
+                    area.draw(&TriangleMarker::new(c, 6, color.filled()))
+                } else if on_front.contains(&i) {
+                    area.draw(&Circle::new(c, 4, color.filled()))
+                } else {
+                    area.draw(
+                        &(EmptyElement::at(c)
+                            + Circle::new((0, 0), 3, WHITE.filled())
+                            + Circle::new((0, 0), 3, color.stroke_width(2))),
+                    )
+                }
+                .map_err(draw_err)?;
+                hovers.push(Hover {
+                    at: chart.backend_coord(&c),
+                    text: format!("{}: {}", s.name, p.label),
+                });
+            }
+        }
+
+        // Legend: one entry per series, then what the marks mean.
+        let mut entries: Vec<(Mark, &str)> = series
+            .iter()
+            .map(|(s, _)| {
+                (
+                    Mark::Dot(RGBColor(s.color[0], s.color[1], s.color[2])),
+                    s.name.as_str(),
+                )
+            })
+            .collect();
+        entries.push((Mark::Front, "Pareto front"));
+        entries.push((Mark::Hollow, "dominated"));
+        if any_edge {
+            entries.push((Mark::Triangle, "0 (drawn on the axis)"));
+        }
+        let mut y = 24;
+        for (k, (mark, text)) in entries.into_iter().enumerate() {
+            if k == series.len() {
+                y += 12;
+            }
+            legend_entry(&legend_area, y, mark, text).map_err(draw_err)?;
+            y += 22;
+        }
+        root.present().map_err(draw_err)?;
+        Ok(hovers)
+    }
+
+    /// The plot as an SVG document; each point carries its setting as a tooltip.
+    pub fn to_svg(&self) -> Result<String, PlotError> {
+        let mut svg = String::new();
+        let hovers = self.draw(SVGBackend::with_string(&mut svg, (W, H)).into_drawing_area())?;
+        // An invisible circle over each point, after everything drawn, so that
+        // pointing at a point shows what it is.
+        let mut layer = String::from("<g fill=\"#000\" fill-opacity=\"0\">\n");
+        for h in &hovers {
+            let _ = writeln!(
+                layer,
+                r#"<circle cx="{}" cy="{}" r="6"><title>{}</title></circle>"#,
+                h.at.0,
+                h.at.1,
+                esc(&h.text)
+            );
+        }
+        layer.push_str("</g>\n");
+        let end = svg
+            .rfind("</svg>")
+            .ok_or_else(|| PlotError::Draw("SVG backend wrote no </svg>".into()))?;
+        svg.insert_str(end, &layer);
+        Ok(svg)
+    }
+
+    /// The plot rasterized to an RGB PNG file's bytes.
+    pub fn to_png(&self) -> Result<Vec<u8>, PlotError> {
+        let mut rgb = vec![0u8; W as usize * H as usize * 3];
+        self.draw(TextBaseline(BitMapBackend::with_buffer(&mut rgb, (W, H))).into_drawing_area())?;
+        let mut bytes = Vec::new();
+        let mut enc = png::Encoder::new(&mut bytes, W, H);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut wr = enc.write_header().map_err(draw_err)?;
+        wr.write_image_data(&rgb).map_err(draw_err)?;
+        wr.finish().map_err(draw_err)?;
+        Ok(bytes)
+    }
+}
+
+/// A legend entry's mark.
+#[derive(Debug, Clone, Copy)]
+enum Mark {
+    /// A series: a filled dot in its colour.
+    Dot(RGBColor),
+    /// A front: a line through a filled dot.
+    Front,
+    /// A dominated point: a hollow circle.
+    Hollow,
+    /// A point with a zero coordinate: a triangle.
+    Triangle,
+}
+
+/// Draws one legend line, its mark centred at (16, `y`) of `area`.
+fn legend_entry<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    y: i32,
+    mark: Mark,
+    text: &str,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let c = (16, y);
+    match mark {
+        Mark::Dot(color) => area.draw(&Circle::new(c, 4, color.filled()))?,
+        Mark::Front => {
+            area.draw(&PathElement::new(
+                vec![(6, y), (26, y)],
+                INK.stroke_width(2),
+            ))?;
+            area.draw(&Circle::new(c, 4, INK.filled()))?;
+        }
+        Mark::Hollow => {
+            area.draw(&Circle::new(c, 3, WHITE.filled()))?;
+            area.draw(&Circle::new(c, 3, INK.stroke_width(2)))?;
+        }
+        Mark::Triangle => area.draw(&TriangleMarker::new(c, 6, INK.filled()))?,
+    }
+    area.draw(&Text::new(
+        text,
+        (34, y),
+        text_style(14.0).pos(Pos::new(HPos::Left, VPos::Center)),
+    ))
+}
+
+/// The PNG writer's backend adapter (its own module: `plotters_backend`'s
+/// style traits clash with plotters' `Color` methods).
+mod text_baseline {
+    use plotters::prelude::DrawingBackend;
+    use plotters_backend::{
+        BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingErrorKind,
+    };
+
+    /// The bitmap backend with its text lowered by [`TextBaseline::SHIFT`] of the
+    /// font size (along the text's own "down", so rotated labels move sideways).
+    ///
+    /// plotters' `ab_glyph` rasterizer puts the baseline half a font size below the
+    /// text box's top, about 0.12 font sizes higher than where the SVG backend puts
+    /// it (`dy` = 0.76 em, or 0.5 ex when centred, with em = size / 1.24), so
+    /// without this the PNG's text sits higher than the SVG's and the title and the
+    /// y label touch the image's edge. Everything else is passed through.
+    pub(super) struct TextBaseline<DB>(pub(super) DB);
+
+    impl<DB> TextBaseline<DB> {
+        const SHIFT: f64 = 0.12;
+    }
+
+    impl<DB: DrawingBackend> DrawingBackend for TextBaseline<DB> {
+        type ErrorType = DB::ErrorType;
+
+        fn get_size(&self) -> (u32, u32) {
+            self.0.get_size()
+        }
+        fn ensure_prepared(&mut self) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+            self.0.ensure_prepared()
+        }
+        fn present(&mut self) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+            self.0.present()
+        }
+        fn draw_pixel(
+            &mut self,
+            point: BackendCoord,
+            color: BackendColor,
+        ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+            self.0.draw_pixel(point, color)
+        }
+        fn draw_line<S: BackendStyle>(
+            &mut self,
+            from: BackendCoord,
+            to: BackendCoord,
+            style: &S,
+        ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+            self.0.draw_line(from, to, style)
+        }
+        fn draw_rect<S: BackendStyle>(
+            &mut self,
+            upper_left: BackendCoord,
+            bottom_right: BackendCoord,
+            style: &S,
+            fill: bool,
+        ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+            self.0.draw_rect(upper_left, bottom_right, style, fill)
+        }
+        fn draw_path<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+            &mut self,
+            path: I,
+            style: &S,
+        ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+            self.0.draw_path(path, style)
+        }
+        fn draw_circle<S: BackendStyle>(
+            &mut self,
+            center: BackendCoord,
+            radius: u32,
+            style: &S,
+            fill: bool,
+        ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+            self.0.draw_circle(center, radius, style, fill)
+        }
+        fn fill_polygon<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(
+            &mut self,
+            vert: I,
+            style: &S,
+        ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+            self.0.fill_polygon(vert, style)
+        }
+        fn draw_text<S: BackendTextStyle>(
+            &mut self,
+            text: &str,
+            style: &S,
+            pos: BackendCoord,
+        ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+            let down = (Self::SHIFT * style.size()).round() as i32;
+            let (dx, dy) = style.transform().transform(0, down);
+            self.0.draw_text(text, style, (pos.0 + dx, pos.1 + dy))
+        }
+        fn estimate_text_size<S: BackendTextStyle>(
+            &self,
+            text: &str,
+            style: &S,
+        ) -> Result<(u32, u32), DrawingErrorKind<DB::ErrorType>> {
+            self.0.estimate_text_size(text, style)
+        }
+        fn blit_bitmap(
+            &mut self,
+            pos: BackendCoord,
+            size: (u32, u32),
+            src: &[u8],
+        ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+            self.0.blit_bitmap(pos, size, src)
+        }
+    }
+}
+use text_baseline::TextBaseline;
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
-}
-
-/// A white RGB raster with coverage-blended drawing.
-struct Canvas {
-    w: usize,
-    h: usize,
-    px: Vec<[f64; 3]>,
-}
-
-impl Canvas {
-    fn new(w: usize, h: usize) -> Self {
-        Canvas {
-            w,
-            h,
-            px: vec![[255.0; 3]; w * h],
-        }
-    }
-
-    fn blend(&mut self, x: i64, y: i64, color: [u8; 3], cov: f64) {
-        if cov <= 0.0 || x < 0 || y < 0 || x >= self.w as i64 || y >= self.h as i64 {
-            return;
-        }
-        let p = &mut self.px[y as usize * self.w + x as usize];
-        let a = cov.min(1.0);
-        for k in 0..3 {
-            p[k] = p[k] * (1.0 - a) + color[k] as f64 * a;
-        }
-    }
-
-    /// Segment of the given width: pixel coverage from the distance of the
-    /// pixel centre to the segment (a one-pixel linear ramp at the edge).
-    fn segment(&mut self, a: (f64, f64), b: (f64, f64), width: f64, color: [u8; 3]) {
-        let hw = width / 2.0;
-        let (minx, maxx) = (a.0.min(b.0) - hw - 1.0, a.0.max(b.0) + hw + 1.0);
-        let (miny, maxy) = (a.1.min(b.1) - hw - 1.0, a.1.max(b.1) + hw + 1.0);
-        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-        let len2 = dx * dx + dy * dy;
-        for y in miny.floor() as i64..=maxy.ceil() as i64 {
-            for x in minx.floor() as i64..=maxx.ceil() as i64 {
-                let (cx, cy) = (x as f64 + 0.5, y as f64 + 0.5);
-                let t = if len2 > 0.0 {
-                    (((cx - a.0) * dx + (cy - a.1) * dy) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let d = (cx - a.0 - t * dx).hypot(cy - a.1 - t * dy);
-                self.blend(x, y, color, (hw + 0.5 - d).clamp(0.0, 1.0));
-            }
-        }
-    }
-
-    fn disc(&mut self, c: (f64, f64), r: f64, color: [u8; 3]) {
-        for y in (c.1 - r - 1.0).floor() as i64..=(c.1 + r + 1.0).ceil() as i64 {
-            for x in (c.0 - r - 1.0).floor() as i64..=(c.0 + r + 1.0).ceil() as i64 {
-                let d = (x as f64 + 0.5 - c.0).hypot(y as f64 + 0.5 - c.1);
-                self.blend(x, y, color, (r + 0.5 - d).clamp(0.0, 1.0));
-            }
-        }
-    }
-
-    fn triangle(&mut self, c: (f64, f64), r: f64, color: [u8; 3]) {
-        // Upward triangle: apex (c.x, c.y − r), base at c.y + 0.8r, half-width r.
-        let (top, base) = (c.1 - r, c.1 + 0.8 * r);
-        for y in top.floor() as i64..=base.ceil() as i64 {
-            let cy = y as f64 + 0.5;
-            if cy < top || cy > base {
-                continue;
-            }
-            let half = r * (cy - top) / (base - top);
-            for x in (c.0 - r - 1.0).floor() as i64..=(c.0 + r + 1.0).ceil() as i64 {
-                let cx = x as f64 + 0.5;
-                self.blend(x, y, color, (half + 0.5 - (cx - c.0).abs()).clamp(0.0, 1.0));
-            }
-        }
-    }
-
-    fn text(
-        &mut self,
-        at: (f64, f64),
-        text: &str,
-        scale: u32,
-        anchor: Anchor,
-        vertical: bool,
-        color: [u8; 3],
-    ) {
-        let glyph = 8 * scale as i64;
-        let width = glyph * text.chars().count() as i64;
-        let shift = match anchor {
-            Anchor::Start => 0,
-            Anchor::Middle => width / 2,
-            Anchor::End => width,
-        };
-        let (ox, oy) = (at.0.round() as i64, at.1.round() as i64);
-        for (n, ch) in text.chars().enumerate() {
-            let code = ch as usize;
-            let rows = if code < 128 {
-                font8x8::legacy::BASIC_LEGACY[code]
-            } else {
-                font8x8::legacy::BASIC_LEGACY[b'?' as usize]
-            };
-            for (ry, bits) in rows.iter().enumerate() {
-                for rx in 0..8 {
-                    if bits & (1 << rx) == 0 {
-                        continue;
-                    }
-                    for sy in 0..scale as i64 {
-                        for sx in 0..scale as i64 {
-                            // Glyph-local coordinates along the text (u) and down (v).
-                            let u = n as i64 * glyph + rx * scale as i64 + sx - shift;
-                            let v = ry as i64 * scale as i64 + sy;
-                            let (x, y) = if vertical {
-                                (ox + v - glyph / 2, oy - u)
-                            } else {
-                                (ox + u, oy + v)
-                            };
-                            self.blend(x, y, color, 1.0);
-                        }
-                    }
-                }
-            }
-        }
-    }
-
-    fn encode(&self) -> Vec<u8> {
-        let mut bytes = Vec::new();
-        {
-            let mut enc = png::Encoder::new(&mut bytes, self.w as u32, self.h as u32);
-            enc.set_color(png::ColorType::Rgb);
-            enc.set_depth(png::BitDepth::Eight);
-            let mut wr = enc.write_header().expect("PNG header to memory");
-            let data: Vec<u8> = self
-                .px
-                .iter()
-                .flat_map(|p| p.map(|v| v.round().clamp(0.0, 255.0) as u8))
-                .collect();
-            wr.write_image_data(&data).expect("PNG data to memory");
-        }
-        bytes
-    }
 }
 
 #[cfg(test)]
@@ -758,6 +707,14 @@ mod tests {
         assert_eq!(pareto_front(&p), vec![0, 2, 3]);
     }
 
+    fn pt(x: f64, y: f64, label: &str) -> Point {
+        Point {
+            x,
+            y,
+            label: label.into(),
+        }
+    }
+
     fn sample() -> Scatter {
         Scatter {
             title: "error vs time".into(),
@@ -768,78 +725,217 @@ mod tests {
                     name: "relief".into(),
                     color: [31, 119, 180],
                     points: vec![
-                        Point {
-                            x: 1.0,
-                            y: 0.1,
-                            label: "a<b".into(),
-                        },
-                        Point {
-                            x: 10.0,
-                            y: 0.01,
-                            label: "b".into(),
-                        },
-                        Point {
-                            x: 20.0,
-                            y: 0.05,
-                            label: "c".into(),
-                        },
+                        pt(1.0, 0.1, "a<b"),
+                        pt(10.0, 0.01, "b"),
+                        pt(20.0, 0.05, "c"),
                     ],
                 },
                 Series {
                     name: "zones".into(),
                     color: [44, 160, 44],
-                    points: vec![Point {
-                        x: 0.5,
-                        y: 0.0,
-                        label: "z".into(),
-                    }],
+                    points: vec![pt(0.5, 0.0, "z")],
                 },
             ],
         }
     }
 
-    #[test]
-    fn svg_is_well_formed_and_escaped() {
-        let s = sample().to_svg();
-        assert!(s.starts_with("<svg"));
-        assert!(s.trim_end().ends_with("</svg>"));
-        assert!(s.contains("a&lt;b"));
-        assert_eq!(s.matches("<circle").count(), s.matches("</circle>").count());
-        // Two dominated/front circles + one legend circle per series, one triangle for y = 0.
-        assert_eq!(s.matches("<polygon").count(), 1);
-    }
-
-    #[test]
-    fn png_decodes_and_has_ink() {
-        let bytes = sample().to_png();
+    /// Decoded RGB pixels of a PNG, with its size.
+    fn decode(bytes: &[u8]) -> ((u32, u32), Vec<[u8; 3]>) {
         let dec = png::Decoder::new(std::io::Cursor::new(bytes));
         let mut r = dec.read_info().unwrap();
         let mut buf = vec![0; r.output_buffer_size().unwrap()];
         let info = r.next_frame(&mut buf).unwrap();
-        assert_eq!((info.width, info.height), (W as u32, H as u32));
-        // Some pixel carries the relief colour (a front point), and the image is mostly white.
-        let px: Vec<&[u8]> = buf.chunks(3).collect();
-        assert!(px.iter().any(|p| *p == [31, 119, 180]));
-        let white = px.iter().filter(|p| **p == [255, 255, 255]).count();
-        assert!(white > px.len() / 2);
+        assert_eq!(info.color_type, png::ColorType::Rgb);
+        let px = buf[..info.buffer_size()]
+            .chunks(3)
+            .map(|p| [p[0], p[1], p[2]])
+            .collect();
+        ((info.width, info.height), px)
+    }
+
+    /// The contents of the SVG's `<text>` elements.
+    fn texts(svg: &str) -> Vec<String> {
+        svg.split("<text")
+            .skip(1)
+            .map(|t| {
+                let body = &t[t.find('>').unwrap() + 1..];
+                body[..body.find("</text>").unwrap()].trim().to_string()
+            })
+            .collect()
     }
 
     #[test]
-    fn axis_snaps_to_1_2_5_and_wraps_labels() {
+    fn svg_shows_title_axis_labels_ticks_legend_and_tooltips() {
+        let s = sample().to_svg().unwrap();
+        assert!(s.starts_with("<svg"), "{}", &s[..60]);
+        assert!(s.trim_end().ends_with("</svg>"));
+        assert!(s.contains("DejaVu Sans"));
+        let t = texts(&s);
+        for want in [
+            "error vs time",
+            "ms per frame",
+            "mean FLIP",
+            "relief",
+            "zones",
+            "Pareto front",
+            "dominated",
+            "0 (drawn on the axis)",
+        ] {
+            assert!(t.iter().any(|x| x == want), "no text {want:?} in {t:?}");
+        }
+        // Both axes span under two decades: 1-2-5 ticks are labelled.
+        for tick in [
+            "0.5", "1", "2", "5", "10", "20", "0.01", "0.02", "0.05", "0.1",
+        ] {
+            assert!(t.iter().any(|x| x == tick), "no tick {tick:?} in {t:?}");
+        }
+        // One tooltip per point, escaped.
+        assert_eq!(s.matches("<title>").count(), 4);
+        assert!(s.contains("<title>relief: a&lt;b</title>"));
+        assert!(s.contains("<title>zones: z</title>"));
+    }
+
+    #[test]
+    fn long_x_label_wraps_inside_the_plot_width() {
+        let mut sc = sample();
+        sc.x_label = (0..30)
+            .map(|k| format!("word{k:02}"))
+            .collect::<Vec<_>>()
+            .join(" ");
+        let t = texts(&sc.to_svg().unwrap());
+        let lines: Vec<&String> = t.iter().filter(|x| x.starts_with("word")).collect();
+        assert!(lines.len() >= 2, "{lines:?}");
+        assert_eq!(
+            lines
+                .iter()
+                .map(|l| l.as_str())
+                .collect::<Vec<_>>()
+                .join(" "),
+            sc.x_label
+        );
+    }
+
+    #[test]
+    fn png_has_the_size_the_colours_and_text() {
+        let ((w, h), px) = decode(&sample().to_png().unwrap());
+        assert_eq!((w, h), (W, H));
+        // Filled front points carry the exact series colours.
+        assert!(px.contains(&[31, 119, 180]));
+        assert!(px.contains(&[44, 160, 44]));
+        let white = px.iter().filter(|p| **p == [255, 255, 255]).count();
+        assert!(white > px.len() / 2, "{white} white of {}", px.len());
+        // The title is drawn: dark pixels in the top band, centred.
+        let dark_top = (0..36 * w as usize)
+            .filter(|&i| px[i].iter().all(|&c| c < 120))
+            .count();
+        assert!(dark_top > 50, "{dark_top} dark pixels in the title band");
+    }
+
+    #[test]
+    fn empty_and_single_point_plots_are_drawn() {
+        let mut none = sample();
+        none.series.clear();
+        let mut empty = sample();
+        empty.series.truncate(1);
+        empty.series[0].points.clear();
+        let mut one = sample();
+        one.series.truncate(1);
+        one.series[0].points.truncate(1);
+        for sc in [&none, &empty, &one] {
+            let s = sc.to_svg().unwrap();
+            assert!(texts(&s).iter().any(|x| x == "error vs time"));
+            let ((w, h), _) = decode(&sc.to_png().unwrap());
+            assert_eq!((w, h), (W, H));
+        }
+        assert_eq!(one.to_svg().unwrap().matches("<title>").count(), 1);
+        assert_eq!(none.to_svg().unwrap().matches("<title>").count(), 0);
+    }
+
+    #[test]
+    fn non_finite_points_are_left_out() {
+        let mut sc = sample();
+        sc.series[0].points.extend([
+            pt(f64::NAN, 0.03, "nan x"),
+            pt(3.0, f64::NAN, "nan y"),
+            pt(f64::INFINITY, 0.03, "inf x"),
+            pt(3.0, f64::NEG_INFINITY, "-inf y"),
+            pt(1e30, 1e-30, "huge"),
+        ]);
+        // The finite outlier stretches the axes; the others change nothing.
+        sc.series[0].points.pop();
+        assert_eq!(sc.to_svg().unwrap(), sample().to_svg().unwrap());
+        assert_eq!(sc.to_png().unwrap(), sample().to_png().unwrap());
+        sc.series[0].points.push(pt(1e30, 1e-30, "huge"));
+        assert_ne!(sc.to_svg().unwrap(), sample().to_svg().unwrap());
+    }
+
+    #[test]
+    fn zero_coordinates_are_triangles_on_the_axis() {
+        let with = sample().to_svg().unwrap();
+        let mut sc = sample();
+        sc.series[1].points[0].y = 0.02;
+        let without = sc.to_svg().unwrap();
+        // The point's triangle and the legend's.
+        assert_eq!(with.matches("<polygon").count(), 2);
+        assert_eq!(without.matches("<polygon").count(), 0);
+        assert!(!texts(&without).iter().any(|x| x == "0 (drawn on the axis)"));
+    }
+
+    #[test]
+    fn axis_snaps_to_1_2_5_and_labels_ticks() {
         let a = LogAxis::fit([0.013, 0.13].into_iter());
         assert!((10f64.powf(a.lo) - 0.01).abs() < 1e-12 && (10f64.powf(a.hi) - 0.2).abs() < 1e-12);
         let t = a.ticks();
         assert_eq!(t.first(), Some(&(-2, 1, true)));
         assert_eq!(t.last(), Some(&(-1, 2, true)));
+        assert_eq!(
+            a.tick_values(true)
+                .into_iter()
+                .map(tick_text)
+                .collect::<Vec<_>>(),
+            ["0.01", "0.02", "0.05", "0.1", "0.2"]
+        );
+        // Wide axes label the decades only.
+        let wide = LogAxis::fit([0.5, 3e6].into_iter());
+        assert_eq!(
+            wide.tick_values(true)
+                .into_iter()
+                .map(tick_text)
+                .collect::<Vec<_>>(),
+            ["1", "10", "100", "1000", "10000", "1e5", "1e6"]
+        );
+        assert_eq!(wide.tick_values(false).len(), 5 + 6 * 9 + 5);
         let one = LogAxis::fit([3.0].into_iter());
         assert!(one.hi > one.lo);
-        assert_eq!(wrap("aa bb cc", 5), vec!["aa bb", "cc"]);
-        assert_eq!(wrap("abcdefgh", 3), vec!["abc"]);
+        assert_eq!(
+            LogAxis::fit(std::iter::empty()),
+            LogAxis { lo: 0.0, hi: 1.0 }
+        );
+        let len = |t: &str| t.len() as u32;
+        assert_eq!(wrap("aa bb cc", 5, len), vec!["aa bb", "cc"]);
+        assert_eq!(wrap("abcdefgh ij", 3, len), vec!["abcdefgh", "ij"]);
     }
 
     #[test]
     fn same_plot_same_bytes() {
-        assert_eq!(sample().to_png(), sample().to_png());
-        assert_eq!(sample().to_svg(), sample().to_svg());
+        if let Some(d) = std::env::var_os("PLOT_DEBUG_DIR") {
+            let d = std::path::PathBuf::from(d);
+            std::fs::write(d.join("sample.png"), sample().to_png().unwrap()).unwrap();
+            std::fs::write(d.join("sample.svg"), sample().to_svg().unwrap()).unwrap();
+        }
+        assert_eq!(sample().to_png().unwrap(), sample().to_png().unwrap());
+        assert_eq!(sample().to_svg().unwrap(), sample().to_svg().unwrap());
+    }
+
+    #[test]
+    fn a_missing_font_is_named_with_the_fix() {
+        let e = read_font(Path::new("/nonexistent/NoSuchFont.ttf")).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("/nonexistent/NoSuchFont.ttf"), "{msg}");
+        assert!(
+            msg.contains("fonts-dejavu-core") && msg.contains(FONT_ENV),
+            "{msg}"
+        );
+        assert!(matches!(e, PlotError::FontMissing { .. }));
     }
 }

@@ -87,6 +87,22 @@ fn report_writes_everything_and_is_deterministic() {
         std::fs::read(a.join("spikes_flip_vs_fetches.png")).unwrap(),
         std::fs::read(b.join("spikes_flip_vs_fetches.png")).unwrap()
     );
+    let svg = std::fs::read_to_string(a.join("all_flip_vs_fetches.svg")).unwrap();
+    assert_eq!(
+        svg,
+        std::fs::read_to_string(b.join("all_flip_vs_fetches.svg")).unwrap()
+    );
+    // The pooled plot names every method in its legend and its cost axis.
+    for needle in [
+        ">\nlinear\n<",
+        ">\npom\n<",
+        ">\nrelief\n<",
+        ">\nzones\n<",
+        "fetches per prism pixel",
+        "all: mean FLIP vs fetches",
+    ] {
+        assert!(svg.contains(needle), "all_flip_vs_fetches.svg lacks {needle:?}");
+    }
 
     for r in &ra.records {
         assert!(r.prism_pixels > 0, "{}", r.setting());

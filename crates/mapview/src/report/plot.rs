@@ -173,6 +173,13 @@ const W: u32 = 960;
 const H: u32 = 600;
 /// Width of the legend column right of the plot.
 const LEGEND_W: u32 = 230;
+/// Margins of the chart (left of the y label, right of the plot) and the
+/// width of the y axis' label area.
+const MARGIN_LEFT: u32 = 6;
+const MARGIN_RIGHT: u32 = 16;
+const Y_LABEL_AREA: u32 = 72;
+/// The plot's width in pixels: what the x label is wrapped to.
+const PLOT_W: u32 = W - LEGEND_W - MARGIN_LEFT - MARGIN_RIGHT - Y_LABEL_AREA;
 const GRID_BOLD: RGBColor = RGBColor(215, 215, 215);
 const GRID_LIGHT: RGBColor = RGBColor(238, 238, 238);
 const INK: RGBColor = RGBColor(30, 30, 30);
@@ -330,13 +337,13 @@ impl Scatter {
                 .map(|(w, _)| w)
                 .unwrap_or(u32::MAX)
         };
-        let x_lines = wrap(&self.x_label, W - LEGEND_W - 110, measure);
+        let x_lines = wrap(&self.x_label, PLOT_W, measure);
         let mut chart = ChartBuilder::on(&plot_area)
             .margin_top(8)
-            .margin_left(6)
-            .margin_right(16)
+            .margin_left(MARGIN_LEFT)
+            .margin_right(MARGIN_RIGHT)
             .x_label_area_size(28 + 18 * x_lines.len() as u32)
-            .y_label_area_size(72)
+            .y_label_area_size(Y_LABEL_AREA)
             .build_cartesian_2d(
                 xr.clone()
                     .log_scale()
@@ -368,6 +375,7 @@ impl Scatter {
             ))
             .map_err(draw_err)?;
         let (px, py) = chart.plotting_area().get_pixel_range();
+        debug_assert_eq!(px.len() as u32, PLOT_W);
         for (k, line) in x_lines.iter().enumerate() {
             root.draw(&Text::new(
                 line.as_str(),
@@ -813,6 +821,13 @@ mod tests {
                 .join(" "),
             sc.x_label
         );
+        let font = (FAMILY, 14.0).into_font();
+        for l in lines {
+            assert!(
+                font.box_size(l).unwrap().0 <= PLOT_W,
+                "{l} wider than {PLOT_W}"
+            );
+        }
     }
 
     #[test]

@@ -101,7 +101,10 @@ fn report_writes_everything_and_is_deterministic() {
         "fetches per prism pixel",
         "all: mean FLIP vs fetches",
     ] {
-        assert!(svg.contains(needle), "all_flip_vs_fetches.svg lacks {needle:?}");
+        assert!(
+            svg.contains(needle),
+            "all_flip_vs_fetches.svg lacks {needle:?}"
+        );
     }
 
     for r in &ra.records {

@@ -420,12 +420,12 @@ impl Scatter {
                     any_edge = true;
                     area.draw(&TriangleMarker::new(c, 6, color.filled()))
                 } else if on_front.contains(&i) {
-                    area.draw(&Circle::new(c, 4, color.filled()))
+                    area.draw(&Circle::new(c, 5, color.filled()))
                 } else {
                     area.draw(
                         &(EmptyElement::at(c)
-                            + Circle::new((0, 0), 3, WHITE.filled())
-                            + Circle::new((0, 0), 3, color.stroke_width(2))),
+                            + Circle::new((0, 0), 4, WHITE.filled())
+                            + Circle::new((0, 0), 4, color.stroke_width(2))),
                     )
                 }
                 .map_err(draw_err)?;
@@ -530,11 +530,11 @@ fn legend_entry<DB: DrawingBackend>(
                 vec![(6, y), (26, y)],
                 INK.stroke_width(2),
             ))?;
-            area.draw(&Circle::new(c, 4, INK.filled()))?;
+            area.draw(&Circle::new(c, 5, INK.filled()))?;
         }
         Mark::Hollow => {
-            area.draw(&Circle::new(c, 3, WHITE.filled()))?;
-            area.draw(&Circle::new(c, 3, INK.stroke_width(2)))?;
+            area.draw(&Circle::new(c, 4, WHITE.filled()))?;
+            area.draw(&Circle::new(c, 4, INK.stroke_width(2)))?;
         }
         Mark::Triangle => area.draw(&TriangleMarker::new(c, 6, INK.filled()))?,
     }

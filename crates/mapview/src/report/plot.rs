@@ -7,7 +7,10 @@
 //! `*.png`, so both files show the same plot. Text is set in DejaVu Sans, read
 //! at run time from [`FONT_PATH`] (Debian's `fonts-dejavu-core`) or from the
 //! file named by the environment variable [`FONT_ENV`]; the SVG names the
-//! family, with `sans-serif` as the fallback.
+//! family, with `sans-serif` as the fallback. The PNG's text is rasterized by
+//! a small backend adapter (`PngText`) with `ab_glyph`, placed by the SVG
+//! backend's rules, because plotters' own `ab_glyph` text drawing misplaces
+//! glyphs.
 
 use std::collections::HashSet;
 use std::fmt::Write as _;
@@ -154,19 +157,28 @@ fn read_font(path: &Path) -> Result<Vec<u8>, PlotError> {
 /// process. Drawing calls it; the report calls it before its sweep so that a
 /// missing font fails at once.
 pub fn ensure_font() -> Result<(), PlotError> {
-    static REGISTERED: Mutex<bool> = Mutex::new(false);
-    let mut done = REGISTERED.lock().unwrap_or_else(PoisonError::into_inner);
-    if *done {
-        return Ok(());
+    font().map(|_| ())
+}
+
+/// The plot font, registered with plotters (see [`ensure_font`]).
+fn font() -> Result<ab_glyph::FontRef<'static>, PlotError> {
+    static FONT: Mutex<Option<ab_glyph::FontRef<'static>>> = Mutex::new(None);
+    let mut font = FONT.lock().unwrap_or_else(PoisonError::into_inner);
+    if let Some(f) = &*font {
+        return Ok(f.clone());
     }
     let path = font_path();
     let bytes = read_font(&path)?;
+    if ab_glyph::FontRef::try_from_slice(&bytes).is_err() {
+        return Err(PlotError::FontInvalid { path });
+    }
     // plotters keeps registered fonts for the life of the process.
     let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-    plotters::style::register_font(FAMILY, FontStyle::Normal, bytes)
-        .map_err(|_| PlotError::FontInvalid { path })?;
-    *done = true;
-    Ok(())
+    let invalid = || PlotError::FontInvalid { path: path.clone() };
+    let f = ab_glyph::FontRef::try_from_slice(bytes).map_err(|_| invalid())?;
+    plotters::style::register_font(FAMILY, FontStyle::Normal, bytes).map_err(|_| invalid())?;
+    *font = Some(f.clone());
+    Ok(f)
 }
 
 const W: u32 = 960;
@@ -490,7 +502,11 @@ impl Scatter {
     /// The plot rasterized to an RGB PNG file's bytes.
     pub fn to_png(&self) -> Result<Vec<u8>, PlotError> {
         let mut rgb = vec![0u8; W as usize * H as usize * 3];
-        self.draw(TextBaseline(BitMapBackend::with_buffer(&mut rgb, (W, H))).into_drawing_area())?;
+        let backend = PngText {
+            inner: BitMapBackend::with_buffer(&mut rgb, (W, H)),
+            font: font()?,
+        };
+        self.draw(backend.into_drawing_area())?;
         let mut bytes = Vec::new();
         let mut enc = png::Encoder::new(&mut bytes, W, H);
         enc.set_color(png::ColorType::Rgb);
@@ -547,44 +563,50 @@ fn legend_entry<DB: DrawingBackend>(
 
 /// The PNG writer's backend adapter (its own module: `plotters_backend`'s
 /// style traits clash with plotters' `Color` methods).
-mod text_baseline {
+mod png_text {
+    use ab_glyph::{point, Font, FontRef, PxScale, ScaleFont};
     use plotters::prelude::DrawingBackend;
+    use plotters_backend::text_anchor::{HPos, VPos};
     use plotters_backend::{
         BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingErrorKind,
     };
 
-    /// The bitmap backend with its text lowered by [`TextBaseline::SHIFT`] of the
-    /// font size (along the text's own "down", so rotated labels move sideways).
+    /// A bitmap backend whose text is set with `ab_glyph` by the SVG backend's
+    /// rules, so that the PNG shows its text where the SVG does.
     ///
-    /// plotters' `ab_glyph` rasterizer puts the baseline half a font size below the
-    /// text box's top, about 0.12 font sizes higher than where the SVG backend puts
-    /// it (`dy` = 0.76 em, or 0.5 ex when centred, with em = size / 1.24), so
-    /// without this the PNG's text sits higher than the SVG's and the title and the
-    /// y label touch the image's edge. Everything else is passed through.
-    pub(super) struct TextBaseline<DB>(pub(super) DB);
-
-    impl<DB> TextBaseline<DB> {
-        const SHIFT: f64 = 0.12;
+    /// plotters' own `ab_glyph` text drawing places each glyph's bounding box
+    /// at the pen position (dropping its left side bearing, which spreads
+    /// "ll" and "0.6" apart), scales fonts by their height rather than the em
+    /// the SVG backend writes (`font-size` = size / 1.24), and puts the
+    /// baseline half a size below the anchor. Here a text of size `s` is set at
+    /// em = s / 1.24 with the pen advancing by advance widths and kerning, and
+    /// the baseline 0.76 em below a top anchor, 0.5 ex below a centred one and
+    /// 0.5 ex above a bottom one, as in the SVG. Text layout (label areas, the
+    /// title's height, wrapping) still uses plotters' estimates for both
+    /// files. Everything but text is passed through.
+    pub(super) struct PngText<DB> {
+        pub(super) inner: DB,
+        pub(super) font: FontRef<'static>,
     }
 
-    impl<DB: DrawingBackend> DrawingBackend for TextBaseline<DB> {
+    impl<DB: DrawingBackend> DrawingBackend for PngText<DB> {
         type ErrorType = DB::ErrorType;
 
         fn get_size(&self) -> (u32, u32) {
-            self.0.get_size()
+            self.inner.get_size()
         }
         fn ensure_prepared(&mut self) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
-            self.0.ensure_prepared()
+            self.inner.ensure_prepared()
         }
         fn present(&mut self) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
-            self.0.present()
+            self.inner.present()
         }
         fn draw_pixel(
             &mut self,
             point: BackendCoord,
             color: BackendColor,
         ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
-            self.0.draw_pixel(point, color)
+            self.inner.draw_pixel(point, color)
         }
         fn draw_line<S: BackendStyle>(
             &mut self,
@@ -592,7 +614,7 @@ mod text_baseline {
             to: BackendCoord,
             style: &S,
         ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
-            self.0.draw_line(from, to, style)
+            self.inner.draw_line(from, to, style)
         }
         fn draw_rect<S: BackendStyle>(
             &mut self,
@@ -601,14 +623,14 @@ mod text_baseline {
             style: &S,
             fill: bool,
         ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
-            self.0.draw_rect(upper_left, bottom_right, style, fill)
+            self.inner.draw_rect(upper_left, bottom_right, style, fill)
         }
         fn draw_path<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(
             &mut self,
             path: I,
             style: &S,
         ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
-            self.0.draw_path(path, style)
+            self.inner.draw_path(path, style)
         }
         fn draw_circle<S: BackendStyle>(
             &mut self,
@@ -617,14 +639,14 @@ mod text_baseline {
             style: &S,
             fill: bool,
         ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
-            self.0.draw_circle(center, radius, style, fill)
+            self.inner.draw_circle(center, radius, style, fill)
         }
         fn fill_polygon<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(
             &mut self,
             vert: I,
             style: &S,
         ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
-            self.0.fill_polygon(vert, style)
+            self.inner.fill_polygon(vert, style)
         }
         fn draw_text<S: BackendTextStyle>(
             &mut self,
@@ -632,16 +654,76 @@ mod text_baseline {
             style: &S,
             pos: BackendCoord,
         ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
-            let down = (Self::SHIFT * style.size()).round() as i32;
-            let (dx, dy) = style.transform().transform(0, down);
-            self.0.draw_text(text, style, (pos.0 + dx, pos.1 + dy))
+            let color = style.color();
+            if color.alpha == 0.0 {
+                return Ok(());
+            }
+            let em = (style.size() / 1.24) as f32;
+            let upem = self.font.units_per_em().unwrap_or(2048.0);
+            let scale = PxScale::from(em * self.font.height_unscaled() / upem);
+            let sf = self.font.as_scaled(scale);
+            // Pen positions along the baseline, from the text's start.
+            let mut glyphs = Vec::new();
+            let mut x = 0f32;
+            let mut prev = None;
+            for ch in text.chars() {
+                let id = sf.glyph_id(ch);
+                if let Some(p) = prev {
+                    x += sf.kern(p, id);
+                }
+                glyphs.push(id.with_scale_and_position(scale, point(x, 0.0)));
+                x += sf.h_advance(id);
+                prev = Some(id);
+            }
+            let ex = sf
+                .outline_glyph(sf.scaled_glyph('x'))
+                .map_or(0.5 * em, |g| -g.px_bounds().min.y);
+            let dx = match style.anchor().h_pos {
+                HPos::Left => 0.0,
+                HPos::Center => -x / 2.0,
+                HPos::Right => -x,
+            };
+            let dy = match style.anchor().v_pos {
+                VPos::Top => 0.76 * em,
+                VPos::Center => 0.5 * ex,
+                VPos::Bottom => -0.5 * ex,
+            };
+            let (dx, dy) = (dx.round() as i32, dy.round() as i32);
+            let trans = style.transform();
+            let (w, h) = self.inner.get_size();
+            for g in glyphs {
+                let Some(outline) = self.font.outline_glyph(g) else {
+                    continue; // a space
+                };
+                let min = outline.px_bounds().min;
+                let (gx, gy) = (min.x as i32 + dx, min.y as i32 + dy);
+                let mut result = Ok(());
+                outline.draw(|px, py, coverage| {
+                    if result.is_err() || coverage <= 0.0 {
+                        return;
+                    }
+                    let (tx, ty) = trans.transform(gx + px as i32, gy + py as i32);
+                    let (x, y) = (pos.0 + tx, pos.1 + ty);
+                    if x >= 0 && y >= 0 && x < w as i32 && y < h as i32 {
+                        result = self.inner.draw_pixel(
+                            (x, y),
+                            BackendColor {
+                                alpha: color.alpha * f64::from(coverage.min(1.0)),
+                                rgb: color.rgb,
+                            },
+                        );
+                    }
+                });
+                result?;
+            }
+            Ok(())
         }
         fn estimate_text_size<S: BackendTextStyle>(
             &self,
             text: &str,
             style: &S,
         ) -> Result<(u32, u32), DrawingErrorKind<DB::ErrorType>> {
-            self.0.estimate_text_size(text, style)
+            self.inner.estimate_text_size(text, style)
         }
         fn blit_bitmap(
             &mut self,
@@ -649,11 +731,11 @@ mod text_baseline {
             size: (u32, u32),
             src: &[u8],
         ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
-            self.0.blit_bitmap(pos, size, src)
+            self.inner.blit_bitmap(pos, size, src)
         }
     }
 }
-use text_baseline::TextBaseline;
+use png_text::PngText;
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -839,11 +921,26 @@ mod tests {
         assert!(px.contains(&[44, 160, 44]));
         let white = px.iter().filter(|p| **p == [255, 255, 255]).count();
         assert!(white > px.len() / 2, "{white} white of {}", px.len());
-        // The title is drawn: dark pixels in the top band, centred.
-        let dark_top = (0..36 * w as usize)
-            .filter(|&i| px[i].iter().all(|&c| c < 120))
-            .count();
-        assert!(dark_top > 50, "{dark_top} dark pixels in the title band");
+        // The title is drawn, centred: dark pixels in the top band.
+        let dark = |i: usize| px[i].iter().all(|&c| c < 120);
+        let title: Vec<usize> = (0..30 * w as usize).filter(|&i| dark(i)).collect();
+        assert!(
+            title.len() > 50,
+            "{} dark pixels in the title band",
+            title.len()
+        );
+        let (l, r) = title.iter().fold((u32::MAX, 0), |(l, r), &i| {
+            (l.min(i as u32 % w), r.max(i as u32 % w))
+        });
+        assert!((l + r).abs_diff(W) <= 4, "title spans x {l}..{r}");
+        // No text (nor anything else) touches the image's border.
+        let (wu, hu) = (w as usize, h as usize);
+        for i in 0..wu * hu {
+            let (x, y) = (i % wu, i / wu);
+            if x < 2 || y < 2 || x >= wu - 2 || y >= hu - 2 {
+                assert_eq!(px[i], [255, 255, 255], "ink at the border ({x}, {y})");
+            }
+        }
     }
 
     #[test]

@@ -3,5 +3,6 @@
 
 mod cli;
 mod gpu_cli;
+mod report_cli;
 
 mod window_smoke;

@@ -935,10 +935,10 @@ mod tests {
         assert!((l + r).abs_diff(W) <= 4, "title spans x {l}..{r}");
         // No text (nor anything else) touches the image's border.
         let (wu, hu) = (w as usize, h as usize);
-        for i in 0..wu * hu {
+        for (i, p) in px.iter().enumerate() {
             let (x, y) = (i % wu, i / wu);
             if x < 2 || y < 2 || x >= wu - 2 || y >= hu - 2 {
-                assert_eq!(px[i], [255, 255, 255], "ink at the border ({x}, {y})");
+                assert_eq!(*p, [255, 255, 255], "ink at the border ({x}, {y})");
             }
         }
     }

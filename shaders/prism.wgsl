@@ -1,6 +1,75 @@
-// Entry points: the bounding prism is rasterized and every fragment marches
-// the ray of its own pixel centre (not interpolated varyings), computed
-// exactly as Camera::pixel_ray on the CPU, so both backends march the same ray.
+// The viewer's prism shader: one host of the WGSL library (surface.wgsl,
+// ray.wgsl, march*.wgsl, shade.wgsl). It declares the bindings, defines the
+// library's texel hooks and the entry points: the bounding prism is
+// rasterized and every fragment marches the ray of its own pixel centre (not
+// interpolated varyings), computed exactly as Camera::pixel_ray on the CPU, so
+// both backends march the same ray.
+//
+// Bindings (group 0), each present only when the variant uses it:
+// 0 params (uniform, one slot per draw), 1 height(-normal) map, 2 dilation map,
+// 3 erosion map, 4 hit buffer (storage). Twin of crates/view/src/gpu/pipeline.rs.
+
+// Per-draw parameters. Twin of `Params` in crates/view/src/gpu/uniforms.rs
+// (#[repr(C)], bytemuck): keep the field order, types and padding in sync —
+// the naga test checks the WGSL layout against the Rust size and offsets.
+struct Params {
+    // Prism-local world → clip (rasterizing the prism, writing the hit depth):
+    // the host's view·projection times the draw's model transform.
+    view_proj: mat4x4<f32>,
+    // Clip → prism-local world and the world → prism scaling (per-pixel rays).
+    camera: SzCamera,
+    // Map size, zone half-widths, depth.
+    surface: SzSurface,
+    // Samples, refinements, skips.
+    march: SzMarchParams,
+    // Light and material.
+    light: SzLight,
+    // Steps and depth debug-view scales.
+    scales: SzDebugScales,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+
+// Heights (and, with NORMAL_MAP, biased normals in RGB, height in A).
+@group(0) @binding(1) var height_map: texture_2d<f32>;
+//#if DILATION
+@group(0) @binding(2) var dilation_map: texture_2d<f32>;
+//#endif
+//#if EROSION
+@group(0) @binding(3) var erosion_map: texture_2d<f32>;
+//#endif
+
+// The library's texel hooks (surface.wgsl), indices already resolved.
+fn sz_height_texel(i: i32, j: i32) -> f32 {
+//#if NORMAL_MAP
+    return textureLoad(height_map, vec2<i32>(i, j), 0).a;
+//#else
+    return textureLoad(height_map, vec2<i32>(i, j), 0).r;
+//#endif
+}
+
+//#if DILATION
+fn sz_dilation_texel(i: i32, j: i32) -> vec4<f32> {
+    return textureLoad(dilation_map, vec2<i32>(i, j), 0);
+}
+//#endif
+
+//#if EROSION
+fn sz_erosion_texel(i: i32, j: i32) -> vec4<f32> {
+    return textureLoad(erosion_map, vec2<i32>(i, j), 0);
+}
+//#endif
+
+//#if NEEDS_NORMAL
+//#if NORMAL_MAP
+// The normal map stores (n + 1)/2 in (s, t, up) axes (the bundle reader undoes
+// its convention, the renderer re-encodes what it got); the CPU holds 2v − 1,
+// not renormalized.
+fn sz_normal_texel(i: i32, j: i32) -> vec3<f32> {
+    return textureLoad(height_map, vec2<i32>(i, j), 0).xyz * 2.0 - 1.0;
+}
+//#endif
+//#endif
 
 // The 8 prism corners are (x, y, z) ∈ {0,1}³ with index x | y<<1 | z<<2;
 // 12 triangles, counter-clockwise seen from outside (right-handed axes).
@@ -13,9 +82,9 @@ const PRISM_INDEX = array<u32, 36>(
 // lost to the rasterizer's edge rule; the ray clip decides, as on the CPU.
 const PRISM_PAD: f32 = 1.0e-3;
 
-// Prism coordinates → world (inverse of the diagonal world → prism scaling).
+// Prism coordinates → prism-local world (inverse of the diagonal world → prism scaling).
 fn prism_to_world(p: vec3<f32>) -> vec3<f32> {
-    return p / params.prism_scale.xyz;
+    return p / params.camera.prism_scale.xyz;
 }
 
 @vertex
@@ -35,14 +104,10 @@ struct GpuHit {
     dir: vec4<f32>,
     // Hit parameter α (x) and hit point P (yzw); entry point and 0 for a miss.
     hit: vec4<f32>,
-    // Height fetches, zone fetches, loop iterations, flags (HIT_FLAG_*).
+    // Height fetches, zone fetches, loop iterations, flags (SZ_HIT_FLAG_*,
+    // the HIT_FLAG_* values of uniforms.rs written into the composed source).
     counts: vec4<u32>,
 }
-
-// Flags of GpuHit::counts.w; twins of the HIT_FLAG_* constants in uniforms.rs.
-const HIT_FLAG_RAY: u32 = 1u;
-const HIT_FLAG_HIT: u32 = 2u;
-const HIT_FLAG_CAPPED: u32 = 4u;
 
 @group(0) @binding(4) var<storage, read_write> hits: array<GpuHit>;
 //#endif
@@ -55,24 +120,26 @@ struct FragOut {
 @fragment
 fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     // frag.xy is the pixel centre (px + 0.5, py + 0.5), exactly representable.
-    let r = pixel_ray(frag.xy);
-    var res = MarchResult(false, 0.0, r.entry, 0u, 0u, 0u, false);
+    let cam = params.camera;
+    let surf = params.surface;
+    let r = sz_pixel_ray(cam, frag.xy);
+    var res = SzMarchResult(false, 0.0, r.entry, 0u, 0u, 0u, false);
     if r.valid {
-        res = march_method(r);
+        res = sz_march(surf, r, params.march);
     }
 //#if HIT_BUFFER
     let px = vec2<u32>(frag.xy);
     var flags = 0u;
     if r.valid {
-        flags |= HIT_FLAG_RAY;
+        flags |= SZ_HIT_FLAG_RAY;
     }
     if res.hit {
-        flags |= HIT_FLAG_HIT;
+        flags |= SZ_HIT_FLAG_HIT;
     }
     if res.capped {
-        flags |= HIT_FLAG_CAPPED;
+        flags |= SZ_HIT_FLAG_CAPPED;
     }
-    hits[px.y * u32(params.viewport.x) + px.x] = GpuHit(
+    hits[px.y * u32(cam.viewport.x) + px.x] = GpuHit(
         vec4<f32>(r.entry, r.alpha_exit),
         vec4<f32>(r.dir, 0.0),
         vec4<f32>(res.alpha, res.point),
@@ -82,21 +149,21 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     if !res.hit {
 //#if VIEW_STEPS
         if r.valid {
-            out.color = shade_pixel(res, r);
+            out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales);
             out.depth = frag.z;
             return out;
         }
 //#endif
 //#if VIEW_HITS
         if r.valid {
-            out.color = shade_pixel(res, r);
+            out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales);
             out.depth = frag.z;
             return out;
         }
 //#endif
         discard;
     }
-    out.color = shade_pixel(res, r);
+    out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales);
     let clip = params.view_proj * vec4<f32>(prism_to_world(res.point), 1.0);
     out.depth = clamp(clip.z / clip.w, 0.0, 1.0);
     return out;

@@ -1,35 +1,56 @@
 // Shading and debug views. Twin of crates/view/src/shade.rs and of the colour
-// code of render_cpu in crates/view/src/render.rs (keep in sync).
+// code of render_cpu in crates/view/src/render.rs (keep in sync). Library
+// file: every name starts with `sz_`; light, camera and debug scales come as
+// arguments, normal-map texels through the host's hook sz_normal_texel.
+
+// Light and material; twin of `SzLight` in crates/view/src/gpu/uniforms.rs
+// (#[repr(C)], keep in sync), made from shade::Light.
+struct SzLight {
+    // Unit vector towards the light, world axes (xyz); w unused (Light::dir).
+    dir: vec4<f32>,
+    // Blinn-Phong: ambient, diffuse, specular weights, shininess.
+    material: vec4<f32>,
+}
+
+// Debug-view scales; twin of `SzDebugScales` in crates/view/src/gpu/uniforms.rs
+// (#[repr(C)], keep in sync), made from render::DebugScales.
+struct SzDebugScales {
+    // Depth view: the α range (min, max), near white → far black.
+    depth_range: vec2<f32>,
+    // Steps view: the iteration count drawn white (≥ 1).
+    steps: f32,
+    // Padding to the struct's 16-byte alignment.
+    _pad: f32,
+}
 
 // Hits view: a ray in the prism without a hit (render.rs draws [96, 96, 96]).
 // The shaded, depth and normal views discard such pixels; the CPU paints them
 // its BACKGROUND colour instead.
-const MISS_GREY: vec4<f32> = vec4<f32>(96.0 / 255.0, 96.0 / 255.0, 96.0 / 255.0, 1.0);
+const SZ_MISS_GREY: vec4<f32> = vec4<f32>(96.0 / 255.0, 96.0 / 255.0, 96.0 / 255.0, 1.0);
 // Hits view: a loop reached its cap.
-const CAP_COLOUR: vec4<f32> = vec4<f32>(1.0, 0.0, 0.0, 1.0);
+const SZ_CAP_COLOUR: vec4<f32> = vec4<f32>(1.0, 0.0, 0.0, 1.0);
 
 //#if NEEDS_NORMAL
 //#if NORMAL_MAP
 // Normal of texel (i, j) from the normal map (stored biased, (n + 1)/2, in
 // (s, t, up) axes: the bundle reader undoes the convention, the renderer
 // re-encodes what it got), as the CPU holds it (2v − 1, not renormalized).
-fn texel_normal(i: i32, j: i32) -> vec3<f32> {
-    let c = vec2<i32>(resolve_index(i, params.map_size_i.x), resolve_index(j, params.map_size_i.y));
-    return textureLoad(height_map, c, 0).xyz * 2.0 - 1.0;
+fn sz_texel_normal(surf: SzSurface, i: i32, j: i32) -> vec3<f32> {
+    return sz_normal_texel(sz_resolve_index(i, surf.size_i.x), sz_resolve_index(j, surf.size_i.y));
 }
 //#else
 // Normal of texel (i, j) by central differences of the stored heights (design
 // §4); twin of shade::height_normals: k = depth·W/2, n = normalize(−gx, −gy, 1).
-fn texel_normal(i: i32, j: i32) -> vec3<f32> {
-    let k = (1.0 / params.prism_scale.z) * params.map_size.x * 0.5;
-    let gx = k * (texel_height(i + 1, j) - texel_height(i - 1, j));
-    let gy = k * (texel_height(i, j + 1) - texel_height(i, j - 1));
-    return normalize3(vec3<f32>(-gx, -gy, 1.0));
+fn sz_texel_normal(surf: SzSurface, i: i32, j: i32) -> vec3<f32> {
+    let k = surf.depth * surf.size.x * 0.5;
+    let gx = k * (sz_texel(surf, i + 1, j) - sz_texel(surf, i - 1, j));
+    let gy = k * (sz_texel(surf, i, j + 1) - sz_texel(surf, i, j - 1));
+    return sz_normalize3(vec3<f32>(-gx, -gy, 1.0));
 }
 //#endif
 
 // v / |v| with the CPU's operation order (sqrt of the left-to-right sum).
-fn normalize3(v: vec3<f32>) -> vec3<f32> {
+fn sz_normalize3(v: vec3<f32>) -> vec3<f32> {
     let l = sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
     return vec3<f32>(v.x / l, v.y / l, v.z / l);
 }
@@ -37,22 +58,22 @@ fn normalize3(v: vec3<f32>) -> vec3<f32> {
 // Bilinear normal at (s, t) from the texel normals, same taps and weights as
 // height_bilinear, renormalized; straight up if it degenerates. Twin of
 // shade::normal_at.
-fn normal_at(s: f32, t: f32) -> vec3<f32> {
-    let x = s * params.map_size.x - 0.5;
-    let y = t * params.map_size.y - 0.5;
+fn sz_normal_at(surf: SzSurface, s: f32, t: f32) -> vec3<f32> {
+    let x = s * surf.size.x - 0.5;
+    let y = t * surf.size.y - 0.5;
     let x0 = floor(x);
     let y0 = floor(y);
     let fx = x - x0;
     let fy = y - y0;
     let i0 = i32(x0);
     let j0 = i32(y0);
-    let n00 = texel_normal(i0, j0);
-    let n10 = texel_normal(i0 + 1, j0);
-    let n01 = texel_normal(i0, j0 + 1);
-    let n11 = texel_normal(i0 + 1, j0 + 1);
+    let n00 = sz_texel_normal(surf, i0, j0);
+    let n10 = sz_texel_normal(surf, i0 + 1, j0);
+    let n01 = sz_texel_normal(surf, i0, j0 + 1);
+    let n11 = sz_texel_normal(surf, i0 + 1, j0 + 1);
     var n: vec3<f32>;
     for (var k = 0; k < 3; k++) {
-        n[k] = lerp(lerp(n00[k], n10[k], fx), lerp(n01[k], n11[k], fx), fy);
+        n[k] = sz_lerp(sz_lerp(n00[k], n10[k], fx), sz_lerp(n01[k], n11[k], fx), fy);
     }
     let l = sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
     if l > 1e-12 {
@@ -65,7 +86,7 @@ fn normal_at(s: f32, t: f32) -> vec3<f32> {
 //#if VIEW_SHADED
 // Linear [0, 1] → sRGB-encoded value (the target is Rgba8Unorm, so the
 // shader encodes, as shade::to_srgb8 does before its 8-bit rounding).
-fn to_srgb(v_in: f32) -> f32 {
+fn sz_to_srgb(v_in: f32) -> f32 {
     let v = clamp(v_in, 0.0, 1.0);
     if v <= 0.0031308 {
         return 12.92 * v;
@@ -74,11 +95,11 @@ fn to_srgb(v_in: f32) -> f32 {
 }
 
 // Blinn-Phong; twin of shade::shade. `view` points from the hit to the eye.
-fn shade(normal: vec3<f32>, view: vec3<f32>, z: f32) -> vec3<f32> {
-    let l = params.light_dir.xyz;
-    let m = params.material;
+fn sz_shade(normal: vec3<f32>, view: vec3<f32>, light: SzLight, z: f32) -> vec3<f32> {
+    let l = light.dir.xyz;
+    let m = light.material;
     let ndl = max(dot(normal, l), 0.0);
-    let h = normalize3(l + view);
+    let h = sz_normalize3(l + view);
     var spec = 0.0;
     if ndl > 0.0 {
         spec = pow(max(dot(normal, h), 0.0), m.w);
@@ -91,48 +112,48 @@ fn shade(normal: vec3<f32>, view: vec3<f32>, z: f32) -> vec3<f32> {
 
 //#if VIEW_STEPS
 // Black → red → yellow → white; twin of render.rs `ramp`.
-fn ramp(x_in: f32) -> vec4<f32> {
+fn sz_ramp(x_in: f32) -> vec4<f32> {
     let x = clamp(x_in, 0.0, 1.0) * 3.0;
     return vec4<f32>(min(x, 1.0), clamp(x - 1.0, 0.0, 1.0), clamp(x - 2.0, 0.0, 1.0), 1.0);
 }
 //#endif
 
 // Colour of an in-prism pixel; misses reach here only for the views that draw
-// them (steps, hits).
-fn shade_pixel(res: MarchResult, r: PrismRay) -> vec4<f32> {
+// them (steps, hits). Twin of the per-pixel colour of render_cpu.
+fn sz_pixel_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam: SzCamera, light: SzLight, scales: SzDebugScales) -> vec4<f32> {
 //#if VIEW_HITS
     if res.capped {
-        return CAP_COLOUR;
+        return SZ_CAP_COLOUR;
     }
     if res.hit {
         return vec4<f32>(1.0, 1.0, 1.0, 1.0);
     }
-    return MISS_GREY;
+    return SZ_MISS_GREY;
 //#endif
 //#if VIEW_STEPS
-    return ramp(f32(res.iterations) / params.steps_scale);
+    return sz_ramp(f32(res.iterations) / scales.steps);
 //#endif
 //#if VIEW_DEPTH
     var x = 0.0;
-    if params.depth_range.y > params.depth_range.x {
-        x = (res.alpha - params.depth_range.x) / (params.depth_range.y - params.depth_range.x);
+    if scales.depth_range.y > scales.depth_range.x {
+        x = (res.alpha - scales.depth_range.x) / (scales.depth_range.y - scales.depth_range.x);
     }
     let g = 1.0 - x;
     return vec4<f32>(g, g, g, 1.0);
 //#endif
 //#if VIEW_NORMAL
-    let n = normal_at(res.point.x, res.point.y);
+    let n = sz_normal_at(surf, res.point.x, res.point.y);
     return vec4<f32>(n * 0.5 + 0.5, 1.0);
 //#endif
 //#if VIEW_SHADED
     // (s, t, up) normal → world: the y mirror of world_to_prism negates t
     // (twin of camera::stu_normal_to_world).
-    let n_stu = normal_at(res.point.x, res.point.y);
+    let n_stu = sz_normal_at(surf, res.point.x, res.point.y);
     let n = vec3<f32>(n_stu.x, -n_stu.y, n_stu.z);
     // View vector: the prism direction back in world units, reversed.
-    let s = params.prism_scale.xyz;
-    let dw = normalize3(vec3<f32>(-r.dir.x / s.x, -r.dir.y / s.y, -r.dir.z / s.z));
-    let c = shade(n, dw, res.point.z);
-    return vec4<f32>(to_srgb(c.x), to_srgb(c.y), to_srgb(c.z), 1.0);
+    let s = cam.prism_scale.xyz;
+    let dw = sz_normalize3(vec3<f32>(-r.dir.x / s.x, -r.dir.y / s.y, -r.dir.z / s.z));
+    let c = sz_shade(n, dw, light, res.point.z);
+    return vec4<f32>(sz_to_srgb(c.x), sz_to_srgb(c.y), sz_to_srgb(c.z), 1.0);
 //#endif
 }

@@ -9,9 +9,9 @@
 //! GPU (none was available).
 
 use view::camera::{Camera, CameraSpec};
-use view::gpu::{GpuCamera, GpuRenderer, GpuSettings, MapEncodings};
+use view::gpu::{MapEncodings, Offscreen};
 use view::march::{MarchParams, Method, Skips};
-use view::render::RenderConfig;
+use view::render::{DebugScales, RenderConfig};
 fn rss() -> String {
     std::fs::read_to_string("/proc/self/status")
         .unwrap()
@@ -25,7 +25,7 @@ fn main() {
     let dir = std::path::Path::new("out/brick");
     let s = view::load::load_surface(dir, None).unwrap();
     let m = mapgen::bundle::read_manifest(dir).unwrap();
-    let mut r = GpuRenderer::new(&s, &MapEncodings::from_manifest(&m)).unwrap();
+    let mut r = Offscreen::new(&s, &MapEncodings::from_manifest(&m)).unwrap();
     let cam = Camera::new(
         &CameraSpec::Orbit {
             angle_deg: 30.0,
@@ -47,15 +47,13 @@ fn main() {
         light: Default::default(),
         debug: None,
     };
-    let gc = GpuCamera::from_camera(&cam).unwrap();
-    let gs = GpuSettings::from_config(&cfg, false).unwrap();
     for i in 0..=400 {
         match mode.as_str() {
             "time" => {
-                r.time_frames(&gc, &gs, 1).unwrap();
+                r.time_frames(&cfg, 1).unwrap();
             }
             _ => {
-                r.render(&gc, &gs).unwrap();
+                r.render(&cfg, &DebugScales::default(), false).unwrap();
             }
         }
         if i % 100 == 0 {

@@ -95,23 +95,6 @@ pub struct Camera {
     pub height: u32,
 }
 
-/// The camera's part of a uniform block, `#[repr(C)]` and Pod for upload. The
-/// GPU renderer's block is `Params` in `shaders/uniforms.wgsl`, which carries
-/// these fields (`inv_view_proj`, `prism_scale`, `viewport`) with the same
-/// meaning: keep them in sync.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct CameraUniform {
-    /// [`Camera::inv_view_proj`].
-    pub inv_view_proj: [[f32; 4]; 4],
-    /// Eye, `w = 1`.
-    pub eye: [f32; 4],
-    /// `(1, W/H, 1/depth, 0)`: world → prism scaling.
-    pub prism_scale: [f32; 4],
-    /// `(width, height, 0, 0)` in pixels.
-    pub viewport: [f32; 4],
-}
-
 fn check(v: f32, name: &'static str) -> Result<f32, CameraError> {
     if v.is_finite() {
         Ok(v)
@@ -138,8 +121,11 @@ fn normalize(a: [f64; 3]) -> [f64; 3] {
     [a[0] / l, a[1] / l, a[2] / l]
 }
 
-/// Inverse of a column-major 4×4 matrix by Gauss–Jordan with partial pivoting.
-fn invert(m: [[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
+/// Inverse of a column-major 4×4 matrix (`m[c][r]`) by Gauss–Jordan with
+/// partial pivoting; `None` when a pivot is below 1e-300 or NaN (singular or
+/// not finite). Used for the camera's `inv_view_proj`, its GPU `view_proj`
+/// ([`Camera::view_proj`]) and model transforms ([`Camera::with_model`]).
+pub fn invert4(m: [[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
     // Work row-major: a[r][c] = m[c][r], augmented with the identity.
     let mut a = [[0.0f64; 8]; 4];
     for (r, row) in a.iter_mut().enumerate() {
@@ -150,7 +136,7 @@ fn invert(m: [[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
     }
     for col in 0..4 {
         let piv = (col..4).max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))?;
-        if a[piv][col].abs() < 1e-300 {
+        if !(a[piv][col].abs() > 1e-300) {
             return None;
         }
         a.swap(col, piv);
@@ -177,7 +163,8 @@ fn invert(m: [[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
     Some(out)
 }
 
-fn mul(a: [[f64; 4]; 4], b: [[f64; 4]; 4]) -> [[f64; 4]; 4] {
+/// Product `a·b` of column-major 4×4 matrices.
+pub fn mul4(a: [[f64; 4]; 4], b: [[f64; 4]; 4]) -> [[f64; 4]; 4] {
     let mut o = [[0.0f64; 4]; 4];
     for (c, col) in o.iter_mut().enumerate() {
         for (r, v) in col.iter_mut().enumerate() {
@@ -288,7 +275,7 @@ impl Camera {
             [0.0, 0.0, far / (near - far), -1.0],
             [0.0, 0.0, near * far / (near - far), 0.0],
         ];
-        let inv = invert(mul(proj, view)).ok_or(CameraError::Degenerate)?;
+        let inv = invert4(mul4(proj, view)).ok_or(CameraError::Degenerate)?;
         let mut inv32 = [[0.0f32; 4]; 4];
         for c in 0..4 {
             for r in 0..4 {
@@ -300,6 +287,57 @@ impl Camera {
             inv_view_proj: inv32,
             width,
             height,
+        })
+    }
+
+    /// World → clip, column-major, for rasterizing (the GPU's prism and depth):
+    /// the f64 inverse of `inv_view_proj` rounded to f32, so both backends
+    /// unproject rays with the same f32 `inv_view_proj`.
+    pub fn view_proj(&self) -> Result<[[f32; 4]; 4], CameraError> {
+        let m = self.inv_view_proj.map(|col| col.map(|x| x as f64));
+        let inv = invert4(m).ok_or(CameraError::Degenerate)?;
+        Ok(inv.map(|col| col.map(|x| x as f32)))
+    }
+
+    /// The camera as seen from a tile placed in the world by `model`
+    /// (column-major, tile world → host world; the tile's own world space is
+    /// the one in the module docs). A pixel's ray in the host world is
+    /// `IVP·ndc` (homogeneous, then divided); in the tile's space it is
+    /// `model⁻¹·IVP·ndc`, and the division commutes with the (affine or
+    /// projective) `model⁻¹` because it only scales the homogeneous vector.
+    /// So the tile's camera is this one with `inv_view_proj' =
+    /// f32(model⁻¹·IVP)` (f64 products, one rounding) and the eye mapped by
+    /// `model⁻¹`; its [`Camera::view_proj`] is `VP·model` up to rounding.
+    /// Rendering the tile's [`Camera`] on the CPU (`render_cpu`) and on the
+    /// GPU (the same f32 matrix in the uniforms) gives the same rays, as for
+    /// an untransformed tile. `Err(Degenerate)` when `model` is singular.
+    pub fn with_model(&self, model: &[[f32; 4]; 4]) -> Result<Camera, CameraError> {
+        let m = model.map(|col| col.map(|x| x as f64));
+        if m.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(CameraError::NotFinite("model"));
+        }
+        let inv_model = invert4(m).ok_or(CameraError::Degenerate)?;
+        let ivp = self.inv_view_proj.map(|col| col.map(|x| x as f64));
+        let local = mul4(inv_model, ivp);
+        let e = [
+            self.eye[0] as f64,
+            self.eye[1] as f64,
+            self.eye[2] as f64,
+            1.0,
+        ];
+        let mut el = [0.0f64; 4];
+        for (r, out) in el.iter_mut().enumerate() {
+            *out = (0..4).map(|c| inv_model[c][r] * e[c]).sum();
+        }
+        Ok(Camera {
+            eye: [
+                (el[0] / el[3]) as f32,
+                (el[1] / el[3]) as f32,
+                (el[2] / el[3]) as f32,
+            ],
+            inv_view_proj: local.map(|col| col.map(|x| x as f32)),
+            width: self.width,
+            height: self.height,
         })
     }
 
@@ -321,16 +359,6 @@ impl Camera {
         (near, [far[0] - near[0], far[1] - near[1], far[2] - near[2]])
     }
 
-    /// The uniform block for this camera over a `map_width × map_height` map of `depth`.
-    pub fn uniform(&self, map_width: usize, map_height: usize, depth: f32) -> CameraUniform {
-        let k = world_to_prism(map_width, map_height, depth);
-        CameraUniform {
-            inv_view_proj: self.inv_view_proj,
-            eye: [self.eye[0], self.eye[1], self.eye[2], 1.0],
-            prism_scale: [k[0], k[1], k[2], 0.0],
-            viewport: [self.width as f32, self.height as f32, 0.0, 0.0],
-        }
-    }
 }
 
 /// The world → prism scaling `(1, −W/H, 1/depth)` of design §1, in f32 (the
@@ -479,6 +507,55 @@ mod tests {
         for s in bad {
             assert!(Camera::new(&s, 8, 8, 0.1, 8, 8).is_err(), "{s:?}");
         }
+    }
+
+    #[test]
+    fn view_proj_inverts_and_identity_model_keeps_the_camera() {
+        let c = orbit(30.0, 10.0);
+        let vp = c.view_proj().unwrap();
+        let m = mul4(
+            vp.map(|col| col.map(|x| x as f64)),
+            c.inv_view_proj.map(|col| col.map(|x| x as f64)),
+        );
+        for (i, col) in m.iter().enumerate() {
+            for (j, v) in col.iter().enumerate() {
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((v - want).abs() < 1e-4, "{i},{j}: {v}");
+            }
+        }
+        let id = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        assert_eq!(c.with_model(&id).unwrap(), c);
+        let zero = [[0.0f32; 4]; 4];
+        assert_eq!(c.with_model(&zero), Err(CameraError::Degenerate));
+    }
+
+    #[test]
+    fn model_transform_moves_the_rays_into_the_tile() {
+        // A tile translated by (2, 0, 0) and scaled by 2: the camera placed for
+        // the transformed tile, seen through with_model, equals a camera
+        // placed for the untransformed tile with the eye mapped back.
+        let c = orbit(40.0, -60.0);
+        let model = [
+            [2.0, 0.0, 0.0, 0.0],
+            [0.0, 2.0, 0.0, 0.0],
+            [0.0, 0.0, 2.0, 0.0],
+            [2.0, 0.0, 0.0, 1.0],
+        ];
+        let local = c.with_model(&model).unwrap();
+        let (o, d) = c.pixel_ray(20, 30, 64, 48);
+        let (ol, dl) = local.pixel_ray(20, 30, 64, 48);
+        for k in 0..3 {
+            let back = (o[k] - if k == 0 { 2.0 } else { 0.0 }) / 2.0;
+            assert!((ol[k] - back).abs() < 1e-4, "origin {k}: {} vs {back}", ol[k]);
+            let (a, b) = (dl[k] / dl[2], d[k] / d[2]);
+            assert!((a - b).abs() < 1e-4, "direction {k}: {a} vs {b}");
+        }
+        assert!((local.eye[0] - (c.eye[0] - 2.0) / 2.0).abs() < 1e-5);
     }
 
     #[test]

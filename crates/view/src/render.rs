@@ -14,7 +14,7 @@ use crate::shade::{height_normals, normal_at, normalize, shade, to_srgb8, Light}
 use crate::Surface;
 
 /// What the image shows instead of the shaded surface.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DebugView {
     /// Loop iterations per pixel, black → red → yellow → white, scaled to the frame maximum.
     Steps,
@@ -27,6 +27,72 @@ pub enum DebugView {
     /// Difference to the exact hit: green (≤ 1e-6) through yellow to red (≥ 1e-1) on a log scale of
     /// `|α − α_exact|`; magenta: missed an exact hit; cyan: hit where the exact ray misses.
     Error,
+}
+
+impl DebugView {
+    /// Every view.
+    pub const ALL: [DebugView; 5] = [
+        DebugView::Steps,
+        DebugView::Depth,
+        DebugView::Normal,
+        DebugView::Hits,
+        DebugView::Error,
+    ];
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            DebugView::Steps => "steps",
+            DebugView::Depth => "depth",
+            DebugView::Normal => "normal",
+            DebugView::Hits => "hits",
+            DebugView::Error => "error",
+        }
+    }
+
+    /// The name of an optional view (`None` is `shaded`).
+    pub fn name_of(view: Option<DebugView>) -> &'static str {
+        view.map_or("shaded", DebugView::name)
+    }
+}
+
+/// How the steps and depth views map values to grey levels. The CPU renderer
+/// takes them from the frame it draws ([`DebugScales::of_hits`]); the GPU,
+/// which draws every pixel at once, is given them (the offscreen host measures
+/// them from a first pass's hit buffer; the window keeps them fixed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DebugScales {
+    /// Steps view: the iteration count drawn white (≥ 1).
+    pub steps: f32,
+    /// Depth view: the α range drawn white to black (`lo < hi`, else all white).
+    pub depth: [f32; 2],
+}
+
+impl Default for DebugScales {
+    fn default() -> Self {
+        DebugScales {
+            steps: 1.0,
+            depth: [0.0, 0.0],
+        }
+    }
+}
+
+impl DebugScales {
+    /// The scales of a frame: its largest iteration count (at least 1) and the
+    /// range of α over its hits (`[0, 0]` without hits).
+    pub fn of_hits(hits: &[HitRecord]) -> DebugScales {
+        let steps = hits.iter().map(|h| h.iterations).max().unwrap_or(0).max(1) as f32;
+        let (lo, hi) = hits
+            .iter()
+            .filter(|h| h.hit)
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), h| {
+                (a.min(h.alpha), b.max(h.alpha))
+            });
+        DebugScales {
+            steps,
+            depth: if lo <= hi { [lo, hi] } else { [0.0, 0.0] },
+        }
+    }
 }
 
 impl std::str::FromStr for DebugView {
@@ -201,13 +267,9 @@ pub fn render_cpu(surface: &Surface, cfg: &RenderConfig) -> Frame {
         }
     };
     let scale = world_to_prism(surface.width, surface.height, surface.depth);
-    let max_iter = hits.iter().map(|h| h.iterations).max().unwrap_or(0).max(1) as f32;
-    let (amin, amax) = hits
-        .iter()
-        .filter(|h| h.hit)
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), h| {
-            (a.min(h.alpha), b.max(h.alpha))
-        });
+    let scales = DebugScales::of_hits(&hits);
+    let max_iter = scales.steps;
+    let [amin, amax] = scales.depth;
     let rgba: Vec<u8> = hits
         .par_iter()
         .enumerate()

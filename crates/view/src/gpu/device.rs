@@ -9,7 +9,9 @@
 
 use super::GpuError;
 
-/// A device with the facts about its adapter the renderer needs.
+/// A device with the facts about its adapter the renderer needs (the hosts in
+/// this crate own one; an embedding application owns its own device instead).
+#[derive(Clone)]
 pub struct GpuContext {
     /// The instance (kept for surface creation in the window).
     pub instance: wgpu::Instance,
@@ -113,9 +115,6 @@ impl GpuContext {
 
     /// Waits until all submitted work is done.
     pub fn wait_idle(&self) -> Result<(), GpuError> {
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map(|_| ())
-            .map_err(|e| GpuError::Device(format!("waiting for the GPU: {e}")))
+        super::readback::wait_idle(&self.device)
     }
 }

@@ -1,28 +1,42 @@
-//! The wgpu renderer: rasterizes the bounding prism and ray-marches every
+//! The wgpu layer: rasterizes the bounding prism and ray-marches every
 //! fragment with the WGSL twins (`shaders/`) of the CPU reference marchers.
 //!
-//! * [`device`]: adapter and device (the adapter's limits, optional features).
-//! * [`textures`]: texture formats from the bundle's encodings and the features.
-//! * [`shader`]: WGSL composition and variants (only the needed code compiled).
-//! * [`pipeline`]: bind group layouts and pipelines per variant.
-//! * [`uniforms`]: `#[repr(C)]` twins of the WGSL structs.
-//! * [`headless`]: [`GpuRenderer`], offscreen rendering and readback.
+//! * [`renderer`]: [`Renderer`], the embeddable layer — made from the host's
+//!   device, queue and target formats; `prepare` writes one draw's parameters
+//!   into a uniform slot, `draw` records it into the host's render pass.
+//! * [`offscreen`]: [`Offscreen`], a host owning a device, targets and the hit
+//!   buffer: offscreen frames, read back, and frame timing.
+//! * [`readback`]: padded texture rows and buffer mapping.
 //! * [`timing`]: median frame times (timestamp queries or wall clock).
+//! * [`device`]: adapter and device for the hosts here (the adapter's limits,
+//!   optional features).
+//! * [`textures`]: texture formats from the bundle's encodings and the features.
+//! * [`shader`]: WGSL composition (generated constants, the library files a
+//!   variant needs, the prism host) and the `//#if` preprocessor.
+//! * [`pipeline`]: bind group layouts and pipelines per variant.
+//! * [`uniforms`]: `#[repr(C)]` twins of the WGSL structs and their
+//!   construction from a [`crate::render::RenderConfig`].
+//!
+//! Module graph (no cycles): `offscreen → renderer, readback, timing`;
+//! `timing → readback`; `renderer → pipeline → shader`, `renderer → textures,
+//! uniforms`.
 
 pub mod device;
-pub mod headless;
+pub mod offscreen;
 pub mod pipeline;
+pub mod readback;
+pub mod renderer;
 pub mod shader;
 pub mod textures;
 pub mod timing;
 pub mod uniforms;
 
 pub use device::GpuContext;
-pub use headless::{GpuCamera, GpuFrame, GpuRenderer, GpuSettings, MapEncodings};
-pub use shader::{GpuMethod, ShaderVariant};
-pub use textures::Encoding;
+pub use offscreen::{GpuFrame, Offscreen};
+pub use renderer::{Renderer, Targets};
+pub use shader::ShaderVariant;
+pub use textures::{Encoding, MapEncodings};
 pub use timing::{Timing, TimingSource};
-pub use uniforms::DebugView;
 
 /// Why the GPU renderer cannot do what was asked, split by who is at fault.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

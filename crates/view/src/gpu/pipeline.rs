@@ -1,13 +1,15 @@
-//! Bind group layouts and render pipelines, one per [`ShaderVariant`].
+//! Bind group layouts and render pipelines, one per [`ShaderVariant`] and
+//! target formats.
 //!
 //! Bindings (group 0), each present only when the variant uses it:
-//! 0 `params` (uniform), 1 height(-normal) map, 2 dilation map (zones with
-//! skips), 3 erosion map (zones with skips, bundle has erosion), 4 hit buffer
-//! (storage, when a hit readback is asked for).
+//! 0 `params` (uniform, one buffer per draw slot), 1 height(-normal) map,
+//! 2 dilation map (zones with skips), 3 erosion map (zones with skips, bundle
+//! has erosion), 4 hit buffer (storage, when a hit readback is asked for).
 
-use super::{GpuContext, GpuError, ShaderVariant};
+use super::{GpuError, ShaderVariant};
 
-/// Depth format of every target.
+/// Depth format of the targets this crate's hosts create (an embedding host
+/// passes its own to [`super::Renderer::new`]).
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 /// A compiled variant.
@@ -20,6 +22,8 @@ pub struct Pipeline {
     pub pipeline: wgpu::RenderPipeline,
     /// The colour target format it was built for.
     pub color_format: wgpu::TextureFormat,
+    /// The depth target format it was built for.
+    pub depth_format: wgpu::TextureFormat,
 }
 
 fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
@@ -74,36 +78,30 @@ pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
 }
 
 impl Pipeline {
-    /// Composes, compiles and links `variant` for a colour target of `color_format`.
+    /// Composes, compiles and links `variant` for targets of `color_format`
+    /// and `depth_format` (depth test `Less`, depth written).
     pub fn new(
-        ctx: &GpuContext,
+        device: &wgpu::Device,
         variant: ShaderVariant,
         color_format: wgpu::TextureFormat,
+        depth_format: wgpu::TextureFormat,
     ) -> Result<Self, GpuError> {
         let source = variant.source()?;
-        let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = ctx
-            .device
-            .create_shader_module(wgpu::ShaderModuleDescriptor {
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some("safezone prism"),
                 source: wgpu::ShaderSource::Wgsl(source.into()),
             });
-        let layout = ctx
-            .device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("safezone bindings"),
                 entries: &layout_entries(&variant),
             });
-        let pipeline_layout = ctx
-            .device
-            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("safezone layout"),
                 bind_group_layouts: &[Some(&layout)],
                 immediate_size: 0,
             });
-        let pipeline = ctx
-            .device
-            .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some("safezone prism"),
                 layout: Some(&pipeline_layout),
                 vertex: wgpu::VertexState {
@@ -124,7 +122,7 @@ impl Pipeline {
                     ..Default::default()
                 },
                 depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
+                    format: depth_format,
                     depth_write_enabled: Some(true),
                     depth_compare: Some(wgpu::CompareFunction::Less),
                     stencil: Default::default(),
@@ -152,6 +150,7 @@ impl Pipeline {
             layout,
             pipeline,
             color_format,
+            depth_format,
         })
     }
 }

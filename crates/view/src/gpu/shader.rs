@@ -1,70 +1,147 @@
-//! WGSL composition: the files in `shaders/` concatenated in a fixed order and
-//! passed through a tiny line preprocessor, so that each variant compiles only
-//! the code (and declares only the bindings) its scene needs.
+//! WGSL composition: a prelude of constants generated from the Rust values,
+//! then the files in `shaders/` concatenated in a fixed order (each only where
+//! the variant needs it) and passed through a tiny line preprocessor, so that
+//! each variant compiles only the code (and declares only the bindings) its
+//! scene needs.
+//!
+//! The library files (`surface`, `ray`, `march`, `march_linear`,
+//! `march_relief`, `march_pom`, `march_zones`, `shade`) prefix every name with
+//! `sz_`/`Sz`/`SZ_`, take their configuration as arguments and read texels
+//! only through hooks the host defines (`sz_height_texel`, `sz_dilation_texel`,
+//! `sz_erosion_texel`, `sz_normal_texel`; see `shaders/surface.wgsl`).
+//! `prism.wgsl` is the viewer's host: bindings, hooks, entry points. Another
+//! host composes the library with [`compose_library`] and appends its own code.
 //!
 //! Directives are WGSL line comments, so editors still highlight the files:
-//! `//#if NAME`, `//#if !NAME`, `//#else`, `//#endif` (nestable). `NAME` is one
-//! of the defines a [`ShaderVariant`] produces. Nothing else is rewritten:
-//! the composed text is the files' text minus the inactive lines, so naga
-//! error positions map back by file (each file starts with a `// file:` line).
+//! `//#if NAME`, `//#if !NAME`, `//#else`, `//#endif` (nestable). `NAME` must
+//! be one of [`KNOWN_DEFINES`] (an unknown name is an error naming the file and
+//! line, so a misspelt `//#if DILATON` cannot silently drop code), and the
+//! nesting must be well formed. Nothing else is rewritten: the composed text is
+//! the files' text minus the inactive lines, so naga error positions map back
+//! by file (each file starts with a `// file:` line).
 
+use super::uniforms::{HIT_FLAG_CAPPED, HIT_FLAG_HIT, HIT_FLAG_RAY};
 use super::GpuError;
-use crate::gpu::uniforms::DebugView;
+use crate::march::{Method, FAR, MAX_REFINE, MAX_SKIPS, MAX_STEPS, ZONE_EPS};
+use crate::ray::PRISM_FLOOR;
+use crate::render::DebugView;
 
-/// The WGSL sources, in composition order.
-pub const SOURCES: &[(&str, &str)] = &[
-    (
-        "uniforms.wgsl",
-        include_str!("../../../../shaders/uniforms.wgsl"),
-    ),
+/// When a source file is part of a variant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Include {
+    /// Every variant.
+    Always,
+    /// Variants whose method is one of these.
+    Methods(&'static [Method]),
+}
+
+/// The WGSL library, in composition order, with when each file is needed.
+pub const LIBRARY: &[(&str, &str, Include)] = &[
     (
         "surface.wgsl",
         include_str!("../../../../shaders/surface.wgsl"),
+        Include::Always,
     ),
-    ("ray.wgsl", include_str!("../../../../shaders/ray.wgsl")),
-    ("march.wgsl", include_str!("../../../../shaders/march.wgsl")),
-    ("shade.wgsl", include_str!("../../../../shaders/shade.wgsl")),
-    ("prism.wgsl", include_str!("../../../../shaders/prism.wgsl")),
+    (
+        "ray.wgsl",
+        include_str!("../../../../shaders/ray.wgsl"),
+        Include::Always,
+    ),
+    (
+        "march.wgsl",
+        include_str!("../../../../shaders/march.wgsl"),
+        Include::Always,
+    ),
+    (
+        "march_linear.wgsl",
+        include_str!("../../../../shaders/march_linear.wgsl"),
+        Include::Methods(&[Method::Linear, Method::Relief, Method::Pom]),
+    ),
+    (
+        "march_relief.wgsl",
+        include_str!("../../../../shaders/march_relief.wgsl"),
+        Include::Methods(&[Method::Relief]),
+    ),
+    (
+        "march_pom.wgsl",
+        include_str!("../../../../shaders/march_pom.wgsl"),
+        Include::Methods(&[Method::Pom, Method::Zones]),
+    ),
+    (
+        "march_zones.wgsl",
+        include_str!("../../../../shaders/march_zones.wgsl"),
+        Include::Methods(&[Method::Zones]),
+    ),
+    (
+        "shade.wgsl",
+        include_str!("../../../../shaders/shade.wgsl"),
+        Include::Always,
+    ),
 ];
 
-/// A marching method as compiled into a shader variant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum GpuMethod {
-    /// Uniform steps, first sample below the surface.
-    Linear,
-    /// Linear, then bisection.
-    Relief,
-    /// Linear, then one linear interpolation.
-    Pom,
-    /// Safety-zone skips, regular sampling, secant refinement.
-    Zones,
+/// The viewer's host shader (bindings, hooks, entry points).
+pub const PRISM_HOST: (&str, &str) = ("prism.wgsl", include_str!("../../../../shaders/prism.wgsl"));
+
+/// Every name a `//#if` may test.
+pub const KNOWN_DEFINES: &[&str] = &[
+    "METHOD_LINEAR",
+    "METHOD_RELIEF",
+    "METHOD_POM",
+    "METHOD_ZONES",
+    "DILATION",
+    "EROSION",
+    "NORMAL_MAP",
+    "BORDER_WRAP",
+    "VIEW_SHADED",
+    "VIEW_STEPS",
+    "VIEW_DEPTH",
+    "VIEW_NORMAL",
+    "VIEW_HITS",
+    "NEEDS_NORMAL",
+    "HIT_BUFFER",
+];
+
+/// A WGSL `f32` literal that denotes exactly `x` (the f64 digits of the f32
+/// value: parsing them as an abstract float and converting to f32 is exact).
+fn f32_literal(x: f32) -> String {
+    let s = format!("{:e}", x as f64);
+    debug_assert_eq!(s.parse::<f64>().map(|v| v as f32), Ok(x));
+    s
 }
 
-impl GpuMethod {
-    /// All methods, for tests that cover every variant.
-    pub const ALL: [GpuMethod; 4] = [
-        GpuMethod::Linear,
-        GpuMethod::Relief,
-        GpuMethod::Pom,
-        GpuMethod::Zones,
-    ];
+/// The constants shared with Rust, as WGSL `const` declarations written from
+/// the Rust values (name, WGSL type, literal).
+pub fn shared_constants() -> Vec<(&'static str, &'static str, String)> {
+    let u = |v: u32| format!("{v}u");
+    vec![
+        ("SZ_MAX_STEPS", "u32", u(MAX_STEPS)),
+        ("SZ_MAX_REFINE", "u32", u(MAX_REFINE)),
+        ("SZ_MAX_SKIPS", "u32", u(MAX_SKIPS)),
+        ("SZ_FAR", "f32", f32_literal(FAR)),
+        ("SZ_ZONE_EPS", "f32", f32_literal(ZONE_EPS)),
+        ("SZ_PRISM_FLOOR", "f32", f32_literal(PRISM_FLOOR)),
+        ("SZ_HIT_FLAG_RAY", "u32", u(HIT_FLAG_RAY)),
+        ("SZ_HIT_FLAG_HIT", "u32", u(HIT_FLAG_HIT)),
+        ("SZ_HIT_FLAG_CAPPED", "u32", u(HIT_FLAG_CAPPED)),
+    ]
+}
 
-    /// The name used on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            GpuMethod::Linear => "linear",
-            GpuMethod::Relief => "relief",
-            GpuMethod::Pom => "pom",
-            GpuMethod::Zones => "zones",
-        }
+fn constants_prelude() -> String {
+    let mut out = String::from(
+        "// file: constants (generated by view::gpu::shader from march::{MAX_STEPS, MAX_REFINE,\n\
+         // MAX_SKIPS, FAR, ZONE_EPS}, ray::PRISM_FLOOR and gpu::uniforms::HIT_FLAG_*)\n",
+    );
+    for (name, ty, lit) in shared_constants() {
+        out.push_str(&format!("const {name}: {ty} = {lit};\n"));
     }
+    out
 }
 
 /// Everything that selects compiled code and declared bindings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct ShaderVariant {
-    /// The marcher.
-    pub method: GpuMethod,
+    /// The marcher (one of [`Method::MARCHERS`]; `exact` has no shader).
+    pub method: Method,
     /// The dilation map is bound (zones only).
     pub dilation: bool,
     /// The erosion map is bound (zones with backward skips below the surface).
@@ -74,20 +151,32 @@ pub struct ShaderVariant {
     pub normal_map: bool,
     /// `wrap` border (else `clamp`).
     pub wrap: bool,
-    /// What the colour target shows.
-    pub view: DebugView,
+    /// What the colour target shows: `None` the shaded surface, else a debug
+    /// view other than [`DebugView::Error`] (which needs the CPU's exact tracer).
+    pub view: Option<DebugView>,
     /// The per-pixel hit buffer is bound and written.
     pub hit_buffer: bool,
 }
 
+/// The views a shader can draw (`None`: shaded).
+pub const GPU_VIEWS: [Option<DebugView>; 5] = [
+    None,
+    Some(DebugView::Steps),
+    Some(DebugView::Depth),
+    Some(DebugView::Normal),
+    Some(DebugView::Hits),
+];
+
 impl ShaderVariant {
-    /// The preprocessor defines of this variant.
-    pub fn defines(&self) -> Vec<&'static str> {
+    /// The preprocessor defines of this variant (`Err` for `exact` or the
+    /// `error` view, which only the CPU has).
+    pub fn defines(&self) -> Result<Vec<&'static str>, GpuError> {
         let mut d = vec![match self.method {
-            GpuMethod::Linear => "METHOD_LINEAR",
-            GpuMethod::Relief => "METHOD_RELIEF",
-            GpuMethod::Pom => "METHOD_POM",
-            GpuMethod::Zones => "METHOD_ZONES",
+            Method::Linear => "METHOD_LINEAR",
+            Method::Relief => "METHOD_RELIEF",
+            Method::Pom => "METHOD_POM",
+            Method::Zones => "METHOD_ZONES",
+            Method::Exact => return Err(exact_on_gpu()),
         }];
         if self.dilation {
             d.push("DILATION");
@@ -102,26 +191,27 @@ impl ShaderVariant {
             d.push("BORDER_WRAP");
         }
         d.push(match self.view {
-            DebugView::Shaded => "VIEW_SHADED",
-            DebugView::Steps => "VIEW_STEPS",
-            DebugView::Depth => "VIEW_DEPTH",
-            DebugView::Normal => "VIEW_NORMAL",
-            DebugView::Hits => "VIEW_HITS",
+            None => "VIEW_SHADED",
+            Some(DebugView::Steps) => "VIEW_STEPS",
+            Some(DebugView::Depth) => "VIEW_DEPTH",
+            Some(DebugView::Normal) => "VIEW_NORMAL",
+            Some(DebugView::Hits) => "VIEW_HITS",
+            Some(DebugView::Error) => return Err(error_view_on_gpu()),
         });
-        if matches!(self.view, DebugView::Shaded | DebugView::Normal) {
+        if matches!(self.view, None | Some(DebugView::Normal)) {
             d.push("NEEDS_NORMAL");
         }
         if self.hit_buffer {
             d.push("HIT_BUFFER");
         }
-        d
+        Ok(d)
     }
 
     /// Every variant the renderer can build (for validation tests).
     pub fn all() -> Vec<ShaderVariant> {
         let mut v = Vec::new();
-        for method in GpuMethod::ALL {
-            let zone_opts: &[(bool, bool)] = if method == GpuMethod::Zones {
+        for method in Method::MARCHERS {
+            let zone_opts: &[(bool, bool)] = if method == Method::Zones {
                 &[(true, false), (true, true)]
             } else {
                 &[(false, false)]
@@ -129,7 +219,7 @@ impl ShaderVariant {
             for &(dilation, erosion) in zone_opts {
                 for normal_map in [false, true] {
                     for wrap in [false, true] {
-                        for view in DebugView::ALL {
+                        for view in GPU_VIEWS {
                             for hit_buffer in [false, true] {
                                 v.push(ShaderVariant {
                                     method,
@@ -149,35 +239,64 @@ impl ShaderVariant {
         v
     }
 
-    /// The composed WGSL of this variant.
+    /// The composed WGSL of this variant: the library and the prism host.
     pub fn source(&self) -> Result<String, GpuError> {
-        compose(&self.defines())
+        let defines = self.defines()?;
+        let mut out = compose_library(self.method, &defines)?;
+        push_file(&mut out, PRISM_HOST.0, PRISM_HOST.1, &defines)?;
+        Ok(out)
     }
 }
 
-/// Concatenates [`SOURCES`] and keeps the lines active under `defines`.
-pub fn compose(defines: &[&str]) -> Result<String, GpuError> {
-    let mut out = String::new();
-    for (name, text) in SOURCES {
-        out.push_str("// file: ");
-        out.push_str(name);
-        out.push('\n');
-        out.push_str(&preprocess(name, text, defines)?);
-        out.push('\n');
+/// `exact` asked of the GPU (the error the CLI reports).
+pub fn exact_on_gpu() -> GpuError {
+    GpuError::Params("method `exact` runs on the CPU only (--backend cpu)".into())
+}
+
+/// The `error` view asked of the GPU.
+pub fn error_view_on_gpu() -> GpuError {
+    GpuError::Params(
+        "debug view `error` needs the exact tracer, CPU only (--backend cpu)".into(),
+    )
+}
+
+fn push_file(out: &mut String, name: &str, text: &str, defines: &[&str]) -> Result<(), GpuError> {
+    out.push_str("// file: ");
+    out.push_str(name);
+    out.push('\n');
+    out.push_str(&preprocess(name, text, defines)?);
+    out.push('\n');
+    Ok(())
+}
+
+/// The generated constants and the library files `method` needs, preprocessed
+/// under `defines`. A host appends its bindings, hooks and entry points.
+pub fn compose_library(method: Method, defines: &[&str]) -> Result<String, GpuError> {
+    let mut out = constants_prelude();
+    for (name, text, include) in LIBRARY {
+        let needed = match include {
+            Include::Always => true,
+            Include::Methods(ms) => ms.contains(&method),
+        };
+        if needed {
+            push_file(&mut out, name, text, defines)?;
+        }
     }
     Ok(out)
 }
 
 /// Applies the `//#if` directives of one file. Inactive lines become empty
-/// lines so that line numbers within the file are preserved.
+/// lines so that line numbers within the file are preserved. Unknown names
+/// (not in [`KNOWN_DEFINES`]), unknown directives and malformed nesting are
+/// errors naming `file` and the line.
 pub fn preprocess(file: &str, text: &str, defines: &[&str]) -> Result<String, GpuError> {
-    // Stack of (this branch active, any enclosing inactive, else seen).
-    let mut stack: Vec<(bool, bool)> = Vec::new();
+    // Stack of (this branch active, `//#else` seen, line of the `//#if`).
+    let mut stack: Vec<(bool, bool, usize)> = Vec::new();
     let mut out = String::with_capacity(text.len());
     let bad = |line: usize, why: &str| GpuError::Shader(format!("{file}:{}: {why}", line + 1));
     for (n, line) in text.lines().enumerate() {
         let trimmed = line.trim_start();
-        let active = stack.iter().all(|&(a, _)| a);
+        let active = stack.iter().all(|&(a, _, _)| a);
         if let Some(rest) = trimmed.strip_prefix("//#") {
             let mut words = rest.split_whitespace();
             match (words.next(), words.next(), words.next()) {
@@ -186,14 +305,24 @@ pub fn preprocess(file: &str, text: &str, defines: &[&str]) -> Result<String, Gp
                         Some(n) => (true, n),
                         None => (false, cond),
                     };
-                    stack.push((defines.contains(&name) != neg, false));
+                    if !KNOWN_DEFINES.contains(&name) {
+                        return Err(bad(
+                            n,
+                            &format!(
+                                "unknown name `{name}` in `//#if` (known: {})",
+                                KNOWN_DEFINES.join(", ")
+                            ),
+                        ));
+                    }
+                    stack.push((defines.contains(&name) != neg, false, n));
                 }
                 (Some("else"), None, None) => match stack.last_mut() {
                     Some(top) if !top.1 => {
                         top.0 = !top.0;
                         top.1 = true;
                     }
-                    _ => return Err(bad(n, "`//#else` without `//#if` (or a second `//#else`)")),
+                    Some(_) => return Err(bad(n, "a second `//#else` for one `//#if`")),
+                    None => return Err(bad(n, "`//#else` without `//#if`")),
                 },
                 (Some("endif"), None, None) => {
                     if stack.pop().is_none() {
@@ -210,11 +339,11 @@ pub fn preprocess(file: &str, text: &str, defines: &[&str]) -> Result<String, Gp
         }
         out.push('\n');
     }
-    if !stack.is_empty() {
-        return Err(GpuError::Shader(format!(
-            "{file}: {} unclosed `//#if`",
-            stack.len()
-        )));
+    if let Some(&(_, _, line)) = stack.last() {
+        return Err(bad(
+            line,
+            &format!("`//#if` not closed by `//#endif` ({} open)", stack.len()),
+        ));
     }
     Ok(out)
 }
@@ -223,9 +352,13 @@ pub fn preprocess(file: &str, text: &str, defines: &[&str]) -> Result<String, Gp
 mod tests {
     use super::*;
 
+    fn err(text: &str) -> String {
+        preprocess("t.wgsl", text, &[]).unwrap_err().to_string()
+    }
+
     #[test]
     fn directives_nest_and_negate() {
-        let src = "a\n//#if X\nb\n//#if !Y\nc\n//#else\nd\n//#endif\n//#else\ne\n//#endif\nf\n";
+        let src = "a\n//#if DILATION\nb\n//#if !EROSION\nc\n//#else\nd\n//#endif\n//#else\ne\n//#endif\nf\n";
         let keep = |defs: &[&str]| -> Vec<String> {
             preprocess("t", src, defs)
                 .unwrap()
@@ -234,9 +367,9 @@ mod tests {
                 .map(String::from)
                 .collect()
         };
-        assert_eq!(keep(&["X"]), ["a", "b", "c", "f"]);
-        assert_eq!(keep(&["X", "Y"]), ["a", "b", "d", "f"]);
-        assert_eq!(keep(&["Y"]), ["a", "e", "f"]);
+        assert_eq!(keep(&["DILATION"]), ["a", "b", "c", "f"]);
+        assert_eq!(keep(&["DILATION", "EROSION"]), ["a", "b", "d", "f"]);
+        assert_eq!(keep(&["EROSION"]), ["a", "e", "f"]);
         assert_eq!(
             preprocess("t", src, &[]).unwrap().lines().count(),
             src.lines().count()
@@ -244,10 +377,69 @@ mod tests {
     }
 
     #[test]
-    fn malformed_directives_are_errors() {
-        assert!(preprocess("t", "//#if X\n", &[]).is_err());
-        assert!(preprocess("t", "//#endif\n", &[]).is_err());
-        assert!(preprocess("t", "//#if X\n//#else\n//#else\n//#endif\n", &[]).is_err());
-        assert!(preprocess("t", "//#ifdef X\n", &[]).is_err());
+    fn unknown_names_are_errors_naming_file_and_line() {
+        let e = err("x\n//#if DILATON\ny\n//#endif\n");
+        assert!(e.contains("t.wgsl:2:"), "{e}");
+        assert!(e.contains("unknown name `DILATON`"), "{e}");
+        let e = err("//#if !HIT_BUFER\n//#endif\n");
+        assert!(e.contains("t.wgsl:1:") && e.contains("`HIT_BUFER`"), "{e}");
+        // Even inside an inactive branch.
+        let e = err("//#if DILATION\n//#if NORMALMAP\n//#endif\n//#endif\n");
+        assert!(e.contains("t.wgsl:2:") && e.contains("`NORMALMAP`"), "{e}");
+    }
+
+    #[test]
+    fn malformed_nesting_is_an_error_naming_file_and_line() {
+        let e = err("a\n//#if DILATION\nb\n");
+        assert!(e.contains("t.wgsl:2:") && e.contains("not closed"), "{e}");
+        let e = err("a\n//#endif\n");
+        assert!(e.contains("t.wgsl:2:") && e.contains("`//#endif` without"), "{e}");
+        let e = err("//#else\n");
+        assert!(e.contains("t.wgsl:1:") && e.contains("`//#else` without"), "{e}");
+        let e = err("//#if DILATION\n//#else\n//#else\n//#endif\n");
+        assert!(e.contains("t.wgsl:3:") && e.contains("second `//#else`"), "{e}");
+        let e = err("//#ifdef DILATION\n");
+        assert!(e.contains("t.wgsl:1:") && e.contains("unknown directive"), "{e}");
+    }
+
+    #[test]
+    fn every_file_uses_only_known_names() {
+        for (name, text, _) in LIBRARY.iter().chain([&(
+            PRISM_HOST.0,
+            PRISM_HOST.1,
+            Include::Always,
+        )]) {
+            preprocess(name, text, &[]).unwrap_or_else(|e| panic!("{e}"));
+        }
+    }
+
+    #[test]
+    fn constants_are_written_exactly() {
+        for x in [ZONE_EPS, PRISM_FLOOR, FAR, 0.1f32, -3.0e-39] {
+            let lit = f32_literal(x);
+            assert_eq!(lit.parse::<f64>().unwrap() as f32, x, "{lit}");
+        }
+        let p = constants_prelude();
+        assert!(p.contains(&format!("const SZ_MAX_STEPS: u32 = {MAX_STEPS}u;")), "{p}");
+    }
+
+    #[test]
+    fn gpu_only_refuses_exact_and_the_error_view() {
+        let v = ShaderVariant {
+            method: Method::Exact,
+            dilation: false,
+            erosion: false,
+            normal_map: false,
+            wrap: false,
+            view: None,
+            hit_buffer: false,
+        };
+        assert!(v.defines().is_err());
+        let v = ShaderVariant {
+            method: Method::Linear,
+            view: Some(DebugView::Error),
+            ..v
+        };
+        assert!(v.defines().is_err());
     }
 }

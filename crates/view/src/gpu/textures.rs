@@ -16,10 +16,39 @@
 //! be representable in the chosen encoding (the same f32 comes back); normals
 //! are shading data and are rounded to the nearest representable value.
 
-use super::{GpuContext, GpuError};
+use super::GpuError;
 
 /// How a map's values are stored: mapgen's encoding (the manifest's `encoding`).
 pub use mapgen::quantize::Encoding;
+
+/// The encodings the bundle stores its maps in (`None`: detect the narrowest
+/// exact one from the values).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct MapEncodings {
+    /// Height(-normal) map.
+    pub height: Option<Encoding>,
+    /// Dilation map.
+    pub dilation: Option<Encoding>,
+    /// Erosion map.
+    pub erosion: Option<Encoding>,
+}
+
+impl MapEncodings {
+    /// The encodings a bundle's manifest declares (absent maps stay `None`).
+    pub fn from_manifest(m: &mapgen::manifest::Manifest) -> Self {
+        use mapgen::manifest::MapKind;
+        let mut e = MapEncodings::default();
+        for map in &m.maps {
+            let enc = map.encoding;
+            match map.kind {
+                MapKind::HeightNormal => e.height = Some(enc),
+                MapKind::Dilation => e.dilation = Some(enc),
+                MapKind::Erosion => e.erosion = Some(enc),
+            }
+        }
+        e
+    }
+}
 
 /// Whether `x` is exactly a decoded value of `e`.
 pub fn represents(e: Encoding, x: f32) -> bool {
@@ -121,42 +150,47 @@ pub struct MapTexture {
     pub format: wgpu::TextureFormat,
 }
 
-/// Checks a map's size against the adapter's texture limit.
+/// Checks a map's size against the device's texture limit (`adapter` names
+/// the device in the error).
 pub fn check_size(
-    ctx: &GpuContext,
+    device: &wgpu::Device,
+    adapter: &str,
     what: &str,
     width: usize,
     height: usize,
 ) -> Result<(), GpuError> {
-    let max = ctx.limits.max_texture_dimension_2d as usize;
+    let max = device.limits().max_texture_dimension_2d as usize;
     if width > max || height > max {
         return Err(GpuError::TooLarge {
             what: what.to_string(),
             width: width as u64,
             height: height as u64,
             max: max as u64,
-            adapter: ctx.adapter_name.clone(),
+            adapter: adapter.to_string(),
         });
     }
     Ok(())
 }
 
 /// Creates a sampled 2-D texture holding `bytes` (tightly packed rows).
+#[allow(clippy::too_many_arguments)]
 pub fn upload(
-    ctx: &GpuContext,
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    adapter: &str,
     label: &str,
     width: usize,
     height: usize,
     format: wgpu::TextureFormat,
     bytes: &[u8],
 ) -> Result<MapTexture, GpuError> {
-    check_size(ctx, label, width, height)?;
+    check_size(device, adapter, label, width, height)?;
     let size = wgpu::Extent3d {
         width: width as u32,
         height: height as u32,
         depth_or_array_layers: 1,
     };
-    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
         label: Some(label),
         size,
         mip_level_count: 1,
@@ -167,7 +201,7 @@ pub fn upload(
         view_formats: &[],
     });
     let bpt = format.block_copy_size(None).unwrap_or(4);
-    ctx.queue.write_texture(
+    queue.write_texture(
         wgpu::TexelCopyTextureInfo {
             texture: &texture,
             mip_level: 0,

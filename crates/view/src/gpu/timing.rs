@@ -2,7 +2,7 @@
 //! `TIMESTAMP_QUERY`, otherwise the wall clock around submit-and-wait (which
 //! includes submission and synchronization overhead, hence the label).
 
-use super::{GpuContext, GpuError};
+use super::GpuError;
 
 /// Where a frame time came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -75,23 +75,23 @@ pub struct PassTimer {
 
 impl PassTimer {
     /// A timer, or `None` when the device has no timestamp queries.
-    pub fn new(ctx: &GpuContext) -> Option<PassTimer> {
-        if !ctx.has_timestamps() {
+    pub fn new(device: &wgpu::Device, queue: &wgpu::Queue) -> Option<PassTimer> {
+        if !device.features().contains(wgpu::Features::TIMESTAMP_QUERY) {
             return None;
         }
-        let query_set = ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+        let query_set = device.create_query_set(&wgpu::QuerySetDescriptor {
             label: Some("frame timestamps"),
             ty: wgpu::QueryType::Timestamp,
             count: 2,
         });
         let size = 2 * std::mem::size_of::<u64>() as u64;
-        let resolve = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        let resolve = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("timestamp resolve"),
             size,
             usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
-        let readback = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("timestamp readback"),
             size,
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
@@ -101,11 +101,11 @@ impl PassTimer {
             query_set,
             resolve,
             readback,
-            period_ns: ctx.queue.get_timestamp_period() as f64,
+            period_ns: queue.get_timestamp_period() as f64,
         })
     }
 
-    /// The pass's timestamp writes.
+    /// The pass's timestamp writes (give them to the host's render pass).
     pub fn writes(&self) -> wgpu::RenderPassTimestampWrites<'_> {
         wgpu::RenderPassTimestampWrites {
             query_set: &self.query_set,
@@ -121,8 +121,8 @@ impl PassTimer {
     }
 
     /// Reads the pass time in ms (after the submission completed).
-    pub fn read_ms(&self, ctx: &GpuContext) -> Result<f64, GpuError> {
-        let bytes = super::headless::read_buffer(ctx, &self.readback)?;
+    pub fn read_ms(&self, device: &wgpu::Device) -> Result<f64, GpuError> {
+        let bytes = super::readback::read_buffer(device, &self.readback)?;
         let t0 = u64::from_le_bytes(bytes[0..8].try_into().expect("8 bytes"));
         let t1 = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes"));
         Ok(t1.saturating_sub(t0) as f64 * self.period_ns / 1.0e6)

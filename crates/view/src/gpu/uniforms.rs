@@ -1,92 +1,202 @@
-//! `#[repr(C)]` twins of the WGSL structs the host writes or reads.
+//! `#[repr(C)]` twins of the WGSL structs the host writes or reads, and the
+//! conversion of a [`RenderConfig`] into them ([`Params::new`]).
 //!
-//! Keep in sync with `shaders/uniforms.wgsl` (`Params`) and `shaders/prism.wgsl`
-//! (`GpuHit`): same fields, same order, same types. `tests/shaders_naga.rs`
-//! compares the WGSL layouts (naga's offsets and sizes) with these structs, so
-//! a drift fails a plain `cargo test`.
+//! Keep in sync with the WGSL (same fields, same order, same types):
+//! [`SzCamera`] with `shaders/ray.wgsl`, [`SzSurface`] with
+//! `shaders/surface.wgsl`, [`SzMarchParams`] with `shaders/march.wgsl`,
+//! [`SzLight`] and [`SzDebugScales`] with `shaders/shade.wgsl`, [`Params`] and
+//! [`GpuHit`] with `shaders/prism.wgsl`. `tests/view/shaders_naga.rs` compares
+//! the WGSL layouts (naga's offsets and sizes) with these structs, so a drift
+//! fails a plain `cargo test`.
 
 use bytemuck::{Pod, Zeroable};
 
-/// What the colour target shows.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum DebugView {
-    /// Blinn-Phong shading.
-    Shaded,
-    /// Loop iterations, black to white.
-    Steps,
-    /// Hit parameter α, black to white over a range.
-    Depth,
-    /// Surface normal as colour.
-    Normal,
-    /// Hit pixels white.
-    Hits,
-}
+use super::GpuError;
+use crate::camera::world_to_prism;
+use crate::march::MarchParams;
+use crate::render::{DebugScales, RenderConfig};
+use crate::shade::Light;
 
-impl DebugView {
-    /// Every view (for tests that cover every variant).
-    pub const ALL: [DebugView; 5] = [
-        DebugView::Shaded,
-        DebugView::Steps,
-        DebugView::Depth,
-        DebugView::Normal,
-        DebugView::Hits,
-    ];
-
-    /// The name used on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            DebugView::Shaded => "shaded",
-            DebugView::Steps => "steps",
-            DebugView::Depth => "depth",
-            DebugView::Normal => "normal",
-            DebugView::Hits => "hits",
-        }
-    }
-}
-
-/// Per-frame parameters. Twin of `struct Params` in `shaders/uniforms.wgsl`
-/// (keep in sync; field comments there).
+/// The per-pixel part of a camera. Twin of `struct SzCamera` in `shaders/ray.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
-pub struct Params {
-    /// World → clip, column-major.
-    pub view_proj: [[f32; 4]; 4],
-    /// Clip → world, column-major.
+pub struct SzCamera {
+    /// Clip → prism-local world (`Camera::inv_view_proj`), column-major.
     pub inv_view_proj: [[f32; 4]; 4],
-    /// Unit vector towards the light (world), w unused.
-    pub light_dir: [f32; 4],
-    /// World → prism scaling `(1, W/H, 1/depth)`, w unused.
+    /// World → prism scaling `(1, −W/H, 1/depth)` ([`world_to_prism`]), w unused.
     pub prism_scale: [f32; 4],
+    /// Image size in pixels.
+    pub viewport: [f32; 2],
+    /// Padding (WGSL struct alignment).
+    pub _pad: [f32; 2],
+}
+
+/// The scalars of a surface. Twin of `struct SzSurface` in `shaders/surface.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct SzSurface {
     /// Dilation channel half-widths δ.
     pub dil_deltas: [f32; 4],
     /// Erosion channel half-widths δ.
     pub ero_deltas: [f32; 4],
-    /// Blinn-Phong ambient, diffuse, specular weights and shininess.
-    pub material: [f32; 4],
-    /// Image size in pixels.
-    pub viewport: [f32; 2],
     /// Map size as f32.
-    pub map_size: [f32; 2],
+    pub size: [f32; 2],
     /// Map size as i32.
-    pub map_size_i: [i32; 2],
-    /// Depth view range of α.
-    pub depth_range: [f32; 2],
-    /// Samples per unit prism length.
-    pub samples: f32,
-    /// Refinement iterations.
-    pub refine: u32,
-    /// Zone skips each way.
-    pub skip_budget: u32,
-    /// 1 when more skips were requested than the cap.
-    pub skip_over: u32,
+    pub size_i: [i32; 2],
     /// Dilation channels in use.
     pub dil_channels: u32,
     /// Erosion channels in use.
     pub ero_channels: u32,
-    /// Steps view: iterations mapped to white.
-    pub steps_scale: f32,
+    /// Prism height relative to the quad width.
+    pub depth: f32,
     /// Padding (WGSL struct alignment).
     pub _pad: f32,
+}
+
+impl SzSurface {
+    /// The scalars of `surface`.
+    pub fn of(surface: &crate::Surface) -> SzSurface {
+        let deltas = |m: Option<&crate::ZoneMap>| {
+            let mut a = [0.0f32; 4];
+            let d = m.map(|m| m.deltas.as_slice()).unwrap_or_default();
+            for (k, &x) in d.iter().take(4).enumerate() {
+                a[k] = x;
+            }
+            (a, d.len().min(4) as u32)
+        };
+        let (dil_deltas, dil_channels) = deltas(surface.dilation.as_ref());
+        let (ero_deltas, ero_channels) = deltas(surface.erosion.as_ref());
+        SzSurface {
+            dil_deltas,
+            ero_deltas,
+            size: [surface.width as f32, surface.height as f32],
+            size_i: [surface.width as i32, surface.height as i32],
+            dil_channels,
+            ero_channels,
+            depth: surface.depth,
+            _pad: 0.0,
+        }
+    }
+}
+
+/// Marcher parameters. Twin of `struct SzMarchParams` in `shaders/march.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct SzMarchParams {
+    /// Samples per unit prism length.
+    pub samples: f32,
+    /// Refinement iterations (as asked for; the shader clamps like the CPU).
+    pub refine: u32,
+    /// Zone skips each way ([`crate::march::Skips::budget`]).
+    pub skip_budget: u32,
+    /// 1 when more skips were requested than the cap.
+    pub skip_over: u32,
+}
+
+impl SzMarchParams {
+    /// The GPU form of `p` (validated once, by [`MarchParams::new`]).
+    pub fn of(p: &MarchParams) -> SzMarchParams {
+        let (skip_budget, skip_over) = p.skips.budget();
+        SzMarchParams {
+            samples: p.samples,
+            refine: p.refine,
+            skip_budget,
+            skip_over: skip_over as u32,
+        }
+    }
+}
+
+/// Light and material. Twin of `struct SzLight` in `shaders/shade.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct SzLight {
+    /// Unit vector towards the light (world), w unused.
+    pub dir: [f32; 4],
+    /// Blinn-Phong ambient, diffuse, specular weights and shininess.
+    pub material: [f32; 4],
+}
+
+impl SzLight {
+    /// The GPU form of `l`.
+    pub fn of(l: &Light) -> SzLight {
+        SzLight {
+            dir: [l.dir[0], l.dir[1], l.dir[2], 0.0],
+            material: [l.ambient, l.diffuse, l.specular, l.shininess],
+        }
+    }
+}
+
+/// Debug-view scales. Twin of `struct SzDebugScales` in `shaders/shade.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct SzDebugScales {
+    /// Depth view: the α range drawn white to black.
+    pub depth_range: [f32; 2],
+    /// Steps view: iterations mapped to white (≥ 1).
+    pub steps: f32,
+    /// Padding (WGSL struct alignment).
+    pub _pad: f32,
+}
+
+impl SzDebugScales {
+    /// The GPU form of `s` (steps at least 1).
+    pub fn of(s: &DebugScales) -> SzDebugScales {
+        SzDebugScales {
+            depth_range: s.depth,
+            steps: s.steps.max(1.0),
+            _pad: 0.0,
+        }
+    }
+}
+
+/// Per-draw parameters (one uniform slot per draw). Twin of `struct Params`
+/// in `shaders/prism.wgsl` (keep in sync; field comments there).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct Params {
+    /// Prism-local world → clip, column-major ([`crate::camera::Camera::view_proj`]).
+    pub view_proj: [[f32; 4]; 4],
+    /// Per-pixel rays.
+    pub camera: SzCamera,
+    /// The surface's scalars.
+    pub surface: SzSurface,
+    /// Samples, refinements, skips.
+    pub march: SzMarchParams,
+    /// Light and material.
+    pub light: SzLight,
+    /// Debug-view scales.
+    pub scales: SzDebugScales,
+}
+
+impl Params {
+    /// The uniform block of one draw of `surface` (its scalars, [`SzSurface::of`])
+    /// with `cfg` (its camera already the tile's, see
+    /// [`crate::camera::Camera::with_model`]) and `scales`.
+    pub fn new(
+        surface: &SzSurface,
+        cfg: &RenderConfig,
+        scales: &DebugScales,
+    ) -> Result<Params, GpuError> {
+        let c = &cfg.camera;
+        let view_proj = c
+            .view_proj()
+            .map_err(|_| GpuError::Params("camera matrix is singular".into()))?;
+        let (w, h) = (surface.size_i[0] as usize, surface.size_i[1] as usize);
+        let k = world_to_prism(w, h, surface.depth);
+        Ok(Params {
+            view_proj,
+            camera: SzCamera {
+                inv_view_proj: c.inv_view_proj,
+                prism_scale: [k[0], k[1], k[2], 1.0],
+                viewport: [c.width as f32, c.height as f32],
+                _pad: [0.0; 2],
+            },
+            surface: *surface,
+            march: SzMarchParams::of(&cfg.params),
+            light: SzLight::of(&cfg.light),
+            scales: SzDebugScales::of(scales),
+        })
+    }
 }
 
 /// Flag of [`GpuHit::counts`]`[3]`: the pixel's ray meets the prism.
@@ -109,4 +219,36 @@ pub struct GpuHit {
     pub hit: [f32; 4],
     /// Height fetches, zone fetches, iterations, flags.
     pub counts: [u32; 4],
+}
+
+/// The CPU's [`crate::render::HitRecord`] of one hit-buffer pixel (NaN where the CPU has NaN).
+pub fn hit_record(g: &GpuHit) -> crate::render::HitRecord {
+    let n = f32::NAN;
+    let flags = g.counts[3];
+    let in_prism = flags & HIT_FLAG_RAY != 0;
+    let hit = flags & HIT_FLAG_HIT != 0;
+    crate::render::HitRecord {
+        in_prism,
+        hit,
+        entry: if in_prism {
+            [g.entry[0], g.entry[1], g.entry[2]]
+        } else {
+            [n; 3]
+        },
+        dir: if in_prism {
+            [g.dir[0], g.dir[1], g.dir[2]]
+        } else {
+            [n; 3]
+        },
+        alpha: if hit { g.hit[0] } else { n },
+        point: if hit {
+            [g.hit[1], g.hit[2], g.hit[3]]
+        } else {
+            [n; 3]
+        },
+        height_fetches: g.counts[0],
+        zone_fetches: g.counts[1],
+        iterations: g.counts[2],
+        capped: flags & HIT_FLAG_CAPPED != 0,
+    }
 }

@@ -1,5 +1,7 @@
-//! CPU reference ray marchers (`docs/design.md` §6). The WGSL renderer mirrors
-//! these functions name for name and loop for loop (`shaders/march.wgsl`), so
+//! CPU reference ray marchers (`docs/design.md` §6). The WGSL library mirrors
+//! these functions name for name (with its `sz_` prefix) and loop for loop,
+//! file for file (`shaders/march.wgsl` for this module, `march_linear.wgsl`,
+//! `march_relief.wgsl`, `march_pom.wgsl`, `march_zones.wgsl`), so
 //! everything here is plain f32 arithmetic in a fixed order, with explicit caps
 //! on every loop and no infinities (a finite sentinel [`FAR`] stands for
 //! "unbounded", since WGSL has no infinity literal).
@@ -63,6 +65,24 @@ pub enum Method {
 }
 
 impl Method {
+    /// Every method.
+    pub const ALL: [Method; 5] = [
+        Method::Linear,
+        Method::Relief,
+        Method::Pom,
+        Method::Zones,
+        Method::Exact,
+    ];
+
+    /// The ray marchers: every method but the exact tracer. These are the
+    /// ones the GPU renderer compiles (`exact` is CPU only).
+    pub const MARCHERS: [Method; 4] = [Method::Linear, Method::Relief, Method::Pom, Method::Zones];
+
+    /// Whether this is one of [`Method::MARCHERS`] (has a WGSL twin).
+    pub fn is_marcher(self) -> bool {
+        self != Method::Exact
+    }
+
     /// The name used on the command line.
     pub fn name(self) -> &'static str {
         match self {
@@ -124,7 +144,12 @@ pub enum ParamError {
     Skips(u32),
 }
 
-/// Parameters shared by the marchers.
+/// Parameters shared by the marchers. Build them with [`MarchParams::new`],
+/// which validates them once; nothing downstream validates again (the GPU
+/// path writes them into its uniforms as they are). The marchers stay safe on
+/// values that bypass `new` (struct literals): a non-positive `samples` gives
+/// a capped miss, `refine` and skip counts are clamped to their caps with the
+/// cap flag set — on the CPU and the GPU alike.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MarchParams {
     /// Samples per unit ray length in prism coordinates (`Δ = 1/samples`).

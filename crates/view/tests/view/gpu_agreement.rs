@@ -5,10 +5,10 @@
 //! missing adapter fails.
 
 use view::camera::{prism_ray, world_to_prism, Camera, CameraSpec};
-use view::gpu::headless::{GpuCamera, MapEncodings};
 use view::gpu::uniforms::{GpuHit, HIT_FLAG_CAPPED, HIT_FLAG_HIT, HIT_FLAG_RAY};
-use view::gpu::{DebugView, GpuError, GpuMethod, GpuRenderer, GpuSettings};
+use view::gpu::{GpuError, MapEncodings, Offscreen};
 use view::march::{self, MarchParams, MarchResult, Method, Skips};
+use view::render::{DebugScales, DebugView, RenderConfig};
 use view::shade::Light;
 use view::{Border, PrismRay, Surface, ZoneMap};
 
@@ -20,15 +20,15 @@ fn require_gpu() -> bool {
 
 // ---------------------------------------------------------------- camera ---
 
-/// Orbit camera `theta` degrees from the normal, CPU and GPU forms.
-fn orbit(surface: &Surface, theta: f32) -> (Camera, GpuCamera) {
+/// Orbit camera `theta` degrees from the normal.
+fn orbit(surface: &Surface, theta: f32) -> Camera {
     let spec = CameraSpec::Orbit {
         angle_deg: theta,
         azimuth_deg: -60.0,
         distance: 1.6,
         fov_deg: 40.0,
     };
-    let cam = Camera::new(
+    Camera::new(
         &spec,
         surface.width,
         surface.height,
@@ -36,8 +36,7 @@ fn orbit(surface: &Surface, theta: f32) -> (Camera, GpuCamera) {
         SIZE,
         SIZE,
     )
-    .unwrap();
-    (cam, GpuCamera::from_camera(&cam).unwrap())
+    .unwrap()
 }
 
 // -------------------------------------------------------------- surfaces ---
@@ -163,28 +162,22 @@ fn noise() -> Surface {
 
 // ------------------------------------------------------------ comparison ---
 
-fn cpu_method(m: GpuMethod) -> Method {
-    match m {
-        GpuMethod::Linear => Method::Linear,
-        GpuMethod::Relief => Method::Relief,
-        GpuMethod::Pom => Method::Pom,
-        GpuMethod::Zones => Method::Zones,
+/// The hits view of `method` from `camera` (the GPU renders it with the hit buffer).
+fn settings(camera: Camera, method: Method, params: MarchParams) -> RenderConfig {
+    RenderConfig {
+        camera,
+        method,
+        params,
+        light: Light::default(),
+        debug: Some(DebugView::Hits),
     }
 }
 
-fn settings(method: GpuMethod, params: MarchParams) -> GpuSettings {
-    GpuSettings {
-        width: SIZE,
-        height: SIZE,
-        method,
-        params,
-        view: DebugView::Hits,
-        hits: true,
-        light: Light::default(),
-        steps_scale: 100.0,
-        depth_range: [0.0, 2.0],
-    }
-}
+/// Debug scales of the agreement renders (only the colours depend on them).
+const SCALES: DebugScales = DebugScales {
+    steps: 100.0,
+    depth: [0.0, 2.0],
+};
 
 /// Per-pixel tallies of one render against the CPU.
 #[derive(Default, Debug)]
@@ -288,12 +281,12 @@ fn compare(
     _name: &str,
     surface: &Surface,
     cam: &Camera,
-    method: GpuMethod,
+    method: Method,
     params: MarchParams,
     gpu: &[GpuHit],
 ) -> (Stats, Vec<u8>) {
     let scale = world_to_prism(surface.width, surface.height, surface.depth);
-    let m = cpu_method(method);
+    let m = method;
     let mut st = Stats::default();
     let mut diff = vec![0u8; (SIZE * SIZE * 4) as usize];
     for py in 0..SIZE {
@@ -352,7 +345,7 @@ fn compare(
                 // A secant step that rounds onto a bracket end stops the loop
                 // (zones.rs), so ulp-level differences may end refinement a few
                 // iterations apart; every other loop must count the same.
-                let slack = if method == GpuMethod::Zones {
+                let slack = if method == Method::Zones {
                     params.refine
                 } else {
                     0
@@ -401,7 +394,7 @@ fn write_png(path: &std::path::Path, rgba: &[u8]) {
 }
 
 fn run_surface(name: &str, surface: Surface, encodings: MapEncodings, end_to_end_hits: bool) {
-    let r = match GpuRenderer::new(&surface, &encodings) {
+    let r = match Offscreen::new(&surface, &encodings) {
         Ok(r) => r,
         Err(GpuError::NoAdapter(e)) if !require_gpu() => {
             eprintln!("skipped: no adapter ({e})");
@@ -410,48 +403,48 @@ fn run_surface(name: &str, surface: Surface, encodings: MapEncodings, end_to_end
         Err(e) => panic!("GPU renderer: {e}"),
     };
     let mut r = r;
-    let methods: Vec<(GpuMethod, MarchParams, &str)> = vec![
+    let methods: Vec<(Method, MarchParams, &str)> = vec![
         (
-            GpuMethod::Linear,
+            Method::Linear,
             MarchParams::new(40.0, 0, Skips::Count(0)).unwrap(),
             "linear40",
         ),
         (
-            GpuMethod::Relief,
+            Method::Relief,
             MarchParams::new(75.0, 2, Skips::Count(0)).unwrap(),
             "relief75r2",
         ),
         (
-            GpuMethod::Pom,
+            Method::Pom,
             MarchParams::new(75.0, 0, Skips::Count(0)).unwrap(),
             "pom75",
         ),
         (
-            GpuMethod::Zones,
+            Method::Zones,
             MarchParams::new(75.0, 3, Skips::Count(0)).unwrap(),
             "zones75s0",
         ),
         (
-            GpuMethod::Zones,
+            Method::Zones,
             MarchParams::new(75.0, 3, Skips::Count(1)).unwrap(),
             "zones75s1",
         ),
         (
-            GpuMethod::Zones,
+            Method::Zones,
             MarchParams::new(75.0, 3, Skips::Count(2)).unwrap(),
             "zones75s2",
         ),
         (
-            GpuMethod::Zones,
+            Method::Zones,
             MarchParams::new(30.0, 5, Skips::UntilNoProgress).unwrap(),
             "zones30max",
         ),
     ];
     let mut failures = Vec::new();
     for theta in [0.0, 45.0, 80.0] {
-        let (cam, gcam) = orbit(&surface, theta);
+        let cam = orbit(&surface, theta);
         for (m, p, label) in &methods {
-            let frame = r.render(&gcam, &settings(*m, *p)).unwrap();
+            let frame = r.render(&settings(cam, *m, *p), &SCALES, true).unwrap();
             let tag = format!("{name}-{theta}-{label}");
             let hits = frame.hits.as_ref().unwrap();
             let (st, diff) = compare(&tag, &surface, &cam, *m, *p, hits);
@@ -563,9 +556,9 @@ fn noise_agrees() {
 #[test]
 #[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
 fn shaded_and_debug_images_agree() {
-    use view::render::{render_cpu, DebugView as Dv, RenderConfig};
+    use view::render::{render_cpu, DebugView as Dv};
     let (surface, enc) = brick_bundle();
-    let mut r = match GpuRenderer::new(&surface, &enc) {
+    let mut r = match Offscreen::new(&surface, &enc) {
         Ok(r) => r,
         Err(GpuError::NoAdapter(e)) if !require_gpu() => {
             eprintln!("skipped: no adapter ({e})");
@@ -609,7 +602,7 @@ fn shaded_and_debug_images_agree() {
                 Some(Dv::Hits),
             ),
         ] {
-            let (camera, _) = orbit(&surface, theta);
+            let camera = orbit(&surface, theta);
             let cfg = RenderConfig {
                 camera,
                 method,
@@ -672,7 +665,7 @@ fn shaded_and_debug_images_agree() {
 #[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
 fn missing_maps_and_oversized_maps_are_clear_errors() {
     let flat = Surface::from_heights(8, 8, Border::Wrap, vec![0.5; 64], 0.1);
-    let mut r = match GpuRenderer::new(&flat, &MapEncodings::default()) {
+    let mut r = match Offscreen::new(&flat, &MapEncodings::default()) {
         Ok(r) => r,
         Err(GpuError::NoAdapter(e)) if !require_gpu() => {
             eprintln!("skipped: no adapter ({e})");
@@ -680,13 +673,14 @@ fn missing_maps_and_oversized_maps_are_clear_errors() {
         }
         Err(e) => panic!("GPU renderer: {e}"),
     };
-    let (_, gcam) = orbit(&flat, 30.0);
+    let cam = orbit(&flat, 30.0);
     // zones with skips needs the dilation map…
     let s = settings(
-        GpuMethod::Zones,
+        cam,
+        Method::Zones,
         MarchParams::new(20.0, 2, Skips::Count(1)).unwrap(),
     );
-    match r.render(&gcam, &s) {
+    match r.render(&s, &SCALES, true) {
         Err(GpuError::MissingMap {
             map: "dilation", ..
         }) => {}
@@ -694,14 +688,30 @@ fn missing_maps_and_oversized_maps_are_clear_errors() {
     }
     // …but not without skips (the zone maps are then not bound at all).
     let s0 = settings(
-        GpuMethod::Zones,
+        cam,
+        Method::Zones,
         MarchParams::new(20.0, 2, Skips::Count(0)).unwrap(),
     );
-    assert!(r.render(&gcam, &s0).is_ok());
+    assert!(r.render(&s0, &SCALES, true).is_ok());
+    // exact and the error view are CPU only.
+    for (method, debug, what) in [
+        (Method::Exact, None, "method `exact`"),
+        (Method::Linear, Some(DebugView::Error), "debug view `error`"),
+    ] {
+        let c = RenderConfig {
+            method,
+            debug,
+            ..s0
+        };
+        match r.render(&c, &SCALES, false) {
+            Err(e @ GpuError::Params(_)) => assert!(e.to_string().contains(what), "{e}"),
+            other => panic!("expected Params({what}), got {other:?}"),
+        }
+    }
     // A map wider than the adapter's limit.
     let max = r.ctx.limits.max_texture_dimension_2d as usize;
     let wide = Surface::from_heights(max + 1, 1, Border::Clamp, vec![0.0; max + 1], 0.1);
-    match GpuRenderer::new(&wide, &MapEncodings::default()) {
+    match Offscreen::new(&wide, &MapEncodings::default()) {
         Err(e @ GpuError::TooLarge { .. }) => {
             assert!(e.to_string().contains(&format!("{}", max + 1)), "{e}")
         }

@@ -1,12 +1,19 @@
 //! Every shader variant parses and validates with naga (no GPU needed), binds
-//! exactly the resources its pipeline layout declares, and the WGSL structs the
-//! host writes or reads have the layout of their `#[repr(C)]` Rust twins.
+//! exactly the resources its pipeline layout declares, compiles only what its
+//! scene needs, the WGSL structs the host writes or reads have the layout of
+//! their `#[repr(C)]` Rust twins, and the constants shared with Rust have the
+//! Rust values in the compiled module.
 
 use std::collections::BTreeSet;
 
 use view::gpu::pipeline::layout_entries;
-use view::gpu::uniforms::{GpuHit, Params};
-use view::gpu::{DebugView, GpuMethod, ShaderVariant};
+use view::gpu::shader::shared_constants;
+use view::gpu::uniforms::{
+    GpuHit, Params, SzCamera, SzDebugScales, SzLight, SzMarchParams, SzSurface,
+};
+use view::gpu::ShaderVariant;
+use view::march::Method;
+use view::render::DebugView;
 
 fn validate(v: &ShaderVariant) -> (naga::Module, String) {
     let src = v.source().unwrap_or_else(|e| panic!("{v:?}: {e}"));
@@ -49,17 +56,17 @@ fn variants_declare_exactly_the_bindings_their_layout_has() {
     }
     // And the maps are left out where the scene does not need them.
     let base = ShaderVariant {
-        method: GpuMethod::Relief,
+        method: Method::Relief,
         dilation: false,
         erosion: false,
         normal_map: false,
         wrap: true,
-        view: DebugView::Hits,
+        view: Some(DebugView::Hits),
         hit_buffer: false,
     };
     assert_eq!(bindings(&validate(&base).0), BTreeSet::from([0, 1]));
     let zones = ShaderVariant {
-        method: GpuMethod::Zones,
+        method: Method::Zones,
         dilation: true,
         ..base
     };
@@ -84,16 +91,122 @@ fn only_the_chosen_method_is_compiled() {
             .iter()
             .filter_map(|(_, f)| f.name.clone())
             .collect();
-        for m in GpuMethod::ALL {
-            let f = format!("march_{}", m.name());
+        for m in Method::MARCHERS {
+            let f = format!("sz_march_{}", m.name());
             assert_eq!(names.contains(&f), m == v.method, "{v:?}: {f}");
         }
-        assert_eq!(names.contains("backward_skips"), v.dilation, "{v:?}");
+        // The search relief and pom share with linear, and the chord root pom
+        // shares with zones (written once, in march_pom.wgsl).
         assert_eq!(
-            names.contains("normal_at"),
-            matches!(v.view, DebugView::Shaded | DebugView::Normal)
+            names.contains("sz_linear_search"),
+            v.method != Method::Zones,
+            "{v:?}"
         );
+        assert_eq!(
+            names.contains("sz_chord_root"),
+            matches!(v.method, Method::Pom | Method::Zones),
+            "{v:?}"
+        );
+        assert_eq!(
+            names.contains("sz_bisect_refine"),
+            v.method == Method::Relief,
+            "{v:?}"
+        );
+        assert_eq!(names.contains("sz_backward_skips"), v.dilation, "{v:?}");
+        assert_eq!(
+            names.contains("sz_normal_at"),
+            matches!(v.view, None | Some(DebugView::Normal))
+        );
+        assert_eq!(
+            names.contains("sz_normal_texel"),
+            v.normal_map && matches!(v.view, None | Some(DebugView::Normal))
+        );
+        assert_eq!(names.contains("sz_erosion_texel"), v.erosion, "{v:?}");
     }
+}
+
+#[test]
+fn library_names_carry_the_prefix() {
+    // Everything the library files declare starts with sz_/Sz/SZ_; the host
+    // (prism.wgsl) declares the rest.
+    let host = [
+        "Params", "GpuHit", "FragOut", "PRISM_INDEX", "PRISM_PAD", "prism_to_world", "vs_main",
+        "fs_main", "params", "height_map", "dilation_map", "erosion_map", "hits",
+    ];
+    let prefixed = |n: &str| n.starts_with("sz_") || n.starts_with("Sz") || n.starts_with("SZ_");
+    for v in ShaderVariant::all() {
+        let (module, _) = validate(&v);
+        let mut names: Vec<String> = module
+            .functions
+            .iter()
+            .filter_map(|(_, f)| f.name.clone())
+            .collect();
+        names.extend(module.entry_points.iter().map(|e| e.name.clone()));
+        names.extend(module.constants.iter().filter_map(|(_, c)| c.name.clone()));
+        names.extend(module.global_variables.iter().filter_map(|(_, g)| g.name.clone()));
+        names.extend(
+            module
+                .types
+                .iter()
+                .filter(|(_, t)| matches!(t.inner, naga::TypeInner::Struct { .. }))
+                .filter_map(|(_, t)| t.name.clone()),
+        );
+        for n in names {
+            assert!(prefixed(&n) || host.contains(&n.as_str()), "{v:?}: `{n}` has no sz_ prefix");
+        }
+    }
+}
+
+#[test]
+fn shared_constants_have_the_rust_values() {
+    let v = ShaderVariant {
+        method: Method::Zones,
+        dilation: true,
+        erosion: true,
+        normal_map: false,
+        wrap: false,
+        view: Some(DebugView::Hits),
+        hit_buffer: true,
+    };
+    let (module, _) = validate(&v);
+    let shared = shared_constants();
+    assert!(shared.len() >= 9);
+    for (name, _, lit) in shared {
+        let c = module
+            .constants
+            .iter()
+            .find(|(_, c)| c.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("constant {name} not in the module"))
+            .1;
+        let got = match module.global_expressions[c.init] {
+            naga::Expression::Literal(naga::Literal::U32(x)) => format!("{x}u"),
+            naga::Expression::Literal(naga::Literal::F32(x)) => format!("{:e}", x as f64),
+            ref e => panic!("{name}: not a literal: {e:?}"),
+        };
+        assert_eq!(got, lit, "{name}");
+    }
+    // And spot checks against the Rust constants themselves.
+    let val = |name: &str| {
+        let c = module
+            .constants
+            .iter()
+            .find(|(_, c)| c.name.as_deref() == Some(name))
+            .unwrap()
+            .1;
+        module.global_expressions[c.init].clone()
+    };
+    assert!(matches!(
+        val("SZ_ZONE_EPS"),
+        naga::Expression::Literal(naga::Literal::F32(x)) if x == view::march::ZONE_EPS
+    ));
+    assert!(matches!(
+        val("SZ_PRISM_FLOOR"),
+        naga::Expression::Literal(naga::Literal::F32(x)) if x == view::ray::PRISM_FLOOR
+    ));
+    assert!(matches!(
+        val("SZ_MAX_STEPS"),
+        naga::Expression::Literal(naga::Literal::U32(x)) if x == view::march::MAX_STEPS
+    ));
 }
 
 /// (name, offset) of every member of WGSL struct `name`, and its size.
@@ -125,40 +238,60 @@ macro_rules! rust_offsets {
 #[test]
 fn wgsl_structs_match_their_rust_twins() {
     let v = ShaderVariant {
-        method: GpuMethod::Zones,
+        method: Method::Zones,
         dilation: true,
         erosion: true,
         normal_map: true,
         wrap: false,
-        view: DebugView::Shaded,
+        view: None,
         hit_buffer: true,
     };
     let (module, _) = validate(&v);
-    let (members, span) = wgsl_layout(&module, "Params");
-    let rust = rust_offsets!(
-        Params,
-        view_proj,
-        inv_view_proj,
-        light_dir,
-        prism_scale,
-        dil_deltas,
-        ero_deltas,
-        material,
-        viewport,
-        map_size,
-        map_size_i,
-        depth_range,
-        samples,
-        refine,
-        skip_budget,
-        skip_over,
-        dil_channels,
-        ero_channels,
-        steps_scale,
-        _pad,
+    let check = |name: &str, rust: Vec<(String, u32)>, size: usize| {
+        let (members, span) = wgsl_layout(&module, name);
+        assert_eq!(members, rust, "{name} field order/offsets");
+        assert_eq!(span as usize, size, "{name} size");
+    };
+    check(
+        "Params",
+        rust_offsets!(Params, view_proj, camera, surface, march, light, scales),
+        std::mem::size_of::<Params>(),
     );
-    assert_eq!(members, rust, "Params field order/offsets");
-    assert_eq!(span as usize, std::mem::size_of::<Params>(), "Params size");
+    check(
+        "SzCamera",
+        rust_offsets!(SzCamera, inv_view_proj, prism_scale, viewport, _pad),
+        std::mem::size_of::<SzCamera>(),
+    );
+    check(
+        "SzSurface",
+        rust_offsets!(
+            SzSurface,
+            dil_deltas,
+            ero_deltas,
+            size,
+            size_i,
+            dil_channels,
+            ero_channels,
+            depth,
+            _pad
+        ),
+        std::mem::size_of::<SzSurface>(),
+    );
+    check(
+        "SzMarchParams",
+        rust_offsets!(SzMarchParams, samples, refine, skip_budget, skip_over),
+        std::mem::size_of::<SzMarchParams>(),
+    );
+    check(
+        "SzLight",
+        rust_offsets!(SzLight, dir, material),
+        std::mem::size_of::<SzLight>(),
+    );
+    check(
+        "SzDebugScales",
+        rust_offsets!(SzDebugScales, depth_range, steps, _pad),
+        std::mem::size_of::<SzDebugScales>(),
+    );
 
     let (members, span) = wgsl_layout(&module, "GpuHit");
     assert_eq!(

@@ -1,0 +1,356 @@
+//! [`Offscreen`]: a host of the [`Renderer`] that owns its device
+//! ([`GpuContext`]), an `Rgba8Unorm` colour target, a depth target and the
+//! per-pixel hit buffer, and reads frames back. Used by the `mapview` CLI, the
+//! report's timings and the agreement tests.
+
+use super::pipeline::DEPTH_FORMAT;
+use super::readback::{read_buffer, TextureReadback};
+use super::renderer::{Renderer, Targets};
+use super::textures::{self, MapEncodings};
+use super::timing::{median, PassTimer, Timing, TimingSource};
+use super::uniforms::{hit_record, GpuHit};
+use super::{GpuContext, GpuError};
+use crate::render::{DebugScales, DebugView, Frame, RenderConfig};
+use crate::Surface;
+
+/// Format of the offscreen colour target.
+pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+
+/// A rendered frame read back from the GPU.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GpuFrame {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// RGBA8, row-major, tightly packed; pixels without a fragment are opaque black.
+    pub rgba: Vec<u8>,
+    /// Per-pixel hit records (row-major) when asked for.
+    pub hits: Option<Vec<GpuHit>>,
+}
+
+/// Render targets of one size.
+struct Frames {
+    width: u32,
+    height: u32,
+    color: wgpu::Texture,
+    color_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+    readback: TextureReadback,
+    hits: Option<(wgpu::Buffer, wgpu::Buffer)>,
+}
+
+/// The offscreen host (module docs).
+pub struct Offscreen {
+    /// The device.
+    pub ctx: GpuContext,
+    renderer: Renderer,
+    frames: Option<Frames>,
+    timer: Option<PassTimer>,
+}
+
+impl Offscreen {
+    /// Uploads `surface` to a new headless device.
+    pub fn new(surface: &Surface, encodings: &MapEncodings) -> Result<Self, GpuError> {
+        Self::with_context(GpuContext::headless()?, surface, encodings)
+    }
+
+    /// Uploads `surface` to an existing device.
+    pub fn with_context(
+        ctx: GpuContext,
+        surface: &Surface,
+        encodings: &MapEncodings,
+    ) -> Result<Self, GpuError> {
+        let targets = Targets {
+            color: COLOR_FORMAT,
+            depth: DEPTH_FORMAT,
+        };
+        let renderer = Renderer::new(
+            &ctx.device,
+            &ctx.queue,
+            targets,
+            &ctx.adapter_name,
+            surface,
+            encodings,
+        )?;
+        let timer = PassTimer::new(&ctx.device, &ctx.queue);
+        Ok(Offscreen {
+            ctx,
+            renderer,
+            frames: None,
+            timer,
+        })
+    }
+
+    /// The embeddable layer this host drives.
+    pub fn renderer(&self) -> &Renderer {
+        &self.renderer
+    }
+
+    /// The adapter's name (for reports).
+    pub fn adapter_name(&self) -> &str {
+        &self.ctx.adapter_name
+    }
+
+    /// Formats of the uploaded maps (height, dilation, erosion), for reports.
+    pub fn formats(&self) -> [Option<wgpu::TextureFormat>; 3] {
+        self.renderer.formats()
+    }
+
+    fn ensure_frames(&mut self, width: u32, height: u32, hits: bool) -> Result<(), GpuError> {
+        if width == 0 || height == 0 {
+            return Err(GpuError::Params(format!(
+                "image size {width}×{height} must be positive"
+            )));
+        }
+        let adapter = &self.ctx.adapter_name;
+        textures::check_size(
+            &self.ctx.device,
+            adapter,
+            "image",
+            width as usize,
+            height as usize,
+        )?;
+        let hit_bytes = width as u64 * height as u64 * std::mem::size_of::<GpuHit>() as u64;
+        if hits && !self.ctx.fragment_storage {
+            return Err(GpuError::Unsupported {
+                adapter: adapter.clone(),
+                what: "storage buffers written from the fragment stage (the hit buffer)".into(),
+            });
+        }
+        if hits {
+            let max = self
+                .ctx
+                .limits
+                .max_storage_buffer_binding_size
+                .min(self.ctx.limits.max_buffer_size);
+            if hit_bytes > max {
+                return Err(GpuError::TooLarge {
+                    what: format!("hit buffer ({hit_bytes} bytes) for the image"),
+                    width: width as u64,
+                    height: height as u64,
+                    max: max / std::mem::size_of::<GpuHit>() as u64,
+                    adapter: adapter.clone(),
+                });
+            }
+        }
+        if let Some(t) = &self.frames {
+            if t.width == width && t.height == height && t.hits.is_some() == hits {
+                return Ok(());
+            }
+        }
+        let dev = &self.ctx.device;
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let color = dev.create_texture(&wgpu::TextureDescriptor {
+            label: Some("color target"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: COLOR_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let depth = dev.create_texture(&wgpu::TextureDescriptor {
+            label: Some("depth target"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        });
+        let hits = hits.then(|| {
+            let storage = dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("hit buffer"),
+                size: hit_bytes,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let readback = dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("hit readback"),
+                size: hit_bytes,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            (storage, readback)
+        });
+        self.frames = Some(Frames {
+            width,
+            height,
+            color_view: color.create_view(&Default::default()),
+            readback: TextureReadback::new(dev, width, height),
+            color,
+            depth_view: depth.create_view(&Default::default()),
+            hits,
+        });
+        Ok(())
+    }
+
+    /// Records one frame of slot 0: clears the targets (black, depth 1),
+    /// draws, and with `timed` writes and resolves the pass timestamps.
+    fn encode(&self, encoder: &mut wgpu::CommandEncoder, f: &Frames, timed: bool) -> Result<(), GpuError> {
+        if let Some((h, _)) = &f.hits {
+            encoder.clear_buffer(h, 0, None);
+        }
+        let timer = if timed { self.timer.as_ref() } else { None };
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("safezone offscreen pass"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &f.color_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &f.depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: timer.map(|t| t.writes()),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            self.renderer.draw(&mut pass, 0)?;
+        }
+        if let Some(t) = timer {
+            t.resolve(encoder);
+        }
+        Ok(())
+    }
+
+    /// Renders `cfg` offscreen (image size from its camera) with the debug
+    /// `scales`, and reads it back; `hits`: with the hit buffer.
+    pub fn render(
+        &mut self,
+        cfg: &RenderConfig,
+        scales: &DebugScales,
+        hits: bool,
+    ) -> Result<GpuFrame, GpuError> {
+        Renderer::check_gpu(cfg.method, cfg.debug)?;
+        let (w, h) = (cfg.camera.width, cfg.camera.height);
+        self.ensure_frames(w, h, hits)?;
+        let f = self.frames.take().expect("frames just ensured");
+        let result = self.render_into(&f, cfg, scales);
+        self.frames = Some(f);
+        result
+    }
+
+    fn render_into(
+        &mut self,
+        f: &Frames,
+        cfg: &RenderConfig,
+        scales: &DebugScales,
+    ) -> Result<GpuFrame, GpuError> {
+        let storage = f.hits.as_ref().map(|(st, _)| st);
+        self.renderer.prepare(0, cfg, scales, storage)?;
+        let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
+        self.encode(&mut encoder, f, false)?;
+        f.readback.copy(&mut encoder, &f.color);
+        if let Some((st, rb)) = &f.hits {
+            encoder.copy_buffer_to_buffer(st, 0, rb, 0, st.size());
+        }
+        self.ctx.queue.submit([encoder.finish()]);
+        let rgba = f.readback.read(&self.ctx.device)?;
+        let hits = match &f.hits {
+            Some((_, rb)) => Some(bytemuck::pod_collect_to_vec::<u8, GpuHit>(&read_buffer(
+                &self.ctx.device,
+                rb,
+            )?)),
+            None => None,
+        };
+        Ok(GpuFrame {
+            width: f.width,
+            height: f.height,
+            rgba,
+            hits,
+        })
+    }
+
+    /// Renders a CPU render configuration on the GPU and returns the same
+    /// [`Frame`] the CPU path does (hit records always read back). The steps
+    /// and depth views are scaled to the frame's maximum iteration count and α
+    /// range like the CPU's ([`DebugScales::of_hits`]), measured from the hit
+    /// buffer of a first pass of the same frame.
+    pub fn render_config(&mut self, cfg: &RenderConfig) -> Result<Frame, GpuError> {
+        let mut frame = self.render(cfg, &DebugScales::default(), true)?;
+        let records = |f: &mut GpuFrame| -> Vec<crate::render::HitRecord> {
+            f.hits
+                .take()
+                .expect("hits asked for")
+                .iter()
+                .map(hit_record)
+                .collect()
+        };
+        let mut hits = records(&mut frame);
+        if matches!(cfg.debug, Some(DebugView::Steps | DebugView::Depth)) {
+            let scales = DebugScales::of_hits(&hits);
+            frame = self.render(cfg, &scales, true)?;
+            hits = records(&mut frame);
+        }
+        Ok(Frame {
+            width: frame.width,
+            height: frame.height,
+            hits,
+            rgba: frame.rgba,
+        })
+    }
+
+    /// Renders `frames` frames of `cfg` (after one warm-up frame that also
+    /// compiles the pipeline; no hit buffer) and returns the median time per
+    /// frame, from GPU timestamps when the device has them, else the wall
+    /// clock around submit-and-wait.
+    pub fn time_frames(&mut self, cfg: &RenderConfig, frames: usize) -> Result<Timing, GpuError> {
+        Renderer::check_gpu(cfg.method, cfg.debug)?;
+        self.ensure_frames(cfg.camera.width, cfg.camera.height, false)?;
+        let f = self.frames.take().expect("frames just ensured");
+        let result = self.time_into(&f, cfg, frames);
+        self.frames = Some(f);
+        result
+    }
+
+    fn time_into(&mut self, f: &Frames, cfg: &RenderConfig, frames: usize) -> Result<Timing, GpuError> {
+        let timed = self.timer.is_some();
+        let mut times = Vec::with_capacity(frames);
+        for n in 0..=frames {
+            self.renderer.prepare(0, cfg, &DebugScales::default(), None)?;
+            let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
+            self.encode(&mut encoder, f, timed)?;
+            let start = std::time::Instant::now();
+            self.ctx.queue.submit([encoder.finish()]);
+            self.ctx.wait_idle()?;
+            let wall = start.elapsed().as_secs_f64() * 1e3;
+            let ms = match &self.timer {
+                Some(timer) => timer.read_ms(&self.ctx.device)?,
+                None => wall,
+            };
+            if n > 0 {
+                times.push(ms);
+            }
+        }
+        Ok(Timing {
+            median_ms: median(&times),
+            frames_ms: times,
+            source: if timed {
+                TimingSource::Timestamp
+            } else {
+                TimingSource::WallClock
+            },
+            adapter_name: self.ctx.adapter_name.clone(),
+        })
+    }
+}

@@ -1,0 +1,337 @@
+//! [`Renderer`]: the embeddable GPU layer. One loaded [`Surface`] on a device
+//! the host owns, drawn into render passes the host owns.
+//!
+//! * Made from the host's `&wgpu::Device` and `&wgpu::Queue` (cloned handles
+//!   are kept), its colour and depth formats ([`Targets`]) and a surface.
+//!   The device's enabled features decide the map formats
+//!   (`TEXTURE_FORMAT_16BIT_NORM`; see [`super::textures`]).
+//! * [`Renderer::prepare`] writes the parameters of one draw into a uniform
+//!   **slot** (one buffer and bind group per slot, created as slots are
+//!   first used), compiling the variant's pipeline on first use. Several
+//!   draws per frame — other cameras, other model transforms, other methods —
+//!   use several slots; all are written before the host submits (queue writes
+//!   land before the submission's commands), so every draw sees its own.
+//! * [`Renderer::draw`] records the draw of a prepared slot into the host's
+//!   `wgpu::RenderPass`: pipeline, bind group, 36 vertices (the prism). No pass
+//!   of its own, no clear: the host's depth buffer orders the displaced
+//!   surface against the host's other geometry (fragment depth is the hit
+//!   point's).
+//!
+//! The tile's placement in the world is a parameter of the draw: give
+//! `prepare` the camera the tile sees, [`crate::camera::Camera::with_model`]
+//! of the host's camera and the tile's model transform.
+
+use std::collections::HashMap;
+
+use super::pipeline::Pipeline;
+use super::shader::{error_view_on_gpu, exact_on_gpu};
+use super::textures::{self, Encoding, MapEncodings, MapTexture};
+use super::uniforms::{Params, SzSurface};
+use super::{GpuError, ShaderVariant};
+use crate::march::Method;
+use crate::render::{DebugScales, DebugView, RenderConfig};
+use crate::Surface;
+
+/// The host's render target formats the pipelines are built for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Targets {
+    /// Colour attachment 0. The shaders write sRGB-encoded values (as the
+    /// CPU's 8-bit output), so a non-sRGB format shows what the CPU writes.
+    pub color: wgpu::TextureFormat,
+    /// Depth attachment (depth test `Less`, written).
+    pub depth: wgpu::TextureFormat,
+}
+
+/// One draw's uniform buffer and bind group.
+struct Slot {
+    uniforms: wgpu::Buffer,
+    variant: ShaderVariant,
+    bind_group: wgpu::BindGroup,
+}
+
+/// The GPU layer of one surface (module docs).
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    targets: Targets,
+    adapter_name: String,
+    surface: SzSurface,
+    wrap: bool,
+    normal_map: bool,
+    height_tex: MapTexture,
+    dilation_tex: Option<MapTexture>,
+    erosion_tex: Option<MapTexture>,
+    pipelines: HashMap<ShaderVariant, Pipeline>,
+    slots: Vec<Option<Slot>>,
+}
+
+impl Renderer {
+    /// Uploads `surface` (maps in `encodings`, detected where `None`) to
+    /// `device` for passes with `targets`. `adapter_name` only names the
+    /// device in errors and reports.
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        targets: Targets,
+        adapter_name: &str,
+        surface: &Surface,
+        encodings: &MapEncodings,
+    ) -> Result<Self, GpuError> {
+        let (w, h) = (surface.width, surface.height);
+        let norm16 = device
+            .features()
+            .contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM);
+        let up = |label: &str, format, bytes: &[u8]| {
+            textures::upload(device, queue, adapter_name, label, w, h, format, bytes)
+        };
+        let height_enc = encodings
+            .height
+            .unwrap_or_else(|| textures::detect_encoding(surface.heights.iter()));
+        let height_tex = match &surface.normals {
+            Some(normals) => {
+                let mut v = Vec::with_capacity(w * h * 4);
+                for (n, &z) in normals.iter().zip(&surface.heights) {
+                    v.extend_from_slice(&[
+                        (n[0] + 1.0) * 0.5,
+                        (n[1] + 1.0) * 0.5,
+                        (n[2] + 1.0) * 0.5,
+                        z,
+                    ]);
+                }
+                let format = textures::texture_format(height_enc, 4, norm16);
+                let bytes = textures::encode_texels(
+                    "height-normal",
+                    &v,
+                    4,
+                    &[false, false, false, true],
+                    format,
+                    w,
+                )?;
+                up("height-normal map", format, &bytes)?
+            }
+            None => {
+                let format = textures::texture_format(height_enc, 1, norm16);
+                let bytes =
+                    textures::encode_texels("height", &surface.heights, 1, &[true], format, w)?;
+                up("height map", format, &bytes)?
+            }
+        };
+        let zone = |name: &'static str,
+                    map: &crate::ZoneMap,
+                    enc: Option<Encoding>|
+         -> Result<MapTexture, GpuError> {
+            let flat: Vec<f32> = map.texels.iter().flatten().copied().collect();
+            let used: Vec<f32> = map
+                .texels
+                .iter()
+                .flat_map(|t| t[..map.channels()].iter().copied())
+                .collect::<Vec<_>>();
+            let enc = enc.unwrap_or_else(|| textures::detect_encoding(used.iter()));
+            let format = textures::texture_format(enc, 4, norm16);
+            let exact: Vec<bool> = (0..4).map(|c| c < map.channels()).collect();
+            let bytes = textures::encode_texels(name, &flat, 4, &exact, format, w)?;
+            up(name, format, &bytes)
+        };
+        let dilation_tex = surface
+            .dilation
+            .as_ref()
+            .map(|m| zone("dilation", m, encodings.dilation))
+            .transpose()?;
+        let erosion_tex = surface
+            .erosion
+            .as_ref()
+            .map(|m| zone("erosion", m, encodings.erosion))
+            .transpose()?;
+        Ok(Renderer {
+            device: device.clone(),
+            queue: queue.clone(),
+            targets,
+            adapter_name: adapter_name.to_string(),
+            surface: SzSurface::of(surface),
+            wrap: surface.border == crate::Border::Wrap,
+            normal_map: surface.normals.is_some(),
+            height_tex,
+            dilation_tex,
+            erosion_tex,
+            pipelines: HashMap::new(),
+            slots: Vec::new(),
+        })
+    }
+
+    /// The target formats the pipelines are built for.
+    pub fn targets(&self) -> Targets {
+        self.targets
+    }
+
+    /// The adapter's name (for reports).
+    pub fn adapter_name(&self) -> &str {
+        &self.adapter_name
+    }
+
+    /// Formats of the uploaded maps (height, dilation, erosion), for reports.
+    pub fn formats(&self) -> [Option<wgpu::TextureFormat>; 3] {
+        [
+            Some(self.height_tex.format),
+            self.dilation_tex.as_ref().map(|t| t.format),
+            self.erosion_tex.as_ref().map(|t| t.format),
+        ]
+    }
+
+    /// The surface's scalars as the shaders get them.
+    pub fn surface(&self) -> &SzSurface {
+        &self.surface
+    }
+
+    /// Checks that `method` and `view` have a shader: `exact` and the `error`
+    /// view need the CPU's exact tracer.
+    pub fn check_gpu(method: Method, view: Option<DebugView>) -> Result<(), GpuError> {
+        if !method.is_marcher() {
+            return Err(exact_on_gpu());
+        }
+        if view == Some(DebugView::Error) {
+            return Err(error_view_on_gpu());
+        }
+        Ok(())
+    }
+
+    /// The shader variant a draw of `cfg` needs (`hit_buffer`: the hit buffer
+    /// is bound), or why there is none (CPU-only method or view, or the map
+    /// the method needs is missing).
+    pub fn variant(&self, cfg: &RenderConfig, hit_buffer: bool) -> Result<ShaderVariant, GpuError> {
+        Self::check_gpu(cfg.method, cfg.debug)?;
+        let (budget, _) = cfg.params.skips.budget();
+        let zones_skip = cfg.method == Method::Zones && budget > 0;
+        if zones_skip && self.dilation_tex.is_none() {
+            return Err(GpuError::MissingMap {
+                map: "dilation",
+                needed_by: "zones with skips".into(),
+            });
+        }
+        Ok(ShaderVariant {
+            method: cfg.method,
+            dilation: zones_skip,
+            erosion: zones_skip && self.erosion_tex.is_some(),
+            normal_map: self.normal_map,
+            wrap: self.wrap,
+            view: cfg.debug,
+            hit_buffer,
+        })
+    }
+
+    /// The pipeline of `variant`, compiled on first use.
+    pub fn pipeline(&mut self, variant: ShaderVariant) -> Result<&Pipeline, GpuError> {
+        if !self.pipelines.contains_key(&variant) {
+            let p = Pipeline::new(
+                &self.device,
+                variant,
+                self.targets.color,
+                self.targets.depth,
+            )?;
+            self.pipelines.insert(variant, p);
+        }
+        Ok(&self.pipelines[&variant])
+    }
+
+    /// Writes the parameters of one draw into uniform slot `slot` (slots are
+    /// created as needed): `cfg`'s camera (the tile's, with its model
+    /// transform folded in), method, marcher parameters, light and debug view,
+    /// the debug `scales`, and `hits`, a storage buffer of at least
+    /// `width·height` [`super::uniforms::GpuHit`]s the fragments write (`None`:
+    /// no hit buffer). Compiles the variant's pipeline on first use.
+    pub fn prepare(
+        &mut self,
+        slot: usize,
+        cfg: &RenderConfig,
+        scales: &DebugScales,
+        hits: Option<&wgpu::Buffer>,
+    ) -> Result<(), GpuError> {
+        let variant = self.variant(cfg, hits.is_some())?;
+        let params = Params::new(&self.surface, cfg, scales)?;
+        self.pipeline(variant)?;
+        if self.slots.len() <= slot {
+            self.slots.resize_with(slot + 1, || None);
+        }
+        let uniforms = match self.slots[slot].take() {
+            Some(s) => s.uniforms,
+            None => self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("safezone params slot"),
+                size: std::mem::size_of::<Params>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+        };
+        self.queue
+            .write_buffer(&uniforms, 0, bytemuck::bytes_of(&params));
+        let bind_group = self.bind_group(&self.pipelines[&variant], &uniforms, hits);
+        self.slots[slot] = Some(Slot {
+            uniforms,
+            variant,
+            bind_group,
+        });
+        Ok(())
+    }
+
+    /// Records the draw of prepared slot `slot` into the host's pass (which
+    /// must have the [`Targets`] formats). `Err` if the slot was never prepared.
+    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>, slot: usize) -> Result<(), GpuError> {
+        let s = self
+            .slots
+            .get(slot)
+            .and_then(Option::as_ref)
+            .ok_or_else(|| GpuError::Params(format!("draw slot {slot} was never prepared")))?;
+        pass.set_pipeline(&self.pipelines[&s.variant].pipeline);
+        pass.set_bind_group(0, &s.bind_group, &[]);
+        pass.draw(0..36, 0..1);
+        Ok(())
+    }
+
+    fn bind_group(
+        &self,
+        pipeline: &Pipeline,
+        uniforms: &wgpu::Buffer,
+        hits: Option<&wgpu::Buffer>,
+    ) -> wgpu::BindGroup {
+        let v = &pipeline.variant;
+        let mut entries = vec![
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: uniforms.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(&self.height_tex.view),
+            },
+        ];
+        if v.dilation {
+            let t = self
+                .dilation_tex
+                .as_ref()
+                .expect("variant checked against the maps");
+            entries.push(wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::TextureView(&t.view),
+            });
+        }
+        if v.erosion {
+            let t = self
+                .erosion_tex
+                .as_ref()
+                .expect("variant checked against the maps");
+            entries.push(wgpu::BindGroupEntry {
+                binding: 3,
+                resource: wgpu::BindingResource::TextureView(&t.view),
+            });
+        }
+        if let (true, Some(b)) = (v.hit_buffer, hits) {
+            entries.push(wgpu::BindGroupEntry {
+                binding: 4,
+                resource: b.as_entire_binding(),
+            });
+        }
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("safezone bind group"),
+            layout: &pipeline.layout,
+            entries: &entries,
+        })
+    }
+}

@@ -342,12 +342,12 @@ fn render_on_gpu(
     cfg: &ViewConfig,
     fallback: bool,
 ) -> Result<Option<(Frame, RunSummary)>, RunError> {
-    use view::gpu::{GpuCamera, GpuError, GpuRenderer, GpuSettings, MapEncodings};
+    use view::gpu::{GpuError, MapEncodings, Offscreen};
     let surface = load_surface(&cfg.bundle, cfg.depth)?;
     let encodings = mapgen::bundle::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
-    let mut renderer = match GpuRenderer::new(&surface, &encodings) {
+    let mut renderer = match Offscreen::new(&surface, &encodings) {
         Ok(r) => r,
         Err(GpuError::NoAdapter(e)) if fallback => {
             eprintln!("mapview: no GPU adapter ({e}); rendering on the CPU");
@@ -361,9 +361,7 @@ fn render_on_gpu(
     let seconds = t.elapsed().as_secs_f64();
     let mut summary = summarize(Backend::Gpu, seconds, &frame);
     if let Some(n) = cfg.frames {
-        let s = GpuSettings::from_config(&rc, false)?;
-        summary.timing =
-            Some(renderer.time_frames(&GpuCamera::from_camera(&rc.camera)?, &s, n.max(1))?);
+        summary.timing = Some(renderer.time_frames(&rc, n.max(1))?);
     }
     Ok(Some((frame, summary)))
 }
@@ -371,7 +369,8 @@ fn render_on_gpu(
 #[cfg(feature = "window")]
 fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     use crate::window::{run_window, Orbit, WindowOptions};
-    use view::gpu::{GpuCamera, GpuSettings, MapEncodings};
+    use view::gpu::{MapEncodings, Renderer};
+    use view::render::DebugScales;
     let surface = load_surface(&cfg.bundle, cfg.depth)?;
     let encodings = mapgen::bundle::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
@@ -386,22 +385,22 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
         CameraSpec::LookAt { fov_deg, .. } => (0.0, -90.0, 1.6, fov_deg),
     };
     let rc = render_config(cfg, &surface)?;
-    let mut settings = GpuSettings::from_config(&rc, false)?;
+    Renderer::check_gpu(rc.method, rc.debug)?;
     // Fixed debug scales in the window (the CPU scales each frame to its own
     // maximum; a live view keeps them steady): iterations of a full march, α to √3.
-    settings.steps_scale = (cfg.params.samples * 1.75).max(1.0);
-    settings.depth_range = [0.0, 3.0f32.sqrt()];
+    let scales = DebugScales {
+        steps: (cfg.params.samples * 1.75).max(1.0),
+        depth: [0.0, 3.0f32.sqrt()],
+    };
     let (mw, mh, depth) = (surface.width, surface.height, surface.depth);
-    let make = move |o: &Orbit, w: u32, h: u32| -> GpuCamera {
+    let make = move |o: &Orbit, w: u32, h: u32| -> Camera {
         let spec = CameraSpec::Orbit {
             angle_deg: o.theta_deg,
             azimuth_deg: o.phi_deg,
             distance: o.distance,
             fov_deg: fov,
         };
-        let c = Camera::new(&spec, mw, mh, depth, w.max(1), h.max(1))
-            .expect("orbit values kept in range");
-        GpuCamera::from_camera(&c).expect("invertible camera")
+        Camera::new(&spec, mw, mh, depth, w.max(1), h.max(1)).expect("orbit values kept in range")
     };
     let opts = WindowOptions {
         orbit: Orbit {
@@ -409,7 +408,12 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
             phi_deg: azimuth,
             distance,
         },
-        settings,
+        size: (rc.camera.width, rc.camera.height),
+        method: rc.method,
+        params: rc.params,
+        light: rc.light,
+        debug: rc.debug,
+        scales,
         screenshot: cfg.screenshot.clone(),
         frames: cfg.frames,
     };

@@ -1,5 +1,8 @@
 //! Interactive viewer (cargo feature `window`): a winit 0.30 window presenting
-//! the same frames the headless path renders.
+//! the same frames the headless path renders. One of the two hosts of the
+//! embeddable layer (`view::gpu::Renderer`; the other is `view::gpu::Offscreen`):
+//! it owns the device, the window surface and a depth texture, opens the
+//! frame's render pass (clear, timestamps) and lets the layer draw into it.
 //!
 //! Mouse: drag to orbit (angle from the normal and azimuth), wheel to zoom.
 //! Keys: `M` method, `+`/`-` sample rate, `R`/`F` refinements up/down, `K`
@@ -17,11 +20,15 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::keyboard::{Key, NamedKey};
 use winit::window::{Window, WindowId};
 
-use view::gpu::headless::{padded_bytes_per_row, read_buffer, unpad_rows, GpuCamera, MapEncodings};
+use view::camera::Camera;
 use view::gpu::pipeline::DEPTH_FORMAT;
-use view::gpu::timing::median;
-use view::gpu::{DebugView, GpuContext, GpuError, GpuMethod, GpuRenderer, GpuSettings};
-use view::march::{MarchParams, Skips, MAX_REFINE};
+use view::gpu::readback::TextureReadback;
+use view::gpu::shader::GPU_VIEWS;
+use view::gpu::timing::{median, PassTimer};
+use view::gpu::{GpuContext, GpuError, MapEncodings, Offscreen, Renderer, Targets};
+use view::march::{MarchParams, Method, Skips, MAX_REFINE};
+use view::render::{DebugScales, DebugView, RenderConfig};
+use view::shade::Light;
 use view::Surface;
 
 /// Orbit camera state the window edits.
@@ -35,15 +42,25 @@ pub struct Orbit {
     pub distance: f32,
 }
 
-/// Builds the GPU camera of an orbit for an image of `width × height`.
-pub type CameraFn = dyn Fn(&Orbit, u32, u32) -> GpuCamera;
+/// Builds the camera of an orbit for an image of `width × height`.
+pub type CameraFn = dyn Fn(&Orbit, u32, u32) -> Camera;
 
 /// What the window shows and how it ends.
 pub struct WindowOptions {
     /// Initial camera.
     pub orbit: Orbit,
-    /// Initial settings (`width`/`height` give the window's inner size).
-    pub settings: GpuSettings,
+    /// Initial inner size of the window.
+    pub size: (u32, u32),
+    /// Initial marching method (one of `Method::MARCHERS`).
+    pub method: Method,
+    /// Initial marcher parameters.
+    pub params: MarchParams,
+    /// Light and material.
+    pub light: Light,
+    /// Initial view (`None`: shaded; not the CPU-only `error` view).
+    pub debug: Option<DebugView>,
+    /// Fixed scales of the steps and depth views.
+    pub scales: DebugScales,
     /// Save the last frame here and exit after `frames` frames.
     pub screenshot: Option<PathBuf>,
     /// Frames to render before saving and exiting (with `screenshot`).
@@ -104,7 +121,9 @@ struct State {
     window: Arc<Window>,
     wsurface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
-    renderer: GpuRenderer,
+    ctx: GpuContext,
+    renderer: Renderer,
+    timer: Option<PassTimer>,
     depth_view: wgpu::TextureView,
     can_copy: bool,
 }
@@ -148,10 +167,10 @@ impl App {
     }
 
     fn init(&mut self, event_loop: &ActiveEventLoop) -> Result<(), WindowError> {
-        let s = &self.opts.settings;
+        let (sw, sh) = self.opts.size;
         let attrs = Window::default_attributes()
             .with_title("mapview")
-            .with_inner_size(winit::dpi::PhysicalSize::new(s.width, s.height));
+            .with_inner_size(winit::dpi::PhysicalSize::new(sw, sh));
         let window = Arc::new(
             event_loop
                 .create_window(attrs)
@@ -196,14 +215,27 @@ impl App {
         };
         wsurface.configure(&ctx.device, &config);
         let depth_view = depth_view(&ctx, w, h);
-        let renderer = GpuRenderer::with_context(ctx, &self.surface, &self.encodings)?;
-        self.opts.settings.width = w;
-        self.opts.settings.height = h;
+        let targets = Targets {
+            color: format,
+            depth: DEPTH_FORMAT,
+        };
+        let renderer = Renderer::new(
+            &ctx.device,
+            &ctx.queue,
+            targets,
+            &ctx.adapter_name,
+            &self.surface,
+            &self.encodings,
+        )?;
+        let timer = PassTimer::new(&ctx.device, &ctx.queue);
+        self.opts.size = (w, h);
         self.state = Some(State {
             window,
             wsurface,
             config,
+            ctx,
             renderer,
+            timer,
             depth_view,
             can_copy,
         });
@@ -211,7 +243,7 @@ impl App {
     }
 
     fn title(&self, st: &State) -> String {
-        let s = &self.opts.settings;
+        let s = &self.opts;
         let skips = match s.params.skips {
             Skips::Count(n) => n.to_string(),
             Skips::UntilNoProgress => "max".into(),
@@ -223,9 +255,9 @@ impl App {
             s.params.samples,
             s.params.refine,
             skips,
-            s.view.name(),
+            DebugView::name_of(s.debug),
             ms,
-            if st.renderer.ctx.has_timestamps() {
+            if st.ctx.has_timestamps() {
                 "GPU timestamps"
             } else {
                 "wall clock"
@@ -234,13 +266,21 @@ impl App {
         )
     }
 
+    /// The render configuration of the current frame.
+    fn frame_config(&self) -> RenderConfig {
+        let o = &self.opts;
+        RenderConfig {
+            camera: (self.camera)(&o.orbit, o.size.0, o.size.1),
+            method: o.method,
+            params: o.params,
+            light: o.light,
+            debug: o.debug,
+        }
+    }
+
     fn redraw(&mut self, event_loop: &ActiveEventLoop) -> Result<(), WindowError> {
-        let camera = (self.camera)(
-            &self.opts.orbit,
-            self.opts.settings.width,
-            self.opts.settings.height,
-        );
-        let settings = self.opts.settings;
+        let cfg = self.frame_config();
+        let scales = self.opts.scales;
         let last =
             self.opts.screenshot.is_some() && self.frames_done + 1 >= self.opts.frames.unwrap_or(1);
         let st = self.state.as_mut().expect("initialized");
@@ -252,65 +292,55 @@ impl App {
                 return Ok(());
             }
             _ => {
-                st.wsurface.configure(&st.renderer.ctx.device, &st.config);
+                st.wsurface.configure(&st.ctx.device, &st.config);
                 st.window.request_redraw();
                 return Ok(());
             }
         };
         let view = frame.texture.create_view(&Default::default());
-        let mut encoder = st
-            .renderer
-            .ctx
-            .device
-            .create_command_encoder(&Default::default());
-        let timed = st.renderer.ctx.has_timestamps();
-        st.renderer.encode(
-            &mut encoder,
-            &view,
-            st.config.format,
-            &st.depth_view,
-            &camera,
-            &settings,
-            None,
-            timed,
-        )?;
+        st.renderer.prepare(0, &cfg, &scales, None)?;
+        let mut encoder = st.ctx.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("mapview window pass"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &st.depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: st.timer.as_ref().map(|t| t.writes()),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            st.renderer.draw(&mut pass, 0)?;
+        }
+        if let Some(t) = &st.timer {
+            t.resolve(&mut encoder);
+        }
         let (w, h) = (st.config.width, st.config.height);
         let readback = (last && st.can_copy).then(|| {
-            let row = padded_bytes_per_row(w * 4);
-            let buf = st
-                .renderer
-                .ctx
-                .device
-                .create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("screenshot"),
-                    size: row as u64 * h as u64,
-                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                });
-            encoder.copy_texture_to_buffer(
-                frame.texture.as_image_copy(),
-                wgpu::TexelCopyBufferInfo {
-                    buffer: &buf,
-                    layout: wgpu::TexelCopyBufferLayout {
-                        offset: 0,
-                        bytes_per_row: Some(row),
-                        rows_per_image: Some(h),
-                    },
-                },
-                wgpu::Extent3d {
-                    width: w,
-                    height: h,
-                    depth_or_array_layers: 1,
-                },
-            );
-            (buf, row)
+            let rb = TextureReadback::new(&st.ctx.device, w, h);
+            rb.copy(&mut encoder, &frame.texture);
+            rb
         });
         let start = std::time::Instant::now();
-        st.renderer.ctx.queue.submit([encoder.finish()]);
-        st.renderer.ctx.queue.present(frame);
-        st.renderer.ctx.wait_idle()?;
-        let ms = match st.renderer.last_pass_ms()? {
-            Some(ms) => ms,
+        st.ctx.queue.submit([encoder.finish()]);
+        st.ctx.queue.present(frame);
+        st.ctx.wait_idle()?;
+        let ms = match &st.timer {
+            Some(t) => t.read_ms(&st.ctx.device)?,
             None => start.elapsed().as_secs_f64() * 1e3,
         };
         self.times.push(ms);
@@ -323,9 +353,8 @@ impl App {
         if last {
             let path = self.opts.screenshot.clone().expect("screenshot asked for");
             let rgba = match readback {
-                Some((buf, row)) => {
-                    let bytes = read_buffer(&st.renderer.ctx, &buf)?;
-                    let mut px = unpad_rows(&bytes, row as usize, w as usize * 4, h as usize);
+                Some(rb) => {
+                    let mut px = rb.read(&st.ctx.device)?;
                     if matches!(
                         st.config.format,
                         wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
@@ -337,9 +366,11 @@ impl App {
                     px
                 }
                 None => {
-                    // The surface cannot be copied from: render the same frame offscreen.
-                    let st = self.state.as_mut().expect("initialized");
-                    st.renderer.render(&camera, &settings)?.rgba
+                    // The surface cannot be copied from: render the same frame
+                    // with the offscreen host on the same device.
+                    let mut off =
+                        Offscreen::with_context(st.ctx.clone(), &self.surface, &self.encodings)?;
+                    off.render(&cfg, &scales, false)?.rgba
                 }
             };
             write_png(&path, w, h, &rgba).map_err(|reason| WindowError::Screenshot {
@@ -358,14 +389,12 @@ impl App {
     }
 
     fn key(&mut self, key: &Key) {
-        let s = &mut self.opts.settings;
+        let s = &mut self.opts;
         match key.as_ref() {
             Key::Character("m") | Key::Character("M") => {
-                let i = GpuMethod::ALL
-                    .iter()
-                    .position(|&m| m == s.method)
-                    .unwrap_or(0);
-                s.method = GpuMethod::ALL[(i + 1) % GpuMethod::ALL.len()];
+                let all = Method::MARCHERS;
+                let i = all.iter().position(|&m| m == s.method).unwrap_or(0);
+                s.method = all[(i + 1) % all.len()];
             }
             Key::Character("+") | Key::Character("=") => {
                 s.params = MarchParams::new(
@@ -398,11 +427,8 @@ impl App {
                 }
             }
             Key::Character("v") | Key::Character("V") => {
-                let i = DebugView::ALL
-                    .iter()
-                    .position(|&v| v == s.view)
-                    .unwrap_or(0);
-                s.view = DebugView::ALL[(i + 1) % DebugView::ALL.len()];
+                let i = GPU_VIEWS.iter().position(|&v| v == s.debug).unwrap_or(0);
+                s.debug = GPU_VIEWS[(i + 1) % GPU_VIEWS.len()];
             }
             _ => {}
         }
@@ -432,10 +458,9 @@ impl ApplicationHandler for App {
                     if size.width > 0 && size.height > 0 {
                         st.config.width = size.width;
                         st.config.height = size.height;
-                        st.wsurface.configure(&st.renderer.ctx.device, &st.config);
-                        st.depth_view = depth_view(&st.renderer.ctx, size.width, size.height);
-                        self.opts.settings.width = size.width;
-                        self.opts.settings.height = size.height;
+                        st.wsurface.configure(&st.ctx.device, &st.config);
+                        st.depth_view = depth_view(&st.ctx, size.width, size.height);
+                        self.opts.size = (size.width, size.height);
                         st.window.request_redraw();
                     }
                 }

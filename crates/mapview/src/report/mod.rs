@@ -186,7 +186,7 @@ struct JsonOut<'a> {
 
 /// The frame timer of one bundle.
 enum Timer {
-    Gpu(Box<view::gpu::GpuRenderer>),
+    Gpu(Box<view::gpu::Offscreen>),
     Cpu,
     Off,
 }
@@ -325,7 +325,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
             TimingMode::Off => Timer::Off,
             TimingMode::Cpu => Timer::Cpu,
             TimingMode::Gpu | TimingMode::Auto => {
-                match view::gpu::GpuRenderer::new(surface, encodings) {
+                match view::gpu::Offscreen::new(surface, encodings) {
                     Ok(r) => Timer::Gpu(Box::new(r)),
                     Err(e) if config.timing == TimingMode::Auto => {
                         let n = format!("no GPU timing ({e}); using the CPU reference wall clock");
@@ -372,12 +372,8 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
                         Some(sweep::cpu_time(surface, &vd, st, frames))
                     }
                     Timer::Gpu(r) => {
-                        let cam = view::gpu::GpuCamera::from_camera(&vd.camera)?;
-                        let gs = view::gpu::GpuSettings::from_config(
-                            &sweep::config(&vd.camera, st.method, st.params),
-                            false,
-                        )?;
-                        let t = r.time_frames(&cam, &gs, frames)?;
+                        let rc = sweep::config(&vd.camera, st.method, st.params);
+                        let t = r.time_frames(&rc, frames)?;
                         if timing_label.is_empty() {
                             timing_label = format!("{} on {}", t.source.label(), t.adapter_name);
                         }

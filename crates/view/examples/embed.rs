@@ -6,9 +6,10 @@
 //! One render pass, one depth buffer: two tiles with different bundles (the
 //! brick sample and a generated bump field, both built by the mapgen library),
 //! different methods (zones with skips, relief) and different model
-//! transforms, plus an ordinary indexed mesh (a coloured box, its own trivial
-//! pipeline) standing in the second tile, partly sunk below its displaced
-//! surface. Writes a PNG.
+//! transforms, the brick drawn a second time (another uniform slot of the
+//! same renderer: another placement, `pom`), plus an ordinary indexed mesh (a
+//! coloured box, its own trivial pipeline) standing in the second tile, partly
+//! sunk below its displaced surface. Writes a PNG.
 //!
 //! `cargo run --release -p view --example embed -- out.png`
 //!
@@ -39,12 +40,18 @@ pub const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// The clear colour (RGBA8).
 pub const CLEAR: [u8; 4] = [20, 30, 70, 255];
 
-/// One displaced tile of the scene.
+/// One bundle of the scene (one [`Renderer`]).
 pub struct Tile {
     /// The loaded bundle.
     pub surface: Surface,
     /// Its map encodings (from the manifest).
     pub encodings: MapEncodings,
+}
+
+/// One draw of a tile (one uniform slot of its renderer).
+pub struct Draw {
+    /// Index into [`Scene::tiles`].
+    pub tile: usize,
     /// Tile world → program world, column-major.
     pub model: [[f32; 4]; 4],
     /// Marching method.
@@ -57,8 +64,10 @@ pub struct Tile {
 pub struct Scene {
     /// The program's camera (its world; width and height are the image size).
     pub camera: Camera,
-    /// The displaced tiles.
+    /// The bundles.
     pub tiles: Vec<Tile>,
+    /// The displaced tiles drawn, in order.
+    pub draws: Vec<Draw>,
     /// The box's lower and upper corners (program world, axis-aligned).
     pub box_min: [f32; 3],
     /// Upper corner.
@@ -68,11 +77,11 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// The render configuration of tile `k`: the camera the tile sees (the
-    /// program's camera with the tile's model transform folded in), its method
+    /// The render configuration of draw `k`: the camera the tile sees (the
+    /// program's camera with the draw's model transform folded in), its method
     /// and parameters. The same for the GPU draw and the CPU reference.
-    pub fn tile_config(&self, k: usize) -> anyhow::Result<RenderConfig> {
-        let t = &self.tiles[k];
+    pub fn draw_config(&self, k: usize) -> anyhow::Result<RenderConfig> {
+        let t = &self.draws[k];
         Ok(RenderConfig {
             camera: self.camera.with_model(&t.model)?,
             method: t.method,
@@ -101,7 +110,9 @@ fn bumps(w: u32, h: u32) -> Vec<u8> {
         for i in 0..w {
             let (x, y) = (i as f64 / w as f64, j as f64 / h as f64);
             let z = 0.5
-                + 0.3 * (x * 6.0 * std::f64::consts::PI).sin() * (y * 4.0 * std::f64::consts::PI).cos()
+                + 0.3
+                    * (x * 6.0 * std::f64::consts::PI).sin()
+                    * (y * 4.0 * std::f64::consts::PI).cos()
                 + 0.2 * ((x - 0.5).powi(2) + (y - 0.5).powi(2)).sqrt();
             v.push((z.clamp(0.0, 1.0) * 255.0).round() as u8);
         }
@@ -118,7 +129,11 @@ fn write_grey_png(path: &Path, w: u32, h: u32, data: &[u8]) -> anyhow::Result<()
     Ok(())
 }
 
-fn build(input: &Path, out: &Path, opts: &mapgen::BuildOptions) -> anyhow::Result<(Surface, MapEncodings)> {
+fn build(
+    input: &Path,
+    out: &Path,
+    opts: &mapgen::BuildOptions,
+) -> anyhow::Result<(Surface, MapEncodings)> {
     let mut opts = opts.clone();
     opts.validate()?;
     mapgen::build(input, out, &opts, &|_| {})
@@ -131,12 +146,20 @@ fn build(input: &Path, out: &Path, opts: &mapgen::BuildOptions) -> anyhow::Resul
 }
 
 /// The scene at `width × height`, its bundles built by mapgen under `dir`:
-/// tile 0 the brick sample (all maps, wrap) with `zones`, 2 skips each way;
-/// tile 1 a generated 96×64 bump field (normal map only, clamp) with `relief`,
-/// rotated 20°, scaled 0.9; the box stands in tile 1.
+/// tile 0 the brick sample (all maps, wrap), drawn with `zones` (2 skips each
+/// way) and again, behind it, rotated and half size, with `pom`; tile 1 a
+/// generated 96×64 bump field (normal map only, clamp) with `relief`, rotated
+/// 20°, scaled 0.9; the box stands in tile 1.
 pub fn scene(dir: &Path, width: u32, height: u32) -> anyhow::Result<Scene> {
-    let brick = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../testdata/brick.png"));
-    let (s0, e0) = build(brick, &dir.join("brick.bundle"), &mapgen::BuildOptions::default())?;
+    let brick = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../testdata/brick.png"
+    ));
+    let (s0, e0) = build(
+        brick,
+        &dir.join("brick.bundle"),
+        &mapgen::BuildOptions::default(),
+    )?;
     let bumps_png = dir.join("bumps.png");
     write_grey_png(&bumps_png, 96, 64, &bumps(96, 64))?;
     let opts = mapgen::BuildOptions {
@@ -164,16 +187,30 @@ pub fn scene(dir: &Path, width: u32, height: u32) -> anyhow::Result<Scene> {
             Tile {
                 surface: s0,
                 encodings: e0,
-                model: placement([-1.05, 0.0, 0.0], 0.0, 1.0),
-                method: Method::Zones,
-                params: MarchParams::new(75.0, 3, Skips::Count(2))?,
             },
             Tile {
                 surface: s1,
                 encodings: e1,
+            },
+        ],
+        draws: vec![
+            Draw {
+                tile: 0,
+                model: placement([-1.05, 0.0, 0.0], 0.0, 1.0),
+                method: Method::Zones,
+                params: MarchParams::new(75.0, 3, Skips::Count(2))?,
+            },
+            Draw {
+                tile: 1,
                 model: placement([0.15, 0.05, 0.0], 20.0, 0.9),
                 method: Method::Relief,
                 params: MarchParams::new(60.0, 4, Skips::Count(0))?,
+            },
+            Draw {
+                tile: 0,
+                model: placement([-0.75, 0.75, 0.0], -15.0, 0.5),
+                method: Method::Pom,
+                params: MarchParams::new(40.0, 0, Skips::Count(0))?,
             },
         ],
         box_min: [0.45, -0.42, 0.0],
@@ -264,16 +301,29 @@ pub fn render(
     use wgpu::util::DeviceExt;
     let (w, h) = (scene.camera.width, scene.camera.height);
     let name = adapter.get_info().name;
-    // The layer: one renderer per surface, one slot per draw.
+    // The layer: one renderer per surface, one uniform slot per draw of it.
     let targets = Targets {
         color: COLOR,
         depth: DEPTH,
     };
     let mut renderers = Vec::new();
-    for (k, t) in scene.tiles.iter().enumerate() {
-        let mut r = Renderer::new(device, queue, targets, &name, &t.surface, &t.encodings)?;
-        r.prepare(0, &scene.tile_config(k)?, &DebugScales::default(), None)?;
-        renderers.push(r);
+    for t in &scene.tiles {
+        renderers.push(Renderer::new(
+            device,
+            queue,
+            targets,
+            &name,
+            &t.surface,
+            &t.encodings,
+        )?);
+    }
+    let mut slots = vec![0usize; scene.tiles.len()];
+    let mut recorded = Vec::new();
+    for (k, d) in scene.draws.iter().enumerate() {
+        let slot = slots[d.tile];
+        slots[d.tile] += 1;
+        renderers[d.tile].prepare(slot, &scene.draw_config(k)?, &DebugScales::default(), None)?;
+        recorded.push((d.tile, slot));
     }
     // The program's own mesh and pipeline.
     let (verts, idx) = box_mesh(scene.box_min, scene.box_max);
@@ -422,8 +472,8 @@ pub fn render(
             pass.draw_indexed(0..idx.len() as u32, 0, 0..1);
         }
         if layers.tiles {
-            for r in &renderers {
-                r.draw(&mut pass, 0)?;
+            for &(tile, slot) in &recorded {
+                renderers[tile].draw(&mut pass, slot)?;
             }
         }
     }
@@ -444,7 +494,9 @@ pub fn write_png(path: &Path, w: u32, h: u32, rgba: &[u8]) -> anyhow::Result<()>
 }
 
 fn main() -> anyhow::Result<()> {
-    let out = std::env::args().nth(1).unwrap_or_else(|| "embed.png".into());
+    let out = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "embed.png".into());
     let dir = tempfile::tempdir()?;
     let scene = scene(dir.path(), 640, 400)?;
     let (adapter, device, queue) = open_device()?;

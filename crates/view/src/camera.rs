@@ -358,7 +358,6 @@ impl Camera {
         let far = un(1.0);
         (near, [far[0] - near[0], far[1] - near[1], far[2] - near[2]])
     }
-
 }
 
 /// The world → prism scaling `(1, −W/H, 1/depth)` of design §1, in f32 (the
@@ -551,7 +550,11 @@ mod tests {
         let (ol, dl) = local.pixel_ray(20, 30, 64, 48);
         for k in 0..3 {
             let back = (o[k] - if k == 0 { 2.0 } else { 0.0 }) / 2.0;
-            assert!((ol[k] - back).abs() < 1e-4, "origin {k}: {} vs {back}", ol[k]);
+            assert!(
+                (ol[k] - back).abs() < 1e-4,
+                "origin {k}: {} vs {back}",
+                ol[k]
+            );
             let (a, b) = (dl[k] / dl[2], d[k] / d[2]);
             assert!((a - b).abs() < 1e-4, "direction {k}: {a} vs {b}");
         }

@@ -135,4 +135,3 @@ fn cli_exit_codes_multi_input_and_info() {
         assert!(m.source.invert);
     }
 }
-

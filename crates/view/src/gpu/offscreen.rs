@@ -196,7 +196,12 @@ impl Offscreen {
 
     /// Records one frame of slot 0: clears the targets (black, depth 1),
     /// draws, and with `timed` writes and resolves the pass timestamps.
-    fn encode(&self, encoder: &mut wgpu::CommandEncoder, f: &Frames, timed: bool) -> Result<(), GpuError> {
+    fn encode(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        f: &Frames,
+        timed: bool,
+    ) -> Result<(), GpuError> {
         if let Some((h, _)) = &f.hits {
             encoder.clear_buffer(h, 0, None);
         }
@@ -323,11 +328,17 @@ impl Offscreen {
         result
     }
 
-    fn time_into(&mut self, f: &Frames, cfg: &RenderConfig, frames: usize) -> Result<Timing, GpuError> {
+    fn time_into(
+        &mut self,
+        f: &Frames,
+        cfg: &RenderConfig,
+        frames: usize,
+    ) -> Result<Timing, GpuError> {
         let timed = self.timer.is_some();
         let mut times = Vec::with_capacity(frames);
         for n in 0..=frames {
-            self.renderer.prepare(0, cfg, &DebugScales::default(), None)?;
+            self.renderer
+                .prepare(0, cfg, &DebugScales::default(), None)?;
             let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
             self.encode(&mut encoder, f, timed)?;
             let start = std::time::Instant::now();

@@ -89,59 +89,59 @@ impl Pipeline {
         let source = variant.source()?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("safezone prism"),
-                source: wgpu::ShaderSource::Wgsl(source.into()),
-            });
+            label: Some("safezone prism"),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        });
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("safezone bindings"),
-                entries: &layout_entries(&variant),
-            });
+            label: Some("safezone bindings"),
+            entries: &layout_entries(&variant),
+        });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("safezone layout"),
-                bind_group_layouts: &[Some(&layout)],
-                immediate_size: 0,
-            });
+            label: Some("safezone layout"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
         let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("safezone prism"),
-                layout: Some(&pipeline_layout),
-                vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some("vs_main"),
-                    compilation_options: Default::default(),
-                    buffers: &[],
-                },
-                primitive: wgpu::PrimitiveState {
-                    topology: wgpu::PrimitiveTopology::TriangleList,
-                    // The prism's triangles are counter-clockwise seen from
-                    // outside in prism axes; world_to_prism mirrors y (image
-                    // row 0 at the top), which makes them clockwise in world.
-                    front_face: wgpu::FrontFace::Cw,
-                    // Back faces only: exactly one fragment per covered pixel
-                    // (the prism is convex), and the camera may be inside it.
-                    cull_mode: Some(wgpu::Face::Front),
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: depth_format,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &module,
-                    entry_point: Some("fs_main"),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: color_format,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            });
+            label: Some("safezone prism"),
+            layout: Some(&pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                // The prism's triangles are counter-clockwise seen from
+                // outside in prism axes; world_to_prism mirrors y (image
+                // row 0 at the top), which makes them clockwise in world.
+                front_face: wgpu::FrontFace::Cw,
+                // Back faces only: exactly one fragment per covered pixel
+                // (the prism is convex), and the camera may be inside it.
+                cull_mode: Some(wgpu::Face::Front),
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: depth_format,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: color_format,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
         if let Some(err) = pollster::block_on(scope.pop()) {
             return Err(GpuError::Shader(format!("variant {variant:?}: {err}")));
         }

@@ -255,9 +255,7 @@ pub fn exact_on_gpu() -> GpuError {
 
 /// The `error` view asked of the GPU.
 pub fn error_view_on_gpu() -> GpuError {
-    GpuError::Params(
-        "debug view `error` needs the exact tracer, CPU only (--backend cpu)".into(),
-    )
+    GpuError::Params("debug view `error` needs the exact tracer, CPU only (--backend cpu)".into())
 }
 
 fn push_file(out: &mut String, name: &str, text: &str, defines: &[&str]) -> Result<(), GpuError> {
@@ -393,22 +391,34 @@ mod tests {
         let e = err("a\n//#if DILATION\nb\n");
         assert!(e.contains("t.wgsl:2:") && e.contains("not closed"), "{e}");
         let e = err("a\n//#endif\n");
-        assert!(e.contains("t.wgsl:2:") && e.contains("`//#endif` without"), "{e}");
+        assert!(
+            e.contains("t.wgsl:2:") && e.contains("`//#endif` without"),
+            "{e}"
+        );
         let e = err("//#else\n");
-        assert!(e.contains("t.wgsl:1:") && e.contains("`//#else` without"), "{e}");
+        assert!(
+            e.contains("t.wgsl:1:") && e.contains("`//#else` without"),
+            "{e}"
+        );
         let e = err("//#if DILATION\n//#else\n//#else\n//#endif\n");
-        assert!(e.contains("t.wgsl:3:") && e.contains("second `//#else`"), "{e}");
+        assert!(
+            e.contains("t.wgsl:3:") && e.contains("second `//#else`"),
+            "{e}"
+        );
         let e = err("//#ifdef DILATION\n");
-        assert!(e.contains("t.wgsl:1:") && e.contains("unknown directive"), "{e}");
+        assert!(
+            e.contains("t.wgsl:1:") && e.contains("unknown directive"),
+            "{e}"
+        );
     }
 
     #[test]
     fn every_file_uses_only_known_names() {
-        for (name, text, _) in LIBRARY.iter().chain([&(
-            PRISM_HOST.0,
-            PRISM_HOST.1,
-            Include::Always,
-        )]) {
+        for (name, text, _) in
+            LIBRARY
+                .iter()
+                .chain([&(PRISM_HOST.0, PRISM_HOST.1, Include::Always)])
+        {
             preprocess(name, text, &[]).unwrap_or_else(|e| panic!("{e}"));
         }
     }
@@ -420,7 +430,10 @@ mod tests {
             assert_eq!(lit.parse::<f64>().unwrap() as f32, x, "{lit}");
         }
         let p = constants_prelude();
-        assert!(p.contains(&format!("const SZ_MAX_STEPS: u32 = {MAX_STEPS}u;")), "{p}");
+        assert!(
+            p.contains(&format!("const SZ_MAX_STEPS: u32 = {MAX_STEPS}u;")),
+            "{p}"
+        );
     }
 
     #[test]

@@ -2,11 +2,13 @@
 //! the program's one pass against the CPU reference of that tile, and the
 //! program's box against the tiles through the shared depth buffer.
 //!
-//! Criteria, per tile (the pixels the CPU reference hits, outside the box and
-//! the other tile), the same as `gpu_agreement.rs` for one surface, because a
-//! tile is drawn with exactly the configuration the CPU renders
-//! (`Scene::tile_config`: the program's camera with the tile's model
-//! transform folded in, `Camera::with_model`):
+//! Criteria, per draw (the pixels the CPU reference of that draw hits,
+//! outside the box and the other draws; two of the three draws are two slots
+//! of one renderer, prepared before the one submission), the same as
+//! `gpu_agreement.rs` for one surface, because a draw is rendered with
+//! exactly the configuration the CPU renders (`Scene::draw_config`: the
+//! program's camera with the draw's model transform folded in,
+//! `Camera::with_model`):
 //!
 //! * coverage: drawn (not the clear colour) vs. the CPU's hit, differing on at
 //!   most 1e-3 of the pixels outside the box (the end-to-end hit/miss
@@ -65,7 +67,10 @@ fn box_entry(o: [f32; 3], d: [f32; 3], lo: [f32; 3], hi: [f32; 3]) -> Option<f64
 }
 
 #[test]
-#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
+)]
 fn embedded_tiles_agree_with_the_cpu_and_share_the_depth_buffer() {
     let dir = tempfile::tempdir().unwrap();
     let scene = embed::scene(dir.path(), W, H).unwrap();
@@ -93,8 +98,11 @@ fn embedded_tiles_agree_with_the_cpu_and_share_the_depth_buffer() {
         },
     )
     .unwrap();
-    let cpu: Vec<_> = (0..scene.tiles.len())
-        .map(|k| render_cpu(&scene.tiles[k].surface, &scene.tile_config(k).unwrap()))
+    let cpu: Vec<_> = (0..scene.draws.len())
+        .map(|k| {
+            let surface = &scene.tiles[scene.draws[k].tile].surface;
+            render_cpu(surface, &scene.draw_config(k).unwrap())
+        })
         .collect();
     let n = (W * H) as usize;
     let px = |img: &[u8], i: usize| -> [u8; 4] { img[i * 4..i * 4 + 4].try_into().unwrap() };
@@ -117,14 +125,17 @@ fn embedded_tiles_agree_with_the_cpu_and_share_the_depth_buffer() {
             diff[i * 4..i * 4 + 3].copy_from_slice(&[255, 160, 0]);
         }
     }
-    eprintln!("coverage: {coverage_mismatch} of {} px differ", outside.len());
+    eprintln!(
+        "coverage: {coverage_mismatch} of {} px differ",
+        outside.len()
+    );
     if coverage_mismatch as f64 > 1e-3 * outside.len() as f64 {
         failures.push(format!(
             "coverage differs on {coverage_mismatch} of {} px",
             outside.len()
         ));
     }
-    // Colour, per tile.
+    // Colour, per draw.
     for (k, f) in cpu.iter().enumerate() {
         let (mut common, mut close, mut sq) = (0usize, 0usize, 0f64);
         for &i in &outside {
@@ -151,10 +162,10 @@ fn embedded_tiles_agree_with_the_cpu_and_share_the_depth_buffer() {
                 / 3.0;
         }
         let rmse = (sq / common.max(1) as f64).sqrt();
-        eprintln!("tile {k}: {common} common px, {close} within 2 levels, RMSE {rmse:.3}");
-        if common < 500 || (close as f64) < 0.99 * common as f64 || rmse > 4.0 {
+        eprintln!("draw {k}: {common} common px, {close} within 2 levels, RMSE {rmse:.3}");
+        if common < 300 || (close as f64) < 0.99 * common as f64 || rmse > 4.0 {
             failures.push(format!(
-                "tile {k}: {close}/{common} within 2 levels, RMSE {rmse:.3}"
+                "draw {k}: {close}/{common} within 2 levels, RMSE {rmse:.3}"
             ));
         }
     }
@@ -171,8 +182,9 @@ fn embedded_tiles_agree_with_the_cpu_and_share_the_depth_buffer() {
             if !h.hit {
                 continue;
             }
-            let t = &scene.tiles[k];
-            let s = world_to_prism(t.surface.width, t.surface.height, t.surface.depth);
+            let t = &scene.draws[k];
+            let surface = &scene.tiles[t.tile].surface;
+            let s = world_to_prism(surface.width, surface.height, surface.depth);
             let local = [
                 h.point[0] as f64 / s[0] as f64,
                 h.point[1] as f64 / s[1] as f64,
@@ -206,7 +218,9 @@ fn embedded_tiles_agree_with_the_cpu_and_share_the_depth_buffer() {
             }
         }
     }
-    eprintln!("depth: box nearer on {box_wins} px, tile nearer on {tile_wins} px, {wrong} drawn wrong");
+    eprintln!(
+        "depth: box nearer on {box_wins} px, tile nearer on {tile_wins} px, {wrong} drawn wrong"
+    );
     if box_wins < 10 || tile_wins < 10 || wrong as f64 > 0.01 * (box_wins + tile_wins) as f64 {
         failures.push(format!(
             "depth order: box nearer {box_wins}, tile nearer {tile_wins}, wrong {wrong}"

@@ -130,8 +130,19 @@ fn library_names_carry_the_prefix() {
     // Everything the library files declare starts with sz_/Sz/SZ_; the host
     // (prism.wgsl) declares the rest.
     let host = [
-        "Params", "GpuHit", "FragOut", "PRISM_INDEX", "PRISM_PAD", "prism_to_world", "vs_main",
-        "fs_main", "params", "height_map", "dilation_map", "erosion_map", "hits",
+        "Params",
+        "GpuHit",
+        "FragOut",
+        "PRISM_INDEX",
+        "PRISM_PAD",
+        "prism_to_world",
+        "vs_main",
+        "fs_main",
+        "params",
+        "height_map",
+        "dilation_map",
+        "erosion_map",
+        "hits",
     ];
     let prefixed = |n: &str| n.starts_with("sz_") || n.starts_with("Sz") || n.starts_with("SZ_");
     for v in ShaderVariant::all() {
@@ -143,7 +154,12 @@ fn library_names_carry_the_prefix() {
             .collect();
         names.extend(module.entry_points.iter().map(|e| e.name.clone()));
         names.extend(module.constants.iter().filter_map(|(_, c)| c.name.clone()));
-        names.extend(module.global_variables.iter().filter_map(|(_, g)| g.name.clone()));
+        names.extend(
+            module
+                .global_variables
+                .iter()
+                .filter_map(|(_, g)| g.name.clone()),
+        );
         names.extend(
             module
                 .types
@@ -152,7 +168,10 @@ fn library_names_carry_the_prefix() {
                 .filter_map(|(_, t)| t.name.clone()),
         );
         for n in names {
-            assert!(prefixed(&n) || host.contains(&n.as_str()), "{v:?}: `{n}` has no sz_ prefix");
+            assert!(
+                prefixed(&n) || host.contains(&n.as_str()),
+                "{v:?}: `{n}` has no sz_ prefix"
+            );
         }
     }
 }

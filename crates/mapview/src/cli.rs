@@ -2,7 +2,7 @@
 //! library calls. The binary (`src/bin/mapview.rs`) only parses and reports.
 //!
 //! Backends: `cpu` renders with [`view::render`]; `gpu` with
-//! [`view::gpu::GpuRenderer`] (an error without an adapter); `auto` uses the
+//! [`view::gpu::Offscreen`] (an error without an adapter); `auto` uses the
 //! GPU when it is available and otherwise falls back to the CPU with a
 //! one-line notice. `--window` opens the interactive viewer (cargo feature
 //! `window`); `--frames N` prints the median GPU frame time.

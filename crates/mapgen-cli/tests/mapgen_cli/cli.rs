@@ -135,3 +135,4 @@ fn cli_exit_codes_multi_input_and_info() {
         assert!(m.source.invert);
     }
 }
+

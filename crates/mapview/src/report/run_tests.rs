@@ -4,9 +4,9 @@
 
 use std::path::Path;
 
-use super::{run, ReportConfig, TimingMode};
 use mapgen::encode::{write_map, Format, MapImage};
 use mapgen::quantize::Samples;
+use super::{run, ReportConfig, TimingMode};
 
 fn bundle(dir: &Path, name: &str, n: usize, f: impl Fn(usize, usize) -> f32) -> std::path::PathBuf {
     let src = dir.join(format!("{name}.exr"));

@@ -12,7 +12,7 @@
 //! quantity is unchanged; normals in (s, t, up) axes become world normals by
 //! negating their t component, and the rasterized prism's winding flips.
 //!
-//! # Per-pixel op order (the WGSL twins `unproject` and `pixel_ray` in `shaders/ray.wgsl` replicate it)
+//! # Per-pixel op order (the WGSL twins `sz_unproject` and `sz_pixel_ray` in `shaders/ray.wgsl` replicate it)
 //!
 //! 1. `nx = ((px + 0.5)/w)·2 − 1`, `ny = 1 − ((py + 0.5)/h)·2` (f32, in that order).
 //! 2. `a = M·(nx, ny, 0, 1)`, `b = M·(nx, ny, 1, 1)` with `M = inv_view_proj`
@@ -368,7 +368,7 @@ pub fn world_to_prism(map_width: usize, map_height: usize, depth: f32) -> [f32; 
 
 /// A normal in (s, t, up) axes (bundle normals, `shade::normal_at`) as a world
 /// normal: the y mirror of [`world_to_prism`] negates the t component.
-/// Twin of the `VIEW_SHADED` branch of `shaders/shade.wgsl`.
+/// Twin of the `VIEW_SHADED` branch of `sz_pixel_colour` in `shaders/shade.wgsl`.
 #[inline]
 pub fn stu_normal_to_world(n: [f32; 3]) -> [f32; 3] {
     [n[0], -n[1], n[2]]

@@ -243,7 +243,7 @@ impl<'a> Probe<'a> {
         }
     }
 
-    /// `f(α) = z(α) − M(s(α), t(α))`: one height fetch. Twin of `f_at` in WGSL.
+    /// `f(α) = z(α) − M(s(α), t(α))`: one height fetch. Twin of `sz_f` in WGSL.
     #[inline]
     pub fn f(&mut self, alpha: f32) -> f32 {
         let p = self.ray.at(alpha);
@@ -285,7 +285,7 @@ impl<'a> Probe<'a> {
     }
 }
 
-/// Grid point `α_k = f32(k)·Δ`, clamped to `end`. Twin of `grid_alpha` in WGSL.
+/// Grid point `α_k = f32(k)·Δ`, clamped to `end`. Twin of `sz_grid_alpha` in WGSL.
 #[inline]
 pub fn grid_alpha(k: u32, delta: f32, end: f32) -> f32 {
     (k as f32 * delta).min(end)

@@ -413,6 +413,23 @@ mod tests {
     }
 
     #[test]
+    fn debug_scales_of_a_frame() {
+        let (s, cfg) = scene();
+        let f = render_cpu(&s, &cfg);
+        let d = DebugScales::of_hits(&f.hits);
+        let max = f.hits.iter().map(|h| h.iterations).max().unwrap();
+        assert_eq!(d.steps, max.max(1) as f32);
+        let hit_alphas: Vec<f32> = f.hits.iter().filter(|h| h.hit).map(|h| h.alpha).collect();
+        assert!(hit_alphas.len() > 1);
+        assert!(d.depth[0] < d.depth[1]);
+        assert!(hit_alphas
+            .iter()
+            .all(|&a| d.depth[0] <= a && a <= d.depth[1]));
+        assert!(hit_alphas.contains(&d.depth[0]) && hit_alphas.contains(&d.depth[1]));
+        assert_eq!(DebugScales::of_hits(&[]), DebugScales::default());
+    }
+
+    #[test]
     fn deterministic_across_thread_counts() {
         let (s, mut cfg) = scene();
         cfg.debug = Some(DebugView::Steps);

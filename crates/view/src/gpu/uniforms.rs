@@ -252,3 +252,64 @@ pub fn hit_record(g: &GpuHit) -> crate::render::HitRecord {
         capped: flags & HIT_FLAG_CAPPED != 0,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::{Camera, CameraSpec};
+    use crate::march::{MarchParams, Method, Skips, MAX_SKIPS};
+    use crate::{Border, Surface, ZoneMap};
+
+    #[test]
+    fn params_of_a_config() {
+        let mut s = Surface::from_heights(8, 4, Border::Clamp, vec![0.5; 32], 0.2);
+        s.dilation = Some(ZoneMap {
+            deltas: vec![0.125, 0.25],
+            texels: vec![[1.0; 4]; 32],
+        });
+        let spec = CameraSpec::Orbit {
+            angle_deg: 30.0,
+            azimuth_deg: -90.0,
+            distance: 2.0,
+            fov_deg: 40.0,
+        };
+        let camera = Camera::new(&spec, 8, 4, 0.2, 20, 10).unwrap();
+        let cfg = RenderConfig {
+            camera,
+            method: Method::Zones,
+            params: MarchParams::new(50.0, 3, Skips::UntilNoProgress).unwrap(),
+            light: Light::default(),
+            debug: None,
+        };
+        let p = Params::new(&SzSurface::of(&s), &cfg, &DebugScales::default()).unwrap();
+        let k = world_to_prism(8, 4, 0.2);
+        assert_eq!(p.camera.prism_scale, [k[0], k[1], k[2], 1.0]);
+        assert!(p.camera.prism_scale[1] < 0.0, "the y mirror");
+        assert_eq!(p.camera.inv_view_proj, camera.inv_view_proj);
+        assert_eq!(p.view_proj, camera.view_proj().unwrap());
+        assert_eq!(p.camera.viewport, [20.0, 10.0]);
+        assert_eq!(
+            (p.surface.size, p.surface.size_i, p.surface.depth),
+            ([8.0, 4.0], [8, 4], 0.2)
+        );
+        assert_eq!(p.surface.dil_deltas, [0.125, 0.25, 0.0, 0.0]);
+        assert_eq!((p.surface.dil_channels, p.surface.ero_channels), (2, 0));
+        assert_eq!(
+            p.march,
+            SzMarchParams {
+                samples: 50.0,
+                refine: 3,
+                skip_budget: MAX_SKIPS,
+                skip_over: 1
+            }
+        );
+        assert_eq!(p.scales.steps, 1.0);
+        // A singular camera is a parameter error, not a panic.
+        let mut bad = cfg;
+        bad.camera.inv_view_proj = [[0.0; 4]; 4];
+        assert!(matches!(
+            Params::new(&SzSurface::of(&s), &bad, &DebugScales::default()),
+            Err(GpuError::Params(_))
+        ));
+    }
+}

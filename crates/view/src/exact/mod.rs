@@ -20,11 +20,11 @@
 //! axis. Under wrap cells 0 and `W` both span texels `W − 1 → 0`: the seam
 //! patch. Rays never wrap: the prism is `[0, 1]²`, a ray leaves it at a side.
 //! Inside a cell `M` is one bilinear patch, and `f` along the ray is a
-//! quadratic solved in [`patch`].
+//! quadratic solved in `patch`.
 //!
 //! # Walk
 //! A 2-D DDA over cells, accelerated by a maximum pyramid over cells
-//! ([`pyramid`]): at the current `α` the walk looks at the block of the current
+//! (`pyramid`): at the current `α` the walk looks at the block of the current
 //! level containing the current cell; over the block's `α`-range the ray's
 //! `z` is linear, so its minimum is at an end, and if that minimum is above the
 //! block maximum the whole block is skipped and the walk climbs a level;

@@ -71,7 +71,8 @@ fn referee(s: &Surface, origin: [f32; 3], dir: [f32; 3]) -> Verdict {
             out_face = Some((a, hi_face));
         }
     }
-    if !(t_in < t_out) {
+    // Also true when either is NaN.
+    if t_in.partial_cmp(&t_out) != Some(std::cmp::Ordering::Less) {
         return Verdict::Outside;
     }
     let point = |t: f64, face: Option<(usize, f64)>| {

@@ -248,7 +248,7 @@ impl App {
             Skips::Count(n) => n.to_string(),
             Skips::UntilNoProgress => "max".into(),
         };
-        let ms = median(&self.times);
+        let ms = median(&self.times).unwrap_or(0.0);
         format!(
             "mapview — {} {} spp, refine {}, skips {}, {} — {:.2} ms median ({}, {})",
             s.method.name(),

@@ -190,21 +190,8 @@ pub fn fetch_distribution(fetches: &[u32], in_prism: &[bool]) -> Distribution {
     Distribution::of(&v)
 }
 
-/// Median of a non-empty sample of timings (mean of the two middle values
-/// for an even count).
-pub fn median(values: &[f64]) -> Option<f64> {
-    if values.is_empty() {
-        return None;
-    }
-    let mut v = values.to_vec();
-    v.sort_by(|a, b| a.total_cmp(b));
-    let n = v.len();
-    Some(if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    })
-}
+/// The workspace's one median (`None` when empty).
+pub use view::gpu::timing::median;
 
 #[cfg(test)]
 mod tests {

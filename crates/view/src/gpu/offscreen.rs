@@ -354,7 +354,7 @@ impl Offscreen {
             }
         }
         Ok(Timing {
-            median_ms: median(&times),
+            median_ms: median(&times).unwrap_or(0.0),
             frames_ms: times,
             source: if timed {
                 TimingSource::Timestamp

@@ -49,19 +49,21 @@ impl std::fmt::Display for Timing {
     }
 }
 
-/// Median of `v` (mean of the middle two for an even count); 0 when empty.
-pub fn median(v: &[f64]) -> f64 {
+/// Median of `v` (mean of the middle two for an even count, NaN-safe total
+/// order); `None` when empty. The one median of the workspace (timings here,
+/// in the window and in the report).
+pub fn median(v: &[f64]) -> Option<f64> {
     if v.is_empty() {
-        return 0.0;
+        return None;
     }
     let mut s = v.to_vec();
     s.sort_by(|a, b| a.total_cmp(b));
     let n = s.len();
-    if n % 2 == 1 {
+    Some(if n % 2 == 1 {
         s[n / 2]
     } else {
         (s[n / 2 - 1] + s[n / 2]) / 2.0
-    }
+    })
 }
 
 /// Two timestamp queries (pass begin, pass end) and their readback buffers.
@@ -135,8 +137,8 @@ mod tests {
 
     #[test]
     fn median_of_odd_and_even_counts() {
-        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), 2.5);
-        assert_eq!(median(&[]), 0.0);
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), Some(2.5));
+        assert_eq!(median(&[]), None);
     }
 }

@@ -11,13 +11,10 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
-use mapgen::bundle::{build, verify_bundle, BuildOptions, Stage};
-use mapgen::decode::{DecodeOptions, Fill, DEFAULT_MAX_PIXELS};
-use mapgen::encode::Format;
-use mapgen::manifest::MapKind;
-use mapgen::normals::{NormalConvention, NormalMethod};
-use mapgen::zones::parse_deltas;
-use mapgen::{Border, MapgenError};
+use mapgen::{
+    build, parse_deltas, verify_bundle, Border, BuildOptions, DecodeOptions, Fill, Format,
+    Heightfield, MapKind, MapgenError, NormalConvention, NormalMethod, Stage, DEFAULT_MAX_PIXELS,
+};
 
 #[derive(Parser)]
 #[command(
@@ -155,23 +152,21 @@ fn options(a: &MapArgs) -> Result<BuildOptions, String> {
             Some((p(lo)?, p(hi)?))
         }
     };
-    let mut o = BuildOptions {
-        maps,
-        deltas,
-        format: a.format,
-        border: a.border,
-        depth: a.depth,
-        normal_method: a.normal_method,
-        normal_convention: a.normal_convention,
-        decode: DecodeOptions {
-            channel: a.channel.clone(),
-            range,
-            fill: a.fill_nonfinite,
-            invert: a.invert,
-            max_pixels: a.max_pixels,
-        },
-        fail_before_swap: false,
-    };
+    let mut decode = DecodeOptions::default();
+    decode.channel = a.channel.clone();
+    decode.range = range;
+    decode.fill = a.fill_nonfinite;
+    decode.invert = a.invert;
+    decode.max_pixels = a.max_pixels;
+    let mut o = BuildOptions::default();
+    o.maps = maps;
+    o.deltas = deltas;
+    o.format = a.format;
+    o.border = a.border;
+    o.depth = a.depth;
+    o.normal_method = a.normal_method;
+    o.normal_convention = a.normal_convention;
+    o.decode = decode;
     o.validate().map_err(|e| e.to_string())?;
     Ok(o)
 }
@@ -241,11 +236,7 @@ fn cmd_build(a: BuildArgs) -> Result<(), Fail> {
         ProgressBar::hidden()
     };
     let t0 = Instant::now();
-    let results: Vec<(
-        PathBuf,
-        PathBuf,
-        Result<mapgen::manifest::Manifest, MapgenError>,
-    )> = jobs
+    let results: Vec<(PathBuf, PathBuf, Result<mapgen::Manifest, MapgenError>)> = jobs
         .into_par_iter()
         .map(|(input, out)| {
             let r = build(&input, &out, &opts, &|_| bar.inc(1));
@@ -291,27 +282,29 @@ fn cmd_info(dir: &Path) -> Result<(), Fail> {
             return Err(Fail::Failed);
         }
     };
-    let s = &m.source;
     println!("bundle     {}", dir.display());
     println!(
         "schema     {} v{} (by {} {})",
         m.schema, m.schema_version, m.tool.name, m.tool.version
     );
-    println!(
-        "source     {} ({}x{}, {}, channel {}, {} {}..{}{}{})",
-        s.file,
-        s.width,
-        s.height,
-        format!("{:?}", s.sample_type).to_lowercase(),
-        s.channel,
-        format!("{:?}", s.value_mapping.kind).to_lowercase(),
-        s.value_mapping.lo,
-        s.value_mapping.hi,
-        if s.invert { ", inverted" } else { "" },
-        s.nonfinite_fill
-            .map(|f| format!(", {} non-finite filled with {}", f.count, f.value))
-            .unwrap_or_default()
-    );
+    match &m.source {
+        Some(s) => println!(
+            "source     {} ({}x{}, {}, channel {}, {} {}..{}{}{})",
+            s.file,
+            s.width,
+            s.height,
+            format!("{:?}", s.sample_type).to_lowercase(),
+            s.channel,
+            format!("{:?}", s.value_mapping.kind).to_lowercase(),
+            s.value_mapping.lo,
+            s.value_mapping.hi,
+            if s.invert { ", inverted" } else { "" },
+            s.nonfinite_fill
+                .map(|f| format!(", {} non-finite filled with {}", f.count, f.value))
+                .unwrap_or_default()
+        ),
+        None => println!("source     none recorded (written from an in-memory heightfield)"),
+    }
     println!(
         "size       {}x{}, border {}, depth {}",
         m.width,
@@ -352,14 +345,12 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
     let tmp = std::env::temp_dir().join(format!("mapgen-bench-{}", std::process::id()));
     let (input, heights, w, h) = match &a.input {
         Some(p) => {
-            let hf =
-                mapgen::decode::decode_heightmap(p, &DecodeOptions::default()).map_err(|e| {
-                    eprintln!("error: {e}");
-                    Fail::Failed
-                })?;
-            let mut heights = hf.heights;
-            mapgen::zones::store_heights::<u16>(&mut heights);
-            (p.clone(), heights, hf.width, hf.height)
+            let hf = Heightfield::from_file(p, &DecodeOptions::default()).map_err(|e| {
+                eprintln!("error: {e}");
+                Fail::Failed
+            })?;
+            let (w, h) = (hf.width(), hf.height());
+            (p.clone(), hf.into_heights(), w, h)
         }
         None => {
             if a.size == 0 {
@@ -403,31 +394,19 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
     if a.input.is_none() {
         std::fs::create_dir_all(&tmp)
             .map_err(|e| fail(MapgenError::io(&tmp, "cannot create", e)))?;
-        let img = mapgen::encode::MapImage {
+        let img = mapgen::MapImage {
             width: w,
             height: h,
             channels: 1,
-            samples: mapgen::quantize::Samples::U16(
-                heights
-                    .iter()
-                    .map(|&x| {
-                        <u16 as mapgen::quantize::Sample>::encode(
-                            x,
-                            mapgen::quantize::Rounding::Nearest,
-                        )
-                    })
-                    .collect(),
-            ),
+            samples: mapgen::Samples::U16(mapgen::bench::store_unorm16(&heights)),
         };
-        mapgen::encode::write_map(&input, Format::Png16, &img).map_err(fail)?;
+        mapgen::write_map(&input, Format::Png16, &img).map_err(fail)?;
     }
     drop(heights);
     let out = tmp.join("bundle");
-    let opts = BuildOptions {
-        deltas,
-        border: a.border,
-        ..Default::default()
-    };
+    let mut opts = BuildOptions::default();
+    opts.deltas = deltas;
+    opts.border = a.border;
     let mut best = f64::INFINITY;
     for _ in 0..a.reps.max(1) {
         let t0 = Instant::now();

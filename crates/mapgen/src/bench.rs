@@ -1,13 +1,73 @@
-//! Benchmark helpers shared by `mapgen bench` and the criterion bench: time the
-//! zone filters per δ and all together, and a whole build. Figures are printed,
-//! never asserted.
+//! Benchmark helpers shared by `mapgen bench` and the criterion bench
+//! (`cargo bench -p mapgen`): a synthetic map, the zone filters on unorm16 stored
+//! heights (per δ, all δ together, and the older per-δ path for comparison) and
+//! their timing. Figures are printed, never asserted.
 
 use std::time::{Duration, Instant};
 
-use crate::filter::Which;
+use crate::filter::{filter_2d_rows_with, FilterScratch, Which};
 use crate::quantize::{Rounding, Sample};
 use crate::zones::{encode_heights, zone_maps_stored, zone_specs};
 use crate::Border;
+
+/// Heights in `[0, 1]` stored as unorm16 (round to nearest), as a png16 build stores them.
+pub fn store_unorm16(heights: &[f32]) -> Vec<u16> {
+    encode_heights(heights)
+}
+
+/// Dilation and erosion of unorm16 stored heights for every δ in one pass (what a
+/// png16 build runs): interleaved, one channel per δ.
+pub fn zone_filters_u16(
+    stored: &[u16],
+    w: usize,
+    h: usize,
+    border: Border,
+    deltas: &[f64],
+) -> (Vec<u16>, Vec<u16>) {
+    let specs = zone_specs(deltas, w, h);
+    let (d, e) = zone_maps_stored::<u16>(stored, w, h, border, &specs, Which::BOTH, &|| {});
+    (d.unwrap(), e.unwrap())
+}
+
+/// The same maps by the previous approach, for comparison: one separable filter
+/// per δ, each writing its channel at stride `deltas.len()` over the whole output.
+pub fn zone_filters_u16_per_delta(
+    stored: &[u16],
+    w: usize,
+    h: usize,
+    border: Border,
+    deltas: &[f64],
+) -> (Vec<u16>, Vec<u16>) {
+    let specs = zone_specs(deltas, w, h);
+    let c = specs.len();
+    let mut dil = vec![0u16; w * h * c];
+    let mut ero = vec![0u16; w * h * c];
+    let mut scratch = FilterScratch::default();
+    for (k, s) in specs.iter().enumerate() {
+        let mut rows: Vec<(&mut [u16], &mut [u16])> =
+            dil.chunks_mut(w * c).zip(ero.chunks_mut(w * c)).collect();
+        filter_2d_rows_with(
+            &mut scratch,
+            stored,
+            w,
+            h,
+            s.rs,
+            s.rt,
+            border,
+            Which::BOTH,
+            &mut rows,
+            |_, mx, mn, (d, e)| {
+                for (px, v) in d.chunks_exact_mut(c).zip(mx.unwrap()) {
+                    px[k] = *v;
+                }
+                for (px, v) in e.chunks_exact_mut(c).zip(mn.unwrap()) {
+                    px[k] = *v;
+                }
+            },
+        );
+    }
+    (dil, ero)
+}
 
 /// A deterministic synthetic heightmap (sines plus hash noise), stored as unorm16.
 pub fn synthetic(w: usize, h: usize) -> Vec<f32> {
@@ -109,5 +169,23 @@ impl std::fmt::Display for FilterTimes {
             self.per_delta.len() * 2,
             self.all.as_secs_f64() * 1e3
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_paths_give_the_same_maps() {
+        let (w, h) = (37, 23);
+        let stored = store_unorm16(&synthetic(w, h));
+        let deltas = [0.03, 0.1, 0.3];
+        for border in [Border::Wrap, Border::Clamp] {
+            let a = zone_filters_u16(&stored, w, h, border, &deltas);
+            let b = zone_filters_u16_per_delta(&stored, w, h, border, &deltas);
+            assert_eq!(a, b, "{border:?}");
+            assert_eq!(a.0.len(), w * h * deltas.len());
+        }
     }
 }

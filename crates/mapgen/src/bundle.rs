@@ -27,11 +27,16 @@ use crate::manifest::{
 };
 use crate::normals::{normals_rows, stored_to_stu, NormalConvention, NormalMethod};
 use crate::quantize::{Encoding, Rounding, Sample, Samples};
-use crate::zones::{encode_heights, zone_maps_stored, zone_specs, ZoneSpec, DEFAULT_DELTAS};
+use crate::zones::{
+    encode_heights, zone_maps_stored, zone_specs, ZoneMap, ZoneSpec, DEFAULT_DELTAS,
+};
 use crate::Border;
 
-/// Everything a build needs, validated by [`BuildOptions::validate`] before any work.
+/// Everything a build needs, validated by [`BuildOptions::validate`] before any
+/// work (every entry point validates a copy itself). `#[non_exhaustive]`: start
+/// from [`BuildOptions::default`] and set the fields.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct BuildOptions {
     /// Maps to compute and write (any non-empty subset).
     pub maps: Vec<MapKind>,
@@ -47,12 +52,12 @@ pub struct BuildOptions {
     pub normal_method: NormalMethod,
     /// Normal storage convention.
     pub normal_convention: NormalConvention,
-    /// How the source becomes heights.
+    /// How the source becomes heights (used by [`build`] only).
     pub decode: DecodeOptions,
-    /// Testing aid: fail after every file is written and synced, just before the
-    /// swap (what a crash at the worst moment looks like). Never set by the CLI.
-    #[doc(hidden)]
-    pub fail_before_swap: bool,
+    /// Fault injection for the unit tests: fail after every file is written and
+    /// synced, just before the swap (what a crash at the worst moment looks like).
+    #[cfg(test)]
+    pub(crate) fail_before_swap: bool,
 }
 
 impl Default for BuildOptions {
@@ -66,6 +71,7 @@ impl Default for BuildOptions {
             normal_method: NormalMethod::Central,
             normal_convention: NormalConvention::Gl,
             decode: DecodeOptions::default(),
+            #[cfg(test)]
             fail_before_swap: false,
         }
     }
@@ -145,17 +151,55 @@ impl Stage {
 }
 
 /// Builds the bundle for `input` into directory `out` (see the module docs for the
-/// atomic replacement). `opts` must have passed [`BuildOptions::validate`].
+/// atomic replacement). `opts` are validated first ([`BuildOptions::validate`]).
 pub fn build(
     input: &Path,
     out: &Path,
     opts: &BuildOptions,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<Manifest> {
+    let opts = validated(opts)?;
     check_target(out)?;
     let hf = decode_heightmap(input, &opts.decode)?;
     progress(Stage::Decoded);
-    build_from_heightfield(hf, out, opts, progress)
+    write_validated(hf, out, &opts, progress)
+}
+
+/// Writes the bundle of a heightfield (from a file or from memory) into `out`,
+/// atomically, exactly as [`build`] does after decoding; `opts.decode` is not
+/// used. A heightfield without provenance writes a manifest without `source`.
+pub fn write_bundle(
+    hf: Heightfield,
+    out: &Path,
+    opts: &BuildOptions,
+    progress: &(dyn Fn(Stage) + Sync),
+) -> Result<Manifest> {
+    let opts = validated(opts)?;
+    check_target(out)?;
+    progress(Stage::Decoded);
+    write_validated(hf, out, &opts, progress)
+}
+
+/// Computes the maps `opts` asks for in memory, decoded to f32 exactly as a
+/// bundle with those maps reads back ([`read_bundle`]): same quantization, same
+/// directed rounding, same values. `opts.decode` is not used.
+pub fn compute_maps(hf: &Heightfield, opts: &BuildOptions) -> Result<Maps> {
+    let opts = validated(opts)?;
+    let (w, h) = (hf.width, hf.height);
+    let images = compute_images(hf.heights.clone(), w, h, &opts, &|_| {});
+    let mut maps = Maps::empty(w, h, opts.border, opts.depth, opts.normal_convention);
+    for (kind, img, channels) in images {
+        let v = img.samples.decode_all();
+        let c = img.channels;
+        maps.insert(kind, &channels, |k, ch| v[k * c + ch]);
+    }
+    Ok(maps)
+}
+
+fn validated(opts: &BuildOptions) -> Result<BuildOptions> {
+    let mut o = opts.clone();
+    o.validate()?;
+    Ok(o)
 }
 
 /// The target must be absent, an empty directory, or a previous bundle.
@@ -239,19 +283,17 @@ fn fsync_dir(dir: &Path) -> Result<()> {
         .map_err(|e| MapgenError::io(dir, "cannot sync directory", e))
 }
 
-/// The pipeline after decoding: quantize heights, compute the asked maps, write, swap.
-pub fn build_from_heightfield(
-    hf: Heightfield,
-    out: &Path,
+/// One computed map: its kind, samples and manifest channel list.
+type Image = (MapKind, MapImage, Vec<ChannelInfo>);
+
+/// Quantizes the heights to the output encoding and computes the asked maps.
+fn compute_images(
+    heights: Vec<f32>,
+    w: usize,
+    h: usize,
     opts: &BuildOptions,
     progress: &(dyn Fn(Stage) + Sync),
-) -> Result<Manifest> {
-    let Heightfield {
-        width: w,
-        height: h,
-        heights,
-        source,
-    } = hf;
+) -> Vec<Image> {
     let enc = opts.format.encoding();
     let specs = zone_specs(&opts.deltas, w, h);
     let which = Which {
@@ -311,7 +353,7 @@ pub fn build_from_heightfield(
         ),
     };
     drop(stored_f32);
-    let mut images: Vec<(MapKind, MapImage, Vec<ChannelInfo>)> = Vec::new();
+    let mut images: Vec<Image> = Vec::new();
     if let Some(samples) = hn {
         let names = ["normal.x", "normal.y", "normal.z", "height"];
         let ch = names
@@ -334,34 +376,49 @@ pub fn build_from_heightfield(
         ));
         progress(Stage::Normals);
     }
-    {
-        let (d, e) = zones;
-        let ch: Vec<ChannelInfo> = specs
-            .iter()
-            .enumerate()
-            .map(|(k, s)| ChannelInfo {
-                name: format!("delta{k}"),
-                delta: Some(s.delta),
-                radius: Some([s.rs as u32, s.rt as u32]),
-            })
-            .collect();
-        let c = specs.len();
-        for (kind, s) in [(MapKind::Dilation, d), (MapKind::Erosion, e)] {
-            if let Some(samples) = s {
-                images.push((
-                    kind,
-                    MapImage {
-                        width: w,
-                        height: h,
-                        channels: c,
-                        samples,
-                    },
-                    ch.clone(),
-                ));
-            }
+    let (d, e) = zones;
+    let ch: Vec<ChannelInfo> = specs
+        .iter()
+        .enumerate()
+        .map(|(k, s)| ChannelInfo {
+            name: format!("delta{k}"),
+            delta: Some(s.delta),
+            radius: Some([s.rs as u32, s.rt as u32]),
+        })
+        .collect();
+    let c = specs.len();
+    for (kind, s) in [(MapKind::Dilation, d), (MapKind::Erosion, e)] {
+        if let Some(samples) = s {
+            images.push((
+                kind,
+                MapImage {
+                    width: w,
+                    height: h,
+                    channels: c,
+                    samples,
+                },
+                ch.clone(),
+            ));
         }
     }
+    images
+}
 
+/// The pipeline after decoding: quantize heights, compute the asked maps, write, swap.
+fn write_validated(
+    hf: Heightfield,
+    out: &Path,
+    opts: &BuildOptions,
+    progress: &(dyn Fn(Stage) + Sync),
+) -> Result<Manifest> {
+    let Heightfield {
+        width: w,
+        height: h,
+        heights,
+        source,
+    } = hf;
+    let enc = opts.format.encoding();
+    let images = compute_images(heights, w, h, opts, progress);
     let tmp = TempDir {
         path: sibling(out, "tmp"),
         keep: false,
@@ -410,6 +467,7 @@ pub fn build_from_heightfield(
     let json = serde_json::to_vec_pretty(&manifest).expect("manifest serializes");
     write_synced(&mpath, &json)?;
     fsync_dir(&tmp.path)?;
+    #[cfg(test)]
     if opts.fail_before_swap {
         return Err(MapgenError::io(
             out,
@@ -496,7 +554,7 @@ fn swap_into_place(mut tmp: TempDir, out: &Path) -> Result<()> {
 }
 
 /// Size and SHA-256 of a file.
-pub fn hash_file(path: &Path) -> Result<(u64, String)> {
+pub(crate) fn hash_file(path: &Path) -> Result<(u64, String)> {
     use std::io::Read;
     let mut f = fs::File::open(path).map_err(|e| MapgenError::io(path, "cannot read file", e))?;
     let mut hasher = Sha256::new();
@@ -547,18 +605,90 @@ fn height_normal<S: Sample + Default>(
     out
 }
 
-/// A zone map decoded to f32 as the GPU reads it.
+/// The maps of one heightfield decoded to f32 exactly as the GPU decodes them:
+/// what [`compute_maps`] returns in memory, and the body of a [`Bundle`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct ZonePlanes {
-    /// δ of each channel, in channel order.
-    pub deltas: Vec<f64>,
-    /// Window radius `[R_s, R_t]` of each channel.
-    pub radii: Vec<[u32; 2]>,
-    /// Row-major texels; channels beyond `deltas.len()` are 0.
-    pub texels: Vec<[f32; 4]>,
+pub struct Maps {
+    /// Texels per row.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Border mode.
+    pub border: Border,
+    /// Displacement depth relative to the quad width.
+    pub depth: f32,
+    /// Convention of the stored normals (already undone in `normals`).
+    pub normal_convention: NormalConvention,
+    /// Stored heights in `[0, 1]` (the height-normal map's A), if that map is present.
+    pub heights: Option<Vec<f32>>,
+    /// Normals in (s, t, up) axes (`2v − 1`, convention undone, not renormalized), if present.
+    pub normals: Option<Vec<[f32; 3]>>,
+    /// Dilation map, if present.
+    pub dilation: Option<ZoneMap>,
+    /// Erosion map, if present.
+    pub erosion: Option<ZoneMap>,
 }
 
-/// A bundle read back: every map decoded to f32 exactly as the GPU decodes it.
+impl Maps {
+    fn empty(w: usize, h: usize, border: Border, depth: f64, conv: NormalConvention) -> Self {
+        Maps {
+            width: w,
+            height: h,
+            border,
+            depth: depth as f32,
+            normal_convention: conv,
+            heights: None,
+            normals: None,
+            dilation: None,
+            erosion: None,
+        }
+    }
+
+    /// Adds map `kind` whose decoded sample of texel `k`, channel `c` is `get(k, c)`.
+    fn insert(
+        &mut self,
+        kind: MapKind,
+        channels: &[ChannelInfo],
+        get: impl Fn(usize, usize) -> f32 + Sync,
+    ) {
+        let n = self.width * self.height;
+        match kind {
+            MapKind::HeightNormal => {
+                let conv = self.normal_convention;
+                self.normals = Some(
+                    (0..n)
+                        .into_par_iter()
+                        .map(|k| stored_to_stu(conv, [get(k, 0), get(k, 1), get(k, 2)]))
+                        .collect(),
+                );
+                self.heights = Some((0..n).into_par_iter().map(|k| get(k, 3)).collect());
+            }
+            kind => {
+                let c = channels.len();
+                let texels = (0..n)
+                    .into_par_iter()
+                    .map(|k| {
+                        let mut t = [0f32; 4];
+                        for (ch, v) in t.iter_mut().enumerate().take(c) {
+                            *v = get(k, ch);
+                        }
+                        t
+                    })
+                    .collect();
+                let deltas = channels.iter().map(|c| c.delta.unwrap_or(0.0)).collect();
+                let z = ZoneMap::from_parts(self.width, self.height, deltas, texels);
+                if kind == MapKind::Dilation {
+                    self.dilation = Some(z);
+                } else {
+                    self.erosion = Some(z);
+                }
+            }
+        }
+    }
+}
+
+/// A bundle read back: the manifest and every map decoded to f32 exactly as the
+/// GPU decodes it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bundle {
     /// The bundle directory.
@@ -580,9 +710,26 @@ pub struct Bundle {
     /// Normals in (s, t, up) axes (`2v − 1`, convention undone, not renormalized), if present.
     pub normals: Option<Vec<[f32; 3]>>,
     /// Dilation map, if present.
-    pub dilation: Option<ZonePlanes>,
+    pub dilation: Option<ZoneMap>,
     /// Erosion map, if present.
-    pub erosion: Option<ZonePlanes>,
+    pub erosion: Option<ZoneMap>,
+}
+
+impl Bundle {
+    /// The decoded maps without the manifest (what [`compute_maps`] returns).
+    pub fn into_maps(self) -> Maps {
+        Maps {
+            width: self.width,
+            height: self.height,
+            border: self.border,
+            depth: self.depth,
+            normal_convention: self.normal_convention,
+            heights: self.heights,
+            normals: self.normals,
+            dilation: self.dilation,
+            erosion: self.erosion,
+        }
+    }
 }
 
 /// Parses and checks `DIR/manifest.json` (schema name and version, file names).
@@ -674,10 +821,7 @@ fn verify_entry(dir: &Path, e: &MapEntry) -> Result<()> {
 pub fn read_bundle(dir: &Path) -> Result<Bundle> {
     let m = read_manifest(dir)?;
     let (w, h) = (m.width as usize, m.height as usize);
-    let mut heights = None;
-    let mut normals = None;
-    let mut dilation = None;
-    let mut erosion = None;
+    let mut maps = Maps::empty(w, h, m.border, m.depth, m.normal.convention);
     for e in &m.maps {
         let path = dir.join(&e.file);
         let data = fs::read(&path).map_err(|err| MapgenError::io(&path, "cannot read map", err))?;
@@ -731,41 +875,15 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
             .par_iter()
             .map(|c| c.samples.decode_all())
             .collect();
-        match e.kind {
-            MapKind::HeightNormal => {
-                let conv = m.normal.convention;
-                normals = Some(
-                    (0..w * h)
-                        .into_par_iter()
-                        .map(|k| stored_to_stu(conv, [planes[0][k], planes[1][k], planes[2][k]]))
-                        .collect(),
-                );
-                heights = Some(planes.into_iter().nth(3).unwrap());
-            }
-            kind => {
-                let texels = (0..w * h)
-                    .into_par_iter()
-                    .map(|k| {
-                        let mut t = [0f32; 4];
-                        for (c, p) in planes.iter().enumerate() {
-                            t[c] = p[k];
-                        }
-                        t
-                    })
-                    .collect();
-                let z = ZonePlanes {
-                    deltas: e.channels.iter().map(|c| c.delta.unwrap()).collect(),
-                    radii: e.channels.iter().map(|c| c.radius.unwrap()).collect(),
-                    texels,
-                };
-                if kind == MapKind::Dilation {
-                    dilation = Some(z);
-                } else {
-                    erosion = Some(z);
-                }
-            }
-        }
+        maps.insert(e.kind, &e.channels, |k, c| planes[c][k]);
     }
+    let Maps {
+        heights,
+        normals,
+        dilation,
+        erosion,
+        ..
+    } = maps;
     Ok(Bundle {
         dir: dir.to_path_buf(),
         width: w,
@@ -781,16 +899,65 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
     })
 }
 
-/// Zone specs of a manifest's zone map (δ and radii), for checks and reports.
-pub fn specs_of(e: &MapEntry) -> Vec<ZoneSpec> {
-    e.channels
-        .iter()
-        .filter_map(|c| {
-            Some(ZoneSpec {
-                delta: c.delta?,
-                rs: c.radius?[0] as usize,
-                rt: c.radius?[1] as usize,
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write_png8(path: &Path, w: u32, h: u32, seed: u32) {
+        let mut s = seed | 1;
+        let data: Vec<u8> = (0..w * h)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 17;
+                s ^= s << 5;
+                (s >> 24) as u8
             })
-        })
-        .collect()
+            .collect();
+        let f = fs::File::create(path).unwrap();
+        let mut e = png::Encoder::new(f, w, h);
+        e.set_color(png::ColorType::Grayscale);
+        e.set_depth(png::BitDepth::Eight);
+        e.write_header().unwrap().write_image_data(&data).unwrap();
+    }
+
+    fn dir_bytes(dir: &Path) -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<(String, Vec<u8>)> = fs::read_dir(dir)
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// A failure after every file was written and synced, right before the swap,
+    /// keeps the previous bundle byte for byte and leaves no temporary directory.
+    #[test]
+    fn failure_before_the_swap_keeps_the_previous_bundle() {
+        let d = tempfile::tempdir().unwrap();
+        let (a, b) = (d.path().join("a.png"), d.path().join("b.png"));
+        write_png8(&a, 40, 30, 1);
+        write_png8(&b, 40, 30, 2);
+        let out = d.path().join("bundle");
+        build(&a, &out, &BuildOptions::default(), &|_| {}).unwrap();
+        let before = dir_bytes(&out);
+        let opts = BuildOptions {
+            fail_before_swap: true,
+            ..Default::default()
+        };
+        let e = build(&b, &out, &opts, &|_| {}).unwrap_err();
+        assert!(e.to_string().contains("simulated failure"), "{e}");
+        assert_eq!(dir_bytes(&out), before);
+        let mut names: Vec<String> = fs::read_dir(d.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(names, vec!["a.png", "b.png", "bundle"]);
+    }
 }

@@ -126,7 +126,7 @@ fn color_names(n: usize) -> &'static [&'static str] {
 }
 
 /// Decodes `bytes` (the content of `path`) into planar channels.
-pub fn read_raw(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
+pub(crate) fn read_raw(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
     match sniff(bytes) {
         Some(Container::Png) => read_png(path, bytes, max_pixels),
         Some(Container::Tiff) => read_tiff(path, bytes, max_pixels),
@@ -323,8 +323,10 @@ impl std::str::FromStr for Fill {
     }
 }
 
-/// How to turn the source into heights.
+/// How to turn the source into heights. `#[non_exhaustive]`: start from
+/// [`DecodeOptions::default`] and set the fields.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct DecodeOptions {
     /// Channel to use; `None`: `gray` for gray images, `luma` for colour, the first EXR channel.
     pub channel: Option<String>,
@@ -350,21 +352,137 @@ impl Default for DecodeOptions {
     }
 }
 
-/// Heights normalized to `[0, 1]` (not yet quantized to the output encoding) and their provenance.
+/// Heights normalized to `[0, 1]` (not yet quantized to an output encoding),
+/// with their provenance when they came from a file.
+///
+/// Made by [`Heightfield::from_file`] (decodes and records the source for the
+/// manifest) or [`Heightfield::from_samples`] / [`Heightfield::from_samples_mapped`]
+/// (in memory, no provenance). Every height is finite and in `[0, 1]`, and
+/// `heights().len() == width() * height()`.
 #[derive(Debug, Clone)]
 pub struct Heightfield {
+    pub(crate) width: usize,
+    pub(crate) height: usize,
+    pub(crate) heights: Vec<f32>,
+    pub(crate) source: Option<Source>,
+}
+
+impl Heightfield {
+    /// Reads `path`, hashes it, and maps the chosen channel to heights
+    /// (docs/mapgen.md: channel choice, `--range`, non-finite fill, inversion).
+    pub fn from_file(path: &Path, opts: &DecodeOptions) -> Result<Self> {
+        decode_heightmap(path, opts)
+    }
+
+    /// Heights already in `[0, 1]`, row-major, `width * height` values. Errors
+    /// ([`MapgenError::BadParams`]): an empty size, a wrong count, or a sample that
+    /// is not finite or outside `[0, 1]` (named by column and row). A `-0` is
+    /// stored as `+0`.
+    pub fn from_samples(width: usize, height: usize, heights: Vec<f32>) -> Result<Self> {
+        Self::check_count(width, height, heights.len())?;
+        if let Some(k) = heights
+            .iter()
+            .position(|h| !(h.is_finite() && (0.0..=1.0).contains(h)))
+        {
+            return Err(MapgenError::bad_params(format!(
+                "height {} at column {}, row {} is not a finite number in [0, 1] (use from_samples_mapped)",
+                heights[k],
+                k % width,
+                k / width
+            )));
+        }
+        let heights = heights.into_iter().map(|h| h + 0.0).collect();
+        Ok(Heightfield {
+            width,
+            height,
+            heights,
+            source: None,
+        })
+    }
+
+    /// Values in `[lo, hi]` mapped to heights by `(v − lo)/(hi − lo)` (computed in
+    /// f64, as `--range` does). Errors: `lo < hi` not both finite, a wrong count, or
+    /// a value that is not finite or outside `[lo, hi]`.
+    pub fn from_samples_mapped(
+        width: usize,
+        height: usize,
+        values: Vec<f32>,
+        lo: f64,
+        hi: f64,
+    ) -> Result<Self> {
+        Self::check_count(width, height, values.len())?;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(MapgenError::bad_params(format!(
+                "range {lo}:{hi} needs finite LO < HI"
+            )));
+        }
+        if let Some(k) = values
+            .iter()
+            .position(|&v| !(v.is_finite() && (v as f64) >= lo && (v as f64) <= hi))
+        {
+            return Err(MapgenError::bad_params(format!(
+                "value {} at column {}, row {} is not a finite number in [{lo}, {hi}]",
+                values[k],
+                k % width,
+                k / width
+            )));
+        }
+        let span = hi - lo;
+        let heights = values
+            .par_iter()
+            .map(|&v| ((v as f64 - lo) / span + 0.0) as f32)
+            .collect();
+        Ok(Heightfield {
+            width,
+            height,
+            heights,
+            source: None,
+        })
+    }
+
+    fn check_count(width: usize, height: usize, n: usize) -> Result<()> {
+        if width == 0 || height == 0 {
+            return Err(MapgenError::bad_params(format!(
+                "heightfield must be at least 1x1, got {width}x{height}"
+            )));
+        }
+        if width.checked_mul(height) != Some(n) {
+            return Err(MapgenError::bad_params(format!(
+                "a {width}x{height} heightfield needs {} samples, got {n}",
+                width.saturating_mul(height)
+            )));
+        }
+        Ok(())
+    }
+
     /// Columns.
-    pub width: usize,
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
     /// Rows.
-    pub height: usize,
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
     /// `width * height` heights in `[0, 1]`, row-major.
-    pub heights: Vec<f32>,
-    /// Manifest record of the source.
-    pub source: Source,
+    pub fn heights(&self) -> &[f32] {
+        &self.heights
+    }
+
+    /// The heights, consuming the heightfield.
+    pub fn into_heights(self) -> Vec<f32> {
+        self.heights
+    }
+
+    /// The manifest record of the source file; `None` for in-memory heights.
+    pub fn source(&self) -> Option<&Source> {
+        self.source.as_ref()
+    }
 }
 
 /// Reads `path`, hashes it, and maps the chosen channel to heights.
-pub fn decode_heightmap(path: &Path, opts: &DecodeOptions) -> Result<Heightfield> {
+pub(crate) fn decode_heightmap(path: &Path, opts: &DecodeOptions) -> Result<Heightfield> {
     let bytes = std::fs::read(path).map_err(|e| MapgenError::io(path, "cannot read input", e))?;
     let sha = hex(&Sha256::digest(&bytes));
     let raw = read_raw(path, &bytes, opts.max_pixels)?;
@@ -373,7 +491,7 @@ pub fn decode_heightmap(path: &Path, opts: &DecodeOptions) -> Result<Heightfield
 }
 
 /// Lowercase hex of a digest.
-pub fn hex(d: &[u8]) -> String {
+pub(crate) fn hex(d: &[u8]) -> String {
     d.iter().map(|b| format!("{b:02x}")).collect()
 }
 
@@ -397,7 +515,7 @@ fn values(s: &Samples) -> Vec<f64> {
 }
 
 /// Channel selection, normalization, non-finite handling and inversion.
-pub fn heights_from_raw(
+pub(crate) fn heights_from_raw(
     path: &Path,
     raw: RawImage,
     opts: &DecodeOptions,
@@ -553,7 +671,7 @@ pub fn heights_from_raw(
         width: raw.width,
         height: raw.height,
         heights,
-        source: Source {
+        source: Some(Source {
             file,
             width: raw.width as u32,
             height: raw.height as u32,
@@ -567,6 +685,6 @@ pub fn heights_from_raw(
             nonfinite_fill: fill_record,
             invert,
             sha256,
-        },
+        }),
     })
 }

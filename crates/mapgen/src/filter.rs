@@ -205,6 +205,7 @@ fn kernel_dyn<T: Lane, const B: usize>(
 }
 
 /// Running max and min of one line over windows `[i − r, i + r]`.
+#[cfg(test)]
 pub fn max_min_1d<T: Lane>(line: &[T], r: usize, border: Border) -> (Vec<T>, Vec<T>) {
     let n = line.len();
     if n == 0 {

@@ -1,21 +1,75 @@
 //! mapgen: heightmaps to safety-zone asset bundles.
 //!
-//! See `docs/design.md` at the workspace root for the conventions every module
-//! follows (texel centres, window radius, directed rounding, manifest schema).
+//! The crate's whole API is on this page; see `docs/design.md` at the workspace
+//! root for the conventions every part follows (texel centres, window radius,
+//! directed rounding, manifest schema) and `docs/mapgen.md` for the CLI.
+//!
+//! * Input: a [`Heightfield`], from a file ([`Heightfield::from_file`] with
+//!   [`DecodeOptions`], provenance recorded for the manifest) or from memory
+//!   ([`Heightfield::from_samples`], [`Heightfield::from_samples_mapped`]).
+//! * In memory: [`compute_maps`] gives the zone maps ([`ZoneMap`]: stored samples
+//!   decoded to f32, each channel's δ and window [`radius`]) and the normal map,
+//!   exactly as a bundle with those maps reads back.
+//! * On disk: [`build`] (file → bundle) and [`write_bundle`] (heightfield →
+//!   bundle) write atomically; [`read_manifest`], [`verify_bundle`] and
+//!   [`read_bundle`] read one back. [`manifest`] is the manifest's schema.
+//! * [`bench`]: timing helpers of `mapgen bench`.
+//!
+//! ```
+//! use mapgen::{compute_maps, BuildOptions, Format, Heightfield, MapKind};
+//!
+//! // A 16×16 field at 0.25 with one spike of 1 at (5, 7).
+//! let (w, h) = (16, 16);
+//! let mut heights = vec![0.25f32; w * h];
+//! heights[7 * w + 5] = 1.0;
+//! let hf = Heightfield::from_samples(w, h, heights)?;
+//!
+//! let mut opts = BuildOptions::default();
+//! opts.maps = vec![MapKind::Dilation, MapKind::Erosion];
+//! opts.deltas = vec![1.0 / 16.0];
+//! opts.format = Format::Exr32; // f32 samples: no quantization
+//! opts.border = mapgen::Border::Clamp;
+//! let maps = compute_maps(&hf, &opts)?;
+//!
+//! let dil = maps.dilation.as_ref().unwrap();
+//! let r = mapgen::radius(1.0 / 16.0, w); // ceil(16/16 + 0.5) = 2 texels
+//! assert_eq!(r, 2);
+//! assert_eq!(dil.radii, vec![[2, 2]]);
+//! for j in 0..h {
+//!     for i in 0..w {
+//!         let inside = i.abs_diff(5) <= r && j.abs_diff(7) <= r;
+//!         let want = if inside { 1.0 } else { 0.25 };
+//!         assert_eq!(dil.texels[j * w + i][0], want, "texel ({i}, {j})");
+//!     }
+//! }
+//! // The erosion of a single spike is the base everywhere.
+//! assert!(maps.erosion.unwrap().texels.iter().all(|t| t[0] == 0.25));
+//! # Ok::<(), mapgen::MapgenError>(())
+//! ```
 
-pub mod border;
+mod border;
+mod bundle;
+mod decode;
+mod encode;
+mod error;
+mod filter;
+mod normals;
+mod quantize;
+mod zones;
+
+pub mod bench;
+pub mod manifest;
 
 pub use border::Border;
-pub mod bench;
-pub mod bundle;
-pub mod decode;
-pub mod encode;
-pub mod error;
-pub mod filter;
-pub mod manifest;
-pub mod normals;
-pub mod quantize;
-pub mod zones;
-
-pub use bundle::{build, read_bundle, BuildOptions, Bundle, ZonePlanes};
+pub use bundle::{
+    build, compute_maps, read_bundle, read_manifest, verify_bundle, write_bundle, BuildOptions,
+    Bundle, Maps, Stage,
+};
+pub use decode::{DecodeOptions, Fill, Heightfield, DEFAULT_MAX_PIXELS};
+pub use encode::{write_map, Format, MapImage};
 pub use error::{MapgenError, Result};
+pub use filter::max_min_2d;
+pub use manifest::{Manifest, MapKind};
+pub use normals::{gradient, normal_from_gradient, NormalConvention, NormalMethod};
+pub use quantize::{requantize, Encoding, Rounding, Samples};
+pub use zones::{parse_deltas, radius, ZoneMap, DEFAULT_DELTAS};

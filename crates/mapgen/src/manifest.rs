@@ -24,8 +24,10 @@ pub struct Manifest {
     pub schema_version: u32,
     /// The program that wrote the bundle.
     pub tool: Tool,
-    /// Where the heights came from and how they were mapped to `[0, 1]`.
-    pub source: Source,
+    /// Where the heights came from and how they were mapped to `[0, 1]`; absent
+    /// (`None`) for a bundle written from an in-memory heightfield.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<Source>,
     /// Texels per row of every map.
     pub width: u32,
     /// Rows of every map.

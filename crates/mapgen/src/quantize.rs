@@ -48,7 +48,8 @@ pub enum Rounding {
 
 /// A stored sample type: encoding with a rounding direction, and the GPU's decode.
 pub trait Sample: Copy + Send + Sync + 'static {
-    /// The encoding this type stores.
+    /// The encoding this type stores (named in test failures).
+    #[cfg(test)]
     const ENCODING: Encoding;
     /// Encodes `x` (finite; in `[0, 1]` for the unorm types, saturated otherwise).
     fn encode(x: f32, r: Rounding) -> Self;
@@ -91,6 +92,7 @@ fn unorm_encode(x: f32, r: Rounding, max: u32, decode: impl Fn(u32) -> f32) -> u
 }
 
 impl Sample for u8 {
+    #[cfg(test)]
     const ENCODING: Encoding = Encoding::Unorm8;
     #[inline]
     fn encode(x: f32, r: Rounding) -> Self {
@@ -103,6 +105,7 @@ impl Sample for u8 {
 }
 
 impl Sample for u16 {
+    #[cfg(test)]
     const ENCODING: Encoding = Encoding::Unorm16;
     #[inline]
     fn encode(x: f32, r: Rounding) -> Self {
@@ -136,6 +139,7 @@ fn f16_next_down(h: f16) -> f16 {
 }
 
 impl Sample for f16 {
+    #[cfg(test)]
     const ENCODING: Encoding = Encoding::F16;
     #[inline]
     fn encode(x: f32, r: Rounding) -> Self {
@@ -158,6 +162,7 @@ impl Sample for f16 {
 }
 
 impl Sample for f32 {
+    #[cfg(test)]
     const ENCODING: Encoding = Encoding::F32;
     #[inline]
     fn encode(x: f32, _r: Rounding) -> Self {

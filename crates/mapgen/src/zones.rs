@@ -14,7 +14,9 @@
 use rayon::prelude::*;
 
 use crate::error::{MapgenError, Result};
-use crate::filter::{filter_2d_multi, filter_2d_rows, Lane, Which};
+#[cfg(test)]
+use crate::filter::filter_2d_rows;
+use crate::filter::{filter_2d_multi, Lane, Which};
 use crate::quantize::{Rounding, Sample};
 use crate::Border;
 
@@ -68,6 +70,111 @@ pub fn radius(delta: f64, n: usize) -> usize {
     r as usize
 }
 
+/// δ as f32, rounded *down* when the f64 value is not representable: the zone
+/// was built for the f64 δ (whose radius [`radius`] also covers the f32 rounding
+/// up), so the box a marcher assumes from the f32 value must not be larger.
+pub(crate) fn delta_down(d: f64) -> f32 {
+    let f = d as f32;
+    if f as f64 > d {
+        f.next_down()
+    } else {
+        f
+    }
+}
+
+/// A zone map (dilation or erosion) as a renderer reads it: up to four channels,
+/// one per box half-width δ, each texel read whole by nearest lookup, decoded to
+/// f32 exactly as the GPU decodes the stored samples.
+///
+/// δ is held twice: [`ZoneMap::deltas`] in f32, which is what the marchers (CPU
+/// and WGSL) compute with, and [`ZoneMap::deltas_f64`], the manifest's value the
+/// map was built for. The f32 value is the f64 one rounded *down* (never a larger
+/// box than the map bounds); [`ZoneMap::radii`] are [`radius`] of the f64 value.
+/// A map built by hand from f32 deltas ([`ZoneMap::new`] with `&[f32]`) has
+/// `deltas_f64[c] == deltas[c] as f64` exactly.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZoneMap {
+    /// Texels per row.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// δ of each channel in f32 (rounded down from [`ZoneMap::deltas_f64`]), as a
+    /// fraction of the texture size: what the marchers use.
+    pub deltas: Vec<f32>,
+    /// δ of each channel at manifest precision.
+    pub deltas_f64: Vec<f64>,
+    /// Window radius `[R_s, R_t]` of each channel: [`radius`] of `deltas_f64`
+    /// along the width and the height.
+    pub radii: Vec<[u32; 2]>,
+    /// Row-major texels, `width * height`; channels beyond `deltas.len()` are 0.
+    pub texels: Vec<[f32; 4]>,
+}
+
+impl ZoneMap {
+    /// A zone map from its texels, computing the f32 δ and the radii.
+    ///
+    /// `deltas` may be f32 or f64 (each converted exactly to f64). Errors
+    /// ([`MapgenError::BadParams`]): zero width or height, not 1 to 4 channels,
+    /// a δ that is not finite and positive, or `texels.len() != width * height`.
+    pub fn new<D: Into<f64> + Copy>(
+        width: usize,
+        height: usize,
+        deltas: &[D],
+        texels: Vec<[f32; 4]>,
+    ) -> Result<Self> {
+        let deltas_f64: Vec<f64> = deltas.iter().map(|&d| d.into()).collect();
+        if width == 0 || height == 0 {
+            return Err(MapgenError::bad_params(format!(
+                "zone map must be at least 1x1, got {width}x{height}"
+            )));
+        }
+        if deltas_f64.is_empty() || deltas_f64.len() > 4 {
+            return Err(MapgenError::bad_params(format!(
+                "a zone map has 1 to 4 channels, got {}",
+                deltas_f64.len()
+            )));
+        }
+        if let Some(d) = deltas_f64.iter().find(|d| !(d.is_finite() && **d > 0.0)) {
+            return Err(MapgenError::bad_params(format!(
+                "zone δ {d} must be a positive finite number"
+            )));
+        }
+        if texels.len() != width * height {
+            return Err(MapgenError::bad_params(format!(
+                "zone map {width}x{height} needs {} texels, got {}",
+                width * height,
+                texels.len()
+            )));
+        }
+        Ok(Self::from_parts(width, height, deltas_f64, texels))
+    }
+
+    /// Unchecked: `deltas_f64` and `texels` already validated.
+    pub(crate) fn from_parts(
+        width: usize,
+        height: usize,
+        deltas_f64: Vec<f64>,
+        texels: Vec<[f32; 4]>,
+    ) -> Self {
+        ZoneMap {
+            width,
+            height,
+            deltas: deltas_f64.iter().map(|&d| delta_down(d)).collect(),
+            radii: deltas_f64
+                .iter()
+                .map(|&d| [radius(d, width) as u32, radius(d, height) as u32])
+                .collect(),
+            deltas_f64,
+            texels,
+        }
+    }
+
+    /// Number of channels in use (1 to 4).
+    pub fn channels(&self) -> usize {
+        self.deltas.len()
+    }
+}
+
 /// One zone channel: δ and its window radius per axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ZoneSpec {
@@ -92,11 +199,13 @@ pub fn zone_specs(deltas: &[f64], w: usize, h: usize) -> Vec<ZoneSpec> {
 }
 
 /// One output row of the dilation and of the erosion map (each optional).
+#[cfg(test)]
 type RowPair<'a, S> = (Option<&'a mut [S]>, Option<&'a mut [S]>);
 
 /// Dilation (max, rounded up) and/or erosion (min, rounded down) of the stored
 /// heights, interleaved with one channel per spec, in sample type `S`.
 /// Only the maps asked for in `which` are computed.
+#[cfg(test)]
 pub fn zone_maps<S: Sample + Default>(
     heights: &[f32],
     w: usize,
@@ -193,14 +302,6 @@ pub fn encode_heights<S: Sample>(heights: &[f32]) -> Vec<S> {
         .collect()
 }
 
-/// Quantizes normalized heights to `S` with round-to-nearest and returns the
-/// stored values decoded as the GPU will (what every later stage works on).
-pub fn store_heights<S: Sample>(heights: &mut [f32]) {
-    heights
-        .par_iter_mut()
-        .for_each(|x| *x = S::encode(*x, Rounding::Nearest).decode());
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -276,5 +377,27 @@ mod tests {
         assert_eq!(radius(1.0 / 64.0, 32), 1); // δW + 0.5 = 1 exactly
                                                // 0.1 as f32 is larger than 0.1: 0.1*5 + 0.5 = 1.0 in f64 but the f32 box is wider.
         assert_eq!(radius(0.1, 5), 2);
+    }
+
+    #[test]
+    fn delta_never_rounds_up() {
+        for d in [0.1f64, 1.0 / 3.0, 0.03125, 0.7, 1e-5] {
+            assert!(delta_down(d) as f64 <= d);
+            assert!(d - (delta_down(d) as f64) < d * 1e-6);
+        }
+        assert_eq!(delta_down(0.1f32 as f64), 0.1f32);
+    }
+
+    #[test]
+    fn zone_map_new_validates_and_computes_radii() {
+        let z = ZoneMap::new(8, 4, &[0.25f32], vec![[0.0; 4]; 32]).unwrap();
+        assert_eq!(z.radii, vec![[3, 2]]);
+        assert_eq!(z.deltas, vec![0.25f32]);
+        assert_eq!(z.deltas_f64, vec![0.25f64]);
+        assert!(ZoneMap::new(8, 4, &[0.25f64], vec![[0.0; 4]; 31]).is_err());
+        assert!(ZoneMap::new(8, 4, &[0.0f64], vec![[0.0; 4]; 32]).is_err());
+        assert!(ZoneMap::new(8, 4, &[f64::NAN], vec![[0.0; 4]; 32]).is_err());
+        assert!(ZoneMap::new(0, 4, &[0.1f64], vec![]).is_err());
+        assert!(ZoneMap::new::<f64>(8, 4, &[], vec![[0.0; 4]; 32]).is_err());
     }
 }

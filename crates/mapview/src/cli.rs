@@ -344,7 +344,7 @@ fn render_on_gpu(
 ) -> Result<Option<(Frame, RunSummary)>, RunError> {
     use view::gpu::{GpuCamera, GpuError, GpuRenderer, GpuSettings, MapEncodings};
     let surface = load_surface(&cfg.bundle, cfg.depth)?;
-    let encodings = mapgen::bundle::read_manifest(&cfg.bundle)
+    let encodings = mapgen::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
     let mut renderer = match GpuRenderer::new(&surface, &encodings) {
@@ -373,7 +373,7 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     use crate::window::{run_window, Orbit, WindowOptions};
     use view::gpu::{GpuCamera, GpuSettings, MapEncodings};
     let surface = load_surface(&cfg.bundle, cfg.depth)?;
-    let encodings = mapgen::bundle::read_manifest(&cfg.bundle)
+    let encodings = mapgen::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
     let (angle, azimuth, distance, fov) = match cfg.camera {

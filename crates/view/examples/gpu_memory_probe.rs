@@ -24,7 +24,7 @@ fn main() {
     let mode = std::env::args().nth(1).unwrap();
     let dir = std::path::Path::new("out/brick");
     let s = view::load::load_surface(dir, None).unwrap();
-    let m = mapgen::bundle::read_manifest(dir).unwrap();
+    let m = mapgen::read_manifest(dir).unwrap();
     let mut r = GpuRenderer::new(&s, &MapEncodings::from_manifest(&m)).unwrap();
     let cam = Camera::new(
         &CameraSpec::Orbit {

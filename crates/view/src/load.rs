@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use crate::{Surface, ZoneMap};
+use crate::Surface;
 
 /// Why a bundle cannot be viewed.
 #[derive(Debug, thiserror::Error)]
@@ -17,26 +17,6 @@ pub enum LoadError {
     /// A depth override that is not a positive finite number.
     #[error("depth must be a positive finite number, got {0}")]
     Depth(f32),
-}
-
-/// δ as f32, rounded *down* when the f64 value is not representable: the
-/// zone was built for the f64 δ, so the box the marcher assumes must not be
-/// larger (the f32 rounding of a larger box would be absorbed by the marcher's
-/// margin anyway; rounding down keeps the bound exact).
-fn delta_down(d: f64) -> f32 {
-    let f = d as f32;
-    if f as f64 > d {
-        f.next_down()
-    } else {
-        f
-    }
-}
-
-fn zone_map(z: mapgen::ZonePlanes) -> ZoneMap {
-    ZoneMap {
-        deltas: z.deltas.iter().map(|&d| delta_down(d)).collect(),
-        texels: z.texels,
-    }
 }
 
 /// Reads the bundle in `dir`; `depth` overrides the manifest's displacement depth.
@@ -56,21 +36,10 @@ pub fn load_surface(dir: &Path, depth: Option<f32>) -> Result<Surface, LoadError
         border: b.border,
         heights,
         normals: b.normals,
-        dilation: b.dilation.map(zone_map),
-        erosion: b.erosion.map(zone_map),
+        // mapgen's ZoneMap holds δ as f32 rounded down from the manifest's f64
+        // (never a larger box than the map bounds), which is what the marchers use.
+        dilation: b.dilation,
+        erosion: b.erosion,
         depth,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn delta_never_rounds_up() {
-        for d in [0.1f64, 1.0 / 3.0, 0.03125, 0.7, 1e-5] {
-            assert!(delta_down(d) as f64 <= d);
-            assert!(d - (delta_down(d) as f64) < d * 1e-6);
-        }
-    }
 }

@@ -6,23 +6,9 @@
 //! `shaders/surface.wgsl` (keep in sync).
 
 pub use mapgen::Border;
-
-/// A zone map (dilation or erosion) as the renderer reads it: up to four channels,
-/// one per box size δ, each texel read whole by nearest lookup.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ZoneMap {
-    /// Box half-width δ of each channel, as a fraction of the texture size.
-    pub deltas: Vec<f32>,
-    /// Texels, row-major; channels beyond `deltas.len()` are unused (0).
-    pub texels: Vec<[f32; 4]>,
-}
-
-impl ZoneMap {
-    /// Number of channels in use (1 to 4).
-    pub fn channels(&self) -> usize {
-        self.deltas.len()
-    }
-}
+/// A zone map as the renderer reads it: mapgen's type (the marchers use its f32
+/// `deltas` and `texels`; `deltas_f64` and `radii` are the manifest's values).
+pub use mapgen::ZoneMap;
 
 /// Heights, optional normals and zone maps of one bundle, decoded to f32.
 #[derive(Debug, Clone, PartialEq)]

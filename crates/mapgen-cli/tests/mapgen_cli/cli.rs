@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use mapgen::bundle::read_bundle;
+use mapgen::read_bundle;
 
 fn write_png8(path: &Path, w: u32, h: u32, seed: u32) {
     let mut s = seed | 1;
@@ -108,7 +108,7 @@ fn cli_exit_codes_multi_input_and_info() {
         );
     }
     // info on a tampered bundle: exit 1
-    let m = mapgen::bundle::read_manifest(&out).unwrap();
+    let m = mapgen::read_manifest(&out).unwrap();
     std::fs::write(out.join(&m.maps[0].file), b"garbage").unwrap();
     let o = mapgen().arg("info").arg(&out).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
@@ -131,8 +131,7 @@ fn cli_exit_codes_multi_input_and_info() {
             .status()
             .unwrap();
         assert_eq!(st.code(), Some(0));
-        let m = mapgen::bundle::read_manifest(&cube).unwrap();
-        assert!(m.source.invert);
+        let m = mapgen::read_manifest(&cube).unwrap();
+        assert!(m.source.as_ref().unwrap().invert);
     }
 }
-

@@ -9,8 +9,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use mapgen::encode::{write_map, Format, MapImage};
-use mapgen::quantize::Samples;
+use mapgen::{write_map, Format, MapImage, Samples};
 
 /// The `mapgen` binary of this package, built by cargo for its tests.
 fn mapgen_bin() -> PathBuf {
@@ -94,7 +93,7 @@ fn build_and_check(
     let b = mapgen::read_bundle(&out).expect("bundle reads back");
     let hs = b.heights.clone().expect("height map");
     assert_eq!(hs.len(), w * h);
-    let vm = &b.manifest.source.value_mapping;
+    let vm = &b.manifest.source.as_ref().unwrap().value_mapping;
     let (lo, hi) = (vm.lo, vm.hi);
     for (k, (&got, &v)) in hs.iter().zip(&vals).enumerate() {
         assert!(
@@ -165,7 +164,7 @@ fn huge_magnitudes_map_exactly() {
         -1e30, 0.0, 1e30, 5e29, -3.4e38, 3.4e38, 1.0, -1.0, 0.0, 2e37, -2e37, 7.0,
     ];
     let b = build_and_check(d.path(), "huge", 4, 3, vals, &[]);
-    let vm = &b.manifest.source.value_mapping;
+    let vm = &b.manifest.source.as_ref().unwrap().value_mapping;
     // Relative, not exact: serde_json's default float parser is not always
     // correctly rounded (its `float_roundtrip` feature is), so the manifest's
     // lo/hi can come back one ulp off.
@@ -262,6 +261,8 @@ fn nan_and_inf_are_rejected_or_filled() {
             let rec = b
                 .manifest
                 .source
+                .as_ref()
+                .unwrap()
                 .nonfinite_fill
                 .as_ref()
                 .expect("the fill is recorded in the manifest");

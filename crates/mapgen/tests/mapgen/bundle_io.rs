@@ -3,10 +3,9 @@
 
 use std::path::Path;
 
-use mapgen::bundle::{build, read_bundle, verify_bundle, BuildOptions};
-use mapgen::encode::Format;
+use mapgen::{build, read_bundle, verify_bundle, BuildOptions, Format};
 
-fn noop(_: mapgen::bundle::Stage) {}
+fn noop(_: mapgen::Stage) {}
 
 fn write_png8(path: &Path, w: u32, h: u32, seed: u32) {
     let mut s = seed | 1;
@@ -59,14 +58,8 @@ fn failed_build_keeps_previous_bundle_and_leaves_no_temp() {
     let out = d.path().join("bundle");
     build(&a, &out, &BuildOptions::default(), &noop).unwrap();
     let before = dir_bytes(&out);
-    // 1. failure after all files were written, right before the swap
-    let opts = BuildOptions {
-        fail_before_swap: true,
-        ..Default::default()
-    };
-    assert!(build(&b, &out, &opts, &noop).is_err());
-    assert_eq!(dir_bytes(&out), before);
-    assert_eq!(siblings(d.path()), vec!["a.png", "b.png", "bundle"]);
+    // 1. failure after all files were written, right before the swap: the unit
+    //    test `bundle::tests::failure_before_the_swap_keeps_the_previous_bundle`.
     // 2. failure while decoding (corrupt input)
     let bad = d.path().join("bad.png");
     std::fs::write(&bad, &std::fs::read(&b).unwrap()[..100]).unwrap();
@@ -77,16 +70,9 @@ fn failed_build_keeps_previous_bundle_and_leaves_no_temp() {
         vec!["a.png", "b.png", "bad.png", "bundle"]
     );
     // 3. a successful rebuild replaces it completely, again without leftovers
-    let m = build(
-        &b,
-        &out,
-        &BuildOptions {
-            format: Format::Exr16,
-            ..Default::default()
-        },
-        &noop,
-    )
-    .unwrap();
+    let mut exr16 = BuildOptions::default();
+    exr16.format = Format::Exr16;
+    let m = build(&b, &out, &exr16, &noop).unwrap();
     assert_ne!(dir_bytes(&out), before);
     assert_eq!(verify_bundle(&out).unwrap(), m);
     assert_eq!(
@@ -141,18 +127,9 @@ fn same_bytes_with_one_and_two_threads() {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            pool.install(|| {
-                build(
-                    &a,
-                    &out,
-                    &BuildOptions {
-                        format,
-                        ..Default::default()
-                    },
-                    &noop,
-                )
-            })
-            .unwrap();
+            let mut opts = BuildOptions::default();
+            opts.format = format;
+            pool.install(|| build(&a, &out, &opts, &noop)).unwrap();
             dir_bytes(&out)
         };
         let one = run(1, &format!("t1-{}", format.name()));

@@ -5,9 +5,7 @@
 //! non-square map. Also checks the radius is tight where it matters: with R − 1 the
 //! bound fails somewhere (so the test can fail).
 
-use mapgen::bundle::{build, read_bundle, BuildOptions, Bundle};
-use mapgen::encode::Format;
-use mapgen::Border;
+use mapgen::{build, read_bundle, Border, BuildOptions, Bundle, Format};
 use proptest::prelude::*;
 
 fn lerp(a: f32, b: f32, f: f32) -> f32 {
@@ -68,12 +66,10 @@ fn make(format: Format, border: Border, w: u32, h: u32, seed: u64) -> Case {
     let input = dir.path().join("in.png");
     rough_png(&input, w, h, seed);
     let out = dir.path().join("b");
-    let opts = BuildOptions {
-        format,
-        border,
-        deltas: vec![1.0 / 32.0, 0.07, 1.0 / 8.0, 0.3],
-        ..Default::default()
-    };
+    let mut opts = BuildOptions::default();
+    opts.format = format;
+    opts.border = border;
+    opts.deltas = vec![1.0 / 32.0, 0.07, 1.0 / 8.0, 0.3];
     build(&input, &out, &opts, &|_| {}).unwrap();
     Case {
         b: read_bundle(&out).unwrap(),
@@ -110,7 +106,7 @@ proptest! {
         let dil = b.dilation.as_ref().unwrap();
         let ero = b.erosion.as_ref().unwrap();
         let k = nearest(w, h, b.border, ps, pt);
-        for (ch, &delta) in dil.deltas.iter().enumerate() {
+        for (ch, &delta) in dil.deltas_f64.iter().enumerate() {
             let d = delta as f32;
             // random points, plus the box's corners and edge midpoints
             let mut offs: Vec<(f32, f32)> = us.iter().zip(&ut).map(|(a, b)| (*a, *b)).collect();
@@ -134,9 +130,9 @@ fn smaller_radius_breaks_the_bound() {
     let (w, h) = (b.width, b.height);
     let heights = b.heights.as_ref().unwrap();
     let delta = 0.07f32;
-    let r = mapgen::zones::radius(delta as f64, w);
-    let rt = mapgen::zones::radius(delta as f64, h);
-    let (small, _) = mapgen::filter::max_min_2d(heights, w, h, r - 1, rt - 1, b.border);
+    let r = mapgen::radius(delta as f64, w);
+    let rt = mapgen::radius(delta as f64, h);
+    let (small, _) = mapgen::max_min_2d(heights, w, h, r - 1, rt - 1, b.border);
     let mut broken = 0;
     for j in 0..h {
         for i in 0..w {

@@ -3,9 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
-use mapgen::decode::{decode_heightmap, DecodeOptions, Fill};
+use sha2::Digest;
+
 use mapgen::manifest::{MappingKind, SampleType};
-use mapgen::MapgenError;
+use mapgen::{DecodeOptions, Fill, Heightfield, MapgenError};
 
 fn png(path: &Path, w: u32, h: u32, color: png::ColorType, depth: png::BitDepth, data: &[u8]) {
     let f = std::fs::File::create(path).unwrap();
@@ -35,6 +36,13 @@ fn opts() -> DecodeOptions {
     DecodeOptions::default()
 }
 
+/// Default options with `f` applied (`DecodeOptions` is `#[non_exhaustive]`).
+fn with(f: impl FnOnce(&mut DecodeOptions)) -> DecodeOptions {
+    let mut o = opts();
+    f(&mut o);
+    o
+}
+
 fn tmp() -> tempfile::TempDir {
     tempfile::tempdir().unwrap()
 }
@@ -51,15 +59,15 @@ fn png_gray_8_and_16() {
         png::BitDepth::Eight,
         &[0, 51, 255, 1, 2, 3],
     );
-    let hf = decode_heightmap(&p, &opts()).unwrap();
-    assert_eq!((hf.width, hf.height), (3, 2));
+    let hf = Heightfield::from_file(&p, &opts()).unwrap();
+    assert_eq!((hf.width(), hf.height()), (3, 2));
     assert_eq!(
-        hf.heights,
+        hf.heights().to_vec(),
         vec![0.0, 0.2, 1.0, 1.0 / 255.0, 2.0 / 255.0, 3.0 / 255.0]
     );
-    assert_eq!(hf.source.sample_type, SampleType::U8);
-    assert_eq!(hf.source.channel, "gray");
-    assert_eq!(hf.source.value_mapping.kind, MappingKind::Unorm);
+    assert_eq!(hf.source().unwrap().sample_type, SampleType::U8);
+    assert_eq!(hf.source().unwrap().channel, "gray");
+    assert_eq!(hf.source().unwrap().value_mapping.kind, MappingKind::Unorm);
     let p = d.path().join("g16.png");
     let v: Vec<u16> = vec![0, 65535, 1000, 30000];
     png(
@@ -70,13 +78,16 @@ fn png_gray_8_and_16() {
         png::BitDepth::Sixteen,
         &v.iter().flat_map(|x| x.to_be_bytes()).collect::<Vec<_>>(),
     );
-    let hf = decode_heightmap(&p, &opts()).unwrap();
+    let hf = Heightfield::from_file(&p, &opts()).unwrap();
     let expect: Vec<f32> = v.iter().map(|&x| (x as f64 / 65535.0) as f32).collect();
-    assert_eq!(hf.heights, expect);
-    assert_eq!(hf.source.sample_type, SampleType::U16);
+    assert_eq!(hf.heights().to_vec(), expect);
+    assert_eq!(hf.source().unwrap().sample_type, SampleType::U16);
     // sha256 of the file
-    let (_, sha) = mapgen::bundle::hash_file(&p).unwrap();
-    assert_eq!(hf.source.sha256, sha);
+    let sha: String = sha2::Sha256::digest(std::fs::read(&p).unwrap())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(hf.source().unwrap().sha256, sha);
 }
 
 #[test]
@@ -93,12 +104,12 @@ fn png_rgb_rgba_channels_and_invert() {
         &[255, 0, 51, 102],
     );
     let get = |ch: Option<&str>, invert: bool| {
-        let o = DecodeOptions {
-            channel: ch.map(String::from),
-            invert,
-            ..opts()
-        };
-        decode_heightmap(&p, &o).map(|h| (h.heights[0], h.source.channel.clone()))
+        let o = with(|o| {
+            o.channel = ch.map(String::from);
+            o.invert = invert;
+        });
+        Heightfield::from_file(&p, &o)
+            .map(|h| (h.heights()[0], h.source().unwrap().channel.clone()))
     };
     assert_eq!(get(Some("r"), false).unwrap(), (1.0, "r".into()));
     assert_eq!(get(Some("g"), false).unwrap(), (0.0, "g".into()));
@@ -109,16 +120,18 @@ fn png_rgb_rgba_channels_and_invert() {
     assert!((l as f64 - (0.2126 + 0.0722 * 0.2)).abs() < 1e-6);
     assert_eq!(get(Some("luma"), false).unwrap().0, l);
     assert!((get(Some("r"), true).unwrap().0 - 0.0).abs() < 1e-7);
-    let o = DecodeOptions {
-        channel: Some("g".into()),
-        invert: true,
-        ..opts()
-    };
-    let hf = decode_heightmap(&p, &o).unwrap();
-    assert_eq!(hf.heights[0], 1.0);
-    assert!(hf.source.invert);
+    let o = with(|o| {
+        o.channel = Some("g".into());
+        o.invert = true;
+    });
+    let hf = Heightfield::from_file(&p, &o).unwrap();
+    assert_eq!(hf.heights()[0], 1.0);
+    assert!(hf.source().unwrap().invert);
     assert_eq!(
-        (hf.source.value_mapping.lo, hf.source.value_mapping.hi),
+        (
+            hf.source().unwrap().value_mapping.lo,
+            hf.source().unwrap().value_mapping.hi
+        ),
         (1.0, 0.0)
     );
     // a channel the image lacks
@@ -134,11 +147,10 @@ fn png_rgb_rgba_channels_and_invert() {
         png::BitDepth::Sixteen,
         &px.iter().flat_map(|x| x.to_be_bytes()).collect::<Vec<_>>(),
     );
-    let o = DecodeOptions {
-        channel: Some("g".into()),
-        ..opts()
-    };
-    assert_eq!(decode_heightmap(&p3, &o).unwrap().heights[0], 1.0);
+    let o = with(|o| {
+        o.channel = Some("g".into());
+    });
+    assert_eq!(Heightfield::from_file(&p3, &o).unwrap().heights()[0], 1.0);
 }
 
 #[test]
@@ -151,7 +163,10 @@ fn tiff_8_16_32f() {
         .write_image::<colortype::Gray8>(2, 1, &[0u8, 255])
         .unwrap();
     assert_eq!(
-        decode_heightmap(&p, &opts()).unwrap().heights,
+        Heightfield::from_file(&p, &opts())
+            .unwrap()
+            .heights()
+            .to_vec(),
         vec![0.0, 1.0]
     );
     let p = d.path().join("b.tif");
@@ -160,7 +175,10 @@ fn tiff_8_16_32f() {
         .write_image::<colortype::Gray16>(2, 1, &[65535u16, 13107])
         .unwrap();
     assert_eq!(
-        decode_heightmap(&p, &opts()).unwrap().heights,
+        Heightfield::from_file(&p, &opts())
+            .unwrap()
+            .heights()
+            .to_vec(),
         vec![1.0, 0.2]
     );
     let p = d.path().join("c.tiff");
@@ -168,33 +186,34 @@ fn tiff_8_16_32f() {
         .unwrap()
         .write_image::<colortype::Gray32Float>(4, 1, &[10.0f32, 20.0, 15.0, 12.5])
         .unwrap();
-    let hf = decode_heightmap(&p, &opts()).unwrap();
-    assert_eq!(hf.heights, vec![0.0, 1.0, 0.5, 0.25]);
-    assert_eq!(hf.source.sample_type, SampleType::F32);
+    let hf = Heightfield::from_file(&p, &opts()).unwrap();
+    assert_eq!(hf.heights().to_vec(), vec![0.0, 1.0, 0.5, 0.25]);
+    assert_eq!(hf.source().unwrap().sample_type, SampleType::F32);
     assert_eq!(
-        (hf.source.value_mapping.lo, hf.source.value_mapping.hi),
+        (
+            hf.source().unwrap().value_mapping.lo,
+            hf.source().unwrap().value_mapping.hi
+        ),
         (10.0, 20.0)
     );
-    let o = DecodeOptions {
-        range: Some((0.0, 40.0)),
-        ..opts()
-    };
+    let o = with(|o| {
+        o.range = Some((0.0, 40.0));
+    });
     assert_eq!(
-        decode_heightmap(&p, &o).unwrap().heights,
+        Heightfield::from_file(&p, &o).unwrap().heights().to_vec(),
         vec![0.25, 0.5, 0.375, 0.3125]
     );
-    let o = DecodeOptions {
-        range: Some((11.0, 40.0)),
-        ..opts()
-    };
-    let e = decode_heightmap(&p, &o).unwrap_err();
+    let o = with(|o| {
+        o.range = Some((11.0, 40.0));
+    });
+    let e = Heightfield::from_file(&p, &o).unwrap_err();
     assert!(
         matches!(e, MapgenError::BadData { .. }) && e.to_string().contains("outside --range"),
         "{e}"
     );
     // --range on integer samples is a parameter error
     let p8 = d.path().join("a.tiff");
-    let e = decode_heightmap(&p8, &o).unwrap_err();
+    let e = Heightfield::from_file(&p8, &o).unwrap_err();
     assert!(matches!(e, MapgenError::BadParams { .. }), "{e}");
 }
 
@@ -213,10 +232,10 @@ fn exr_half_float_named_channels() {
             FlatSamples::F16(vec![f16::from_f32(1.0), f16::from_f32(3.0)]),
         )],
     );
-    let hf = decode_heightmap(&p, &opts()).unwrap();
-    assert_eq!(hf.heights, vec![0.0, 1.0]);
-    assert_eq!(hf.source.sample_type, SampleType::F16);
-    assert_eq!(hf.source.channel, "Y");
+    let hf = Heightfield::from_file(&p, &opts()).unwrap();
+    assert_eq!(hf.heights().to_vec(), vec![0.0, 1.0]);
+    assert_eq!(hf.source().unwrap().sample_type, SampleType::F16);
+    assert_eq!(hf.source().unwrap().channel, "Y");
     let p = d.path().join("f.exr");
     exr(
         &p,
@@ -228,19 +247,18 @@ fn exr_half_float_named_channels() {
         ],
     );
     // default: R first (colour channels come first)
-    let hf = decode_heightmap(&p, &opts()).unwrap();
+    let hf = Heightfield::from_file(&p, &opts()).unwrap();
     assert_eq!(
-        (hf.heights.clone(), hf.source.channel.clone()),
+        (hf.heights().to_vec(), hf.source().unwrap().channel.clone()),
         (vec![0.0, 0.5, 1.0], "R".to_string())
     );
-    let o = DecodeOptions {
-        channel: Some("depth".into()),
-        invert: true,
-        ..opts()
-    };
-    let hf = decode_heightmap(&p, &o).unwrap();
-    assert_eq!(hf.heights, vec![1.0, 0.5, 0.0]);
-    assert_eq!(hf.source.value_mapping.lo, 4.0);
+    let o = with(|o| {
+        o.channel = Some("depth".into());
+        o.invert = true;
+    });
+    let hf = Heightfield::from_file(&p, &o).unwrap();
+    assert_eq!(hf.heights().to_vec(), vec![1.0, 0.5, 0.0]);
+    assert_eq!(hf.source().unwrap().value_mapping.lo, 4.0);
 }
 
 #[test]
@@ -252,7 +270,7 @@ fn nonfinite_rejected_or_filled() {
         .unwrap()
         .write_image::<colortype::Gray32Float>(4, 1, &[1.0f32, f32::NAN, 3.0, f32::INFINITY])
         .unwrap();
-    let e = decode_heightmap(&p, &opts()).unwrap_err();
+    let e = Heightfield::from_file(&p, &opts()).unwrap_err();
     let msg = e.to_string();
     assert!(
         matches!(e, MapgenError::BadData { .. })
@@ -261,21 +279,23 @@ fn nonfinite_rejected_or_filled() {
         "{msg}"
     );
     let fill = |f| {
-        decode_heightmap(
+        Heightfield::from_file(
             &p,
-            &DecodeOptions {
-                fill: Some(f),
-                ..opts()
-            },
+            &with(|o| {
+                o.fill = Some(f);
+            }),
         )
         .unwrap()
     };
     let hf = fill(Fill::Min);
-    assert_eq!(hf.heights, vec![0.0, 0.0, 1.0, 0.0]);
-    let rec = hf.source.nonfinite_fill.unwrap();
+    assert_eq!(hf.heights().to_vec(), vec![0.0, 0.0, 1.0, 0.0]);
+    let rec = hf.source().unwrap().nonfinite_fill.unwrap();
     assert_eq!((rec.value, rec.count), (1.0, 2));
-    assert_eq!(fill(Fill::Max).heights, vec![0.0, 1.0, 1.0, 1.0]);
-    assert_eq!(fill(Fill::Value(5.0)).heights, vec![0.0, 1.0, 0.5, 1.0]);
+    assert_eq!(fill(Fill::Max).heights().to_vec(), vec![0.0, 1.0, 1.0, 1.0]);
+    assert_eq!(
+        fill(Fill::Value(5.0)).heights().to_vec(),
+        vec![0.0, 1.0, 0.5, 1.0]
+    );
     // the same with EXR half infinities
     let pe = d.path().join("inf.exr");
     exr(
@@ -288,7 +308,7 @@ fn nonfinite_rejected_or_filled() {
         )],
     );
     assert!(matches!(
-        decode_heightmap(&pe, &opts()).unwrap_err(),
+        Heightfield::from_file(&pe, &opts()).unwrap_err(),
         MapgenError::BadData { .. }
     ));
 }
@@ -360,24 +380,22 @@ fn bad_inputs_fail_cleanly() {
     }
     cases.push((d.path().join("missing.png"), "io"));
     for (p, cat) in &cases {
-        let e = decode_heightmap(p, &opts()).unwrap_err();
+        let e = Heightfield::from_file(p, &opts()).unwrap_err();
         assert_eq!(e.category(), *cat, "{}: {e}", p.display());
         assert_one_line_naming(&e, p);
     }
     // over the pixel limit: refused from the header
-    let o = DecodeOptions {
-        max_pixels: 64 * 64 - 1,
-        ..opts()
-    };
-    let e = decode_heightmap(&good, &o).unwrap_err();
+    let o = with(|o| {
+        o.max_pixels = 64 * 64 - 1;
+    });
+    let e = Heightfield::from_file(&good, &o).unwrap_err();
     assert_eq!(e.category(), "limits", "{e}");
     assert_one_line_naming(&e, &good);
-    assert!(decode_heightmap(
+    assert!(Heightfield::from_file(
         &good,
-        &DecodeOptions {
-            max_pixels: 64 * 64,
-            ..opts()
-        }
+        &with(|o| {
+            o.max_pixels = 64 * 64;
+        })
     )
     .is_ok());
     // a huge declared size in a tiny file is refused before any allocation
@@ -390,7 +408,7 @@ fn bad_inputs_fail_cleanly() {
     let p = d.path().join("huge.png");
     std::fs::write(&p, &huge).unwrap();
     assert_eq!(
-        decode_heightmap(&p, &opts()).unwrap_err().category(),
+        Heightfield::from_file(&p, &opts()).unwrap_err().category(),
         "limits"
     );
 }

@@ -2,5 +2,6 @@
 
 mod bundle_io;
 mod conservative;
+mod facade;
 mod inputs;
 mod roundtrip;

@@ -12,10 +12,10 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-use mapgen::encode::{write_map, Format, MapImage};
-use mapgen::normals::{gradient, normal_from_gradient, NormalMethod};
-use mapgen::quantize::Samples;
-use mapgen::{Border, BuildOptions};
+use mapgen::{
+    gradient, normal_from_gradient, write_map, Border, BuildOptions, DecodeOptions, Format,
+    Heightfield, MapImage, NormalMethod, Samples,
+};
 use serde::{Deserialize, Serialize};
 
 use super::metrics::Distribution;
@@ -144,18 +144,17 @@ pub fn run(n: usize, work_dir: &Path) -> Result<MapgenFigures, ReportError> {
         },
     )?;
     // The float reference: the source as mapgen normalizes it, before quantization.
-    let reference =
-        mapgen::decode::decode_heightmap(&src, &mapgen::decode::DecodeOptions::default())?.heights;
+    let reference = Heightfield::from_file(&src, &DecodeOptions::default())?.into_heights();
     let depth = 0.05;
     let ref_normals = normals_f64(&reference, n, depth);
 
     let mut filters = Vec::new();
     for delta in [1.0 / 512.0, 1.0 / 128.0, 1.0 / 32.0, 1.0 / 8.0, 0.5] {
-        let r = mapgen::zones::radius(delta, n);
+        let r = mapgen::radius(delta, n);
         let mut times = Vec::new();
         for _ in 0..3 {
             let t = Instant::now();
-            let out = mapgen::filter::max_min_2d(&reference, n, n, r, r, Border::Wrap);
+            let out = mapgen::max_min_2d(&reference, n, n, r, r, Border::Wrap);
             times.push(t.elapsed().as_secs_f64() * 1e3);
             drop(out);
         }
@@ -172,11 +171,9 @@ pub fn run(n: usize, work_dir: &Path) -> Result<MapgenFigures, ReportError> {
         if out.exists() {
             std::fs::remove_dir_all(&out).map_err(|e| ReportError::io(&out, e))?;
         }
-        let mut opts = BuildOptions {
-            format,
-            depth,
-            ..BuildOptions::default()
-        };
+        let mut opts = BuildOptions::default();
+        opts.format = format;
+        opts.depth = depth;
         opts.validate()?;
         let t = Instant::now();
         mapgen::build(&src, &out, &opts, &|_| {})?;

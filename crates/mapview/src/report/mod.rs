@@ -19,12 +19,12 @@ pub mod mapgen_section;
 pub mod metrics;
 pub mod plot;
 pub mod record;
+#[cfg(test)]
+mod run_tests;
 pub mod scene;
 pub mod stiff;
 pub mod sweep;
 pub mod tables;
-#[cfg(test)]
-mod run_tests;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -290,7 +290,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| b.display().to_string());
-        let manifest = mapgen::bundle::read_manifest(b)?;
+        let manifest = mapgen::read_manifest(b)?;
         surfaces.push((
             name,
             view::load::load_surface(b, config.depth)?,

@@ -4,9 +4,8 @@
 
 use std::path::Path;
 
-use mapgen::encode::{write_map, Format, MapImage};
-use mapgen::quantize::Samples;
 use super::{run, ReportConfig, TimingMode};
+use mapgen::{write_map, Format, MapImage, Samples};
 
 fn bundle(dir: &Path, name: &str, n: usize, f: impl Fn(usize, usize) -> f32) -> std::path::PathBuf {
     let src = dir.join(format!("{name}.exr"));
@@ -23,10 +22,8 @@ fn bundle(dir: &Path, name: &str, n: usize, f: impl Fn(usize, usize) -> f32) -> 
     )
     .unwrap();
     let out = dir.join(name);
-    let mut opts = mapgen::BuildOptions {
-        depth: 0.1,
-        ..Default::default()
-    };
+    let mut opts = mapgen::BuildOptions::default();
+    opts.depth = 0.1;
     opts.validate().unwrap();
     mapgen::build(&src, &out, &opts, &|_| {}).unwrap();
     out

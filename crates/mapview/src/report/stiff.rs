@@ -23,32 +23,28 @@ pub struct Case {
     pub surface: Surface,
 }
 
-/// Window radius of design §2: `R = ceil(δ·N + 0.5)`.
-fn radius(delta: f32, n: usize) -> usize {
-    (delta as f64 * n as f64 + 0.5).ceil() as usize
-}
-
 /// Adds dilation and erosion maps for `deltas` (mapgen's filter, f32 planes).
 pub fn with_zones(mut s: Surface, deltas: &[f32]) -> Surface {
     let (w, h) = (s.width, s.height);
     let mut dil = vec![[0.0f32; 4]; w * h];
     let mut ero = vec![[0.0f32; 4]; w * h];
     for (c, &d) in deltas.iter().enumerate().take(4) {
-        let (mx, mn) =
-            mapgen::filter::max_min_2d(&s.heights, w, h, radius(d, w), radius(d, h), s.border);
+        let (mx, mn) = mapgen::max_min_2d(
+            &s.heights,
+            w,
+            h,
+            mapgen::radius(d as f64, w),
+            mapgen::radius(d as f64, h),
+            s.border,
+        );
         for k in 0..w * h {
             dil[k][c] = mx[k];
             ero[k][c] = mn[k];
         }
     }
-    s.dilation = Some(ZoneMap {
-        deltas: deltas.to_vec(),
-        texels: dil,
-    });
-    s.erosion = Some(ZoneMap {
-        deltas: deltas.to_vec(),
-        texels: ero,
-    });
+    let deltas = &deltas[..deltas.len().min(4)];
+    s.dilation = Some(ZoneMap::new(w, h, deltas, dil).expect("valid zone map"));
+    s.erosion = Some(ZoneMap::new(w, h, deltas, ero).expect("valid zone map"));
     s
 }
 

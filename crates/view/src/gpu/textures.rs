@@ -19,7 +19,7 @@
 use super::{GpuContext, GpuError};
 
 /// How a map's values are stored: mapgen's encoding (the manifest's `encoding`).
-pub use mapgen::quantize::Encoding;
+pub use mapgen::Encoding;
 
 /// Whether `x` is exactly a decoded value of `e`.
 pub fn represents(e: Encoding, x: f32) -> bool {

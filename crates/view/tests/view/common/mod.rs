@@ -200,10 +200,7 @@ pub fn brute_zone(s: &Surface, deltas: &[f32], dilation: bool) -> ZoneMap {
             }
         }
     }
-    ZoneMap {
-        deltas: deltas.to_vec(),
-        texels,
-    }
+    ZoneMap::new(s.width, s.height, deltas, texels).expect("valid zone map")
 }
 
 /// Adds brute-force dilation and erosion maps with `deltas` to `s`.

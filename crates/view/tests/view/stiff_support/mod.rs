@@ -13,9 +13,10 @@ use view::march::{
 };
 use view::{Border, PrismRay, Surface, ZoneMap};
 
-/// Window radius of design §2: `R = ceil(δ·N + 0.5)` texels.
+/// Window radius of design §2: `R = ceil(δ·N + 0.5)` texels (mapgen's, the
+/// one that builds bundles).
 pub fn radius(delta: f32, n: usize) -> usize {
-    (delta as f64 * n as f64 + 0.5).ceil() as usize
+    mapgen::radius(delta as f64, n)
 }
 
 /// Zone maps for `deltas` from mapgen's separable max/min filter (the same
@@ -27,21 +28,14 @@ pub fn with_zones(mut s: Surface, deltas: &[f32], erosion: bool) -> Surface {
     let mut dil = vec![[0.0f32; 4]; w * h];
     let mut ero = vec![[0.0f32; 4]; w * h];
     for (c, &d) in deltas.iter().enumerate() {
-        let (mx, mn) =
-            mapgen::filter::max_min_2d(&s.heights, w, h, radius(d, w), radius(d, h), s.border);
+        let (mx, mn) = mapgen::max_min_2d(&s.heights, w, h, radius(d, w), radius(d, h), s.border);
         for k in 0..w * h {
             dil[k][c] = mx[k];
             ero[k][c] = mn[k];
         }
     }
-    s.dilation = Some(ZoneMap {
-        deltas: deltas.to_vec(),
-        texels: dil,
-    });
-    s.erosion = erosion.then(|| ZoneMap {
-        deltas: deltas.to_vec(),
-        texels: ero,
-    });
+    s.dilation = Some(ZoneMap::new(w, h, deltas, dil).expect("valid zone map"));
+    s.erosion = erosion.then(|| ZoneMap::new(w, h, deltas, ero).expect("valid zone map"));
     s
 }
 

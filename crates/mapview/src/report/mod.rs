@@ -19,12 +19,12 @@ pub mod mapgen_section;
 pub mod metrics;
 pub mod plot;
 pub mod record;
-#[cfg(test)]
-mod run_tests;
 pub mod scene;
 pub mod stiff;
 pub mod sweep;
 pub mod tables;
+#[cfg(test)]
+mod run_tests;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

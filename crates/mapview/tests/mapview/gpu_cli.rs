@@ -70,10 +70,7 @@ fn gpu_without_adapter_fails_and_auto_falls_back() {
 }
 
 #[test]
-#[cfg_attr(
-    not(safezone_gpu),
-    ignore = "no Vulkan driver found at build time (see crates/mapview/build.rs)"
-)]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/mapview/build.rs)")]
 fn gpu_backend_renders_and_writes_hits() {
     let dir = tempfile::tempdir().unwrap();
     let b = bundle(dir.path());

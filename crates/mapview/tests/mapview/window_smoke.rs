@@ -13,10 +13,7 @@ fn require_gpu() -> bool {
 }
 
 #[test]
-#[cfg_attr(
-    not(safezone_display),
-    ignore = "no Vulkan driver or no display at build time (see crates/mapview/build.rs)"
-)]
+#[cfg_attr(not(safezone_display), ignore = "no Vulkan driver or no display at build time (see crates/mapview/build.rs)")]
 fn window_renders_frames_and_saves_a_screenshot() {
     let has_display =
         std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();

@@ -12,6 +12,8 @@
 //! `f(α_j) ≤ |f(α_hit)| + L·Δ` with `L = |d_z| + W|d_s| + H|d_t|` (heights
 //! span at most 1 per texel, so `|∂M/∂x| ≤ 1` in texel units).
 
+
+
 use crate::exact_support::*;
 use proptest::prelude::*;
 use view::exact::ExactTracer;

@@ -2,6 +2,8 @@
 //! by hand (or by the independent piecewise-linear / dense references in
 //! `exact_support`).
 
+
+
 use crate::exact_support::*;
 use view::exact::{ExactHit, ExactTracer};
 use view::{Border, PrismRay, Surface};

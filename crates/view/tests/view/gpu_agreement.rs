@@ -505,29 +505,20 @@ fn brick_bundle() -> (Surface, MapEncodings) {
 }
 
 #[test]
-#[cfg_attr(
-    not(safezone_gpu),
-    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
-)]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
 fn brick_bundle_agrees() {
     let (s, enc) = brick_bundle();
     run_surface("brick", s, enc, true);
 }
 
 #[test]
-#[cfg_attr(
-    not(safezone_gpu),
-    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
-)]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
 fn brick_8bit_hand_built_agrees() {
     run_surface("brick8", brick(), MapEncodings::default(), true);
 }
 
 #[test]
-#[cfg_attr(
-    not(safezone_gpu),
-    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
-)]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
 fn spike_agrees() {
     run_surface("spike", spike(0.25), MapEncodings::default(), true);
 }
@@ -539,19 +530,13 @@ fn spike_agrees() {
 /// pixels. The marchers must still agree on the same ray (criteria A and B);
 /// end-to-end hit/miss is reported, not asserted.
 #[test]
-#[cfg_attr(
-    not(safezone_gpu),
-    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
-)]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
 fn spike_on_zero_floor_agrees_on_the_same_ray() {
     run_surface("spike0", spike(0.0), MapEncodings::default(), false);
 }
 
 #[test]
-#[cfg_attr(
-    not(safezone_gpu),
-    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
-)]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
 fn noise_agrees() {
     run_surface("noise", noise(), MapEncodings::default(), true);
 }
@@ -569,10 +554,7 @@ fn noise_agrees() {
 /// levels over all common pixels (a 1% flip population at full contrast
 /// would give 25; the measured RMSE on lavapipe is printed).
 #[test]
-#[cfg_attr(
-    not(safezone_gpu),
-    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
-)]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
 fn shaded_and_debug_images_agree() {
     use view::render::{render_cpu, DebugView as Dv, RenderConfig};
     let (surface, enc) = brick_bundle();
@@ -680,10 +662,7 @@ fn shaded_and_debug_images_agree() {
 // ---------------------------------------------------------------- errors ---
 
 #[test]
-#[cfg_attr(
-    not(safezone_gpu),
-    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
-)]
+#[cfg_attr(not(safezone_gpu), ignore = "no Vulkan driver found at build time (see crates/view/build.rs)")]
 fn missing_maps_and_oversized_maps_are_clear_errors() {
     let flat = Surface::from_heights(8, 8, Border::Wrap, vec![0.5; 64], 0.1);
     let mut r = match GpuRenderer::new(&flat, &MapEncodings::default()) {

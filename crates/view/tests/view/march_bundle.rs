@@ -3,6 +3,7 @@
 //! filter, the zone-segment safety with mapgen's maps, and the oracle on it
 //! (the CLI path is tested in the `mapview` package).
 
+
 use std::path::{Path, PathBuf};
 
 use crate::common::*;

@@ -14,6 +14,8 @@
 //!   sampled, so the bracket and the secant result must be bit-identical.
 //! * No NaN/Inf anywhere, caps respected.
 
+
+
 use crate::common::*;
 use proptest::prelude::*;
 use view::march::{

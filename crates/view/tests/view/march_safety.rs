@@ -14,6 +14,8 @@
 //!   when `|f(0)| ≤ 1e-6` (f32 evaluation of the bilinear sum: ≤ 4 roundings
 //!   of values ≤ 1, ≈ 5e-7).
 
+
+
 use crate::common::*;
 use proptest::prelude::*;
 use view::march::{zones_segment, EndState, Skips};

@@ -2,6 +2,8 @@
 //! rays, ties, skips landing on walls, no-progress steps, the entry on the
 //! surface, 1×1 and 1×N maps, δ below a texel, caps.
 
+
+
 use crate::common::*;
 use view::march::{
     march, zone_step, zones_segment, EndState, MarchParams, Method, Skips, FAR, MAX_SKIPS,

@@ -5,6 +5,8 @@
 //! their loop caps, and the zone skips must never lose an intersection (see
 //! `crate::stiff_support::check_ray` for the exact assertions).
 
+
+
 use crate::stiff_support::{check_views, map, noise, with_zones, Tally};
 use view::{Border, Surface};
 

@@ -6,6 +6,8 @@
 //! the zone safety margin, and larger than the whole map; wrap and clamp.
 //! Assertions: `crate::stiff_support::check_ray`.
 
+
+
 use crate::stiff_support::{aimed_ray, check_ray, map, noise, with_zones, Tally};
 use view::exact::ExactTracer;
 use view::{Border, Surface};

@@ -335,7 +335,10 @@ fn cmd_info(dir: &Path) -> Result<(), Fail> {
             ch.join(", ")
         );
     }
-    println!("verified   {} files: sizes and SHA-256 match", m.maps.len());
+    println!(
+        "verified   {} files: sizes and SHA-256 match; manifest consistent (δ, radii, depth); zone maps bound the heights",
+        m.maps.len()
+    );
     Ok(())
 }
 

@@ -28,7 +28,7 @@ use crate::manifest::{
 use crate::normals::{normals_rows, stored_to_stu, NormalConvention, NormalMethod};
 use crate::quantize::{Encoding, Rounding, Sample, Samples};
 use crate::zones::{
-    encode_heights, zone_maps_stored, zone_specs, ZoneMap, ZoneSpec, DEFAULT_DELTAS,
+    encode_heights, radius, zone_maps_stored, zone_specs, ZoneMap, ZoneSpec, DEFAULT_DELTAS,
 };
 use crate::Border;
 
@@ -100,11 +100,8 @@ impl BuildOptions {
         {
             return Err(MapgenError::bad_params(format!("δ {d} must lie in (0, 1]")));
         }
-        if !(self.depth.is_finite() && self.depth > 0.0) {
-            return Err(MapgenError::bad_params(format!(
-                "--depth {} must be a positive number",
-                self.depth
-            )));
+        if let Err(why) = check_depth(self.depth) {
+            return Err(MapgenError::bad_params(format!("--{why}")));
         }
         if let Some((lo, hi)) = self.decode.range {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
@@ -732,6 +729,20 @@ impl Bundle {
     }
 }
 
+/// A depth the renderer can use: positive, and a normal f32 (it renders in f32;
+/// 1e-300 would become 0 and 1e300 infinity, both a blank image).
+fn check_depth(d: f64) -> std::result::Result<(), String> {
+    if d > 0.0 && (d as f32).is_normal() {
+        Ok(())
+    } else {
+        Err(format!(
+            "depth {d} must be a positive number representable in f32 ({:e} to {:e})",
+            f32::MIN_POSITIVE,
+            f32::MAX
+        ))
+    }
+}
+
 /// Parses and checks `DIR/manifest.json` (schema name and version, file names).
 pub fn read_manifest(dir: &Path) -> Result<Manifest> {
     let path = dir.join(MANIFEST_FILE);
@@ -755,6 +766,32 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
     }
     if m.width == 0 || m.height == 0 {
         return Err(MapgenError::bad_data(&path, "zero width or height"));
+    }
+    check_depth(m.depth).map_err(|why| MapgenError::bad_data(&path, why))?;
+    if let Some(s) = &m.source {
+        if (s.width, s.height) != (m.width, m.height) {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!(
+                    "source is {}x{}, the bundle {}x{}",
+                    s.width, s.height, m.width, m.height
+                ),
+            ));
+        }
+    }
+    for (k, e) in m.maps.iter().enumerate() {
+        if let Some(o) = m.maps[..k].iter().find(|o| o.kind == e.kind) {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!("map kind `{}` listed twice ({} and {})", e.kind.name(), o.file, e.file),
+            ));
+        }
+        if m.maps[..k].iter().any(|o| o.file == e.file) {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!("map file `{}` listed twice", e.file),
+            ));
+        }
     }
     for e in &m.maps {
         let bad_name =
@@ -787,33 +824,126 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
                 format!("{}: invalid channel list", e.file),
             ));
         }
+        if e.kind != MapKind::HeightNormal {
+            check_zone_channels(&path, e, m.width as usize, m.height as usize)?;
+        }
     }
     Ok(m)
 }
 
-/// Checks every map file's size and SHA-256 against the manifest.
-pub fn verify_bundle(dir: &Path) -> Result<Manifest> {
-    let m = read_manifest(dir)?;
-    m.maps.par_iter().try_for_each(|e| verify_entry(dir, e))?;
-    Ok(m)
-}
-
-fn verify_entry(dir: &Path, e: &MapEntry) -> Result<()> {
-    let path = dir.join(&e.file);
-    let (bytes, sha) = hash_file(&path)?;
-    if bytes != e.bytes {
-        return Err(MapgenError::bad_data(
-            &path,
-            format!("size {bytes} bytes, manifest says {}", e.bytes),
-        ));
-    }
-    if sha != e.sha256 {
-        return Err(MapgenError::bad_data(
-            &path,
-            "SHA-256 does not match the manifest (file modified or corrupt)",
-        ));
+/// Every δ in (0, 1] and every radius the one [`radius`] gives for it on this size.
+fn check_zone_channels(path: &Path, e: &MapEntry, w: usize, h: usize) -> Result<()> {
+    for (c, ch) in e.channels.iter().enumerate() {
+        let (Some(d), Some(r)) = (ch.delta, ch.radius) else {
+            continue; // refused above
+        };
+        if !(d.is_finite() && d > 0.0 && d <= 1.0) {
+            return Err(MapgenError::bad_data(
+                path,
+                format!("{}: channel {c} δ {d} must lie in (0, 1]", e.file),
+            ));
+        }
+        let want = [radius(d, w), radius(d, h)];
+        if [r[0] as usize, r[1] as usize] != want {
+            return Err(MapgenError::bad_data(
+                path,
+                format!(
+                    "{}: channel {c} radius [{}, {}] does not match δ {d} on {w}x{h} (expected [{}, {}])",
+                    e.file, r[0], r[1], want[0], want[1]
+                ),
+            ));
+        }
     }
     Ok(())
+}
+
+/// The ordering every honest bundle has at every texel: a larger box's dilation
+/// bounds a smaller one's from above (erosion from below), and dilation ≥ height
+/// ≥ erosion (dilation ≥ erosion without heights). One parallel pass over the
+/// decoded maps; the first offending texel in row-major order is named.
+fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps) -> Result<()> {
+    let w = maps.width;
+    let n = w * maps.height;
+    let file = |kind: MapKind| {
+        let f = m.maps.iter().find(|e| e.kind == kind).map(|e| e.file.as_str());
+        dir.join(f.unwrap_or(kind.file_stem()))
+    };
+    let at = |k: usize| format!("texel ({}, {})", k % w, k / w);
+    // Channel nesting: channels sorted by δ.
+    for (kind, z, up) in [
+        (MapKind::Dilation, &maps.dilation, true),
+        (MapKind::Erosion, &maps.erosion, false),
+    ] {
+        let Some(z) = z else { continue };
+        let mut order: Vec<usize> = (0..z.channels()).collect();
+        order.sort_by(|&a, &b| z.deltas_f64[a].total_cmp(&z.deltas_f64[b]));
+        let bad = (0..n).into_par_iter().find_map_first(|k| {
+            let t = &z.texels[k];
+            order.windows(2).find_map(|p| {
+                let (s, l) = (p[0], p[1]);
+                let broken = if up { t[l] < t[s] } else { t[l] > t[s] };
+                broken.then(|| {
+                    format!(
+                        "{} channel {l} (δ {}) is {} {} channel {s} (δ {}) {}: a larger box's zone must contain a smaller one's",
+                        at(k),
+                        z.deltas_f64[l],
+                        t[l],
+                        if up { "<" } else { ">" },
+                        z.deltas_f64[s],
+                        t[s]
+                    )
+                })
+            })
+        });
+        if let Some(why) = bad {
+            return Err(MapgenError::bad_data(&file(kind), why));
+        }
+    }
+    if let Some(hs) = &maps.heights {
+        for (kind, z, up) in [
+            (MapKind::Dilation, &maps.dilation, true),
+            (MapKind::Erosion, &maps.erosion, false),
+        ] {
+            let Some(z) = z else { continue };
+            let bad = (0..n).into_par_iter().find_map_first(|k| {
+                (0..z.channels()).find_map(|c| {
+                    let (v, hk) = (z.texels[k][c], hs[k]);
+                    let broken = if up { v < hk } else { v > hk };
+                    broken.then(|| {
+                        format!(
+                            "{} channel {c} is {v} {} height {hk}",
+                            at(k),
+                            if up { "<" } else { ">" }
+                        )
+                    })
+                })
+            });
+            if let Some(why) = bad {
+                return Err(MapgenError::bad_data(&file(kind), why));
+            }
+        }
+    } else if let (Some(d), Some(e)) = (&maps.dilation, &maps.erosion) {
+        let bad = (0..n).into_par_iter().find_map_first(|k| {
+            let (dc, dv) = (0..d.channels())
+                .map(|c| (c, d.texels[k][c]))
+                .min_by(|a, b| a.1.total_cmp(&b.1))?;
+            let (ec, ev) = (0..e.channels())
+                .map(|c| (c, e.texels[k][c]))
+                .max_by(|a, b| a.1.total_cmp(&b.1))?;
+            (dv < ev).then(|| format!("{} channel {dc} is {dv} < erosion channel {ec} {ev}", at(k)))
+        });
+        if let Some(why) = bad {
+            return Err(MapgenError::bad_data(&file(MapKind::Dilation), why));
+        }
+    }
+    Ok(())
+}
+
+/// Every check [`read_bundle`] makes (manifest consistency, each file's size and
+/// SHA-256, sizes and channels of the decoded maps, zone ordering), returning
+/// the manifest (what `mapgen info` prints as verified).
+pub fn verify_bundle(dir: &Path) -> Result<Manifest> {
+    Ok(read_bundle(dir)?.manifest)
 }
 
 /// Reads a bundle: manifest, verification of every file, and decoding of every
@@ -837,7 +967,14 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
                 "SHA-256 does not match the manifest (file modified or corrupt)",
             ));
         }
-        let raw = read_raw(&path, &data, (w * h) as u64)?;
+        // The manifest's size bounds what the decoder may allocate.
+        let raw = read_raw(&path, &data, (w * h) as u64).map_err(|e| match e {
+            MapgenError::Limits { .. } => MapgenError::bad_data(
+                &path,
+                format!("image is larger than the manifest's {w}x{h}"),
+            ),
+            e => e,
+        })?;
         drop(data);
         if raw.width != w || raw.height != h {
             return Err(MapgenError::bad_data(
@@ -877,6 +1014,7 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
             .collect();
         maps.insert(e.kind, &e.channels, |k, c| planes[c][k]);
     }
+    check_ordering(dir, &m, &maps)?;
     let Maps {
         heights,
         normals,

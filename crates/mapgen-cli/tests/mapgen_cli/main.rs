@@ -1,4 +1,5 @@
 //! The `mapgen` command's tests: the binary of this package as a user runs it.
 
 mod cli;
+mod hardening;
 mod stiff_inputs;

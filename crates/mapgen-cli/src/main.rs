@@ -78,6 +78,38 @@ struct MapArgs {
     /// Refuse inputs with more pixels than this.
     #[arg(long, default_value_t = DEFAULT_MAX_PIXELS)]
     max_pixels: u64,
+    /// Memory budget of one input (file, decoder buffers, about 40 B/pixel of
+    /// build working set): bytes, or with a K, M, G or T suffix (binary units).
+    #[arg(long, default_value = "4G", value_parser = parse_bytes)]
+    max_bytes: u64,
+}
+
+/// Most worker threads `--threads` accepts.
+const MAX_THREADS: usize = 1024;
+
+/// `4G`, `512M`, `1048576`: bytes with an optional binary K/M/G/T suffix.
+fn parse_bytes(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let (num, shift) = match t.char_indices().last() {
+        Some((i, c)) if c.is_ascii_alphabetic() => {
+            let shift = match c.to_ascii_uppercase() {
+                'K' => 10,
+                'M' => 20,
+                'G' => 30,
+                'T' => 40,
+                _ => return Err(format!("`{s}`: unknown unit (use K, M, G or T)")),
+            };
+            (&t[..i], shift)
+        }
+        _ => (t, 0),
+    };
+    let n: u64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a byte count (e.g. 4G, 512M, 1048576)"))?;
+    n.checked_mul(1u64 << shift)
+        .filter(|&v| v > 0)
+        .ok_or_else(|| format!("`{s}` must be a positive byte count below 2^64"))
 }
 
 #[derive(Args)]
@@ -123,6 +155,9 @@ struct BenchArgs {
     /// Keep the synthetic input as a 16-bit PNG at this path (to time `mapgen build` on it).
     #[arg(long, value_name = "PATH")]
     save_input: Option<PathBuf>,
+    /// Memory budget (as `build --max-bytes`): the synthetic map must fit it.
+    #[arg(long, default_value = "4G", value_parser = parse_bytes)]
+    max_bytes: u64,
 }
 
 /// A usage error (exit 2) or a failure (exit 1).
@@ -158,6 +193,7 @@ fn options(a: &MapArgs) -> Result<BuildOptions, String> {
     decode.fill = a.fill_nonfinite;
     decode.invert = a.invert;
     decode.max_pixels = a.max_pixels;
+    decode.max_bytes = a.max_bytes;
     let mut o = BuildOptions::default();
     o.maps = maps;
     o.deltas = deltas;
@@ -173,8 +209,10 @@ fn options(a: &MapArgs) -> Result<BuildOptions, String> {
 
 fn threads(n: Option<usize>) -> Result<(), Fail> {
     if let Some(n) = n {
-        if n == 0 {
-            return Err(Fail::Usage("--threads must be at least 1".into()));
+        if n == 0 || n > MAX_THREADS {
+            return Err(Fail::Usage(format!(
+                "--threads {n} must lie in 1..={MAX_THREADS}"
+            )));
         }
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
@@ -348,7 +386,9 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
     let tmp = std::env::temp_dir().join(format!("mapgen-bench-{}", std::process::id()));
     let (input, heights, w, h) = match &a.input {
         Some(p) => {
-            let hf = Heightfield::from_file(p, &DecodeOptions::default()).map_err(|e| {
+            let mut o = DecodeOptions::default();
+            o.max_bytes = a.max_bytes;
+            let hf = Heightfield::from_file(p, &o).map_err(|e| {
                 eprintln!("error: {e}");
                 Fail::Failed
             })?;
@@ -356,10 +396,18 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
             (p.clone(), hf.into_heights(), w, h)
         }
         None => {
-            if a.size == 0 {
-                return Err(Fail::Usage("--size must be positive".into()));
-            }
             let n = a.size;
+            // Checked before allocating: the synthetic map and a whole build of it.
+            let px = (n as u64).saturating_mul(n as u64);
+            let need = px.saturating_mul(mapgen::BUILD_BYTES_PER_PIXEL + 4);
+            if n == 0 || px > DEFAULT_MAX_PIXELS || need > a.max_bytes {
+                return Err(Fail::Usage(format!(
+                    "--size {n} must be positive and its map fit the limits ({} pixels, --max-bytes {} MiB; {n}x{n} needs about {} MiB)",
+                    DEFAULT_MAX_PIXELS,
+                    a.max_bytes >> 20,
+                    need >> 20
+                )));
+            }
             let heights = mapgen::bench::synthetic(n, n);
             (
                 a.save_input

@@ -17,10 +17,13 @@ use half::f16;
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 
-use crate::decode::{decode_heightmap, hex, read_raw, DecodeOptions, Heightfield};
+use crate::decode::{
+    decode_heightmap, hex, read_raw, Budget, DecodeOptions, Heightfield, DEFAULT_MAX_BYTES,
+};
 use crate::encode::{write_map, Format, MapImage};
 use crate::error::{MapgenError, Result};
 use crate::filter::{Lane, Which};
+use crate::fsread::{open_regular, read_at_most};
 use crate::manifest::{
     ChannelInfo, Manifest, MapEntry, MapKind, NormalInfo, Tool, MANIFEST_FILE, SCHEMA,
     SCHEMA_VERSION,
@@ -112,6 +115,9 @@ impl BuildOptions {
         }
         if self.decode.max_pixels == 0 {
             return Err(MapgenError::bad_params("--max-pixels must be positive"));
+        }
+        if self.decode.max_bytes == 0 {
+            return Err(MapgenError::bad_params("--max-bytes must be positive"));
         }
         Ok(())
     }
@@ -729,6 +735,13 @@ impl Bundle {
     }
 }
 
+fn bad_data_owned(path: &Path, why: String) -> MapgenError {
+    MapgenError::bad_data(path, why)
+}
+
+/// A manifest is a few kilobytes; anything beyond this is not one of ours.
+const MAX_MANIFEST_BYTES: u64 = 1 << 20;
+
 /// A depth the renderer can use: positive, and a normal f32 (it renders in f32;
 /// 1e-300 would become 0 and 1e300 infinity, both a blank image).
 fn check_depth(d: f64) -> std::result::Result<(), String> {
@@ -746,7 +759,14 @@ fn check_depth(d: f64) -> std::result::Result<(), String> {
 /// Parses and checks `DIR/manifest.json` (schema name and version, file names).
 pub fn read_manifest(dir: &Path) -> Result<Manifest> {
     let path = dir.join(MANIFEST_FILE);
-    let text = fs::read(&path).map_err(|e| MapgenError::io(&path, "cannot read manifest", e))?;
+    let f = open_regular(&path, false, "cannot read manifest")?;
+    let text = read_at_most(
+        &path,
+        f,
+        MAX_MANIFEST_BYTES,
+        "the manifest size limit",
+        bad_data_owned,
+    )?;
     let m: Manifest = serde_json::from_slice(&text)
         .map_err(|e| MapgenError::bad_data(&path, format!("invalid manifest: {e}")))?;
     if m.schema != SCHEMA {
@@ -783,7 +803,12 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
         if let Some(o) = m.maps[..k].iter().find(|o| o.kind == e.kind) {
             return Err(MapgenError::bad_data(
                 &path,
-                format!("map kind `{}` listed twice ({} and {})", e.kind.name(), o.file, e.file),
+                format!(
+                    "map kind `{}` listed twice ({} and {})",
+                    e.kind.name(),
+                    o.file,
+                    e.file
+                ),
             ));
         }
         if m.maps[..k].iter().any(|o| o.file == e.file) {
@@ -865,7 +890,11 @@ fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps) -> Result<()> {
     let w = maps.width;
     let n = w * maps.height;
     let file = |kind: MapKind| {
-        let f = m.maps.iter().find(|e| e.kind == kind).map(|e| e.file.as_str());
+        let f = m
+            .maps
+            .iter()
+            .find(|e| e.kind == kind)
+            .map(|e| e.file.as_str());
         dir.join(f.unwrap_or(kind.file_stem()))
     };
     let at = |k: usize| format!("texel ({}, {})", k % w, k / w);
@@ -954,7 +983,8 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
     let mut maps = Maps::empty(w, h, m.border, m.depth, m.normal.convention);
     for e in &m.maps {
         let path = dir.join(&e.file);
-        let data = fs::read(&path).map_err(|err| MapgenError::io(&path, "cannot read map", err))?;
+        let f = open_regular(&path, false, "cannot read map")?;
+        let data = read_at_most(&path, f, e.bytes, "the manifest's `bytes`", bad_data_owned)?;
         if data.len() as u64 != e.bytes {
             return Err(MapgenError::bad_data(
                 &path,
@@ -968,11 +998,20 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
             ));
         }
         // The manifest's size bounds what the decoder may allocate.
-        let raw = read_raw(&path, &data, (w * h) as u64).map_err(|e| match e {
-            MapgenError::Limits { .. } => MapgenError::bad_data(
-                &path,
-                format!("image is larger than the manifest's {w}x{h}"),
-            ),
+        let budget = Budget {
+            max_pixels: (w * h) as u64,
+            max_bytes: DEFAULT_MAX_BYTES,
+            per_pixel: 0,
+            pixels_hint: "",
+            bytes_hint: "a bundle's map is limited to 4 GiB of decoded samples",
+        };
+        let raw = read_raw(&path, &data, &budget).map_err(|e| match e {
+            MapgenError::Limits { ref reason, .. } if reason.contains("pixels exceeds") => {
+                MapgenError::bad_data(
+                    &path,
+                    format!("image is larger than the manifest's {w}x{h}"),
+                )
+            }
             e => e,
         })?;
         drop(data);

@@ -16,8 +16,19 @@ use crate::error::{MapgenError, Result};
 use crate::manifest::{FillMode, MappingKind, NonfiniteFill, SampleType, Source, ValueMapping};
 use crate::quantize::Samples;
 
-/// Default `--max-pixels`: 2^28, so a 16384² map fits.
+/// Default `--max-pixels`: 2^28 (a 16384² map, which also needs a larger
+/// `--max-bytes`).
 pub const DEFAULT_MAX_PIXELS: u64 = 1 << 28;
+
+/// Default `--max-bytes`: 4 GiB for one input (file, decoder buffers and the
+/// build's working set), so a few inputs built in parallel fit a 24 GB machine;
+/// an 8192² map fits.
+pub const DEFAULT_MAX_BYTES: u64 = 4 << 30;
+
+/// Working set of a build per pixel beyond the decoder's buffers (f64 values,
+/// f32 heights, stored samples, normals, 2 zone maps × 4 channels, encoder
+/// buffers; measured ≈ 40 B/pixel for a default png16 bundle).
+pub const BUILD_BYTES_PER_PIXEL: u64 = 40;
 
 /// Container of an image file, recognised by its magic bytes (not its name).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,19 +80,68 @@ pub struct RawImage {
     pub container: Container,
 }
 
-fn check_size(path: &Path, w: u64, h: u64, max_pixels: u64) -> Result<()> {
+/// What one decode may cost, checked from the header before allocating.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Budget {
+    /// Most pixels.
+    pub max_pixels: u64,
+    /// Most bytes: decoder buffers plus `per_pixel` bytes per pixel.
+    pub max_bytes: u64,
+    /// Working set per pixel after decoding ([`BUILD_BYTES_PER_PIXEL`] for a
+    /// build, 0 for reading a bundle's map).
+    pub per_pixel: u64,
+    /// How to raise the limits, for the error (`raise --max-pixels` …).
+    pub pixels_hint: &'static str,
+    /// How to raise the byte budget, for the error.
+    pub bytes_hint: &'static str,
+}
+
+impl Budget {
+    /// The budget of a build input under `opts`.
+    pub(crate) fn input(opts: &DecodeOptions) -> Self {
+        Budget {
+            max_pixels: opts.max_pixels,
+            max_bytes: opts.max_bytes,
+            per_pixel: BUILD_BYTES_PER_PIXEL,
+            pixels_hint: "raise --max-pixels",
+            bytes_hint: "raise --max-bytes",
+        }
+    }
+}
+
+/// Checks a `w × h` image whose decoder will hold `sample_bytes` bytes per pixel
+/// (all channels it materialises together) against `b`.
+fn check_size(path: &Path, w: u64, h: u64, sample_bytes: u64, b: &Budget) -> Result<()> {
     if w == 0 || h == 0 {
         return Err(MapgenError::bad_data(
             path,
             format!("image is empty ({w}x{h})"),
         ));
     }
-    if w.saturating_mul(h) > max_pixels {
+    let px = w.saturating_mul(h);
+    if px > b.max_pixels {
         return Err(MapgenError::limits(
             path,
             format!(
-                "{w}x{h} = {} pixels exceeds the limit of {max_pixels} (raise --max-pixels)",
-                w * h
+                "{w}x{h} = {px} pixels exceeds the limit of {} ({})",
+                b.max_pixels, b.pixels_hint
+            ),
+        ));
+    }
+    let need = px.saturating_mul(sample_bytes.saturating_add(b.per_pixel));
+    if need > b.max_bytes {
+        return Err(MapgenError::limits(
+            path,
+            format!(
+                "{w}x{h} at {sample_bytes} decoded bytes per pixel{} needs {} MiB, over the budget of {} MiB ({})",
+                if b.per_pixel > 0 {
+                    format!(" plus about {} for the build", b.per_pixel)
+                } else {
+                    String::new()
+                },
+                need >> 20,
+                b.max_bytes >> 20,
+                b.bytes_hint
             ),
         ));
     }
@@ -126,11 +186,11 @@ fn color_names(n: usize) -> &'static [&'static str] {
 }
 
 /// Decodes `bytes` (the content of `path`) into planar channels.
-pub(crate) fn read_raw(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
+pub(crate) fn read_raw(path: &Path, bytes: &[u8], budget: &Budget) -> Result<RawImage> {
     match sniff(bytes) {
-        Some(Container::Png) => read_png(path, bytes, max_pixels),
-        Some(Container::Tiff) => read_tiff(path, bytes, max_pixels),
-        Some(Container::Exr) => read_exr(path, bytes, max_pixels),
+        Some(Container::Png) => read_png(path, bytes, budget),
+        Some(Container::Tiff) => read_tiff(path, bytes, budget),
+        Some(Container::Exr) => read_exr(path, bytes, budget),
         None if bytes.is_empty() => Err(MapgenError::bad_data(path, "file is empty")),
         None => Err(MapgenError::bad_data(
             path,
@@ -139,22 +199,36 @@ pub(crate) fn read_raw(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<Raw
     }
 }
 
-fn read_png(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
+fn read_png(path: &Path, bytes: &[u8], budget: &Budget) -> Result<RawImage> {
     let bad = |e: png::DecodingError| MapgenError::bad_data(path, format!("invalid PNG: {e}"));
     let mut dec = png::Decoder::new(Cursor::new(bytes));
-    // 8 bytes per pixel is the most a 16-bit RGBA image needs; the limit is ours, checked below.
+    // The decoder's own allocations stay within the byte budget; ancillary chunks
+    // that inflate (iCCP, zTXt, iTXt) are skipped, not decompressed: a 3 MB iCCP
+    // can inflate to gigabytes, and no height needs a colour profile or text.
     dec.set_limits(png::Limits {
-        bytes: (max_pixels as usize).saturating_mul(8).max(64 << 20),
+        bytes: usize::try_from(budget.max_bytes).unwrap_or(usize::MAX),
     });
+    dec.set_ignore_iccp_chunk(true);
+    dec.set_ignore_text_chunk(true);
     dec.set_transformations(png::Transformations::EXPAND);
     let mut reader = dec.read_info().map_err(bad)?;
     let (w, h) = (reader.info().width as u64, reader.info().height as u64);
-    check_size(path, w, h, max_pixels)?;
+    check_size(
+        path,
+        w,
+        h,
+        0,
+        &Budget {
+            per_pixel: 0,
+            ..*budget
+        },
+    )?;
     let (color, depth) = reader.output_color_type();
     let n = color.samples();
     let size = reader
         .output_buffer_size()
         .ok_or_else(|| MapgenError::limits(path, "PNG frame too large for this machine"))?;
+    check_size(path, w, h, (size as u64).div_ceil(w * h), budget)?;
     let mut buf = vec![0u8; size];
     let frame = reader.next_frame(&mut buf).map_err(bad)?;
     buf.truncate(frame.buffer_size());
@@ -180,18 +254,31 @@ fn read_png(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
     })
 }
 
-fn read_tiff(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
+fn read_tiff(path: &Path, bytes: &[u8], budget: &Budget) -> Result<RawImage> {
     use tiff::decoder::{Decoder, DecodingResult, Limits};
     use tiff::ColorType;
     let bad = |e: tiff::TiffError| MapgenError::bad_data(path, format!("invalid TIFF: {e}"));
     let mut limits = Limits::default();
-    limits.decoding_buffer_size = (max_pixels as usize).saturating_mul(16).max(256 << 20);
+    limits.decoding_buffer_size = usize::try_from(budget.max_bytes).unwrap_or(usize::MAX);
     let mut dec = Decoder::new(Cursor::new(bytes))
         .map_err(bad)?
         .with_limits(limits);
     let (w, h) = dec.dimensions().map_err(bad)?;
-    check_size(path, w as u64, h as u64, max_pixels)?;
-    let names: &[&str] = match dec.colortype().map_err(bad)? {
+    let color = dec.colortype().map_err(bad)?;
+    let (bits, n) = match color {
+        ColorType::Gray(b) => (b, 1),
+        ColorType::GrayA(b) => (b, 2),
+        ColorType::RGB(b) => (b, 3),
+        ColorType::RGBA(b) => (b, 4),
+        ColorType::Multiband {
+            bit_depth,
+            num_samples,
+        } => (bit_depth, num_samples),
+        _ => (8, 1), // refused below
+    };
+    let sample_bytes = (bits as u64).div_ceil(8).max(1) * n as u64;
+    check_size(path, w as u64, h as u64, sample_bytes, budget)?;
+    let names: &[&str] = match color {
         ColorType::Gray(_) => color_names(1),
         ColorType::Multiband { num_samples: 2, .. } | ColorType::GrayA(_) => color_names(2),
         ColorType::RGB(_) => color_names(3),
@@ -236,7 +323,7 @@ fn read_tiff(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
     })
 }
 
-fn read_exr(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
+fn read_exr(path: &Path, bytes: &[u8], budget: &Budget) -> Result<RawImage> {
     use exr::prelude::*;
     let bad = |e: exr::error::Error| MapgenError::bad_data(path, format!("invalid OpenEXR: {e}"));
     let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false).map_err(bad)?;
@@ -245,7 +332,18 @@ fn read_exr(path: &Path, bytes: &[u8], max_pixels: u64) -> Result<RawImage> {
         .first()
         .ok_or_else(|| MapgenError::bad_data(path, "OpenEXR file has no layer"))?;
     let size = header.layer_size;
-    check_size(path, size.0 as u64, size.1 as u64, max_pixels)?;
+    // The reader materialises every channel of the layer before we pick one, so
+    // all of them count (2000 half channels over 4096² would be 67 GB).
+    let sample_bytes: u64 = header
+        .channels
+        .list
+        .iter()
+        .map(|c| match c.sample_type {
+            exr::meta::attribute::SampleType::F16 => 2u64,
+            _ => 4,
+        })
+        .sum();
+    check_size(path, size.0 as u64, size.1 as u64, sample_bytes, budget)?;
     let image = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -338,6 +436,11 @@ pub struct DecodeOptions {
     pub invert: bool,
     /// Refuse images with more pixels than this.
     pub max_pixels: u64,
+    /// Memory budget of one input in bytes ([`DEFAULT_MAX_BYTES`]): the file, the
+    /// decoder's buffers (every channel it materialises) and the build's working
+    /// set of about [`BUILD_BYTES_PER_PIXEL`] per pixel must fit, checked from the
+    /// header before anything is allocated.
+    pub max_bytes: u64,
 }
 
 impl Default for DecodeOptions {
@@ -348,6 +451,7 @@ impl Default for DecodeOptions {
             fill: None,
             invert: false,
             max_pixels: DEFAULT_MAX_PIXELS,
+            max_bytes: DEFAULT_MAX_BYTES,
         }
     }
 }
@@ -483,9 +587,12 @@ impl Heightfield {
 
 /// Reads `path`, hashes it, and maps the chosen channel to heights.
 pub(crate) fn decode_heightmap(path: &Path, opts: &DecodeOptions) -> Result<Heightfield> {
-    let bytes = std::fs::read(path).map_err(|e| MapgenError::io(path, "cannot read input", e))?;
+    let f = crate::fsread::open_regular(path, true, "cannot read input")?;
+    let bytes = crate::fsread::read_at_most(path, f, opts.max_bytes, "--max-bytes", |p, why| {
+        MapgenError::limits(p, format!("{why} (raise --max-bytes)"))
+    })?;
     let sha = hex(&Sha256::digest(&bytes));
-    let raw = read_raw(path, &bytes, opts.max_pixels)?;
+    let raw = read_raw(path, &bytes, &Budget::input(opts))?;
     drop(bytes);
     heights_from_raw(path, raw, opts, sha)
 }

@@ -53,6 +53,7 @@ mod decode;
 mod encode;
 mod error;
 mod filter;
+mod fsread;
 mod normals;
 mod quantize;
 mod zones;
@@ -65,7 +66,9 @@ pub use bundle::{
     build, compute_maps, read_bundle, read_manifest, verify_bundle, write_bundle, BuildOptions,
     Bundle, Maps, Stage,
 };
-pub use decode::{DecodeOptions, Fill, Heightfield, DEFAULT_MAX_PIXELS};
+pub use decode::{
+    DecodeOptions, Fill, Heightfield, BUILD_BYTES_PER_PIXEL, DEFAULT_MAX_BYTES, DEFAULT_MAX_PIXELS,
+};
 pub use encode::{write_map, Format, MapImage};
 pub use error::{MapgenError, Result};
 pub use filter::max_min_2d;

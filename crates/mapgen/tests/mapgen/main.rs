@@ -5,4 +5,5 @@ mod bundle_io;
 mod conservative;
 mod facade;
 mod inputs;
+mod limits;
 mod roundtrip;

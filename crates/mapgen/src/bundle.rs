@@ -2,12 +2,28 @@
 //! back exactly as the GPU decodes it.
 //!
 //! Atomic write: everything goes to a fresh temporary directory beside the target
-//! (`.NAME.mapgen-tmp-PID-N`), every file and the directory are fsynced, then the
-//! previous bundle (if any) is renamed aside, the new one renamed into place and the
-//! old one deleted. A failure before the swap removes the temporary directory and
-//! leaves the previous bundle untouched; a failing second rename puts the old bundle
-//! back. A target that exists but is not a bundle (nor an empty directory) is never
-//! replaced.
+//! (`.NAME.mapgen-tmp-PID-N`), every file and the directory are fsynced, then it
+//! takes the target's place:
+//!
+//! * no target: `renameat2(RENAME_NOREPLACE)` on Linux, so a directory created at
+//!   the target during the build is never replaced;
+//! * an empty directory or a bundle of ours: on Linux `renameat2(RENAME_EXCHANGE)`
+//!   swaps the two in one step (there is no moment without a bundle), then the
+//!   previous bundle's own files (those its manifest lists, and the manifest) are
+//!   deleted and its directory removed. Elsewhere, or on a file system without
+//!   `renameat2`, the previous bundle is renamed aside (`.NAME.mapgen-old-PID-N`)
+//!   and the new one renamed into place: a short window without a bundle.
+//!
+//! Only a directory that is empty or holds exactly a bundle of ours (its manifest
+//! and the files it lists) is replaced; anything else — a directory that is not a
+//! bundle, a bundle a user added files to — is refused with an error naming the
+//! extra files, both before the build and again right before the swap. Files
+//! that still appear in the previous directory during the swap are not deleted:
+//! that directory is kept as `.NAME.mapgen-kept-PID-N` and the error says so.
+//! A failure before the swap removes the temporary directory and leaves the
+//! previous bundle untouched. Temporary and aside directories of this naming left
+//! by killed runs (whose PID is no longer alive) are removed by the next build of
+//! the same target.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -205,30 +221,71 @@ fn validated(opts: &BuildOptions) -> Result<BuildOptions> {
     Ok(o)
 }
 
-/// The target must be absent, an empty directory, or a previous bundle.
-fn check_target(out: &Path) -> Result<()> {
+/// What is at the output path, and may be replaced.
+enum Target {
+    /// Nothing.
+    Absent,
+    /// A directory; these file names in it are ours to delete once replaced
+    /// (none for an empty directory; the manifest and its maps for a bundle).
+    Replaceable(Vec<String>),
+}
+
+/// The target must be absent, an empty directory, or exactly a bundle of ours.
+fn inspect_target(out: &Path) -> Result<Target> {
     match fs::symlink_metadata(out) {
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => return Err(MapgenError::io(out, "cannot inspect output", e)),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Target::Absent),
+        Err(e) => Err(MapgenError::io(out, "cannot inspect output", e)),
         Ok(m) if m.is_dir() => {
-            let empty = fs::read_dir(out)
+            let mut names: Vec<String> = fs::read_dir(out)
                 .map_err(|e| MapgenError::io(out, "cannot list output", e))?
-                .next()
-                .is_none();
-            if !empty && read_manifest(out).is_err() {
+                .map(|e| {
+                    e.map(|e| e.file_name().to_string_lossy().into_owned())
+                        .map_err(|e| MapgenError::io(out, "cannot list output", e))
+                })
+                .collect::<Result<_>>()?;
+            if names.is_empty() {
+                return Ok(Target::Replaceable(Vec::new()));
+            }
+            let Ok(m) = read_manifest(out) else {
                 return Err(MapgenError::bad_params_for(
                     out,
                     "output exists and is not a mapgen bundle; refusing to replace it",
                 ));
+            };
+            let ours: Vec<String> = m
+                .maps
+                .iter()
+                .map(|e| e.file.clone())
+                .chain([MANIFEST_FILE.to_string()])
+                .collect();
+            names.sort();
+            let extra: Vec<&str> = names
+                .iter()
+                .filter(|n| !ours.contains(n))
+                .map(|n| n.as_str())
+                .collect();
+            if !extra.is_empty() {
+                return Err(MapgenError::bad_params_for(
+                    out,
+                    format!(
+                        "output is a mapgen bundle but also holds files mapgen did not write ({}); a rebuild replaces the whole directory, so move them or choose another output",
+                        extra.join(", ")
+                    ),
+                ));
             }
+            Ok(Target::Replaceable(ours))
         }
-        Ok(_) => {
-            return Err(MapgenError::bad_params_for(
-                out,
-                "output exists and is not a directory; refusing to replace it",
-            ))
-        }
+        Ok(_) => Err(MapgenError::bad_params_for(
+            out,
+            "output exists and is not a directory; refusing to replace it",
+        )),
     }
+}
+
+/// Before any work: the target may be replaced, its parent exists (made like
+/// `mkdir -p`), and stale temporary directories of killed runs are removed.
+fn check_target(out: &Path) -> Result<()> {
+    inspect_target(out)?;
     let parent = parent_of(out);
     if !parent.is_dir() {
         if parent.exists() {
@@ -245,7 +302,62 @@ fn check_target(out: &Path) -> Result<()> {
             MapgenError::io(&parent, "cannot create the output's parent directory", e)
         })?;
     }
+    remove_stale_siblings(out);
     Ok(())
+}
+
+/// The PID of `.NAME.mapgen-{tmp,old}-PID-N` when `file` is such a name for `name`.
+fn stale_pid(file: &str, name: &str) -> Option<u32> {
+    let rest = file.strip_prefix('.')?.strip_prefix(name)?;
+    let rest = rest
+        .strip_prefix(".mapgen-tmp-")
+        .or_else(|| rest.strip_prefix(".mapgen-old-"))?;
+    let (pid, n) = rest.split_once('-')?;
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    (digits(pid) && digits(n)).then(|| pid.parse().ok())?
+}
+
+/// Whether process `pid` may still be running (when unsure: yes).
+fn pid_alive(pid: u32) -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        let Ok(p) = i32::try_from(pid) else {
+            return true;
+        };
+        if p <= 0 {
+            return true;
+        }
+        // SAFETY: signal 0 only checks that the process exists.
+        let r = unsafe { libc::kill(p, 0) };
+        r == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
+/// Removes `.NAME.mapgen-tmp-*` / `.NAME.mapgen-old-*` directories beside `out`
+/// whose PID is not alive (left by killed runs). Best effort.
+fn remove_stale_siblings(out: &Path) {
+    let Some(name) = out.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return;
+    };
+    let parent = parent_of(out);
+    let Ok(rd) = fs::read_dir(&parent) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let file = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = stale_pid(&file, &name) else {
+            continue;
+        };
+        let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
+        if is_dir && pid != std::process::id() && !pid_alive(pid) {
+            let _ = fs::remove_dir_all(e.path());
+        }
+    }
 }
 
 fn parent_of(out: &Path) -> PathBuf {
@@ -532,27 +644,119 @@ fn write_synced(path: &Path, data: &[u8]) -> Result<()> {
         .map_err(|e| MapgenError::io(path, "cannot write file", e))
 }
 
+/// `renameat2(from, to, flags)` on Linux; `None` where it is unsupported
+/// (other systems, or a file system that refuses it), so the caller falls back.
+fn renameat2(from: &Path, to: &Path, exchange: bool) -> Option<std::io::Result<()>> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::ffi::CString;
+        use std::os::unix::ffi::OsStrExt;
+        let a = CString::new(from.as_os_str().as_bytes()).ok()?;
+        let b = CString::new(to.as_os_str().as_bytes()).ok()?;
+        let flags = if exchange {
+            libc::RENAME_EXCHANGE
+        } else {
+            libc::RENAME_NOREPLACE
+        };
+        // SAFETY: two valid NUL-terminated paths relative to the working directory.
+        let r = unsafe {
+            libc::renameat2(
+                libc::AT_FDCWD,
+                a.as_ptr(),
+                libc::AT_FDCWD,
+                b.as_ptr(),
+                flags,
+            )
+        };
+        if r == 0 {
+            return Some(Ok(()));
+        }
+        let e = std::io::Error::last_os_error();
+        match e.raw_os_error() {
+            Some(libc::EINVAL) | Some(libc::ENOSYS) | Some(libc::ENOTSUP) => None,
+            _ => Some(Err(e)),
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = (from, to, exchange);
+        None
+    }
+}
+
+/// Deletes the files `ours` from the replaced directory `old`, then the
+/// directory. Anything else found there is kept (the directory is renamed to
+/// `.NAME.mapgen-kept-PID-N`) and reported.
+fn remove_replaced(old: &Path, ours: &[String], out: &Path) -> Result<()> {
+    for f in ours {
+        let p = old.join(f);
+        if fs::symlink_metadata(&p)
+            .map(|m| m.is_file())
+            .unwrap_or(false)
+        {
+            let _ = fs::remove_file(&p);
+        }
+    }
+    if fs::remove_dir(old).is_ok() {
+        return Ok(());
+    }
+    let kept = sibling(out, "kept");
+    let _ = fs::rename(old, &kept);
+    Err(MapgenError::io(
+        out,
+        "new bundle in place, but files mapgen did not write appeared in the previous directory during the build; kept them",
+        std::io::Error::other(format!("in {}", kept.display())),
+    ))
+}
+
 fn swap_into_place(mut tmp: TempDir, out: &Path) -> Result<()> {
     let parent = parent_of(out);
-    if fs::symlink_metadata(out).is_ok() {
-        let old = sibling(out, "old");
-        fs::rename(out, &old)
-            .map_err(|e| MapgenError::io(out, "cannot move the previous bundle aside", e))?;
-        if let Err(e) = fs::rename(&tmp.path, out) {
-            let _ = fs::rename(&old, out);
-            return Err(MapgenError::io(
-                out,
-                "cannot move the new bundle into place",
-                e,
-            ));
+    let moved = |e| MapgenError::io(out, "cannot move the new bundle into place", e);
+    let ours = match inspect_target(out)? {
+        Target::Absent => match renameat2(&tmp.path, out, false) {
+            Some(Ok(())) => None,
+            Some(Err(e)) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                // Something appeared at the target during the build.
+                match inspect_target(out)? {
+                    Target::Replaceable(ours) => Some(ours),
+                    Target::Absent => return Err(moved(e)),
+                }
+            }
+            Some(Err(e)) => return Err(moved(e)),
+            // Plain rename replaces at most an empty directory; a non-empty one
+            // makes it fail (ENOTEMPTY), so nothing is lost.
+            None => {
+                fs::rename(&tmp.path, out).map_err(moved)?;
+                None
+            }
+        },
+        Target::Replaceable(ours) => Some(ours),
+    };
+    if let Some(ours) = ours {
+        match renameat2(&tmp.path, out, true) {
+            Some(Ok(())) => {
+                // The previous directory is now at the temporary path.
+                tmp.keep = true;
+                fsync_dir(&parent)?;
+                return remove_replaced(&tmp.path, &ours, out);
+            }
+            Some(Err(e)) => return Err(moved(e)),
+            None => {
+                let old = sibling(out, "old");
+                fs::rename(out, &old).map_err(|e| {
+                    MapgenError::io(out, "cannot move the previous bundle aside", e)
+                })?;
+                if let Err(e) = fs::rename(&tmp.path, out) {
+                    let _ = fs::rename(&old, out);
+                    return Err(moved(e));
+                }
+                tmp.keep = true;
+                fsync_dir(&parent)?;
+                return remove_replaced(&old, &ours, out);
+            }
         }
-        tmp.keep = true;
-        let _ = fs::remove_dir_all(&old);
-    } else {
-        fs::rename(&tmp.path, out)
-            .map_err(|e| MapgenError::io(out, "cannot move the new bundle into place", e))?;
-        tmp.keep = true;
     }
+    tmp.keep = true;
     fsync_dir(&parent)
 }
 
@@ -1136,5 +1340,42 @@ mod tests {
             .collect();
         names.sort();
         assert_eq!(names, vec!["a.png", "b.png", "bundle"]);
+    }
+
+    #[test]
+    fn stale_names_are_recognised_exactly() {
+        assert_eq!(stale_pid(".b.mapgen-tmp-12-0", "b"), Some(12));
+        assert_eq!(stale_pid(".b.mapgen-old-7-30", "b"), Some(7));
+        for n in [
+            ".b.mapgen-kept-7-3",
+            ".bb.mapgen-tmp-7-3",
+            ".b.mapgen-tmp-7",
+            ".b.mapgen-tmp-7-",
+            ".b.mapgen-tmp--3",
+            ".b.mapgen-tmp-7-3x",
+            "b.mapgen-tmp-7-3",
+        ] {
+            assert_eq!(stale_pid(n, "b"), None, "{n}");
+        }
+        assert!(pid_alive(std::process::id()));
+    }
+
+    /// The swap primitive: on Linux the two directories trade places in one step.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn exchange_swaps_two_directories() {
+        let d = tempfile::tempdir().unwrap();
+        let (a, b) = (d.path().join("a"), d.path().join("b"));
+        fs::create_dir(&a).unwrap();
+        fs::create_dir(&b).unwrap();
+        fs::write(a.join("from_a"), b"").unwrap();
+        fs::write(b.join("from_b"), b"").unwrap();
+        match renameat2(&a, &b, true) {
+            Some(r) => r.unwrap(),
+            None => return, // file system without renameat2: the fallback is used
+        }
+        assert!(a.join("from_b").exists() && b.join("from_a").exists());
+        let e = renameat2(&a, &b, false).unwrap().unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::AlreadyExists);
     }
 }

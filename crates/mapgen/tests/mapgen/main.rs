@@ -1,5 +1,6 @@
 //! The `mapgen` library's integration tests, one binary (modules by concept).
 
+mod atomic;
 mod bundle_checks;
 mod bundle_io;
 mod conservative;

@@ -29,7 +29,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// Build one bundle per input (one input: OUT is the bundle; several: OUT/<stem>/).
+    /// Build one bundle per input (one input: OUT is the bundle; several: OUT/STEM/, STEM the input file stem).
     Build(BuildArgs),
     /// Print a bundle's summary and verify its files against the manifest.
     Info {

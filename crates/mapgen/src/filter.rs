@@ -507,7 +507,7 @@ pub fn filter_2d_rows_with<T: Lane, R: Send>(
     );
 }
 
-/// Separable 2-D running max and min as row-major planes (see [`filter_2d_rows`]).
+/// Separable 2-D running max and min as row-major planes (see `filter_2d_rows`).
 pub fn max_min_2d<T: Lane>(
     src: &[T],
     w: usize,

@@ -13,7 +13,7 @@
 //! * On disk: [`build`] (file → bundle) and [`write_bundle`] (heightfield →
 //!   bundle) write atomically; [`read_manifest`], [`verify_bundle`] and
 //!   [`read_bundle`] read one back. [`manifest`] is the manifest's schema.
-//! * [`bench`]: timing helpers of `mapgen bench`.
+//! * [`mod@bench`]: timing helpers of `mapgen bench`.
 //!
 //! ```
 //! use mapgen::{compute_maps, BuildOptions, Format, Heightfield, MapKind};
@@ -71,8 +71,22 @@ pub use decode::{
 };
 pub use encode::{write_map, Format, MapImage};
 pub use error::{MapgenError, Result};
-pub use filter::max_min_2d;
 pub use manifest::{Manifest, MapKind};
 pub use normals::{gradient, normal_from_gradient, NormalConvention, NormalMethod};
 pub use quantize::{requantize, Encoding, Rounding, Samples};
 pub use zones::{parse_deltas, radius, ZoneMap, DEFAULT_DELTAS};
+
+/// Window maximum and minimum of `w × h` row-major heights over
+/// `[i − rs, i + rs] × [j − rt, j + rt]`, indices beyond the edge resolved by
+/// `border`: the separable filter that builds every zone map, on f32 samples
+/// (no quantization), for oracles and reports. Returns `(max, min)` planes.
+pub fn max_min_2d(
+    heights: &[f32],
+    w: usize,
+    h: usize,
+    rs: usize,
+    rt: usize,
+    border: Border,
+) -> (Vec<f32>, Vec<f32>) {
+    filter::max_min_2d(heights, w, h, rs, rt, border)
+}

@@ -99,7 +99,7 @@ pub fn stored_to_stu(conv: NormalConvention, v: [f32; 3]) -> [f32; 3] {
 }
 
 /// Gradient `(gx, gy)` in world units at texel `(i, j)`, straightforward version
-/// (the reference for [`normals_rows`], and handy for single texels).
+/// (the reference for `normals_rows`, and handy for single texels).
 #[allow(clippy::too_many_arguments)]
 pub fn gradient(
     h: &[f32],

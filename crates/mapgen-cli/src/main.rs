@@ -11,13 +11,10 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
-use mapgen::bundle::{build, verify_bundle, BuildOptions, Stage};
-use mapgen::decode::{DecodeOptions, Fill, DEFAULT_MAX_PIXELS};
-use mapgen::encode::Format;
-use mapgen::manifest::MapKind;
-use mapgen::normals::{NormalConvention, NormalMethod};
-use mapgen::zones::parse_deltas;
-use mapgen::{Border, MapgenError};
+use mapgen::{
+    build, parse_deltas, verify_bundle, Border, BuildOptions, DecodeOptions, Fill, Format,
+    Heightfield, MapKind, MapgenError, NormalConvention, NormalMethod, Stage, DEFAULT_MAX_PIXELS,
+};
 
 #[derive(Parser)]
 #[command(
@@ -32,7 +29,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// Build one bundle per input (one input: OUT is the bundle; several: `OUT/<stem>/`).
+    /// Build one bundle per input (one input: OUT is the bundle; several: OUT/STEM/, STEM the input file stem).
     Build(BuildArgs),
     /// Print a bundle's summary and verify its files against the manifest.
     Info {
@@ -81,6 +78,38 @@ struct MapArgs {
     /// Refuse inputs with more pixels than this.
     #[arg(long, default_value_t = DEFAULT_MAX_PIXELS)]
     max_pixels: u64,
+    /// Memory budget of one input (file, decoder buffers, about 40 B/pixel of
+    /// build working set): bytes, or with a K, M, G or T suffix (binary units).
+    #[arg(long, default_value = "4G", value_parser = parse_bytes)]
+    max_bytes: u64,
+}
+
+/// Most worker threads `--threads` accepts.
+const MAX_THREADS: usize = 1024;
+
+/// `4G`, `512M`, `1048576`: bytes with an optional binary K/M/G/T suffix.
+fn parse_bytes(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let (num, shift) = match t.char_indices().last() {
+        Some((i, c)) if c.is_ascii_alphabetic() => {
+            let shift = match c.to_ascii_uppercase() {
+                'K' => 10,
+                'M' => 20,
+                'G' => 30,
+                'T' => 40,
+                _ => return Err(format!("`{s}`: unknown unit (use K, M, G or T)")),
+            };
+            (&t[..i], shift)
+        }
+        _ => (t, 0),
+    };
+    let n: u64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a byte count (e.g. 4G, 512M, 1048576)"))?;
+    n.checked_mul(1u64 << shift)
+        .filter(|&v| v > 0)
+        .ok_or_else(|| format!("`{s}` must be a positive byte count below 2^64"))
 }
 
 #[derive(Args)]
@@ -126,6 +155,9 @@ struct BenchArgs {
     /// Keep the synthetic input as a 16-bit PNG at this path (to time `mapgen build` on it).
     #[arg(long, value_name = "PATH")]
     save_input: Option<PathBuf>,
+    /// Memory budget (as `build --max-bytes`): the synthetic map must fit it.
+    #[arg(long, default_value = "4G", value_parser = parse_bytes)]
+    max_bytes: u64,
 }
 
 /// A usage error (exit 2) or a failure (exit 1).
@@ -155,31 +187,32 @@ fn options(a: &MapArgs) -> Result<BuildOptions, String> {
             Some((p(lo)?, p(hi)?))
         }
     };
-    let mut o = BuildOptions {
-        maps,
-        deltas,
-        format: a.format,
-        border: a.border,
-        depth: a.depth,
-        normal_method: a.normal_method,
-        normal_convention: a.normal_convention,
-        decode: DecodeOptions {
-            channel: a.channel.clone(),
-            range,
-            fill: a.fill_nonfinite,
-            invert: a.invert,
-            max_pixels: a.max_pixels,
-        },
-        fail_before_swap: false,
-    };
+    let mut decode = DecodeOptions::default();
+    decode.channel = a.channel.clone();
+    decode.range = range;
+    decode.fill = a.fill_nonfinite;
+    decode.invert = a.invert;
+    decode.max_pixels = a.max_pixels;
+    decode.max_bytes = a.max_bytes;
+    let mut o = BuildOptions::default();
+    o.maps = maps;
+    o.deltas = deltas;
+    o.format = a.format;
+    o.border = a.border;
+    o.depth = a.depth;
+    o.normal_method = a.normal_method;
+    o.normal_convention = a.normal_convention;
+    o.decode = decode;
     o.validate().map_err(|e| e.to_string())?;
     Ok(o)
 }
 
 fn threads(n: Option<usize>) -> Result<(), Fail> {
     if let Some(n) = n {
-        if n == 0 {
-            return Err(Fail::Usage("--threads must be at least 1".into()));
+        if n == 0 || n > MAX_THREADS {
+            return Err(Fail::Usage(format!(
+                "--threads {n} must lie in 1..={MAX_THREADS}"
+            )));
         }
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
@@ -241,11 +274,7 @@ fn cmd_build(a: BuildArgs) -> Result<(), Fail> {
         ProgressBar::hidden()
     };
     let t0 = Instant::now();
-    let results: Vec<(
-        PathBuf,
-        PathBuf,
-        Result<mapgen::manifest::Manifest, MapgenError>,
-    )> = jobs
+    let results: Vec<(PathBuf, PathBuf, Result<mapgen::Manifest, MapgenError>)> = jobs
         .into_par_iter()
         .map(|(input, out)| {
             let r = build(&input, &out, &opts, &|_| bar.inc(1));
@@ -291,27 +320,29 @@ fn cmd_info(dir: &Path) -> Result<(), Fail> {
             return Err(Fail::Failed);
         }
     };
-    let s = &m.source;
     println!("bundle     {}", dir.display());
     println!(
         "schema     {} v{} (by {} {})",
         m.schema, m.schema_version, m.tool.name, m.tool.version
     );
-    println!(
-        "source     {} ({}x{}, {}, channel {}, {} {}..{}{}{})",
-        s.file,
-        s.width,
-        s.height,
-        format!("{:?}", s.sample_type).to_lowercase(),
-        s.channel,
-        format!("{:?}", s.value_mapping.kind).to_lowercase(),
-        s.value_mapping.lo,
-        s.value_mapping.hi,
-        if s.invert { ", inverted" } else { "" },
-        s.nonfinite_fill
-            .map(|f| format!(", {} non-finite filled with {}", f.count, f.value))
-            .unwrap_or_default()
-    );
+    match &m.source {
+        Some(s) => println!(
+            "source     {} ({}x{}, {}, channel {}, {} {}..{}{}{})",
+            s.file,
+            s.width,
+            s.height,
+            format!("{:?}", s.sample_type).to_lowercase(),
+            s.channel,
+            format!("{:?}", s.value_mapping.kind).to_lowercase(),
+            s.value_mapping.lo,
+            s.value_mapping.hi,
+            if s.invert { ", inverted" } else { "" },
+            s.nonfinite_fill
+                .map(|f| format!(", {} non-finite filled with {}", f.count, f.value))
+                .unwrap_or_default()
+        ),
+        None => println!("source     none recorded (written from an in-memory heightfield)"),
+    }
     println!(
         "size       {}x{}, border {}, depth {}",
         m.width,
@@ -342,7 +373,10 @@ fn cmd_info(dir: &Path) -> Result<(), Fail> {
             ch.join(", ")
         );
     }
-    println!("verified   {} files: sizes and SHA-256 match", m.maps.len());
+    println!(
+        "verified   {} files: sizes and SHA-256 match; manifest consistent (δ, radii, depth); zone maps bound the heights",
+        m.maps.len()
+    );
     Ok(())
 }
 
@@ -352,20 +386,28 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
     let tmp = std::env::temp_dir().join(format!("mapgen-bench-{}", std::process::id()));
     let (input, heights, w, h) = match &a.input {
         Some(p) => {
-            let hf =
-                mapgen::decode::decode_heightmap(p, &DecodeOptions::default()).map_err(|e| {
-                    eprintln!("error: {e}");
-                    Fail::Failed
-                })?;
-            let mut heights = hf.heights;
-            mapgen::zones::store_heights::<u16>(&mut heights);
-            (p.clone(), heights, hf.width, hf.height)
+            let mut o = DecodeOptions::default();
+            o.max_bytes = a.max_bytes;
+            let hf = Heightfield::from_file(p, &o).map_err(|e| {
+                eprintln!("error: {e}");
+                Fail::Failed
+            })?;
+            let (w, h) = (hf.width(), hf.height());
+            (p.clone(), hf.into_heights(), w, h)
         }
         None => {
-            if a.size == 0 {
-                return Err(Fail::Usage("--size must be positive".into()));
-            }
             let n = a.size;
+            // Checked before allocating: the synthetic map and a whole build of it.
+            let px = (n as u64).saturating_mul(n as u64);
+            let need = px.saturating_mul(mapgen::BUILD_BYTES_PER_PIXEL + 4);
+            if n == 0 || px > DEFAULT_MAX_PIXELS || need > a.max_bytes {
+                return Err(Fail::Usage(format!(
+                    "--size {n} must be positive and its map fit the limits ({} pixels, --max-bytes {} MiB; {n}x{n} needs about {} MiB)",
+                    DEFAULT_MAX_PIXELS,
+                    a.max_bytes >> 20,
+                    need >> 20
+                )));
+            }
             let heights = mapgen::bench::synthetic(n, n);
             (
                 a.save_input
@@ -403,31 +445,19 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
     if a.input.is_none() {
         std::fs::create_dir_all(&tmp)
             .map_err(|e| fail(MapgenError::io(&tmp, "cannot create", e)))?;
-        let img = mapgen::encode::MapImage {
+        let img = mapgen::MapImage {
             width: w,
             height: h,
             channels: 1,
-            samples: mapgen::quantize::Samples::U16(
-                heights
-                    .iter()
-                    .map(|&x| {
-                        <u16 as mapgen::quantize::Sample>::encode(
-                            x,
-                            mapgen::quantize::Rounding::Nearest,
-                        )
-                    })
-                    .collect(),
-            ),
+            samples: mapgen::Samples::U16(mapgen::bench::store_unorm16(&heights)),
         };
-        mapgen::encode::write_map(&input, Format::Png16, &img).map_err(fail)?;
+        mapgen::write_map(&input, Format::Png16, &img).map_err(fail)?;
     }
     drop(heights);
     let out = tmp.join("bundle");
-    let opts = BuildOptions {
-        deltas,
-        border: a.border,
-        ..Default::default()
-    };
+    let mut opts = BuildOptions::default();
+    opts.deltas = deltas;
+    opts.border = a.border;
     let mut best = f64::INFINITY;
     for _ in 0..a.reps.max(1) {
         let t0 = Instant::now();

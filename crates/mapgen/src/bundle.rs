@@ -2,12 +2,28 @@
 //! back exactly as the GPU decodes it.
 //!
 //! Atomic write: everything goes to a fresh temporary directory beside the target
-//! (`.NAME.mapgen-tmp-PID-N`), every file and the directory are fsynced, then the
-//! previous bundle (if any) is renamed aside, the new one renamed into place and the
-//! old one deleted. A failure before the swap removes the temporary directory and
-//! leaves the previous bundle untouched; a failing second rename puts the old bundle
-//! back. A target that exists but is not a bundle (nor an empty directory) is never
-//! replaced.
+//! (`.NAME.mapgen-tmp-PID-N`), every file and the directory are fsynced, then it
+//! takes the target's place:
+//!
+//! * no target: `renameat2(RENAME_NOREPLACE)` on Linux, so a directory created at
+//!   the target during the build is never replaced;
+//! * an empty directory or a bundle of ours: on Linux `renameat2(RENAME_EXCHANGE)`
+//!   swaps the two in one step (there is no moment without a bundle), then the
+//!   previous bundle's own files (those its manifest lists, and the manifest) are
+//!   deleted and its directory removed. Elsewhere, or on a file system without
+//!   `renameat2`, the previous bundle is renamed aside (`.NAME.mapgen-old-PID-N`)
+//!   and the new one renamed into place: a short window without a bundle.
+//!
+//! Only a directory that is empty or holds exactly a bundle of ours (its manifest
+//! and the files it lists) is replaced; anything else — a directory that is not a
+//! bundle, a bundle a user added files to — is refused with an error naming the
+//! extra files, both before the build and again right before the swap. Files
+//! that still appear in the previous directory during the swap are not deleted:
+//! that directory is kept as `.NAME.mapgen-kept-PID-N` and the error says so.
+//! A failure before the swap removes the temporary directory and leaves the
+//! previous bundle untouched. Temporary and aside directories of this naming left
+//! by killed runs (whose PID is no longer alive) are removed by the next build of
+//! the same target.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -17,21 +33,29 @@ use half::f16;
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 
-use crate::decode::{decode_heightmap, hex, read_raw, DecodeOptions, Heightfield};
+use crate::decode::{
+    decode_heightmap, hex, read_raw, Budget, DecodeOptions, Heightfield, DEFAULT_MAX_BYTES,
+};
 use crate::encode::{write_map, Format, MapImage};
 use crate::error::{MapgenError, Result};
 use crate::filter::{Lane, Which};
+use crate::fsread::{open_regular, read_at_most};
 use crate::manifest::{
     ChannelInfo, Manifest, MapEntry, MapKind, NormalInfo, Tool, MANIFEST_FILE, SCHEMA,
     SCHEMA_VERSION,
 };
 use crate::normals::{normals_rows, stored_to_stu, NormalConvention, NormalMethod};
 use crate::quantize::{Encoding, Rounding, Sample, Samples};
-use crate::zones::{encode_heights, zone_maps_stored, zone_specs, ZoneSpec, DEFAULT_DELTAS};
+use crate::zones::{
+    encode_heights, radius, zone_maps_stored, zone_specs, ZoneMap, ZoneSpec, DEFAULT_DELTAS,
+};
 use crate::Border;
 
-/// Everything a build needs, validated by [`BuildOptions::validate`] before any work.
+/// Everything a build needs, validated by [`BuildOptions::validate`] before any
+/// work (every entry point validates a copy itself). `#[non_exhaustive]`: start
+/// from [`BuildOptions::default`] and set the fields.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct BuildOptions {
     /// Maps to compute and write (any non-empty subset).
     pub maps: Vec<MapKind>,
@@ -47,12 +71,12 @@ pub struct BuildOptions {
     pub normal_method: NormalMethod,
     /// Normal storage convention.
     pub normal_convention: NormalConvention,
-    /// How the source becomes heights.
+    /// How the source becomes heights (used by [`build`] only).
     pub decode: DecodeOptions,
-    /// Testing aid: fail after every file is written and synced, just before the
-    /// swap (what a crash at the worst moment looks like). Never set by the CLI.
-    #[doc(hidden)]
-    pub fail_before_swap: bool,
+    /// Fault injection for the unit tests: fail after every file is written and
+    /// synced, just before the swap (what a crash at the worst moment looks like).
+    #[cfg(test)]
+    pub(crate) fail_before_swap: bool,
 }
 
 impl Default for BuildOptions {
@@ -66,6 +90,7 @@ impl Default for BuildOptions {
             normal_method: NormalMethod::Central,
             normal_convention: NormalConvention::Gl,
             decode: DecodeOptions::default(),
+            #[cfg(test)]
             fail_before_swap: false,
         }
     }
@@ -94,11 +119,8 @@ impl BuildOptions {
         {
             return Err(MapgenError::bad_params(format!("δ {d} must lie in (0, 1]")));
         }
-        if !(self.depth.is_finite() && self.depth > 0.0) {
-            return Err(MapgenError::bad_params(format!(
-                "--depth {} must be a positive number",
-                self.depth
-            )));
+        if let Err(why) = check_depth(self.depth) {
+            return Err(MapgenError::bad_params(format!("--{why}")));
         }
         if let Some((lo, hi)) = self.decode.range {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
@@ -109,6 +131,9 @@ impl BuildOptions {
         }
         if self.decode.max_pixels == 0 {
             return Err(MapgenError::bad_params("--max-pixels must be positive"));
+        }
+        if self.decode.max_bytes == 0 {
+            return Err(MapgenError::bad_params("--max-bytes must be positive"));
         }
         Ok(())
     }
@@ -145,43 +170,122 @@ impl Stage {
 }
 
 /// Builds the bundle for `input` into directory `out` (see the module docs for the
-/// atomic replacement). `opts` must have passed [`BuildOptions::validate`].
+/// atomic replacement). `opts` are validated first ([`BuildOptions::validate`]).
 pub fn build(
     input: &Path,
     out: &Path,
     opts: &BuildOptions,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<Manifest> {
+    let opts = validated(opts)?;
     check_target(out)?;
     let hf = decode_heightmap(input, &opts.decode)?;
     progress(Stage::Decoded);
-    build_from_heightfield(hf, out, opts, progress)
+    write_validated(hf, out, &opts, progress)
 }
 
-/// The target must be absent, an empty directory, or a previous bundle.
-fn check_target(out: &Path) -> Result<()> {
+/// Writes the bundle of a heightfield (from a file or from memory) into `out`,
+/// atomically, exactly as [`build`] does after decoding; `opts.decode` is not
+/// used. A heightfield without provenance writes a manifest without `source`.
+pub fn write_bundle(
+    hf: Heightfield,
+    out: &Path,
+    opts: &BuildOptions,
+    progress: &(dyn Fn(Stage) + Sync),
+) -> Result<Manifest> {
+    let opts = validated(opts)?;
+    check_target(out)?;
+    progress(Stage::Decoded);
+    write_validated(hf, out, &opts, progress)
+}
+
+/// Computes the maps `opts` asks for in memory, decoded to f32 exactly as a
+/// bundle with those maps reads back ([`read_bundle`]): same quantization, same
+/// directed rounding, same values. `opts.decode` is not used.
+pub fn compute_maps(hf: &Heightfield, opts: &BuildOptions) -> Result<Maps> {
+    let opts = validated(opts)?;
+    let (w, h) = (hf.width, hf.height);
+    let images = compute_images(hf.heights.clone(), w, h, &opts, &|_| {});
+    let mut maps = Maps::empty(w, h, opts.border, opts.depth, opts.normal_convention);
+    for (kind, img, channels) in images {
+        let v = img.samples.decode_all();
+        let c = img.channels;
+        maps.insert(kind, &channels, |k, ch| v[k * c + ch]);
+    }
+    Ok(maps)
+}
+
+fn validated(opts: &BuildOptions) -> Result<BuildOptions> {
+    let mut o = opts.clone();
+    o.validate()?;
+    Ok(o)
+}
+
+/// What is at the output path, and may be replaced.
+enum Target {
+    /// Nothing.
+    Absent,
+    /// A directory; these file names in it are ours to delete once replaced
+    /// (none for an empty directory; the manifest and its maps for a bundle).
+    Replaceable(Vec<String>),
+}
+
+/// The target must be absent, an empty directory, or exactly a bundle of ours.
+fn inspect_target(out: &Path) -> Result<Target> {
     match fs::symlink_metadata(out) {
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => return Err(MapgenError::io(out, "cannot inspect output", e)),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Target::Absent),
+        Err(e) => Err(MapgenError::io(out, "cannot inspect output", e)),
         Ok(m) if m.is_dir() => {
-            let empty = fs::read_dir(out)
+            let mut names: Vec<String> = fs::read_dir(out)
                 .map_err(|e| MapgenError::io(out, "cannot list output", e))?
-                .next()
-                .is_none();
-            if !empty && read_manifest(out).is_err() {
+                .map(|e| {
+                    e.map(|e| e.file_name().to_string_lossy().into_owned())
+                        .map_err(|e| MapgenError::io(out, "cannot list output", e))
+                })
+                .collect::<Result<_>>()?;
+            if names.is_empty() {
+                return Ok(Target::Replaceable(Vec::new()));
+            }
+            let Ok(m) = read_manifest(out) else {
                 return Err(MapgenError::bad_params_for(
                     out,
                     "output exists and is not a mapgen bundle; refusing to replace it",
                 ));
+            };
+            let ours: Vec<String> = m
+                .maps
+                .iter()
+                .map(|e| e.file.clone())
+                .chain([MANIFEST_FILE.to_string()])
+                .collect();
+            names.sort();
+            let extra: Vec<&str> = names
+                .iter()
+                .filter(|n| !ours.contains(n))
+                .map(|n| n.as_str())
+                .collect();
+            if !extra.is_empty() {
+                return Err(MapgenError::bad_params_for(
+                    out,
+                    format!(
+                        "output is a mapgen bundle but also holds files mapgen did not write ({}); a rebuild replaces the whole directory, so move them or choose another output",
+                        extra.join(", ")
+                    ),
+                ));
             }
+            Ok(Target::Replaceable(ours))
         }
-        Ok(_) => {
-            return Err(MapgenError::bad_params_for(
-                out,
-                "output exists and is not a directory; refusing to replace it",
-            ))
-        }
+        Ok(_) => Err(MapgenError::bad_params_for(
+            out,
+            "output exists and is not a directory; refusing to replace it",
+        )),
     }
+}
+
+/// Before any work: the target may be replaced, its parent exists (made like
+/// `mkdir -p`), and stale temporary directories of killed runs are removed.
+fn check_target(out: &Path) -> Result<()> {
+    inspect_target(out)?;
     let parent = parent_of(out);
     if !parent.is_dir() {
         if parent.exists() {
@@ -198,7 +302,62 @@ fn check_target(out: &Path) -> Result<()> {
             MapgenError::io(&parent, "cannot create the output's parent directory", e)
         })?;
     }
+    remove_stale_siblings(out);
     Ok(())
+}
+
+/// The PID of `.NAME.mapgen-{tmp,old}-PID-N` when `file` is such a name for `name`.
+fn stale_pid(file: &str, name: &str) -> Option<u32> {
+    let rest = file.strip_prefix('.')?.strip_prefix(name)?;
+    let rest = rest
+        .strip_prefix(".mapgen-tmp-")
+        .or_else(|| rest.strip_prefix(".mapgen-old-"))?;
+    let (pid, n) = rest.split_once('-')?;
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    (digits(pid) && digits(n)).then(|| pid.parse().ok())?
+}
+
+/// Whether process `pid` may still be running (when unsure: yes).
+fn pid_alive(pid: u32) -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        let Ok(p) = i32::try_from(pid) else {
+            return true;
+        };
+        if p <= 0 {
+            return true;
+        }
+        // SAFETY: signal 0 only checks that the process exists.
+        let r = unsafe { libc::kill(p, 0) };
+        r == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
+/// Removes `.NAME.mapgen-tmp-*` / `.NAME.mapgen-old-*` directories beside `out`
+/// whose PID is not alive (left by killed runs). Best effort.
+fn remove_stale_siblings(out: &Path) {
+    let Some(name) = out.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return;
+    };
+    let parent = parent_of(out);
+    let Ok(rd) = fs::read_dir(&parent) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let file = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = stale_pid(&file, &name) else {
+            continue;
+        };
+        let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
+        if is_dir && pid != std::process::id() && !pid_alive(pid) {
+            let _ = fs::remove_dir_all(e.path());
+        }
+    }
 }
 
 fn parent_of(out: &Path) -> PathBuf {
@@ -239,19 +398,17 @@ fn fsync_dir(dir: &Path) -> Result<()> {
         .map_err(|e| MapgenError::io(dir, "cannot sync directory", e))
 }
 
-/// The pipeline after decoding: quantize heights, compute the asked maps, write, swap.
-pub fn build_from_heightfield(
-    hf: Heightfield,
-    out: &Path,
+/// One computed map: its kind, samples and manifest channel list.
+type Image = (MapKind, MapImage, Vec<ChannelInfo>);
+
+/// Quantizes the heights to the output encoding and computes the asked maps.
+fn compute_images(
+    heights: Vec<f32>,
+    w: usize,
+    h: usize,
     opts: &BuildOptions,
     progress: &(dyn Fn(Stage) + Sync),
-) -> Result<Manifest> {
-    let Heightfield {
-        width: w,
-        height: h,
-        heights,
-        source,
-    } = hf;
+) -> Vec<Image> {
     let enc = opts.format.encoding();
     let specs = zone_specs(&opts.deltas, w, h);
     let which = Which {
@@ -311,7 +468,7 @@ pub fn build_from_heightfield(
         ),
     };
     drop(stored_f32);
-    let mut images: Vec<(MapKind, MapImage, Vec<ChannelInfo>)> = Vec::new();
+    let mut images: Vec<Image> = Vec::new();
     if let Some(samples) = hn {
         let names = ["normal.x", "normal.y", "normal.z", "height"];
         let ch = names
@@ -334,34 +491,49 @@ pub fn build_from_heightfield(
         ));
         progress(Stage::Normals);
     }
-    {
-        let (d, e) = zones;
-        let ch: Vec<ChannelInfo> = specs
-            .iter()
-            .enumerate()
-            .map(|(k, s)| ChannelInfo {
-                name: format!("delta{k}"),
-                delta: Some(s.delta),
-                radius: Some([s.rs as u32, s.rt as u32]),
-            })
-            .collect();
-        let c = specs.len();
-        for (kind, s) in [(MapKind::Dilation, d), (MapKind::Erosion, e)] {
-            if let Some(samples) = s {
-                images.push((
-                    kind,
-                    MapImage {
-                        width: w,
-                        height: h,
-                        channels: c,
-                        samples,
-                    },
-                    ch.clone(),
-                ));
-            }
+    let (d, e) = zones;
+    let ch: Vec<ChannelInfo> = specs
+        .iter()
+        .enumerate()
+        .map(|(k, s)| ChannelInfo {
+            name: format!("delta{k}"),
+            delta: Some(s.delta),
+            radius: Some([s.rs as u32, s.rt as u32]),
+        })
+        .collect();
+    let c = specs.len();
+    for (kind, s) in [(MapKind::Dilation, d), (MapKind::Erosion, e)] {
+        if let Some(samples) = s {
+            images.push((
+                kind,
+                MapImage {
+                    width: w,
+                    height: h,
+                    channels: c,
+                    samples,
+                },
+                ch.clone(),
+            ));
         }
     }
+    images
+}
 
+/// The pipeline after decoding: quantize heights, compute the asked maps, write, swap.
+fn write_validated(
+    hf: Heightfield,
+    out: &Path,
+    opts: &BuildOptions,
+    progress: &(dyn Fn(Stage) + Sync),
+) -> Result<Manifest> {
+    let Heightfield {
+        width: w,
+        height: h,
+        heights,
+        source,
+    } = hf;
+    let enc = opts.format.encoding();
+    let images = compute_images(heights, w, h, opts, progress);
     let tmp = TempDir {
         path: sibling(out, "tmp"),
         keep: false,
@@ -410,6 +582,7 @@ pub fn build_from_heightfield(
     let json = serde_json::to_vec_pretty(&manifest).expect("manifest serializes");
     write_synced(&mpath, &json)?;
     fsync_dir(&tmp.path)?;
+    #[cfg(test)]
     if opts.fail_before_swap {
         return Err(MapgenError::io(
             out,
@@ -471,32 +644,124 @@ fn write_synced(path: &Path, data: &[u8]) -> Result<()> {
         .map_err(|e| MapgenError::io(path, "cannot write file", e))
 }
 
+/// `renameat2(from, to, flags)` on Linux; `None` where it is unsupported
+/// (other systems, or a file system that refuses it), so the caller falls back.
+fn renameat2(from: &Path, to: &Path, exchange: bool) -> Option<std::io::Result<()>> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::ffi::CString;
+        use std::os::unix::ffi::OsStrExt;
+        let a = CString::new(from.as_os_str().as_bytes()).ok()?;
+        let b = CString::new(to.as_os_str().as_bytes()).ok()?;
+        let flags = if exchange {
+            libc::RENAME_EXCHANGE
+        } else {
+            libc::RENAME_NOREPLACE
+        };
+        // SAFETY: two valid NUL-terminated paths relative to the working directory.
+        let r = unsafe {
+            libc::renameat2(
+                libc::AT_FDCWD,
+                a.as_ptr(),
+                libc::AT_FDCWD,
+                b.as_ptr(),
+                flags,
+            )
+        };
+        if r == 0 {
+            return Some(Ok(()));
+        }
+        let e = std::io::Error::last_os_error();
+        match e.raw_os_error() {
+            Some(libc::EINVAL) | Some(libc::ENOSYS) | Some(libc::ENOTSUP) => None,
+            _ => Some(Err(e)),
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = (from, to, exchange);
+        None
+    }
+}
+
+/// Deletes the files `ours` from the replaced directory `old`, then the
+/// directory. Anything else found there is kept (the directory is renamed to
+/// `.NAME.mapgen-kept-PID-N`) and reported.
+fn remove_replaced(old: &Path, ours: &[String], out: &Path) -> Result<()> {
+    for f in ours {
+        let p = old.join(f);
+        if fs::symlink_metadata(&p)
+            .map(|m| m.is_file())
+            .unwrap_or(false)
+        {
+            let _ = fs::remove_file(&p);
+        }
+    }
+    if fs::remove_dir(old).is_ok() {
+        return Ok(());
+    }
+    let kept = sibling(out, "kept");
+    let _ = fs::rename(old, &kept);
+    Err(MapgenError::io(
+        out,
+        "new bundle in place, but files mapgen did not write appeared in the previous directory during the build; kept them",
+        std::io::Error::other(format!("in {}", kept.display())),
+    ))
+}
+
 fn swap_into_place(mut tmp: TempDir, out: &Path) -> Result<()> {
     let parent = parent_of(out);
-    if fs::symlink_metadata(out).is_ok() {
-        let old = sibling(out, "old");
-        fs::rename(out, &old)
-            .map_err(|e| MapgenError::io(out, "cannot move the previous bundle aside", e))?;
-        if let Err(e) = fs::rename(&tmp.path, out) {
-            let _ = fs::rename(&old, out);
-            return Err(MapgenError::io(
-                out,
-                "cannot move the new bundle into place",
-                e,
-            ));
+    let moved = |e| MapgenError::io(out, "cannot move the new bundle into place", e);
+    let ours = match inspect_target(out)? {
+        Target::Absent => match renameat2(&tmp.path, out, false) {
+            Some(Ok(())) => None,
+            Some(Err(e)) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                // Something appeared at the target during the build.
+                match inspect_target(out)? {
+                    Target::Replaceable(ours) => Some(ours),
+                    Target::Absent => return Err(moved(e)),
+                }
+            }
+            Some(Err(e)) => return Err(moved(e)),
+            // Plain rename replaces at most an empty directory; a non-empty one
+            // makes it fail (ENOTEMPTY), so nothing is lost.
+            None => {
+                fs::rename(&tmp.path, out).map_err(moved)?;
+                None
+            }
+        },
+        Target::Replaceable(ours) => Some(ours),
+    };
+    if let Some(ours) = ours {
+        match renameat2(&tmp.path, out, true) {
+            Some(Ok(())) => {
+                // The previous directory is now at the temporary path.
+                tmp.keep = true;
+                fsync_dir(&parent)?;
+                return remove_replaced(&tmp.path, &ours, out);
+            }
+            Some(Err(e)) => return Err(moved(e)),
+            None => {
+                let old = sibling(out, "old");
+                fs::rename(out, &old).map_err(|e| {
+                    MapgenError::io(out, "cannot move the previous bundle aside", e)
+                })?;
+                if let Err(e) = fs::rename(&tmp.path, out) {
+                    let _ = fs::rename(&old, out);
+                    return Err(moved(e));
+                }
+                tmp.keep = true;
+                fsync_dir(&parent)?;
+                return remove_replaced(&old, &ours, out);
+            }
         }
-        tmp.keep = true;
-        let _ = fs::remove_dir_all(&old);
-    } else {
-        fs::rename(&tmp.path, out)
-            .map_err(|e| MapgenError::io(out, "cannot move the new bundle into place", e))?;
-        tmp.keep = true;
     }
+    tmp.keep = true;
     fsync_dir(&parent)
 }
 
 /// Size and SHA-256 of a file.
-pub fn hash_file(path: &Path) -> Result<(u64, String)> {
+pub(crate) fn hash_file(path: &Path) -> Result<(u64, String)> {
     use std::io::Read;
     let mut f = fs::File::open(path).map_err(|e| MapgenError::io(path, "cannot read file", e))?;
     let mut hasher = Sha256::new();
@@ -547,18 +812,90 @@ fn height_normal<S: Sample + Default>(
     out
 }
 
-/// A zone map decoded to f32 as the GPU reads it.
+/// The maps of one heightfield decoded to f32 exactly as the GPU decodes them:
+/// what [`compute_maps`] returns in memory, and the body of a [`Bundle`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct ZonePlanes {
-    /// δ of each channel, in channel order.
-    pub deltas: Vec<f64>,
-    /// Window radius `[R_s, R_t]` of each channel.
-    pub radii: Vec<[u32; 2]>,
-    /// Row-major texels; channels beyond `deltas.len()` are 0.
-    pub texels: Vec<[f32; 4]>,
+pub struct Maps {
+    /// Texels per row.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Border mode.
+    pub border: Border,
+    /// Displacement depth relative to the quad width.
+    pub depth: f32,
+    /// Convention of the stored normals (already undone in `normals`).
+    pub normal_convention: NormalConvention,
+    /// Stored heights in `[0, 1]` (the height-normal map's A), if that map is present.
+    pub heights: Option<Vec<f32>>,
+    /// Normals in (s, t, up) axes (`2v − 1`, convention undone, not renormalized), if present.
+    pub normals: Option<Vec<[f32; 3]>>,
+    /// Dilation map, if present.
+    pub dilation: Option<ZoneMap>,
+    /// Erosion map, if present.
+    pub erosion: Option<ZoneMap>,
 }
 
-/// A bundle read back: every map decoded to f32 exactly as the GPU decodes it.
+impl Maps {
+    fn empty(w: usize, h: usize, border: Border, depth: f64, conv: NormalConvention) -> Self {
+        Maps {
+            width: w,
+            height: h,
+            border,
+            depth: depth as f32,
+            normal_convention: conv,
+            heights: None,
+            normals: None,
+            dilation: None,
+            erosion: None,
+        }
+    }
+
+    /// Adds map `kind` whose decoded sample of texel `k`, channel `c` is `get(k, c)`.
+    fn insert(
+        &mut self,
+        kind: MapKind,
+        channels: &[ChannelInfo],
+        get: impl Fn(usize, usize) -> f32 + Sync,
+    ) {
+        let n = self.width * self.height;
+        match kind {
+            MapKind::HeightNormal => {
+                let conv = self.normal_convention;
+                self.normals = Some(
+                    (0..n)
+                        .into_par_iter()
+                        .map(|k| stored_to_stu(conv, [get(k, 0), get(k, 1), get(k, 2)]))
+                        .collect(),
+                );
+                self.heights = Some((0..n).into_par_iter().map(|k| get(k, 3)).collect());
+            }
+            kind => {
+                let c = channels.len();
+                let texels = (0..n)
+                    .into_par_iter()
+                    .map(|k| {
+                        let mut t = [0f32; 4];
+                        for (ch, v) in t.iter_mut().enumerate().take(c) {
+                            *v = get(k, ch);
+                        }
+                        t
+                    })
+                    .collect();
+                let deltas = channels.iter().map(|c| c.delta.unwrap_or(0.0)).collect();
+                let z = ZoneMap::from_parts(self.width, self.height, deltas, texels);
+                if kind == MapKind::Dilation {
+                    self.dilation = Some(z);
+                } else {
+                    self.erosion = Some(z);
+                }
+            }
+        }
+    }
+}
+
+/// A bundle read back: the manifest and every map decoded to f32 exactly as the
+/// GPU decodes it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bundle {
     /// The bundle directory.
@@ -580,15 +917,60 @@ pub struct Bundle {
     /// Normals in (s, t, up) axes (`2v − 1`, convention undone, not renormalized), if present.
     pub normals: Option<Vec<[f32; 3]>>,
     /// Dilation map, if present.
-    pub dilation: Option<ZonePlanes>,
+    pub dilation: Option<ZoneMap>,
     /// Erosion map, if present.
-    pub erosion: Option<ZonePlanes>,
+    pub erosion: Option<ZoneMap>,
+}
+
+impl Bundle {
+    /// The decoded maps without the manifest (what [`compute_maps`] returns).
+    pub fn into_maps(self) -> Maps {
+        Maps {
+            width: self.width,
+            height: self.height,
+            border: self.border,
+            depth: self.depth,
+            normal_convention: self.normal_convention,
+            heights: self.heights,
+            normals: self.normals,
+            dilation: self.dilation,
+            erosion: self.erosion,
+        }
+    }
+}
+
+fn bad_data_owned(path: &Path, why: String) -> MapgenError {
+    MapgenError::bad_data(path, why)
+}
+
+/// A manifest is a few kilobytes; anything beyond this is not one of ours.
+const MAX_MANIFEST_BYTES: u64 = 1 << 20;
+
+/// A depth the renderer can use: positive, and a normal f32 (it renders in f32;
+/// 1e-300 would become 0 and 1e300 infinity, both a blank image).
+fn check_depth(d: f64) -> std::result::Result<(), String> {
+    if d > 0.0 && (d as f32).is_normal() {
+        Ok(())
+    } else {
+        Err(format!(
+            "depth {d} must be a positive number representable in f32 ({:e} to {:e})",
+            f32::MIN_POSITIVE,
+            f32::MAX
+        ))
+    }
 }
 
 /// Parses and checks `DIR/manifest.json` (schema name and version, file names).
 pub fn read_manifest(dir: &Path) -> Result<Manifest> {
     let path = dir.join(MANIFEST_FILE);
-    let text = fs::read(&path).map_err(|e| MapgenError::io(&path, "cannot read manifest", e))?;
+    let f = open_regular(&path, false, "cannot read manifest")?;
+    let text = read_at_most(
+        &path,
+        f,
+        MAX_MANIFEST_BYTES,
+        "the manifest size limit",
+        bad_data_owned,
+    )?;
     let m: Manifest = serde_json::from_slice(&text)
         .map_err(|e| MapgenError::bad_data(&path, format!("invalid manifest: {e}")))?;
     if m.schema != SCHEMA {
@@ -608,6 +990,37 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
     }
     if m.width == 0 || m.height == 0 {
         return Err(MapgenError::bad_data(&path, "zero width or height"));
+    }
+    check_depth(m.depth).map_err(|why| MapgenError::bad_data(&path, why))?;
+    if let Some(s) = &m.source {
+        if (s.width, s.height) != (m.width, m.height) {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!(
+                    "source is {}x{}, the bundle {}x{}",
+                    s.width, s.height, m.width, m.height
+                ),
+            ));
+        }
+    }
+    for (k, e) in m.maps.iter().enumerate() {
+        if let Some(o) = m.maps[..k].iter().find(|o| o.kind == e.kind) {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!(
+                    "map kind `{}` listed twice ({} and {})",
+                    e.kind.name(),
+                    o.file,
+                    e.file
+                ),
+            ));
+        }
+        if m.maps[..k].iter().any(|o| o.file == e.file) {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!("map file `{}` listed twice", e.file),
+            ));
+        }
     }
     for e in &m.maps {
         let bad_name =
@@ -640,33 +1053,130 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
                 format!("{}: invalid channel list", e.file),
             ));
         }
+        if e.kind != MapKind::HeightNormal {
+            check_zone_channels(&path, e, m.width as usize, m.height as usize)?;
+        }
     }
     Ok(m)
 }
 
-/// Checks every map file's size and SHA-256 against the manifest.
-pub fn verify_bundle(dir: &Path) -> Result<Manifest> {
-    let m = read_manifest(dir)?;
-    m.maps.par_iter().try_for_each(|e| verify_entry(dir, e))?;
-    Ok(m)
-}
-
-fn verify_entry(dir: &Path, e: &MapEntry) -> Result<()> {
-    let path = dir.join(&e.file);
-    let (bytes, sha) = hash_file(&path)?;
-    if bytes != e.bytes {
-        return Err(MapgenError::bad_data(
-            &path,
-            format!("size {bytes} bytes, manifest says {}", e.bytes),
-        ));
-    }
-    if sha != e.sha256 {
-        return Err(MapgenError::bad_data(
-            &path,
-            "SHA-256 does not match the manifest (file modified or corrupt)",
-        ));
+/// Every δ in (0, 1] and every radius the one [`radius`] gives for it on this size.
+fn check_zone_channels(path: &Path, e: &MapEntry, w: usize, h: usize) -> Result<()> {
+    for (c, ch) in e.channels.iter().enumerate() {
+        let (Some(d), Some(r)) = (ch.delta, ch.radius) else {
+            continue; // refused above
+        };
+        if !(d.is_finite() && d > 0.0 && d <= 1.0) {
+            return Err(MapgenError::bad_data(
+                path,
+                format!("{}: channel {c} δ {d} must lie in (0, 1]", e.file),
+            ));
+        }
+        let want = [radius(d, w), radius(d, h)];
+        if [r[0] as usize, r[1] as usize] != want {
+            return Err(MapgenError::bad_data(
+                path,
+                format!(
+                    "{}: channel {c} radius [{}, {}] does not match δ {d} on {w}x{h} (expected [{}, {}])",
+                    e.file, r[0], r[1], want[0], want[1]
+                ),
+            ));
+        }
     }
     Ok(())
+}
+
+/// The ordering every honest bundle has at every texel: a larger box's dilation
+/// bounds a smaller one's from above (erosion from below), and dilation ≥ height
+/// ≥ erosion (dilation ≥ erosion without heights). One parallel pass over the
+/// decoded maps; the first offending texel in row-major order is named.
+fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps) -> Result<()> {
+    let w = maps.width;
+    let n = w * maps.height;
+    let file = |kind: MapKind| {
+        let f = m
+            .maps
+            .iter()
+            .find(|e| e.kind == kind)
+            .map(|e| e.file.as_str());
+        dir.join(f.unwrap_or(kind.file_stem()))
+    };
+    let at = |k: usize| format!("texel ({}, {})", k % w, k / w);
+    // Channel nesting: channels sorted by δ.
+    for (kind, z, up) in [
+        (MapKind::Dilation, &maps.dilation, true),
+        (MapKind::Erosion, &maps.erosion, false),
+    ] {
+        let Some(z) = z else { continue };
+        let mut order: Vec<usize> = (0..z.channels()).collect();
+        order.sort_by(|&a, &b| z.deltas_f64[a].total_cmp(&z.deltas_f64[b]));
+        let bad = (0..n).into_par_iter().find_map_first(|k| {
+            let t = &z.texels[k];
+            order.windows(2).find_map(|p| {
+                let (s, l) = (p[0], p[1]);
+                let broken = if up { t[l] < t[s] } else { t[l] > t[s] };
+                broken.then(|| {
+                    format!(
+                        "{} channel {l} (δ {}) is {} {} channel {s} (δ {}) {}: a larger box's zone must contain a smaller one's",
+                        at(k),
+                        z.deltas_f64[l],
+                        t[l],
+                        if up { "<" } else { ">" },
+                        z.deltas_f64[s],
+                        t[s]
+                    )
+                })
+            })
+        });
+        if let Some(why) = bad {
+            return Err(MapgenError::bad_data(&file(kind), why));
+        }
+    }
+    if let Some(hs) = &maps.heights {
+        for (kind, z, up) in [
+            (MapKind::Dilation, &maps.dilation, true),
+            (MapKind::Erosion, &maps.erosion, false),
+        ] {
+            let Some(z) = z else { continue };
+            let bad = (0..n).into_par_iter().find_map_first(|k| {
+                (0..z.channels()).find_map(|c| {
+                    let (v, hk) = (z.texels[k][c], hs[k]);
+                    let broken = if up { v < hk } else { v > hk };
+                    broken.then(|| {
+                        format!(
+                            "{} channel {c} is {v} {} height {hk}",
+                            at(k),
+                            if up { "<" } else { ">" }
+                        )
+                    })
+                })
+            });
+            if let Some(why) = bad {
+                return Err(MapgenError::bad_data(&file(kind), why));
+            }
+        }
+    } else if let (Some(d), Some(e)) = (&maps.dilation, &maps.erosion) {
+        let bad = (0..n).into_par_iter().find_map_first(|k| {
+            let (dc, dv) = (0..d.channels())
+                .map(|c| (c, d.texels[k][c]))
+                .min_by(|a, b| a.1.total_cmp(&b.1))?;
+            let (ec, ev) = (0..e.channels())
+                .map(|c| (c, e.texels[k][c]))
+                .max_by(|a, b| a.1.total_cmp(&b.1))?;
+            (dv < ev).then(|| format!("{} channel {dc} is {dv} < erosion channel {ec} {ev}", at(k)))
+        });
+        if let Some(why) = bad {
+            return Err(MapgenError::bad_data(&file(MapKind::Dilation), why));
+        }
+    }
+    Ok(())
+}
+
+/// Every check [`read_bundle`] makes (manifest consistency, each file's size and
+/// SHA-256, sizes and channels of the decoded maps, zone ordering), returning
+/// the manifest (what `mapgen info` prints as verified).
+pub fn verify_bundle(dir: &Path) -> Result<Manifest> {
+    Ok(read_bundle(dir)?.manifest)
 }
 
 /// Reads a bundle: manifest, verification of every file, and decoding of every
@@ -674,13 +1184,11 @@ fn verify_entry(dir: &Path, e: &MapEntry) -> Result<()> {
 pub fn read_bundle(dir: &Path) -> Result<Bundle> {
     let m = read_manifest(dir)?;
     let (w, h) = (m.width as usize, m.height as usize);
-    let mut heights = None;
-    let mut normals = None;
-    let mut dilation = None;
-    let mut erosion = None;
+    let mut maps = Maps::empty(w, h, m.border, m.depth, m.normal.convention);
     for e in &m.maps {
         let path = dir.join(&e.file);
-        let data = fs::read(&path).map_err(|err| MapgenError::io(&path, "cannot read map", err))?;
+        let f = open_regular(&path, false, "cannot read map")?;
+        let data = read_at_most(&path, f, e.bytes, "the manifest's `bytes`", bad_data_owned)?;
         if data.len() as u64 != e.bytes {
             return Err(MapgenError::bad_data(
                 &path,
@@ -693,7 +1201,23 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
                 "SHA-256 does not match the manifest (file modified or corrupt)",
             ));
         }
-        let raw = read_raw(&path, &data, (w * h) as u64)?;
+        // The manifest's size bounds what the decoder may allocate.
+        let budget = Budget {
+            max_pixels: (w * h) as u64,
+            max_bytes: DEFAULT_MAX_BYTES,
+            per_pixel: 0,
+            pixels_hint: "",
+            bytes_hint: "a bundle's map is limited to 4 GiB of decoded samples",
+        };
+        let raw = read_raw(&path, &data, &budget).map_err(|e| match e {
+            MapgenError::Limits { ref reason, .. } if reason.contains("pixels exceeds") => {
+                MapgenError::bad_data(
+                    &path,
+                    format!("image is larger than the manifest's {w}x{h}"),
+                )
+            }
+            e => e,
+        })?;
         drop(data);
         if raw.width != w || raw.height != h {
             return Err(MapgenError::bad_data(
@@ -731,41 +1255,16 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
             .par_iter()
             .map(|c| c.samples.decode_all())
             .collect();
-        match e.kind {
-            MapKind::HeightNormal => {
-                let conv = m.normal.convention;
-                normals = Some(
-                    (0..w * h)
-                        .into_par_iter()
-                        .map(|k| stored_to_stu(conv, [planes[0][k], planes[1][k], planes[2][k]]))
-                        .collect(),
-                );
-                heights = Some(planes.into_iter().nth(3).unwrap());
-            }
-            kind => {
-                let texels = (0..w * h)
-                    .into_par_iter()
-                    .map(|k| {
-                        let mut t = [0f32; 4];
-                        for (c, p) in planes.iter().enumerate() {
-                            t[c] = p[k];
-                        }
-                        t
-                    })
-                    .collect();
-                let z = ZonePlanes {
-                    deltas: e.channels.iter().map(|c| c.delta.unwrap()).collect(),
-                    radii: e.channels.iter().map(|c| c.radius.unwrap()).collect(),
-                    texels,
-                };
-                if kind == MapKind::Dilation {
-                    dilation = Some(z);
-                } else {
-                    erosion = Some(z);
-                }
-            }
-        }
+        maps.insert(e.kind, &e.channels, |k, c| planes[c][k]);
     }
+    check_ordering(dir, &m, &maps)?;
+    let Maps {
+        heights,
+        normals,
+        dilation,
+        erosion,
+        ..
+    } = maps;
     Ok(Bundle {
         dir: dir.to_path_buf(),
         width: w,
@@ -781,16 +1280,102 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
     })
 }
 
-/// Zone specs of a manifest's zone map (δ and radii), for checks and reports.
-pub fn specs_of(e: &MapEntry) -> Vec<ZoneSpec> {
-    e.channels
-        .iter()
-        .filter_map(|c| {
-            Some(ZoneSpec {
-                delta: c.delta?,
-                rs: c.radius?[0] as usize,
-                rt: c.radius?[1] as usize,
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write_png8(path: &Path, w: u32, h: u32, seed: u32) {
+        let mut s = seed | 1;
+        let data: Vec<u8> = (0..w * h)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 17;
+                s ^= s << 5;
+                (s >> 24) as u8
             })
-        })
-        .collect()
+            .collect();
+        let f = fs::File::create(path).unwrap();
+        let mut e = png::Encoder::new(f, w, h);
+        e.set_color(png::ColorType::Grayscale);
+        e.set_depth(png::BitDepth::Eight);
+        e.write_header().unwrap().write_image_data(&data).unwrap();
+    }
+
+    fn dir_bytes(dir: &Path) -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<(String, Vec<u8>)> = fs::read_dir(dir)
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// A failure after every file was written and synced, right before the swap,
+    /// keeps the previous bundle byte for byte and leaves no temporary directory.
+    #[test]
+    fn failure_before_the_swap_keeps_the_previous_bundle() {
+        let d = tempfile::tempdir().unwrap();
+        let (a, b) = (d.path().join("a.png"), d.path().join("b.png"));
+        write_png8(&a, 40, 30, 1);
+        write_png8(&b, 40, 30, 2);
+        let out = d.path().join("bundle");
+        build(&a, &out, &BuildOptions::default(), &|_| {}).unwrap();
+        let before = dir_bytes(&out);
+        let opts = BuildOptions {
+            fail_before_swap: true,
+            ..Default::default()
+        };
+        let e = build(&b, &out, &opts, &|_| {}).unwrap_err();
+        assert!(e.to_string().contains("simulated failure"), "{e}");
+        assert_eq!(dir_bytes(&out), before);
+        let mut names: Vec<String> = fs::read_dir(d.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(names, vec!["a.png", "b.png", "bundle"]);
+    }
+
+    #[test]
+    fn stale_names_are_recognised_exactly() {
+        assert_eq!(stale_pid(".b.mapgen-tmp-12-0", "b"), Some(12));
+        assert_eq!(stale_pid(".b.mapgen-old-7-30", "b"), Some(7));
+        for n in [
+            ".b.mapgen-kept-7-3",
+            ".bb.mapgen-tmp-7-3",
+            ".b.mapgen-tmp-7",
+            ".b.mapgen-tmp-7-",
+            ".b.mapgen-tmp--3",
+            ".b.mapgen-tmp-7-3x",
+            "b.mapgen-tmp-7-3",
+        ] {
+            assert_eq!(stale_pid(n, "b"), None, "{n}");
+        }
+        assert!(pid_alive(std::process::id()));
+    }
+
+    /// The swap primitive: on Linux the two directories trade places in one step.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn exchange_swaps_two_directories() {
+        let d = tempfile::tempdir().unwrap();
+        let (a, b) = (d.path().join("a"), d.path().join("b"));
+        fs::create_dir(&a).unwrap();
+        fs::create_dir(&b).unwrap();
+        fs::write(a.join("from_a"), b"").unwrap();
+        fs::write(b.join("from_b"), b"").unwrap();
+        match renameat2(&a, &b, true) {
+            Some(r) => r.unwrap(),
+            None => return, // file system without renameat2: the fallback is used
+        }
+        assert!(a.join("from_b").exists() && b.join("from_a").exists());
+        let e = renameat2(&a, &b, false).unwrap().unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::AlreadyExists);
+    }
 }

@@ -205,6 +205,7 @@ fn kernel_dyn<T: Lane, const B: usize>(
 }
 
 /// Running max and min of one line over windows `[i − r, i + r]`.
+#[cfg(test)]
 pub fn max_min_1d<T: Lane>(line: &[T], r: usize, border: Border) -> (Vec<T>, Vec<T>) {
     let n = line.len();
     if n == 0 {
@@ -506,7 +507,7 @@ pub fn filter_2d_rows_with<T: Lane, R: Send>(
     );
 }
 
-/// Separable 2-D running max and min as row-major planes (see [`filter_2d_rows`]).
+/// Separable 2-D running max and min as row-major planes (see `filter_2d_rows`).
 pub fn max_min_2d<T: Lane>(
     src: &[T],
     w: usize,

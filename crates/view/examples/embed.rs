@@ -138,7 +138,7 @@ fn build(
     opts.validate()?;
     mapgen::build(input, out, &opts, &|_| {})
         .with_context(|| format!("building {}", out.display()))?;
-    let m = mapgen::bundle::read_manifest(out)?;
+    let m = mapgen::read_manifest(out)?;
     Ok((
         view::load::load_surface(out, None)?,
         MapEncodings::from_manifest(&m),
@@ -162,12 +162,10 @@ pub fn scene(dir: &Path, width: u32, height: u32) -> anyhow::Result<Scene> {
     )?;
     let bumps_png = dir.join("bumps.png");
     write_grey_png(&bumps_png, 96, 64, &bumps(96, 64))?;
-    let opts = mapgen::BuildOptions {
-        maps: vec![mapgen::manifest::MapKind::HeightNormal],
-        border: mapgen::Border::Clamp,
-        depth: 0.12,
-        ..Default::default()
-    };
+    let mut opts = mapgen::BuildOptions::default();
+    opts.maps = vec![mapgen::manifest::MapKind::HeightNormal];
+    opts.border = mapgen::Border::Clamp;
+    opts.depth = 0.12;
     let (s1, e1) = build(&bumps_png, &dir.join("bumps.bundle"), &opts)?;
     let camera = Camera::new(
         &CameraSpec::LookAt {

@@ -1,6 +1,10 @@
 //! The `mapgen` library's integration tests, one binary (modules by concept).
 
+mod atomic;
+mod bundle_checks;
 mod bundle_io;
 mod conservative;
+mod facade;
 mod inputs;
+mod limits;
 mod roundtrip;

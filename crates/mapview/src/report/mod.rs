@@ -296,7 +296,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| b.display().to_string());
-        let manifest = mapgen::bundle::read_manifest(b)?;
+        let manifest = mapgen::read_manifest(b)?;
         surfaces.push((
             name,
             view::load::load_surface(b, config.depth)?,

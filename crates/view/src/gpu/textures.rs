@@ -19,7 +19,7 @@
 use super::GpuError;
 
 /// How a map's values are stored: mapgen's encoding (the manifest's `encoding`).
-pub use mapgen::quantize::Encoding;
+pub use mapgen::Encoding;
 
 /// The encodings the bundle stores its maps in (`None`: detect the narrowest
 /// exact one from the values).

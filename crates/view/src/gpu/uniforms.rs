@@ -263,10 +263,7 @@ mod tests {
     #[test]
     fn params_of_a_config() {
         let mut s = Surface::from_heights(8, 4, Border::Clamp, vec![0.5; 32], 0.2);
-        s.dilation = Some(ZoneMap {
-            deltas: vec![0.125, 0.25],
-            texels: vec![[1.0; 4]; 32],
-        });
+        s.dilation = Some(ZoneMap::new(8, 4, &[0.125f32, 0.25], vec![[1.0; 4]; 32]).unwrap());
         let spec = CameraSpec::Orbit {
             angle_deg: 30.0,
             azimuth_deg: -90.0,

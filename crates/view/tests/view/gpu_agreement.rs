@@ -41,13 +41,14 @@ fn orbit(surface: &Surface, theta: f32) -> Camera {
 
 // -------------------------------------------------------------- surfaces ---
 
-/// Zone map by brute force over the design's window `R = ceil(δN + 0.5)`.
+/// Zone map by brute force over the design's window `R = ceil(δN + 0.5)`
+/// (`mapgen::radius`, the one implementation of it).
 fn zone_map(s: &Surface, deltas: &[f32], dilate: bool) -> ZoneMap {
     let (w, h) = (s.width as i64, s.height as i64);
     let mut texels = vec![[0.0f32; 4]; s.width * s.height];
     for (c, &d) in deltas.iter().enumerate() {
-        let rs = (d as f64 * w as f64 + 0.5).ceil() as i64;
-        let rt = (d as f64 * h as f64 + 0.5).ceil() as i64;
+        let rs = mapgen::radius(f64::from(d), s.width) as i64;
+        let rt = mapgen::radius(f64::from(d), s.height) as i64;
         // Separable: rows then columns.
         let mut tmp = vec![0.0f32; s.width * s.height];
         for j in 0..h {
@@ -72,10 +73,7 @@ fn zone_map(s: &Surface, deltas: &[f32], dilate: bool) -> ZoneMap {
             }
         }
     }
-    ZoneMap {
-        deltas: deltas.to_vec(),
-        texels,
-    }
+    ZoneMap::new(s.width, s.height, deltas, texels).unwrap()
 }
 
 /// Normals by central differences (design §4), in (s, t, up) axes.
@@ -492,15 +490,11 @@ fn brick_bundle() -> (Surface, MapEncodings) {
     opts.validate().unwrap();
     mapgen::build(input, &out, &opts, &|_| {}).unwrap();
     let b = mapgen::read_bundle(&out).unwrap();
-    let zone = |z: mapgen::ZonePlanes| ZoneMap {
-        deltas: z.deltas.iter().map(|&d| d as f32).collect(),
-        texels: z.texels,
-    };
     let enc = MapEncodings::from_manifest(&b.manifest);
     let mut s = Surface::from_heights(b.width, b.height, b.border, b.heights.unwrap(), b.depth);
     s.normals = b.normals;
-    s.dilation = b.dilation.map(zone);
-    s.erosion = b.erosion.map(zone);
+    s.dilation = b.dilation;
+    s.erosion = b.erosion;
     (s, enc)
 }
 

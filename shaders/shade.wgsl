@@ -24,8 +24,9 @@ struct SzDebugScales {
 }
 
 // Hits view: a ray in the prism without a hit (render.rs draws [96, 96, 96]).
-// The shaded, depth and normal views discard such pixels; the CPU paints them
-// its BACKGROUND colour instead.
+// The shaded, depth and normal views discard such pixels (the offscreen target
+// keeps its clear colour, opaque black); the CPU paints them render::MISS, the
+// same black.
 const SZ_MISS_GREY: vec4<f32> = vec4<f32>(96.0 / 255.0, 96.0 / 255.0, 96.0 / 255.0, 1.0);
 // Hits view: a loop reached its cap.
 const SZ_CAP_COLOUR: vec4<f32> = vec4<f32>(1.0, 0.0, 0.0, 1.0);

@@ -4,10 +4,19 @@
 //! Backends: `cpu` renders with [`view::render`]; `gpu` with
 //! [`view::gpu::Offscreen`] (an error without an adapter); `auto` uses the
 //! GPU when it is available and otherwise falls back to the CPU with a
-//! one-line notice. `--window` opens the interactive viewer (cargo feature
-//! `window`); `--frames N` prints the median GPU frame time.
+//! one-line notice when the GPU path fails for its environment or a limit
+//! ([`view::gpu::GpuError::is_environment_or_limit`]). `--window` opens the
+//! interactive viewer (cargo feature `window`); `--frames N` prints the median
+//! GPU frame time.
+//!
+//! Limits, checked before any work (usage errors, exit 2): the image at most
+//! [`MAX_PIXELS`] pixels (2^26: every backend holds the frame's per-pixel
+//! records on the host) and [`MAX_SIDE`] per side, and on the GPU within the
+//! adapter's limits; `--frames` in `1..=`[`MAX_FRAMES`]; the camera within
+//! [`view::camera`]'s ranges; `-o`/`--screenshot` end in `.png`, `--hits` in
+//! `.exr`, and none of them lies inside the bundle directory.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::{Parser, ValueEnum};
@@ -31,12 +40,24 @@ pub enum Backend {
     Gpu,
 }
 
+/// Largest image, in pixels (2^26, e.g. 8192×8192).
+pub const MAX_PIXELS: u64 = 1 << 26;
+/// Largest image side, in pixels.
+pub const MAX_SIDE: u32 = 16384;
+/// Largest `--frames`.
+pub const MAX_FRAMES: u64 = 10_000;
+
 /// `mapview`: render a safezone bundle.
 #[derive(Debug, Clone, Parser)]
 #[command(
     name = "mapview",
     version,
-    about = "Render a safezone bundle with a ray-marching method"
+    about = "Render a safezone bundle with a ray-marching method",
+    after_help = "Limits: the image at most 2^26 pixels (67108864, e.g. 8192x8192) and 16384 per side, \
+on the GPU also within the adapter's limits; --frames at most 10000; field of view in [0.1, 180) \
+degrees; the eye 0.01 to 10000 quad widths from the prism centre; depth in [1e-6, 10000]. \
+-o and --screenshot must end in .png, --hits in .exr, and none may lie inside the bundle.\n\
+Exit status: 0 success, 1 failure (one line `mapview: error: ...`), 2 usage error."
 )]
 pub struct Args {
     /// Bundle directory (written by `mapgen build`).
@@ -44,14 +65,14 @@ pub struct Args {
     /// Renderer.
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: Backend,
-    /// Output PNG (8-bit sRGB RGBA); not needed with `--window`.
+    /// Output PNG (8-bit sRGB RGBA, `.png`, not inside the bundle); not needed with `--window`.
     #[arg(short = 'o', long, required_unless_present = "window")]
     pub output: Option<PathBuf>,
     /// linear | relief | pom | zones | exact.
     #[arg(long, default_value = "zones")]
     pub method: Method,
     /// Samples per unit ray length in prism coordinates.
-    #[arg(long, default_value_t = 75.0)]
+    #[arg(long, default_value_t = 75.0, allow_negative_numbers = true)]
     pub samples: f32,
     /// Refinement iterations (relief: bisections; zones: secant steps), at most 32.
     #[arg(long, default_value_t = 8)]
@@ -59,20 +80,20 @@ pub struct Args {
     /// Zone skips each way: a count (at most 64) or `max` (until no progress).
     #[arg(long, default_value = "2")]
     pub skips: String,
-    /// Image size WxH.
+    /// Image size WxH (at most 2^26 pixels and 16384 per side).
     #[arg(long, default_value = "512x512")]
     pub size: String,
-    /// Orbit: angle between view direction and surface normal, degrees.
-    #[arg(long, default_value_t = 0.0)]
+    /// Orbit: angle between view direction and surface normal, degrees, in [0, 180].
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub angle: f32,
     /// Orbit: azimuth of the eye, degrees from +x towards +y.
     #[arg(long, default_value_t = -90.0, allow_negative_numbers = true)]
     pub azimuth: f32,
-    /// Orbit: distance from the prism centre, in quad widths.
-    #[arg(long, default_value_t = 1.6)]
+    /// Orbit: distance from the prism centre, in quad widths, in [0.01, 10000].
+    #[arg(long, default_value_t = 1.6, allow_negative_numbers = true)]
     pub distance: f32,
-    /// Vertical field of view, degrees.
-    #[arg(long, default_value_t = 40.0)]
+    /// Vertical field of view, degrees, in [0.1, 180).
+    #[arg(long, default_value_t = 40.0, allow_negative_numbers = true)]
     pub fov: f32,
     /// Look-at camera instead of the orbit: `EX,EY,EZ,TX,TY,TZ` (world coordinates:
     /// the quad spans x ∈ [0, 1], y ∈ [−H/W, 0] with image row 0 at y = 0, height = z·depth).
@@ -84,30 +105,64 @@ pub struct Args {
     /// Debug view: steps | depth | normal | hits | error.
     #[arg(long)]
     pub debug: Option<DebugView>,
-    /// Also write the per-pixel results as a float EXR.
+    /// Also write the per-pixel results as a float EXR (`.exr`, not inside the bundle).
     #[arg(long)]
     pub hits: Option<PathBuf>,
-    /// Override the manifest's displacement depth (relative to the quad width).
-    #[arg(long)]
-    pub depth: Option<f32>,
+    /// Override the manifest's displacement depth (relative to the quad width):
+    /// a positive normal f32; the camera accepts [1e-6, 10000].
+    #[arg(long, allow_hyphen_values = true)]
+    pub depth: Option<String>,
     /// Open an interactive window (GPU; needs the `window` cargo feature).
     #[arg(long)]
     pub window: bool,
-    /// With `--window`: save the last of `--frames` frames here and exit.
+    /// With `--window`: save the last of `--frames` frames here (`.png`, not
+    /// inside the bundle) and exit.
     #[arg(long, requires = "window")]
     pub screenshot: Option<PathBuf>,
     /// GPU: render this many frames and print the median frame time (with
-    /// `--window --screenshot`: frames before the screenshot).
+    /// `--window --screenshot`: frames before the screenshot); 1 to 10000.
     #[arg(long)]
-    pub frames: Option<usize>,
+    pub frames: Option<u64>,
 }
 
 /// Bad command-line values (the user's fault).
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
-    /// Unparseable `--size`.
-    #[error("--size: expected WxH with positive integers, got `{0}`")]
+    /// Unparseable `--size`, or a side over [`MAX_SIDE`].
+    #[error("--size: expected WxH with integers in 1..=16384, got `{0}`")]
     Size(String),
+    /// More than [`MAX_PIXELS`] pixels.
+    #[error("--size {0}x{1}: {2} pixels, more than the limit of 2^26 (67108864)")]
+    Pixels(u32, u32, u64),
+    /// `--frames` outside `1..=MAX_FRAMES`.
+    #[error("--frames {0}: must lie in 1..=10000")]
+    Frames(u64),
+    /// `--depth` not a positive normal f32.
+    #[error("--depth: expected a positive normal f32 (1.2e-38 to 3.4e38), got `{0}`")]
+    Depth(String),
+    /// An output with the wrong extension.
+    #[error("{flag} {path}: the file name must end in .{ext}")]
+    Extension {
+        /// Flag name.
+        flag: &'static str,
+        /// The path given.
+        path: PathBuf,
+        /// The extension it needs.
+        ext: &'static str,
+    },
+    /// An output inside the bundle directory.
+    #[error("{flag} {path}: refusing to write inside the bundle {bundle}")]
+    InsideBundle {
+        /// Flag name.
+        flag: &'static str,
+        /// The path given.
+        path: PathBuf,
+        /// The bundle directory.
+        bundle: PathBuf,
+    },
+    /// Camera values outside their ranges (those that do not need the map).
+    #[error(transparent)]
+    Camera(#[from] CameraError),
     /// Unparseable `--skips`.
     #[error("--skips: expected a count or `max`, got `{0}`")]
     Skips(String),
@@ -195,10 +250,59 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), CliError> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(err)?;
     let w: u32 = w.parse().map_err(|_| err())?;
     let h: u32 = h.parse().map_err(|_| err())?;
-    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+    if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
         return Err(err());
     }
+    let pixels = w as u64 * h as u64;
+    if pixels > MAX_PIXELS {
+        return Err(CliError::Pixels(w, h, pixels));
+    }
     Ok((w, h))
+}
+
+/// Parses `--depth`: a positive normal f32 (not 0, subnormal, infinite or NaN;
+/// `1e300` rounds to infinity and is refused).
+pub fn parse_depth(s: &str) -> Result<f32, CliError> {
+    match s.trim().parse::<f32>() {
+        Ok(d) if d.is_normal() && d > 0.0 => Ok(d),
+        _ => Err(CliError::Depth(s.to_string())),
+    }
+}
+
+/// Checks an output path: its extension is `ext` (any case) and its parent
+/// directory (canonicalized, so `..` and symbolic links count) is not inside
+/// the bundle directory.
+pub fn check_output(
+    flag: &'static str,
+    path: &Path,
+    ext: &'static str,
+    bundle: &Path,
+) -> Result<(), CliError> {
+    let ok = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case(ext));
+    if !ok {
+        return Err(CliError::Extension {
+            flag,
+            path: path.to_path_buf(),
+            ext,
+        });
+    }
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if let (Ok(p), Ok(b)) = (parent.canonicalize(), bundle.canonicalize()) {
+        if p.starts_with(&b) {
+            return Err(CliError::InsideBundle {
+                flag,
+                path: path.to_path_buf(),
+                bundle: bundle.to_path_buf(),
+            });
+        }
+    }
+    Ok(())
 }
 
 impl Args {
@@ -207,6 +311,21 @@ impl Args {
     pub fn validate(&self) -> Result<ViewConfig, CliError> {
         let params = MarchParams::new(self.samples, self.refine, parse_skips(&self.skips)?)?;
         let size = parse_size(&self.size)?;
+        if let Some(n) = self.frames {
+            if !(1..=MAX_FRAMES).contains(&n) {
+                return Err(CliError::Frames(n));
+            }
+        }
+        let depth = self.depth.as_deref().map(parse_depth).transpose()?;
+        if let Some(p) = &self.output {
+            check_output("-o", p, "png", &self.bundle)?;
+        }
+        if let Some(p) = &self.hits {
+            check_output("--hits", p, "exr", &self.bundle)?;
+        }
+        if let Some(p) = &self.screenshot {
+            check_output("--screenshot", p, "png", &self.bundle)?;
+        }
         let camera = match &self.look_at {
             Some(v) => {
                 let n = numbers("look-at", v, 6)?;
@@ -230,6 +349,9 @@ impl Args {
             }
             None => Light::default(),
         };
+        // The camera's ranges that do not need the map (a look-at's distance
+        // from the prism centre is checked when the bundle is loaded).
+        camera.check()?;
         Ok(ViewConfig {
             bundle: self.bundle.clone(),
             backend: self.backend,
@@ -241,10 +363,10 @@ impl Args {
             light,
             debug: self.debug,
             hits: self.hits.clone(),
-            depth: self.depth,
+            depth,
             window: self.window,
             screenshot: self.screenshot.clone(),
-            frames: self.frames,
+            frames: self.frames.map(|n| n as usize),
         })
     }
 }
@@ -264,7 +386,11 @@ pub enum RunError {
     /// The GPU renderer failed (no adapter with `--backend gpu`, a map it
     /// needs is missing, a limit is exceeded, …).
     #[error("--backend gpu: {0}")]
-    Gpu(#[from] view::gpu::GpuError),
+    Gpu(#[source] view::gpu::GpuError),
+    /// `--backend auto`: the GPU path failed for a reason that is no
+    /// environment or limit error (bad data, a shader bug), so no fallback.
+    #[error("GPU renderer: {0}")]
+    AutoGpu(#[source] view::gpu::GpuError),
     /// `--window` in a build without the `window` feature, or the window failed.
     #[error("--window: {0}")]
     Window(String),
@@ -279,6 +405,15 @@ pub enum RunError {
     /// Writing the hits EXR failed.
     #[error(transparent)]
     Hits(#[from] HitsError),
+}
+
+impl RunError {
+    /// Whether the user's flags are at fault (exit 2): camera values the map
+    /// makes out of range (a look-at's distance from the prism centre, the
+    /// depth with `--depth`).
+    pub fn is_usage(&self) -> bool {
+        matches!(self, RunError::Camera(_))
+    }
 }
 
 /// What a run did, for the one-line summary.
@@ -337,33 +472,39 @@ fn render_config(cfg: &ViewConfig, surface: &Surface) -> Result<RenderConfig, Ca
     })
 }
 
-/// The GPU path: `Ok(None)` when there is no adapter and `auto` may fall back.
+/// The GPU path: `Ok(None)` when `auto` (`fallback`) may fall back to the
+/// CPU, after a one-line notice: the GPU failed for its environment or a limit
+/// ([`view::gpu::GpuError::is_environment_or_limit`]), at any stage.
 fn render_on_gpu(
     cfg: &ViewConfig,
     fallback: bool,
 ) -> Result<Option<(Frame, RunSummary)>, RunError> {
-    use view::gpu::{GpuError, MapEncodings, Offscreen};
+    use view::gpu::{MapEncodings, Offscreen};
     let surface = load_surface(&cfg.bundle, cfg.depth)?;
     let encodings = mapgen::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
-    let mut renderer = match Offscreen::new(&surface, &encodings) {
-        Ok(r) => r,
-        Err(GpuError::NoAdapter(e)) if fallback => {
-            eprintln!("mapview: no GPU adapter ({e}); rendering on the CPU");
-            return Ok(None);
-        }
-        Err(e) => return Err(e.into()),
-    };
     let rc = render_config(cfg, &surface)?;
-    let t = Instant::now();
-    let frame = renderer.render_config(&rc)?;
-    let seconds = t.elapsed().as_secs_f64();
-    let mut summary = summarize(Backend::Gpu, seconds, &frame);
-    if let Some(n) = cfg.frames {
-        summary.timing = Some(renderer.time_frames(&rc, n.max(1))?);
+    let gpu = || -> Result<(Frame, RunSummary), view::gpu::GpuError> {
+        let mut renderer = Offscreen::new(&surface, &encodings)?;
+        let t = Instant::now();
+        let frame = renderer.render_config(&rc)?;
+        let seconds = t.elapsed().as_secs_f64();
+        let mut summary = summarize(Backend::Gpu, seconds, &frame);
+        if let Some(n) = cfg.frames {
+            summary.timing = Some(renderer.time_frames(&rc, n.max(1))?);
+        }
+        Ok((frame, summary))
+    };
+    match gpu() {
+        Ok(r) => Ok(Some(r)),
+        Err(e) if fallback && e.is_environment_or_limit() => {
+            eprintln!("mapview: {e}; rendering on the CPU");
+            Ok(None)
+        }
+        Err(e) if fallback => Err(RunError::AutoGpu(e)),
+        Err(e) => Err(RunError::Gpu(e)),
     }
-    Ok(Some((frame, summary)))
 }
 
 #[cfg(feature = "window")]
@@ -385,7 +526,7 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
         CameraSpec::LookAt { fov_deg, .. } => (0.0, -90.0, 1.6, fov_deg),
     };
     let rc = render_config(cfg, &surface)?;
-    Renderer::check_gpu(rc.method, rc.debug)?;
+    Renderer::check_gpu(rc.method, rc.debug).map_err(RunError::Gpu)?;
     // Fixed debug scales in the window (the CPU scales each frame to its own
     // maximum; a live view keeps them steady): iterations of a full march, α to √3.
     let scales = DebugScales {

@@ -1,24 +1,67 @@
 //! `mapview`: renders a safezone bundle (flags: [`cli`]);
 //! `mapview report BUNDLE... -o DIR`: the error-against-run-time report
 //! (flags: [`report::cli`]). Glue over the `view` library.
+//!
+//! Exit status: 0 success; 1 a failure, printed once as one line
+//! `mapview: error: <the error and its causes joined by ": ">`; 2 a usage
+//! error, printed as one line `error: <what is wrong>` (clap's own parse
+//! errors keep clap's format and also exit 2). No backtrace is printed,
+//! whatever `RUST_BACKTRACE` says.
 
 mod cli;
 mod report;
 #[cfg(feature = "window")]
 mod window;
 
+use std::process::ExitCode;
+
 use clap::Parser;
 
-fn main() -> anyhow::Result<()> {
+/// `e` and its sources joined by ": ", skipping a source whose message the
+/// text already contains (errors that print their cause in their own message).
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut src = e.source();
+    while let Some(s) = src {
+        let m = s.to_string();
+        if !out.contains(&m) {
+            out.push_str(": ");
+            out.push_str(&m);
+        }
+        src = s.source();
+    }
+    out
+}
+
+fn failure(e: &dyn std::error::Error) -> ExitCode {
+    eprintln!("mapview: error: {}", chain(e));
+    ExitCode::from(1)
+}
+
+fn usage(e: &dyn std::error::Error) -> ExitCode {
+    eprintln!("error: {}", chain(e));
+    ExitCode::from(2)
+}
+
+fn main() -> ExitCode {
     if std::env::args_os().nth(1).is_some_and(|a| a == "report") {
-        report::cli::run_from_args(std::env::args_os().skip(1).collect())?;
-        return Ok(());
+        return match report::cli::run_from_args(std::env::args_os().skip(1).collect()) {
+            Ok(_) => ExitCode::SUCCESS,
+            Err(e) => failure(&e),
+        };
     }
     let args = cli::Args::parse();
-    let cfg = args.validate()?;
-    let s = cli::run(&cfg)?;
+    let cfg = match args.validate() {
+        Ok(c) => c,
+        Err(e) => return usage(&e),
+    };
+    let s = match cli::run(&cfg) {
+        Ok(s) => s,
+        Err(e) if e.is_usage() => return usage(&e),
+        Err(e) => return failure(&e),
+    };
     if cfg.window {
-        return Ok(());
+        return ExitCode::SUCCESS;
     }
     if let Some(t) = &s.timing {
         eprintln!("mapview: {t}");
@@ -36,5 +79,5 @@ fn main() -> anyhow::Result<()> {
         s.mean_fetches.1,
         if s.capped > 0 { format!(", {} capped", s.capped) } else { String::new() }
     );
-    Ok(())
+    ExitCode::SUCCESS
 }

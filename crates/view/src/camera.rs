@@ -27,6 +27,19 @@
 //! The projection maps depth to `[0, 1]` (wgpu convention) with near plane at
 //! `distance/100` and far plane at `100·distance`: anything closer to the eye
 //! than the near plane is not rendered.
+//!
+//! # Ranges (the same rule for the CPU and the GPU, `docs/design.md` §1)
+//!
+//! Both backends unproject with the same f32 `inv_view_proj`, so a camera is
+//! refused where that f32 arithmetic is not sound rather than rendered
+//! differently: the field of view must lie in [[`MIN_FOV_DEG`], 180) degrees,
+//! the eye must be [`MIN_DISTANCE`]…[`MAX_DISTANCE`] quad widths from the
+//! prism centre (orbit `distance`, or `|eye − centre|` for a look-at), and
+//! the depth must be a normal f32 in [[`MIN_DEPTH`], [`MAX_DEPTH`]] (beyond
+//! them the prism coordinates of the eye, ≈ distance/depth, or their squares
+//! in the slab clip overflow f32, and the near plane falls below f32
+//! resolution of the eye's coordinates). A matrix that still does not invert
+//! or round to finite f32 is [`CameraError::Overflow`].
 
 // `!(a > b)` is deliberate throughout: it is true when either side is NaN,
 // so a NaN can never pass a guard.
@@ -34,17 +47,40 @@
 
 use crate::PrismRay;
 
+/// Smallest field of view, degrees (module docs, "Ranges").
+pub const MIN_FOV_DEG: f32 = 0.1;
+/// Smallest distance of the eye from the prism centre, quad widths.
+pub const MIN_DISTANCE: f32 = 0.01;
+/// Largest distance of the eye from the prism centre, quad widths.
+pub const MAX_DISTANCE: f32 = 1e4;
+/// Smallest displacement depth the camera accepts, quad widths.
+pub const MIN_DEPTH: f32 = 1e-6;
+/// Largest displacement depth the camera accepts, quad widths.
+pub const MAX_DEPTH: f32 = 1e4;
+
 /// Bad camera parameters (the caller's fault).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CameraError {
-    /// Field of view outside `(0, 180)` degrees.
-    #[error("field of view must be in (0, 180) degrees, got {0}")]
+    /// Field of view outside `[MIN_FOV_DEG, 180)` degrees.
+    #[error("field of view must be in [0.1, 180) degrees, got {0:?}")]
     Fov(f32),
-    /// Orbit distance not positive.
-    #[error("camera distance must be positive, got {0}")]
+    /// Eye distance from the prism centre outside `[MIN_DISTANCE, MAX_DISTANCE]`.
+    #[error("camera distance from the prism centre must be in [0.01, 10000] quad widths, got {0:?}")]
     Distance(f32),
+    /// Depth outside `[MIN_DEPTH, MAX_DEPTH]`: the f32 camera maths would
+    /// overflow or lose the map.
+    #[error("depth {0:?} is outside [1e-6, 10000] quad widths: the f32 camera maths would overflow")]
+    Depth(f32),
+    /// The view and projection matrices do not invert, or not to finite f32.
+    #[error("the camera maths overflows f32 (depth {depth:?}, eye {distance:?} quad widths from the prism centre)")]
+    Overflow {
+        /// Depth of the map.
+        depth: f32,
+        /// Eye distance from the prism centre.
+        distance: f64,
+    },
     /// Angle from the normal outside `[0, 180]` degrees.
-    #[error("angle from the normal must be in [0, 180] degrees, got {0}")]
+    #[error("angle from the normal must be in [0, 180] degrees, got {0:?}")]
     Angle(f32),
     /// A non-finite value.
     #[error("camera parameter `{0}` is not finite")]
@@ -80,6 +116,56 @@ pub enum CameraSpec {
         /// Vertical field of view, degrees.
         fov_deg: f32,
     },
+}
+
+impl CameraSpec {
+    /// Checks what does not need the map: finite values, the angle in
+    /// `[0, 180]`, an orbit's distance in `[MIN_DISTANCE, MAX_DISTANCE]`, the
+    /// field of view in `[MIN_FOV_DEG, 180)`, a look-at's eye and target
+    /// apart. [`Camera::new`] checks these and the rest (depth, a look-at's
+    /// distance from the prism centre, the matrices).
+    pub fn check(&self) -> Result<(), CameraError> {
+        let fov = match *self {
+            CameraSpec::Orbit {
+                angle_deg,
+                azimuth_deg,
+                distance,
+                fov_deg,
+            } => {
+                let th = check(angle_deg, "angle")?;
+                check(azimuth_deg, "azimuth")?;
+                let dist = check(distance, "distance")?;
+                if !(0.0..=180.0).contains(&th) {
+                    return Err(CameraError::Angle(angle_deg));
+                }
+                if !(dist >= MIN_DISTANCE && dist <= MAX_DISTANCE) {
+                    return Err(CameraError::Distance(distance));
+                }
+                fov_deg
+            }
+            CameraSpec::LookAt {
+                eye,
+                target,
+                fov_deg,
+            } => {
+                for v in eye {
+                    check(v, "eye")?;
+                }
+                for v in target {
+                    check(v, "target")?;
+                }
+                if eye == target {
+                    return Err(CameraError::Degenerate);
+                }
+                fov_deg
+            }
+        };
+        let fov = check(fov, "fov")?;
+        if !(fov >= MIN_FOV_DEG && fov < 180.0) {
+            return Err(CameraError::Fov(fov));
+        }
+        Ok(())
+    }
 }
 
 /// A placed camera for one image size.
@@ -188,6 +274,10 @@ impl Camera {
         if width == 0 || height == 0 {
             return Err(CameraError::Size(width, height));
         }
+        spec.check()?;
+        if !(depth >= MIN_DEPTH && depth <= MAX_DEPTH) {
+            return Err(CameraError::Depth(depth));
+        }
         let centre = [
             0.5f64,
             -0.5 * map_height as f64 / map_width as f64,
@@ -206,7 +296,7 @@ impl Camera {
                 if !(0.0..=180.0).contains(&th) {
                     return Err(CameraError::Angle(angle_deg));
                 }
-                if !(dist > 0.0) {
+                if !(dist >= MIN_DISTANCE as f64 && dist <= MAX_DISTANCE as f64) {
                     return Err(CameraError::Distance(distance));
                 }
                 let (th, ph) = (th.to_radians(), ph.to_radians());
@@ -253,11 +343,21 @@ impl Camera {
             }
         };
         let fov = check(fov, "fov")?;
-        if !(fov > 0.0 && fov < 180.0) {
+        if !(fov >= MIN_FOV_DEG && fov < 180.0) {
             return Err(CameraError::Fov(fov));
         }
         let up = cross(back, right);
-        let dist = dot(sub(eye, centre), sub(eye, centre)).sqrt().max(1e-6);
+        let dist = dot(sub(eye, centre), sub(eye, centre)).sqrt();
+        // An orbit's distance was checked above (rounding may move |eye − centre|).
+        if matches!(spec, CameraSpec::LookAt { .. })
+            && !(dist >= MIN_DISTANCE as f64 && dist <= MAX_DISTANCE as f64)
+        {
+            return Err(CameraError::Distance(dist as f32));
+        }
+        let overflow = CameraError::Overflow {
+            depth,
+            distance: dist,
+        };
         let (near, far) = (dist / 100.0, dist * 100.0);
         let aspect = width as f64 / height as f64;
         let f = 1.0 / (fov as f64 * 0.5).to_radians().tan();
@@ -275,19 +375,27 @@ impl Camera {
             [0.0, 0.0, far / (near - far), -1.0],
             [0.0, 0.0, near * far / (near - far), 0.0],
         ];
-        let inv = invert4(mul4(proj, view)).ok_or(CameraError::Degenerate)?;
+        let inv = invert4(mul4(proj, view)).ok_or(overflow.clone())?;
         let mut inv32 = [[0.0f32; 4]; 4];
         for c in 0..4 {
             for r in 0..4 {
                 inv32[c][r] = inv[c][r] as f32;
             }
         }
-        Ok(Camera {
+        if inv32.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(overflow);
+        }
+        let camera = Camera {
             eye: [eye[0] as f32, eye[1] as f32, eye[2] as f32],
             inv_view_proj: inv32,
             width,
             height,
-        })
+        };
+        // The GPU rasterizes with the inverse of the rounded matrix.
+        match camera.view_proj() {
+            Ok(vp) if vp.iter().flatten().all(|x| x.is_finite()) => Ok(camera),
+            _ => Err(overflow),
+        }
     }
 
     /// World → clip, column-major, for rasterizing (the GPU's prism and depth):
@@ -506,6 +614,45 @@ mod tests {
         for s in bad {
             assert!(Camera::new(&s, 8, 8, 0.1, 8, 8).is_err(), "{s:?}");
         }
+    }
+
+    #[test]
+    fn ranges_are_enforced_at_their_bounds() {
+        let orbit = |distance: f32, fov_deg: f32| CameraSpec::Orbit {
+            angle_deg: 30.0,
+            azimuth_deg: -90.0,
+            distance,
+            fov_deg,
+        };
+        let new = |s: &CameraSpec, depth: f32| Camera::new(s, 8, 8, depth, 8, 8);
+        // Bounds themselves pass.
+        for (d, f, depth) in [
+            (MIN_DISTANCE, MIN_FOV_DEG, 0.1),
+            (MAX_DISTANCE, 179.9, 0.1),
+            (1.6, 40.0, MIN_DEPTH),
+            (1.6, 40.0, MAX_DEPTH),
+        ] {
+            assert!(new(&orbit(d, f), depth).is_ok(), "{d} {f} {depth}");
+        }
+        assert_eq!(new(&orbit(1e-30, 40.0), 0.1), Err(CameraError::Distance(1e-30)));
+        assert_eq!(new(&orbit(0.009, 40.0), 0.1), Err(CameraError::Distance(0.009)));
+        assert_eq!(new(&orbit(2e4, 40.0), 0.1), Err(CameraError::Distance(2e4)));
+        assert_eq!(new(&orbit(1.6, 1e-30), 0.1), Err(CameraError::Fov(1e-30)));
+        assert_eq!(new(&orbit(1.6, 0.09), 0.1), Err(CameraError::Fov(0.09)));
+        for depth in [1e38, 2e4, 1e-7, 0.0, -1.0, f32::NAN, f32::INFINITY] {
+            assert!(
+                matches!(new(&orbit(1.6, 40.0), depth), Err(CameraError::Depth(_))),
+                "{depth}"
+            );
+        }
+        // A look-at eye at the prism centre, or absurdly far, is a distance error.
+        let la = |eye: [f32; 3]| CameraSpec::LookAt {
+            eye,
+            target: [0.5, 0.5, 0.0],
+            fov_deg: 40.0,
+        };
+        assert!(matches!(new(&la([0.5, -0.5, 0.05]), 0.1), Err(CameraError::Distance(_))));
+        assert!(matches!(new(&la([1e30, 0.0, 0.0]), 0.1), Err(CameraError::Distance(_))));
     }
 
     #[test]

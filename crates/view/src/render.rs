@@ -230,7 +230,14 @@ pub fn trace_pixels(
         .collect()
 }
 
+/// Error view: neither the method nor the exact tracer hits (CPU only).
 const BACKGROUND: [u8; 4] = [28, 30, 38, 255];
+
+/// A pixel without a hit in the shaded, depth and normal views, in the prism
+/// or not: the GPU discards such fragments and the offscreen target is
+/// cleared to opaque black, so the CPU paints them the same (design §5,
+/// "Misses").
+pub const MISS: [u8; 4] = [0, 0, 0, 255];
 
 fn ramp(x: f32) -> [u8; 4] {
     // Black → red → yellow → white.
@@ -275,7 +282,7 @@ pub fn render_cpu(surface: &Surface, cfg: &RenderConfig) -> Frame {
         .enumerate()
         .flat_map_iter(|(i, h)| {
             let px = match cfg.debug {
-                _ if !h.in_prism => [0, 0, 0, 255],
+                _ if !h.in_prism => MISS,
                 Some(DebugView::Hits) => {
                     if h.capped {
                         [255, 0, 0, 255]
@@ -319,8 +326,8 @@ pub fn render_cpu(surface: &Surface, cfg: &RenderConfig) -> Frame {
                         (false, false) => BACKGROUND,
                     }
                 }
-                _ if !h.hit => BACKGROUND,
-                Some(DebugView::Depth) | Some(DebugView::Normal) => BACKGROUND,
+                _ if !h.hit => MISS,
+                Some(DebugView::Depth) | Some(DebugView::Normal) => MISS,
                 None => {
                     let n =
                         stu_normal_to_world(normal_at(surface, normals, h.point[0], h.point[1]));

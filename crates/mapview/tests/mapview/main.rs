@@ -3,6 +3,7 @@
 
 mod cli;
 mod gpu_cli;
+mod hardening;
 mod report_cli;
 
 mod window_smoke;

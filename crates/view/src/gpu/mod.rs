@@ -77,6 +77,19 @@ pub enum GpuError {
         /// Adapter name.
         adapter: String,
     },
+    /// Limits: a buffer (the hit buffer) exceeds the adapter's largest
+    /// storage buffer binding.
+    #[error("{what} needs {bytes} bytes, more than this adapter's largest storage buffer of {max} bytes ({adapter})")]
+    BufferTooLarge {
+        /// The buffer and what it is for.
+        what: String,
+        /// Its size in bytes.
+        bytes: u64,
+        /// The adapter's limit in bytes.
+        max: u64,
+        /// Adapter name.
+        adapter: String,
+    },
     /// Bad data: map values not representable in the declared encoding.
     #[error("{map} map: {reason}")]
     Encoding {
@@ -91,4 +104,22 @@ pub enum GpuError {
     /// Internal: a shader failed to compose or compile (a bug).
     #[error("shader error: {0}")]
     Shader(String),
+}
+
+impl GpuError {
+    /// Whether the error is the environment's or a limit of the adapter (no
+    /// adapter, a missing capability, a device failure, a size over the
+    /// adapter's limits): the CPU renderer could still draw the frame, so an
+    /// `auto` backend falls back to it. Bad data, bad parameters and shader
+    /// bugs are not.
+    pub fn is_environment_or_limit(&self) -> bool {
+        matches!(
+            self,
+            GpuError::NoAdapter(_)
+                | GpuError::Unsupported { .. }
+                | GpuError::Device(_)
+                | GpuError::TooLarge { .. }
+                | GpuError::BufferTooLarge { .. }
+        )
+    }
 }

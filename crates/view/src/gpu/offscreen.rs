@@ -125,11 +125,13 @@ impl Offscreen {
                 .max_storage_buffer_binding_size
                 .min(self.ctx.limits.max_buffer_size);
             if hit_bytes > max {
-                return Err(GpuError::TooLarge {
-                    what: format!("hit buffer ({hit_bytes} bytes) for the image"),
-                    width: width as u64,
-                    height: height as u64,
-                    max: max / std::mem::size_of::<GpuHit>() as u64,
+                return Err(GpuError::BufferTooLarge {
+                    what: format!(
+                        "the hit buffer of a {width}×{height} image ({} bytes per pixel)",
+                        std::mem::size_of::<GpuHit>()
+                    ),
+                    bytes: hit_bytes,
+                    max,
                     adapter: adapter.clone(),
                 });
             }

@@ -392,6 +392,18 @@ fn write_png(path: &std::path::Path, rgba: &[u8]) {
 }
 
 fn run_surface(name: &str, surface: Surface, encodings: MapEncodings, end_to_end_hits: bool) {
+    run_surface_with(name, surface, encodings, end_to_end_hits, false);
+}
+
+/// [`run_surface`]; with `every_pixel`, end-to-end hit/miss and prism coverage
+/// must also agree on every pixel (no tolerance).
+fn run_surface_with(
+    name: &str,
+    surface: Surface,
+    encodings: MapEncodings,
+    end_to_end_hits: bool,
+    every_pixel: bool,
+) {
     let r = match Offscreen::new(&surface, &encodings) {
         Ok(r) => r,
         Err(GpuError::NoAdapter(e)) if !require_gpu() => {
@@ -447,7 +459,13 @@ fn run_surface(name: &str, surface: Surface, encodings: MapEncodings, end_to_end
             let hits = frame.hits.as_ref().unwrap();
             let (st, diff) = compare(&tag, &surface, &cam, *m, *p, hits);
             eprintln!("{tag}: {st:?}");
-            let bad = check(&tag, &st, end_to_end_hits);
+            let mut bad = check(&tag, &st, end_to_end_hits);
+            if every_pixel && (st.hit_mismatch > 0 || st.coverage_mismatch > 0) {
+                bad.push(format!(
+                    "{tag}: hit/miss differs on {} px, coverage on {} px (every pixel must agree)",
+                    st.hit_mismatch, st.coverage_mismatch
+                ));
+            }
             if !bad.is_empty() {
                 let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
                 let actual: Vec<u8> = hits
@@ -550,11 +568,141 @@ fn noise_agrees() {
     run_surface("noise", noise(), MapEncodings::default(), true);
 }
 
+/// A 48² map whose middle 32² texels are at exactly 1.0 (the prism's top
+/// face) on a ramp rising towards them, clamp border, both zone maps and
+/// normals: rays entering through the top face start on the plateau, where
+/// f(α_E) = 0 exactly; the entry point's axis must be snapped to the face on
+/// both backends (`entry_axis` in `PrismRay::clip` and `shaders/ray.wgsl`) or
+/// hit/miss flips with the last ulp of the entry.
+fn plateau() -> Surface {
+    let n = 48usize;
+    let mut h = vec![0.0f32; n * n];
+    for j in 0..n {
+        for i in 0..n {
+            let edge = i.min(j).min(n - 1 - i).min(n - 1 - j);
+            h[j * n + i] = if edge >= 8 {
+                1.0
+            } else {
+                (edge as f32 / 8.0 * 255.0).round() / 255.0
+            };
+        }
+    }
+    let mut s = Surface::from_heights(n, n, Border::Clamp, h, 0.1);
+    s.normals = Some(normals(&s));
+    s.dilation = Some(zone_map(&s, &[1.0 / 128.0, 1.0 / 32.0], true));
+    s.erosion = Some(zone_map(&s, &[1.0 / 128.0, 1.0 / 32.0], false));
+    s
+}
+
+/// testdata/cube_depth.png through mapgen with `invert` (a depth image: the
+/// cube's top face becomes heights of exactly 1.0), mapgen's default maps.
+fn cube_bundle() -> (Surface, MapEncodings) {
+    let input = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../testdata/cube_depth.png"
+    ));
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cube.bundle");
+    let mut opts = mapgen::BuildOptions::default();
+    opts.decode.invert = true;
+    opts.validate().unwrap();
+    mapgen::build(input, &out, &opts, &|_| {}).unwrap();
+    let b = mapgen::read_bundle(&out).unwrap();
+    let enc = MapEncodings::from_manifest(&b.manifest);
+    let heights = b.heights.unwrap();
+    assert!(
+        heights.iter().filter(|&&v| v == 1.0).count() > heights.len() / 10,
+        "the inverted cube has a large plateau at exactly 1.0"
+    );
+    let mut s = Surface::from_heights(b.width, b.height, b.border, heights, b.depth);
+    s.normals = b.normals;
+    s.dilation = b.dilation;
+    s.erosion = b.erosion;
+    (s, enc)
+}
+
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
+)]
+fn full_height_plateau_agrees_on_every_pixel() {
+    let s = plateau();
+    assert!(s.heights.iter().filter(|&&v| v == 1.0).count() >= 32 * 32);
+    run_surface_with("plateau", s, MapEncodings::default(), true, true);
+}
+
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
+)]
+fn inverted_cube_agrees_on_every_pixel() {
+    let (s, enc) = cube_bundle();
+    run_surface_with("cube", s, enc, true, true);
+}
+
+/// Pixels without a hit get the same colour on both backends in every view
+/// (docs/design.md §5, "Misses"): the GPU discards them, leaving the target's
+/// clear colour (black), and the CPU paints them black too — in the prism
+/// (a ray through the prism that meets no surface) and outside it alike.
+/// Exact equality, on every pixel that both backends miss; the grazing view
+/// makes sure there are in-prism misses to compare.
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
+)]
+fn misses_have_the_same_colour_on_both_backends() {
+    use view::render::{render_cpu, DebugView as Dv};
+    let (surface, enc) = brick_bundle();
+    let mut r = match Offscreen::new(&surface, &enc) {
+        Ok(r) => r,
+        Err(GpuError::NoAdapter(e)) if !require_gpu() => {
+            eprintln!("skipped: no adapter ({e})");
+            return;
+        }
+        Err(e) => panic!("GPU renderer: {e}"),
+    };
+    let mut failures = Vec::new();
+    let mut in_prism_misses = 0usize;
+    for theta in [45.0f32, 85.0] {
+        for debug in [None, Some(Dv::Depth), Some(Dv::Normal)] {
+            let cfg = RenderConfig {
+                camera: orbit(&surface, theta),
+                method: Method::Zones,
+                params: MarchParams::new(75.0, 3, Skips::Count(2)).unwrap(),
+                light: Light::default(),
+                debug,
+            };
+            let cpu = render_cpu(&surface, &cfg);
+            let gpu = r.render_config(&cfg).unwrap();
+            let mut differ = 0usize;
+            for (i, (c, g)) in cpu.hits.iter().zip(&gpu.hits).enumerate() {
+                if c.hit || g.hit {
+                    continue;
+                }
+                if c.in_prism && g.in_prism {
+                    in_prism_misses += 1;
+                }
+                if cpu.rgba[i * 4..i * 4 + 4] != gpu.rgba[i * 4..i * 4 + 4] {
+                    differ += 1;
+                }
+            }
+            if differ > 0 {
+                failures.push(format!("{theta}° {debug:?}: {differ} missed px differ"));
+            }
+        }
+    }
+    assert!(in_prism_misses > 0, "the views have no in-prism misses to compare");
+    assert!(failures.is_empty(), "miss colours:\n{}", failures.join("\n"));
+}
+
 // ---------------------------------------------------------------- images ---
 
 /// Shaded images and the debug views, GPU `render_config` against
-/// `render_cpu`, on the pixels both backends hit (the GPU discards misses,
-/// the CPU paints them a background colour). Shading is the same f32
+/// `render_cpu`, on the pixels both backends hit (misses are compared in
+/// `misses_have_the_same_colour_on_both_backends`). Shading is the same f32
 /// Blinn-Phong on normals interpolated at hit points that agree to ≈ 1e-5, so
 /// a pixel differs by the final 8-bit rounding (≤ 1 level; pow/sqrt on the GPU
 /// are within a few ulps) — except where end-to-end rays flip a sample

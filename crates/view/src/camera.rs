@@ -65,11 +65,15 @@ pub enum CameraError {
     #[error("field of view must be in [0.1, 180) degrees, got {0:?}")]
     Fov(f32),
     /// Eye distance from the prism centre outside `[MIN_DISTANCE, MAX_DISTANCE]`.
-    #[error("camera distance from the prism centre must be in [0.01, 10000] quad widths, got {0:?}")]
+    #[error(
+        "camera distance from the prism centre must be in [0.01, 10000] quad widths, got {0:?}"
+    )]
     Distance(f32),
     /// Depth outside `[MIN_DEPTH, MAX_DEPTH]`: the f32 camera maths would
     /// overflow or lose the map.
-    #[error("depth {0:?} is outside [1e-6, 10000] quad widths: the f32 camera maths would overflow")]
+    #[error(
+        "depth {0:?} is outside [1e-6, 10000] quad widths: the f32 camera maths would overflow"
+    )]
     Depth(f32),
     /// The view and projection matrices do not invert, or not to finite f32.
     #[error("the camera maths overflows f32 (depth {depth:?}, eye {distance:?} quad widths from the prism centre)")]
@@ -138,7 +142,7 @@ impl CameraSpec {
                 if !(0.0..=180.0).contains(&th) {
                     return Err(CameraError::Angle(angle_deg));
                 }
-                if !(dist >= MIN_DISTANCE && dist <= MAX_DISTANCE) {
+                if !(MIN_DISTANCE..=MAX_DISTANCE).contains(&dist) {
                     return Err(CameraError::Distance(distance));
                 }
                 fov_deg
@@ -161,7 +165,7 @@ impl CameraSpec {
             }
         };
         let fov = check(fov, "fov")?;
-        if !(fov >= MIN_FOV_DEG && fov < 180.0) {
+        if !(MIN_FOV_DEG..180.0).contains(&fov) {
             return Err(CameraError::Fov(fov));
         }
         Ok(())
@@ -275,7 +279,7 @@ impl Camera {
             return Err(CameraError::Size(width, height));
         }
         spec.check()?;
-        if !(depth >= MIN_DEPTH && depth <= MAX_DEPTH) {
+        if !(MIN_DEPTH..=MAX_DEPTH).contains(&depth) {
             return Err(CameraError::Depth(depth));
         }
         let centre = [
@@ -296,7 +300,7 @@ impl Camera {
                 if !(0.0..=180.0).contains(&th) {
                     return Err(CameraError::Angle(angle_deg));
                 }
-                if !(dist >= MIN_DISTANCE as f64 && dist <= MAX_DISTANCE as f64) {
+                if !(MIN_DISTANCE as f64..=MAX_DISTANCE as f64).contains(&dist) {
                     return Err(CameraError::Distance(distance));
                 }
                 let (th, ph) = (th.to_radians(), ph.to_radians());
@@ -343,14 +347,14 @@ impl Camera {
             }
         };
         let fov = check(fov, "fov")?;
-        if !(fov >= MIN_FOV_DEG && fov < 180.0) {
+        if !(MIN_FOV_DEG..180.0).contains(&fov) {
             return Err(CameraError::Fov(fov));
         }
         let up = cross(back, right);
         let dist = dot(sub(eye, centre), sub(eye, centre)).sqrt();
         // An orbit's distance was checked above (rounding may move |eye − centre|).
         if matches!(spec, CameraSpec::LookAt { .. })
-            && !(dist >= MIN_DISTANCE as f64 && dist <= MAX_DISTANCE as f64)
+            && !(MIN_DISTANCE as f64..=MAX_DISTANCE as f64).contains(&dist)
         {
             return Err(CameraError::Distance(dist as f32));
         }
@@ -634,8 +638,14 @@ mod tests {
         ] {
             assert!(new(&orbit(d, f), depth).is_ok(), "{d} {f} {depth}");
         }
-        assert_eq!(new(&orbit(1e-30, 40.0), 0.1), Err(CameraError::Distance(1e-30)));
-        assert_eq!(new(&orbit(0.009, 40.0), 0.1), Err(CameraError::Distance(0.009)));
+        assert_eq!(
+            new(&orbit(1e-30, 40.0), 0.1),
+            Err(CameraError::Distance(1e-30))
+        );
+        assert_eq!(
+            new(&orbit(0.009, 40.0), 0.1),
+            Err(CameraError::Distance(0.009))
+        );
         assert_eq!(new(&orbit(2e4, 40.0), 0.1), Err(CameraError::Distance(2e4)));
         assert_eq!(new(&orbit(1.6, 1e-30), 0.1), Err(CameraError::Fov(1e-30)));
         assert_eq!(new(&orbit(1.6, 0.09), 0.1), Err(CameraError::Fov(0.09)));
@@ -651,8 +661,14 @@ mod tests {
             target: [0.5, 0.5, 0.0],
             fov_deg: 40.0,
         };
-        assert!(matches!(new(&la([0.5, -0.5, 0.05]), 0.1), Err(CameraError::Distance(_))));
-        assert!(matches!(new(&la([1e30, 0.0, 0.0]), 0.1), Err(CameraError::Distance(_))));
+        assert!(matches!(
+            new(&la([0.5, -0.5, 0.05]), 0.1),
+            Err(CameraError::Distance(_))
+        ));
+        assert!(matches!(
+            new(&la([1e30, 0.0, 0.0]), 0.1),
+            Err(CameraError::Distance(_))
+        ));
     }
 
     #[test]

@@ -151,3 +151,70 @@ fn gpu_backend_renders_and_writes_hits() {
         "the surface is in view"
     );
 }
+
+/// Issue 9: an image whose hit buffer exceeds the adapter's largest storage
+/// buffer (on lavapipe 128 MiB: 2048×1025 at 64 bytes a pixel) is a
+/// one-line limit error in bytes with `--backend gpu` (it mixed bytes and
+/// pixels), and `--backend auto` falls back to the CPU with a notice (it
+/// failed, naming `--backend gpu`). The size comes from the adapter's limits.
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/mapview/build.rs)"
+)]
+fn hit_buffer_limit_is_in_bytes_and_auto_falls_back() {
+    let ctx = match view::gpu::GpuContext::headless() {
+        Ok(c) => c,
+        Err(e) if !require_gpu() => {
+            eprintln!("skipped: {e}");
+            return;
+        }
+        Err(e) => panic!("{e}"),
+    };
+    let max = (ctx.limits.max_storage_buffer_binding_size as u64).min(ctx.limits.max_buffer_size);
+    let per = std::mem::size_of::<view::gpu::uniforms::GpuHit>() as u64;
+    let w = 2048u64.min(ctx.limits.max_texture_dimension_2d as u64);
+    let h = (max / per + 1).div_ceil(w);
+    if h > ctx.limits.max_texture_dimension_2d as u64 || w * h > 1 << 26 {
+        eprintln!(
+            "skipped: this adapter's hit buffer limit ({max} bytes) is beyond the image limits"
+        );
+        return;
+    }
+    drop(ctx);
+    let dir = tempfile::tempdir().unwrap();
+    let b = bundle(dir.path());
+    let png = dir.path().join("x.png");
+    let size = format!("{w}x{h}");
+    let run = |backend: &str| {
+        Command::new(env!("CARGO_BIN_EXE_mapview"))
+            .arg(&b)
+            .args(["--backend", backend, "--size", &size, "--samples", "10"])
+            .args(["--refine", "0", "--skips", "0", "-o"])
+            .arg(&png)
+            .env("RUST_BACKTRACE", "1")
+            // A valid runtime directory, so drivers have nothing to complain about.
+            .env("XDG_RUNTIME_DIR", dir.path())
+            .output()
+            .unwrap()
+    };
+    let out = run("gpu");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("mapview: error: --backend gpu: the hit buffer of a"),
+        "{err}"
+    );
+    assert!(err.contains(&format!("{} bytes", w * h * per)), "{err}");
+    assert!(err.contains(&format!("{max} bytes")), "{err}");
+    let out = run("auto");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("hit buffer") && err.contains("rendering on the CPU"),
+        "{err}"
+    );
+    assert!(err.contains(" Cpu "), "{err}");
+    assert!(!err.contains("--backend gpu"), "{err}");
+}

@@ -30,8 +30,15 @@ fn mapview(bundle: &Path, args: &[&str]) -> Output {
 fn one_line(out: &Output, code: i32, needle: &str, case: &str) -> String {
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
     assert_eq!(out.status.code(), Some(code), "{case}: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{case}: not one line: {err}");
-    assert!(err.contains(needle), "{case}: expected `{needle}` in: {err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "{case}: not one line: {err}"
+    );
+    assert!(
+        err.contains(needle),
+        "{case}: expected `{needle}` in: {err}"
+    );
     err
 }
 
@@ -82,8 +89,14 @@ fn absurd_and_malformed_flags_are_one_line_usage_errors() {
         let out = mapview(&b, &v);
         let err = one_line(&out, 2, needle, &format!("{args:?}"));
         assert!(err.starts_with("error: "), "{args:?}: {err}");
-        assert!(!err.contains("coincide") || *needle == "coincide", "{args:?}: {err}");
-        assert!(!std::path::Path::new(png).exists(), "{args:?} wrote an image");
+        assert!(
+            !err.contains("coincide") || *needle == "coincide",
+            "{args:?}: {err}"
+        );
+        assert!(
+            !std::path::Path::new(png).exists(),
+            "{args:?} wrote an image"
+        );
     }
 }
 
@@ -127,11 +140,17 @@ fn outputs_inside_the_bundle_or_with_foreign_extensions_are_refused() {
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["-o", &inside], "inside the bundle"),
         (vec!["-o", &via_dots], "inside the bundle"),
-        (vec!["-o", &png, "--hits", &hits_inside], "inside the bundle"),
+        (
+            vec!["-o", &png, "--hits", &hits_inside],
+            "inside the bundle",
+        ),
         (vec!["-o", "x.jpg"], ".png"),
         (vec!["-o", "x"], ".png"),
         (vec!["-o", &png, "--hits", "h.png"], ".exr"),
-        (vec!["--window", "--screenshot", &inside], "inside the bundle"),
+        (
+            vec!["--window", "--screenshot", &inside],
+            "inside the bundle",
+        ),
         (vec!["--window", "--screenshot", "s.bmp"], ".png"),
     ];
     for (args, needle) in &cases {
@@ -140,20 +159,50 @@ fn outputs_inside_the_bundle_or_with_foreign_extensions_are_refused() {
         let out = mapview(&b, &v);
         one_line(&out, 2, needle, &format!("{args:?}"));
     }
-    assert_eq!(std::fs::read(&map).unwrap(), before, "the bundle's map changed");
+    assert_eq!(
+        std::fs::read(&map).unwrap(),
+        before,
+        "the bundle's map changed"
+    );
     assert!(!b.join("view.png").exists());
     // The bundle itself as the working directory: a bare name is inside it.
     let out = Command::new(env!("CARGO_BIN_EXE_mapview"))
         .current_dir(&b)
-        .args([".", "--backend", "cpu", "--size", "16x16", "-o", "height_normal.png"])
+        .args([
+            ".",
+            "--backend",
+            "cpu",
+            "--size",
+            "16x16",
+            "-o",
+            "height_normal.png",
+        ])
         .output()
         .unwrap();
     one_line(&out, 2, "inside the bundle", "cwd = bundle");
-    assert_eq!(std::fs::read(&map).unwrap(), before, "the bundle's map changed");
+    assert_eq!(
+        std::fs::read(&map).unwrap(),
+        before,
+        "the bundle's map changed"
+    );
     // Upper-case extensions are extensions too.
     let up = tmp.path().join("X.PNG");
-    let out = mapview(&b, &["--backend", "cpu", "--size", "16x16", "-o", up.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = mapview(
+        &b,
+        &[
+            "--backend",
+            "cpu",
+            "--size",
+            "16x16",
+            "-o",
+            up.to_str().unwrap(),
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]
@@ -181,5 +230,8 @@ fn failures_are_one_line_without_a_backtrace() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
-    assert!(!err.contains("Stack backtrace") && !err.contains("Caused by"), "{err}");
+    assert!(
+        !err.contains("Stack backtrace") && !err.contains("Caused by"),
+        "{err}"
+    );
 }

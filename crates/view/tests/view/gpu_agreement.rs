@@ -694,8 +694,15 @@ fn misses_have_the_same_colour_on_both_backends() {
             }
         }
     }
-    assert!(in_prism_misses > 0, "the views have no in-prism misses to compare");
-    assert!(failures.is_empty(), "miss colours:\n{}", failures.join("\n"));
+    assert!(
+        in_prism_misses > 0,
+        "the views have no in-prism misses to compare"
+    );
+    assert!(
+        failures.is_empty(),
+        "miss colours:\n{}",
+        failures.join("\n")
+    );
 }
 
 // ---------------------------------------------------------------- images ---

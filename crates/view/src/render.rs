@@ -235,7 +235,7 @@ const BACKGROUND: [u8; 4] = [28, 30, 38, 255];
 
 /// A pixel without a hit in the shaded, depth and normal views, in the prism
 /// or not: the GPU discards such fragments and the offscreen target is
-/// cleared to opaque black, so the CPU paints them the same (design §5,
+/// cleared to opaque black, so the CPU paints them the same (design §8,
 /// "Misses").
 pub const MISS: [u8; 4] = [0, 0, 0, 255];
 

@@ -643,7 +643,7 @@ fn inverted_cube_agrees_on_every_pixel() {
 }
 
 /// Pixels without a hit get the same colour on both backends in every view
-/// (docs/design.md §5, "Misses"): the GPU discards them, leaving the target's
+/// (docs/design.md §8, "Misses"): the GPU discards them, leaving the target's
 /// clear colour (black), and the CPU paints them black too — in the prism
 /// (a ray through the prism that meets no surface) and outside it alike.
 /// Exact equality, on every pixel that both backends miss; the grazing view

@@ -665,8 +665,48 @@ mod tests {
             &["--samples", "0"],
             &["--look-at", "1,2,3"],
             &["--light", "0,0,0"],
+            &["--frames", "0"],
+            &["--frames", "10001"],
+            &["--size", "8193x8192"],
+            &["--depth", "1e300"],
+            &["--depth", "-1"],
+            &["--fov", "0.05"],
+            &["--distance", "-1"],
+            &["--hits", "h.png"],
         ] {
             assert!(args(bad).unwrap().validate().is_err(), "{bad:?}");
         }
+        for good in [
+            &["--frames", "10000"][..],
+            &["--size", "8192x8192"],
+            &["--depth", "0.2"],
+            &["--hits", "h.EXR"],
+        ] {
+            assert!(args(good).unwrap().validate().is_ok(), "{good:?}");
+        }
+    }
+
+    #[test]
+    fn outputs_are_checked_against_the_bundle_and_the_extension() {
+        let tmp = tempfile::tempdir().unwrap();
+        let b = tmp.path().join("bundle");
+        std::fs::create_dir_all(b.join("sub")).unwrap();
+        let inside = [b.join("x.png"), b.join("sub/x.png"), b.join("sub/../x.png")];
+        for p in inside {
+            assert!(
+                matches!(
+                    check_output("-o", &p, "png", &b),
+                    Err(CliError::InsideBundle { .. })
+                ),
+                "{}",
+                p.display()
+            );
+        }
+        assert!(check_output("-o", &tmp.path().join("x.png"), "png", &b).is_ok());
+        assert!(check_output("-o", &tmp.path().join("bundle2.png"), "png", &b).is_ok());
+        assert!(matches!(
+            check_output("-o", &tmp.path().join("x.jpg"), "png", &b),
+            Err(CliError::Extension { ext: "png", .. })
+        ));
     }
 }

@@ -32,10 +32,11 @@
 //!
 //! Both backends unproject with the same f32 `inv_view_proj`, so a camera is
 //! refused where that f32 arithmetic is not sound rather than rendered
-//! differently: the field of view must lie in [[`MIN_FOV_DEG`], 180) degrees,
-//! the eye must be [`MIN_DISTANCE`]…[`MAX_DISTANCE`] quad widths from the
-//! prism centre (orbit `distance`, or `|eye − centre|` for a look-at), and
-//! the depth must be a normal f32 in [[`MIN_DEPTH`], [`MAX_DEPTH`]] (beyond
+//! differently: the field of view must lie from [`MIN_FOV_DEG`] (inclusive)
+//! to 180 degrees (exclusive), the eye must be [`MIN_DISTANCE`] to
+//! [`MAX_DISTANCE`] quad widths from the prism centre (orbit `distance`, or
+//! `|eye − centre|` for a look-at), and the depth must lie from [`MIN_DEPTH`]
+//! to [`MAX_DEPTH`] (inclusive; beyond
 //! them the prism coordinates of the eye, ≈ distance/depth, or their squares
 //! in the slab clip overflow f32, and the near plane falls below f32
 //! resolution of the eye's coordinates). A matrix that still does not invert

@@ -443,9 +443,10 @@ fn summarize(backend: Backend, seconds: f64, frame: &Frame) -> RunSummary {
         seconds,
         in_prism: inside.len(),
         hits: inside.iter().filter(|h| h.hit).count(),
+        // `+ 0.0`: an empty f64 sum is −0.0, printed "-0.00".
         mean_fetches: (
-            inside.iter().map(|h| h.height_fetches as f64).sum::<f64>() / n,
-            inside.iter().map(|h| h.zone_fetches as f64).sum::<f64>() / n,
+            inside.iter().map(|h| h.height_fetches as f64).sum::<f64>() / n + 0.0,
+            inside.iter().map(|h| h.zone_fetches as f64).sum::<f64>() / n + 0.0,
         ),
         capped: inside.iter().filter(|h| h.capped).count(),
         timing: None,

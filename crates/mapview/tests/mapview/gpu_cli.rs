@@ -218,3 +218,48 @@ fn hit_buffer_limit_is_in_bytes_and_auto_falls_back() {
     assert!(err.contains(" Cpu "), "{err}");
     assert!(!err.contains("--backend gpu"), "{err}");
 }
+
+/// Issue 9: at the camera's range bounds (docs/design.md §1, "Camera ranges")
+/// the two backends agree — the same prism coverage, hits and mean fetch
+/// counts in the summary line — where past them (`--distance 1e-30`,
+/// `--fov 1e-30`) they disagreed and are now usage errors
+/// (`hardening::absurd_and_malformed_flags_are_one_line_usage_errors`).
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/mapview/build.rs)"
+)]
+fn backends_agree_at_the_camera_range_bounds() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = bundle(dir.path());
+    let png = dir.path().join("x.png");
+    let summary = |backend: &str, extra: &[&str]| -> String {
+        let out = Command::new(env!("CARGO_BIN_EXE_mapview"))
+            .arg(&b)
+            .args(["--backend", backend, "--size", "32x32", "-o"])
+            .arg(&png)
+            .args(extra)
+            .env("XDG_RUNTIME_DIR", dir.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{backend} {extra:?}: {err}");
+        let line = err.lines().last().unwrap_or_default();
+        // "… in 0.001 s: 1024 of 1024 prism pixels hit, mean fetches …"
+        line.split_once(" s: ")
+            .map(|(_, t)| t.to_string())
+            .unwrap_or_default()
+    };
+    for extra in [
+        &["--distance", "0.01"][..],
+        &["--distance", "0.01", "--angle", "60"],
+        &["--fov", "0.1"],
+        &["--distance", "10000", "--fov", "0.1"],
+        &["--depth", "1e-6"],
+        &["--depth", "10000"],
+    ] {
+        let (c, g) = (summary("cpu", extra), summary("gpu", extra));
+        assert!(!c.is_empty(), "{extra:?}: no summary");
+        assert_eq!(c, g, "{extra:?}");
+    }
+}

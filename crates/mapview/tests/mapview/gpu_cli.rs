@@ -151,3 +151,115 @@ fn gpu_backend_renders_and_writes_hits() {
         "the surface is in view"
     );
 }
+
+/// Issue 9: an image whose hit buffer exceeds the adapter's largest storage
+/// buffer (on lavapipe 128 MiB: 2048×1025 at 64 bytes a pixel) is a
+/// one-line limit error in bytes with `--backend gpu` (it mixed bytes and
+/// pixels), and `--backend auto` falls back to the CPU with a notice (it
+/// failed, naming `--backend gpu`). The size comes from the adapter's limits.
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/mapview/build.rs)"
+)]
+fn hit_buffer_limit_is_in_bytes_and_auto_falls_back() {
+    let ctx = match view::gpu::GpuContext::headless() {
+        Ok(c) => c,
+        Err(e) if !require_gpu() => {
+            eprintln!("skipped: {e}");
+            return;
+        }
+        Err(e) => panic!("{e}"),
+    };
+    let max = (ctx.limits.max_storage_buffer_binding_size as u64).min(ctx.limits.max_buffer_size);
+    let per = std::mem::size_of::<view::gpu::uniforms::GpuHit>() as u64;
+    let w = 2048u64.min(ctx.limits.max_texture_dimension_2d as u64);
+    let h = (max / per + 1).div_ceil(w);
+    if h > ctx.limits.max_texture_dimension_2d as u64 || w * h > 1 << 26 {
+        eprintln!(
+            "skipped: this adapter's hit buffer limit ({max} bytes) is beyond the image limits"
+        );
+        return;
+    }
+    drop(ctx);
+    let dir = tempfile::tempdir().unwrap();
+    let b = bundle(dir.path());
+    let png = dir.path().join("x.png");
+    let size = format!("{w}x{h}");
+    let run = |backend: &str| {
+        Command::new(env!("CARGO_BIN_EXE_mapview"))
+            .arg(&b)
+            .args(["--backend", backend, "--size", &size, "--samples", "10"])
+            .args(["--refine", "0", "--skips", "0", "-o"])
+            .arg(&png)
+            .env("RUST_BACKTRACE", "1")
+            // A valid runtime directory, so drivers have nothing to complain about.
+            .env("XDG_RUNTIME_DIR", dir.path())
+            .output()
+            .unwrap()
+    };
+    let out = run("gpu");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("mapview: error: --backend gpu: the hit buffer of a"),
+        "{err}"
+    );
+    assert!(err.contains(&format!("{} bytes", w * h * per)), "{err}");
+    assert!(err.contains(&format!("{max} bytes")), "{err}");
+    let out = run("auto");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("hit buffer") && err.contains("rendering on the CPU"),
+        "{err}"
+    );
+    assert!(err.contains(" Cpu "), "{err}");
+    assert!(!err.contains("--backend gpu"), "{err}");
+}
+
+/// Issue 9: at the camera's range bounds (docs/design.md §1, "Camera ranges")
+/// the two backends agree — the same prism coverage, hits and mean fetch
+/// counts in the summary line — where past them (`--distance 1e-30`,
+/// `--fov 1e-30`) they disagreed and are now usage errors
+/// (`hardening::absurd_and_malformed_flags_are_one_line_usage_errors`).
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/mapview/build.rs)"
+)]
+fn backends_agree_at_the_camera_range_bounds() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = bundle(dir.path());
+    let png = dir.path().join("x.png");
+    let summary = |backend: &str, extra: &[&str]| -> String {
+        let out = Command::new(env!("CARGO_BIN_EXE_mapview"))
+            .arg(&b)
+            .args(["--backend", backend, "--size", "32x32", "-o"])
+            .arg(&png)
+            .args(extra)
+            .env("XDG_RUNTIME_DIR", dir.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{backend} {extra:?}: {err}");
+        let line = err.lines().last().unwrap_or_default();
+        // "… in 0.001 s: 1024 of 1024 prism pixels hit, mean fetches …"
+        line.split_once(" s: ")
+            .map(|(_, t)| t.to_string())
+            .unwrap_or_default()
+    };
+    for extra in [
+        &["--distance", "0.01"][..],
+        &["--distance", "0.01", "--angle", "60"],
+        &["--fov", "0.1"],
+        &["--distance", "10000", "--fov", "0.1"],
+        &["--depth", "1e-6"],
+        &["--depth", "10000"],
+    ] {
+        let (c, g) = (summary("cpu", extra), summary("gpu", extra));
+        assert!(!c.is_empty(), "{extra:?}: no summary");
+        assert_eq!(c, g, "{extra:?}");
+    }
+}

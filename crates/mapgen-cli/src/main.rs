@@ -55,7 +55,7 @@ struct MapArgs {
     #[arg(long, default_value = "wrap")]
     border: Border,
     /// Displacement depth relative to the texture width.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
     depth: f64,
     /// Normal gradient: central or sobel.
     #[arg(long, default_value = "central")]
@@ -66,21 +66,22 @@ struct MapArgs {
     /// Source channel: r, g, b, a, luma, gray, or an EXR channel name.
     #[arg(long)]
     channel: Option<String>,
-    /// Float samples: map LO:HI to [0, 1] instead of the data's min:max.
-    #[arg(long, value_name = "LO:HI")]
+    /// Float samples: map LO:HI to [0, 1] instead of the data's min:max
+    /// (negative values need no `=`: `--range -1:1`).
+    #[arg(long, value_name = "LO:HI", allow_hyphen_values = true)]
     range: Option<String>,
     /// Float samples: replace NaN/Inf by min, max or VALUE (rejected otherwise).
-    #[arg(long, value_name = "min|max|VALUE")]
+    #[arg(long, value_name = "min|max|VALUE", allow_hyphen_values = true)]
     fill_nonfinite: Option<Fill>,
     /// Invert heights (h = 1 - value), e.g. for depth maps where white is deepest.
     #[arg(long)]
     invert: bool,
     /// Refuse inputs with more pixels than this.
-    #[arg(long, default_value_t = DEFAULT_MAX_PIXELS)]
+    #[arg(long, default_value_t = DEFAULT_MAX_PIXELS, allow_negative_numbers = true)]
     max_pixels: u64,
     /// Memory budget of one input (file, decoder buffers, about 40 B/pixel of
     /// build working set): bytes, or with a K, M, G or T suffix (binary units).
-    #[arg(long, default_value = "4G", value_parser = parse_bytes)]
+    #[arg(long, default_value = "4G", value_parser = parse_bytes, allow_negative_numbers = true)]
     max_bytes: u64,
 }
 
@@ -126,7 +127,7 @@ struct BuildArgs {
     #[arg(short, long)]
     quiet: bool,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     threads: Option<usize>,
 }
 
@@ -135,7 +136,7 @@ struct BenchArgs {
     /// Heightmap to benchmark on (default: a synthetic SIZE x SIZE map).
     input: Option<PathBuf>,
     /// Size of the synthetic map.
-    #[arg(long, default_value_t = 4096)]
+    #[arg(long, default_value_t = 4096, allow_negative_numbers = true)]
     size: usize,
     /// Box half-widths δ.
     #[arg(long, default_value = "1/32,1/16,1/8,1/4")]
@@ -144,10 +145,10 @@ struct BenchArgs {
     #[arg(long, default_value = "wrap")]
     border: Border,
     /// Repetitions (best is reported).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, allow_negative_numbers = true)]
     reps: usize,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     threads: Option<usize>,
     /// Skip the whole-build timing.
     #[arg(long)]
@@ -156,7 +157,7 @@ struct BenchArgs {
     #[arg(long, value_name = "PATH")]
     save_input: Option<PathBuf>,
     /// Memory budget (as `build --max-bytes`): the synthetic map must fit it.
-    #[arg(long, default_value = "4G", value_parser = parse_bytes)]
+    #[arg(long, default_value = "4G", value_parser = parse_bytes, allow_negative_numbers = true)]
     max_bytes: u64,
 }
 
@@ -474,13 +475,33 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
     Ok(())
 }
 
+/// A clap usage error on one line, as every other error: its lines joined,
+/// without the usage synopsis (`--help` shows it).
+fn one_line(rendered: &str) -> String {
+    let parts: Vec<&str> = rendered
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with("Usage:"))
+        .collect();
+    parts.join(" ")
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
-        Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
+        // `mapgen` alone: the help, on stderr, exit 2.
+        Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
             let _ = e.print();
-            return ExitCode::from(code);
+            return ExitCode::from(2);
+        }
+        Err(e) if e.use_stderr() => {
+            eprintln!("{}", one_line(&e.render().to_string()));
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            // --help, --version
+            let _ = e.print();
+            return ExitCode::SUCCESS;
         }
     };
     let r = match cli.cmd {

@@ -128,6 +128,12 @@ impl BuildOptions {
                     "--range {lo}:{hi} needs finite LO < HI"
                 )));
             }
+            // −1e308:1e308: HI − LO overflows to ∞ and every height would be 0.
+            if !(hi - lo).is_finite() {
+                return Err(MapgenError::bad_params(format!(
+                    "--range {lo:?}:{hi:?} is too wide: HI − LO overflows (must be a finite number)"
+                )));
+            }
         }
         if self.decode.max_pixels == 0 {
             return Err(MapgenError::bad_params("--max-pixels must be positive"));
@@ -1255,6 +1261,25 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
             .par_iter()
             .map(|c| c.samples.decode_all())
             .collect();
+        // Every map stores values in [0, 1] (heights, zones, normals as
+        // (n + 1)/2); a float map can hold anything, and NaN would pass every
+        // ordering check below.
+        for (c, p) in planes.iter().enumerate() {
+            if let Some(k) = p
+                .par_iter()
+                .position_first(|v| !(v.is_finite() && (0.0..=1.0).contains(v)))
+            {
+                return Err(MapgenError::bad_data(
+                    &path,
+                    format!(
+                        "texel ({}, {}) channel {c} is {}, not a number in [0, 1]",
+                        k % w,
+                        k / w,
+                        p[k]
+                    ),
+                ));
+            }
+        }
         maps.insert(e.kind, &e.channels, |k, c| planes[c][k]);
     }
     check_ordering(dir, &m, &maps)?;

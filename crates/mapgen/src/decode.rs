@@ -276,6 +276,17 @@ fn read_tiff(path: &Path, bytes: &[u8], budget: &Budget) -> Result<RawImage> {
         } => (bit_depth, num_samples),
         _ => (8, 1), // refused below
     };
+    // tiff reads one plane of a planar (PlanarConfiguration 2) image per chunk;
+    // `read_image` would return a fraction of the samples.
+    let planar_config = dec
+        .find_tag_unsigned::<u16>(tiff::tags::Tag::PlanarConfiguration)
+        .map_err(bad)?;
+    if planar_config == Some(2) && n > 1 {
+        return Err(MapgenError::bad_data(
+            path,
+            format!("planar TIFF (PlanarConfiguration 2, {n} samples per pixel in separate planes) is not supported; save it with interleaved samples (PlanarConfiguration 1)"),
+        ));
+    }
     let sample_bytes = (bits as u64).div_ceil(8).max(1) * n as u64;
     check_size(path, w as u64, h as u64, sample_bytes, budget)?;
     let names: &[&str] = match color {
@@ -515,9 +526,9 @@ impl Heightfield {
         hi: f64,
     ) -> Result<Self> {
         Self::check_count(width, height, values.len())?;
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        if !(lo.is_finite() && hi.is_finite() && lo < hi && (hi - lo).is_finite()) {
             return Err(MapgenError::bad_params(format!(
-                "range {lo}:{hi} needs finite LO < HI"
+                "range {lo:?}:{hi:?} needs finite LO < HI with a finite HI − LO"
             )));
         }
         if let Some(k) = values
@@ -741,6 +752,12 @@ pub(crate) fn heights_from_raw(
         }
         match opts.range {
             Some((lo, hi)) => {
+                if !(lo.is_finite() && hi.is_finite() && lo < hi && (hi - lo).is_finite()) {
+                    return Err(MapgenError::bad_params_for(
+                        path,
+                        format!("--range {lo:?}:{hi:?} needs finite LO < HI with a finite HI − LO"),
+                    ));
+                }
                 if let Some(i) = vals.iter().position(|&v| v < lo || v > hi) {
                     return Err(MapgenError::bad_data(
                         path,

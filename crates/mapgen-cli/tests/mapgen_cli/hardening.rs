@@ -96,6 +96,38 @@ fn absurd_arguments_are_usage_errors() {
         (vec!["build", "--max-bytes", "0"], "--max-bytes"),
         (vec!["build", "--max-bytes", "4X"], "unknown unit"),
         (vec!["build", "--depth", "1e-300"], "depth"),
+        (vec!["build", "--depth", "0"], "depth"),
+        (vec!["build", "--depth", "nan"], "depth"),
+        (vec!["build", "--depth", "x"], "--depth"),
+        // Negative numbers reach the checks (no `unexpected argument '-1'`).
+        (vec!["build", "--depth", "-0.05"], "depth -0.05 must be a positive"),
+        (vec!["build", "--threads", "-1"], "invalid value '-1' for '--threads"),
+        (vec!["build", "--max-bytes", "-1"], "`-1` is not a byte count"),
+        (vec!["build", "--fill-nonfinite", "-inf"], "--fill-nonfinite `-inf`"),
+        // HI − LO overflows: every height would be 0.
+        (vec!["build", "--range=-1e308:1e308"], "too wide"),
+        (vec!["build", "--range", "-1e308:1e308"], "too wide"),
+        (vec!["build", "--range", "1"], "LO:HI"),
+        (vec!["build", "--range", "2:1"], "LO < HI"),
+        (vec!["build", "--range", "nan:1"], "LO < HI"),
+        (vec!["build", "--range", "-inf:1"], "LO < HI"),
+        (vec!["build", "--range", "a:1"], "not a number"),
+        (vec!["build", "--maps", "bogus"], "bogus"),
+        (vec!["build", "--maps", ""], "unknown map"),
+        (vec!["build", "--deltas", "0"], "(0, 1]"),
+        (vec!["build", "--deltas", "2"], "(0, 1]"),
+        (vec!["build", "--deltas", "x"], "x"),
+        (vec!["build", "--deltas", "1/32,1/16,1/8,1/4,1/2"], "4"),
+        (vec!["build", "--format", "bogus"], "bogus"),
+        (vec!["build", "--border", "bogus"], "bogus"),
+        (vec!["build", "--normal-method", "bogus"], "bogus"),
+        (vec!["build", "--normal-convention", "bogus"], "bogus"),
+        (vec!["build", "--fill-nonfinite", "inf"], "--fill-nonfinite"),
+        (vec!["build", "--max-pixels", "0"], "--max-pixels"),
+        (vec!["build", "--max-pixels", "-1"], "invalid value '-1' for '--max-pixels"),
+        (vec!["build", "--max-bytes", "99999999T"], "--max-bytes"),
+        (vec!["build", "--threads", "x"], "--threads"),
+        (vec!["build", "--no-such-flag"], "--no-such-flag"),
     ] {
         let o = mapgen()
             .args(&args)
@@ -104,21 +136,164 @@ fn absurd_arguments_are_usage_errors() {
             .arg(&src)
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(want), "{args:?}: expected `{want}` in {err}");
+        usage_error(&o, &args, want);
         assert!(!out.exists());
     }
     for (args, want) in [
         (vec!["bench", "--size", "100000"], "--size 100000"),
         (vec!["bench", "--size", "0"], "--size 0"),
         (vec!["bench", "--threads", "100000"], "--threads"),
+        (vec!["bench", "--deltas", "0"], "(0, 1]"),
+        (vec!["bench", "--max-bytes", "0"], "--max-bytes"),
+        (vec!["bench", "--size", "-5"], "invalid value '-5' for '--size"),
+        (vec!["bench", "--reps", "-1"], "invalid value '-1' for '--reps"),
+        (vec!["build"], "required"),
+        (vec!["build", "a.png"], "--out"),
+        (vec!["info"], "required"),
+        (vec!["bogus"], "bogus"),
     ] {
         let o = mapgen().args(&args).output().unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(want), "{args:?}: expected `{want}` in {err}");
+        usage_error(&o, &args, want);
     }
+    // `mapgen` alone prints the help (several lines) on stderr, exit 2.
+    let o = mapgen().output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("Usage: mapgen <COMMAND>"));
+    // Two inputs that would write the same bundle.
+    let sub = d.path().join("sub");
+    std::fs::create_dir(&sub).unwrap();
+    let twin = sub.join("a.png");
+    write_png8(&twin, 8, 8);
+    let o = mapgen()
+        .args(["build", "-q", "-o"])
+        .arg(&out)
+        .arg(&src)
+        .arg(&twin)
+        .output()
+        .unwrap();
+    usage_error(&o, &["build", "a.png", "sub/a.png"], "would both write");
+    assert!(!out.exists());
+}
+
+/// Exit 2, stdout empty, exactly one `error: …` line on stderr containing `want`.
+fn usage_error(o: &Output, args: &[&str], want: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{args:?}: not one line: {err}");
+    assert!(lines[0].starts_with("error: "), "{args:?}: {err}");
+    assert!(err.contains(want), "{args:?}: expected `{want}` in {err}");
+    assert!(o.stdout.is_empty(), "{args:?}");
+}
+
+/// A 2×2 gray float TIFF with values in [-1, 1].
+fn write_tiff32_signed(path: &Path) {
+    let img = mapgen::MapImage {
+        width: 2,
+        height: 2,
+        channels: 1,
+        samples: mapgen::Samples::F32(vec![-1.0, -0.25, 0.5, 1.0]),
+    };
+    mapgen::write_map(path, mapgen::Format::Tiff32, &img).unwrap();
+}
+
+#[test]
+fn negative_range_needs_no_equals_sign() {
+    let d = tempfile::tempdir().unwrap();
+    let src = d.path().join("signed.tiff");
+    write_tiff32_signed(&src);
+    for range in [["--range", "-1:1"], ["--range", "-1.5:-0.5e-0"]] {
+        let out = d.path().join(format!("b{}", range[1].len()));
+        let o = mapgen()
+            .args(["build", "-q"])
+            .args(range)
+            .arg("-o")
+            .arg(&out)
+            .arg(&src)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        if range[1] == "-1:1" {
+            assert_eq!(o.status.code(), Some(0), "{range:?}: {err}");
+            let m: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap())
+                    .unwrap();
+            let vm = &m["source"]["value_mapping"];
+            assert_eq!((vm["lo"].as_f64(), vm["hi"].as_f64()), (Some(-1.0), Some(1.0)));
+        } else {
+            // Parsed (not "unexpected argument"), then refused by the data.
+            assert_eq!(o.status.code(), Some(1), "{range:?}: {err}");
+            assert!(err.contains("outside --range -1.5:-0.5"), "{err}");
+        }
+    }
+}
+
+/// A minimal little-endian TIFF, 2×2 RGB 8-bit, uncompressed, with
+/// PlanarConfiguration 2: three strips, one per colour plane.
+fn planar_tiff() -> Vec<u8> {
+    let mut b = b"II*\0".to_vec();
+    b.extend_from_slice(&8u32.to_le_bytes()); // first IFD
+    const N: u16 = 10;
+    let after_ifd = 8 + 2 + 12 * N as u32 + 4; // 134
+    let (bps_at, offs_at, counts_at) = (after_ifd, after_ifd + 6, after_ifd + 18);
+    let data_at = after_ifd + 30;
+    // (tag, type: 3 SHORT / 4 LONG, count, value or offset)
+    let entries: [(u16, u16, u32, u32); N as usize] = [
+        (256, 3, 1, 2),         // ImageWidth
+        (257, 3, 1, 2),         // ImageLength
+        (258, 3, 3, bps_at),    // BitsPerSample 8, 8, 8
+        (259, 3, 1, 1),         // Compression: none
+        (262, 3, 1, 2),         // PhotometricInterpretation: RGB
+        (273, 4, 3, offs_at),   // StripOffsets
+        (277, 3, 1, 3),         // SamplesPerPixel
+        (278, 3, 1, 2),         // RowsPerStrip
+        (279, 4, 3, counts_at), // StripByteCounts
+        (284, 3, 1, 2),         // PlanarConfiguration: planar
+    ];
+    b.extend_from_slice(&N.to_le_bytes());
+    for (tag, ty, count, value) in entries {
+        b.extend_from_slice(&tag.to_le_bytes());
+        b.extend_from_slice(&ty.to_le_bytes());
+        b.extend_from_slice(&count.to_le_bytes());
+        b.extend_from_slice(&value.to_le_bytes());
+    }
+    b.extend_from_slice(&0u32.to_le_bytes()); // no next IFD
+    assert_eq!(b.len() as u32, bps_at);
+    for _ in 0..3 {
+        b.extend_from_slice(&8u16.to_le_bytes());
+    }
+    for p in 0..3 {
+        b.extend_from_slice(&(data_at + 4 * p).to_le_bytes());
+    }
+    for _ in 0..3 {
+        b.extend_from_slice(&4u32.to_le_bytes());
+    }
+    assert_eq!(b.len() as u32, data_at);
+    b.extend_from_slice(&[10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 110, 120]);
+    b
+}
+
+#[test]
+fn planar_tiff_is_refused_with_a_clear_error() {
+    let d = tempfile::tempdir().unwrap();
+    let src = d.path().join("planar.tiff");
+    std::fs::write(&src, planar_tiff()).unwrap();
+    let o = mapgen()
+        .args(["build", "-q", "-o"])
+        .arg(d.path().join("o"))
+        .arg(&src)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let first = err.lines().next().unwrap();
+    assert!(
+        first.starts_with("error: ")
+            && first.contains("planar.tiff: planar TIFF (PlanarConfiguration 2")
+            && first.contains("not supported"),
+        "{err}"
+    );
+    assert!(!d.path().join("o").exists());
 }
 
 #[test]

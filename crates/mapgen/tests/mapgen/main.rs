@@ -5,6 +5,7 @@ mod bundle_checks;
 mod bundle_io;
 mod conservative;
 mod facade;
+mod fuzz;
 mod inputs;
 mod limits;
 mod roundtrip;

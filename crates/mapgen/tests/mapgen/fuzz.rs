@@ -69,17 +69,7 @@ fn in_child(name: &str, body: fn()) {
         body();
         return;
     }
-    let exe = std::env::current_exe().unwrap();
-    let out = Command::new("sh")
-        .arg("-c")
-        .arg(format!("ulimit -v {AS_LIMIT_KIB} && exec \"$0\" \"$@\""))
-        .arg(&exe)
-        .args(["--exact", name, "--nocapture", "--test-threads", "1"])
-        .env(CHILD_ENV, "1")
-        .env("MALLOC_ARENA_MAX", "1")
-        .env("RAYON_NUM_THREADS", "2")
-        .output()
-        .unwrap();
+    let out = child(name);
     let so = String::from_utf8_lossy(&out.stdout);
     let se = String::from_utf8_lossy(&out.stderr);
     let tail = |s: &str| s[s.len().saturating_sub(6000)..].to_string();
@@ -92,6 +82,39 @@ fn in_child(name: &str, body: fn()) {
     );
 }
 
+/// Runs test `name` of this binary in a child under the address-space limit.
+fn child(name: &str) -> std::process::Output {
+    let exe = std::env::current_exe().unwrap();
+    Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v {AS_LIMIT_KIB} && exec \"$0\" \"$@\""))
+        .arg(&exe)
+        .args(["--exact", name, "--nocapture", "--test-threads", "1"])
+        .env(CHILD_ENV, "1")
+        .env("MALLOC_ARENA_MAX", "1")
+        .env("RAYON_NUM_THREADS", "2")
+        .output()
+        .unwrap()
+}
+
+/// The harness itself: a child that allocates 2 GiB dies under the limit (so an
+/// allocation bomb in a decoder fails its test instead of the machine).
+#[test]
+fn the_address_space_limit_stops_an_allocation_bomb() {
+    if std::env::var_os(CHILD_ENV).is_some() {
+        let v = vec![1u8; 2 << 30];
+        std::hint::black_box(&v);
+        return;
+    }
+    let out = child("fuzz::the_address_space_limit_stops_an_allocation_bomb");
+    let se = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{se}");
+    assert!(
+        se.contains("memory allocation of 2147483648 bytes failed"),
+        "{se}"
+    );
+}
+
 fn runner() -> TestRunner {
     TestRunner::new(Config {
         cases: cases(),
@@ -101,6 +124,41 @@ fn runner() -> TestRunner {
         source_file: Some(file!()),
         ..Config::default()
     })
+}
+
+/// Outcomes of a run: `accepted`, or an error with its digits and the
+/// directory removed (`x.png: invalid PNG: …`), and how often each occurred.
+#[derive(Default)]
+struct Tally(std::cell::RefCell<std::collections::BTreeMap<String, usize>>);
+
+impl Tally {
+    fn add(&self, outcome: &str, dir: &str) {
+        let s: String = outcome
+            .replace(dir, "")
+            .chars()
+            .filter(|c| !c.is_ascii_digit())
+            .take(70)
+            .collect();
+        *self.0.borrow_mut().entry(s).or_default() += 1;
+    }
+
+    /// Prints the outcomes (the child's stdout) and checks that the mutations
+    /// both reached an accepted file and a refusal: a run whose every case is
+    /// refused (or accepted) exercises nothing.
+    fn report(&self, what: &str) {
+        let t = self.0.borrow();
+        let total: usize = t.values().sum();
+        println!("{what}: {total} cases, {} outcomes", t.len());
+        let mut v: Vec<_> = t.iter().collect();
+        v.sort_by(|a, b| b.1.cmp(a.1));
+        for (k, n) in v.iter().take(25) {
+            println!("  {n:6}  {k}");
+        }
+        if total >= 100 {
+            let ok = t.get("accepted").copied().unwrap_or(0);
+            assert!(ok > 0 && ok < total, "{what}: {ok} of {total} accepted");
+        }
+    }
 }
 
 /// Runs `f` catching a panic as a test failure naming `what`.
@@ -680,16 +738,25 @@ fn fuzz_decoder(ext: &str, seeds: Vec<Vec<u8>>) {
         let hf = Heightfield::from_file(&path, &opts).expect("a valid seed decodes");
         assert!(hf.width() > 0);
     }
+    let tally = Tally::default();
+    let dir_s = format!("{}/", dir.path().display());
     runner()
         .run(&case(), |(pick, ms, fix)| {
             let b = mutate(&seeds, pick, &ms, fix);
             std::fs::write(&path, &b).unwrap();
             match no_panic("Heightfield::from_file", || Heightfield::from_file(&path, &opts))? {
-                Ok(hf) => heightfield_ok(&hf),
-                Err(e) => clear_error(&e, &file),
+                Ok(hf) => {
+                    tally.add("accepted", "");
+                    heightfield_ok(&hf)
+                }
+                Err(e) => {
+                    tally.add(&e.to_string(), &dir_s);
+                    clear_error(&e, &file)
+                }
             }
         })
         .unwrap();
+    tally.report(ext);
 }
 
 fn png_cases() {
@@ -834,8 +901,15 @@ fn pointers(v: &Value, at: String, out: &mut Vec<String>) {
 
 #[derive(Debug, Clone)]
 enum BundleMutation {
-    /// Set manifest node `node` to `json_values()[value]`.
-    Set { node: usize, value: usize },
+    /// Set manifest node `node` to `json_values()[value]`; with `same_type`,
+    /// to a value of the node's own JSON type where one is listed (a number for
+    /// a number, a string for a string), so that it passes the schema and
+    /// reaches the checks behind it.
+    Set {
+        node: usize,
+        value: usize,
+        same_type: bool,
+    },
     /// Remove manifest node `node` (an object key or array element).
     Remove { node: usize },
     /// Duplicate array element or copy one node over another.
@@ -853,8 +927,8 @@ enum BundleMutation {
 
 fn bundle_mutation() -> impl Strategy<Value = BundleMutation> {
     prop_oneof![
-        5 => (any::<usize>(), any::<usize>())
-            .prop_map(|(node, value)| BundleMutation::Set { node, value }),
+        6 => (any::<usize>(), any::<usize>(), proptest::bool::weighted(0.8))
+            .prop_map(|(node, value, same_type)| BundleMutation::Set { node, value, same_type }),
         1 => any::<usize>().prop_map(|node| BundleMutation::Remove { node }),
         1 => (any::<usize>(), any::<usize>())
             .prop_map(|(from, to)| BundleMutation::Copy { from, to }),
@@ -889,10 +963,23 @@ fn apply_bundle(dir: &Path, text: &mut Vec<u8>, m: &BundleMutation) {
     pointers(&v, String::new(), &mut ptrs);
     let ptr = |k: usize| ptrs[k % ptrs.len()].clone();
     match m {
-        BundleMutation::Set { node, value } => {
-            let vals = json_values();
+        BundleMutation::Set {
+            node,
+            value,
+            same_type,
+        } => {
+            let all = json_values();
             if let Some(n) = v.pointer_mut(&ptr(*node)) {
-                *n = vals[value % vals.len()].clone();
+                let kind = std::mem::discriminant(n);
+                let same: Vec<&Value> = all
+                    .iter()
+                    .filter(|c| std::mem::discriminant(*c) == kind)
+                    .collect();
+                *n = if *same_type && !same.is_empty() {
+                    same[value % same.len()].clone()
+                } else {
+                    all[value % all.len()].clone()
+                };
             }
         }
         BundleMutation::Remove { node } => {
@@ -1011,6 +1098,7 @@ fn bundle_cases() {
     let seeds = bundle_seeds(root.path());
     let work = root.path().join("case");
     let work_s = work.display().to_string();
+    let tally = Tally::default();
     runner()
         .run(
             &(any::<usize>(), proptest::collection::vec(bundle_mutation(), 1..4)),
@@ -1026,11 +1114,13 @@ fn bundle_cases() {
                 let v = no_panic("verify_bundle", || verify_bundle(&work))?;
                 match r {
                     Ok(b) => {
+                        tally.add("accepted", "");
                         prop_assert!(v.is_ok(), "verify_bundle refused what read_bundle read");
                         bundle_ok(&b)
                     }
                     Err(e) => {
                         let s = e.to_string();
+                        tally.add(&s, &format!("{work_s}/"));
                         prop_assert!(!s.contains('\n'), "multi-line error: {s:?}");
                         prop_assert!(s.starts_with(&work_s), "error names no bundle file: {s}");
                         let vs = v.err().map(|e| e.to_string());
@@ -1041,6 +1131,7 @@ fn bundle_cases() {
             },
         )
         .unwrap();
+    tally.report("bundle");
 }
 
 #[test]
@@ -1076,4 +1167,54 @@ fn tiff_with_an_empty_sample_format_is_refused() {
     let s = e.to_string();
     assert!(s.starts_with(&p.display().to_string()) && s.contains("TIFF"), "{s}");
     assert!(!s.contains('\n'), "{s}");
+}
+
+/// A float map may hold any value; NaN passed every ordering check, and a
+/// bundle without zone maps had no check on its heights at all.
+#[test]
+fn bundle_map_samples_outside_zero_one_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    for (name, texel, channel, value, want) in [
+        ("nan_height", 1, 3, f32::NAN, "texel (1, 0) channel 3 is NaN"),
+        ("big_height", 5, 3, 1.5, "texel (5, 0) channel 3 is 1.5"),
+        ("neg_normal", 12, 0, -0.25, "texel (0, 1) channel 0 is -0.25"),
+        ("inf_normal", 13, 2, f32::INFINITY, "texel (1, 1) channel 2 is inf"),
+    ] {
+        let b = d.path().join(name);
+        let hf = Heightfield::from_samples(12, 10, noise(12, 10, 1, 3)).unwrap();
+        let mut o = BuildOptions::default();
+        o.format = Format::Tiff32;
+        o.maps = vec![MapKind::HeightNormal];
+        write_bundle(hf, &b, &o, &|_| {}).unwrap();
+        read_bundle(&b).expect("the unedited bundle reads");
+        // Rewrite the map with one sample changed, and its size and hash.
+        let p = b.join("height_normal.tiff");
+        let mut s: Vec<f32> = read_bundle(&b)
+            .unwrap()
+            .normals
+            .unwrap()
+            .iter()
+            .zip(read_bundle(&b).unwrap().heights.unwrap())
+            .flat_map(|(n, h)| [(n[0] + 1.0) / 2.0, (n[1] + 1.0) / 2.0, (n[2] + 1.0) / 2.0, h])
+            .collect();
+        s[4 * texel + channel] = value;
+        let img = MapImage {
+            width: 12,
+            height: 10,
+            channels: 4,
+            samples: Samples::F32(s),
+        };
+        write_map(&p, Format::Tiff32, &img).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        let mp = b.join("manifest.json");
+        let mut m: Value = serde_json::from_slice(&std::fs::read(&mp).unwrap()).unwrap();
+        m["maps"][0]["bytes"] = json!(bytes.len());
+        m["maps"][0]["sha256"] = json!(sha256_hex(&bytes));
+        std::fs::write(&mp, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+        for e in [read_bundle(&b).unwrap_err(), verify_bundle(&b).unwrap_err()] {
+            let e = e.to_string();
+            assert!(e.starts_with(&p.display().to_string()), "{e}");
+            assert!(e.contains(want), "{name}: expected `{want}` in {e}");
+        }
+    }
 }

@@ -100,10 +100,22 @@ fn absurd_arguments_are_usage_errors() {
         (vec!["build", "--depth", "nan"], "depth"),
         (vec!["build", "--depth", "x"], "--depth"),
         // Negative numbers reach the checks (no `unexpected argument '-1'`).
-        (vec!["build", "--depth", "-0.05"], "depth -0.05 must be a positive"),
-        (vec!["build", "--threads", "-1"], "invalid value '-1' for '--threads"),
-        (vec!["build", "--max-bytes", "-1"], "`-1` is not a byte count"),
-        (vec!["build", "--fill-nonfinite", "-inf"], "--fill-nonfinite `-inf`"),
+        (
+            vec!["build", "--depth", "-0.05"],
+            "depth -0.05 must be a positive",
+        ),
+        (
+            vec!["build", "--threads", "-1"],
+            "invalid value '-1' for '--threads",
+        ),
+        (
+            vec!["build", "--max-bytes", "-1"],
+            "`-1` is not a byte count",
+        ),
+        (
+            vec!["build", "--fill-nonfinite", "-inf"],
+            "--fill-nonfinite `-inf`",
+        ),
         // HI − LO overflows: every height would be 0.
         (vec!["build", "--range=-1e308:1e308"], "too wide"),
         (vec!["build", "--range", "-1e308:1e308"], "too wide"),
@@ -124,7 +136,10 @@ fn absurd_arguments_are_usage_errors() {
         (vec!["build", "--normal-convention", "bogus"], "bogus"),
         (vec!["build", "--fill-nonfinite", "inf"], "--fill-nonfinite"),
         (vec!["build", "--max-pixels", "0"], "--max-pixels"),
-        (vec!["build", "--max-pixels", "-1"], "invalid value '-1' for '--max-pixels"),
+        (
+            vec!["build", "--max-pixels", "-1"],
+            "invalid value '-1' for '--max-pixels",
+        ),
         (vec!["build", "--max-bytes", "99999999T"], "--max-bytes"),
         (vec!["build", "--threads", "x"], "--threads"),
         (vec!["build", "--no-such-flag"], "--no-such-flag"),
@@ -145,8 +160,14 @@ fn absurd_arguments_are_usage_errors() {
         (vec!["bench", "--threads", "100000"], "--threads"),
         (vec!["bench", "--deltas", "0"], "(0, 1]"),
         (vec!["bench", "--max-bytes", "0"], "--max-bytes"),
-        (vec!["bench", "--size", "-5"], "invalid value '-5' for '--size"),
-        (vec!["bench", "--reps", "-1"], "invalid value '-1' for '--reps"),
+        (
+            vec!["bench", "--size", "-5"],
+            "invalid value '-5' for '--size",
+        ),
+        (
+            vec!["bench", "--reps", "-1"],
+            "invalid value '-1' for '--reps",
+        ),
         (vec!["build"], "required"),
         (vec!["build", "a.png"], "--out"),
         (vec!["info"], "required"),
@@ -216,10 +237,12 @@ fn negative_range_needs_no_equals_sign() {
         if range[1] == "-1:1" {
             assert_eq!(o.status.code(), Some(0), "{range:?}: {err}");
             let m: serde_json::Value =
-                serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap())
-                    .unwrap();
+                serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
             let vm = &m["source"]["value_mapping"];
-            assert_eq!((vm["lo"].as_f64(), vm["hi"].as_f64()), (Some(-1.0), Some(1.0)));
+            assert_eq!(
+                (vm["lo"].as_f64(), vm["hi"].as_f64()),
+                (Some(-1.0), Some(1.0))
+            );
         } else {
             // Parsed (not "unexpected argument"), then refused by the data.
             assert_eq!(o.status.code(), Some(1), "{range:?}: {err}");

@@ -28,7 +28,7 @@
 //!
 //! Cases: 256 per test by default (the whole module takes a few seconds);
 //! `SAFEZONE_FUZZ_CASES=N` runs N. proptest's failure persistence keeps failing
-//! seeds under `crates/mapgen/tests/mapgen/proptest-regressions/` (commit them).
+//! seeds in `crates/mapgen/tests/proptest-regressions/fuzz.txt` (committed).
 
 use std::io::Cursor;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -36,8 +36,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use mapgen::{
-    read_bundle, verify_bundle, write_bundle, write_map, BuildOptions, DecodeOptions, Fill,
-    Format, Heightfield, MapImage, MapKind, Samples,
+    read_bundle, verify_bundle, write_bundle, write_map, BuildOptions, DecodeOptions, Fill, Format,
+    Heightfield, MapImage, MapKind, Samples,
 };
 use proptest::prelude::*;
 use proptest::test_runner::{Config, FileFailurePersistence, TestCaseError, TestRunner};
@@ -392,14 +392,30 @@ fn png_layout(b: &[u8]) -> Layout {
     let mut at = 8;
     while let Some(len) = u32_at(b, at, true) {
         let end = at + 12 + len as usize;
-        l.fields.push(Field { at, len: 4, be: true });
+        l.fields.push(Field {
+            at,
+            len: 4,
+            be: true,
+        });
         if b.get(at + 4..at + 8) == Some(b"IHDR") {
             let d = at + 8;
-            l.fields.push(Field { at: d, len: 4, be: true }); // width
-            l.fields.push(Field { at: d + 4, len: 4, be: true }); // height
+            l.fields.push(Field {
+                at: d,
+                len: 4,
+                be: true,
+            }); // width
+            l.fields.push(Field {
+                at: d + 4,
+                len: 4,
+                be: true,
+            }); // height
             for k in 8..13 {
                 // depth, colour type, compression, filter, interlace
-                l.fields.push(Field { at: d + k, len: 1, be: true });
+                l.fields.push(Field {
+                    at: d + k,
+                    len: 1,
+                    be: true,
+                });
             }
         }
         l.chunks.push((at, end.min(b.len())));
@@ -419,7 +435,11 @@ fn tiff_layout(b: &[u8]) -> Layout {
         return l;
     };
     let ifd = ifd as usize;
-    l.fields.push(Field { at: ifd, len: 2, be });
+    l.fields.push(Field {
+        at: ifd,
+        len: 2,
+        be,
+    });
     let Some(n) = b.get(ifd..ifd + 2).map(|s| {
         if be {
             u16::from_be_bytes([s[0], s[1]])
@@ -432,27 +452,55 @@ fn tiff_layout(b: &[u8]) -> Layout {
     for k in 0..n as usize {
         let e = ifd + 2 + 12 * k;
         l.fields.push(Field { at: e, len: 2, be }); // tag
-        l.fields.push(Field { at: e + 2, len: 2, be }); // type
-        l.fields.push(Field { at: e + 4, len: 4, be }); // count
-        l.fields.push(Field { at: e + 8, len: 4, be }); // value or offset
-        l.fields.push(Field { at: e + 8, len: 2, be }); // a SHORT value
-        // Out-of-line arrays (strip offsets and byte counts, bits per sample):
-        // their first words.
+        l.fields.push(Field {
+            at: e + 2,
+            len: 2,
+            be,
+        }); // type
+        l.fields.push(Field {
+            at: e + 4,
+            len: 4,
+            be,
+        }); // count
+        l.fields.push(Field {
+            at: e + 8,
+            len: 4,
+            be,
+        }); // value or offset
+        l.fields.push(Field {
+            at: e + 8,
+            len: 2,
+            be,
+        }); // a SHORT value
+            // Out-of-line arrays (strip offsets and byte counts, bits per sample):
+            // their first words.
         if let (Some(count), Some(off)) = (u32_at(b, e + 4, be), u32_at(b, e + 8, be)) {
             if count > 1 && (off as usize) < b.len() {
                 for j in 0..count.min(4) as usize {
-                    l.fields.push(Field { at: off as usize + 4 * j, len: 4, be });
+                    l.fields.push(Field {
+                        at: off as usize + 4 * j,
+                        len: 4,
+                        be,
+                    });
                 }
             }
         }
     }
-    l.fields.push(Field { at: ifd + 2 + 12 * n as usize, len: 4, be }); // next IFD
+    l.fields.push(Field {
+        at: ifd + 2 + 12 * n as usize,
+        len: 4,
+        be,
+    }); // next IFD
     l
 }
 
 fn exr_layout(b: &[u8]) -> Layout {
     let mut l = Layout::default();
-    l.fields.push(Field { at: 4, len: 4, be: false }); // version and flags
+    l.fields.push(Field {
+        at: 4,
+        len: 4,
+        be: false,
+    }); // version and flags
     let cstr = |at: usize| -> Option<(String, usize)> {
         let end = at + b.get(at..)?.iter().position(|&c| c == 0)?;
         Some((String::from_utf8_lossy(&b[at..end]).into_owned(), end + 1))
@@ -460,18 +508,26 @@ fn exr_layout(b: &[u8]) -> Layout {
     let mut at = 8;
     let mut chunks = 0usize;
     loop {
-        let Some((name, next)) = cstr(at) else { return l };
+        let Some((name, next)) = cstr(at) else {
+            return l;
+        };
         if name.is_empty() {
             at = next;
             break;
         }
-        let Some((ty, next)) = cstr(next) else { return l };
+        let Some((ty, next)) = cstr(next) else {
+            return l;
+        };
         let Some(size) = u32_at(b, next, false) else {
             return l;
         };
         let value = next + 4;
         let end = value + size as usize;
-        l.fields.push(Field { at: next, len: 4, be: false });
+        l.fields.push(Field {
+            at: next,
+            len: 4,
+            be: false,
+        });
         match ty.as_str() {
             "chlist" => {
                 let mut c = value;
@@ -479,25 +535,50 @@ fn exr_layout(b: &[u8]) -> Layout {
                     if cn.is_empty() || after + 16 > end {
                         break;
                     }
-                    l.fields.push(Field { at: after, len: 4, be: false }); // pixel type
-                    l.fields.push(Field { at: after + 4, len: 1, be: false }); // pLinear
-                    l.fields.push(Field { at: after + 8, len: 4, be: false }); // x sampling
-                    l.fields.push(Field { at: after + 12, len: 4, be: false }); // y sampling
+                    l.fields.push(Field {
+                        at: after,
+                        len: 4,
+                        be: false,
+                    }); // pixel type
+                    l.fields.push(Field {
+                        at: after + 4,
+                        len: 1,
+                        be: false,
+                    }); // pLinear
+                    l.fields.push(Field {
+                        at: after + 8,
+                        len: 4,
+                        be: false,
+                    }); // x sampling
+                    l.fields.push(Field {
+                        at: after + 12,
+                        len: 4,
+                        be: false,
+                    }); // y sampling
                     c = after + 16;
                 }
             }
             _ => {
                 for j in 0..(size as usize / 4).min(8) {
-                    l.fields.push(Field { at: value + 4 * j, len: 4, be: false });
+                    l.fields.push(Field {
+                        at: value + 4 * j,
+                        len: 4,
+                        be: false,
+                    });
                 }
                 if size % 4 != 0 {
-                    l.fields.push(Field { at: value, len: 1, be: false });
+                    l.fields.push(Field {
+                        at: value,
+                        len: 1,
+                        be: false,
+                    });
                 }
             }
         }
         if name == "dataWindow" {
             // ymin, ymax → number of scan-line blocks (an upper bound for tiles).
-            if let (Some(y0), Some(y1)) = (u32_at(b, value + 4, false), u32_at(b, value + 12, false))
+            if let (Some(y0), Some(y1)) =
+                (u32_at(b, value + 4, false), u32_at(b, value + 12, false))
             {
                 chunks = (y1 as i32 - y0 as i32 + 1).max(0) as usize;
             }
@@ -508,8 +589,16 @@ fn exr_layout(b: &[u8]) -> Layout {
     // The offset table: u64 per chunk.
     for j in 0..chunks.min(32) {
         if at + 8 * j + 8 <= b.len() {
-            l.fields.push(Field { at: at + 8 * j, len: 8, be: false });
-            l.fields.push(Field { at: at + 8 * j, len: 4, be: false });
+            l.fields.push(Field {
+                at: at + 8 * j,
+                len: 8,
+                be: false,
+            });
+            l.fields.push(Field {
+                at: at + 8 * j,
+                len: 4,
+                be: false,
+            });
         }
     }
     l
@@ -744,7 +833,9 @@ fn fuzz_decoder(ext: &str, seeds: Vec<Vec<u8>>) {
         .run(&case(), |(pick, ms, fix)| {
             let b = mutate(&seeds, pick, &ms, fix);
             std::fs::write(&path, &b).unwrap();
-            match no_panic("Heightfield::from_file", || Heightfield::from_file(&path, &opts))? {
+            match no_panic("Heightfield::from_file", || {
+                Heightfield::from_file(&path, &opts)
+            })? {
                 Ok(hf) => {
                     tally.add("accepted", "");
                     heightfield_ok(&hf)
@@ -1101,7 +1192,10 @@ fn bundle_cases() {
     let tally = Tally::default();
     runner()
         .run(
-            &(any::<usize>(), proptest::collection::vec(bundle_mutation(), 1..4)),
+            &(
+                any::<usize>(),
+                proptest::collection::vec(bundle_mutation(), 1..4),
+            ),
             |(pick, ms)| {
                 copy_dir(&seeds[pick % seeds.len()], &work);
                 let mp = work.join("manifest.json");
@@ -1165,7 +1259,10 @@ fn tiff_with_an_empty_sample_format_is_refused() {
     let r = catch_unwind(|| Heightfield::from_file(&p, &DecodeOptions::default()));
     let e = r.expect("no panic").expect_err("refused");
     let s = e.to_string();
-    assert!(s.starts_with(&p.display().to_string()) && s.contains("TIFF"), "{s}");
+    assert!(
+        s.starts_with(&p.display().to_string()) && s.contains("TIFF"),
+        "{s}"
+    );
     assert!(!s.contains('\n'), "{s}");
 }
 
@@ -1175,10 +1272,28 @@ fn tiff_with_an_empty_sample_format_is_refused() {
 fn bundle_map_samples_outside_zero_one_are_refused() {
     let d = tempfile::tempdir().unwrap();
     for (name, texel, channel, value, want) in [
-        ("nan_height", 1, 3, f32::NAN, "texel (1, 0) channel 3 is NaN"),
+        (
+            "nan_height",
+            1,
+            3,
+            f32::NAN,
+            "texel (1, 0) channel 3 is NaN",
+        ),
         ("big_height", 5, 3, 1.5, "texel (5, 0) channel 3 is 1.5"),
-        ("neg_normal", 12, 0, -0.25, "texel (0, 1) channel 0 is -0.25"),
-        ("inf_normal", 13, 2, f32::INFINITY, "texel (1, 1) channel 2 is inf"),
+        (
+            "neg_normal",
+            12,
+            0,
+            -0.25,
+            "texel (0, 1) channel 0 is -0.25",
+        ),
+        (
+            "inf_normal",
+            13,
+            2,
+            f32::INFINITY,
+            "texel (1, 1) channel 2 is inf",
+        ),
     ] {
         let b = d.path().join(name);
         let hf = Heightfield::from_samples(12, 10, noise(12, 10, 1, 3)).unwrap();
@@ -1195,7 +1310,14 @@ fn bundle_map_samples_outside_zero_one_are_refused() {
             .unwrap()
             .iter()
             .zip(read_bundle(&b).unwrap().heights.unwrap())
-            .flat_map(|(n, h)| [(n[0] + 1.0) / 2.0, (n[1] + 1.0) / 2.0, (n[2] + 1.0) / 2.0, h])
+            .flat_map(|(n, h)| {
+                [
+                    (n[0] + 1.0) / 2.0,
+                    (n[1] + 1.0) / 2.0,
+                    (n[2] + 1.0) / 2.0,
+                    h,
+                ]
+            })
             .collect();
         s[4 * texel + channel] = value;
         let img = MapImage {

@@ -19,21 +19,31 @@ use proptest::prelude::*;
 use view::march::{zones_segment, EndState, Skips};
 
 const F64_SLACK: f64 = 1e-12;
-const ENTRY_TOL: f64 = 1e-6;
+/// How far the f64 referee may disagree with the f32 marcher about the sign of
+/// `f(0)`: the f32 texel coordinate `s·W − 0.5` carries an absolute error up to
+/// about `ulp(W) ≈ W·2⁻²⁴` (plus the point's rounding), which moves the
+/// bilinear weights by that much, times the largest texel step (≤ 1) — the
+/// bound `stiff_support::check_ray` uses. (A fixed 1e-6 was too tight: a 20×17
+/// texel checkerboard of 0/0.94 put a ray starting on the surface at
+/// f64 f(0) = −1.07e-6.)
+fn entry_tol(s: &view::Surface) -> f64 {
+    4.0 * (s.width + s.height) as f64 / (1u64 << 24) as f64 + 1e-7
+}
 
 fn check(s: &view::Surface, ray: &view::PrismRay, skips: Skips) -> Result<(), TestCaseError> {
     let seg = zones_segment(s, ray, skips);
     let end = ray.alpha_exit as f64;
     let f0 = crate::common::f64_at(s, ray, 0.0);
+    let entry_tol = entry_tol(s);
     prop_assert!(seg.alpha1.is_finite() && seg.alpha2.is_finite());
     prop_assert!(
         seg.alpha1 >= 0.0 && seg.alpha2 <= ray.alpha_exit && seg.alpha1 <= seg.alpha2 + 0.0
     );
     if seg.entered_below {
-        prop_assert!(f0 < ENTRY_TOL, "f32 says entered below, f64 f(0) = {f0}");
+        prop_assert!(f0 < entry_tol, "f32 says entered below, f64 f(0) = {f0}");
         return Ok(());
     }
-    prop_assert!(f0 > -ENTRY_TOL, "f32 says entered above, f64 f(0) = {f0}");
+    prop_assert!(f0 > -entry_tol, "f32 says entered above, f64 f(0) = {f0}");
     let a1 = seg.alpha1 as f64;
     let a2 = seg.alpha2 as f64;
     // Forward: [0, α1] is above the surface (strictly, except the entry itself).

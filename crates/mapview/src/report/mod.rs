@@ -537,7 +537,7 @@ distance 1.6 quad widths, 40° field of view; close-up: 60° at 0.3 quad widths)
 Errors are against the exact first intersection with the bilinear surface (`view::exact`): wrong hit/miss % of the pixels \
 whose ray enters the prism, hit error in texels `|(Δs·W, Δt·H)|` and in height (units of the full depth), and the shaded \
 image against the shaded exact image: RMSE (sRGB, 1 = full scale) and mean **LDR-FLIP** (Andersson et al. 2020, \
-re-implemented in `view::report::flip`, {:.1} pixels per degree). Fetches are exact counts from the CPU reference \
+re-implemented in `crates/mapview/src/report/flip.rs`, {:.1} pixels per degree). Fetches are exact counts from the CPU reference \
 (height samples + zone texel reads, per pixel whose ray enters the prism). Frame time: median of {} frames after a \
 warm-up, **{}**; CPU model {}, {} threads. Timing columns vary between runs; everything else is deterministic.\n",
         size.0,

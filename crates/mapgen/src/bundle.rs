@@ -40,15 +40,15 @@ use crate::encode::{write_map, Format, MapImage};
 use crate::error::{MapgenError, Result};
 use crate::filter::{Lane, Which};
 use crate::fsread::{open_regular, read_at_most};
+use crate::ktx2;
 use crate::manifest::{
-    ChannelInfo, Manifest, MapEntry, MapKind, NormalInfo, Tool, MANIFEST_FILE, SCHEMA,
+    ChannelInfo, LevelEntry, Manifest, MapEntry, MapKind, NormalInfo, Tool, MANIFEST_FILE, SCHEMA,
     SCHEMA_VERSION,
 };
+use crate::mips::{downsample_heights, downsample_normals, mip_levels, mip_size};
 use crate::normals::{normals_rows, stored_to_stu, NormalConvention, NormalMethod};
 use crate::quantize::{Encoding, Rounding, Sample, Samples};
-use crate::zones::{
-    encode_heights, radius, zone_maps_stored, zone_specs, ZoneMap, ZoneSpec, DEFAULT_DELTAS,
-};
+use crate::zones::{encode_heights, radius, zone_maps_stored, zone_specs, ZoneMap, DEFAULT_DELTAS};
 use crate::Border;
 
 /// Everything a build needs, validated by [`BuildOptions::validate`] before any
@@ -73,6 +73,12 @@ pub struct BuildOptions {
     pub normal_convention: NormalConvention,
     /// How the source becomes heights (used by [`build`] only).
     pub decode: DecodeOptions,
+    /// Write every map's full mip chain (docs/design.md §9): in the KTX2 file
+    /// itself, or as extra files `STEM.mipK.EXT` beside PNG/TIFF/EXR maps.
+    /// `mapgen build` turns it on for KTX2 unless `--no-mips`.
+    pub mips: bool,
+    /// Zstandard-supercompress every level of KTX2 maps (KTX2 formats only).
+    pub ktx2_zstd: bool,
     /// Fault injection for the unit tests: fail after every file is written and
     /// synced, just before the swap (what a crash at the worst moment looks like).
     #[cfg(test)]
@@ -90,6 +96,8 @@ impl Default for BuildOptions {
             normal_method: NormalMethod::Central,
             normal_convention: NormalConvention::Gl,
             decode: DecodeOptions::default(),
+            mips: false,
+            ktx2_zstd: false,
             #[cfg(test)]
             fail_before_swap: false,
         }
@@ -134,6 +142,12 @@ impl BuildOptions {
                     "--range {lo:?}:{hi:?} is too wide: HI − LO overflows (must be a finite number)"
                 )));
             }
+        }
+        if self.ktx2_zstd && !self.format.is_ktx2() {
+            return Err(MapgenError::bad_params(format!(
+                "--ktx2-zstd needs a KTX2 --format (ktx2, ktx2-unorm8, ktx2-f16, ktx2-f32), not {}",
+                self.format.name()
+            )));
         }
         if self.decode.max_pixels == 0 {
             return Err(MapgenError::bad_params("--max-pixels must be positive"));
@@ -211,13 +225,25 @@ pub fn write_bundle(
 pub fn compute_maps(hf: &Heightfield, opts: &BuildOptions) -> Result<Maps> {
     let opts = validated(opts)?;
     let (w, h) = (hf.width, hf.height);
-    let images = compute_images(hf.heights.clone(), w, h, &opts, &|_| {});
-    let mut maps = Maps::empty(w, h, opts.border, opts.depth, opts.normal_convention);
-    for (kind, img, channels) in images {
-        let v = img.samples.decode_all();
-        let c = img.channels;
-        maps.insert(kind, &channels, |k, ch| v[k * c + ch]);
-    }
+    let levels = compute_images(hf.heights.clone(), w, h, &opts, &|_| {});
+    let mut all: Vec<Maps> = levels
+        .into_iter()
+        .map(|images| {
+            let (lw, lh) = images
+                .first()
+                .map(|(_, img, _)| (img.width, img.height))
+                .unwrap_or((w, h));
+            let mut maps = Maps::empty(lw, lh, opts.border, opts.depth, opts.normal_convention);
+            for (kind, img, channels) in images {
+                let v = img.samples.decode_all();
+                let c = img.channels;
+                maps.insert(kind, &channels, |k, ch| v[k * c + ch]);
+            }
+            maps
+        })
+        .collect();
+    let mut maps = all.remove(0);
+    maps.mips = all;
     Ok(maps)
 }
 
@@ -258,12 +284,16 @@ fn inspect_target(out: &Path) -> Result<Target> {
                     "output exists and is not a mapgen bundle; refusing to replace it",
                 ));
             };
-            let ours: Vec<String> = m
+            let mut ours: Vec<String> = m
                 .maps
                 .iter()
-                .map(|e| e.file.clone())
+                .flat_map(|e| {
+                    std::iter::once(e.file.clone()).chain(e.levels.iter().map(|l| l.file.clone()))
+                })
                 .chain([MANIFEST_FILE.to_string()])
                 .collect();
+            ours.sort();
+            ours.dedup();
             names.sort();
             let extra: Vec<&str> = names
                 .iter()
@@ -407,122 +437,179 @@ fn fsync_dir(dir: &Path) -> Result<()> {
 /// One computed map: its kind, samples and manifest channel list.
 type Image = (MapKind, MapImage, Vec<ChannelInfo>);
 
-/// Quantizes the heights to the output encoding and computes the asked maps.
+/// Quantizes the heights to the output encoding and computes the asked maps:
+/// one list per mip level (level 0 first; only level 0 without `opts.mips`).
 fn compute_images(
     heights: Vec<f32>,
     w: usize,
     h: usize,
     opts: &BuildOptions,
     progress: &(dyn Fn(Stage) + Sync),
-) -> Vec<Image> {
+) -> Vec<Vec<Image>> {
     let enc = opts.format.encoding();
-    let specs = zone_specs(&opts.deltas, w, h);
     let which = Which {
         max: opts.wants(MapKind::Dilation),
         min: opts.wants(MapKind::Erosion),
     };
     let tick = || progress(Stage::Zone);
     // Quantize (round to nearest) to the stored samples; later stages use those.
-    let (stored_f32, hn, zones) = match enc {
-        Encoding::Unorm8 => stage::<u8, u8>(
-            heights,
-            w,
-            h,
-            opts,
-            &specs,
-            which,
-            &tick,
-            |v| v,
-            |v| v,
-            Samples::U8,
-        ),
-        Encoding::Unorm16 => stage::<u16, u16>(
-            heights,
-            w,
-            h,
-            opts,
-            &specs,
-            which,
-            &tick,
-            |v| v,
-            |v| v,
-            Samples::U16,
-        ),
+    let levels = match enc {
+        Encoding::Unorm8 => {
+            stage::<u8, u8>(heights, w, h, opts, which, &tick, |v| v, |v| v, Samples::U8)
+        }
+        Encoding::Unorm16 => {
+            stage::<u16, u16>(heights, w, h, opts, which, &tick, |v| v, |v| v, Samples::U16)
+        }
         Encoding::F16 => stage::<f16, u16>(
             heights,
             w,
             h,
             opts,
-            &specs,
             which,
             &tick,
             f16::to_bits,
             f16::from_bits,
             Samples::F16,
         ),
-        Encoding::F32 => stage::<f32, f32>(
-            heights,
-            w,
-            h,
-            opts,
-            &specs,
-            which,
-            &tick,
-            |v| v,
-            |v| v,
-            Samples::F32,
-        ),
+        Encoding::F32 => {
+            stage::<f32, f32>(heights, w, h, opts, which, &tick, |v| v, |v| v, Samples::F32)
+        }
     };
-    drop(stored_f32);
-    let mut images: Vec<Image> = Vec::new();
-    if let Some(samples) = hn {
-        let names = ["normal.x", "normal.y", "normal.z", "height"];
-        let ch = names
-            .iter()
-            .map(|n| ChannelInfo {
-                name: n.to_string(),
-                delta: None,
-                radius: None,
-            })
-            .collect();
-        images.push((
-            MapKind::HeightNormal,
-            MapImage {
-                width: w,
-                height: h,
-                channels: 4,
-                samples,
-            },
-            ch,
-        ));
-        progress(Stage::Normals);
-    }
-    let (d, e) = zones;
-    let ch: Vec<ChannelInfo> = specs
-        .iter()
-        .enumerate()
-        .map(|(k, s)| ChannelInfo {
-            name: format!("delta{k}"),
-            delta: Some(s.delta),
-            radius: Some([s.rs as u32, s.rt as u32]),
-        })
-        .collect();
-    let c = specs.len();
-    for (kind, s) in [(MapKind::Dilation, d), (MapKind::Erosion, e)] {
-        if let Some(samples) = s {
+    let mut out = Vec::with_capacity(levels.len());
+    for (k, level) in levels.into_iter().enumerate() {
+        let (lw, lh) = mip_size(w, h, k as u32);
+        let specs = zone_specs(&opts.deltas, lw, lh);
+        let mut images: Vec<Image> = Vec::new();
+        if let Some(samples) = level.hn {
+            let names = ["normal.x", "normal.y", "normal.z", "height"];
+            let ch = names
+                .iter()
+                .map(|n| ChannelInfo {
+                    name: n.to_string(),
+                    delta: None,
+                    radius: None,
+                })
+                .collect();
             images.push((
-                kind,
+                MapKind::HeightNormal,
                 MapImage {
-                    width: w,
-                    height: h,
-                    channels: c,
+                    width: lw,
+                    height: lh,
+                    channels: 4,
                     samples,
                 },
-                ch.clone(),
+                ch,
             ));
+            if k == 0 {
+                progress(Stage::Normals);
+            }
+        }
+        let ch: Vec<ChannelInfo> = specs
+            .iter()
+            .enumerate()
+            .map(|(k, s)| ChannelInfo {
+                name: format!("delta{k}"),
+                delta: Some(s.delta),
+                radius: Some([s.rs as u32, s.rt as u32]),
+            })
+            .collect();
+        let c = specs.len();
+        for (kind, s) in [(MapKind::Dilation, level.dil), (MapKind::Erosion, level.ero)] {
+            if let Some(samples) = s {
+                images.push((
+                    kind,
+                    MapImage {
+                        width: lw,
+                        height: lh,
+                        channels: c,
+                        samples,
+                    },
+                    ch.clone(),
+                ));
+            }
+        }
+        out.push(images);
+    }
+    out
+}
+
+/// File name of level `k` of a map (`STEM.EXT`; PNG/TIFF/EXR levels `k ≥ 1`
+/// `STEM.mipK.EXT`; a KTX2 file holds every level).
+fn level_file(kind: MapKind, format: Format, k: usize) -> String {
+    if k == 0 || format.is_ktx2() {
+        format!("{}.{}", kind.file_stem(), format.extension())
+    } else {
+        format!("{}.mip{k}.{}", kind.file_stem(), format.extension())
+    }
+}
+
+/// Writes every level of one map into `dir`: its manifest entry.
+fn write_map_levels(
+    dir: &Path,
+    kind: MapKind,
+    levels: Vec<MapImage>,
+    channels: Vec<ChannelInfo>,
+    opts: &BuildOptions,
+) -> Result<MapEntry> {
+    let file = level_file(kind, opts.format, 0);
+    let path = dir.join(&file);
+    let mut level_entries = Vec::with_capacity(levels.len());
+    if opts.format.is_ktx2() {
+        let sizes: Vec<(usize, usize)> = levels.iter().map(|l| (l.width, l.height)).collect();
+        let refs: Vec<ktx2::LevelRef<'_>> = levels
+            .iter()
+            .map(|l| ktx2::LevelRef {
+                width: l.width,
+                height: l.height,
+                channels: l.channels,
+                samples: &l.samples,
+            })
+            .collect();
+        let (bytes, spans) = ktx2::encode_ktx2(&refs, opts.ktx2_zstd);
+        drop(refs);
+        drop(levels);
+        write_synced(&path, &bytes)?;
+        for (k, (s, (lw, lh))) in spans.iter().zip(sizes).enumerate() {
+            let data = &bytes[s.offset as usize..(s.offset + s.length) as usize];
+            level_entries.push(LevelEntry {
+                level: k as u32,
+                width: lw as u32,
+                height: lh as u32,
+                file: file.clone(),
+                bytes: s.length,
+                sha256: hex(&Sha256::digest(data)),
+            });
+        }
+    } else {
+        for (k, img) in levels.into_iter().enumerate() {
+            let f = level_file(kind, opts.format, k);
+            let p = dir.join(&f);
+            write_map(&p, opts.format, &img)?;
+            let (bytes, sha256) = hash_file(&p)?;
+            level_entries.push(LevelEntry {
+                level: k as u32,
+                width: img.width as u32,
+                height: img.height as u32,
+                file: f,
+                bytes,
+                sha256,
+            });
         }
     }
-    images
+    let (bytes, sha256) = hash_file(&path)?;
+    if !(opts.mips || opts.format.is_ktx2()) {
+        level_entries.clear();
+    }
+    Ok(MapEntry {
+        kind,
+        file,
+        format: opts.format,
+        encoding: opts.format.encoding(),
+        channels,
+        bytes,
+        sha256,
+        levels: level_entries,
+    })
 }
 
 /// The pipeline after decoding: quantize heights, compute the asked maps, write, swap.
@@ -538,32 +625,29 @@ fn write_validated(
         heights,
         source,
     } = hf;
-    let enc = opts.format.encoding();
-    let images = compute_images(heights, w, h, opts, progress);
+    let levels = compute_images(heights, w, h, opts, progress);
+    // Per map: its levels, level 0 first, and level 0's channel list.
+    let mut per_map: Vec<(MapKind, Vec<MapImage>, Vec<ChannelInfo>)> = Vec::new();
+    for images in levels {
+        for (kind, img, channels) in images {
+            match per_map.iter_mut().find(|(k, _, _)| *k == kind) {
+                Some((_, v, _)) => v.push(img),
+                None => per_map.push((kind, vec![img], channels)),
+            }
+        }
+    }
     let tmp = TempDir {
         path: sibling(out, "tmp"),
         keep: false,
     };
     fs::create_dir(&tmp.path)
         .map_err(|e| MapgenError::io(&tmp.path, "cannot create temporary bundle directory", e))?;
-    let entries: Vec<MapEntry> = images
+    let entries: Vec<MapEntry> = per_map
         .into_par_iter()
-        .map(|(kind, img, channels)| -> Result<MapEntry> {
-            let file = format!("{}.{}", kind.file_stem(), opts.format.extension());
-            let path = tmp.path.join(&file);
-            write_map(&path, opts.format, &img)?;
-            drop(img);
-            let (bytes, sha256) = hash_file(&path)?;
+        .map(|(kind, levels, channels)| -> Result<MapEntry> {
+            let e = write_map_levels(&tmp.path, kind, levels, channels, opts)?;
             progress(Stage::Written);
-            Ok(MapEntry {
-                kind,
-                file,
-                format: opts.format,
-                encoding: enc,
-                channels,
-                bytes,
-                sha256,
-            })
+            Ok(e)
         })
         .collect::<Result<_>>()?;
     let manifest = Manifest {
@@ -601,44 +685,89 @@ fn write_validated(
     Ok(manifest)
 }
 
-/// Stored heights (decoded), the height-normal samples and the zone maps, each only if asked.
-type Staged = (
-    Vec<f32>,
-    Option<Samples>,
-    (Option<Samples>, Option<Samples>),
-);
+/// One level's height-normal samples and zone maps, each only if asked.
+struct LevelSamples {
+    hn: Option<Samples>,
+    dil: Option<Samples>,
+    ero: Option<Samples>,
+}
 
 /// Quantizes the heights to `S`, computes the normal map from the decoded stored
-/// heights and the zone maps from the stored samples (viewed as lanes `T`).
+/// heights and the zone maps from the stored samples (viewed as lanes `T`); with
+/// `opts.mips` the same for every mip level (docs/design.md §9): heights the
+/// quantized mean of the level above's stored heights, normals the
+/// renormalized mean of its stored normals, zone maps the level's own.
 #[allow(clippy::too_many_arguments)]
 fn stage<S: Sample + Default, T: Lane>(
     heights: Vec<f32>,
     w: usize,
     h: usize,
     opts: &BuildOptions,
-    specs: &[ZoneSpec],
     which: Which,
     tick: &(dyn Fn() + Sync),
     to_lane: fn(S) -> T,
     from_lane: fn(T) -> S,
     wrap: fn(Vec<S>) -> Samples,
-) -> Staged {
-    let stored: Vec<S> = encode_heights(&heights);
+) -> Vec<LevelSamples> {
+    let n_levels = if opts.mips { mip_levels(w, h) } else { 1 };
+    let mut stored: Vec<S> = encode_heights(&heights);
     drop(heights);
-    let decoded: Vec<f32> = stored.par_iter().map(|s| s.decode()).collect();
-    let hn = opts
-        .wants(MapKind::HeightNormal)
-        .then(|| wrap(height_normal::<S>(&decoded, w, h, opts)));
-    let zones = if which.max || which.min {
-        let lanes: Vec<T> = stored.par_iter().map(|s| to_lane(*s)).collect();
-        drop(stored);
-        let (d, e) = zone_maps_stored::<T>(&lanes, w, h, opts.border, specs, which, tick);
-        let back = |v: Vec<T>| wrap(v.into_par_iter().map(from_lane).collect());
-        (d.map(back), e.map(back))
-    } else {
-        (None, None)
-    };
-    (decoded, hn, zones)
+    let mut out = Vec::with_capacity(n_levels as usize);
+    let (mut lw, mut lh) = (w, h);
+    // The level above's decoded stored normals (2v − 1), for the next level.
+    let mut prev_normals: Option<Vec<[f32; 3]>> = None;
+    for k in 0..n_levels {
+        let (pw, ph) = (lw, lh);
+        if k > 0 {
+            (lw, lh) = mip_size(w, h, k);
+            let above: Vec<f32> = stored.par_iter().map(|s| s.decode()).collect();
+            stored = encode_heights(&downsample_heights(&above, pw, ph));
+        }
+        let decoded: Vec<f32> = stored.par_iter().map(|s| s.decode()).collect();
+        let hn = opts.wants(MapKind::HeightNormal).then(|| {
+            let v: Vec<S> = if k == 0 {
+                height_normal::<S>(&decoded, w, h, opts)
+            } else {
+                let prev = prev_normals.take().expect("normals of the level above");
+                let normals = downsample_normals(&prev, pw, ph);
+                normals
+                    .par_iter()
+                    .zip(decoded.par_iter())
+                    .flat_map_iter(|(n, &hk)| {
+                        let b = |x: f32| S::encode((x + 1.0) * 0.5, Rounding::Nearest);
+                        [b(n[0]), b(n[1]), b(n[2]), S::encode(hk, Rounding::Nearest)]
+                    })
+                    .collect()
+            };
+            if k + 1 < n_levels {
+                prev_normals = Some(
+                    v.par_chunks_exact(4)
+                        .map(|t| {
+                            [
+                                2.0 * t[0].decode() - 1.0,
+                                2.0 * t[1].decode() - 1.0,
+                                2.0 * t[2].decode() - 1.0,
+                            ]
+                        })
+                        .collect(),
+                );
+            }
+            wrap(v)
+        });
+        let (dil, ero) = if which.max || which.min {
+            let specs = zone_specs(&opts.deltas, lw, lh);
+            let lanes: Vec<T> = stored.par_iter().map(|s| to_lane(*s)).collect();
+            let noop = || {};
+            let t: &(dyn Fn() + Sync) = if k == 0 { tick } else { &noop };
+            let (d, e) = zone_maps_stored::<T>(&lanes, lw, lh, opts.border, &specs, which, t);
+            let back = |v: Vec<T>| wrap(v.into_par_iter().map(from_lane).collect());
+            (d.map(back), e.map(back))
+        } else {
+            (None, None)
+        };
+        out.push(LevelSamples { hn, dil, ero });
+    }
+    out
 }
 
 fn write_synced(path: &Path, data: &[u8]) -> Result<()> {
@@ -840,6 +969,9 @@ pub struct Maps {
     pub dilation: Option<ZoneMap>,
     /// Erosion map, if present.
     pub erosion: Option<ZoneMap>,
+    /// Mip levels 1, 2, … (each the maps of one level, its own size and zone
+    /// radii, with no `mips` of its own); empty unless built with mips.
+    pub mips: Vec<Maps>,
 }
 
 impl Maps {
@@ -854,6 +986,7 @@ impl Maps {
             normals: None,
             dilation: None,
             erosion: None,
+            mips: Vec::new(),
         }
     }
 
@@ -926,6 +1059,9 @@ pub struct Bundle {
     pub dilation: Option<ZoneMap>,
     /// Erosion map, if present.
     pub erosion: Option<ZoneMap>,
+    /// Mip levels 1, 2, … decoded and checked as level 0 (empty without mips).
+    /// For the LOD work: the view neither reads nor uploads them yet.
+    pub mips: Vec<Maps>,
 }
 
 impl Bundle {
@@ -941,6 +1077,7 @@ impl Bundle {
             normals: self.normals,
             dilation: self.dilation,
             erosion: self.erosion,
+            mips: self.mips,
         }
     }
 }
@@ -1063,7 +1200,77 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
             check_zone_channels(&path, e, m.width as usize, m.height as usize)?;
         }
     }
+    check_levels(&path, &m)?;
     Ok(m)
+}
+
+/// The `levels` lists: every map lists the same number of levels (or none),
+/// numbered from 0 with the [`mip_size`] of the bundle's size, no more than the
+/// full chain; level 0 is the map's own file (and, for PNG/TIFF/EXR, its size
+/// and hash); a KTX2 map lists its levels (all in its file); the files of
+/// PNG/TIFF/EXR levels ≥ 1 are plain names distinct from every other file.
+fn check_levels(path: &Path, m: &Manifest) -> Result<()> {
+    let (w, h) = (m.width as usize, m.height as usize);
+    let bad = |why: String| Err(MapgenError::bad_data(path, why));
+    let counts: Vec<usize> = m.maps.iter().map(|e| e.levels.len()).collect();
+    if counts.windows(2).any(|p| p[0] != p[1]) {
+        let list: Vec<String> = m
+            .maps
+            .iter()
+            .map(|e| format!("{} {}", e.file, e.levels.len()))
+            .collect();
+        return bad(format!(
+            "maps list different numbers of mip levels ({})",
+            list.join(", ")
+        ));
+    }
+    let mut files: Vec<&str> = m.maps.iter().map(|e| e.file.as_str()).collect();
+    for e in &m.maps {
+        if e.format.is_ktx2() && e.levels.is_empty() {
+            return bad(format!("{}: a KTX2 map must list its levels", e.file));
+        }
+        let chain = mip_levels(w, h) as usize;
+        if e.levels.len() > chain {
+            return bad(format!(
+                "{}: {} mip levels listed, a {w}x{h} map has at most {chain}",
+                e.file,
+                e.levels.len()
+            ));
+        }
+        for (k, l) in e.levels.iter().enumerate() {
+            let (lw, lh) = mip_size(w, h, k as u32);
+            if l.level as usize != k || (l.width as usize, l.height as usize) != (lw, lh) {
+                return bad(format!(
+                    "{}: levels[{k}] is level {} of {}x{}, expected level {k} of {lw}x{lh}",
+                    e.file, l.level, l.width, l.height
+                ));
+            }
+            let own = k == 0 || e.format.is_ktx2();
+            if own && l.file != e.file {
+                return bad(format!(
+                    "{}: level {k} file `{}` must be the map's own file",
+                    e.file, l.file
+                ));
+            }
+            if k == 0 && !e.format.is_ktx2() && (l.bytes != e.bytes || l.sha256 != e.sha256) {
+                return bad(format!(
+                    "{}: level 0 size or SHA-256 differs from the map's",
+                    e.file
+                ));
+            }
+            if !own {
+                let f = l.file.as_str();
+                if f.is_empty() || f.contains(['/', '\\']) || f == "." || f == ".." {
+                    return bad(format!("level file name `{f}` is not a plain file name"));
+                }
+                if files.contains(&f) || f == MANIFEST_FILE {
+                    return bad(format!("level file `{f}` listed twice"));
+                }
+                files.push(f);
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Every δ in (0, 1] and every radius the one [`radius`] gives for it on this size.
@@ -1096,18 +1303,21 @@ fn check_zone_channels(path: &Path, e: &MapEntry, w: usize, h: usize) -> Result<
 /// bounds a smaller one's from above (erosion from below), and dilation ≥ height
 /// ≥ erosion (dilation ≥ erosion without heights). One parallel pass over the
 /// decoded maps; the first offending texel in row-major order is named.
-fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps) -> Result<()> {
+fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps, level: usize) -> Result<()> {
     let w = maps.width;
     let n = w * maps.height;
+    let entry = |kind: MapKind| m.maps.iter().find(|e| e.kind == kind);
     let file = |kind: MapKind| {
-        let f = m
-            .maps
-            .iter()
-            .find(|e| e.kind == kind)
-            .map(|e| e.file.as_str());
+        let f = entry(kind).map(|e| e.levels.get(level).map_or(e.file.as_str(), |l| &l.file));
         dir.join(f.unwrap_or(kind.file_stem()))
     };
-    let at = |k: usize| format!("texel ({}, {})", k % w, k / w);
+    // A KTX2 file holds every level: name the level in the message.
+    let lvl = if level > 0 && m.maps.first().is_some_and(|e| e.format.is_ktx2()) {
+        format!("level {level} ")
+    } else {
+        String::new()
+    };
+    let at = |k: usize| format!("{lvl}texel ({}, {})", k % w, k / w);
     // Channel nesting: channels sorted by δ.
     for (kind, z, up) in [
         (MapKind::Dilation, &maps.dilation, true),
@@ -1186,110 +1396,73 @@ pub fn verify_bundle(dir: &Path) -> Result<Manifest> {
 }
 
 /// Reads a bundle: manifest, verification of every file, and decoding of every
-/// map to f32 planes exactly as the GPU decodes them (docs/design.md §3).
+/// map to f32 planes exactly as the GPU decodes them (docs/design.md §3), every
+/// mip level included (each checked as level 0 is).
 pub fn read_bundle(dir: &Path) -> Result<Bundle> {
     let m = read_manifest(dir)?;
     let (w, h) = (m.width as usize, m.height as usize);
-    let mut maps = Maps::empty(w, h, m.border, m.depth, m.normal.convention);
+    let n_levels = m.maps.first().map(|e| e.levels.len().max(1)).unwrap_or(1);
+    let mut all: Vec<Maps> = (0..n_levels)
+        .map(|k| {
+            let (lw, lh) = mip_size(w, h, k as u32);
+            Maps::empty(lw, lh, m.border, m.depth, m.normal.convention)
+        })
+        .collect();
     for e in &m.maps {
         let path = dir.join(&e.file);
-        let f = open_regular(&path, false, "cannot read map")?;
-        let data = read_at_most(&path, f, e.bytes, "the manifest's `bytes`", bad_data_owned)?;
-        if data.len() as u64 != e.bytes {
-            return Err(MapgenError::bad_data(
-                &path,
-                format!("size {} bytes, manifest says {}", data.len(), e.bytes),
-            ));
-        }
-        if hex(&Sha256::digest(&data)) != e.sha256 {
-            return Err(MapgenError::bad_data(
-                &path,
-                "SHA-256 does not match the manifest (file modified or corrupt)",
-            ));
-        }
-        // The manifest's size bounds what the decoder may allocate.
-        let budget = Budget {
-            max_pixels: (w * h) as u64,
-            max_bytes: DEFAULT_MAX_BYTES,
-            per_pixel: 0,
-            pixels_hint: "",
-            bytes_hint: "a bundle's map is limited to 4 GiB of decoded samples",
+        let data = read_verified(&path, e.bytes, &e.sha256)?;
+        // Each level's file (named in errors) and channel planes.
+        let levels: Vec<(PathBuf, Vec<Vec<f32>>)> = if e.format.is_ktx2() {
+            decode_ktx2_map(&path, &data, e, w, h)?
+        } else {
+            let mut v = vec![(path.clone(), decode_map_file(&path, data, e, w, h)?)];
+            for l in e.levels.iter().skip(1) {
+                let p = dir.join(&l.file);
+                let d = read_verified(&p, l.bytes, &l.sha256)?;
+                let planes = decode_map_file(&p, d, e, l.width as usize, l.height as usize)?;
+                v.push((p, planes));
+            }
+            v
         };
-        let raw = read_raw(&path, &data, &budget).map_err(|e| match e {
-            MapgenError::Limits { ref reason, .. } if reason.contains("pixels exceeds") => {
-                MapgenError::bad_data(
-                    &path,
-                    format!("image is larger than the manifest's {w}x{h}"),
-                )
+        for (k, (p, planes)) in levels.iter().enumerate() {
+            let lw = all[k].width;
+            let at = if k > 0 && e.format.is_ktx2() {
+                format!("level {k} ")
+            } else {
+                String::new()
+            };
+            // Every map stores values in [0, 1] (heights, zones, normals as
+            // (n + 1)/2); a float map can hold anything, and NaN would pass every
+            // ordering check below.
+            for (c, pl) in planes.iter().enumerate() {
+                if let Some(t) = pl
+                    .par_iter()
+                    .position_first(|v| !(v.is_finite() && (0.0..=1.0).contains(v)))
+                {
+                    return Err(MapgenError::bad_data(
+                        p,
+                        format!(
+                            "{at}texel ({}, {}) channel {c} is {}, not a number in [0, 1]",
+                            t % lw,
+                            t / lw,
+                            pl[t]
+                        ),
+                    ));
+                }
             }
-            e => e,
-        })?;
-        drop(data);
-        if raw.width != w || raw.height != h {
-            return Err(MapgenError::bad_data(
-                &path,
-                format!("is {}x{}, manifest says {w}x{h}", raw.width, raw.height),
-            ));
+            all[k].insert(e.kind, &e.channels, |t, c| planes[c][t]);
         }
-        if raw.channels.len() != e.channels.len() {
-            return Err(MapgenError::bad_data(
-                &path,
-                format!(
-                    "has {} channels, manifest says {}",
-                    raw.channels.len(),
-                    e.channels.len()
-                ),
-            ));
-        }
-        if let Some(c) = raw
-            .channels
-            .iter()
-            .find(|c| c.samples.encoding() != e.encoding)
-        {
-            return Err(MapgenError::bad_data(
-                &path,
-                format!(
-                    "channel {} is {}, manifest says {}",
-                    c.name,
-                    c.samples.encoding().name(),
-                    e.encoding.name()
-                ),
-            ));
-        }
-        let planes: Vec<Vec<f32>> = raw
-            .channels
-            .par_iter()
-            .map(|c| c.samples.decode_all())
-            .collect();
-        // Every map stores values in [0, 1] (heights, zones, normals as
-        // (n + 1)/2); a float map can hold anything, and NaN would pass every
-        // ordering check below.
-        for (c, p) in planes.iter().enumerate() {
-            if let Some(k) = p
-                .par_iter()
-                .position_first(|v| !(v.is_finite() && (0.0..=1.0).contains(v)))
-            {
-                return Err(MapgenError::bad_data(
-                    &path,
-                    format!(
-                        "texel ({}, {}) channel {c} is {}, not a number in [0, 1]",
-                        k % w,
-                        k / w,
-                        p[k]
-                    ),
-                ));
-            }
-        }
-        maps.insert(e.kind, &e.channels, |k, c| planes[c][k]);
     }
-    check_ordering(dir, &m, &maps)?;
+    for (k, maps) in all.iter().enumerate() {
+        check_ordering(dir, &m, maps, k)?;
+    }
     let Maps {
         heights,
         normals,
         dilation,
         erosion,
         ..
-    } = maps;
+    } = all.remove(0);
     Ok(Bundle {
         dir: dir.to_path_buf(),
         width: w,
@@ -1301,8 +1474,174 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
         normals,
         dilation,
         erosion,
+        mips: all,
         manifest: m,
     })
+}
+
+/// A bundle file's bytes, checked against the manifest's size and SHA-256.
+fn read_verified(path: &Path, bytes: u64, sha256: &str) -> Result<Vec<u8>> {
+    let f = open_regular(path, false, "cannot read map")?;
+    let data = read_at_most(path, f, bytes, "the manifest's `bytes`", bad_data_owned)?;
+    if data.len() as u64 != bytes {
+        return Err(MapgenError::bad_data(
+            path,
+            format!("size {} bytes, manifest says {bytes}", data.len()),
+        ));
+    }
+    if hex(&Sha256::digest(&data)) != sha256 {
+        return Err(MapgenError::bad_data(
+            path,
+            "SHA-256 does not match the manifest (file modified or corrupt)",
+        ));
+    }
+    Ok(data)
+}
+
+/// Decodes one PNG/TIFF/EXR level of `w × h` texels of map `e`: one f32 plane
+/// per channel, checked against the manifest (size, channels, encoding).
+fn decode_map_file(
+    path: &Path,
+    data: Vec<u8>,
+    e: &MapEntry,
+    w: usize,
+    h: usize,
+) -> Result<Vec<Vec<f32>>> {
+    // The manifest's size bounds what the decoder may allocate.
+    let budget = Budget {
+        max_pixels: (w * h) as u64,
+        max_bytes: DEFAULT_MAX_BYTES,
+        per_pixel: 0,
+        pixels_hint: "",
+        bytes_hint: "a bundle's map is limited to 4 GiB of decoded samples",
+    };
+    let raw = read_raw(path, &data, &budget).map_err(|err| match err {
+        MapgenError::Limits { ref reason, .. } if reason.contains("pixels exceeds") => {
+            MapgenError::bad_data(path, format!("image is larger than the manifest's {w}x{h}"))
+        }
+        err => err,
+    })?;
+    drop(data);
+    if raw.width != w || raw.height != h {
+        return Err(MapgenError::bad_data(
+            path,
+            format!("is {}x{}, manifest says {w}x{h}", raw.width, raw.height),
+        ));
+    }
+    if raw.channels.len() != e.channels.len() {
+        return Err(MapgenError::bad_data(
+            path,
+            format!(
+                "has {} channels, manifest says {}",
+                raw.channels.len(),
+                e.channels.len()
+            ),
+        ));
+    }
+    if let Some(c) = raw
+        .channels
+        .iter()
+        .find(|c| c.samples.encoding() != e.encoding)
+    {
+        return Err(MapgenError::bad_data(
+            path,
+            format!(
+                "channel {} is {}, manifest says {}",
+                c.name,
+                c.samples.encoding().name(),
+                e.encoding.name()
+            ),
+        ));
+    }
+    Ok(raw
+        .channels
+        .par_iter()
+        .map(|c| c.samples.decode_all())
+        .collect())
+}
+
+/// Decodes every level of a KTX2 map (already size- and hash-checked as a
+/// file): each level's data against its manifest entry, the padding channels
+/// 0, and one f32 plane per manifest channel.
+fn decode_ktx2_map(
+    path: &Path,
+    data: &[u8],
+    e: &MapEntry,
+    w: usize,
+    h: usize,
+) -> Result<Vec<(PathBuf, Vec<Vec<f32>>)>> {
+    let img = ktx2::read_ktx2(path, data, (w * h) as u64, DEFAULT_MAX_BYTES).map_err(|err| {
+        match err {
+            MapgenError::Limits { .. } => MapgenError::bad_data(
+                path,
+                format!("KTX2 texture is larger than the manifest's {w}x{h}"),
+            ),
+            err => err,
+        }
+    })?;
+    if (img.width, img.height) != (w, h) {
+        return Err(MapgenError::bad_data(
+            path,
+            format!("is {}x{}, manifest says {w}x{h}", img.width, img.height),
+        ));
+    }
+    if img.encoding != e.encoding {
+        return Err(MapgenError::bad_data(
+            path,
+            format!(
+                "KTX2 vkFormat holds {}, manifest says {}",
+                img.encoding.name(),
+                e.encoding.name()
+            ),
+        ));
+    }
+    if img.levels.len() != e.levels.len() {
+        return Err(MapgenError::bad_data(
+            path,
+            format!(
+                "holds {} mip levels, manifest lists {}",
+                img.levels.len(),
+                e.levels.len()
+            ),
+        ));
+    }
+    let n = e.channels.len();
+    let mut out = Vec::with_capacity(img.levels.len());
+    for (k, ((span, samples), l)) in img
+        .spans
+        .iter()
+        .zip(&img.levels)
+        .zip(&e.levels)
+        .enumerate()
+    {
+        let stored = &data[span.offset as usize..(span.offset + span.length) as usize];
+        if span.length != l.bytes || hex(&Sha256::digest(stored)) != l.sha256 {
+            return Err(MapgenError::bad_data(
+                path,
+                format!("level {k}: size or SHA-256 does not match the manifest"),
+            ));
+        }
+        let v = samples.decode_all();
+        let lw = l.width as usize;
+        if let Some(t) = v
+            .par_chunks_exact(4)
+            .position_first(|t| t[n..].iter().any(|&x| x != 0.0))
+        {
+            return Err(MapgenError::bad_data(
+                path,
+                format!(
+                    "level {k} texel ({}, {}): unused channels {n}..4 must be 0",
+                    t % lw,
+                    t / lw
+                ),
+            ));
+        }
+        let planes = (0..n)
+            .map(|c| v.iter().skip(c).step_by(4).copied().collect())
+            .collect();
+        out.push((path.to_path_buf(), planes));
+    }
+    Ok(out)
 }
 
 #[cfg(test)]

@@ -1,4 +1,5 @@
-//! Writing map files: png8/png16, tiff8/tiff16/tiff32, exr16/exr32, 1 to 4 channels.
+//! Writing map files: png8/png16, tiff8/tiff16/tiff32, exr16/exr32, ktx2 (one
+//! level here; the bundle writer puts every mip level in it), 1 to 4 channels.
 //!
 //! All formats are lossless. PNG uses the png crate's fast (fdeflate) compression,
 //! which is still lossless; TIFF uses fast Deflate; EXR uses RLE scanlines written
@@ -32,11 +33,23 @@ pub enum Format {
     Tiff16,
     /// 32-bit float TIFF (f32).
     Tiff32,
+    /// KTX2 `R8G8B8A8_UNORM` (unorm8), every mip level in one file.
+    #[serde(rename = "ktx2-unorm8")]
+    Ktx2Unorm8,
+    /// KTX2 `R16G16B16A16_UNORM` (unorm16), every mip level in one file.
+    #[serde(rename = "ktx2")]
+    Ktx2,
+    /// KTX2 `R16G16B16A16_SFLOAT` (f16), every mip level in one file.
+    #[serde(rename = "ktx2-f16")]
+    Ktx2F16,
+    /// KTX2 `R32G32B32A32_SFLOAT` (f32), every mip level in one file.
+    #[serde(rename = "ktx2-f32")]
+    Ktx2F32,
 }
 
 impl Format {
     /// Every format, for help texts and tests.
-    pub const ALL: [Format; 7] = [
+    pub const ALL: [Format; 11] = [
         Format::Png8,
         Format::Png16,
         Format::Exr16,
@@ -44,15 +57,27 @@ impl Format {
         Format::Tiff8,
         Format::Tiff16,
         Format::Tiff32,
+        Format::Ktx2Unorm8,
+        Format::Ktx2,
+        Format::Ktx2F16,
+        Format::Ktx2F32,
     ];
+
+    /// Whether this is a KTX2 format (one file per map holding every mip level).
+    pub fn is_ktx2(self) -> bool {
+        matches!(
+            self,
+            Format::Ktx2Unorm8 | Format::Ktx2 | Format::Ktx2F16 | Format::Ktx2F32
+        )
+    }
 
     /// The sample encoding this format stores.
     pub fn encoding(self) -> Encoding {
         match self {
-            Format::Png8 | Format::Tiff8 => Encoding::Unorm8,
-            Format::Png16 | Format::Tiff16 => Encoding::Unorm16,
-            Format::Exr16 => Encoding::F16,
-            Format::Exr32 | Format::Tiff32 => Encoding::F32,
+            Format::Png8 | Format::Tiff8 | Format::Ktx2Unorm8 => Encoding::Unorm8,
+            Format::Png16 | Format::Tiff16 | Format::Ktx2 => Encoding::Unorm16,
+            Format::Exr16 | Format::Ktx2F16 => Encoding::F16,
+            Format::Exr32 | Format::Tiff32 | Format::Ktx2F32 => Encoding::F32,
         }
     }
 
@@ -62,6 +87,7 @@ impl Format {
             Format::Png8 | Format::Png16 => "png",
             Format::Exr16 | Format::Exr32 => "exr",
             Format::Tiff8 | Format::Tiff16 | Format::Tiff32 => "tiff",
+            Format::Ktx2Unorm8 | Format::Ktx2 | Format::Ktx2F16 | Format::Ktx2F32 => "ktx2",
         }
     }
 
@@ -75,6 +101,10 @@ impl Format {
             Format::Tiff8 => "tiff8",
             Format::Tiff16 => "tiff16",
             Format::Tiff32 => "tiff32",
+            Format::Ktx2Unorm8 => "ktx2-unorm8",
+            Format::Ktx2 => "ktx2",
+            Format::Ktx2F16 => "ktx2-f16",
+            Format::Ktx2F32 => "ktx2-f32",
         }
     }
 }
@@ -86,7 +116,7 @@ impl std::str::FromStr for Format {
             .iter()
             .copied()
             .find(|f| f.name() == s)
-            .ok_or_else(|| format!("unknown format `{s}` (expected png16, png8, exr16, exr32, tiff8, tiff16 or tiff32)"))
+            .ok_or_else(|| format!("unknown format `{s}` (expected png16, png8, exr16, exr32, tiff8, tiff16, tiff32, ktx2, ktx2-unorm8, ktx2-f16 or ktx2-f32)"))
     }
 }
 
@@ -122,6 +152,18 @@ pub fn write_map(path: &Path, format: Format, img: &MapImage) -> Result<()> {
         Format::Png8 | Format::Png16 => write_png(path, &mut out, img)?,
         Format::Tiff8 | Format::Tiff16 | Format::Tiff32 => write_tiff(path, &mut out, img)?,
         Format::Exr16 | Format::Exr32 => write_exr(path, &mut out, img)?,
+        f if f.is_ktx2() => {
+            let level = crate::ktx2::LevelRef {
+                width: img.width,
+                height: img.height,
+                channels: img.channels,
+                samples: &img.samples,
+            };
+            let (bytes, _) = crate::ktx2::encode_ktx2(&[level], false);
+            out.write_all(&bytes)
+                .map_err(|e| MapgenError::io(path, "cannot write KTX2", e))?;
+        }
+        _ => unreachable!("every format is handled"),
     }
     let file = out.into_inner().map_err(|e| io(e.into_error()))?;
     file.sync_all().map_err(io)?;

@@ -54,11 +54,13 @@ mod encode;
 mod error;
 mod filter;
 mod fsread;
+mod mips;
 mod normals;
 mod quantize;
 mod zones;
 
 pub mod bench;
+pub mod ktx2;
 pub mod manifest;
 
 pub use border::Border;
@@ -72,6 +74,7 @@ pub use decode::{
 pub use encode::{write_map, Format, MapImage};
 pub use error::{MapgenError, Result};
 pub use manifest::{Manifest, MapKind};
+pub use mips::{children, downsample_heights, downsample_normals, mip_levels, mip_size};
 pub use normals::{gradient, normal_from_gradient, NormalConvention, NormalMethod};
 pub use quantize::{requantize, Encoding, Rounding, Samples};
 pub use zones::{parse_deltas, radius, ZoneMap, DEFAULT_DELTAS};

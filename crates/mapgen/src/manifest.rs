@@ -212,6 +212,36 @@ pub struct MapEntry {
     pub bytes: u64,
     /// SHA-256 of the file, lowercase hex.
     pub sha256: String,
+    /// Every mip level of the map, level 0 first (docs/manifest.md): present for
+    /// a bundle built with mips and for every KTX2 map (whose file holds its
+    /// levels); empty (absent from the JSON) otherwise, as in bundles written
+    /// before mips existed, which stay readable.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub levels: Vec<LevelEntry>,
+}
+
+/// One mip level of a map.
+///
+/// PNG/TIFF/EXR maps store level `k ≥ 1` in its own file
+/// (`STEM.mipK.EXT`), level 0 in the map's file; `bytes` and `sha256` are the
+/// file's. A KTX2 map stores every level in its one file; `bytes` and `sha256`
+/// are those of the level's data as stored there (supercompressed when the
+/// file is), at the offset its level index gives.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LevelEntry {
+    /// Level number, 0 for the full size.
+    pub level: u32,
+    /// Texels per row: `max(1, ⌊width / 2^level⌋)`.
+    pub width: u32,
+    /// Rows: `max(1, ⌊height / 2^level⌋)`.
+    pub height: u32,
+    /// File holding the level (the map's own file for level 0 and for KTX2).
+    pub file: String,
+    /// Size in bytes (of the file, or of the level's data in a KTX2 file).
+    pub bytes: u64,
+    /// SHA-256 of those bytes, lowercase hex.
+    pub sha256: String,
 }
 
 /// Meaning of one stored channel.

@@ -1,0 +1,554 @@
+//! KTX 2.0 containers (Khronos KTX 2.0 specification): the writer of
+//! `--format ktx2*` bundles and the bounded reader [`read_bundle`] uses.
+//!
+//! mapgen writes one 2D texture per map, every level of its mip chain, always
+//! four channels (RGBA; a zone map with fewer δ channels has its unused
+//! channels stored as 0), in the vkFormat of the map's encoding:
+//!
+//! | encoding | vkFormat | typeSize | texel bytes |
+//! |---|---|---|---|
+//! | `unorm8`  | `VK_FORMAT_R8G8B8A8_UNORM` (37) | 1 | 4 |
+//! | `unorm16` | `VK_FORMAT_R16G16B16A16_UNORM` (91) | 2 | 8 |
+//! | `f16`     | `VK_FORMAT_R16G16B16A16_SFLOAT` (97) | 2 | 8 |
+//! | `f32`     | `VK_FORMAT_R32G32B32A32_SFLOAT` (109) | 4 | 16 |
+//!
+//! File layout, in order: the 12-byte identifier, the header (vkFormat,
+//! typeSize, pixelWidth, pixelHeight, pixelDepth 0, layerCount 0, faceCount 1,
+//! levelCount, supercompressionScheme 0 or 2 = Zstandard), the section index
+//! (DFD, KVD, no SGD), the level index (level 0 first), the DFD, the KVD, then
+//! the level data **from the smallest level to the largest** (the spec's order,
+//! so a streaming reader gets a low-resolution image first). Uncompressed levels
+//! start at multiples of `lcm(texel bytes, 4)` (zero padding); supercompressed
+//! ones are not aligned (alignment 1, as the spec requires).
+//!
+//! DFD: one Basic Data Format Descriptor block (version 2, KDF 1.3), colour
+//! model RGBSDA, primaries BT.709, transfer **linear** (heights, zones and
+//! biased normals are data, not sRGB colour), straight alpha, a 1×1×1×1 texel
+//! block, `bytesPlane0` = texel bytes, and one sample per channel R, G, B, A
+//! (channel ids 0, 1, 2, 15) with its bit offset and length; unorm samples span
+//! `[0, 2^bits − 1]`, float samples carry the FLOAT and SIGNED qualifiers and
+//! span the f32 bit patterns of −1.0 and 1.0.
+//!
+//! KVD: `KTXwriter` = `mapgen VERSION`, and with supercompression
+//! `KTXwriterScParams` naming the encoder. Zstandard output comes from ruzstd's
+//! `Fastest` level (about zstd level 1), a single-threaded encoder: the same
+//! bytes for the same samples whatever the thread count.
+//!
+//! The reader refuses anything else (another vkFormat, a different DFD, layers,
+//! faces, depth, other supercompression) with one line naming the file, and
+//! checks every size from the header against the limits before allocating.
+
+use std::io::Read;
+use std::path::Path;
+
+use half::f16;
+
+use crate::error::{MapgenError, Result};
+use crate::mips::{mip_levels, mip_size};
+use crate::quantize::{Encoding, Samples};
+
+/// The KTX 2.0 file identifier `«KTX 20»\r\n\x1A\n`.
+pub const IDENTIFIER: [u8; 12] = [
+    0xAB, 0x4B, 0x54, 0x58, 0x20, 0x32, 0x30, 0xBB, 0x0D, 0x0A, 0x1A, 0x0A,
+];
+
+/// `supercompressionScheme` of Zstandard.
+pub const SCHEME_ZSTD: u32 = 2;
+
+const HEADER_LEN: usize = 80;
+const LEVEL_INDEX_LEN: usize = 24;
+
+/// The vkFormat mapgen stores `encoding` in (always four channels).
+pub fn vk_format(encoding: Encoding) -> u32 {
+    match encoding {
+        Encoding::Unorm8 => 37,
+        Encoding::Unorm16 => 91,
+        Encoding::F16 => 97,
+        Encoding::F32 => 109,
+    }
+}
+
+fn encoding_of(vk: u32) -> Option<Encoding> {
+    [
+        Encoding::Unorm8,
+        Encoding::Unorm16,
+        Encoding::F16,
+        Encoding::F32,
+    ]
+    .into_iter()
+    .find(|&e| vk_format(e) == vk)
+}
+
+/// Bytes of one channel of `encoding` (the header's `typeSize`).
+pub fn type_size(encoding: Encoding) -> u32 {
+    match encoding {
+        Encoding::Unorm8 => 1,
+        Encoding::Unorm16 | Encoding::F16 => 2,
+        Encoding::F32 => 4,
+    }
+}
+
+fn texel_bytes(encoding: Encoding) -> u64 {
+    4 * type_size(encoding) as u64
+}
+
+/// The Basic Data Format Descriptor of `encoding`'s vkFormat, with the leading
+/// `dfdTotalSize` word: the DFD section exactly as written.
+pub fn dfd(encoding: Encoding) -> Vec<u8> {
+    let bits = 8 * type_size(encoding);
+    let float = matches!(encoding, Encoding::F16 | Encoding::F32);
+    let block_size: u32 = 24 + 16 * 4;
+    let mut v = Vec::with_capacity(4 + block_size as usize);
+    let mut word = |w: u32| v.extend_from_slice(&w.to_le_bytes());
+    word(4 + block_size); // dfdTotalSize
+    word(0); // vendorId KHRONOS (17 bits) | descriptorType BASIC (15 bits)
+    word(2 | (block_size << 16)); // versionNumber 2 (KDF 1.3) | descriptorBlockSize
+                                  // colorModel RGBSDA 1, colorPrimaries BT709 1, transferFunction LINEAR 1, flags 0
+    word(1 | (1 << 8) | (1 << 16));
+    word(0); // texelBlockDimension0..3 = 1×1×1×1 (stored minus one)
+    word(texel_bytes(encoding) as u32); // bytesPlane0 = texel bytes, bytesPlane1..3 = 0
+    word(0); // bytesPlane4..7
+    for (c, id) in [0u32, 1, 2, 15].into_iter().enumerate() {
+        let qualifiers = if float { 0x80 | 0x40 } else { 0 }; // FLOAT | SIGNED
+        word((c as u32 * bits) | ((bits - 1) << 16) | ((id | qualifiers) << 24));
+        word(0); // samplePosition0..3
+        let (lower, upper) = if float {
+            ((-1.0f32).to_bits(), 1.0f32.to_bits())
+        } else {
+            (0, (1u32 << bits) - 1)
+        };
+        word(lower);
+        word(upper);
+    }
+    v
+}
+
+/// The key/value data section: `KTXwriter`, and `KTXwriterScParams` when
+/// supercompressed, sorted by key, each entry padded to 4 bytes.
+fn kvd(zstd: bool) -> Vec<u8> {
+    let writer = format!("mapgen {}", env!("CARGO_PKG_VERSION"));
+    let mut pairs = vec![("KTXwriter", writer)];
+    if zstd {
+        pairs.push((
+            "KTXwriterScParams",
+            "--zstd 1 (ruzstd 0.9 Fastest)".to_string(),
+        ));
+    }
+    let mut v = Vec::new();
+    for (key, value) in pairs {
+        let mut kv = key.as_bytes().to_vec();
+        kv.push(0);
+        kv.extend_from_slice(value.as_bytes());
+        kv.push(0);
+        v.extend_from_slice(&(kv.len() as u32).to_le_bytes());
+        v.extend_from_slice(&kv);
+        while v.len() % 4 != 0 {
+            v.push(0);
+        }
+    }
+    v
+}
+
+/// Little-endian bytes of RGBA `samples` (`channels` per texel, padded to 4 with 0).
+fn level_bytes(samples: &Samples, channels: usize) -> Vec<u8> {
+    fn pad<T: Copy, const N: usize>(
+        v: &[T],
+        channels: usize,
+        zero: T,
+        le: impl Fn(T) -> [u8; N],
+    ) -> Vec<u8> {
+        let texels = v.len() / channels;
+        let mut out = Vec::with_capacity(texels * 4 * N);
+        for t in v.chunks_exact(channels) {
+            for c in 0..4 {
+                out.extend_from_slice(&le(t.get(c).copied().unwrap_or(zero)));
+            }
+        }
+        out
+    }
+    match samples {
+        Samples::U8(v) => pad(v, channels, 0u8, |x| [x]),
+        Samples::U16(v) => pad(v, channels, 0u16, u16::to_le_bytes),
+        Samples::F16(v) => pad(v, channels, f16::ZERO, |x| x.to_bits().to_le_bytes()),
+        Samples::F32(v) => pad(v, channels, 0f32, f32::to_le_bytes),
+    }
+}
+
+/// One level of a texture to write: `width × height` texels of `channels`
+/// (1 to 4) interleaved samples.
+#[derive(Debug, Clone, Copy)]
+pub struct LevelRef<'a> {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Channels per texel, 1 to 4 (padded to RGBA with 0).
+    pub channels: usize,
+    /// `width · height · channels` samples, level 0's encoding.
+    pub samples: &'a Samples,
+}
+
+/// Where one level's data lies in a KTX2 file, as stored (compressed when
+/// supercompressed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LevelSpan {
+    /// Byte offset from the start of the file.
+    pub offset: u64,
+    /// Stored byte length.
+    pub length: u64,
+    /// Length after decompression (texels · texel bytes).
+    pub uncompressed: u64,
+}
+
+/// The bytes of a KTX2 file holding `levels` (level 0 first, each the
+/// [`mip_size`](crate::mip_size) of level 0, all in one encoding), Zstandard-supercompressed
+/// when `zstd`; with each level's [`LevelSpan`]. Panics on inconsistent levels
+/// (a programming error: the bundle writer makes them).
+pub fn encode_ktx2(levels: &[LevelRef<'_>], zstd: bool) -> (Vec<u8>, Vec<LevelSpan>) {
+    assert!(!levels.is_empty(), "at least one level");
+    let enc = levels[0].samples.encoding();
+    let (w, h) = (levels[0].width, levels[0].height);
+    for (k, l) in levels.iter().enumerate() {
+        assert_eq!((l.width, l.height), mip_size(w, h, k as u32), "level {k} size");
+        assert_eq!(l.samples.encoding(), enc, "one encoding for every level");
+        assert!((1..=4).contains(&l.channels));
+        assert_eq!(l.samples.len(), l.width * l.height * l.channels);
+    }
+    let n = levels.len();
+    let raw: Vec<Vec<u8>> = levels
+        .iter()
+        .map(|l| level_bytes(l.samples, l.channels))
+        .collect();
+    let stored: Vec<Vec<u8>> = if zstd {
+        raw.iter()
+            .map(|r| {
+                ruzstd::encoding::compress_to_vec(
+                    r.as_slice(),
+                    ruzstd::encoding::CompressionLevel::Fastest,
+                )
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let data = |k: usize| -> &[u8] {
+        if zstd {
+            &stored[k]
+        } else {
+            &raw[k]
+        }
+    };
+    let dfd = dfd(enc);
+    let kvd = kvd(zstd);
+    let dfd_off = HEADER_LEN + LEVEL_INDEX_LEN * n;
+    let kvd_off = dfd_off + dfd.len();
+    let mut pos = (kvd_off + kvd.len()) as u64;
+    let align = if zstd { 1 } else { texel_bytes(enc) }; // lcm(texel bytes, 4)
+    let mut spans = vec![
+        LevelSpan {
+            offset: 0,
+            length: 0,
+            uncompressed: 0
+        };
+        n
+    ];
+    for k in (0..n).rev() {
+        pos = pos.div_ceil(align) * align;
+        spans[k] = LevelSpan {
+            offset: pos,
+            length: data(k).len() as u64,
+            uncompressed: raw[k].len() as u64,
+        };
+        pos += data(k).len() as u64;
+    }
+    let mut out = Vec::with_capacity(pos as usize);
+    out.extend_from_slice(&IDENTIFIER);
+    let u32le = |v: &mut Vec<u8>, x: u32| v.extend_from_slice(&x.to_le_bytes());
+    for x in [
+        vk_format(enc),
+        type_size(enc),
+        w as u32,
+        h as u32,
+        0, // pixelDepth
+        0, // layerCount
+        1, // faceCount
+        n as u32,
+        if zstd { SCHEME_ZSTD } else { 0 },
+        dfd_off as u32,
+        dfd.len() as u32,
+        kvd_off as u32,
+        kvd.len() as u32,
+    ] {
+        u32le(&mut out, x);
+    }
+    out.extend_from_slice(&0u64.to_le_bytes()); // sgdByteOffset
+    out.extend_from_slice(&0u64.to_le_bytes()); // sgdByteLength
+    for s in &spans {
+        for x in [s.offset, s.length, s.uncompressed] {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    out.extend_from_slice(&dfd);
+    out.extend_from_slice(&kvd);
+    for k in (0..n).rev() {
+        out.resize(spans[k].offset as usize, 0);
+        out.extend_from_slice(data(k));
+    }
+    debug_assert_eq!(out.len() as u64, pos);
+    (out, spans)
+}
+
+/// A KTX2 file read back: level 0's size, the encoding and every level's
+/// samples (RGBA, four per texel, level 0 first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ktx2Image {
+    /// Level 0 columns.
+    pub width: usize,
+    /// Level 0 rows.
+    pub height: usize,
+    /// Sample encoding (from the vkFormat).
+    pub encoding: Encoding,
+    /// Whether the levels were Zstandard-supercompressed.
+    pub zstd: bool,
+    /// Where each level lies in the file.
+    pub spans: Vec<LevelSpan>,
+    /// Each level's `4 · width_k · height_k` samples.
+    pub levels: Vec<Samples>,
+}
+
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes(b[at..at + 4].try_into().expect("4 bytes"))
+}
+
+fn u64_at(b: &[u8], at: usize) -> u64 {
+    u64::from_le_bytes(b[at..at + 8].try_into().expect("8 bytes"))
+}
+
+/// Parses and decodes a KTX2 file of the shape mapgen writes (module docs),
+/// refusing level 0 above `max_pixels` texels and more than `max_bytes` of
+/// decoded samples in all (both checked from the header, before allocating).
+/// Every error is one line naming `path`.
+pub fn read_ktx2(path: &Path, bytes: &[u8], max_pixels: u64, max_bytes: u64) -> Result<Ktx2Image> {
+    let bad = |why: String| MapgenError::bad_data(path, format!("invalid KTX2: {why}"));
+    if bytes.len() < HEADER_LEN || bytes[..12] != IDENTIFIER {
+        return Err(MapgenError::bad_data(
+            path,
+            "not a KTX2 file (no KTX 2.0 identifier)",
+        ));
+    }
+    let f = |i: usize| u32_at(bytes, 12 + 4 * i);
+    let (vk, ts, w, h, depth, layers, faces, n, scheme) =
+        (f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7), f(8));
+    let enc = encoding_of(vk).ok_or_else(|| {
+        bad(format!(
+            "vkFormat {vk} is not one mapgen writes (37, 91, 97 or 109: RGBA unorm8, unorm16, f16, f32)"
+        ))
+    })?;
+    if ts != type_size(enc) {
+        return Err(bad(format!(
+            "typeSize {ts}, vkFormat {vk} needs {}",
+            type_size(enc)
+        )));
+    }
+    if w == 0 || h == 0 {
+        return Err(bad(format!("size {w}x{h}: mapgen maps are 2D, at least 1x1")));
+    }
+    if depth != 0 || layers != 0 || faces != 1 {
+        return Err(bad(format!(
+            "pixelDepth {depth}, layerCount {layers}, faceCount {faces}: expected one 2D texture (0, 0, 1)"
+        )));
+    }
+    let pixels = w as u64 * h as u64;
+    if pixels > max_pixels {
+        return Err(MapgenError::limits(
+            path,
+            format!("{w}x{h} = {pixels} pixels exceeds the limit of {max_pixels}"),
+        ));
+    }
+    let (w, h) = (w as usize, h as usize);
+    let chain = mip_levels(w, h);
+    if n == 0 || n > chain {
+        return Err(bad(format!(
+            "levelCount {n}; a {w}x{h} texture has 1 to {chain} levels"
+        )));
+    }
+    let zstd = match scheme {
+        0 => false,
+        SCHEME_ZSTD => true,
+        s => {
+            return Err(bad(format!(
+                "supercompressionScheme {s} (mapgen reads none (0) or Zstandard (2))"
+            )))
+        }
+    };
+    let n = n as usize;
+    let index_end = HEADER_LEN + LEVEL_INDEX_LEN * n;
+    if bytes.len() < index_end {
+        return Err(bad("file ends inside the level index".into()));
+    }
+    let (dfd_off, dfd_len) = (u32_at(bytes, 48) as usize, u32_at(bytes, 52) as usize);
+    let (kvd_off, kvd_len) = (u32_at(bytes, 56) as u64, u32_at(bytes, 60) as u64);
+    let sgd_len = u64_at(bytes, 72);
+    let want_dfd = dfd(enc);
+    let got_dfd = dfd_off
+        .checked_add(dfd_len)
+        .and_then(|end| bytes.get(dfd_off..end));
+    if got_dfd != Some(want_dfd.as_slice()) {
+        return Err(bad(format!(
+            "data format descriptor is not the linear RGBA descriptor of vkFormat {vk}"
+        )));
+    }
+    if kvd_off + kvd_len > bytes.len() as u64 {
+        return Err(bad("key/value data runs past the end of the file".into()));
+    }
+    if sgd_len != 0 {
+        return Err(bad(format!(
+            "supercompression global data of {sgd_len} bytes (mapgen writes none)"
+        )));
+    }
+    // Every size is known from the header: check the total before allocating.
+    let mut total = 0u64;
+    let mut spans = Vec::with_capacity(n);
+    for k in 0..n {
+        let at = HEADER_LEN + LEVEL_INDEX_LEN * k;
+        let span = LevelSpan {
+            offset: u64_at(bytes, at),
+            length: u64_at(bytes, at + 8),
+            uncompressed: u64_at(bytes, at + 16),
+        };
+        let (lw, lh) = mip_size(w, h, k as u32);
+        let want = lw as u64 * lh as u64 * texel_bytes(enc);
+        if span.uncompressed != want {
+            return Err(bad(format!(
+                "level {k} ({lw}x{lh}) uncompressedByteLength {}, expected {want}",
+                span.uncompressed
+            )));
+        }
+        if !zstd && span.length != want {
+            return Err(bad(format!(
+                "level {k} byteLength {}, expected {want}",
+                span.length
+            )));
+        }
+        match span.offset.checked_add(span.length) {
+            Some(end) if end <= bytes.len() as u64 && span.offset >= index_end as u64 => {}
+            _ => {
+                return Err(bad(format!(
+                    "level {k} data (offset {}, {} bytes) lies outside the file",
+                    span.offset, span.length
+                )))
+            }
+        }
+        total = total.saturating_add(want);
+        spans.push(span);
+    }
+    if total > max_bytes {
+        return Err(MapgenError::limits(
+            path,
+            format!("{total} bytes of decoded levels exceeds the limit of {max_bytes} bytes"),
+        ));
+    }
+    let mut levels = Vec::with_capacity(n);
+    for (k, s) in spans.iter().enumerate() {
+        let stored = &bytes[s.offset as usize..(s.offset + s.length) as usize];
+        let owned;
+        let raw: &[u8] = if zstd {
+            let dec = ruzstd::decoding::StreamingDecoder::new(stored)
+                .map_err(|e| bad(format!("level {k}: Zstandard frame: {e}")))?;
+            let mut v = Vec::with_capacity(s.uncompressed as usize);
+            dec.take(s.uncompressed + 1)
+                .read_to_end(&mut v)
+                .map_err(|e| bad(format!("level {k}: Zstandard data: {e}")))?;
+            if v.len() as u64 != s.uncompressed {
+                return Err(bad(format!(
+                    "level {k} decompresses to {} bytes, expected {}",
+                    v.len(),
+                    s.uncompressed
+                )));
+            }
+            owned = v;
+            &owned
+        } else {
+            stored
+        };
+        levels.push(match enc {
+            Encoding::Unorm8 => Samples::U8(raw.to_vec()),
+            Encoding::Unorm16 => Samples::U16(
+                raw.chunks_exact(2)
+                    .map(|b| u16::from_le_bytes([b[0], b[1]]))
+                    .collect(),
+            ),
+            Encoding::F16 => Samples::F16(
+                raw.chunks_exact(2)
+                    .map(|b| f16::from_bits(u16::from_le_bytes([b[0], b[1]])))
+                    .collect(),
+            ),
+            Encoding::F32 => Samples::F32(
+                raw.chunks_exact(4)
+                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                    .collect(),
+            ),
+        });
+    }
+    Ok(Ktx2Image {
+        width: w,
+        height: h,
+        encoding: enc,
+        zstd,
+        spans,
+        levels,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn write_then_read_every_encoding_with_and_without_zstd() {
+        for samples in [
+            Samples::U8((0..5 * 3 * 2).map(|k| k as u8 * 7).collect()),
+            Samples::U16((0..5 * 3 * 2).map(|k| k as u16 * 2001).collect()),
+            Samples::F16((0..5 * 3 * 2).map(|k| f16::from_f32(k as f32 / 30.0)).collect()),
+            Samples::F32((0..5 * 3 * 2).map(|k| k as f32 / 29.0).collect()),
+        ] {
+            let l1 = Samples::zeros(samples.encoding(), 2 * 2);
+            let levels = [
+                LevelRef {
+                    width: 5,
+                    height: 3,
+                    channels: 2,
+                    samples: &samples,
+                },
+                LevelRef {
+                    width: 2,
+                    height: 1,
+                    channels: 2,
+                    samples: &l1,
+                },
+            ];
+            for zstd in [false, true] {
+                let (bytes, spans) = encode_ktx2(&levels, zstd);
+                let p = Path::new("t.ktx2");
+                let img = read_ktx2(p, &bytes, 15, 1 << 20).unwrap();
+                assert_eq!(img.spans, spans);
+                assert_eq!(img.levels.len(), 2);
+                let back = img.levels[0].decode_all();
+                let want = samples.decode_all();
+                for t in 0..15 {
+                    assert_eq!(&back[t * 4..t * 4 + 2], &want[t * 2..t * 2 + 2]);
+                    assert_eq!(&back[t * 4 + 2..t * 4 + 4], &[0.0, 0.0]);
+                }
+                // Limits are checked from the header.
+                let e = read_ktx2(p, &bytes, 14, 1 << 20).unwrap_err();
+                assert_eq!(e.category(), "limits", "{e}");
+                let total: u64 = spans.iter().map(|s| s.uncompressed).sum();
+                read_ktx2(p, &bytes, 15, total).unwrap();
+                let e = read_ktx2(p, &bytes, 15, total - 1).unwrap_err();
+                assert_eq!(e.category(), "limits", "{e}");
+                // Smallest level first in the file.
+                assert!(spans[1].offset < spans[0].offset);
+            }
+        }
+    }
+}

@@ -7,5 +7,7 @@ mod conservative;
 mod facade;
 mod fuzz;
 mod inputs;
+mod ktx2_files;
 mod limits;
+mod mips;
 mod roundtrip;

@@ -48,9 +48,21 @@ struct MapArgs {
     /// Box half-widths δ (fractions of the texture size), 1 to 4, fractions or decimals.
     #[arg(long, default_value = "1/32,1/16,1/8,1/4")]
     deltas: String,
-    /// Output format: png16, png8, exr16, exr32, tiff8, tiff16, tiff32.
+    /// Output format: png16, png8, exr16, exr32, tiff8, tiff16, tiff32, or KTX2
+    /// (one file per map holding every mip level): ktx2 (unorm16),
+    /// ktx2-unorm8, ktx2-f16, ktx2-f32.
     #[arg(long, default_value = "png16")]
     format: Format,
+    /// Write every map's full mip chain (the default for KTX2; PNG/TIFF/EXR
+    /// get the levels as extra files STEM.mipK.EXT).
+    #[arg(long, overrides_with = "no_mips")]
+    mips: bool,
+    /// No mip chain (the default for PNG/TIFF/EXR).
+    #[arg(long, overrides_with = "mips")]
+    no_mips: bool,
+    /// Zstandard-supercompress every KTX2 level (KTX2 formats only).
+    #[arg(long)]
+    ktx2_zstd: bool,
     /// Border mode: wrap (tiling) or clamp.
     #[arg(long, default_value = "wrap")]
     border: Border,
@@ -153,6 +165,10 @@ struct BenchArgs {
     /// Skip the whole-build timing.
     #[arg(long)]
     filters_only: bool,
+    /// Also time whole builds with mips and in KTX2 (plain, zstd) and report
+    /// the bundle sizes.
+    #[arg(long)]
+    formats: bool,
     /// Keep the synthetic input as a 16-bit PNG at this path (to time `mapgen build` on it).
     #[arg(long, value_name = "PATH")]
     save_input: Option<PathBuf>,
@@ -199,6 +215,14 @@ fn options(a: &MapArgs) -> Result<BuildOptions, String> {
     o.maps = maps;
     o.deltas = deltas;
     o.format = a.format;
+    o.mips = if a.mips {
+        true
+    } else if a.no_mips {
+        false
+    } else {
+        a.format.is_ktx2()
+    };
+    o.ktx2_zstd = a.ktx2_zstd;
     o.border = a.border;
     o.depth = a.depth;
     o.normal_method = a.normal_method;
@@ -373,9 +397,23 @@ fn cmd_info(dir: &Path) -> Result<(), Fail> {
             e.bytes,
             ch.join(", ")
         );
+        if e.levels.len() > 1 {
+            let last = &e.levels[e.levels.len() - 1];
+            println!(
+                "  mips     {} levels down to {}x{}{}",
+                e.levels.len(),
+                last.width,
+                last.height,
+                if e.format.is_ktx2() {
+                    " (in the KTX2 file)".to_string()
+                } else {
+                    format!(" ({}, …)", e.levels[1].file)
+                }
+            );
+        }
     }
     println!(
-        "verified   {} files: sizes and SHA-256 match; manifest consistent (δ, radii, depth); zone maps bound the heights",
+        "verified   {} maps: sizes and SHA-256 match (every level); manifest consistent (δ, radii, depth, levels); zone maps bound the heights",
         m.maps.len()
     );
     Ok(())
@@ -471,6 +509,45 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
         a.reps,
         best
     );
+    if a.formats {
+        let variants: [(&str, Format, bool, bool); 5] = [
+            ("png16", Format::Png16, false, false),
+            ("png16 --mips", Format::Png16, true, false),
+            ("ktx2 --no-mips", Format::Ktx2, false, false),
+            ("ktx2 (mips)", Format::Ktx2, true, false),
+            ("ktx2 --ktx2-zstd (mips)", Format::Ktx2, true, true),
+        ];
+        for (name, format, mips, zstd) in variants {
+            let mut o = opts.clone();
+            o.format = format;
+            o.mips = mips;
+            o.ktx2_zstd = zstd;
+            let mut best = f64::INFINITY;
+            let mut m = None;
+            for _ in 0..a.reps.max(1) {
+                let t0 = Instant::now();
+                m = Some(build(&input, &out, &o, &|_| {}).map_err(fail)?);
+                best = best.min(t0.elapsed().as_secs_f64());
+            }
+            let m = m.expect("one rep");
+            let bytes: u64 = m
+                .maps
+                .iter()
+                .map(|e| {
+                    if e.format.is_ktx2() || e.levels.is_empty() {
+                        e.bytes
+                    } else {
+                        e.levels.iter().map(|l| l.bytes).sum()
+                    }
+                })
+                .sum();
+            println!(
+                "whole build {name:<24} best of {}: {best:.3} s, {:.1} MiB",
+                a.reps,
+                bytes as f64 / (1u64 << 20) as f64
+            );
+        }
+    }
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }

@@ -1,5 +1,8 @@
 //! Builds a [`Surface`] from a mapgen bundle (`mapgen::read_bundle`, which
-//! decodes every map to f32 exactly as the GPU does).
+//! decodes every map to f32 exactly as the GPU does), in any of mapgen's
+//! formats (PNG/TIFF/EXR files or KTX2). A bundle's mip levels are read and
+//! checked by the reader but left out of the surface: nothing uses them yet,
+//! so they reach neither the marchers nor GPU memory.
 
 use std::path::Path;
 
@@ -21,7 +24,9 @@ pub enum LoadError {
 
 /// Reads the bundle in `dir`; `depth` overrides the manifest's displacement depth.
 pub fn load_surface(dir: &Path, depth: Option<f32>) -> Result<Surface, LoadError> {
-    let b = mapgen::read_bundle(dir)?;
+    let mut b = mapgen::read_bundle(dir)?;
+    // Levels ≥ 1 are for the LOD work; drop them before building the surface.
+    b.mips = Vec::new();
     let heights = b
         .heights
         .ok_or_else(|| LoadError::NoHeights(dir.to_path_buf()))?;

@@ -2,4 +2,5 @@
 
 mod cli;
 mod hardening;
+mod ktx2_cli;
 mod stiff_inputs;

@@ -4,6 +4,7 @@
 mod cli;
 mod gpu_cli;
 mod hardening;
+mod ktx2_bundle;
 mod report_cli;
 
 mod window_smoke;

@@ -565,19 +565,20 @@ fn write_map_levels(
                 samples: &l.samples,
             })
             .collect();
-        let (bytes, spans) = ktx2::encode_ktx2(&refs, opts.ktx2_zstd);
-        drop(refs);
-        drop(levels);
-        write_synced(&path, &bytes)?;
-        for (k, (s, (lw, lh))) in spans.iter().zip(sizes).enumerate() {
-            let data = &bytes[s.offset as usize..(s.offset + s.length) as usize];
+        let io = |e: std::io::Error| MapgenError::io(&path, "cannot write KTX2", e);
+        let f = fs::File::create(&path).map_err(io)?;
+        let mut out = std::io::BufWriter::with_capacity(1 << 20, f);
+        let spans = ktx2::write_ktx2(&mut out, &refs, opts.ktx2_zstd).map_err(io)?;
+        let f = out.into_inner().map_err(|e| io(e.into_error()))?;
+        f.sync_all().map_err(io)?;
+        for (k, ((s, sha256), (lw, lh))) in spans.into_iter().zip(sizes).enumerate() {
             level_entries.push(LevelEntry {
                 level: k as u32,
                 width: lw as u32,
                 height: lh as u32,
                 file: file.clone(),
                 bytes: s.length,
-                sha256: hex(&Sha256::digest(data)),
+                sha256,
             });
         }
     } else {
@@ -596,7 +597,10 @@ fn write_map_levels(
             });
         }
     }
-    let (bytes, sha256) = hash_file(&path)?;
+    let (bytes, sha256) = match level_entries.first() {
+        Some(l) if !opts.format.is_ktx2() => (l.bytes, l.sha256.clone()),
+        _ => hash_file(&path)?,
+    };
     if !(opts.mips || opts.format.is_ktx2()) {
         level_entries.clear();
     }

@@ -159,8 +159,7 @@ pub fn write_map(path: &Path, format: Format, img: &MapImage) -> Result<()> {
                 channels: img.channels,
                 samples: &img.samples,
             };
-            let (bytes, _) = crate::ktx2::encode_ktx2(&[level], false);
-            out.write_all(&bytes)
+            crate::ktx2::write_ktx2(&mut out, &[level], false)
                 .map_err(|e| MapgenError::io(path, "cannot write KTX2", e))?;
         }
         _ => unreachable!("every format is handled"),

@@ -38,10 +38,11 @@
 //! faces, depth, other supercompression) with one line naming the file, and
 //! checks every size from the header against the limits before allocating.
 
-use std::io::Read;
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 
 use half::f16;
+use sha2::{Digest, Sha256};
 
 use crate::error::{MapgenError, Result};
 use crate::mips::{mip_levels, mip_size};
@@ -200,11 +201,94 @@ pub struct LevelSpan {
     pub uncompressed: u64,
 }
 
-/// The bytes of a KTX2 file holding `levels` (level 0 first, each the
-/// [`mip_size`](crate::mip_size) of level 0, all in one encoding), Zstandard-supercompressed
-/// when `zstd`; with each level's [`LevelSpan`]. Panics on inconsistent levels
-/// (a programming error: the bundle writer makes them).
-pub fn encode_ktx2(levels: &[LevelRef<'_>], zstd: bool) -> (Vec<u8>, Vec<LevelSpan>) {
+/// Little-endian RGBA bytes of a level, produced a block of texels at a time
+/// (the zstd encoder reads them; the plain writer copies them), so no level
+/// is ever held twice in memory.
+struct LevelReader<'a> {
+    level: LevelRef<'a>,
+    /// Next texel to convert.
+    next: usize,
+    buf: Vec<u8>,
+    pos: usize,
+}
+
+impl<'a> LevelReader<'a> {
+    fn new(level: LevelRef<'a>) -> Self {
+        LevelReader {
+            level,
+            next: 0,
+            buf: Vec::new(),
+            pos: 0,
+        }
+    }
+}
+
+impl Read for LevelReader<'_> {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        if self.pos == self.buf.len() {
+            let texels = self.level.width * self.level.height;
+            if self.next == texels {
+                return Ok(0);
+            }
+            let end = (self.next + 4096).min(texels);
+            let c = self.level.channels;
+            let range = self.next * c..end * c;
+            self.buf = match self.level.samples {
+                Samples::U8(v) => level_bytes(&Samples::U8(v[range].to_vec()), c),
+                Samples::U16(v) => level_bytes(&Samples::U16(v[range].to_vec()), c),
+                Samples::F16(v) => level_bytes(&Samples::F16(v[range].to_vec()), c),
+                Samples::F32(v) => level_bytes(&Samples::F32(v[range].to_vec()), c),
+            };
+            self.pos = 0;
+            self.next = end;
+        }
+        let n = out.len().min(self.buf.len() - self.pos);
+        out[..n].copy_from_slice(&self.buf[self.pos..self.pos + n]);
+        self.pos += n;
+        Ok(n)
+    }
+}
+
+/// Counts and hashes what passes through to the file. A write error is kept,
+/// not returned: ruzstd's encoder unwraps its writes (a full disk would be a
+/// panic), so the error is reported after the level instead.
+struct Tap<'a, W: Write> {
+    out: &'a mut W,
+    n: u64,
+    sha: Sha256,
+    err: Option<std::io::Error>,
+}
+
+impl<W: Write> Write for Tap<'_, W> {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        if self.err.is_none() {
+            match self.out.write_all(b) {
+                Ok(()) => {
+                    self.sha.update(b);
+                    self.n += b.len() as u64;
+                }
+                Err(e) => self.err = Some(e),
+            }
+        }
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}
+
+/// Writes a KTX2 file holding `levels` (level 0 first, each the
+/// [`mip_size`](crate::mip_size) of level 0, all in one encoding) to `out`,
+/// Zstandard-supercompressed when `zstd`, converting (and compressing) one
+/// block of texels at a time; then seeks back to fill in the level index.
+/// Returns each level's [`LevelSpan`] and the SHA-256 (lowercase hex) of its
+/// stored bytes. Panics on inconsistent levels (a programming error: the
+/// bundle writer makes them).
+pub fn write_ktx2<W: Write + Seek>(
+    out: &mut W,
+    levels: &[LevelRef<'_>],
+    zstd: bool,
+) -> std::io::Result<Vec<(LevelSpan, String)>> {
     assert!(!levels.is_empty(), "at least one level");
     let enc = levels[0].samples.encoding();
     let (w, h) = (levels[0].width, levels[0].height);
@@ -215,55 +299,12 @@ pub fn encode_ktx2(levels: &[LevelRef<'_>], zstd: bool) -> (Vec<u8>, Vec<LevelSp
         assert_eq!(l.samples.len(), l.width * l.height * l.channels);
     }
     let n = levels.len();
-    let raw: Vec<Vec<u8>> = levels
-        .iter()
-        .map(|l| level_bytes(l.samples, l.channels))
-        .collect();
-    let stored: Vec<Vec<u8>> = if zstd {
-        raw.iter()
-            .map(|r| {
-                ruzstd::encoding::compress_to_vec(
-                    r.as_slice(),
-                    ruzstd::encoding::CompressionLevel::Fastest,
-                )
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-    let data = |k: usize| -> &[u8] {
-        if zstd {
-            &stored[k]
-        } else {
-            &raw[k]
-        }
-    };
     let dfd = dfd(enc);
     let kvd = kvd(zstd);
     let dfd_off = HEADER_LEN + LEVEL_INDEX_LEN * n;
     let kvd_off = dfd_off + dfd.len();
-    let mut pos = (kvd_off + kvd.len()) as u64;
-    let align = if zstd { 1 } else { texel_bytes(enc) }; // lcm(texel bytes, 4)
-    let mut spans = vec![
-        LevelSpan {
-            offset: 0,
-            length: 0,
-            uncompressed: 0
-        };
-        n
-    ];
-    for k in (0..n).rev() {
-        pos = pos.div_ceil(align) * align;
-        spans[k] = LevelSpan {
-            offset: pos,
-            length: data(k).len() as u64,
-            uncompressed: raw[k].len() as u64,
-        };
-        pos += data(k).len() as u64;
-    }
-    let mut out = Vec::with_capacity(pos as usize);
-    out.extend_from_slice(&IDENTIFIER);
-    let u32le = |v: &mut Vec<u8>, x: u32| v.extend_from_slice(&x.to_le_bytes());
+    let mut head = Vec::with_capacity(kvd_off + kvd.len());
+    head.extend_from_slice(&IDENTIFIER);
     for x in [
         vk_format(enc),
         type_size(enc),
@@ -279,23 +320,80 @@ pub fn encode_ktx2(levels: &[LevelRef<'_>], zstd: bool) -> (Vec<u8>, Vec<LevelSp
         kvd_off as u32,
         kvd.len() as u32,
     ] {
-        u32le(&mut out, x);
+        head.extend_from_slice(&x.to_le_bytes());
     }
-    out.extend_from_slice(&0u64.to_le_bytes()); // sgdByteOffset
-    out.extend_from_slice(&0u64.to_le_bytes()); // sgdByteLength
-    for s in &spans {
+    head.extend_from_slice(&0u64.to_le_bytes()); // sgdByteOffset
+    head.extend_from_slice(&0u64.to_le_bytes()); // sgdByteLength
+    head.resize(dfd_off, 0); // the level index, filled in at the end
+    head.extend_from_slice(&dfd);
+    head.extend_from_slice(&kvd);
+    out.write_all(&head)?;
+    let mut pos = head.len() as u64;
+    let align = if zstd { 1 } else { texel_bytes(enc) }; // lcm(texel bytes, 4)
+    let mut result = vec![
+        (
+            LevelSpan {
+                offset: 0,
+                length: 0,
+                uncompressed: 0,
+            },
+            String::new(),
+        );
+        n
+    ];
+    for k in (0..n).rev() {
+        let pad = pos.div_ceil(align) * align - pos;
+        out.write_all(&vec![0u8; pad as usize])?;
+        pos += pad;
+        let l = levels[k];
+        let uncompressed = (l.width * l.height) as u64 * texel_bytes(enc);
+        let mut tap = Tap {
+            out: &mut *out,
+            n: 0,
+            sha: Sha256::new(),
+            err: None,
+        };
+        if zstd {
+            ruzstd::encoding::compress(
+                LevelReader::new(l),
+                &mut tap,
+                ruzstd::encoding::CompressionLevel::Fastest,
+            );
+        } else {
+            std::io::copy(&mut LevelReader::new(l), &mut tap)?;
+        }
+        if let Some(e) = tap.err.take() {
+            return Err(e);
+        }
+        let length = tap.n;
+        let sha = crate::decode::hex(&tap.sha.finalize());
+        result[k] = (
+            LevelSpan {
+                offset: pos,
+                length,
+                uncompressed,
+            },
+            sha,
+        );
+        pos += length;
+    }
+    out.seek(SeekFrom::Start(HEADER_LEN as u64))?;
+    let mut index = Vec::with_capacity(LEVEL_INDEX_LEN * n);
+    for (s, _) in &result {
         for x in [s.offset, s.length, s.uncompressed] {
-            out.extend_from_slice(&x.to_le_bytes());
+            index.extend_from_slice(&x.to_le_bytes());
         }
     }
-    out.extend_from_slice(&dfd);
-    out.extend_from_slice(&kvd);
-    for k in (0..n).rev() {
-        out.resize(spans[k].offset as usize, 0);
-        out.extend_from_slice(data(k));
-    }
-    debug_assert_eq!(out.len() as u64, pos);
-    (out, spans)
+    out.write_all(&index)?;
+    out.seek(SeekFrom::Start(pos))?;
+    Ok(result)
+}
+
+/// [`write_ktx2`] into memory: the file's bytes and each level's span.
+pub fn encode_ktx2(levels: &[LevelRef<'_>], zstd: bool) -> (Vec<u8>, Vec<LevelSpan>) {
+    let mut cur = std::io::Cursor::new(Vec::new());
+    let spans = write_ktx2(&mut cur, levels, zstd).expect("writing to memory cannot fail");
+    (cur.into_inner(), spans.into_iter().map(|(s, _)| s).collect())
 }
 
 /// A KTX2 file read back: level 0's size, the encoding and every level's

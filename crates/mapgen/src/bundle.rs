@@ -45,7 +45,7 @@ use crate::manifest::{
     ChannelInfo, LevelEntry, Manifest, MapEntry, MapKind, NormalInfo, Tool, MANIFEST_FILE, SCHEMA,
     SCHEMA_VERSION,
 };
-use crate::mips::{downsample_heights, downsample_normals, mip_levels, mip_size};
+use crate::mips::{downsample_heights, downsample_normals_with, mip_levels, mip_size};
 use crate::normals::{normals_rows, stored_to_stu, NormalConvention, NormalMethod};
 use crate::quantize::{Encoding, Rounding, Sample, Samples};
 use crate::zones::{encode_heights, radius, zone_maps_stored, zone_specs, ZoneMap, DEFAULT_DELTAS};
@@ -717,9 +717,10 @@ fn stage<S: Sample + Default, T: Lane>(
     let mut stored: Vec<S> = encode_heights(&heights);
     drop(heights);
     let mut out = Vec::with_capacity(n_levels as usize);
+    // Each level's height-normal samples, wrapped at the end: the next level's
+    // normals are the means of these, decoded on the fly (no f32 copy).
+    let mut hns: Vec<Option<Vec<S>>> = Vec::with_capacity(n_levels as usize);
     let (mut lw, mut lh) = (w, h);
-    // The level above's decoded stored normals (2v − 1), for the next level.
-    let mut prev_normals: Option<Vec<[f32; 3]>> = None;
     for k in 0..n_levels {
         let (pw, ph) = (lw, lh);
         if k > 0 {
@@ -729,11 +730,21 @@ fn stage<S: Sample + Default, T: Lane>(
         }
         let decoded: Vec<f32> = stored.par_iter().map(|s| s.decode()).collect();
         let hn = opts.wants(MapKind::HeightNormal).then(|| {
-            let v: Vec<S> = if k == 0 {
+            if k == 0 {
                 height_normal::<S>(&decoded, w, h, opts)
             } else {
-                let prev = prev_normals.take().expect("normals of the level above");
-                let normals = downsample_normals(&prev, pw, ph);
+                let prev = hns[k as usize - 1]
+                    .as_deref()
+                    .expect("normals of the level above");
+                let unbias = |v: S| 2.0 * v.decode() - 1.0;
+                let normals = downsample_normals_with(
+                    |t| {
+                        let p = &prev[4 * t..4 * t + 3];
+                        [unbias(p[0]), unbias(p[1]), unbias(p[2])]
+                    },
+                    pw,
+                    ph,
+                );
                 normals
                     .par_iter()
                     .zip(decoded.par_iter())
@@ -742,22 +753,9 @@ fn stage<S: Sample + Default, T: Lane>(
                         [b(n[0]), b(n[1]), b(n[2]), S::encode(hk, Rounding::Nearest)]
                     })
                     .collect()
-            };
-            if k + 1 < n_levels {
-                prev_normals = Some(
-                    v.par_chunks_exact(4)
-                        .map(|t| {
-                            [
-                                2.0 * t[0].decode() - 1.0,
-                                2.0 * t[1].decode() - 1.0,
-                                2.0 * t[2].decode() - 1.0,
-                            ]
-                        })
-                        .collect(),
-                );
             }
-            wrap(v)
         });
+        hns.push(hn);
         let (dil, ero) = if which.max || which.min {
             let specs = zone_specs(&opts.deltas, lw, lh);
             let lanes: Vec<T> = stored.par_iter().map(|s| to_lane(*s)).collect();
@@ -769,9 +767,16 @@ fn stage<S: Sample + Default, T: Lane>(
         } else {
             (None, None)
         };
-        out.push(LevelSamples { hn, dil, ero });
+        out.push((dil, ero));
     }
-    out
+    hns.into_iter()
+        .zip(out)
+        .map(|(hn, (dil, ero))| LevelSamples {
+            hn: hn.map(wrap),
+            dil,
+            ero,
+        })
+        .collect()
 }
 
 fn write_synced(path: &Path, data: &[u8]) -> Result<()> {

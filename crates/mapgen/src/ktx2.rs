@@ -649,4 +649,55 @@ mod tests {
             }
         }
     }
+
+    /// A writer that fails after `left` bytes (a full disk).
+    struct Full {
+        left: usize,
+        pos: u64,
+    }
+
+    impl Write for Full {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            if self.left == 0 {
+                return Err(std::io::Error::other("disk full"));
+            }
+            let n = b.len().min(self.left);
+            self.left -= n;
+            self.pos += n as u64;
+            Ok(n)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Seek for Full {
+        fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
+            if let SeekFrom::Start(p) = to {
+                self.pos = p;
+            }
+            Ok(self.pos)
+        }
+    }
+
+    /// A write error inside the Zstandard encoder (which unwraps its writes)
+    /// comes back as an error, not a panic, at every point of the file.
+    #[test]
+    fn write_errors_are_returned_not_panics() {
+        let s = Samples::U16((0..64 * 64 * 4).map(|k| (k * 37) as u16).collect());
+        let l = LevelRef {
+            width: 64,
+            height: 64,
+            channels: 4,
+            samples: &s,
+        };
+        for zstd in [false, true] {
+            let full = encode_ktx2(&[l], zstd).0.len();
+            for left in [0, 10, 200, full / 2, full - 1] {
+                let mut w = Full { left, pos: 0 };
+                let e = write_ktx2(&mut w, &[l], zstd).unwrap_err();
+                assert_eq!(e.to_string(), "disk full");
+            }
+        }
+    }
 }

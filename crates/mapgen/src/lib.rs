@@ -14,6 +14,10 @@
 //!   bundle) write atomically; [`read_manifest`], [`verify_bundle`] and
 //!   [`read_bundle`] read one back. [`manifest`] is the manifest's schema.
 //! * [`mod@bench`]: timing helpers of `mapgen bench`.
+//! * Mip chains ([`BuildOptions`]`.mips`, [`Maps::mips`], [`mip_size`],
+//!   docs/design.md §9): every level's zone maps bound the surface of that
+//!   level's stored heights. [`mod@ktx2`]: the KTX2 container of
+//!   `--format ktx2*` bundles (one file per map, every level).
 //!
 //! ```
 //! use mapgen::{compute_maps, BuildOptions, Format, Heightfield, MapKind};

@@ -77,6 +77,16 @@ pub fn downsample_heights(prev: &[f32], w: usize, h: usize) -> Vec<f32> {
 /// (`2v − 1`, in the stored convention): the children's mean, renormalized.
 pub fn downsample_normals(prev: &[[f32; 3]], w: usize, h: usize) -> Vec<[f32; 3]> {
     assert_eq!(prev.len(), w * h);
+    downsample_normals_with(|k| prev[k], w, h)
+}
+
+/// [`downsample_normals`] with texel `k`'s normal from `prev(k)` (the bundle
+/// writer decodes the stored samples on the fly instead of holding f32 copies).
+pub(crate) fn downsample_normals_with(
+    prev: impl Fn(usize) -> [f32; 3] + Sync,
+    w: usize,
+    h: usize,
+) -> Vec<[f32; 3]> {
     let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
     (0..nw * nh)
         .into_par_iter()
@@ -85,8 +95,9 @@ pub fn downsample_normals(prev: &[[f32; 3]], w: usize, h: usize) -> Vec<[f32; 3]
             let mut s = [0f64; 3];
             for y in children(h, j) {
                 for x in children(w, i) {
-                    for (c, v) in s.iter_mut().enumerate() {
-                        *v += prev[y * w + x][c] as f64;
+                    let n = prev(y * w + x);
+                    for (v, c) in s.iter_mut().zip(n) {
+                        *v += c as f64;
                     }
                 }
             }

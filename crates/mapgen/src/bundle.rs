@@ -457,9 +457,17 @@ fn compute_images(
         Encoding::Unorm8 => {
             stage::<u8, u8>(heights, w, h, opts, which, &tick, |v| v, |v| v, Samples::U8)
         }
-        Encoding::Unorm16 => {
-            stage::<u16, u16>(heights, w, h, opts, which, &tick, |v| v, |v| v, Samples::U16)
-        }
+        Encoding::Unorm16 => stage::<u16, u16>(
+            heights,
+            w,
+            h,
+            opts,
+            which,
+            &tick,
+            |v| v,
+            |v| v,
+            Samples::U16,
+        ),
         Encoding::F16 => stage::<f16, u16>(
             heights,
             w,
@@ -471,9 +479,17 @@ fn compute_images(
             f16::from_bits,
             Samples::F16,
         ),
-        Encoding::F32 => {
-            stage::<f32, f32>(heights, w, h, opts, which, &tick, |v| v, |v| v, Samples::F32)
-        }
+        Encoding::F32 => stage::<f32, f32>(
+            heights,
+            w,
+            h,
+            opts,
+            which,
+            &tick,
+            |v| v,
+            |v| v,
+            Samples::F32,
+        ),
     };
     let mut out = Vec::with_capacity(levels.len());
     for (k, level) in levels.into_iter().enumerate() {
@@ -514,7 +530,10 @@ fn compute_images(
             })
             .collect();
         let c = specs.len();
-        for (kind, s) in [(MapKind::Dilation, level.dil), (MapKind::Erosion, level.ero)] {
+        for (kind, s) in [
+            (MapKind::Dilation, level.dil),
+            (MapKind::Erosion, level.ero),
+        ] {
             if let Some(samples) = s {
                 images.push((
                     kind,
@@ -1579,15 +1598,16 @@ fn decode_ktx2_map(
     w: usize,
     h: usize,
 ) -> Result<Vec<(PathBuf, Vec<Vec<f32>>)>> {
-    let img = ktx2::read_ktx2(path, data, (w * h) as u64, DEFAULT_MAX_BYTES).map_err(|err| {
-        match err {
-            MapgenError::Limits { .. } => MapgenError::bad_data(
-                path,
-                format!("KTX2 texture is larger than the manifest's {w}x{h}"),
-            ),
-            err => err,
-        }
-    })?;
+    let img =
+        ktx2::read_ktx2(path, data, (w * h) as u64, DEFAULT_MAX_BYTES).map_err(
+            |err| match err {
+                MapgenError::Limits { .. } => MapgenError::bad_data(
+                    path,
+                    format!("KTX2 texture is larger than the manifest's {w}x{h}"),
+                ),
+                err => err,
+            },
+        )?;
     if (img.width, img.height) != (w, h) {
         return Err(MapgenError::bad_data(
             path,
@@ -1616,13 +1636,7 @@ fn decode_ktx2_map(
     }
     let n = e.channels.len();
     let mut out = Vec::with_capacity(img.levels.len());
-    for (k, ((span, samples), l)) in img
-        .spans
-        .iter()
-        .zip(&img.levels)
-        .zip(&e.levels)
-        .enumerate()
-    {
+    for (k, ((span, samples), l)) in img.spans.iter().zip(&img.levels).zip(&e.levels).enumerate() {
         let stored = &data[span.offset as usize..(span.offset + span.length) as usize];
         if span.length != l.bytes || hex(&Sha256::digest(stored)) != l.sha256 {
             return Err(MapgenError::bad_data(

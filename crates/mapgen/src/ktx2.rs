@@ -293,7 +293,11 @@ pub fn write_ktx2<W: Write + Seek>(
     let enc = levels[0].samples.encoding();
     let (w, h) = (levels[0].width, levels[0].height);
     for (k, l) in levels.iter().enumerate() {
-        assert_eq!((l.width, l.height), mip_size(w, h, k as u32), "level {k} size");
+        assert_eq!(
+            (l.width, l.height),
+            mip_size(w, h, k as u32),
+            "level {k} size"
+        );
         assert_eq!(l.samples.encoding(), enc, "one encoding for every level");
         assert!((1..=4).contains(&l.channels));
         assert_eq!(l.samples.len(), l.width * l.height * l.channels);
@@ -393,7 +397,10 @@ pub fn write_ktx2<W: Write + Seek>(
 pub fn encode_ktx2(levels: &[LevelRef<'_>], zstd: bool) -> (Vec<u8>, Vec<LevelSpan>) {
     let mut cur = std::io::Cursor::new(Vec::new());
     let spans = write_ktx2(&mut cur, levels, zstd).expect("writing to memory cannot fail");
-    (cur.into_inner(), spans.into_iter().map(|(s, _)| s).collect())
+    (
+        cur.into_inner(),
+        spans.into_iter().map(|(s, _)| s).collect(),
+    )
 }
 
 /// A KTX2 file read back: level 0's size, the encoding and every level's
@@ -449,7 +456,9 @@ pub fn read_ktx2(path: &Path, bytes: &[u8], max_pixels: u64, max_bytes: u64) -> 
         )));
     }
     if w == 0 || h == 0 {
-        return Err(bad(format!("size {w}x{h}: mapgen maps are 2D, at least 1x1")));
+        return Err(bad(format!(
+            "size {w}x{h}: mapgen maps are 2D, at least 1x1"
+        )));
     }
     if depth != 0 || layers != 0 || faces != 1 {
         return Err(bad(format!(
@@ -607,7 +616,11 @@ mod tests {
         for samples in [
             Samples::U8((0..5 * 3 * 2).map(|k| k as u8 * 7).collect()),
             Samples::U16((0..5 * 3 * 2).map(|k| k as u16 * 2001).collect()),
-            Samples::F16((0..5 * 3 * 2).map(|k| f16::from_f32(k as f32 / 30.0)).collect()),
+            Samples::F16(
+                (0..5 * 3 * 2)
+                    .map(|k| f16::from_f32(k as f32 / 30.0))
+                    .collect(),
+            ),
             Samples::F32((0..5 * 3 * 2).map(|k| k as f32 / 29.0).collect()),
         ] {
             let l1 = Samples::zeros(samples.encoding(), 2 * 2);

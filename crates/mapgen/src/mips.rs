@@ -103,7 +103,11 @@ pub(crate) fn downsample_normals_with(
             }
             let len = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
             if len > 1e-12 && len.is_finite() {
-                [(s[0] / len) as f32, (s[1] / len) as f32, (s[2] / len) as f32]
+                [
+                    (s[0] / len) as f32,
+                    (s[1] / len) as f32,
+                    (s[2] / len) as f32,
+                ]
             } else {
                 [0.0, 0.0, 1.0]
             }

@@ -41,22 +41,38 @@ fn ktx2_builds_one_file_per_map_with_mips_by_default() {
     let levels = mapgen::mip_levels(512, 512) as usize;
     for (name, extra, n_levels, zstd) in [
         ("k", vec!["--format", "ktx2"], levels, false),
-        ("kz", vec!["--format", "ktx2-f16", "--ktx2-zstd"], levels, true),
+        (
+            "kz",
+            vec!["--format", "ktx2-f16", "--ktx2-zstd"],
+            levels,
+            true,
+        ),
         ("k1", vec!["--format", "ktx2-unorm8", "--no-mips"], 1, false),
     ] {
         let out = d.path().join(name);
         let o = build(&out, &extra);
-        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         assert_eq!(
             files(&out),
-            ["dilation.ktx2", "erosion.ktx2", "height_normal.ktx2", "manifest.json"]
+            [
+                "dilation.ktx2",
+                "erosion.ktx2",
+                "height_normal.ktx2",
+                "manifest.json"
+            ]
         );
         let b = mapgen::read_bundle(&out).unwrap();
         assert_eq!(b.mips.len() + 1, n_levels, "{name}");
         for e in &b.manifest.maps {
             assert_eq!(e.levels.len(), n_levels);
             let bytes = std::fs::read(out.join(&e.file)).unwrap();
-            let img = mapgen::ktx2::read_ktx2(&out.join(&e.file), &bytes, u64::MAX, u64::MAX).unwrap();
+            let img =
+                mapgen::ktx2::read_ktx2(&out.join(&e.file), &bytes, u64::MAX, u64::MAX).unwrap();
             assert_eq!(img.levels.len(), n_levels);
             assert_eq!(img.zstd, zstd);
         }
@@ -64,7 +80,11 @@ fn ktx2_builds_one_file_per_map_with_mips_by_default() {
         let text = String::from_utf8_lossy(&o.stdout);
         assert_eq!(o.status.code(), Some(0), "{text}");
         assert!(text.contains("verified"), "{text}");
-        assert_eq!(text.contains(&format!("{levels} levels down to 1x1")), n_levels > 1, "{text}");
+        assert_eq!(
+            text.contains(&format!("{levels} levels down to 1x1")),
+            n_levels > 1,
+            "{text}"
+        );
     }
 }
 
@@ -73,7 +93,12 @@ fn mips_flag_adds_level_files_to_png_bundles() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("p");
     let o = build(&out, &["--mips", "--maps", "dilation"]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let mut want = vec!["dilation.png".to_string(), "manifest.json".to_string()];
     want.extend((1..mapgen::mip_levels(512, 512)).map(|k| format!("dilation.mip{k}.png")));
     want.sort();

@@ -100,7 +100,12 @@ fn expected_rgba(m: &Maps, conv_gl: bool) -> Vec<Vec<[f32; 4]>> {
                 .map(|k| {
                     let v = ns[k];
                     let y = if conv_gl { -v[1] } else { v[1] };
-                    [(v[0] + 1.0) / 2.0, (y + 1.0) / 2.0, (v[2] + 1.0) / 2.0, hs[k]]
+                    [
+                        (v[0] + 1.0) / 2.0,
+                        (y + 1.0) / 2.0,
+                        (v[2] + 1.0) / 2.0,
+                        hs[k],
+                    ]
                 })
                 .collect(),
         );
@@ -115,8 +120,17 @@ fn expected_rgba(m: &Maps, conv_gl: bool) -> Vec<Vec<[f32; 4]>> {
 fn ktx2_bundles_read_back_level_by_level_with_the_ktx2_crate() {
     let dir = tempfile::tempdir().unwrap();
     let (w, h) = (37usize, 20usize);
-    for format in [Format::Ktx2Unorm8, Format::Ktx2, Format::Ktx2F16, Format::Ktx2F32] {
-        let border = if format == Format::Ktx2F16 { Border::Clamp } else { Border::Wrap };
+    for format in [
+        Format::Ktx2Unorm8,
+        Format::Ktx2,
+        Format::Ktx2F16,
+        Format::Ktx2F32,
+    ] {
+        let border = if format == Format::Ktx2F16 {
+            Border::Clamp
+        } else {
+            Border::Wrap
+        };
         let reference = bundle(
             dir.path(),
             &format!("ref-{}", format.name()),
@@ -129,7 +143,11 @@ fn ktx2_bundles_read_back_level_by_level_with_the_ktx2_crate() {
             let name = format!("{}-{zstd}", format.name());
             let b = bundle(dir.path(), &name, w, h, &opts(format, true, zstd, border));
             // The same encoding stores the same values, level by level.
-            assert_eq!(b.clone().into_maps(), reference.clone().into_maps(), "{name}");
+            assert_eq!(
+                b.clone().into_maps(),
+                reference.clone().into_maps(),
+                "{name}"
+            );
             let ref_maps = reference.clone().into_maps();
             let all: Vec<&Maps> = std::iter::once(&ref_maps).chain(&ref_maps.mips).collect();
             for (slot, e) in b.manifest.maps.iter().enumerate() {
@@ -154,12 +172,23 @@ fn ktx2_bundles_read_back_level_by_level_with_the_ktx2_crate() {
                 assert_eq!(r.transfer_function(), Some(ktx2::TransferFunction::Linear));
                 assert_eq!(r.color_primaries(), Some(ktx2::ColorPrimaries::BT709));
                 assert_eq!(r.color_model(), Some(ktx2::ColorModel::RGBSDA));
-                let dfd = &bytes[hd.index.dfd_byte_offset as usize..][..hd.index.dfd_byte_length as usize];
-                assert_eq!(&dfd[4..], ktx2::dfd::Block::Basic(basic.clone()).to_vec().as_slice());
+                let dfd = &bytes[hd.index.dfd_byte_offset as usize..]
+                    [..hd.index.dfd_byte_length as usize];
+                assert_eq!(
+                    &dfd[4..],
+                    ktx2::dfd::Block::Basic(basic.clone()).to_vec().as_slice()
+                );
                 let writer = format!("mapgen {}", env!("CARGO_PKG_VERSION"));
-                assert_eq!(r.writer().map(|s| s.trim_end_matches('\0')), Some(writer.as_str()));
+                assert_eq!(
+                    r.writer().map(|s| s.trim_end_matches('\0')),
+                    Some(writer.as_str())
+                );
                 let keys: Vec<&str> = r.key_value_data().map(|(k, _)| k).collect();
-                let want_keys: &[&str] = if zstd { &["KTXwriter", "KTXwriterScParams"] } else { &["KTXwriter"] };
+                let want_keys: &[&str] = if zstd {
+                    &["KTXwriter", "KTXwriterScParams"]
+                } else {
+                    &["KTXwriter"]
+                };
                 assert_eq!(keys, want_keys);
                 // Levels: manifest sizes and hashes; stored smallest first.
                 assert_eq!(e.levels.len(), hd.level_count as usize);
@@ -168,7 +197,11 @@ fn ktx2_bundles_read_back_level_by_level_with_the_ktx2_crate() {
                 for (k, lv) in r.levels().enumerate() {
                     let le = &e.levels[k];
                     let offset = lv.data.as_ptr() as usize - base;
-                    assert!(offset < last_offset, "level {k} must precede level {}", k - 1);
+                    assert!(
+                        offset < last_offset,
+                        "level {k} must precede level {}",
+                        k - 1
+                    );
                     last_offset = offset;
                     if !zstd {
                         assert_eq!(offset % (4 * type_size as usize), 0, "level {k} alignment");
@@ -203,7 +236,11 @@ fn ktx2_bundles_read_back_level_by_level_with_the_ktx2_crate() {
                             } else {
                                 g == 0.0
                             };
-                            assert!(ok, "{name} {} level {k} texel {t} c{c}: {g} vs {}", e.file, wt[c]);
+                            assert!(
+                                ok,
+                                "{name} {} level {k} texel {t} c{c}: {g} vs {}",
+                                e.file, wt[c]
+                            );
                         }
                     }
                 }
@@ -219,7 +256,13 @@ fn ktx2_bundles_read_back_level_by_level_with_the_ktx2_crate() {
 fn mips_as_extra_files_and_manifests_without_levels() {
     let dir = tempfile::tempdir().unwrap();
     let (w, h) = (12usize, 5usize);
-    let b = bundle(dir.path(), "png", w, h, &opts(Format::Png16, true, false, Border::Wrap));
+    let b = bundle(
+        dir.path(),
+        "png",
+        w,
+        h,
+        &opts(Format::Png16, true, false, Border::Wrap),
+    );
     let mut names: Vec<String> = std::fs::read_dir(&b.dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
@@ -237,12 +280,21 @@ fn mips_as_extra_files_and_manifests_without_levels() {
     for e in &b.manifest.maps {
         for l in &e.levels {
             let data = std::fs::read(b.dir.join(&l.file)).unwrap();
-            assert_eq!((data.len() as u64, hex(&Sha256::digest(&data))), (l.bytes, l.sha256.clone()));
+            assert_eq!(
+                (data.len() as u64, hex(&Sha256::digest(&data))),
+                (l.bytes, l.sha256.clone())
+            );
         }
     }
     // A rebuild replaces a bundle with mip files (they are ours).
     let hf = Heightfield::from_samples(w, h, field(w, h, 9)).unwrap();
-    write_bundle(hf, &b.dir, &opts(Format::Png16, false, false, Border::Wrap), &|_| {}).unwrap();
+    write_bundle(
+        hf,
+        &b.dir,
+        &opts(Format::Png16, false, false, Border::Wrap),
+        &|_| {},
+    )
+    .unwrap();
     let plain = read_bundle(&b.dir).unwrap();
     assert!(plain.mips.is_empty());
     assert!(plain.manifest.maps.iter().all(|e| e.levels.is_empty()));
@@ -256,24 +308,42 @@ fn mips_as_extra_files_and_manifests_without_levels() {
 #[test]
 fn damaged_levels_are_named() {
     let dir = tempfile::tempdir().unwrap();
-    let b = bundle(dir.path(), "png", 8, 8, &opts(Format::Png8, true, false, Border::Clamp));
+    let b = bundle(
+        dir.path(),
+        "png",
+        8,
+        8,
+        &opts(Format::Png8, true, false, Border::Clamp),
+    );
     let p = b.dir.join("erosion.mip2.png");
     let mut data = std::fs::read(&p).unwrap();
     let n = data.len();
     data[n - 20] ^= 0x55;
     std::fs::write(&p, &data).unwrap();
     let e = read_bundle(&b.dir).unwrap_err().to_string();
-    assert!(e.contains("erosion.mip2.png") && e.contains("SHA-256"), "{e}");
+    assert!(
+        e.contains("erosion.mip2.png") && e.contains("SHA-256"),
+        "{e}"
+    );
     assert!(!e.contains('\n'));
 
-    let b = bundle(dir.path(), "k", 8, 8, &opts(Format::Ktx2, true, false, Border::Clamp));
+    let b = bundle(
+        dir.path(),
+        "k",
+        8,
+        8,
+        &opts(Format::Ktx2, true, false, Border::Clamp),
+    );
     let mpath = b.dir.join("manifest.json");
     let json = std::fs::read_to_string(&mpath).unwrap();
     let mut m: serde_json::Value = serde_json::from_str(&json).unwrap();
     m["maps"][1]["levels"].as_array_mut().unwrap().pop();
     std::fs::write(&mpath, serde_json::to_vec(&m).unwrap()).unwrap();
     let e = read_bundle(&b.dir).unwrap_err().to_string();
-    assert!(e.contains("manifest.json") && e.contains("numbers of mip levels"), "{e}");
+    assert!(
+        e.contains("manifest.json") && e.contains("numbers of mip levels"),
+        "{e}"
+    );
     let mut m: serde_json::Value = serde_json::from_str(&json).unwrap();
     m["maps"][0]["levels"][2]["width"] = 3.into();
     std::fs::write(&mpath, serde_json::to_vec(&m).unwrap()).unwrap();
@@ -300,7 +370,13 @@ fn replace_with_valid_hash(dir: &Path, file: &str, data: &[u8]) {
 #[test]
 fn malformed_ktx2_is_one_line_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
-    let b = bundle(dir.path(), "k", 9, 6, &opts(Format::Ktx2, true, true, Border::Wrap));
+    let b = bundle(
+        dir.path(),
+        "k",
+        9,
+        6,
+        &opts(Format::Ktx2, true, true, Border::Wrap),
+    );
     let file = "dilation.ktx2";
     let good = std::fs::read(b.dir.join(file)).unwrap();
     let set_u32 = |at: usize, v: u32| {
@@ -387,13 +463,27 @@ proptest! {
 fn ktx2_bytes_do_not_depend_on_threads() {
     let dir = tempfile::tempdir().unwrap();
     let run = |threads: usize, name: &str| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| bundle(dir.path(), name, 33, 17, &opts(Format::Ktx2, true, true, Border::Wrap)));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            bundle(
+                dir.path(),
+                name,
+                33,
+                17,
+                &opts(Format::Ktx2, true, true, Border::Wrap),
+            )
+        });
         let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir.path().join(name))
             .unwrap()
             .map(|e| {
                 let e = e.unwrap();
-                (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap())
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    std::fs::read(e.path()).unwrap(),
+                )
             })
             .collect();
         v.sort();

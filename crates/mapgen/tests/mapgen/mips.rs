@@ -261,7 +261,12 @@ fn heights_are_quantized_means_of_children() {
                         }
                         let mean = (sum / ((s1 - s0) * (t1 - t0)) as f64) as f32;
                         let want = requantize(enc, mean, Rounding::Nearest);
-                        assert_eq!(got[j * lw + i], want, "{format:?} {w}x{h} level {} ({i},{j})", k + 1);
+                        assert_eq!(
+                            got[j * lw + i],
+                            want,
+                            "{format:?} {w}x{h} level {} ({i},{j})",
+                            k + 1
+                        );
                     }
                 }
                 let tol = match enc {
@@ -271,7 +276,10 @@ fn heights_are_quantized_means_of_children() {
                 };
                 for n in m.normals.as_ref().unwrap() {
                     let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-                    assert!((l - 1.0).abs() < tol && n[2] > 0.0, "{format:?} normal {n:?}");
+                    assert!(
+                        (l - 1.0).abs() < tol && n[2] > 0.0,
+                        "{format:?} normal {n:?}"
+                    );
                 }
                 prev = got.clone();
                 (pw, ph) = (lw, lh);
@@ -314,19 +322,40 @@ fn adversarial_spikes_and_checkerboards() {
                 let j = [0, 1, 2, 3, 4, 7, 8, 11, 12][n % 9];
                 let mut v = vec![0.2f32; w * h];
                 v[j * w + i] = 1.0;
-                let maps = compute_maps(&Heightfield::from_samples(w, h, v).unwrap(), &opts).unwrap();
-                assert_eq!(check_all(&maps, &deltas), None, "spike ({i},{j}) {border:?} {format:?}");
+                let maps =
+                    compute_maps(&Heightfield::from_samples(w, h, v).unwrap(), &opts).unwrap();
+                assert_eq!(
+                    check_all(&maps, &deltas),
+                    None,
+                    "spike ({i},{j}) {border:?} {format:?}"
+                );
                 let mut v = vec![0.8f32; w * h];
                 v[j * w + i] = 0.0;
-                let maps = compute_maps(&Heightfield::from_samples(w, h, v).unwrap(), &opts).unwrap();
-                assert_eq!(check_all(&maps, &deltas), None, "pit ({i},{j}) {border:?} {format:?}");
+                let maps =
+                    compute_maps(&Heightfield::from_samples(w, h, v).unwrap(), &opts).unwrap();
+                assert_eq!(
+                    check_all(&maps, &deltas),
+                    None,
+                    "pit ({i},{j}) {border:?} {format:?}"
+                );
             }
             for p in [1, 2, 4] {
                 let v = (0..w * h)
-                    .map(|k| if ((k % w) / p + (k / w) / p).is_multiple_of(2) { 1.0 } else { 0.0 })
+                    .map(|k| {
+                        if ((k % w) / p + (k / w) / p).is_multiple_of(2) {
+                            1.0
+                        } else {
+                            0.0
+                        }
+                    })
                     .collect();
-                let maps = compute_maps(&Heightfield::from_samples(w, h, v).unwrap(), &opts).unwrap();
-                assert_eq!(check_all(&maps, &deltas), None, "checkerboard {p} {border:?}");
+                let maps =
+                    compute_maps(&Heightfield::from_samples(w, h, v).unwrap(), &opts).unwrap();
+                assert_eq!(
+                    check_all(&maps, &deltas),
+                    None,
+                    "checkerboard {p} {border:?}"
+                );
             }
         }
     }

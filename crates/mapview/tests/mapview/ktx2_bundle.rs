@@ -25,8 +25,17 @@ fn render(b: &Path, backend: &str, png: &Path) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_mapview"))
         .arg(b)
         .args([
-            "--size", "96x64", "--angle", "40", "--samples", "30", "--refine", "2", "--backend",
-            backend, "-o",
+            "--size",
+            "96x64",
+            "--angle",
+            "40",
+            "--samples",
+            "30",
+            "--refine",
+            "2",
+            "--backend",
+            backend,
+            "-o",
         ])
         .arg(png)
         .output()
@@ -49,7 +58,12 @@ fn same_image_from_every_bundle(backend: &str) -> Option<()> {
     assert!(out.status.success(), "{err}");
     let want = std::fs::read(&want_png).unwrap();
     for zstd in [false, true] {
-        let b = bundle(dir.path(), &format!("ktx2-{zstd}"), mapgen::Format::Ktx2, zstd);
+        let b = bundle(
+            dir.path(),
+            &format!("ktx2-{zstd}"),
+            mapgen::Format::Ktx2,
+            zstd,
+        );
         let read = mapgen::read_bundle(&b).unwrap();
         assert_eq!(read.mips.len() + 1, mapgen::mip_levels(512, 512) as usize);
         let png = dir.path().join(format!("ktx2-{zstd}.png"));

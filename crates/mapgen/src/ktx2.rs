@@ -1,5 +1,5 @@
 //! KTX 2.0 containers (Khronos KTX 2.0 specification): the writer of
-//! `--format ktx2*` bundles and the bounded reader [`read_bundle`] uses.
+//! `--format ktx2*` bundles and the bounded reader [`read_bundle`](crate::read_bundle) uses.
 //!
 //! mapgen writes one 2D texture per map, every level of its mip chain, always
 //! four channels (RGBA; a zone map with fewer δ channels has its unused
@@ -278,7 +278,7 @@ impl<W: Write> Write for Tap<'_, W> {
 }
 
 /// Writes a KTX2 file holding `levels` (level 0 first, each the
-/// [`mip_size`](crate::mip_size) of level 0, all in one encoding) to `out`,
+/// [`mip_size`] of level 0, all in one encoding) to `out`,
 /// Zstandard-supercompressed when `zstd`, converting (and compressing) one
 /// block of texels at a time; then seeks back to fill in the level index.
 /// Returns each level's [`LevelSpan`] and the SHA-256 (lowercase hex) of its

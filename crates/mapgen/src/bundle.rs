@@ -221,18 +221,17 @@ pub fn write_bundle(
 
 /// Computes the maps `opts` asks for in memory, decoded to f32 exactly as a
 /// bundle with those maps reads back ([`read_bundle`]): same quantization, same
-/// directed rounding, same values. `opts.decode` is not used.
+/// directed rounding, same values; with `opts.mips` every level in
+/// [`Maps::mips`]. `opts.decode` is not used.
 pub fn compute_maps(hf: &Heightfield, opts: &BuildOptions) -> Result<Maps> {
     let opts = validated(opts)?;
     let (w, h) = (hf.width, hf.height);
     let levels = compute_images(hf.heights.clone(), w, h, &opts, &|_| {});
     let mut all: Vec<Maps> = levels
         .into_iter()
-        .map(|images| {
-            let (lw, lh) = images
-                .first()
-                .map(|(_, img, _)| (img.width, img.height))
-                .unwrap_or((w, h));
+        .enumerate()
+        .map(|(k, images)| {
+            let (lw, lh) = mip_size(w, h, k as u32);
             let mut maps = Maps::empty(lw, lh, opts.border, opts.depth, opts.normal_convention);
             for (kind, img, channels) in images {
                 let v = img.samples.decode_all();

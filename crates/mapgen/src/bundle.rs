@@ -1600,10 +1600,12 @@ fn decode_ktx2_map(
     let img =
         ktx2::read_ktx2(path, data, (w * h) as u64, DEFAULT_MAX_BYTES).map_err(
             |err| match err {
-                MapgenError::Limits { .. } => MapgenError::bad_data(
-                    path,
-                    format!("KTX2 texture is larger than the manifest's {w}x{h}"),
-                ),
+                MapgenError::Limits { ref reason, .. } if reason.contains("pixels exceeds") => {
+                    MapgenError::bad_data(
+                        path,
+                        format!("KTX2 texture is larger than the manifest's {w}x{h}"),
+                    )
+                }
                 err => err,
             },
         )?;

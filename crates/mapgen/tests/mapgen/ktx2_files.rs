@@ -27,12 +27,29 @@ fn field(w: usize, h: usize, seed: u64) -> Vec<f32> {
         .collect()
 }
 
-fn bundle(dir: &Path, name: &str, w: usize, h: usize, opts: &BuildOptions) -> Bundle {
+/// The bundle of `src` (a file), or of a synthetic `w × h` field when `None`.
+fn bundle_of(
+    src: Option<&Path>,
+    dir: &Path,
+    name: &str,
+    w: usize,
+    h: usize,
+    opts: &BuildOptions,
+) -> Bundle {
     let out = dir.join(name);
-    let hf = Heightfield::from_samples(w, h, field(w, h, 7)).unwrap();
-    let m = write_bundle(hf, &out, opts, &|_| {}).unwrap();
+    let m = match src {
+        Some(p) => mapgen::build(p, &out, opts, &|_| {}).unwrap(),
+        None => {
+            let hf = Heightfield::from_samples(w, h, field(w, h, 7)).unwrap();
+            write_bundle(hf, &out, opts, &|_| {}).unwrap()
+        }
+    };
     assert_eq!(verify_bundle(&out).unwrap(), m);
     read_bundle(&out).unwrap()
+}
+
+fn bundle(dir: &Path, name: &str, w: usize, h: usize, opts: &BuildOptions) -> Bundle {
+    bundle_of(None, dir, name, w, h, opts)
 }
 
 fn opts(format: Format, mips: bool, zstd: bool, border: Border) -> BuildOptions {
@@ -118,20 +135,32 @@ fn expected_rgba(m: &Maps, conv_gl: bool) -> Vec<Vec<[f32; 4]>> {
 
 #[test]
 fn ktx2_bundles_read_back_level_by_level_with_the_ktx2_crate() {
-    let dir = tempfile::tempdir().unwrap();
-    let (w, h) = (37usize, 20usize);
-    for format in [
+    let brick = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../testdata/brick.png"
+    ));
+    let all = [
         Format::Ktx2Unorm8,
         Format::Ktx2,
         Format::Ktx2F16,
         Format::Ktx2F32,
-    ] {
+    ];
+    read_back(None, 37, 20, &all);
+    // The shipped sample, in the integer encodings its 8-bit source fills.
+    read_back(Some(brick), 512, 512, &[Format::Ktx2, Format::Ktx2Unorm8]);
+}
+
+/// `formats`, plain and zstd, of `src` (or of a synthetic `w × h` map).
+fn read_back(src: Option<&Path>, w: usize, h: usize, formats: &[Format]) {
+    let dir = tempfile::tempdir().unwrap();
+    for &format in formats {
         let border = if format == Format::Ktx2F16 {
             Border::Clamp
         } else {
             Border::Wrap
         };
-        let reference = bundle(
+        let reference = bundle_of(
+            src,
             dir.path(),
             &format!("ref-{}", format.name()),
             w,
@@ -141,7 +170,14 @@ fn ktx2_bundles_read_back_level_by_level_with_the_ktx2_crate() {
         assert_eq!(reference.mips.len() + 1, mip_levels(w, h) as usize);
         for zstd in [false, true] {
             let name = format!("{}-{zstd}", format.name());
-            let b = bundle(dir.path(), &name, w, h, &opts(format, true, zstd, border));
+            let b = bundle_of(
+                src,
+                dir.path(),
+                &name,
+                w,
+                h,
+                &opts(format, true, zstd, border),
+            );
             // The same encoding stores the same values, level by level.
             assert_eq!(
                 b.clone().into_maps(),

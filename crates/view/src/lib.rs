@@ -11,6 +11,7 @@ pub mod gpu;
 pub mod hits_exr;
 pub mod load;
 pub mod march;
+pub mod mesh;
 pub mod ray;
 pub mod render;
 pub mod shade;

@@ -15,6 +15,7 @@ mod march_bundle;
 mod march_convergence;
 mod march_safety;
 mod march_stiff;
+mod mesh;
 mod plateau;
 mod shaders_naga;
 mod stiff_maps;

@@ -1,0 +1,243 @@
+//! Base meshes for displacement over triangles (the paper's Section 2;
+//! `docs/meshes.md`): a triangle mesh with per-vertex positions, unit normals,
+//! texture coordinates and tangents, built in ([`shapes`]) or read from glTF
+//! ([`gltf_io`]), validated once ([`Mesh::new`]); the prism extruded from every
+//! triangle ([`prism`]); a bounding-volume hierarchy over the prisms
+//! ([`bvh`]); the CPU reference tracer that runs the marchers per prism segment
+//! ([`trace`]); and the exact oracle that judges it ([`oracle`]).
+//!
+//! World space is the quad's (`crate::camera`): built-in shapes are centred on
+//! the quad's orbit centre and sized to fit a unit box, glTF meshes are scaled
+//! into the same box, so the camera flags mean the same thing for a mesh as
+//! for the quad, and the displacement depth (quad widths) is world units.
+
+pub mod bvh;
+pub mod gltf_io;
+pub mod oracle;
+pub mod prism;
+pub mod shapes;
+pub mod tangents;
+pub mod trace;
+
+pub use prism::Prism;
+pub use shapes::Shape;
+pub use trace::{render_mesh_cpu, MeshHit, MeshScene};
+
+/// Most triangles a mesh may have (memory is bounded before allocating prisms).
+pub const MAX_TRIANGLES: usize = 1 << 22;
+
+/// Why a mesh cannot be used (the input's fault; messages name the file where there is one).
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    /// A glTF file that does not parse or lacks what the renderer needs.
+    #[error("{path}: {reason}")]
+    Gltf {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Array lengths that do not match, indices out of range, too many triangles.
+    #[error("mesh {name}: {reason}")]
+    Invalid {
+        /// The mesh's name (file or built-in shape).
+        name: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// An unknown built-in shape name.
+    #[error("unknown mesh `{0}` (expected plane, cube, cylinder, sphere, torus, or a .gltf/.glb file)")]
+    UnknownShape(String),
+}
+
+/// A triangle mesh as the renderer uses it. Build it with [`Mesh::new`], which
+/// validates and repairs what can be repaired (documented there).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mesh {
+    /// Name for messages (file name or shape name).
+    pub name: String,
+    /// Vertex positions (world).
+    pub positions: Vec<[f64; 3]>,
+    /// Unit vertex normals: the prism's lid is `V + depth·n`.
+    pub normals: Vec<[f64; 3]>,
+    /// Texture coordinates (u, v) = (s, t) of the height map, unscaled.
+    pub uvs: Vec<[f64; 2]>,
+    /// Unit tangents (∂P/∂s direction) with the bitangent sign in `w`
+    /// (`B = w·(N × T)`, glTF/MikkTSpace convention).
+    pub tangents: Vec<[f64; 4]>,
+    /// Triangles, counter-clockwise seen from outside (the normals' side).
+    pub triangles: Vec<[u32; 3]>,
+    /// Triangles dropped by [`Mesh::new`] because they have no area in
+    /// space or in (u, v): they cannot carry a prism.
+    pub dropped: usize,
+}
+
+impl Mesh {
+    /// Validates and builds a mesh.
+    ///
+    /// - Lengths must match and indices be in range (error otherwise).
+    /// - Non-finite values are an error.
+    /// - Triangles with zero area in space or zero area in (u, v) are
+    ///   dropped and counted in [`Mesh::dropped`] (no prism, no texture
+    ///   mapping can be defined on them); if none remains it is an error.
+    /// - Normals that are zero are replaced by the area-weighted face normal
+    ///   of the vertex's triangles; every normal is renormalized.
+    /// - Tangents: `None` generates MikkTSpace tangents ([`tangents`]).
+    pub fn new(
+        name: &str,
+        positions: Vec<[f64; 3]>,
+        normals: Option<Vec<[f64; 3]>>,
+        uvs: Vec<[f64; 2]>,
+        tangents: Option<Vec<[f64; 4]>>,
+        triangles: Vec<[u32; 3]>,
+    ) -> Result<Mesh, MeshError> {
+        let bad = |reason: String| MeshError::Invalid {
+            name: name.to_string(),
+            reason,
+        };
+        let n = positions.len();
+        if uvs.len() != n {
+            return Err(bad(format!(
+                "{} texture coordinates for {n} vertices",
+                uvs.len()
+            )));
+        }
+        if triangles.len() > MAX_TRIANGLES {
+            return Err(bad(format!(
+                "{} triangles, more than the limit {MAX_TRIANGLES}",
+                triangles.len()
+            )));
+        }
+        if let Some(t) = &tangents {
+            if t.len() != n {
+                return Err(bad(format!("{} tangents for {n} vertices", t.len())));
+            }
+        }
+        if let Some(nm) = &normals {
+            if nm.len() != n {
+                return Err(bad(format!("{} normals for {n} vertices", nm.len())));
+            }
+        }
+        if positions.iter().flatten().any(|v| !v.is_finite())
+            || uvs.iter().flatten().any(|v| !v.is_finite())
+        {
+            return Err(bad("non-finite position or texture coordinate".into()));
+        }
+        for (k, t) in triangles.iter().enumerate() {
+            if let Some(&i) = t.iter().find(|&&i| i as usize >= n) {
+                return Err(bad(format!(
+                    "triangle {k} has vertex index {i}, but there are {n} vertices"
+                )));
+            }
+        }
+        let kept: Vec<[u32; 3]> = triangles
+            .iter()
+            .copied()
+            .filter(|t| {
+                let [a, b, c] = t.map(|i| positions[i as usize]);
+                let [ua, ub, uc] = t.map(|i| uvs[i as usize]);
+                let area3 = norm(cross(sub(b, a), sub(c, a)));
+                let area2 = (ub[0] - ua[0]) * (uc[1] - ua[1]) - (ub[1] - ua[1]) * (uc[0] - ua[0]);
+                let scale = norm(sub(b, a)).max(norm(sub(c, a))).max(1e-300);
+                area3 > 1e-12 * scale * scale && area2.abs() > 1e-14
+            })
+            .collect();
+        let dropped = triangles.len() - kept.len();
+        if kept.is_empty() {
+            return Err(bad(format!(
+                "no usable triangle ({dropped} without area in space or in texture coordinates)"
+            )));
+        }
+        // Area-weighted face normals for vertices without a usable normal.
+        let mut face_sum = vec![[0.0f64; 3]; n];
+        for t in &kept {
+            let [a, b, c] = t.map(|i| positions[i as usize]);
+            let fnrm = cross(sub(b, a), sub(c, a));
+            for &i in t {
+                face_sum[i as usize] = add(face_sum[i as usize], fnrm);
+            }
+        }
+        let normals: Vec<[f64; 3]> = (0..n)
+            .map(|i| {
+                let given = normals
+                    .as_ref()
+                    .map(|v| v[i])
+                    .filter(|v| v.iter().all(|x| x.is_finite()) && norm(*v) > 1e-12);
+                let v = given.unwrap_or(face_sum[i]);
+                let l = norm(v);
+                if l > 0.0 {
+                    scale(v, 1.0 / l)
+                } else {
+                    [0.0, 0.0, 1.0]
+                }
+            })
+            .collect();
+        let mut mesh = Mesh {
+            name: name.to_string(),
+            positions,
+            normals,
+            uvs,
+            tangents: Vec::new(),
+            triangles: kept,
+            dropped,
+        };
+        mesh.tangents = match tangents {
+            Some(t) if t.iter().flatten().all(|x| x.is_finite()) => t,
+            _ => tangents::generate(&mesh),
+        };
+        Ok(mesh)
+    }
+
+    /// Scales and translates the mesh so that its bounding box fits the unit
+    /// box centred on `centre` (largest side 1). Normals and tangents keep
+    /// their directions (uniform scale).
+    pub fn fit_unit_box(&mut self, centre: [f64; 3]) {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in &self.positions {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let side = (0..3).map(|k| hi[k] - lo[k]).fold(0.0f64, f64::max);
+        let s = if side > 0.0 { 1.0 / side } else { 1.0 };
+        let mid = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])];
+        for p in &mut self.positions {
+            for k in 0..3 {
+                p[k] = centre[k] + (p[k] - mid[k]) * s;
+            }
+        }
+    }
+}
+
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+pub(crate) fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+pub(crate) fn scale(a: [f64; 3], k: f64) -> [f64; 3] {
+    [a[0] * k, a[1] * k, a[2] * k]
+}
+pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+pub(crate) fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+pub(crate) fn normalized(a: [f64; 3]) -> [f64; 3] {
+    let l = norm(a);
+    if l > 0.0 {
+        scale(a, 1.0 / l)
+    } else {
+        a
+    }
+}

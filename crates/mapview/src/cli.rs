@@ -123,6 +123,14 @@ pub struct Args {
     /// `--window --screenshot`: frames before the screenshot); 1 to 10000.
     #[arg(long)]
     pub frames: Option<u64>,
+    /// Displace a base mesh instead of the quad: plane | cube | cylinder |
+    /// sphere | torus, or a `.gltf`/`.glb` file (CPU backend for now).
+    #[arg(long, value_name = "NAME|FILE")]
+    pub mesh: Option<String>,
+    /// With `--mesh`: multiply the mesh's texture coordinates (tiling;
+    /// positive, at most 1024).
+    #[arg(long, default_value_t = 1.0, requires = "mesh")]
+    pub uv_scale: f64,
 }
 
 /// Bad command-line values (the user's fault).
@@ -182,6 +190,9 @@ pub enum CliError {
     /// Marcher parameters out of range.
     #[error(transparent)]
     Params(#[from] ParamError),
+    /// A bad `--mesh` or `--uv-scale`.
+    #[error("{0}")]
+    Mesh(String),
 }
 
 /// A fully validated invocation.
@@ -215,6 +226,8 @@ pub struct ViewConfig {
     pub screenshot: Option<PathBuf>,
     /// Frames to time (GPU) or to render before the screenshot.
     pub frames: Option<usize>,
+    /// `--mesh`: the base mesh and its uv scale.
+    pub mesh: Option<crate::mesh_run::MeshChoice>,
 }
 
 fn numbers(flag: &'static str, value: &str, n: usize) -> Result<Vec<f32>, CliError> {
@@ -352,6 +365,11 @@ impl Args {
         // The camera's ranges that do not need the map (a look-at's distance
         // from the prism centre is checked when the bundle is loaded).
         camera.check()?;
+        let mesh = self
+            .mesh
+            .as_deref()
+            .map(|m| crate::mesh_run::MeshChoice::parse(m, self.uv_scale))
+            .transpose()?;
         Ok(ViewConfig {
             bundle: self.bundle.clone(),
             backend: self.backend,
@@ -367,6 +385,7 @@ impl Args {
             window: self.window,
             screenshot: self.screenshot.clone(),
             frames: self.frames.map(|n| n as usize),
+            mesh,
         })
     }
 }
@@ -405,6 +424,9 @@ pub enum RunError {
     /// Writing the hits EXR failed.
     #[error(transparent)]
     Hits(#[from] HitsError),
+    /// The `--mesh` could not be read or combined with the other flags.
+    #[error(transparent)]
+    Mesh(#[from] crate::mesh_run::MeshRunError),
 }
 
 impl RunError {
@@ -412,7 +434,10 @@ impl RunError {
     /// makes out of range (a look-at's distance from the prism centre, the
     /// depth with `--depth`).
     pub fn is_usage(&self) -> bool {
-        matches!(self, RunError::Camera(_))
+        matches!(
+            self,
+            RunError::Camera(_) | RunError::Mesh(crate::mesh_run::MeshRunError::Unsupported(_))
+        )
     }
 }
 
@@ -598,6 +623,9 @@ fn render_on_cpu(cfg: &ViewConfig, notice: bool) -> Result<(Frame, RunSummary), 
 
 /// Renders as `cfg` says and writes the outputs.
 pub fn run(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
+    if let Some(mesh) = &cfg.mesh {
+        return crate::mesh_run::run_mesh(cfg, mesh);
+    }
     if cfg.window {
         return run_window(cfg);
     }

@@ -9,6 +9,7 @@
 //! whatever `RUST_BACKTRACE` says.
 
 mod cli;
+mod mesh_run;
 mod report;
 #[cfg(feature = "window")]
 mod window;

@@ -14,7 +14,9 @@
 //! 3. Entry rules. Through the lid `f(E) ≥ 0` always. Through a side face
 //!    *shared* with a neighbour, `f(E) < 0` means the neighbour's surface
 //!    was above the ray and this one is below it at the common face: a
-//!    texture seam's wall, hit at `E` (no hole at UV seams). Through a side
+//!    texture seam's wall, hit at `E` (no hole at UV seams) — provided the
+//!    ray arrives from open space: the previous segment ended exactly there
+//!    with the ray above its surface. Through a side
 //!    on the mesh boundary or through the base, `f(E) < 0` is a miss, as on
 //!    the quad (design §6): the shell has no walls at open borders and no
 //!    back faces.
@@ -46,6 +48,11 @@ use crate::{PrismRay, Surface};
 /// Most prism intervals one ray visits (a cap, so a pathological mesh
 /// cannot stall a pixel; reaching it sets `capped`).
 pub const MAX_SEGMENTS: usize = 256;
+
+/// Two segments are one continuous path when the second starts this close
+/// (world ray parameter) to where the first ended: the same shared face,
+/// intersected independently from both prisms in f64.
+pub const CONTIGUOUS: f64 = 1e-9;
 
 /// A mesh ready to trace: its prisms at one depth and uv scale, their
 /// hierarchy, and which side faces are shared.
@@ -181,8 +188,10 @@ pub struct MeshHit {
     pub bary: [f64; 3],
     /// Texture-space hit point `(s, t, h)`.
     pub stu: [f32; 3],
-    /// Height plus zone fetches over all segments.
-    pub fetches: u32,
+    /// Height fetches over all segments.
+    pub height_fetches: u32,
+    /// Zone fetches over all segments.
+    pub zone_fetches: u32,
     /// Loop iterations over all segments.
     pub iterations: u32,
     /// Prism segments marched.
@@ -202,7 +211,8 @@ impl MeshHit {
             triangle: u32::MAX,
             bary: [f64::NAN; 3],
             stu: [f32::NAN; 3],
-            fetches: 0,
+            height_fetches: 0,
+            zone_fetches: 0,
             iterations: 0,
             segments: 0,
             capped: false,
@@ -233,10 +243,16 @@ pub fn trace_ray(
     let mut out = MeshHit::miss(!segs.is_empty());
     out.capped = !complete || segs.len() > MAX_SEGMENTS;
     let mut best = f64::INFINITY;
+    // Whether the ray was above the surface where the previous segment ended,
+    // and where that was (step 3: a seam wall needs the ray to arrive from
+    // open space through the shared face).
+    let (mut open, mut prev_exit) = (false, f64::NAN);
     for seg in segs.iter().take(MAX_SEGMENTS) {
         if seg.enter.alpha >= best {
             break;
         }
+        let contiguous = (seg.enter.alpha - prev_exit).abs() <= CONTIGUOUS;
+        prev_exit = seg.exit.alpha;
         let pr = &scene.prisms[seg.prism as usize];
         let e = stu(pr, &seg.enter.at);
         let mut x = stu(pr, &seg.exit.at);
@@ -250,21 +266,26 @@ pub fn trace_ray(
         out.segments += 1;
         let f0 = e[2] - surface.height_bilinear(e[0], e[1]);
         if f0 < 0.0 && !seg.from_inside {
-            out.fetches += 1;
+            out.height_fetches += 1;
             out.iterations += 1;
-            if let Face::Side(k) = seg.enter.face {
-                if scene.shared[seg.prism as usize][k as usize] {
-                    best = seg.enter.alpha;
-                    out.hit = true;
-                    out.wall = true;
-                    out.alpha = best;
-                    out.triangle = pr.triangle;
-                    out.bary = seg.enter.at.bary;
-                    out.stu = e;
-                }
+            let shared = match seg.enter.face {
+                Face::Side(k) => scene.shared[seg.prism as usize][k as usize],
+                _ => false,
+            };
+            if shared && contiguous && open {
+                best = seg.enter.alpha;
+                out.hit = true;
+                out.wall = true;
+                out.alpha = best;
+                out.triangle = pr.triangle;
+                out.bary = seg.enter.at.bary;
+                out.stu = e;
             }
+            open = false;
             continue;
         }
+        // A marcher that finds no crossing leaves the ray above the surface.
+        open = true;
         let d = [x[0] - e[0], x[1] - e[1], x[2] - e[2]];
         let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         if !(len > 0.0) || !len.is_finite() {
@@ -279,7 +300,8 @@ pub fn trace_ray(
             (Method::Exact, Some(t)) => exact_result(&ray, &t.trace(&ray)),
             _ => march(surface, &ray, method, params),
         };
-        out.fetches += r.height_fetches + r.zone_fetches;
+        out.height_fetches += r.height_fetches;
+        out.zone_fetches += r.zone_fetches;
         out.iterations += r.iterations;
         out.capped |= r.capped;
         if r.hit {

@@ -330,3 +330,48 @@ fn bad_meshes_get_clear_errors() {
     assert!(oob.unwrap_err().to_string().contains("vertex index 7"));
     assert!(Shape::from_name("teapot").unwrap_err().to_string().contains("unknown mesh"));
 }
+
+/// The built-in plane is the quad: the same prism and the same texture
+/// mapping, so the mesh tracer must reproduce `render_cpu` (the quad
+/// renderer) — hit for hit, colour within 2 levels (f64 vs f32 entry points).
+#[test]
+fn plane_mesh_reproduces_the_quad() {
+    use view::mesh::render_mesh_cpu;
+    use view::render::{render_cpu, RenderConfig};
+    use view::shade::Light;
+    let depth = 0.07;
+    let s = bumps(Border::Wrap, depth);
+    let scene = MeshScene::new(Shape::Plane.mesh(1), depth as f64, 1.0);
+    for (angle, az) in [(0.0, -90.0), (45.0, -60.0), (75.0, 20.0)] {
+        let camera = camera(angle, az, depth, 64);
+        for method in [Method::Relief, Method::Zones] {
+            let cfg = RenderConfig {
+                camera,
+                method,
+                params: MarchParams::new(40.0, 4, Skips::Count(2)).unwrap(),
+                light: Light::default(),
+                debug: None,
+            };
+            let quad = render_cpu(&s, &cfg);
+            let mesh = render_mesh_cpu(&s, &scene, &cfg);
+            let hits_differ = quad
+                .hits
+                .iter()
+                .zip(&mesh.hits)
+                .filter(|(q, m)| q.hit != m.hit)
+                .count();
+            let far = quad
+                .rgba
+                .chunks(4)
+                .zip(mesh.rgba.chunks(4))
+                .filter(|(a, b)| a.iter().zip(b.iter()).any(|(x, y)| x.abs_diff(*y) > 2))
+                .count();
+            eprintln!("{angle}/{az} {method:?}: {hits_differ} hit/miss differences, {far} pixels beyond 2 levels");
+            // Measured: 0 and 0 at every view. Allowed: 0.1% of the pixels, for
+            // rays whose f64 (mesh) and f32 (quad) entry points round to
+            // different sides of a face or of the surface.
+            assert!(hits_differ <= 4, "{angle}/{az} {method:?}: {hits_differ}");
+            assert!(far <= 4, "{angle}/{az} {method:?}: {far}");
+        }
+    }
+}

@@ -129,7 +129,7 @@ pub struct Args {
     pub mesh: Option<String>,
     /// With `--mesh`: multiply the mesh's texture coordinates (tiling;
     /// positive, at most 1024).
-    #[arg(long, default_value_t = 1.0, requires = "mesh")]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub uv_scale: f64,
 }
 
@@ -365,6 +365,9 @@ impl Args {
         // The camera's ranges that do not need the map (a look-at's distance
         // from the prism centre is checked when the bundle is loaded).
         camera.check()?;
+        if self.mesh.is_none() && self.uv_scale != 1.0 {
+            return Err(CliError::Mesh("--uv-scale needs --mesh".into()));
+        }
         let mesh = self
             .mesh
             .as_deref()

@@ -77,14 +77,14 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
     if cfg.backend == Backend::Gpu {
         return Err(MeshRunError::Unsupported("--backend gpu").into());
     }
-    if cfg.hits.is_some() {
-        return Err(MeshRunError::Unsupported("--hits").into());
-    }
     if cfg.frames.is_some() {
         return Err(MeshRunError::Unsupported("--frames").into());
     }
     let surface = load_surface(&cfg.bundle, cfg.depth).map_err(|e: LoadError| RunError::Load(e))?;
-    if cfg.method == Method::Zones && surface.dilation.is_none() && cfg.params.skips != Skips::Count(0) {
+    if cfg.method == Method::Zones
+        && surface.dilation.is_none()
+        && cfg.params.skips != Skips::Count(0)
+    {
         return Err(RunError::NoDilation(cfg.bundle.clone()));
     }
     let mesh = match &choice.source {
@@ -129,8 +129,11 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
         width: frame.width,
         height: frame.height,
         hits: Vec::new(),
-        rgba: frame.rgba,
+        rgba: frame.rgba.clone(),
     };
+    if let Some(p) = &cfg.hits {
+        view::hits_exr::write_mesh_hits_exr(&frame, p)?;
+    }
     write_png(&png, &output).map_err(|source| RunError::Png {
         path: output.clone(),
         source,

@@ -52,11 +52,57 @@ pub fn planes(frame: &Frame) -> Vec<Vec<f32>> {
 /// Writes the per-pixel results of `frame` to `path` (atomically: an earlier
 /// file there survives a failed write).
 pub fn write_hits_exr(frame: &Frame, path: &Path) -> Result<(), HitsError> {
+    write_channels_exr((frame.width, frame.height), &CHANNELS, planes(frame), path)
+}
+
+/// Per-pixel results of a mesh frame: channels `alpha` (world ray parameter,
+/// NaN for a miss), `W.x W.y W.z` (world hit point), `P.s P.t P.z` (texture-
+/// space hit), `triangle` (index in the mesh, NaN for a miss; exact up to
+/// 2^24), `B.0 B.1 B.2` (barycentrics in it), `fetches`.
+pub const MESH_CHANNELS: [&str; 12] = [
+    "alpha", "W.x", "W.y", "W.z", "P.s", "P.t", "P.z", "triangle", "B.0", "B.1", "B.2", "fetches",
+];
+
+/// Writes the per-pixel results of a mesh frame ([`MESH_CHANNELS`]).
+pub fn write_mesh_hits_exr(
+    frame: &crate::mesh::trace::MeshFrame,
+    path: &Path,
+) -> Result<(), HitsError> {
+    let mut out = vec![Vec::with_capacity(frame.hits.len()); MESH_CHANNELS.len()];
+    for h in &frame.hits {
+        let tri = if h.hit { h.triangle as f32 } else { f32::NAN };
+        let v = [
+            h.alpha as f32,
+            h.point[0] as f32,
+            h.point[1] as f32,
+            h.point[2] as f32,
+            h.stu[0],
+            h.stu[1],
+            h.stu[2],
+            tri,
+            h.bary[0] as f32,
+            h.bary[1] as f32,
+            h.bary[2] as f32,
+            (h.height_fetches + h.zone_fetches) as f32,
+        ];
+        for (plane, x) in out.iter_mut().zip(v) {
+            plane.push(x);
+        }
+    }
+    write_channels_exr((frame.width, frame.height), &MESH_CHANNELS, out, path)
+}
+
+fn write_channels_exr(
+    (width, height): (u32, u32),
+    names: &[&str],
+    planes: Vec<Vec<f32>>,
+    path: &Path,
+) -> Result<(), HitsError> {
     use exr::prelude::*;
-    let size = (frame.width as usize, frame.height as usize);
-    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = CHANNELS
+    let size = (width as usize, height as usize);
+    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = names
         .iter()
-        .zip(planes(frame))
+        .zip(planes)
         .map(|(name, plane)| AnyChannel::new(*name, FlatSamples::F32(plane)))
         .collect();
     let layer = Layer::new(

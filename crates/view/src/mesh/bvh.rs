@@ -3,6 +3,9 @@
 //! longest axis, leaves of up to [`LEAF`] prisms, an explicit stack with a
 //! cap for queries. Deterministic (no parallel build).
 
+// `!(a > b)` is deliberate: it is true when either side is NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::Prism;
 
 /// Most prisms per leaf.
@@ -76,7 +79,8 @@ impl Bvh {
                 let (l, h) = boxes[*i as usize];
                 l[axis] + h[axis]
             };
-            order[a..b].select_nth_unstable_by(mid - a, |x, y| key(x).total_cmp(&key(y)).then(x.cmp(y)));
+            order[a..b]
+                .select_nth_unstable_by(mid - a, |x, y| key(x).total_cmp(&key(y)).then(x.cmp(y)));
             let left = nodes.len();
             nodes.push(nodes[ni]);
             nodes.push(nodes[ni]);
@@ -91,7 +95,13 @@ impl Bvh {
     /// Calls `visit(prism index)` for every prism whose box the ray
     /// `o + α·w`, `α ∈ [0, α_max]`, meets. Returns `false` if the stack cap
     /// was reached (some boxes unvisited).
-    pub fn visit(&self, o: [f64; 3], w: [f64; 3], alpha_max: f64, mut visit: impl FnMut(u32)) -> bool {
+    pub fn visit(
+        &self,
+        o: [f64; 3],
+        w: [f64; 3],
+        alpha_max: f64,
+        mut visit: impl FnMut(u32),
+    ) -> bool {
         let inv = w.map(|x| 1.0 / x);
         let hits = |n: &Node| -> bool {
             let (mut t0, mut t1) = (0.0f64, alpha_max);

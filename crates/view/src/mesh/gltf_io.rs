@@ -10,6 +10,9 @@
 //! checked against the data before the reader touches them; any error is
 //! one line naming the file.
 
+// `!(a > b)` is deliberate: it is true when either side is NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
@@ -26,14 +29,22 @@ fn err(path: &Path, reason: impl Into<String>) -> MeshError {
 }
 
 fn read_bounded(path: &Path, what: &Path) -> Result<Vec<u8>, MeshError> {
-    let meta = std::fs::metadata(path).map_err(|e| err(what, format!("{}: {e}", path.display())))?;
+    let meta =
+        std::fs::metadata(path).map_err(|e| err(what, format!("{}: {e}", path.display())))?;
     if !meta.is_file() {
-        return Err(err(what, format!("{} is not a regular file", path.display())));
+        return Err(err(
+            what,
+            format!("{} is not a regular file", path.display()),
+        ));
     }
     if meta.len() > MAX_FILE {
         return Err(err(
             what,
-            format!("{} is {} bytes, more than the limit {MAX_FILE}", path.display(), meta.len()),
+            format!(
+                "{} is {} bytes, more than the limit {MAX_FILE}",
+                path.display(),
+                meta.len()
+            ),
         ));
     }
     let mut out = Vec::with_capacity(meta.len() as usize);
@@ -54,7 +65,10 @@ fn decode_base64(s: &str) -> Option<Vec<u8>> {
             _ => return None,
         } as u32)
     };
-    let bytes: Vec<u8> = s.bytes().filter(|c| !c.is_ascii_whitespace() && *c != b'=').collect();
+    let bytes: Vec<u8> = s
+        .bytes()
+        .filter(|c| !c.is_ascii_whitespace() && *c != b'=')
+        .collect();
     let mut out = Vec::with_capacity(bytes.len() * 3 / 4);
     for chunk in bytes.chunks(4) {
         let mut acc = 0u32;
@@ -77,8 +91,12 @@ fn decode_base64(s: &str) -> Option<Vec<u8>> {
 /// Reads the mesh in `path` and fits it to the unit box around `centre`.
 pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
     let bytes = read_bounded(path, path)?;
-    let gltf = gltf::Gltf::from_slice(&bytes).map_err(|e| err(path, format!("not valid glTF: {e}")))?;
-    let dir = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let gltf =
+        gltf::Gltf::from_slice(&bytes).map_err(|e| err(path, format!("not valid glTF: {e}")))?;
+    let dir = path
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."));
     let mut buffers = Vec::new();
     for b in gltf.buffers() {
         let data = match b.source() {
@@ -94,7 +112,10 @@ pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
                     decode_base64(b64).ok_or_else(|| err(path, "data URI buffer: bad base64"))?
                 } else {
                     if uri.contains("://") {
-                        return Err(err(path, format!("buffer URI {uri:?}: only files next to the glTF are read")));
+                        return Err(err(
+                            path,
+                            format!("buffer URI {uri:?}: only files next to the glTF are read"),
+                        ));
                     }
                     let p = dir.join(uri.replace("%20", " "));
                     read_bounded(&p, path)?
@@ -104,7 +125,12 @@ pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
         if (data.len() as u64) < b.length() as u64 {
             return Err(err(
                 path,
-                format!("buffer {} has {} bytes, the file declares {}", b.index(), data.len(), b.length()),
+                format!(
+                    "buffer {} has {} bytes, the file declares {}",
+                    b.index(),
+                    data.len(),
+                    b.length()
+                ),
             ));
         }
         buffers.push(data);
@@ -113,15 +139,24 @@ pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
     for v in gltf.views() {
         let end = v.offset() as u64 + v.length() as u64;
         if end > buffers[v.buffer().index()].len() as u64 {
-            return Err(err(path, format!("buffer view {} runs past its buffer", v.index())));
+            return Err(err(
+                path,
+                format!("buffer view {} runs past its buffer", v.index()),
+            ));
         }
     }
     for a in gltf.accessors() {
         if a.sparse().is_some() {
-            return Err(err(path, format!("accessor {}: sparse accessors are not supported", a.index())));
+            return Err(err(
+                path,
+                format!("accessor {}: sparse accessors are not supported", a.index()),
+            ));
         }
         let Some(v) = a.view() else {
-            return Err(err(path, format!("accessor {} has no buffer view", a.index())));
+            return Err(err(
+                path,
+                format!("accessor {} has no buffer view", a.index()),
+            ));
         };
         let size = a.size() as u64;
         let stride = v.stride().map_or(size, |s| s as u64);
@@ -131,7 +166,10 @@ pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
             a.offset() as u64 + stride * (a.count() as u64 - 1) + size
         };
         if need > v.length() as u64 {
-            return Err(err(path, format!("accessor {} runs past its buffer view", a.index())));
+            return Err(err(
+                path,
+                format!("accessor {} runs past its buffer view", a.index()),
+            ));
         }
     }
 
@@ -148,7 +186,9 @@ pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
                 continue;
             }
             let r = prim.reader(|b| buffers.get(b.index()).map(|v| &v[..]));
-            let Some(pos) = r.read_positions() else { continue };
+            let Some(pos) = r.read_positions() else {
+                continue;
+            };
             let pos: Vec<[f32; 3]> = pos.collect();
             let n = pos.len();
             let uv: Vec<[f32; 2]> = match r.read_tex_coords(0) {
@@ -156,7 +196,10 @@ pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
                 None => {
                     return Err(err(
                         path,
-                        format!("mesh {:?} has no TEXCOORD_0: displacement needs texture coordinates", mesh.name().unwrap_or("")),
+                        format!(
+                            "mesh {:?} has no TEXCOORD_0: displacement needs texture coordinates",
+                            mesh.name().unwrap_or("")
+                        ),
                     ))
                 }
             };
@@ -177,10 +220,15 @@ pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
                 None => (0..n as u32).collect(),
             };
             if let Some(&bad) = idx.iter().find(|&&i| i as usize >= n) {
-                return Err(err(path, format!("index {bad} out of range ({n} vertices)")));
+                return Err(err(
+                    path,
+                    format!("index {bad} out of range ({n} vertices)"),
+                ));
             }
             let lin = |v: [f64; 3], w: f64| -> [f64; 3] {
-                std::array::from_fn(|r| m[0][r] * v[0] + m[1][r] * v[1] + m[2][r] * v[2] + m[3][r] * w)
+                std::array::from_fn(|r| {
+                    m[0][r] * v[0] + m[1][r] * v[1] + m[2][r] * v[2] + m[3][r] * w
+                })
             };
             // Normals transform by the inverse transpose; a uniform scale or rotation
             // (the usual case) leaves directions as the linear part gives them.
@@ -200,7 +248,9 @@ pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
                     Some(v) => {
                         let x = v[k].map(f64::from);
                         let x = match inv_t {
-                            Some(t) => std::array::from_fn(|r| t[0][r] * x[0] + t[1][r] * x[1] + t[2][r] * x[2]),
+                            Some(t) => std::array::from_fn(|r| {
+                                t[0][r] * x[0] + t[1][r] * x[1] + t[2][r] * x[2]
+                            }),
                             None => x,
                         };
                         normals.push(super::normalized(x));
@@ -225,7 +275,10 @@ pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
             for t in idx.chunks_exact(3) {
                 triangles.push([t[0] + base as u32, t[1] + base as u32, t[2] + base as u32]);
                 if triangles.len() > super::MAX_TRIANGLES {
-                    return Err(err(path, format!("more than {} triangles", super::MAX_TRIANGLES)));
+                    return Err(err(
+                        path,
+                        format!("more than {} triangles", super::MAX_TRIANGLES),
+                    ));
                 }
             }
         }
@@ -234,7 +287,8 @@ pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
     let scene = gltf.default_scene().or_else(|| gltf.scenes().next());
     match scene {
         Some(s) => {
-            let mut stack: Vec<(gltf::Node, [[f64; 4]; 4])> = s.nodes().map(|n| (n, IDENTITY)).collect();
+            let mut stack: Vec<(gltf::Node, [[f64; 4]; 4])> =
+                s.nodes().map(|n| (n, IDENTITY)).collect();
             let mut guard = 0usize;
             while let Some((node, parent)) = stack.pop() {
                 guard += 1;
@@ -260,7 +314,9 @@ pub fn load(path: &Path, centre: [f64; 3]) -> Result<Mesh, MeshError> {
     if triangles.is_empty() {
         return Err(err(path, "no triangle primitive"));
     }
-    let name = path.file_name().map_or("mesh".into(), |n| n.to_string_lossy().into_owned());
+    let name = path
+        .file_name()
+        .map_or("mesh".into(), |n| n.to_string_lossy().into_owned());
     let mut mesh = Mesh::new(
         &name,
         positions,

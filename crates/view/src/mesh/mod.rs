@@ -11,6 +11,9 @@
 //! into the same box, so the camera flags mean the same thing for a mesh as
 //! for the quad, and the displacement depth (quad widths) is world units.
 
+// `!(a > b)` is deliberate: it is true when either side is NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod bvh;
 pub mod gltf_io;
 pub mod oracle;
@@ -46,7 +49,9 @@ pub enum MeshError {
         reason: String,
     },
     /// An unknown built-in shape name.
-    #[error("unknown mesh `{0}` (expected plane, cube, cylinder, sphere, torus, or a .gltf/.glb file)")]
+    #[error(
+        "unknown mesh `{0}` (expected plane, cube, cylinder, sphere, torus, or a .gltf/.glb file)"
+    )]
     UnknownShape(String),
 }
 
@@ -202,7 +207,11 @@ impl Mesh {
         }
         let side = (0..3).map(|k| hi[k] - lo[k]).fold(0.0f64, f64::max);
         let s = if side > 0.0 { 1.0 / side } else { 1.0 };
-        let mid = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])];
+        let mid = [
+            0.5 * (lo[0] + hi[0]),
+            0.5 * (lo[1] + hi[1]),
+            0.5 * (lo[2] + hi[2]),
+        ];
         for p in &mut self.positions {
             for k in 0..3 {
                 p[k] = centre[k] + (p[k] - mid[k]) * s;

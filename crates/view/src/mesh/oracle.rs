@@ -19,6 +19,9 @@
 //! than 1/256 of the depth — the oracle's stated resolution. Hits are
 //! exact to the bisection (≈ 1e-15 of the box) once bracketed.
 
+// `!(a > b)` is deliberate: it is true when either side is NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::{norm, sub, MeshScene};
 use crate::Surface;
 
@@ -69,7 +72,10 @@ pub fn trace_exact(surface: &Surface, scene: &MeshScene, o: [f64; 3], w: [f64; 3
         let (mut a0, mut a1) = (0.0f64, 1.0f64);
         for c in 0..3 {
             let lo = corners.iter().map(|p| p[c]).fold(f64::INFINITY, f64::min);
-            let hi = corners.iter().map(|p| p[c]).fold(f64::NEG_INFINITY, f64::max);
+            let hi = corners
+                .iter()
+                .map(|p| p[c])
+                .fold(f64::NEG_INFINITY, f64::max);
             if w[c] == 0.0 {
                 if o[c] < lo || o[c] > hi {
                     return;

@@ -18,6 +18,9 @@
 //!
 //! Everything here is f64: this is the CPU reference geometry.
 
+// `!(a > b)` is deliberate: it is true when either side is NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::{cross, dot, sub, Mesh};
 
 /// Which part of the prism boundary a crossing is on.
@@ -195,7 +198,8 @@ impl Prism {
         }
         for k in 0..3u8 {
             let (i, j) = (k as usize, (k as usize + 1) % 3);
-            for (alpha, u, h) in ray_bilinear_side(o, w, self.v[i], self.v[j], self.a[i], self.a[j]) {
+            for (alpha, u, h) in ray_bilinear_side(o, w, self.v[i], self.v[j], self.a[i], self.a[j])
+            {
                 let mut bary = [0.0; 3];
                 bary[i] = 1.0 - u;
                 bary[j] = u;
@@ -274,7 +278,11 @@ fn quadratic_roots(a: f64, b: f64, c: f64) -> Vec<f64> {
         return vec![];
     }
     if a.abs() <= 1e-14 * scale {
-        return if b.abs() > 1e-300 { vec![-c / b] } else { vec![] };
+        return if b.abs() > 1e-300 {
+            vec![-c / b]
+        } else {
+            vec![]
+        };
     }
     let disc = b * b - 4.0 * a * c;
     if disc < 0.0 {
@@ -359,7 +367,7 @@ fn ray_bilinear_side(
     let mut out = Vec::with_capacity(2);
     const EPS: f64 = 1e-12;
     for u in quadratic_roots(qa, qb, qc) {
-        if !(u >= -EPS && u <= 1.0 + EPS) {
+        if !(-EPS..=1.0 + EPS).contains(&u) {
             continue;
         }
         let den1 = c1 + u * d1;
@@ -369,7 +377,7 @@ fn ray_bilinear_side(
         } else {
             -(a2 + u * b2) / den2
         };
-        if !(h >= -EPS && h <= 1.0 + EPS) {
+        if !(-EPS..=1.0 + EPS).contains(&h) {
             continue;
         }
         let (u, h) = (u.clamp(0.0, 1.0), h.clamp(0.0, 1.0));
@@ -396,8 +404,16 @@ mod tests {
         let mesh = Shape::Sphere.mesh(12);
         for k in (0..mesh.triangles.len()).step_by(7) {
             let pr = Prism::of(&mesh, k, 0.1, 1.0);
-            for (b1, b2, h) in [(0.2, 0.3, 0.0), (0.1, 0.1, 0.5), (0.6, 0.3, 1.0), (0.33, 0.33, 0.77)] {
-                let p = PrismPoint { bary: [1.0 - b1 - b2, b1, b2], h };
+            for (b1, b2, h) in [
+                (0.2, 0.3, 0.0),
+                (0.1, 0.1, 0.5),
+                (0.6, 0.3, 1.0),
+                (0.33, 0.33, 0.77),
+            ] {
+                let p = PrismPoint {
+                    bary: [1.0 - b1 - b2, b1, b2],
+                    h,
+                };
                 let x = pr.point(&p);
                 let q = pr.inverse(x, 1e-9).expect("inside");
                 assert!((q.h - h).abs() < 1e-9, "{k}: h {} vs {h}", q.h);
@@ -413,13 +429,20 @@ mod tests {
         let mesh = Shape::Torus.mesh(16);
         let pr = Prism::of(&mesh, 5, 0.05, 1.0);
         // Aim from far outside at an interior point.
-        let inner = pr.point(&PrismPoint { bary: [0.3, 0.3, 0.4], h: 0.4 });
+        let inner = pr.point(&PrismPoint {
+            bary: [0.3, 0.3, 0.4],
+            h: 0.4,
+        });
         let o = [inner[0] + 2.0, inner[1] + 1.0, inner[2] + 3.0];
         let w = sub(inner, o);
         let xs = pr.crossings(o, w);
         assert!(xs.len() >= 2, "{xs:?}");
         for x in &xs {
-            let world = [o[0] + x.alpha * w[0], o[1] + x.alpha * w[1], o[2] + x.alpha * w[2]];
+            let world = [
+                o[0] + x.alpha * w[0],
+                o[1] + x.alpha * w[1],
+                o[2] + x.alpha * w[2],
+            ];
             let on = pr.point(&x.at);
             assert!(super::super::norm(sub(world, on)) < 1e-9, "{x:?}");
         }

@@ -71,7 +71,9 @@ impl Shape {
             Shape::Sphere => sphere(seg, (seg / 2).max(2)),
             Shape::Torus => torus(seg, (seg / 2).max(3)),
         };
-        let p = p.into_iter().map(|v| [v[0] + CENTRE[0], v[1] + CENTRE[1], v[2] + CENTRE[2]]);
+        let p = p
+            .into_iter()
+            .map(|v| [v[0] + CENTRE[0], v[1] + CENTRE[1], v[2] + CENTRE[2]]);
         Mesh::new(self.name(), p.collect(), Some(n), uv, None, tri)
             .expect("built-in shapes are valid meshes")
     }
@@ -81,7 +83,12 @@ type Parts = (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 2]>, Vec<[u32; 3]>);
 
 fn plane() -> Parts {
     // s along +x, t along −y: the quad's mapping (camera module docs).
-    let p = vec![[-0.5, 0.5, 0.0], [0.5, 0.5, 0.0], [0.5, -0.5, 0.0], [-0.5, -0.5, 0.0]];
+    let p = vec![
+        [-0.5, 0.5, 0.0],
+        [0.5, 0.5, 0.0],
+        [0.5, -0.5, 0.0],
+        [-0.5, -0.5, 0.0],
+    ];
     let n = vec![[0.0, 0.0, 1.0]; 4];
     let uv = vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
     // Counter-clockwise seen from +z.
@@ -103,7 +110,8 @@ fn cube() -> Parts {
     for (f, a, b) in faces {
         let base = p.len() as u32;
         for (du, dv) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)] {
-            let v: [f64; 3] = std::array::from_fn(|k| 0.5 * f[k] + (du - 0.5) * a[k] + (dv - 0.5) * b[k]);
+            let v: [f64; 3] =
+                std::array::from_fn(|k| 0.5 * f[k] + (du - 0.5) * a[k] + (dv - 0.5) * b[k]);
             p.push(v);
             // The corner's normal: the average of the three faces meeting there.
             n.push(normalized(v));
@@ -198,7 +206,12 @@ fn sphere(seg: u32, rings: u32) -> Parts {
     let row = seg + 1;
     for j in 0..rings {
         for i in 0..seg {
-            let (a, b, c, d) = (j * row + i, j * row + i + 1, (j + 1) * row + i + 1, (j + 1) * row + i);
+            let (a, b, c, d) = (
+                j * row + i,
+                j * row + i + 1,
+                (j + 1) * row + i + 1,
+                (j + 1) * row + i,
+            );
             // The pole rows: each quad degenerates to one triangle.
             if j + 1 < rings {
                 tri.push([a, d, c]);
@@ -234,7 +247,12 @@ fn torus(seg: u32, tube: u32) -> Parts {
     let row = seg + 1;
     for j in 0..tube {
         for i in 0..seg {
-            let (a, b, c, d) = (j * row + i, j * row + i + 1, (j + 1) * row + i + 1, (j + 1) * row + i);
+            let (a, b, c, d) = (
+                j * row + i,
+                j * row + i + 1,
+                (j + 1) * row + i + 1,
+                (j + 1) * row + i,
+            );
             tri.push([a, b, c]);
             tri.push([a, c, d]);
         }

@@ -33,8 +33,8 @@ impl bevy_mikktspace::Geometry for Corners<'_> {
         let Some(ts) = ts else { return };
         let t = ts.tangent_encoded();
         let i = self.mesh.triangles[face][vert] as usize;
-        for k in 0..3 {
-            self.sum[i][k] += t[k] as f64;
+        for (acc, &x) in self.sum[i].iter_mut().zip(&t[..3]) {
+            *acc += x as f64;
         }
         self.sign[i] += t[3] as f64;
     }

@@ -32,6 +32,9 @@
 //! ends. `tests/view/mesh.rs` measures the difference against the exact
 //! oracle ([`super::oracle`]).
 
+// `!(a > b)` is deliberate: it is true when either side is NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use rayon::prelude::*;
 
 use super::bvh::Bvh;
@@ -126,7 +129,12 @@ impl MeshScene {
                 xs.push(None);
                 let _ = at;
             }
-            xs.extend(pr.crossings(o, w).into_iter().filter(|c| c.alpha <= 1.0).map(Some));
+            xs.extend(
+                pr.crossings(o, w)
+                    .into_iter()
+                    .filter(|c| c.alpha <= 1.0)
+                    .map(Some),
+            );
             let alpha = |c: &Option<Crossing>| c.map_or(0.0, |c| c.alpha);
             for pair in xs.windows(2) {
                 let (a, b) = (alpha(&pair[0]), alpha(&pair[1]));
@@ -155,7 +163,12 @@ impl MeshScene {
                 });
             }
         });
-        out.sort_by(|a, b| a.enter.alpha.total_cmp(&b.enter.alpha).then(a.prism.cmp(&b.prism)));
+        out.sort_by(|a, b| {
+            a.enter
+                .alpha
+                .total_cmp(&b.enter.alpha)
+                .then(a.prism.cmp(&b.prism))
+        });
         (out, complete)
     }
 }
@@ -182,6 +195,8 @@ pub struct MeshHit {
     pub hit: bool,
     /// World ray parameter of the hit (NaN for a miss).
     pub alpha: f64,
+    /// World hit point `o + α·w` (NaN for a miss).
+    pub point: [f64; 3],
     /// Triangle of the hit (`u32::MAX` for a miss).
     pub triangle: u32,
     /// Barycentrics of the hit in its triangle.
@@ -208,6 +223,7 @@ impl MeshHit {
             in_shell,
             hit: false,
             alpha: f64::NAN,
+            point: [f64::NAN; 3],
             triangle: u32::MAX,
             bary: [f64::NAN; 3],
             stu: [f32::NAN; 3],
@@ -260,7 +276,11 @@ pub fn trace_ray(
         if seg.exit.face == Face::Base && e[2] > 0.0 {
             // Step 4: continue to h = PRISM_FLOOR.
             let lam = (e[2] - PRISM_FLOOR) / (e[2] - x[2]);
-            x = [e[0] + (x[0] - e[0]) * lam, e[1] + (x[1] - e[1]) * lam, PRISM_FLOOR];
+            x = [
+                e[0] + (x[0] - e[0]) * lam,
+                e[1] + (x[1] - e[1]) * lam,
+                PRISM_FLOOR,
+            ];
             span = lam as f64;
         }
         out.segments += 1;
@@ -319,6 +339,9 @@ pub fn trace_ray(
             }
         }
     }
+    if out.hit {
+        out.point = std::array::from_fn(|k| o[k] + out.alpha * w[k]);
+    }
     out
 }
 
@@ -374,7 +397,15 @@ pub fn render_mesh_cpu(surface: &Surface, scene: &MeshScene, cfg: &RenderConfig)
         .into_par_iter()
         .map(|i| {
             let (o, w) = pixel_ray(cam, i);
-            trace_ray(surface, scene, cfg.method, &cfg.params, tracer.as_ref(), o, w)
+            trace_ray(
+                surface,
+                scene,
+                cfg.method,
+                &cfg.params,
+                tracer.as_ref(),
+                o,
+                w,
+            )
         })
         .collect();
     let computed;
@@ -389,7 +420,9 @@ pub fn render_mesh_cpu(surface: &Surface, scene: &MeshScene, cfg: &RenderConfig)
     let (amin, amax) = hits
         .iter()
         .filter(|h| h.hit)
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), h| (a.min(h.alpha), b.max(h.alpha)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), h| {
+            (a.min(h.alpha), b.max(h.alpha))
+        });
     let rgba = hits
         .par_iter()
         .enumerate()
@@ -411,7 +444,11 @@ pub fn render_mesh_cpu(surface: &Surface, scene: &MeshScene, cfg: &RenderConfig)
                 }
                 _ if !h.hit => MISS,
                 Some(DebugView::Depth) => {
-                    let x = if amax > amin { (h.alpha - amin) / (amax - amin) } else { 0.0 };
+                    let x = if amax > amin {
+                        (h.alpha - amin) / (amax - amin)
+                    } else {
+                        0.0
+                    };
                     let v = ((1.0 - x) * 255.0 + 0.5) as u8;
                     [v, v, v, 255]
                 }

@@ -7,8 +7,8 @@ use std::path::Path;
 use view::camera::{Camera, CameraSpec};
 use view::march::{MarchParams, Method, Skips};
 use view::mesh::oracle::trace_exact;
-use view::mesh::trace::{pixel_ray, trace_ray};
 use view::mesh::prism::Face;
+use view::mesh::trace::{pixel_ray, trace_ray};
 use view::mesh::{gltf_io, MeshScene, Shape};
 use view::{Border, Surface};
 
@@ -20,7 +20,8 @@ fn bumps(border: Border, depth: f32) -> Surface {
     let heights = (0..w * h)
         .map(|k| {
             let (i, j) = ((k % w) as f32, (k / w) as f32);
-            let v = 0.5 + 0.25 * (i * 0.7).sin() * (j * 0.9).cos() + 0.2 * ((i + 2.0 * j) * 0.37).sin();
+            let v =
+                0.5 + 0.25 * (i * 0.7).sin() * (j * 0.9).cos() + 0.2 * ((i + 2.0 * j) * 0.37).sin();
             (v.clamp(0.0, 1.0) * 255.0).round() / 255.0
         })
         .collect();
@@ -48,7 +49,11 @@ fn hits_base(scene: &MeshScene, o: [f64; 3], w: [f64; 3]) -> bool {
         let [a, b, c] = t.map(|i| m.positions[i as usize]);
         let sub = |x: [f64; 3], y: [f64; 3]| [x[0] - y[0], x[1] - y[1], x[2] - y[2]];
         let cr = |x: [f64; 3], y: [f64; 3]| {
-            [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]]
+            [
+                x[1] * y[2] - x[2] * y[1],
+                x[2] * y[0] - x[0] * y[2],
+                x[0] * y[1] - x[1] * y[0],
+            ]
         };
         let dt = |x: [f64; 3], y: [f64; 3]| x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
         let n = cr(sub(b, a), sub(c, a));
@@ -88,18 +93,31 @@ fn shapes_are_outward_closed_and_tangent_framed() {
                 let x = m.normals[i as usize];
                 [acc[0] + x[0], acc[1] + x[1], acc[2] + x[2]]
             });
-            assert!(n[0] * vn[0] + n[1] * vn[1] + n[2] * vn[2] > 0.0, "{}: inward triangle {t:?}", shape.name());
+            assert!(
+                n[0] * vn[0] + n[1] * vn[1] + n[2] * vn[2] > 0.0,
+                "{}: inward triangle {t:?}",
+                shape.name()
+            );
         }
         for (k, tg) in m.tangents.iter().enumerate() {
             let n = m.normals[k];
             let d = tg[0] * n[0] + tg[1] * n[1] + tg[2] * n[2];
             let l = (tg[0] * tg[0] + tg[1] * tg[1] + tg[2] * tg[2]).sqrt();
-            assert!(d.abs() < 1e-6 && (l - 1.0).abs() < 1e-6 && tg[3].abs() == 1.0, "{}", shape.name());
+            assert!(
+                d.abs() < 1e-6 && (l - 1.0).abs() < 1e-6 && tg[3].abs() == 1.0,
+                "{}",
+                shape.name()
+            );
         }
         let scene = MeshScene::new(m, 0.05, 1.0);
         let closed = shape != Shape::Plane;
         let all_shared = scene.shared.iter().flatten().all(|&s| s);
-        assert_eq!(all_shared, closed, "{}: every side face shared iff closed", shape.name());
+        assert_eq!(
+            all_shared,
+            closed,
+            "{}: every side face shared iff closed",
+            shape.name()
+        );
     }
 }
 
@@ -113,7 +131,13 @@ fn closed_meshes_are_watertight() {
     let mut checked = 0;
     for shape in [Shape::Sphere, Shape::Cube, Shape::Torus, Shape::Cylinder] {
         let scene = MeshScene::new(shape.mesh(16), depth as f64, 2.0);
-        for (angle, az) in [(0.0, -90.0), (35.0, 10.0), (70.0, 200.0), (89.0, 45.0), (150.0, 300.0)] {
+        for (angle, az) in [
+            (0.0, -90.0),
+            (35.0, 10.0),
+            (70.0, 200.0),
+            (89.0, 45.0),
+            (150.0, 300.0),
+        ] {
             let cam = camera(angle, az, depth, 40);
             for method in [Method::Linear, Method::Relief, Method::Pom, Method::Zones] {
                 for i in 0..(40 * 40) {
@@ -166,8 +190,16 @@ fn tracer_agrees_with_the_mesh_oracle() {
             }
             let rate = agree as f64 / total as f64;
             eprintln!("{} {angle}/{az}: hit/miss agree {agree}/{total}, {far} hits farther than 0.1 depth", shape.name());
-            assert!(rate >= 0.995, "{} {angle}/{az}: agreement {rate}", shape.name());
-            assert!(far as f64 <= 0.01 * total as f64, "{} {angle}/{az}: {far} far hits", shape.name());
+            assert!(
+                rate >= 0.995,
+                "{} {angle}/{az}: agreement {rate}",
+                shape.name()
+            );
+            assert!(
+                far as f64 <= 0.01 * total as f64,
+                "{} {angle}/{az}: {far} far hits",
+                shape.name()
+            );
         }
     }
 }
@@ -183,7 +215,14 @@ fn write_gltf(dir: &Path, glb: bool, with_uv: bool) -> std::path::PathBuf {
         [0.5, 0.0, 0.0],
         [0.5, 1.0, 0.0],
     ];
-    let uv: [[f32; 2]; 6] = [[0.0, 1.0], [0.5, 1.0], [0.5, 0.0], [0.0, 0.0], [0.25, 1.0], [0.25, 0.0]];
+    let uv: [[f32; 2]; 6] = [
+        [0.0, 1.0],
+        [0.5, 1.0],
+        [0.5, 0.0],
+        [0.0, 0.0],
+        [0.25, 1.0],
+        [0.25, 0.0],
+    ];
     let idx: [u16; 12] = [0, 1, 2, 0, 2, 3, 4, 6, 5, 6, 7, 5];
     // Right half: vertices 4, 5 (seam), 6 = (1, 0), 7 = (1, 1).
     let mut pos = pos.to_vec();
@@ -214,7 +253,11 @@ fn write_gltf(dir: &Path, glb: bool, with_uv: bool) -> std::path::PathBuf {
     } else {
         r#""POSITION": 0"#
     };
-    let uri = if glb { String::new() } else { r#", "uri": "quad.bin""#.to_string() };
+    let uri = if glb {
+        String::new()
+    } else {
+        r#", "uri": "quad.bin""#.to_string()
+    };
     let json = format!(
         r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}], "nodes": [{{"mesh": 0}}],
 "meshes": [{{"primitives": [{{"attributes": {{{attrs}}}, "indices": 2}}]}}],
@@ -269,7 +312,10 @@ fn gltf_with_a_seam_loads_and_has_no_hole_at_the_seam() {
         let scene = MeshScene::new(mesh, depth as f64, 1.0);
         // The seam's two side faces are shared (same positions and normals).
         let shared = scene.shared.iter().flatten().filter(|&&x| x).count();
-        assert_eq!(shared, 6, "two diagonals + the seam, each seen from both sides");
+        assert_eq!(
+            shared, 6,
+            "two diagonals + the seam, each seen from both sides"
+        );
         let mut checked = 0;
         for (angle, az) in [(0.0, -90.0), (40.0, 0.0), (60.0, 180.0)] {
             let cam = camera(angle, az, depth, 48);
@@ -312,7 +358,9 @@ fn bad_meshes_get_clear_errors() {
     assert!(e.contains("buffer 0 has 10 bytes"), "{e}");
 
     use view::mesh::Mesh;
-    let quad = |pos: Vec<[f64; 3]>, uv: Vec<[f64; 2]>, tri: Vec<[u32; 3]>| Mesh::new("t", pos, None, uv, None, tri);
+    let quad = |pos: Vec<[f64; 3]>, uv: Vec<[f64; 2]>, tri: Vec<[u32; 3]>| {
+        Mesh::new("t", pos, None, uv, None, tri)
+    };
     // Degenerate triangles are dropped and counted; none left is an error.
     let m = quad(
         vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [2.0, 0.0, 0.0]],
@@ -321,14 +369,31 @@ fn bad_meshes_get_clear_errors() {
     )
     .unwrap();
     assert_eq!((m.triangles.len(), m.dropped), (1, 1));
-    assert!(m.normals.iter().all(|n| n[2] == 1.0), "normals computed from the faces");
-    let zero_uv = quad(vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], vec![[0.5; 2]; 3], vec![[0, 1, 2]]);
-    assert!(zero_uv.unwrap_err().to_string().contains("no usable triangle"));
-    let nan = quad(vec![[f64::NAN; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], vec![[0.0; 2]; 3], vec![[0, 1, 2]]);
+    assert!(
+        m.normals.iter().all(|n| n[2] == 1.0),
+        "normals computed from the faces"
+    );
+    let zero_uv = quad(
+        vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+        vec![[0.5; 2]; 3],
+        vec![[0, 1, 2]],
+    );
+    assert!(zero_uv
+        .unwrap_err()
+        .to_string()
+        .contains("no usable triangle"));
+    let nan = quad(
+        vec![[f64::NAN; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+        vec![[0.0; 2]; 3],
+        vec![[0, 1, 2]],
+    );
     assert!(nan.unwrap_err().to_string().contains("non-finite"));
     let oob = quad(vec![[0.0; 3]; 3], vec![[0.0; 2]; 3], vec![[0, 1, 7]]);
     assert!(oob.unwrap_err().to_string().contains("vertex index 7"));
-    assert!(Shape::from_name("teapot").unwrap_err().to_string().contains("unknown mesh"));
+    assert!(Shape::from_name("teapot")
+        .unwrap_err()
+        .to_string()
+        .contains("unknown mesh"));
 }
 
 /// The built-in plane is the quad: the same prism and the same texture

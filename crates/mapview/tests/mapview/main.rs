@@ -5,6 +5,7 @@ mod cli;
 mod gpu_cli;
 mod hardening;
 mod ktx2_bundle;
+mod mesh_cli;
 mod report_cli;
 
 mod window_smoke;

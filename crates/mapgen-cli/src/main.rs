@@ -42,7 +42,8 @@ enum Cmd {
 
 #[derive(Args)]
 struct MapArgs {
-    /// Maps to build, comma-separated subset of height-normal,dilation,erosion.
+    /// Maps to build, comma-separated subset of height-normal,dilation,erosion,maxmip
+    /// (maxmip: the maximum pyramid `mapview --method maxmip` needs).
     #[arg(long, default_value = "height-normal,dilation,erosion")]
     maps: String,
     /// Box half-widths δ (fractions of the texture size), 1 to 4, fractions or decimals.

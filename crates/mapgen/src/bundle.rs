@@ -473,8 +473,11 @@ fn compute_images(
             Samples::F32,
         ),
     };
-    drop(stored_f32);
     let mut images: Vec<Image> = Vec::new();
+    if opts.wants(MapKind::MaxMip) {
+        images.push(maxmip_image(&stored_f32, w, h, opts.border, enc));
+    }
+    drop(stored_f32);
     if let Some(samples) = hn {
         let names = ["normal.x", "normal.y", "normal.z", "height"];
         let ch = names
@@ -523,6 +526,42 @@ fn compute_images(
         }
     }
     images
+}
+
+/// The maximum pyramid of the decoded stored heights as a stacked image in
+/// `enc` (values are stored values, so exact; rounded up regardless).
+fn maxmip_image(stored: &[f32], w: usize, h: usize, border: Border, enc: Encoding) -> Image {
+    let atlas = crate::MaxMip::build(stored, w, h, border).to_atlas();
+    let samples = match enc {
+        Encoding::Unorm8 => {
+            Samples::U8(atlas.iter().map(|&x| u8::encode(x, Rounding::Up)).collect())
+        }
+        Encoding::Unorm16 => Samples::U16(
+            atlas
+                .iter()
+                .map(|&x| u16::encode(x, Rounding::Up))
+                .collect(),
+        ),
+        Encoding::F16 => Samples::F16(
+            atlas
+                .iter()
+                .map(|&x| f16::encode(x, Rounding::Up))
+                .collect(),
+        ),
+        Encoding::F32 => Samples::F32(atlas),
+    };
+    let ch = vec![ChannelInfo {
+        name: "max".into(),
+        delta: None,
+        radius: None,
+    }];
+    let img = MapImage {
+        width: w,
+        height: crate::atlas_rows(w, h),
+        channels: 1,
+        samples,
+    };
+    (MapKind::MaxMip, img, ch)
 }
 
 /// The pipeline after decoding: quantize heights, compute the asked maps, write, swap.
@@ -840,6 +879,8 @@ pub struct Maps {
     pub dilation: Option<ZoneMap>,
     /// Erosion map, if present.
     pub erosion: Option<ZoneMap>,
+    /// Maximum mipmaps of the stored heights, if present.
+    pub maxmip: Option<crate::MaxMip>,
 }
 
 impl Maps {
@@ -854,6 +895,7 @@ impl Maps {
             normals: None,
             dilation: None,
             erosion: None,
+            maxmip: None,
         }
     }
 
@@ -875,6 +917,11 @@ impl Maps {
                         .collect(),
                 );
                 self.heights = Some((0..n).into_par_iter().map(|k| get(k, 3)).collect());
+            }
+            MapKind::MaxMip => {
+                self.maxmip = Some(crate::MaxMip::from_atlas(self.width, self.height, |k| {
+                    get(k, 0)
+                }));
             }
             kind => {
                 let c = channels.len();
@@ -926,6 +973,8 @@ pub struct Bundle {
     pub dilation: Option<ZoneMap>,
     /// Erosion map, if present.
     pub erosion: Option<ZoneMap>,
+    /// Maximum mipmaps of the stored heights, if present.
+    pub maxmip: Option<crate::MaxMip>,
 }
 
 impl Bundle {
@@ -941,6 +990,7 @@ impl Bundle {
             normals: self.normals,
             dilation: self.dilation,
             erosion: self.erosion,
+            maxmip: self.maxmip,
         }
     }
 }
@@ -1046,6 +1096,9 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
         let n = e.channels.len();
         let ok = match e.kind {
             MapKind::HeightNormal => n == 4,
+            MapKind::MaxMip => {
+                n == 1 && e.channels[0].delta.is_none() && e.channels[0].radius.is_none()
+            }
             _ => {
                 (1..=4).contains(&n)
                     && e.channels
@@ -1059,7 +1112,7 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
                 format!("{}: invalid channel list", e.file),
             ));
         }
-        if e.kind != MapKind::HeightNormal {
+        if matches!(e.kind, MapKind::Dilation | MapKind::Erosion) {
             check_zone_channels(&path, e, m.width as usize, m.height as usize)?;
         }
     }
@@ -1178,6 +1231,56 @@ fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps) -> Result<()> {
     Ok(())
 }
 
+/// The maximum pyramid must bound what it claims: with heights, every texel
+/// of every level ≥ the pyramid rebuilt from them (`docs/design.md`, "Maximum
+/// mipmaps"); without, every level-`k+1` texel ≥ its `2 × 2` children.
+fn check_maxmip(dir: &Path, m: &Manifest, maps: &Maps) -> Result<()> {
+    let Some(mm) = &maps.maxmip else {
+        return Ok(());
+    };
+    let file = m
+        .maps
+        .iter()
+        .find(|e| e.kind == MapKind::MaxMip)
+        .map(|e| dir.join(&e.file))
+        .unwrap_or_else(|| dir.join(MapKind::MaxMip.file_stem()));
+    let why = if let Some(hs) = &maps.heights {
+        let want = crate::MaxMip::build(hs, maps.width, maps.height, maps.border);
+        mm.first_below(&want).map(|(k, a, b, v, t)| {
+            format!(
+                "level {k} texel ({a}, {b}) is {v}, below the maximum {t} of the heights it bounds"
+            )
+        })
+    } else {
+        (1..mm.levels.len()).find_map(|k| {
+            let (p, l) = (&mm.levels[k - 1], &mm.levels[k]);
+            (0..l.width * l.height).find_map(|n| {
+                let (a, b) = (n % l.width, n / l.width);
+                let kids = [
+                    (2 * a, 2 * b),
+                    (2 * a + 1, 2 * b),
+                    (2 * a, 2 * b + 1),
+                    (2 * a + 1, 2 * b + 1),
+                ];
+                kids.iter()
+                    .filter(|&&(x, y)| x < p.width && y < p.height)
+                    .map(|&(x, y)| p.values[y * p.width + x])
+                    .find(|&c| l.values[n] < c)
+                    .map(|c| {
+                        format!(
+                            "level {k} texel ({a}, {b}) is {}, below its child {c}",
+                            l.values[n]
+                        )
+                    })
+            })
+        })
+    };
+    match why {
+        Some(why) => Err(MapgenError::bad_data(&file, why)),
+        None => Ok(()),
+    }
+}
+
 /// Every check [`read_bundle`] makes (manifest consistency, each file's size and
 /// SHA-256, sizes and channels of the decoded maps, zone ordering), returning
 /// the manifest (what `mapgen info` prints as verified).
@@ -1208,8 +1311,14 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
             ));
         }
         // The manifest's size bounds what the decoder may allocate.
+        // The maxmip image stacks its levels: W × Σ ceil(H/2^k) texels.
+        let rows = if e.kind == MapKind::MaxMip {
+            crate::atlas_rows(w, h)
+        } else {
+            h
+        };
         let budget = Budget {
-            max_pixels: (w * h) as u64,
+            max_pixels: (w * rows) as u64,
             max_bytes: DEFAULT_MAX_BYTES,
             per_pixel: 0,
             pixels_hint: "",
@@ -1219,16 +1328,16 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
             MapgenError::Limits { ref reason, .. } if reason.contains("pixels exceeds") => {
                 MapgenError::bad_data(
                     &path,
-                    format!("image is larger than the manifest's {w}x{h}"),
+                    format!("image is larger than the manifest's {w}x{rows}"),
                 )
             }
             e => e,
         })?;
         drop(data);
-        if raw.width != w || raw.height != h {
+        if raw.width != w || raw.height != rows {
             return Err(MapgenError::bad_data(
                 &path,
-                format!("is {}x{}, manifest says {w}x{h}", raw.width, raw.height),
+                format!("is {}x{}, manifest says {w}x{rows}", raw.width, raw.height),
             ));
         }
         if raw.channels.len() != e.channels.len() {
@@ -1283,11 +1392,13 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
         maps.insert(e.kind, &e.channels, |k, c| planes[c][k]);
     }
     check_ordering(dir, &m, &maps)?;
+    check_maxmip(dir, &m, &maps)?;
     let Maps {
         heights,
         normals,
         dilation,
         erosion,
+        maxmip,
         ..
     } = maps;
     Ok(Bundle {
@@ -1301,6 +1412,7 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
         normals,
         dilation,
         erosion,
+        maxmip,
         manifest: m,
     })
 }

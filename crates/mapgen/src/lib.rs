@@ -54,6 +54,7 @@ mod encode;
 mod error;
 mod filter;
 mod fsread;
+mod maxmip;
 mod normals;
 mod quantize;
 mod zones;
@@ -72,6 +73,7 @@ pub use decode::{
 pub use encode::{write_map, Format, MapImage};
 pub use error::{MapgenError, Result};
 pub use manifest::{Manifest, MapKind};
+pub use maxmip::{atlas_rows, level_sizes, MaxLevel, MaxMip};
 pub use normals::{gradient, normal_from_gradient, NormalConvention, NormalMethod};
 pub use quantize::{requantize, Encoding, Rounding, Samples};
 pub use zones::{parse_deltas, radius, ZoneMap, DEFAULT_DELTAS};

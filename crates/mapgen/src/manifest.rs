@@ -38,7 +38,7 @@ pub struct Manifest {
     pub depth: f64,
     /// How the normal map was made (recorded even when no normal map was asked for).
     pub normal: NormalInfo,
-    /// The maps present, in the order height-normal, dilation, erosion.
+    /// The maps present, in the order height-normal, dilation, erosion, maxmip.
     pub maps: Vec<MapEntry>,
 }
 
@@ -158,6 +158,9 @@ pub enum MapKind {
     Dilation,
     /// Min-filtered heights, one channel per δ, rounded down.
     Erosion,
+    /// Maximum mipmaps over the bilinear patches ([`crate::MaxMip`]): one
+    /// channel, the levels stacked vertically (`W × Σ_k ceil(H/2^k)`).
+    MaxMip,
 }
 
 impl MapKind {
@@ -167,6 +170,7 @@ impl MapKind {
             MapKind::HeightNormal => "height-normal",
             MapKind::Dilation => "dilation",
             MapKind::Erosion => "erosion",
+            MapKind::MaxMip => "maxmip",
         }
     }
 
@@ -176,6 +180,7 @@ impl MapKind {
             MapKind::HeightNormal => "height_normal",
             MapKind::Dilation => "dilation",
             MapKind::Erosion => "erosion",
+            MapKind::MaxMip => "maxmip",
         }
     }
 }
@@ -187,8 +192,9 @@ impl std::str::FromStr for MapKind {
             "height-normal" => Ok(MapKind::HeightNormal),
             "dilation" => Ok(MapKind::Dilation),
             "erosion" => Ok(MapKind::Erosion),
+            "maxmip" => Ok(MapKind::MaxMip),
             o => Err(format!(
-                "unknown map `{o}` (expected height-normal, dilation or erosion)"
+                "unknown map `{o}` (expected height-normal, dilation, erosion or maxmip)"
             )),
         }
     }

@@ -130,4 +130,7 @@ fn sz_march(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarchRes
 //#if METHOD_ZONES
     return sz_march_zones(surf, r, params);
 //#endif
+//#if METHOD_MAXMIP
+    return sz_march_maxmip(surf, r, params);
+//#endif
 }

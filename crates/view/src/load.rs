@@ -40,6 +40,7 @@ pub fn load_surface(dir: &Path, depth: Option<f32>) -> Result<Surface, LoadError
         // (never a larger box than the map bounds), which is what the marchers use.
         dilation: b.dilation,
         erosion: b.erosion,
+        maxmip: b.maxmip,
         depth,
     })
 }

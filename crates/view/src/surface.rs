@@ -6,6 +6,8 @@
 //! `shaders/surface.wgsl` (keep in sync).
 
 pub use mapgen::Border;
+/// The maximum pyramid the `maxmip` marcher walks: mapgen's type.
+pub use mapgen::MaxMip;
 /// A zone map as the renderer reads it: mapgen's type (the marchers use its f32
 /// `deltas` and `texels`; `deltas_f64` and `radii` are the manifest's values).
 pub use mapgen::ZoneMap;
@@ -27,6 +29,9 @@ pub struct Surface {
     pub dilation: Option<ZoneMap>,
     /// Erosion (min-filtered) zone map, if the bundle has one.
     pub erosion: Option<ZoneMap>,
+    /// Maximum mipmaps of the stored heights, if the bundle has them
+    /// (`--maps …,maxmip`; the `maxmip` method needs them).
+    pub maxmip: Option<MaxMip>,
     /// Displacement depth relative to the quad width.
     pub depth: f32,
 }
@@ -54,8 +59,21 @@ impl Surface {
             normals: None,
             dilation: None,
             erosion: None,
+            maxmip: None,
             depth,
         }
+    }
+
+    /// This surface with its maximum pyramid built from its heights (what
+    /// `mapgen --maps …,maxmip` stores for them).
+    pub fn with_maxmip(mut self) -> Self {
+        self.maxmip = Some(MaxMip::build(
+            &self.heights,
+            self.width,
+            self.height,
+            self.border,
+        ));
+        self
     }
 
     /// Stored height of texel `(i, j)`, indices resolved by the border mode.

@@ -4,13 +4,17 @@
 //! Bindings (group 0), each present only when the variant uses it:
 //! 0 `params` (uniform, one buffer per draw slot), 1 height(-normal) map,
 //! 2 dilation map (zones with skips), 3 erosion map (zones with skips, bundle
-//! has erosion), 4 hit buffer (storage, when a hit readback is asked for).
+//! has erosion), 4 hit buffer (storage, when a hit readback is asked for),
+//! 6 maximum pyramid (`maxmip` only; one texture, level k in mip level k).
 
 use super::{GpuError, ShaderVariant};
 
 /// Depth format of the targets this crate's hosts create (an embedding host
 /// passes its own to [`super::Renderer::new`]).
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// Binding of the maximum pyramid (`maxmip` variants only).
+pub const MAXMIP_BINDING: u32 = 6;
 
 /// A compiled variant.
 pub struct Pipeline {
@@ -61,6 +65,9 @@ pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
     }
     if v.erosion {
         e.push(texture_entry(3));
+    }
+    if v.method == crate::march::Method::MaxMip {
+        e.push(texture_entry(MAXMIP_BINDING));
     }
     if v.hit_buffer {
         e.push(wgpu::BindGroupLayoutEntry {

@@ -61,6 +61,7 @@ pub struct Renderer {
     height_tex: MapTexture,
     dilation_tex: Option<MapTexture>,
     erosion_tex: Option<MapTexture>,
+    maxmip_tex: Option<MapTexture>,
     pipelines: HashMap<ShaderVariant, Pipeline>,
     slots: Vec<Option<Slot>>,
 }
@@ -142,6 +143,15 @@ impl Renderer {
             .as_ref()
             .map(|m| zone("erosion", m, encodings.erosion))
             .transpose()?;
+        // The pyramid holds maxima of stored heights: exact in their encoding.
+        let maxmip_tex = surface
+            .maxmip
+            .as_ref()
+            .map(|mm| {
+                let format = textures::texture_format(height_enc, 1, norm16);
+                textures::upload_maxmip(device, queue, adapter_name, mm, format)
+            })
+            .transpose()?;
         Ok(Renderer {
             device: device.clone(),
             queue: queue.clone(),
@@ -153,6 +163,7 @@ impl Renderer {
             height_tex,
             dilation_tex,
             erosion_tex,
+            maxmip_tex,
             pipelines: HashMap::new(),
             slots: Vec::new(),
         })
@@ -205,6 +216,12 @@ impl Renderer {
             return Err(GpuError::MissingMap {
                 map: "dilation",
                 needed_by: "zones with skips".into(),
+            });
+        }
+        if cfg.method == Method::MaxMip && self.maxmip_tex.is_none() {
+            return Err(GpuError::MissingMap {
+                map: "maxmip",
+                needed_by: "method maxmip (rebuild the bundle with --maps …,maxmip)".into(),
             });
         }
         Ok(ShaderVariant {
@@ -319,6 +336,16 @@ impl Renderer {
                 .expect("variant checked against the maps");
             entries.push(wgpu::BindGroupEntry {
                 binding: 3,
+                resource: wgpu::BindingResource::TextureView(&t.view),
+            });
+        }
+        if v.method == Method::MaxMip {
+            let t = self
+                .maxmip_tex
+                .as_ref()
+                .expect("variant checked against the maps");
+            entries.push(wgpu::BindGroupEntry {
+                binding: super::pipeline::MAXMIP_BINDING,
                 resource: wgpu::BindingResource::TextureView(&t.view),
             });
         }

@@ -22,7 +22,10 @@
 
 use super::uniforms::{HIT_FLAG_CAPPED, HIT_FLAG_HIT, HIT_FLAG_RAY};
 use super::GpuError;
-use crate::march::{Method, FAR, MAX_REFINE, MAX_SKIPS, MAX_STEPS, ZONE_EPS};
+use crate::march::{
+    Method, FAR, MAXMIP_BISECT, MAXMIP_EPS, MAX_MAXMIP_STEPS, MAX_REFINE, MAX_SKIPS, MAX_STEPS,
+    ZONE_EPS,
+};
 use crate::ray::PRISM_FLOOR;
 use crate::render::DebugView;
 
@@ -73,6 +76,11 @@ pub const LIBRARY: &[(&str, &str, Include)] = &[
         Include::Methods(&[Method::Zones]),
     ),
     (
+        "march_maxmip.wgsl",
+        include_str!("../../../../shaders/march_maxmip.wgsl"),
+        Include::Methods(&[Method::MaxMip]),
+    ),
+    (
         "shade.wgsl",
         include_str!("../../../../shaders/shade.wgsl"),
         Include::Always,
@@ -88,6 +96,7 @@ pub const KNOWN_DEFINES: &[&str] = &[
     "METHOD_RELIEF",
     "METHOD_POM",
     "METHOD_ZONES",
+    "METHOD_MAXMIP",
     "DILATION",
     "EROSION",
     "NORMAL_MAP",
@@ -123,6 +132,9 @@ pub fn shared_constants() -> Vec<(&'static str, &'static str, String)> {
         ("SZ_HIT_FLAG_RAY", "u32", u(HIT_FLAG_RAY)),
         ("SZ_HIT_FLAG_HIT", "u32", u(HIT_FLAG_HIT)),
         ("SZ_HIT_FLAG_CAPPED", "u32", u(HIT_FLAG_CAPPED)),
+        ("SZ_MAX_MAXMIP_STEPS", "u32", u(MAX_MAXMIP_STEPS)),
+        ("SZ_MAXMIP_BISECT", "u32", u(MAXMIP_BISECT)),
+        ("SZ_MAXMIP_EPS", "f32", f32_literal(MAXMIP_EPS)),
     ]
 }
 
@@ -176,6 +188,7 @@ impl ShaderVariant {
             Method::Relief => "METHOD_RELIEF",
             Method::Pom => "METHOD_POM",
             Method::Zones => "METHOD_ZONES",
+            Method::MaxMip => "METHOD_MAXMIP",
             Method::Exact => return Err(exact_on_gpu()),
         }];
         if self.dilation {

@@ -44,6 +44,8 @@ impl MapEncodings {
                 MapKind::HeightNormal => e.height = Some(enc),
                 MapKind::Dilation => e.dilation = Some(enc),
                 MapKind::Erosion => e.erosion = Some(enc),
+                // Maxima of stored heights: uploaded in the heights' encoding.
+                MapKind::MaxMip => {}
             }
         }
         e
@@ -216,6 +218,75 @@ pub fn upload(
         },
         size,
     );
+    let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+    Ok(MapTexture {
+        texture,
+        view,
+        format,
+    })
+}
+
+/// Uploads a maximum pyramid as one texture with a mip chain: level `k` in
+/// mip level `k`. WebGPU mip sizes halve rounding down, the pyramid's round
+/// up, so the base is padded to the next power of two on each axis (then
+/// `P >> k ≥ ceil(n / 2^k)` at every level, and both chains end at the same
+/// `top`); padding texels are 0 and never read. Values must be exact in
+/// `format` (they are stored heights).
+pub fn upload_maxmip(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    adapter: &str,
+    mm: &mapgen::MaxMip,
+    format: wgpu::TextureFormat,
+) -> Result<MapTexture, GpuError> {
+    let (w, h) = (mm.levels[0].width, mm.levels[0].height);
+    let (pw, ph) = (w.next_power_of_two(), h.next_power_of_two());
+    check_size(device, adapter, "maxmip pyramid", pw, ph)?;
+    let levels = mm.levels.len() as u32;
+    debug_assert_eq!(levels, pw.max(ph).trailing_zeros() + 1);
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("maxmip pyramid"),
+        size: wgpu::Extent3d {
+            width: pw as u32,
+            height: ph as u32,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: levels,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    let bpt = format.block_copy_size(None).unwrap_or(4);
+    for (k, l) in mm.levels.iter().enumerate() {
+        let (lw, lh) = ((pw >> k).max(1), (ph >> k).max(1));
+        let mut v = vec![0.0f32; lw * lh];
+        for b in 0..l.height {
+            v[b * lw..b * lw + l.width].copy_from_slice(&l.values[b * l.width..(b + 1) * l.width]);
+        }
+        let exact = [true];
+        let bytes = encode_texels("maxmip", &v, 1, &exact, format, lw)?;
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &texture,
+                mip_level: k as u32,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            &bytes,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(lw as u32 * bpt),
+                rows_per_image: None,
+            },
+            wgpu::Extent3d {
+                width: lw as u32,
+                height: lh as u32,
+                depth_or_array_layers: 1,
+            },
+        );
+    }
     let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
     Ok(MapTexture {
         texture,

@@ -1,7 +1,8 @@
 //! CPU reference ray marchers (`docs/design.md` §6). The WGSL library mirrors
 //! these functions name for name (with its `sz_` prefix) and loop for loop,
 //! file for file (`shaders/march.wgsl` for this module, `march_linear.wgsl`,
-//! `march_relief.wgsl`, `march_pom.wgsl`, `march_zones.wgsl`), so
+//! `march_relief.wgsl`, `march_pom.wgsl`, `march_zones.wgsl`,
+//! `march_maxmip.wgsl`), so
 //! everything here is plain f32 arithmetic in a fixed order, with explicit caps
 //! on every loop and no infinities (a finite sentinel [`FAR`] stands for
 //! "unbounded", since WGSL has no infinity literal).
@@ -25,11 +26,16 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod linear;
+mod maxmip;
 mod pom;
 mod relief;
 mod zones;
 
 pub use linear::{linear_search, march_linear, Search};
+pub use maxmip::{
+    march_maxmip, maxmip_block_hi, maxmip_block_lo, maxmip_cell_of, maxmip_exit, maxmip_patch_f,
+    maxmip_patch_hit, maxmip_read, maxmip_texel_index, MAXMIP_BISECT, MAXMIP_EPS, MAX_MAXMIP_STEPS,
+};
 pub use pom::{chord_root, march_pom};
 pub use relief::{bisect_refine, march_relief};
 pub use zones::{
@@ -62,21 +68,32 @@ pub enum Method {
     Zones,
     /// Exact first intersection with the bilinear surface (`crate::exact`).
     Exact,
+    /// Maximum mipmaps / quadtree displacement mapping: hierarchical walk of
+    /// the bundle's max pyramid to the exact bilinear patch, in f32 (needs
+    /// `Surface::maxmip`).
+    MaxMip,
 }
 
 impl Method {
     /// Every method.
-    pub const ALL: [Method; 5] = [
+    pub const ALL: [Method; 6] = [
         Method::Linear,
         Method::Relief,
         Method::Pom,
         Method::Zones,
         Method::Exact,
+        Method::MaxMip,
     ];
 
     /// The ray marchers: every method but the exact tracer. These are the
     /// ones the GPU renderer compiles (`exact` is CPU only).
-    pub const MARCHERS: [Method; 4] = [Method::Linear, Method::Relief, Method::Pom, Method::Zones];
+    pub const MARCHERS: [Method; 5] = [
+        Method::Linear,
+        Method::Relief,
+        Method::Pom,
+        Method::Zones,
+        Method::MaxMip,
+    ];
 
     /// Whether this is one of [`Method::MARCHERS`] (has a WGSL twin).
     pub fn is_marcher(self) -> bool {
@@ -91,6 +108,7 @@ impl Method {
             Method::Pom => "pom",
             Method::Zones => "zones",
             Method::Exact => "exact",
+            Method::MaxMip => "maxmip",
         }
     }
 }
@@ -104,8 +122,9 @@ impl std::str::FromStr for Method {
             "pom" => Ok(Method::Pom),
             "zones" => Ok(Method::Zones),
             "exact" => Ok(Method::Exact),
+            "maxmip" => Ok(Method::MaxMip),
             other => Err(format!(
-                "unknown method `{other}` (expected linear, relief, pom, zones or exact)"
+                "unknown method `{other}` (expected linear, relief, pom, zones, exact or maxmip)"
             )),
         }
     }
@@ -333,6 +352,7 @@ pub fn march(
         Method::Relief => march_relief(surface, ray, params),
         Method::Pom => march_pom(surface, ray, params),
         Method::Zones => march_zones(surface, ray, params),
+        Method::MaxMip => march_maxmip(surface, ray, params),
         Method::Exact => {
             let tracer = crate::exact::ExactTracer::new(surface);
             exact_result(ray, &tracer.trace(ray))

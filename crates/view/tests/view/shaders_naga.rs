@@ -80,6 +80,17 @@ fn variants_declare_exactly_the_bindings_their_layout_has() {
         bindings(&validate(&both).0),
         BTreeSet::from([0, 1, 2, 3, 4])
     );
+    // The pyramid is declared for maxmip only, at binding 6.
+    let maxmip = ShaderVariant {
+        method: Method::MaxMip,
+        hit_buffer: true,
+        ..base
+    };
+    assert_eq!(bindings(&validate(&maxmip).0), BTreeSet::from([0, 1, 4, 6]));
+    for v in ShaderVariant::all() {
+        let b = bindings(&validate(&v).0);
+        assert_eq!(b.contains(&6), v.method == Method::MaxMip, "{v:?}");
+    }
 }
 
 #[test]
@@ -99,7 +110,7 @@ fn only_the_chosen_method_is_compiled() {
         // shares with zones (written once, in march_pom.wgsl).
         assert_eq!(
             names.contains("sz_linear_search"),
-            v.method != Method::Zones,
+            matches!(v.method, Method::Linear | Method::Relief | Method::Pom),
             "{v:?}"
         );
         assert_eq!(
@@ -142,6 +153,7 @@ fn library_names_carry_the_prefix() {
         "height_map",
         "dilation_map",
         "erosion_map",
+        "maxmip_map",
         "hits",
     ];
     let prefixed = |n: &str| n.starts_with("sz_") || n.starts_with("Sz") || n.starts_with("SZ_");

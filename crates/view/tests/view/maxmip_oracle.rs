@@ -1,0 +1,213 @@
+//! `maxmip` (f32 hierarchical walk) against the exact oracle (`view::exact`,
+//! f64) on random rays over random surfaces, on brick and the inverted cube,
+//! and the pyramid `Surface::with_maxmip` builds against a brute force.
+//!
+//! Criterion (derived from f32). The marcher evaluates the ray and the patch
+//! in f32: the texel coordinate `x = E_s·W − 0.5 + α·d_s·W` carries an error
+//! of a few ulps of `W` (≤ 3·W·2⁻²⁴ texels), which moves the evaluated height
+//! by at most that much times the patch slope (≤ 1 per texel: heights are in
+//! [0, 1]); `z` and the lerps add a few ulps of 1. So `maxmip` answers the
+//! first-hit question exactly for *some* surface within
+//! `ε_f = (3·(W + H) + 16)·2⁻²⁴` of the true one. It must therefore:
+//! (1) on a hit, lie on the f64 surface within `ε_f` (`|f(α)| ≤ ε_f`);
+//! (2) never be later than the oracle unless `f ≥ −ε_f` between the two
+//!     (the oracle's hit was a graze within ε_f);
+//! (3) never be earlier than the oracle by more than the f32 rounding of α
+//!     (checked by (1): a point with `f ≤ ε_f` earlier than the oracle's
+//!     first root is a graze within ε_f, allowed);
+//! (4) miss only where the oracle misses or grazes (`f ≥ −ε_f` after the
+//!     oracle's hit), hit only where `|f| ≤ ε_f` there.
+//!
+//! Dense checks between two parameters sample 2000 points and allow the
+//! Lipschitz slack `L·step` (`L = |d_z| + W|d_s| + H|d_t|`), as the oracle's
+//! own test does.
+
+use crate::exact_support::*;
+use proptest::prelude::*;
+use view::exact::ExactTracer;
+use view::march::{march_maxmip, MarchParams, MarchResult, Skips};
+use view::{Border, MaxMip, PrismRay, Surface};
+
+fn params() -> MarchParams {
+    MarchParams::new(100.0, 0, Skips::Count(0)).unwrap()
+}
+
+fn eps_f(s: &Surface) -> f64 {
+    (3.0 * (s.width + s.height) as f64 + 16.0) / 16_777_216.0
+}
+
+/// Smallest `f` over `[a, b]` (2000 samples) minus the Lipschitz slack.
+fn min_f(s: &Surface, r: &PrismRay, a: f64, b: f64) -> f64 {
+    let (_, d, _) = ray64(r);
+    let l = d[2].abs() + s.width as f64 * d[0].abs() + s.height as f64 * d[1].abs();
+    let n = 2000;
+    let step = (b - a) / n as f64;
+    (0..=n)
+        .map(|k| f_ref(s, r, a + step * k as f64))
+        .fold(f64::INFINITY, f64::min)
+        - l * step
+}
+
+/// Whether `got` is acceptable against the oracle (module docs); `Err` names why.
+fn judge(s: &Surface, tracer: &ExactTracer, r: &PrismRay, got: &MarchResult) -> Result<(), String> {
+    let want = tracer.trace(r);
+    let eps = eps_f(s);
+    let ctx = || {
+        format!(
+            "{}x{} {:?} ray {r:?}: maxmip {got:?}, exact hit {} α {}",
+            s.width, s.height, s.border, want.hit, want.alpha
+        )
+    };
+    if !got.alpha.is_finite() || got.point.iter().any(|v| !v.is_finite()) {
+        return Err(format!("non-finite: {}", ctx()));
+    }
+    if got.capped {
+        return Err(format!("capped: {}", ctx()));
+    }
+    let (_, _, ax) = ray64(r);
+    match (got.hit, want.hit) {
+        (false, false) => Ok(()),
+        (true, _) => {
+            let a = f64::from(got.alpha);
+            if !(0.0..=ax).contains(&a) {
+                return Err(format!("hit outside [0, α_X]: {}", ctx()));
+            }
+            let fa = f_ref(s, r, a);
+            if fa.abs() > eps && !(a == 0.0 && fa <= eps) {
+                return Err(format!("hit off the surface, f = {fa:e} > ε_f {eps:e}: {}", ctx()));
+            }
+            if want.hit && a > want.alpha && min_f(s, r, want.alpha, a) < -eps {
+                return Err(format!("later than the oracle through a real crossing: {}", ctx()));
+            }
+            Ok(())
+        }
+        (false, true) => {
+            if min_f(s, r, want.alpha, ax) < -eps {
+                Err(format!("miss where the oracle crosses the surface: {}", ctx()))
+            } else {
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Plain agreement (hit/miss equal, `|Δα| ≤ 1e-4`): what the counts report.
+fn agrees(got: &MarchResult, want: &view::exact::ExactHit) -> bool {
+    got.hit == want.hit && (!got.hit || (f64::from(got.alpha) - want.alpha).abs() <= 1e-4)
+}
+
+fn size_strategy() -> impl Strategy<Value = (usize, usize)> {
+    prop_oneof![
+        Just((1, 1)),
+        (1usize..=9).prop_map(|n| (1, n)),
+        (1usize..=9).prop_map(|n| (n, 1)),
+        Just((3, 5)),
+        (1usize..=12, 1usize..=12),
+        (13usize..=40, 13usize..=40),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 384, ..ProptestConfig::default() })]
+
+    /// Random maps of every kind, size and border; eight random rays of every kind.
+    #[test]
+    fn maxmip_agrees_with_the_exact_oracle(
+        kind in 0usize..MAP_KINDS,
+        (w, h) in size_strategy(),
+        wrap in any::<bool>(),
+        seed in any::<u64>(),
+        rays in proptest::collection::vec((0usize..RAY_KINDS, proptest::array::uniform8(0.0f64..1.0)), 8),
+    ) {
+        let border = if wrap { Border::Wrap } else { Border::Clamp };
+        let surf = make_map(kind, w, h, border, seed).with_maxmip();
+        let tracer = ExactTracer::new(&surf);
+        for (rk, p) in rays {
+            if let Some(ray) = make_ray(rk, p, w, h) {
+                let got = march_maxmip(&surf, &ray, &params());
+                judge(&surf, &tracer, &ray, &got).map_err(TestCaseError::fail)?;
+            }
+        }
+    }
+
+    /// The pyramid bounds every patch it claims (design "Maximum mipmaps"):
+    /// level-k texel (a, b) ≥ every corner of every patch (i, j), i ∈ [−1, W−1],
+    /// whose cell maps to it (`resolve(i) >> k == a`), computed naively.
+    #[test]
+    fn pyramid_bounds_the_patches_it_claims(
+        kind in 0usize..MAP_KINDS,
+        (w, h) in size_strategy(),
+        wrap in any::<bool>(),
+        seed in any::<u64>(),
+    ) {
+        let border = if wrap { Border::Wrap } else { Border::Clamp };
+        let s = make_map(kind, w, h, border, seed);
+        let mm = MaxMip::build(&s.heights, w, h, border);
+        for (k, l) in mm.levels.iter().enumerate() {
+            for b in 0..l.height {
+                for a in 0..l.width {
+                    let mut want = f32::NEG_INFINITY;
+                    for j in -1..h as i64 {
+                        for i in -1..w as i64 {
+                            if border.resolve(i, w) >> k == a && border.resolve(j, h) >> k == b {
+                                for (di, dj) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                                    want = want.max(s.texel(i + di, j + dj));
+                                }
+                            }
+                        }
+                    }
+                    // Tight: no larger than needed either.
+                    prop_assert_eq!(mm.get(k, a, b), want, "level {} texel ({}, {})", k, a, b);
+                }
+            }
+        }
+    }
+}
+
+/// Surfaces of the sample images as `mapgen` stores them (16-bit PNG).
+fn sample(name: &str, invert: bool) -> Surface {
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata").join(name);
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("b");
+    let mut opts = mapgen::BuildOptions::default();
+    opts.maps = vec![mapgen::MapKind::HeightNormal, mapgen::MapKind::MaxMip];
+    opts.decode.invert = invert;
+    mapgen::build(&src, &out, &opts, &|_| {}).unwrap();
+    let s = view::load::load_surface(&out, None).unwrap();
+    assert!(s.maxmip.is_some(), "bundle has the pyramid");
+    s
+}
+
+/// Many rays over brick and the inverted cube: every answer passes the
+/// judge; plain disagreements (hit/miss or |Δα| > 1e-4) are counted and
+/// printed (`--nocapture`), and must stay rare.
+#[test]
+fn brick_and_cube_against_the_oracle() {
+    for (name, invert) in [("brick.png", false), ("cube_depth.png", true)] {
+        let s = sample(name, invert);
+        let tracer = ExactTracer::new(&s);
+        let mut rng = Rng(0x5EED ^ invert as u64);
+        let (mut n, mut bad, mut reads, mut patches) = (0u32, 0u32, 0u64, 0u64);
+        while n < 3000 {
+            let p = std::array::from_fn(|_| rng.unit());
+            let kind = (rng.next_u64() % RAY_KINDS as u64) as usize;
+            let Some(ray) = make_ray(kind, p, s.width, s.height) else {
+                continue;
+            };
+            let got = march_maxmip(&s, &ray, &params());
+            judge(&s, &tracer, &ray, &got).unwrap_or_else(|e| panic!("{name}: {e}"));
+            if !agrees(&got, &tracer.trace(&ray)) {
+                bad += 1;
+            }
+            reads += u64::from(got.zone_fetches);
+            patches += u64::from(got.height_fetches);
+            n += 1;
+        }
+        println!(
+            "{name}: {n} rays, {bad} plain disagreements, mean {:.1} pyramid reads, {:.1} height fetches",
+            reads as f64 / n as f64,
+            patches as f64 / n as f64
+        );
+        assert!(bad <= n / 100, "{name}: {bad} of {n} disagree");
+    }
+}

@@ -404,6 +404,13 @@ fn run_surface_with(
     end_to_end_hits: bool,
     every_pixel: bool,
 ) {
+    // maxmip needs the pyramid: mapgen's for the bundles, built from the
+    // heights (the same values) for the hand-made surfaces.
+    let surface = if surface.maxmip.is_some() {
+        surface
+    } else {
+        surface.with_maxmip()
+    };
     let r = match Offscreen::new(&surface, &encodings) {
         Ok(r) => r,
         Err(GpuError::NoAdapter(e)) if !require_gpu() => {
@@ -448,6 +455,11 @@ fn run_surface_with(
             Method::Zones,
             MarchParams::new(30.0, 5, Skips::UntilNoProgress).unwrap(),
             "zones30max",
+        ),
+        (
+            Method::MaxMip,
+            MarchParams::new(75.0, 0, Skips::Count(0)).unwrap(),
+            "maxmip",
         ),
     ];
     let mut failures = Vec::new();
@@ -505,6 +517,7 @@ fn brick_bundle() -> (Surface, MapEncodings) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("brick.bundle");
     let mut opts = mapgen::BuildOptions::default();
+    opts.maps.push(mapgen::MapKind::MaxMip);
     opts.validate().unwrap();
     mapgen::build(input, &out, &opts, &|_| {}).unwrap();
     let b = mapgen::read_bundle(&out).unwrap();
@@ -513,6 +526,7 @@ fn brick_bundle() -> (Surface, MapEncodings) {
     s.normals = b.normals;
     s.dilation = b.dilation;
     s.erosion = b.erosion;
+    s.maxmip = b.maxmip;
     (s, enc)
 }
 
@@ -605,6 +619,7 @@ fn cube_bundle() -> (Surface, MapEncodings) {
     let out = dir.path().join("cube.bundle");
     let mut opts = mapgen::BuildOptions::default();
     opts.decode.invert = true;
+    opts.maps.push(mapgen::MapKind::MaxMip);
     opts.validate().unwrap();
     mapgen::build(input, &out, &opts, &|_| {}).unwrap();
     let b = mapgen::read_bundle(&out).unwrap();
@@ -618,6 +633,7 @@ fn cube_bundle() -> (Surface, MapEncodings) {
     s.normals = b.normals;
     s.dilation = b.dilation;
     s.erosion = b.erosion;
+    s.maxmip = b.maxmip;
     (s, enc)
 }
 

@@ -211,3 +211,88 @@ fn brick_and_cube_against_the_oracle() {
         assert!(bad <= n / 100, "{name}: {bad} of {n} disagree");
     }
 }
+
+// ------------------------------------------------------------ stiff cases ---
+
+/// Every ray of a fan aimed at `targets` from `angles` (all azimuths in
+/// steps of 30°), judged against the oracle.
+fn fan(name: &str, s: &Surface, targets: &[[f64; 2]], angles: &[f64]) -> usize {
+    let s = s.clone().with_maxmip();
+    let tracer = ExactTracer::new(&s);
+    let mut n = 0;
+    for &t in targets {
+        for &ang in angles {
+            for az in (0..12).map(|k| k as f64 * 30.0) {
+                let Some(ray) = PrismRay::aimed(s.width, s.height, s.depth, t, ang, az) else {
+                    continue;
+                };
+                let got = march_maxmip(&s, &ray, &params());
+                judge(&s, &tracer, &ray, &got).unwrap_or_else(|e| panic!("{name}: {e}"));
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+fn grid_targets(k: usize) -> Vec<[f64; 2]> {
+    (0..k * k)
+        .map(|n| {
+            [
+                ((n % k) as f64 + 0.37) / k as f64,
+                ((n / k) as f64 + 0.61) / k as f64,
+            ]
+        })
+        .collect()
+}
+
+/// Needles (one texel at 1 on a 0 floor), 1×1 maps, 1×N and N×1 strips,
+/// full-height plateaus and checkerboards at both borders, from straight
+/// down to grazing (89.9°): the judge of the module docs on every ray.
+#[test]
+fn stiff_maps_and_grazing_rays() {
+    let angles = [0.0, 20.0, 45.0, 70.0, 85.0, 89.0, 89.9];
+    for border in [Border::Wrap, Border::Clamp] {
+        let needle = |w: usize, h: usize, at: (usize, usize)| {
+            let mut v = vec![0.0f32; w * h];
+            v[at.1 * w + at.0] = 1.0;
+            Surface::from_heights(w, h, border, v, 0.1)
+        };
+        let mut cases = vec![
+            ("needle 16", needle(16, 16, (7, 9)), vec![[7.5 / 16.0, 9.5 / 16.0]]),
+            ("needle at the edge", needle(9, 7, (0, 6)), vec![[0.5 / 9.0, 6.5 / 7.0], [0.01, 0.99]]),
+            ("1x1 at 0.5", Surface::from_heights(1, 1, border, vec![0.5], 0.1), vec![[0.5, 0.5], [0.0, 0.0], [1.0, 1.0]]),
+            ("1x1 at 1", Surface::from_heights(1, 1, border, vec![1.0], 0.1), vec![[0.5, 0.5], [0.0, 1.0]]),
+            ("1x1 at 0", Surface::from_heights(1, 1, border, vec![0.0], 0.1), vec![[0.5, 0.5]]),
+            ("1x7", make_map(0, 1, 7, border, 3), grid_targets(3)),
+            ("7x1", make_map(0, 7, 1, border, 4), grid_targets(3)),
+            ("plateau at 1", make_map(7, 8, 8, border, 0), grid_targets(3)),
+            ("checkerboard 5x3", make_map(5, 5, 3, border, 0), grid_targets(4)),
+            ("spikes 17x13", make_map(1, 17, 13, border, 9), grid_targets(5)),
+        ];
+        cases.push(("cliff 33x5", make_map(3, 33, 5, border, 2), grid_targets(4)));
+        for (name, s, targets) in cases {
+            let n = fan(name, &s, &targets, &angles);
+            assert!(n > 0, "{name}: no ray");
+        }
+    }
+}
+
+/// A ray from the lid onto a full-height texel hits at α = 0 (design §6's
+/// entry rule); one entering through a side wall below the surface misses.
+#[test]
+fn entry_rule() {
+    let s = Surface::from_heights(4, 4, Border::Clamp, vec![1.0; 16], 0.1).with_maxmip();
+    let down = PrismRay::clip([0.3, 0.6, 2.0], [0.0, 0.0, -1.0]).unwrap();
+    assert_eq!(down.entry[2], 1.0);
+    let r = march_maxmip(&s, &down, &params());
+    assert!(r.hit && r.alpha == 0.0, "{r:?}");
+    let mut low = Surface::from_heights(4, 4, Border::Clamp, vec![0.5; 16], 0.1).with_maxmip();
+    let side = PrismRay::clip([-1.0, 0.5, 0.25], [1.0, 0.0, 0.1]).unwrap();
+    assert_eq!(side.entry[0], 0.0);
+    assert!(!march_maxmip(&low, &side, &params()).hit);
+    // Without the pyramid: a capped miss, never a panic.
+    low.maxmip = None;
+    let r = march_maxmip(&low, &side, &params());
+    assert!(!r.hit && r.capped);
+}

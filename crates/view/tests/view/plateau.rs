@@ -153,7 +153,8 @@ fn compare(
 
 fn map(w: usize, h: usize, border: Border, f: impl Fn(usize, usize) -> f32) -> Surface {
     let heights = (0..w * h).map(|k| f(k % w, k / w)).collect();
-    Surface::from_heights(w, h, border, heights, 0.1)
+    // With the maximum pyramid, for maxmip (the other methods ignore it).
+    Surface::from_heights(w, h, border, heights, 0.1).with_maxmip()
 }
 
 fn plateau_maps() -> Vec<(&'static str, Surface)> {
@@ -207,6 +208,7 @@ fn methods() -> Vec<(Method, MarchParams)> {
         (Method::Relief, p(Skips::Count(0))),
         (Method::Pom, p(Skips::Count(0))),
         (Method::Zones, p(Skips::Count(0))),
+        (Method::MaxMip, p(Skips::Count(0))),
     ]
 }
 
@@ -246,11 +248,16 @@ fn cube_sample_has_no_holes() {
     let out = tmp.path().join("cube");
     let mut opts = mapgen::BuildOptions::default();
     opts.decode.invert = true;
+    opts.maps.push(mapgen::MapKind::MaxMip);
     mapgen::build(&src, &out, &opts, &|_| {}).unwrap();
     let s = view::load::load_surface(&out, None).unwrap();
     let zones = MarchParams::new(75.0, 8, Skips::UntilNoProgress).unwrap();
     for angle in [0.0f32, 40.0] {
-        for (method, params) in [(Method::Exact, zones), (Method::Zones, zones)] {
+        for (method, params) in [
+            (Method::Exact, zones),
+            (Method::Zones, zones),
+            (Method::MaxMip, zones),
+        ] {
             let (hits, missed, extra) = compare(&s, angle, 96, method, &params);
             assert!(
                 hits > 1000,

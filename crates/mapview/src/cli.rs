@@ -68,7 +68,7 @@ pub struct Args {
     /// Output PNG (8-bit sRGB RGBA, `.png`, not inside the bundle); not needed with `--window`.
     #[arg(short = 'o', long, required_unless_present = "window")]
     pub output: Option<PathBuf>,
-    /// linear | relief | pom | zones | exact.
+    /// linear | relief | pom | zones | exact | maxmip (maxmip needs a bundle built with `--maps …,maxmip`).
     #[arg(long, default_value = "zones")]
     pub method: Method,
     /// Samples per unit ray length in prism coordinates.
@@ -383,6 +383,9 @@ pub enum RunError {
     /// `--method zones` with skips on a bundle without a dilation map.
     #[error("bundle {0}: --method zones with skips needs a dilation map (rebuild it with one, or pass --skips 0)")]
     NoDilation(PathBuf),
+    /// `--method maxmip` on a bundle without the maximum pyramid.
+    #[error("bundle {0}: --method maxmip needs the maximum pyramid (rebuild it with `mapgen build … --maps height-normal,dilation,erosion,maxmip`)")]
+    NoMaxMip(PathBuf),
     /// The GPU renderer failed (no adapter with `--backend gpu`, a map it
     /// needs is missing, a limit is exceeded, …).
     #[error("--backend gpu: {0}")]
@@ -485,6 +488,7 @@ fn render_on_gpu(
     let encodings = mapgen::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
+    check_maxmip(cfg, &surface)?;
     let rc = render_config(cfg, &surface)?;
     let gpu = || -> Result<(Frame, RunSummary), view::gpu::GpuError> {
         let mut renderer = Offscreen::new(&surface, &encodings)?;
@@ -579,6 +583,14 @@ fn run_window(_cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     ))
 }
 
+/// `--method maxmip` needs the bundle's pyramid (`--maps …,maxmip`).
+fn check_maxmip(cfg: &ViewConfig, surface: &view::Surface) -> Result<(), RunError> {
+    if cfg.method == Method::MaxMip && surface.maxmip.is_none() {
+        return Err(RunError::NoMaxMip(cfg.bundle.clone()));
+    }
+    Ok(())
+}
+
 fn render_on_cpu(cfg: &ViewConfig, notice: bool) -> Result<(Frame, RunSummary), RunError> {
     let _ = notice;
     let surface = load_surface(&cfg.bundle, cfg.depth)?;
@@ -588,6 +600,7 @@ fn render_on_cpu(cfg: &ViewConfig, notice: bool) -> Result<(Frame, RunSummary), 
     {
         return Err(RunError::NoDilation(cfg.bundle.clone()));
     }
+    check_maxmip(cfg, &surface)?;
     let rc = render_config(cfg, &surface)?;
     let t = Instant::now();
     let frame = render_cpu(&surface, &rc);

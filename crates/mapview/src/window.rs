@@ -392,7 +392,12 @@ impl App {
         let s = &mut self.opts;
         match key.as_ref() {
             Key::Character("m") | Key::Character("M") => {
-                let all = Method::MARCHERS;
+                // maxmip only where the bundle has its pyramid.
+                let has_maxmip = self.surface.maxmip.is_some();
+                let all: Vec<Method> = Method::MARCHERS
+                    .into_iter()
+                    .filter(|&m| m != Method::MaxMip || has_maxmip)
+                    .collect();
                 let i = all.iter().position(|&m| m == s.method).unwrap_or(0);
                 s.method = all[(i + 1) % all.len()];
             }

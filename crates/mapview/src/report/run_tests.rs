@@ -24,6 +24,11 @@ fn bundle(dir: &Path, name: &str, n: usize, f: impl Fn(usize, usize) -> f32) -> 
     let out = dir.join(name);
     let mut opts = mapgen::BuildOptions::default();
     opts.depth = 0.1;
+    // The spikes bundle has the maximum pyramid (maxmip rows), waves not
+    // (its maxmip rows are skipped with a notice).
+    if name == "spikes" {
+        opts.maps.push(mapgen::MapKind::MaxMip);
+    }
     opts.validate().unwrap();
     mapgen::build(&src, &out, &opts, &|_| {}).unwrap();
     out
@@ -60,8 +65,15 @@ fn report_writes_everything_and_is_deterministic() {
     cb.stiff_section = false;
     run(&cb).unwrap();
 
-    // 2 bundles × 5 views × 36 settings.
-    assert_eq!(ra.records.len(), 2 * 5 * 36);
+    // 2 bundles × 5 views × 36 settings, plus the maxmip row for spikes.
+    assert_eq!(ra.records.len(), 2 * 5 * 36 + 5);
+    assert!(
+        ra.notices
+            .iter()
+            .any(|n| n.starts_with("waves: no maxmip rows")),
+        "{:?}",
+        ra.notices
+    );
     for f in [
         "results.csv",
         "results.json",

@@ -90,6 +90,12 @@ pub fn settings(quick: bool) -> Vec<Setting> {
             }
         }
     }
+    // maxmip has no sampling rate or refinement: one row (rows for bundles
+    // without the pyramid are skipped with a note, see report::run).
+    v.push(Setting {
+        method: Method::MaxMip,
+        params: p(samples[0], 0, Skips::Count(0)),
+    });
     v
 }
 

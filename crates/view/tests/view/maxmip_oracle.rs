@@ -74,16 +74,25 @@ fn judge(s: &Surface, tracer: &ExactTracer, r: &PrismRay, got: &MarchResult) -> 
             }
             let fa = f_ref(s, r, a);
             if fa.abs() > eps && !(a == 0.0 && fa <= eps) {
-                return Err(format!("hit off the surface, f = {fa:e} > ε_f {eps:e}: {}", ctx()));
+                return Err(format!(
+                    "hit off the surface, f = {fa:e} > ε_f {eps:e}: {}",
+                    ctx()
+                ));
             }
             if want.hit && a > want.alpha && min_f(s, r, want.alpha, a) < -eps {
-                return Err(format!("later than the oracle through a real crossing: {}", ctx()));
+                return Err(format!(
+                    "later than the oracle through a real crossing: {}",
+                    ctx()
+                ));
             }
             Ok(())
         }
         (false, true) => {
             if min_f(s, r, want.alpha, ax) < -eps {
-                Err(format!("miss where the oracle crosses the surface: {}", ctx()))
+                Err(format!(
+                    "miss where the oracle crosses the surface: {}",
+                    ctx()
+                ))
             } else {
                 Ok(())
             }
@@ -166,7 +175,9 @@ proptest! {
 
 /// Surfaces of the sample images as `mapgen` stores them (16-bit PNG).
 fn sample(name: &str, invert: bool) -> Surface {
-    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata").join(name);
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../testdata")
+        .join(name);
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("b");
     let mut opts = mapgen::BuildOptions::default();
@@ -259,16 +270,48 @@ fn stiff_maps_and_grazing_rays() {
             Surface::from_heights(w, h, border, v, 0.1)
         };
         let mut cases = vec![
-            ("needle 16", needle(16, 16, (7, 9)), vec![[7.5 / 16.0, 9.5 / 16.0]]),
-            ("needle at the edge", needle(9, 7, (0, 6)), vec![[0.5 / 9.0, 6.5 / 7.0], [0.01, 0.99]]),
-            ("1x1 at 0.5", Surface::from_heights(1, 1, border, vec![0.5], 0.1), vec![[0.5, 0.5], [0.0, 0.0], [1.0, 1.0]]),
-            ("1x1 at 1", Surface::from_heights(1, 1, border, vec![1.0], 0.1), vec![[0.5, 0.5], [0.0, 1.0]]),
-            ("1x1 at 0", Surface::from_heights(1, 1, border, vec![0.0], 0.1), vec![[0.5, 0.5]]),
+            (
+                "needle 16",
+                needle(16, 16, (7, 9)),
+                vec![[7.5 / 16.0, 9.5 / 16.0]],
+            ),
+            (
+                "needle at the edge",
+                needle(9, 7, (0, 6)),
+                vec![[0.5 / 9.0, 6.5 / 7.0], [0.01, 0.99]],
+            ),
+            (
+                "1x1 at 0.5",
+                Surface::from_heights(1, 1, border, vec![0.5], 0.1),
+                vec![[0.5, 0.5], [0.0, 0.0], [1.0, 1.0]],
+            ),
+            (
+                "1x1 at 1",
+                Surface::from_heights(1, 1, border, vec![1.0], 0.1),
+                vec![[0.5, 0.5], [0.0, 1.0]],
+            ),
+            (
+                "1x1 at 0",
+                Surface::from_heights(1, 1, border, vec![0.0], 0.1),
+                vec![[0.5, 0.5]],
+            ),
             ("1x7", make_map(0, 1, 7, border, 3), grid_targets(3)),
             ("7x1", make_map(0, 7, 1, border, 4), grid_targets(3)),
-            ("plateau at 1", make_map(7, 8, 8, border, 0), grid_targets(3)),
-            ("checkerboard 5x3", make_map(5, 5, 3, border, 0), grid_targets(4)),
-            ("spikes 17x13", make_map(1, 17, 13, border, 9), grid_targets(5)),
+            (
+                "plateau at 1",
+                make_map(7, 8, 8, border, 0),
+                grid_targets(3),
+            ),
+            (
+                "checkerboard 5x3",
+                make_map(5, 5, 3, border, 0),
+                grid_targets(4),
+            ),
+            (
+                "spikes 17x13",
+                make_map(1, 17, 13, border, 9),
+                grid_targets(5),
+            ),
         ];
         cases.push(("cliff 33x5", make_map(3, 33, 5, border, 2), grid_targets(4)));
         for (name, s, targets) in cases {

@@ -474,9 +474,9 @@ fn compute_images(
         ),
     };
     let mut images: Vec<Image> = Vec::new();
-    if opts.wants(MapKind::MaxMip) {
-        images.push(maxmip_image(&stored_f32, w, h, opts.border, enc));
-    }
+    let maxmip = opts
+        .wants(MapKind::MaxMip)
+        .then(|| maxmip_image(&stored_f32, w, h, opts.border, enc));
     drop(stored_f32);
     if let Some(samples) = hn {
         let names = ["normal.x", "normal.y", "normal.z", "height"];
@@ -525,6 +525,8 @@ fn compute_images(
             ));
         }
     }
+    // Last: the manifest lists height-normal, dilation, erosion, maxmip.
+    images.extend(maxmip);
     images
 }
 

@@ -160,6 +160,7 @@ pub enum MapKind {
     Erosion,
     /// Maximum mipmaps over the bilinear patches ([`crate::MaxMip`]): one
     /// channel, the levels stacked vertically (`W × Σ_k ceil(H/2^k)`).
+    #[serde(rename = "maxmip")]
     MaxMip,
 }
 

@@ -8,4 +8,5 @@ mod facade;
 mod fuzz;
 mod inputs;
 mod limits;
+mod maxmip;
 mod roundtrip;

@@ -178,6 +178,8 @@ fn only_requested_maps_are_written() {
                     MapKind::HeightNormal => 4,
                     MapKind::Dilation => b.dilation.as_ref().unwrap().channels(),
                     MapKind::Erosion => b.erosion.as_ref().unwrap().channels(),
+                    // Not built here (tests/mapgen/maxmip.rs covers it).
+                    MapKind::MaxMip => unreachable!("maxmip is not asked for"),
                 };
                 assert_eq!(got, want);
             }

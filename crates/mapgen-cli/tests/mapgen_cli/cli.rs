@@ -135,3 +135,40 @@ fn cli_exit_codes_multi_input_and_info() {
         assert!(m.source.as_ref().unwrap().invert);
     }
 }
+
+/// `--maps …,maxmip` builds the maximum pyramid (and only then); `info`
+/// lists and verifies it.
+#[test]
+fn maps_maxmip_builds_the_pyramid_only_when_listed() {
+    let d = tempfile::tempdir().unwrap();
+    let a = d.path().join("a.png");
+    write_png8(&a, 13, 7, 9);
+    for (maps, want) in [
+        ("height-normal,dilation,erosion,maxmip", true),
+        ("height-normal,dilation,erosion", false),
+    ] {
+        let out = d.path().join(if want { "with" } else { "without" });
+        let st = mapgen()
+            .args([
+                "build",
+                a.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+                "--quiet",
+                "--maps",
+                maps,
+            ])
+            .status()
+            .unwrap();
+        assert!(st.success(), "{maps}");
+        let b = read_bundle(&out).unwrap();
+        assert_eq!(b.maxmip.is_some(), want, "{maps}");
+        let info = mapgen()
+            .args(["info", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&info.stdout);
+        assert!(info.status.success(), "{text}");
+        assert_eq!(text.contains("maxmip.png"), want, "{text}");
+    }
+}

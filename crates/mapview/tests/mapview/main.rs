@@ -4,6 +4,7 @@
 mod cli;
 mod gpu_cli;
 mod hardening;
+mod maxmip_cli;
 mod report_cli;
 
 mod window_smoke;

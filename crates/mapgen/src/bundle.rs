@@ -149,6 +149,14 @@ impl BuildOptions {
                 self.format.name()
             )));
         }
+        // The pyramid is its own mip chain, stored as one stacked image; KTX2
+        // levels and `--mips` level files for it are not written yet.
+        if self.wants(MapKind::MaxMip) && (self.format.is_ktx2() || self.mips) {
+            return Err(MapgenError::bad_params(format!(
+                "--maps maxmip cannot be combined with {} yet (use a PNG, TIFF or EXR format without --mips)",
+                if self.format.is_ktx2() { "a KTX2 --format" } else { "--mips" }
+            )));
+        }
         if self.decode.max_pixels == 0 {
             return Err(MapgenError::bad_params("--max-pixels must be positive"));
         }
@@ -546,6 +554,11 @@ fn compute_images(
                 ));
             }
         }
+        // Last: the manifest lists height-normal, dilation, erosion, maxmip
+        // (level 0 only: the pyramid is its own mip chain).
+        if let Some(stored) = &level.stored {
+            images.push(maxmip_image(stored, w, h, opts.border, enc));
+        }
         out.push(images);
     }
     out
@@ -634,6 +647,42 @@ fn write_map_levels(
     })
 }
 
+/// The maximum pyramid of the decoded stored heights as a stacked image in
+/// `enc` (values are stored values, so exact; rounded up regardless).
+fn maxmip_image(stored: &[f32], w: usize, h: usize, border: Border, enc: Encoding) -> Image {
+    let atlas = crate::MaxMip::build(stored, w, h, border).to_atlas();
+    let samples = match enc {
+        Encoding::Unorm8 => {
+            Samples::U8(atlas.iter().map(|&x| u8::encode(x, Rounding::Up)).collect())
+        }
+        Encoding::Unorm16 => Samples::U16(
+            atlas
+                .iter()
+                .map(|&x| u16::encode(x, Rounding::Up))
+                .collect(),
+        ),
+        Encoding::F16 => Samples::F16(
+            atlas
+                .iter()
+                .map(|&x| f16::encode(x, Rounding::Up))
+                .collect(),
+        ),
+        Encoding::F32 => Samples::F32(atlas),
+    };
+    let ch = vec![ChannelInfo {
+        name: "max".into(),
+        delta: None,
+        radius: None,
+    }];
+    let img = MapImage {
+        width: w,
+        height: crate::atlas_rows(w, h),
+        channels: 1,
+        samples,
+    };
+    (MapKind::MaxMip, img, ch)
+}
+
 /// The pipeline after decoding: quantize heights, compute the asked maps, write, swap.
 fn write_validated(
     hf: Heightfield,
@@ -712,6 +761,8 @@ struct LevelSamples {
     hn: Option<Samples>,
     dil: Option<Samples>,
     ero: Option<Samples>,
+    /// Level 0 only, when `maxmip` is asked: the decoded stored heights.
+    stored: Option<Vec<f32>>,
 }
 
 /// Quantizes the heights to `S`, computes the normal map from the decoded stored
@@ -739,6 +790,7 @@ fn stage<S: Sample + Default, T: Lane>(
     // normals are the means of these, decoded on the fly (no f32 copy).
     let mut hns: Vec<Option<Vec<S>>> = Vec::with_capacity(n_levels as usize);
     let (mut lw, mut lh) = (w, h);
+    let mut maxmip_src = None;
     for k in 0..n_levels {
         let (pw, ph) = (lw, lh);
         if k > 0 {
@@ -747,6 +799,9 @@ fn stage<S: Sample + Default, T: Lane>(
             stored = encode_heights(&downsample_heights(&above, pw, ph));
         }
         let decoded: Vec<f32> = stored.par_iter().map(|s| s.decode()).collect();
+        if k == 0 && opts.wants(MapKind::MaxMip) {
+            maxmip_src = Some(decoded.clone());
+        }
         let hn = opts.wants(MapKind::HeightNormal).then(|| {
             if k == 0 {
                 height_normal::<S>(&decoded, w, h, opts)
@@ -789,10 +844,12 @@ fn stage<S: Sample + Default, T: Lane>(
     }
     hns.into_iter()
         .zip(out)
-        .map(|(hn, (dil, ero))| LevelSamples {
+        .enumerate()
+        .map(|(k, (hn, (dil, ero)))| LevelSamples {
             hn: hn.map(wrap),
             dil,
             ero,
+            stored: if k == 0 { maxmip_src.take() } else { None },
         })
         .collect()
 }
@@ -999,6 +1056,8 @@ pub struct Maps {
     /// Mip levels 1, 2, … (each the maps of one level, its own size and zone
     /// radii, with no `mips` of its own); empty unless built with mips.
     pub mips: Vec<Maps>,
+    /// Maximum mipmaps of the stored heights, if present.
+    pub maxmip: Option<crate::MaxMip>,
 }
 
 impl Maps {
@@ -1014,6 +1073,7 @@ impl Maps {
             dilation: None,
             erosion: None,
             mips: Vec::new(),
+            maxmip: None,
         }
     }
 
@@ -1035,6 +1095,11 @@ impl Maps {
                         .collect(),
                 );
                 self.heights = Some((0..n).into_par_iter().map(|k| get(k, 3)).collect());
+            }
+            MapKind::MaxMip => {
+                self.maxmip = Some(crate::MaxMip::from_atlas(self.width, self.height, |k| {
+                    get(k, 0)
+                }));
             }
             kind => {
                 let c = channels.len();
@@ -1089,6 +1154,8 @@ pub struct Bundle {
     /// Mip levels 1, 2, … decoded and checked as level 0 (empty without mips).
     /// For the LOD work: the view neither reads nor uploads them yet.
     pub mips: Vec<Maps>,
+    /// Maximum mipmaps of the stored heights, if present.
+    pub maxmip: Option<crate::MaxMip>,
 }
 
 impl Bundle {
@@ -1105,6 +1172,7 @@ impl Bundle {
             dilation: self.dilation,
             erosion: self.erosion,
             mips: self.mips,
+            maxmip: self.maxmip,
         }
     }
 }
@@ -1210,6 +1278,9 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
         let n = e.channels.len();
         let ok = match e.kind {
             MapKind::HeightNormal => n == 4,
+            MapKind::MaxMip => {
+                n == 1 && e.channels[0].delta.is_none() && e.channels[0].radius.is_none()
+            }
             _ => {
                 (1..=4).contains(&n)
                     && e.channels
@@ -1223,7 +1294,7 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
                 format!("{}: invalid channel list", e.file),
             ));
         }
-        if e.kind != MapKind::HeightNormal {
+        if matches!(e.kind, MapKind::Dilation | MapKind::Erosion) {
             check_zone_channels(&path, e, m.width as usize, m.height as usize)?;
         }
     }
@@ -1415,6 +1486,56 @@ fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps, level: usize) -> Result
     Ok(())
 }
 
+/// The maximum pyramid must bound what it claims: with heights, every texel
+/// of every level ≥ the pyramid rebuilt from them (`docs/design.md`, "Maximum
+/// mipmaps"); without, every level-`k+1` texel ≥ its `2 × 2` children.
+fn check_maxmip(dir: &Path, m: &Manifest, maps: &Maps) -> Result<()> {
+    let Some(mm) = &maps.maxmip else {
+        return Ok(());
+    };
+    let file = m
+        .maps
+        .iter()
+        .find(|e| e.kind == MapKind::MaxMip)
+        .map(|e| dir.join(&e.file))
+        .unwrap_or_else(|| dir.join(MapKind::MaxMip.file_stem()));
+    let why = if let Some(hs) = &maps.heights {
+        let want = crate::MaxMip::build(hs, maps.width, maps.height, maps.border);
+        mm.first_below(&want).map(|(k, a, b, v, t)| {
+            format!(
+                "level {k} texel ({a}, {b}) is {v}, below the maximum {t} of the heights it bounds"
+            )
+        })
+    } else {
+        (1..mm.levels.len()).find_map(|k| {
+            let (p, l) = (&mm.levels[k - 1], &mm.levels[k]);
+            (0..l.width * l.height).find_map(|n| {
+                let (a, b) = (n % l.width, n / l.width);
+                let kids = [
+                    (2 * a, 2 * b),
+                    (2 * a + 1, 2 * b),
+                    (2 * a, 2 * b + 1),
+                    (2 * a + 1, 2 * b + 1),
+                ];
+                kids.iter()
+                    .filter(|&&(x, y)| x < p.width && y < p.height)
+                    .map(|&(x, y)| p.values[y * p.width + x])
+                    .find(|&c| l.values[n] < c)
+                    .map(|c| {
+                        format!(
+                            "level {k} texel ({a}, {b}) is {}, below its child {c}",
+                            l.values[n]
+                        )
+                    })
+            })
+        })
+    };
+    match why {
+        Some(why) => Err(MapgenError::bad_data(&file, why)),
+        None => Ok(()),
+    }
+}
+
 /// Every check [`read_bundle`] makes (manifest consistency, each file's size and
 /// SHA-256, sizes and channels of the decoded maps, zone ordering), returning
 /// the manifest (what `mapgen info` prints as verified).
@@ -1442,7 +1563,13 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
         let levels: Vec<(PathBuf, Vec<Vec<f32>>)> = if e.format.is_ktx2() {
             decode_ktx2_map(&path, &data, e, w, h)?
         } else {
-            let mut v = vec![(path.clone(), decode_map_file(&path, data, e, w, h)?)];
+            // The maxmip image stacks its levels: W × Σ ceil(H/2^k) texels.
+            let rows = if e.kind == MapKind::MaxMip {
+                crate::atlas_rows(w, h)
+            } else {
+                h
+            };
+            let mut v = vec![(path.clone(), decode_map_file(&path, data, e, w, rows)?)];
             for l in e.levels.iter().skip(1) {
                 let p = dir.join(&l.file);
                 let d = read_verified(&p, l.bytes, &l.sha256)?;
@@ -1483,11 +1610,13 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
     for (k, maps) in all.iter().enumerate() {
         check_ordering(dir, &m, maps, k)?;
     }
+    check_maxmip(dir, &m, &all[0])?;
     let Maps {
         heights,
         normals,
         dilation,
         erosion,
+        maxmip,
         ..
     } = all.remove(0);
     Ok(Bundle {
@@ -1502,6 +1631,7 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
         dilation,
         erosion,
         mips: all,
+        maxmip,
         manifest: m,
     })
 }

@@ -10,4 +10,5 @@ mod inputs;
 mod ktx2_files;
 mod limits;
 mod mips;
+mod maxmip;
 mod roundtrip;

@@ -6,6 +6,7 @@ mod gpu_cli;
 mod hardening;
 mod ktx2_bundle;
 mod mesh_cli;
+mod maxmip_cli;
 mod report_cli;
 
 mod window_smoke;

@@ -16,6 +16,7 @@ mod march_convergence;
 mod march_safety;
 mod march_stiff;
 mod mesh;
+mod maxmip_oracle;
 mod plateau;
 mod shaders_naga;
 mod stiff_maps;

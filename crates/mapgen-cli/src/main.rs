@@ -42,7 +42,8 @@ enum Cmd {
 
 #[derive(Args)]
 struct MapArgs {
-    /// Maps to build, comma-separated subset of height-normal,dilation,erosion.
+    /// Maps to build, comma-separated subset of height-normal,dilation,erosion,cone
+    /// (cone: conservative cone ratios for `mapview --method cone`, built only when listed).
     #[arg(long, default_value = "height-normal,dilation,erosion")]
     maps: String,
     /// Box half-widths δ (fractions of the texture size), 1 to 4, fractions or decimals.
@@ -436,6 +437,24 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
         "zone filters (on unorm16 stored heights, as a png16 build; best of {}):\n{t}",
         a.reps
     );
+    {
+        let (cw, ch, synth);
+        let hs: &[f32] = if w * h <= mapgen::bench::CONE_BENCH_MAX_TEXELS {
+            (cw, ch) = (w, h);
+            &heights
+        } else {
+            (cw, ch) = (1024, 1024);
+            synth = mapgen::bench::synthetic(cw, ch);
+            &synth
+        };
+        let t = mapgen::bench::time_cone(hs, cw, ch, a.border, a.reps);
+        println!(
+            "cone map ({cw}x{ch}{}, unorm16 stored heights; best of {}): {:.1} ms",
+            if (cw, ch) == (w, h) { "" } else { " synthetic" },
+            a.reps,
+            t.as_secs_f64() * 1e3
+        );
+    }
     if a.filters_only {
         return Ok(());
     }

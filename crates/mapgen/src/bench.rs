@@ -88,6 +88,24 @@ pub fn synthetic(w: usize, h: usize) -> Vec<f32> {
         .collect()
 }
 
+/// Largest map (texels) the `mapgen bench` cone row is timed on; bigger maps
+/// are replaced by a synthetic map of this many texels (1024²).
+pub const CONE_BENCH_MAX_TEXELS: usize = 1024 * 1024;
+
+/// Best-of-`reps` time of the cone-map construction ([`crate::cone_ratios`] and
+/// the unorm16 storage rounding) on the unorm16 stored `heights`, as a png16
+/// build with `--maps …,cone` computes it.
+pub fn time_cone(heights: &[f32], w: usize, h: usize, border: Border, reps: usize) -> Duration {
+    let stored: Vec<f32> = encode_heights::<u16>(heights)
+        .iter()
+        .map(|v| v.decode())
+        .collect();
+    best_of(reps, || {
+        let c = crate::cone::cone_ratios(&stored, w, h, border, &|| {});
+        std::hint::black_box(crate::cone::encode_cone::<u16>(&c));
+    })
+}
+
 /// Timing of the zone filters.
 #[derive(Debug, Clone)]
 pub struct FilterTimes {

@@ -49,6 +49,7 @@ use crate::quantize::{Encoding, Rounding, Sample, Samples};
 use crate::zones::{
     encode_heights, radius, zone_maps_stored, zone_specs, ZoneMap, ZoneSpec, DEFAULT_DELTAS,
 };
+use crate::cone::{cone_ratios, cone_violates_slope, encode_cone, ConeMap};
 use crate::Border;
 
 /// Everything a build needs, validated by [`BuildOptions::validate`] before any
@@ -103,7 +104,7 @@ impl BuildOptions {
         self.maps.dedup();
         if self.maps.is_empty() {
             return Err(MapgenError::bad_params(
-                "--maps must name at least one of height-normal, dilation, erosion",
+                "--maps must name at least one of height-normal, dilation, erosion, cone",
             ));
         }
         if self.deltas.is_empty() || self.deltas.len() > 4 {
@@ -158,6 +159,8 @@ pub enum Stage {
     Normals,
     /// One zone channel (dilation and/or erosion for one δ) computed.
     Zone,
+    /// One of the [`crate::CONE_TICKS`] bands of cone-map rows computed.
+    ConeBand,
     /// One map file written.
     Written,
     /// Bundle in place.
@@ -171,6 +174,11 @@ impl Stage {
         1 + opts.wants(MapKind::HeightNormal) as u64
             + if zones { opts.deltas.len() as u64 } else { 0 }
             + opts.maps.len() as u64
+            + if opts.wants(MapKind::Cone) {
+                crate::CONE_TICKS
+            } else {
+                0
+            }
             + 1
     }
 }
@@ -473,6 +481,15 @@ fn compute_images(
             Samples::F32,
         ),
     };
+    let cone = opts.wants(MapKind::Cone).then(|| {
+        let ratios = cone_ratios(&stored_f32, w, h, opts.border, &|| progress(Stage::ConeBand));
+        match enc {
+            Encoding::Unorm8 => Samples::U8(encode_cone(&ratios)),
+            Encoding::Unorm16 => Samples::U16(encode_cone(&ratios)),
+            Encoding::F16 => Samples::F16(encode_cone(&ratios)),
+            Encoding::F32 => Samples::F32(encode_cone(&ratios)),
+        }
+    });
     drop(stored_f32);
     let mut images: Vec<Image> = Vec::new();
     if let Some(samples) = hn {
@@ -521,6 +538,22 @@ fn compute_images(
                 ch.clone(),
             ));
         }
+    }
+    if let Some(samples) = cone {
+        images.push((
+            MapKind::Cone,
+            MapImage {
+                width: w,
+                height: h,
+                channels: 1,
+                samples,
+            },
+            vec![ChannelInfo {
+                name: "cone.sqrt_ratio".into(),
+                delta: None,
+                radius: None,
+            }],
+        ));
     }
     images
 }
@@ -840,6 +873,8 @@ pub struct Maps {
     pub dilation: Option<ZoneMap>,
     /// Erosion map, if present.
     pub erosion: Option<ZoneMap>,
+    /// Cone map (decoded `√c` per texel), if present.
+    pub cone: Option<ConeMap>,
 }
 
 impl Maps {
@@ -854,6 +889,7 @@ impl Maps {
             normals: None,
             dilation: None,
             erosion: None,
+            cone: None,
         }
     }
 
@@ -875,6 +911,13 @@ impl Maps {
                         .collect(),
                 );
                 self.heights = Some((0..n).into_par_iter().map(|k| get(k, 3)).collect());
+            }
+            MapKind::Cone => {
+                self.cone = Some(ConeMap {
+                    width: self.width,
+                    height: self.height,
+                    roots: (0..n).into_par_iter().map(|k| get(k, 0)).collect(),
+                });
             }
             kind => {
                 let c = channels.len();
@@ -926,6 +969,8 @@ pub struct Bundle {
     pub dilation: Option<ZoneMap>,
     /// Erosion map, if present.
     pub erosion: Option<ZoneMap>,
+    /// Cone map (decoded `√c` per texel), if present.
+    pub cone: Option<ConeMap>,
 }
 
 impl Bundle {
@@ -941,6 +986,7 @@ impl Bundle {
             normals: self.normals,
             dilation: self.dilation,
             erosion: self.erosion,
+            cone: self.cone,
         }
     }
 }
@@ -1046,6 +1092,7 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
         let n = e.channels.len();
         let ok = match e.kind {
             MapKind::HeightNormal => n == 4,
+            MapKind::Cone => n == 1 && e.channels[0].delta.is_none() && e.channels[0].radius.is_none(),
             _ => {
                 (1..=4).contains(&n)
                     && e.channels
@@ -1059,7 +1106,7 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
                 format!("{}: invalid channel list", e.file),
             ));
         }
-        if e.kind != MapKind::HeightNormal {
+        if matches!(e.kind, MapKind::Dilation | MapKind::Erosion) {
             check_zone_channels(&path, e, m.width as usize, m.height as usize)?;
         }
     }
@@ -1159,6 +1206,16 @@ fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps) -> Result<()> {
             });
             if let Some(why) = bad {
                 return Err(MapgenError::bad_data(&file(kind), why));
+            }
+        }
+        if let Some(c) = &maps.cone {
+            if let Some((i, j, r, lim)) = cone_violates_slope(hs, w, maps.height, maps.border, c) {
+                return Err(MapgenError::bad_data(
+                    &file(MapKind::Cone),
+                    format!(
+                        "texel ({i}, {j}) cone ratio {r} is wider than the slope next to it allows ({lim}): not a cone map of these heights"
+                    ),
+                ));
             }
         }
     } else if let (Some(d), Some(e)) = (&maps.dilation, &maps.erosion) {
@@ -1288,6 +1345,7 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
         normals,
         dilation,
         erosion,
+        cone,
         ..
     } = maps;
     Ok(Bundle {
@@ -1301,6 +1359,7 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
         normals,
         dilation,
         erosion,
+        cone,
         manifest: m,
     })
 }

@@ -38,7 +38,7 @@ pub struct Manifest {
     pub depth: f64,
     /// How the normal map was made (recorded even when no normal map was asked for).
     pub normal: NormalInfo,
-    /// The maps present, in the order height-normal, dilation, erosion.
+    /// The maps present, in the order height-normal, dilation, erosion, cone.
     pub maps: Vec<MapEntry>,
 }
 
@@ -158,6 +158,9 @@ pub enum MapKind {
     Dilation,
     /// Min-filtered heights, one channel per δ, rounded down.
     Erosion,
+    /// Conservative cone ratios for cone step mapping: one channel, `√c`
+    /// rounded down (docs/design.md §9).
+    Cone,
 }
 
 impl MapKind {
@@ -167,6 +170,7 @@ impl MapKind {
             MapKind::HeightNormal => "height-normal",
             MapKind::Dilation => "dilation",
             MapKind::Erosion => "erosion",
+            MapKind::Cone => "cone",
         }
     }
 
@@ -176,6 +180,7 @@ impl MapKind {
             MapKind::HeightNormal => "height_normal",
             MapKind::Dilation => "dilation",
             MapKind::Erosion => "erosion",
+            MapKind::Cone => "cone",
         }
     }
 }
@@ -187,8 +192,9 @@ impl std::str::FromStr for MapKind {
             "height-normal" => Ok(MapKind::HeightNormal),
             "dilation" => Ok(MapKind::Dilation),
             "erosion" => Ok(MapKind::Erosion),
+            "cone" => Ok(MapKind::Cone),
             o => Err(format!(
-                "unknown map `{o}` (expected height-normal, dilation or erosion)"
+                "unknown map `{o}` (expected height-normal, dilation, erosion or cone)"
             )),
         }
     }
@@ -218,7 +224,7 @@ pub struct MapEntry {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ChannelInfo {
-    /// `normal.x`, `normal.y`, `normal.z`, `height`, or `delta0`..`delta3`.
+    /// `normal.x`, `normal.y`, `normal.z`, `height`, `delta0`..`delta3`, or `cone.sqrt_ratio`.
     pub name: String,
     /// Zone channels: box half-width δ as a fraction of the texture size.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -3,6 +3,7 @@
 mod atomic;
 mod bundle_checks;
 mod bundle_io;
+mod cone;
 mod conservative;
 mod facade;
 mod fuzz;

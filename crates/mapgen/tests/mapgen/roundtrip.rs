@@ -178,6 +178,7 @@ fn only_requested_maps_are_written() {
                     MapKind::HeightNormal => 4,
                     MapKind::Dilation => b.dilation.as_ref().unwrap().channels(),
                     MapKind::Erosion => b.erosion.as_ref().unwrap().channels(),
+                    MapKind::Cone => 1,
                 };
                 assert_eq!(got, want);
             }

@@ -1,7 +1,7 @@
 // Ray marchers, shared part. Twin of crates/view/src/march/mod.rs (keep in
 // sync); the methods are in march_linear.wgsl, march_relief.wgsl,
-// march_pom.wgsl and march_zones.wgsl, twins of linear.rs, relief.rs, pom.rs
-// and zones.rs. The same functions under the same names (with the library's
+// march_pom.wgsl, march_zones.wgsl and march_cone.wgsl, twins of linear.rs,
+// relief.rs, pom.rs, zones.rs and cone.rs. The same functions under the same names (with the library's
 // `sz_` prefix), the same loops with the same caps, the same step placement
 // and the same fetch counting, so that CPU and GPU sample bit-identical
 // parameters α_k = f32(k)·Δ (docs/design.md §6).
@@ -87,7 +87,7 @@ fn sz_refine_budget(params: SzMarchParams) -> vec2<u32> {
     return vec2<u32>(min(params.refine, SZ_MAX_REFINE), u32(params.refine > SZ_MAX_REFINE));
 }
 
-//#if METHOD_ZONES
+//#if NEEDS_GRID_INDEX
 // Smallest k with f32(k)·Δ > alpha; twin of march::first_grid_index_after
 // (floor(alpha/Δ) is a guess corrected both ways, at most 4 times each).
 fn sz_first_grid_index_after(alpha: f32, delta: f32) -> u32 {
@@ -129,5 +129,8 @@ fn sz_march(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarchRes
 //#endif
 //#if METHOD_ZONES
     return sz_march_zones(surf, r, params);
+//#endif
+//#if METHOD_CONE
+    return sz_march_cone(surf, r, params);
 //#endif
 }

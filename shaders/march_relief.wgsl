@@ -1,6 +1,7 @@
 // `relief` (Policarpo et al. 2005): linear search, then bisection of the
 // bracketing grid interval. Twin of crates/view/src/march/relief.rs (keep in
-// sync). Composed for relief only.
+// sync). Composed for relief and cone (cone's refinement is sz_bisect_refine,
+// as cone.rs uses relief::bisect_refine).
 
 // refine bisections of [lo, hi] with f(lo) > 0 ≥ f(hi); stops early when mid
 // rounds to an end. Returns the final hi; twin of march::bisect_refine.
@@ -22,6 +23,7 @@ fn sz_bisect_refine(probe: ptr<function, SzProbe>, lo_in: f32, hi_in: f32, refin
     return hi;
 }
 
+//#if METHOD_RELIEF
 // relief: linear search, then sz_bisect_refine; twin of march_relief.
 fn sz_march_relief(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarchResult {
     var probe = sz_probe_new(surf, r);
@@ -37,3 +39,4 @@ fn sz_march_relief(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzM
     }
     return sz_miss(&probe);
 }
+//#endif

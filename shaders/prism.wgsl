@@ -7,7 +7,8 @@
 //
 // Bindings (group 0), each present only when the variant uses it:
 // 0 params (uniform, one slot per draw), 1 height(-normal) map, 2 dilation map,
-// 3 erosion map, 4 hit buffer (storage). Twin of crates/view/src/gpu/pipeline.rs.
+// 3 erosion map, 4 hit buffer (storage), 5 cone map (cone only). Twin of
+// crates/view/src/gpu/pipeline.rs.
 
 // Per-draw parameters. Twin of `Params` in crates/view/src/gpu/uniforms.rs
 // (#[repr(C)], bytemuck): keep the field order, types and padding in sync —
@@ -38,6 +39,10 @@ struct Params {
 //#if EROSION
 @group(0) @binding(3) var erosion_map: texture_2d<f32>;
 //#endif
+//#if METHOD_CONE
+// The cone map: √c in R (docs/design.md §9).
+@group(0) @binding(5) var cone_map: texture_2d<f32>;
+//#endif
 
 // The library's texel hooks (surface.wgsl), indices already resolved.
 fn sz_height_texel(i: i32, j: i32) -> f32 {
@@ -57,6 +62,12 @@ fn sz_dilation_texel(i: i32, j: i32) -> vec4<f32> {
 //#if EROSION
 fn sz_erosion_texel(i: i32, j: i32) -> vec4<f32> {
     return textureLoad(erosion_map, vec2<i32>(i, j), 0);
+}
+//#endif
+
+//#if METHOD_CONE
+fn sz_cone_texel(i: i32, j: i32) -> f32 {
+    return textureLoad(cone_map, vec2<i32>(i, j), 0).r;
 }
 //#endif
 

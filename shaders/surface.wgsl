@@ -10,6 +10,7 @@
 //   fn sz_height_texel(i: i32, j: i32) -> f32              always
 //   fn sz_dilation_texel(i: i32, j: i32) -> vec4<f32>      with DILATION
 //   fn sz_erosion_texel(i: i32, j: i32) -> vec4<f32>       with EROSION
+//   fn sz_cone_texel(i: i32, j: i32) -> f32                with METHOD_CONE (the stored √c)
 //   fn sz_normal_texel(i: i32, j: i32) -> vec3<f32>        with NORMAL_MAP and NEEDS_NORMAL
 //                                                          (the stored (s, t, up) normal, 2v − 1)
 //

@@ -42,7 +42,7 @@
 
 use rayon::prelude::*;
 
-use crate::quantize::{Rounding, Sample};
+use crate::quantize::{Encoding, Rounding, Sample};
 use crate::Border;
 
 /// Progress ticks of one cone-map construction (rows are computed in this many
@@ -366,6 +366,26 @@ fn cone_row(pyr: &Pyramid, hs: &[f32], border: Border, j: usize, row: &mut [f64]
             // 1/inv in f64 and a relative margin far above its rounding.
             *v = (1.0 / inv) * (1.0 - 1e-9);
         }
+    }
+}
+
+/// The cone map of `w × h` heights (taken as stored) as a bundle in `encoding`
+/// would hold it: [`cone_ratios`], `√c` rounded down to the encoding, decoded.
+pub fn cone_map(hs: &[f32], w: usize, h: usize, border: Border, encoding: Encoding) -> ConeMap {
+    let c = cone_ratios(hs, w, h, border, &|| {});
+    fn dec<S: Sample>(v: Vec<S>) -> Vec<f32> {
+        v.into_iter().map(|s| s.decode()).collect()
+    }
+    let roots = match encoding {
+        Encoding::Unorm8 => dec(encode_cone::<u8>(&c)),
+        Encoding::Unorm16 => dec(encode_cone::<u16>(&c)),
+        Encoding::F16 => dec(encode_cone::<half::f16>(&c)),
+        Encoding::F32 => dec(encode_cone::<f32>(&c)),
+    };
+    ConeMap {
+        width: w,
+        height: h,
+        roots,
     }
 }
 

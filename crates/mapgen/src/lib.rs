@@ -63,7 +63,7 @@ pub mod bench;
 pub mod manifest;
 
 pub use border::Border;
-pub use cone::{cone_ratios, cone_violates_slope, ConeMap, CONE_MAX_RATIO, CONE_TICKS};
+pub use cone::{cone_map, cone_ratios, cone_violates_slope, ConeMap, CONE_MAX_RATIO, CONE_TICKS};
 pub use bundle::{
     build, compute_maps, read_bundle, read_manifest, verify_bundle, write_bundle, BuildOptions,
     Bundle, Maps, Stage,

@@ -68,13 +68,15 @@ pub struct Args {
     /// Output PNG (8-bit sRGB RGBA, `.png`, not inside the bundle); not needed with `--window`.
     #[arg(short = 'o', long, required_unless_present = "window")]
     pub output: Option<PathBuf>,
-    /// linear | relief | pom | zones | exact.
+    /// linear | relief | pom | zones | cone | exact (cone needs a bundle built
+    /// with `--maps …,cone`).
     #[arg(long, default_value = "zones")]
     pub method: Method,
-    /// Samples per unit ray length in prism coordinates.
+    /// Samples per unit ray length in prism coordinates (cone: the shortest
+    /// step, 1/samples, taken where the cones are narrower).
     #[arg(long, default_value_t = 75.0, allow_negative_numbers = true)]
     pub samples: f32,
-    /// Refinement iterations (relief: bisections; zones: secant steps), at most 32.
+    /// Refinement iterations (relief, cone: bisections; zones: secant steps), at most 32.
     #[arg(long, default_value_t = 8)]
     pub refine: u32,
     /// Zone skips each way: a count (at most 64) or `max` (until no progress).
@@ -380,6 +382,9 @@ pub enum RunError {
     /// Bad camera values.
     #[error(transparent)]
     Camera(#[from] CameraError),
+    /// `--method cone` on a bundle without a cone map.
+    #[error("bundle {0}: --method cone needs a cone map (rebuild it with `mapgen build --maps height-normal,cone`)")]
+    NoCone(PathBuf),
     /// `--method zones` with skips on a bundle without a dilation map.
     #[error("bundle {0}: --method zones with skips needs a dilation map (rebuild it with one, or pass --skips 0)")]
     NoDilation(PathBuf),
@@ -453,6 +458,14 @@ fn summarize(backend: Backend, seconds: f64, frame: &Frame) -> RunSummary {
     }
 }
 
+/// `--method cone` needs the bundle's cone map (every backend).
+fn check_cone(cfg: &ViewConfig, surface: &Surface) -> Result<(), RunError> {
+    if cfg.method == Method::Cone && surface.cone.is_none() {
+        return Err(RunError::NoCone(cfg.bundle.clone()));
+    }
+    Ok(())
+}
+
 /// The render configuration of `cfg` over `surface` (its camera placed for the
 /// surface's size and depth); shared by the CPU, GPU and window paths.
 fn render_config(cfg: &ViewConfig, surface: &Surface) -> Result<RenderConfig, CameraError> {
@@ -482,6 +495,7 @@ fn render_on_gpu(
 ) -> Result<Option<(Frame, RunSummary)>, RunError> {
     use view::gpu::{MapEncodings, Offscreen};
     let surface = load_surface(&cfg.bundle, cfg.depth)?;
+    check_cone(cfg, &surface)?;
     let encodings = mapgen::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
@@ -514,6 +528,7 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     use view::gpu::{MapEncodings, Renderer};
     use view::render::DebugScales;
     let surface = load_surface(&cfg.bundle, cfg.depth)?;
+    check_cone(cfg, &surface)?;
     let encodings = mapgen::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
@@ -582,6 +597,7 @@ fn run_window(_cfg: &ViewConfig) -> Result<RunSummary, RunError> {
 fn render_on_cpu(cfg: &ViewConfig, notice: bool) -> Result<(Frame, RunSummary), RunError> {
     let _ = notice;
     let surface = load_surface(&cfg.bundle, cfg.depth)?;
+    check_cone(cfg, &surface)?;
     if cfg.method == Method::Zones
         && surface.dilation.is_none()
         && cfg.params.skips != Skips::Count(0)

@@ -17,4 +17,4 @@ pub mod shade;
 pub mod surface;
 
 pub use ray::PrismRay;
-pub use surface::{Border, Surface, ZoneMap};
+pub use surface::{Border, ConeMap, Surface, ZoneMap};

@@ -9,6 +9,8 @@ pub use mapgen::Border;
 /// A zone map as the renderer reads it: mapgen's type (the marchers use its f32
 /// `deltas` and `texels`; `deltas_f64` and `radii` are the manifest's values).
 pub use mapgen::ZoneMap;
+/// A cone map as the renderer reads it (decoded `√c` per texel; `docs/design.md` §9).
+pub use mapgen::ConeMap;
 
 /// Heights, optional normals and zone maps of one bundle, decoded to f32.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,6 +31,8 @@ pub struct Surface {
     pub erosion: Option<ZoneMap>,
     /// Displacement depth relative to the quad width.
     pub depth: f32,
+    /// Cone map (conservative cone ratios, `--method cone`), if the bundle has one.
+    pub cone: Option<ConeMap>,
 }
 
 impl Surface {
@@ -55,7 +59,22 @@ impl Surface {
             dilation: None,
             erosion: None,
             depth,
+            cone: None,
         }
+    }
+
+    /// This surface with its cone map built from its heights (taken as
+    /// stored; `√c` kept in f32), as `mapgen --maps …,cone` would store it in
+    /// an f32 bundle. For tests and in-memory surfaces.
+    pub fn with_cone(mut self) -> Self {
+        self.cone = Some(mapgen::cone_map(
+            &self.heights,
+            self.width,
+            self.height,
+            self.border,
+            mapgen::Encoding::F32,
+        ));
+        self
     }
 
     /// Stored height of texel `(i, j)`, indices resolved by the border mode.

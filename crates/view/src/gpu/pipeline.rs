@@ -4,7 +4,8 @@
 //! Bindings (group 0), each present only when the variant uses it:
 //! 0 `params` (uniform, one buffer per draw slot), 1 height(-normal) map,
 //! 2 dilation map (zones with skips), 3 erosion map (zones with skips, bundle
-//! has erosion), 4 hit buffer (storage, when a hit readback is asked for).
+//! has erosion), 4 hit buffer (storage, when a hit readback is asked for),
+//! 5 cone map (method cone).
 
 use super::{GpuError, ShaderVariant};
 
@@ -61,6 +62,9 @@ pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
     }
     if v.erosion {
         e.push(texture_entry(3));
+    }
+    if v.method == crate::march::Method::Cone {
+        e.push(texture_entry(5));
     }
     if v.hit_buffer {
         e.push(wgpu::BindGroupLayoutEntry {

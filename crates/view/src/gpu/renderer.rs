@@ -61,6 +61,7 @@ pub struct Renderer {
     height_tex: MapTexture,
     dilation_tex: Option<MapTexture>,
     erosion_tex: Option<MapTexture>,
+    cone_tex: Option<MapTexture>,
     pipelines: HashMap<ShaderVariant, Pipeline>,
     slots: Vec<Option<Slot>>,
 }
@@ -142,6 +143,18 @@ impl Renderer {
             .as_ref()
             .map(|m| zone("erosion", m, encodings.erosion))
             .transpose()?;
+        let cone_tex = surface
+            .cone
+            .as_ref()
+            .map(|c| -> Result<MapTexture, GpuError> {
+                let enc = encodings
+                    .cone
+                    .unwrap_or_else(|| textures::detect_encoding(c.roots.iter()));
+                let format = textures::texture_format(enc, 1, norm16);
+                let bytes = textures::encode_texels("cone", &c.roots, 1, &[true], format, w)?;
+                up("cone map", format, &bytes)
+            })
+            .transpose()?;
         Ok(Renderer {
             device: device.clone(),
             queue: queue.clone(),
@@ -153,6 +166,7 @@ impl Renderer {
             height_tex,
             dilation_tex,
             erosion_tex,
+            cone_tex,
             pipelines: HashMap::new(),
             slots: Vec::new(),
         })
@@ -205,6 +219,12 @@ impl Renderer {
             return Err(GpuError::MissingMap {
                 map: "dilation",
                 needed_by: "zones with skips".into(),
+            });
+        }
+        if cfg.method == Method::Cone && self.cone_tex.is_none() {
+            return Err(GpuError::MissingMap {
+                map: "cone",
+                needed_by: "--method cone".into(),
             });
         }
         Ok(ShaderVariant {
@@ -319,6 +339,16 @@ impl Renderer {
                 .expect("variant checked against the maps");
             entries.push(wgpu::BindGroupEntry {
                 binding: 3,
+                resource: wgpu::BindingResource::TextureView(&t.view),
+            });
+        }
+        if v.method == Method::Cone {
+            let t = self
+                .cone_tex
+                .as_ref()
+                .expect("variant checked against the maps");
+            entries.push(wgpu::BindGroupEntry {
+                binding: 5,
                 resource: wgpu::BindingResource::TextureView(&t.view),
             });
         }

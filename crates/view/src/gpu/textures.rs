@@ -31,6 +31,8 @@ pub struct MapEncodings {
     pub dilation: Option<Encoding>,
     /// Erosion map.
     pub erosion: Option<Encoding>,
+    /// Cone map.
+    pub cone: Option<Encoding>,
 }
 
 impl MapEncodings {
@@ -44,6 +46,7 @@ impl MapEncodings {
                 MapKind::HeightNormal => e.height = Some(enc),
                 MapKind::Dilation => e.dilation = Some(enc),
                 MapKind::Erosion => e.erosion = Some(enc),
+                MapKind::Cone => e.cone = Some(enc),
             }
         }
         e

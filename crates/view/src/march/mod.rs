@@ -24,11 +24,13 @@
 // so a NaN can never pass a guard.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod cone;
 mod linear;
 mod pom;
 mod relief;
 mod zones;
 
+pub use cone::{cone_search, cone_step, march_cone, CONE_EPS};
 pub use linear::{linear_search, march_linear, Search};
 pub use pom::{chord_root, march_pom};
 pub use relief::{bisect_refine, march_relief};
@@ -62,21 +64,31 @@ pub enum Method {
     Zones,
     /// Exact first intersection with the bilinear surface (`crate::exact`).
     Exact,
+    /// Conservative cone steps (the bundle's cone map), grid steps where the
+    /// cones are narrower, bisection of the bracket (`docs/design.md` §9).
+    Cone,
 }
 
 impl Method {
     /// Every method.
-    pub const ALL: [Method; 5] = [
+    pub const ALL: [Method; 6] = [
         Method::Linear,
         Method::Relief,
         Method::Pom,
         Method::Zones,
         Method::Exact,
+        Method::Cone,
     ];
 
     /// The ray marchers: every method but the exact tracer. These are the
     /// ones the GPU renderer compiles (`exact` is CPU only).
-    pub const MARCHERS: [Method; 4] = [Method::Linear, Method::Relief, Method::Pom, Method::Zones];
+    pub const MARCHERS: [Method; 5] = [
+        Method::Linear,
+        Method::Relief,
+        Method::Pom,
+        Method::Zones,
+        Method::Cone,
+    ];
 
     /// Whether this is one of [`Method::MARCHERS`] (has a WGSL twin).
     pub fn is_marcher(self) -> bool {
@@ -91,6 +103,7 @@ impl Method {
             Method::Pom => "pom",
             Method::Zones => "zones",
             Method::Exact => "exact",
+            Method::Cone => "cone",
         }
     }
 }
@@ -104,8 +117,9 @@ impl std::str::FromStr for Method {
             "pom" => Ok(Method::Pom),
             "zones" => Ok(Method::Zones),
             "exact" => Ok(Method::Exact),
+            "cone" => Ok(Method::Cone),
             other => Err(format!(
-                "unknown method `{other}` (expected linear, relief, pom, zones or exact)"
+                "unknown method `{other}` (expected linear, relief, pom, zones, cone or exact)"
             )),
         }
     }
@@ -152,9 +166,11 @@ pub enum ParamError {
 /// cap flag set — on the CPU and the GPU alike.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MarchParams {
-    /// Samples per unit ray length in prism coordinates (`Δ = 1/samples`).
+    /// Samples per unit ray length in prism coordinates (`Δ = 1/samples`; for
+    /// cone the shortest step, taken where the cones are narrower).
     pub samples: f32,
-    /// Refinement iterations (relief: bisections, zones: secant steps; pom ignores it).
+    /// Refinement iterations (relief and cone: bisections, zones: secant steps;
+    /// pom ignores it).
     pub refine: u32,
     /// Zone skips in each direction (zones only).
     pub skips: Skips,
@@ -205,7 +221,8 @@ pub struct MarchResult {
     pub point: [f32; 3],
     /// Bilinear height samples taken.
     pub height_fetches: u32,
-    /// Zone-map texel reads (all channels of a texel count once).
+    /// Zone-map texel reads (all channels of a texel count once; cone-map
+    /// texel reads count here too).
     pub zone_fetches: u32,
     /// Loop bodies executed (samples, skips, refinements).
     pub iterations: u32,
@@ -256,6 +273,13 @@ impl<'a> Probe<'a> {
     pub fn zone_texel(&mut self, map: &crate::ZoneMap, p: [f32; 3]) -> [f32; 4] {
         self.zone_fetches += 1;
         map.texels[self.surface.nearest_index(p[0], p[1])]
+    }
+
+    /// The cone ratio of the texel of `map` nearest to `p`: one zone fetch.
+    #[inline]
+    pub fn cone_ratio(&mut self, map: &crate::ConeMap, p: [f32; 3]) -> f32 {
+        self.zone_fetches += 1;
+        map.ratio(self.surface.nearest_index(p[0], p[1]))
     }
 
     /// A miss with the counters so far.
@@ -333,6 +357,7 @@ pub fn march(
         Method::Relief => march_relief(surface, ray, params),
         Method::Pom => march_pom(surface, ray, params),
         Method::Zones => march_zones(surface, ray, params),
+        Method::Cone => march_cone(surface, ray, params),
         Method::Exact => {
             let tracer = crate::exact::ExactTracer::new(surface);
             exact_result(ray, &tracer.trace(ray))

@@ -12,6 +12,7 @@ mod exact_oracle;
 mod exact_stiff;
 mod gpu_agreement;
 mod march_bundle;
+mod march_cone;
 mod march_convergence;
 mod march_safety;
 mod march_stiff;

@@ -80,6 +80,11 @@ fn variants_declare_exactly_the_bindings_their_layout_has() {
         bindings(&validate(&both).0),
         BTreeSet::from([0, 1, 2, 3, 4])
     );
+    let cone = ShaderVariant {
+        method: Method::Cone,
+        ..base
+    };
+    assert_eq!(bindings(&validate(&cone).0), BTreeSet::from([0, 1, 5]));
 }
 
 #[test]
@@ -109,9 +114,12 @@ fn only_the_chosen_method_is_compiled() {
         );
         assert_eq!(
             names.contains("sz_bisect_refine"),
-            v.method == Method::Relief,
+            matches!(v.method, Method::Relief | Method::Cone),
             "{v:?}"
         );
+        // The cone map, its hook and the cone code only where cone marches.
+        assert_eq!(names.contains("sz_cone_texel"), v.method == Method::Cone);
+        assert_eq!(names.contains("sz_cone_step"), v.method == Method::Cone);
         assert_eq!(names.contains("sz_backward_skips"), v.dilation, "{v:?}");
         assert_eq!(
             names.contains("sz_normal_at"),
@@ -142,6 +150,7 @@ fn library_names_carry_the_prefix() {
         "height_map",
         "dilation_map",
         "erosion_map",
+        "cone_map",
         "hits",
     ];
     let prefixed = |n: &str| n.starts_with("sz_") || n.starts_with("Sz") || n.starts_with("SZ_");

@@ -36,7 +36,18 @@ pub fn with_zones(mut s: Surface, deltas: &[f32], erosion: bool) -> Surface {
     }
     s.dilation = Some(ZoneMap::new(w, h, deltas, dil).expect("valid zone map"));
     s.erosion = erosion.then(|| ZoneMap::new(w, h, deltas, ero).expect("valid zone map"));
-    s
+    with_cone_if_small(s)
+}
+
+/// Adds the cone map mapgen builds (`Surface::with_cone`) to maps of at most
+/// 2²⁰ texels (the 8192² case would spend a minute on it), so that every
+/// stiff case also runs `cone` through [`check_ray`].
+pub fn with_cone_if_small(s: Surface) -> Surface {
+    if s.cone.is_none() && s.width * s.height <= 1 << 20 {
+        s.with_cone()
+    } else {
+        s
+    }
 }
 
 /// Naive zone map (max or min over the full window, border-resolved), to
@@ -136,6 +147,8 @@ pub struct Tally {
     pub method_misses: usize,
     /// Forward skips that made progress, summed (shows the zones did something).
     pub forward_skips: u64,
+    /// Cone runs checked against linear at the same samples.
+    pub cone_checked: usize,
 }
 
 /// `f(α)` in f64 on the f32 ray and texels (bilinear of design §1).
@@ -156,9 +169,56 @@ fn finite_result(r: &MarchResult) -> bool {
     r.alpha.is_finite() && r.point.iter().all(|v| v.is_finite())
 }
 
+/// `cone` on a surface with a cone map: finite, within its caps, never
+/// behind linear at the same samples (a hit wherever linear hits, its first
+/// sample below no later), hits on or below the surface.
+pub fn check_cone_ray(s: &Surface, ray: &PrismRay, what: &str, tally: &mut Tally) {
+    let tol = 4.0 * (s.width + s.height) as f64 / (1u64 << 24) as f64 + 1e-6;
+    for samples in [10.0f32, 75.0, 200.0] {
+        let p0 = MarchParams::new(samples, 0, Skips::Count(0)).unwrap();
+        let lin = march(s, ray, Method::Linear, &p0);
+        let c0 = march(s, ray, Method::Cone, &p0);
+        let c8 = march(
+            s,
+            ray,
+            Method::Cone,
+            &MarchParams::new(samples, 8, Skips::Count(0)).unwrap(),
+        );
+        let tag = format!("{what}: cone s{samples}");
+        for r in [&c0, &c8] {
+            assert!(finite_result(r), "{tag}: non-finite result {r:?}");
+            assert!(!r.capped, "{tag}: a loop reached its cap: {r:?}");
+            assert!(
+                r.iterations <= MAX_STEPS + MAX_REFINE && r.zone_fetches <= MAX_STEPS,
+                "{tag}: beyond the caps {r:?}"
+            );
+            if r.hit {
+                assert!(r.alpha >= 0.0 && r.alpha <= ray.alpha_exit, "{tag}: {r:?}");
+                let f = f64_at(s, ray, r.alpha as f64);
+                assert!(f <= tol, "{tag}: hit point {f} above the surface");
+            }
+        }
+        assert_eq!(c0.hit, c8.hit, "{tag}: refinement changed hit/miss");
+        if lin.hit {
+            tally.cone_checked += 1;
+            assert!(c0.hit, "{tag}: linear hits at {}, cone misses ({ray:?})", lin.alpha);
+            assert!(
+                c0.alpha <= lin.alpha,
+                "{tag}: cone's first sample below {} after linear's {} ({ray:?})",
+                c0.alpha,
+                lin.alpha
+            );
+        }
+    }
+}
+
 /// Runs every setting and the oracle on `ray` and asserts the invariants.
-/// `what` names the case in failure messages.
+/// `what` names the case in failure messages (and `cone`'s checks, when the
+/// surface has a cone map).
 pub fn check_ray(s: &Surface, tracer: &ExactTracer, ray: &PrismRay, what: &str, tally: &mut Tally) {
+    if s.cone.is_some() {
+        check_cone_ray(s, ray, what, tally);
+    }
     assert!(
         ray.entry
             .iter()
@@ -285,6 +345,14 @@ pub fn check_ray(s: &Surface, tracer: &ExactTracer, ray: &PrismRay, what: &str, 
 /// corners all included when `n` is a multiple of the map size plus one) for
 /// each angle and azimuth, and checks each.
 pub fn check_views(s: &Surface, what: &str, n: usize, angles: &[f64], azimuths: &[f64]) -> Tally {
+    // Every stiff map also runs `cone`, with the cone map mapgen builds for it.
+    let with_cone;
+    let s = if s.cone.is_none() && s.width * s.height <= 1 << 20 {
+        with_cone = s.clone().with_cone();
+        &with_cone
+    } else {
+        s
+    };
     let tracer = ExactTracer::new(s);
     let mut tally = Tally::default();
     for &a in angles {

@@ -404,6 +404,13 @@ fn run_surface_with(
     end_to_end_hits: bool,
     every_pixel: bool,
 ) {
+    // Every surface also runs `cone` (its cone map from mapgen: the bundle's,
+    // or built from the heights for the hand-built surfaces).
+    let surface = if surface.cone.is_none() {
+        surface.with_cone()
+    } else {
+        surface
+    };
     let r = match Offscreen::new(&surface, &encodings) {
         Ok(r) => r,
         Err(GpuError::NoAdapter(e)) if !require_gpu() => {
@@ -448,6 +455,16 @@ fn run_surface_with(
             Method::Zones,
             MarchParams::new(30.0, 5, Skips::UntilNoProgress).unwrap(),
             "zones30max",
+        ),
+        (
+            Method::Cone,
+            MarchParams::new(75.0, 3, Skips::Count(0)).unwrap(),
+            "cone75r3",
+        ),
+        (
+            Method::Cone,
+            MarchParams::new(20.0, 8, Skips::Count(0)).unwrap(),
+            "cone20r8",
         ),
     ];
     let mut failures = Vec::new();
@@ -505,6 +522,7 @@ fn brick_bundle() -> (Surface, MapEncodings) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("brick.bundle");
     let mut opts = mapgen::BuildOptions::default();
+    opts.maps.push(mapgen::MapKind::Cone);
     opts.validate().unwrap();
     mapgen::build(input, &out, &opts, &|_| {}).unwrap();
     let b = mapgen::read_bundle(&out).unwrap();
@@ -513,6 +531,7 @@ fn brick_bundle() -> (Surface, MapEncodings) {
     s.normals = b.normals;
     s.dilation = b.dilation;
     s.erosion = b.erosion;
+    s.cone = b.cone;
     (s, enc)
 }
 
@@ -605,6 +624,7 @@ fn cube_bundle() -> (Surface, MapEncodings) {
     let out = dir.path().join("cube.bundle");
     let mut opts = mapgen::BuildOptions::default();
     opts.decode.invert = true;
+    opts.maps.push(mapgen::MapKind::Cone);
     opts.validate().unwrap();
     mapgen::build(input, &out, &opts, &|_| {}).unwrap();
     let b = mapgen::read_bundle(&out).unwrap();
@@ -618,6 +638,7 @@ fn cube_bundle() -> (Surface, MapEncodings) {
     s.normals = b.normals;
     s.dilation = b.dilation;
     s.erosion = b.erosion;
+    s.cone = b.cone;
     (s, enc)
 }
 
@@ -863,6 +884,16 @@ fn missing_maps_and_oversized_maps_are_clear_errors() {
         MarchParams::new(20.0, 2, Skips::Count(0)).unwrap(),
     );
     assert!(r.render(&s0, &SCALES, true).is_ok());
+    // cone needs the cone map.
+    let sc = settings(
+        cam,
+        Method::Cone,
+        MarchParams::new(20.0, 2, Skips::Count(0)).unwrap(),
+    );
+    match r.render(&sc, &SCALES, true) {
+        Err(GpuError::MissingMap { map: "cone", .. }) => {}
+        other => panic!("expected MissingMap(cone), got {other:?}"),
+    }
     // exact and the error view are CPU only.
     for (method, debug, what) in [
         (Method::Exact, None, "method `exact`"),

@@ -349,6 +349,16 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
             let vd = sweep::prepare_view(surface, view, size, ppd)?;
             let mut zero_skip: Option<((u32, u32), Vec<bool>)> = None;
             for st in &settings {
+                if st.method == Method::Cone && surface.cone.is_none() {
+                    let n = format!(
+                        "{name}: no cone map, cone rows skipped (rebuild with `mapgen build --maps height-normal,dilation,erosion,cone`)"
+                    );
+                    if !notices.contains(&n) {
+                        notices.push(n);
+                    }
+                    bar.inc(1);
+                    continue;
+                }
                 let frame = sweep::render_setting(surface, &vd, st);
                 let key = (st.params.samples as u32, st.params.refine);
                 let hits: Vec<bool> = frame.hits.iter().map(|h| h.hit).collect();

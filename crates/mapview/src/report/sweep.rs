@@ -37,8 +37,9 @@ impl Setting {
 }
 
 /// The settings swept: `linear` and `pom` over the sample rates, `relief`
-/// over rates × refinements, `zones` over rates × refinements × skips
-/// (0 skips first in each group: the skip-loss check compares against it).
+/// and `cone` over rates × refinements, `zones` over rates × refinements ×
+/// skips (0 skips first in each group: the skip-loss check compares against
+/// it). `cone` rows are skipped (with a note) for bundles without a cone map.
 pub fn settings(quick: bool) -> Vec<Setting> {
     let (samples, refines, skips): (&[u32], &[u32], &[Skips]) = if quick {
         (
@@ -80,6 +81,10 @@ pub fn settings(quick: bool) -> Vec<Setting> {
         for &r in refines {
             v.push(Setting {
                 method: Method::Relief,
+                params: p(s, r, Skips::Count(0)),
+            });
+            v.push(Setting {
+                method: Method::Cone,
                 params: p(s, r, Skips::Count(0)),
             });
             for &k in skips {
@@ -226,7 +231,7 @@ pub fn evaluate(
         angle_deg: vd.view.angle_deg,
         method: setting.method.name().to_string(),
         samples: setting.params.samples as u32,
-        refine: if matches!(setting.method, Method::Relief | Method::Zones) {
+        refine: if matches!(setting.method, Method::Relief | Method::Zones | Method::Cone) {
             setting.params.refine
         } else {
             0

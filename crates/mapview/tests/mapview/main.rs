@@ -2,6 +2,7 @@
 //! and the report.
 
 mod cli;
+mod cone_cli;
 mod gpu_cli;
 mod hardening;
 mod report_cli;

@@ -33,10 +33,11 @@
 //! the border (flat outwards) are cells of their own.
 //!
 //! Cost: building the cells and a max pyramid over them is `O(N)`; each texel
-//! then descends the pyramid nearest block first and prunes every block whose
-//! maximum cannot narrow the cone any further (`max − m_F ≤ dist/c`): `O(log N)`
-//! blocks per texel where steep features are near, up to `O(N)` in the worst
-//! case (a low plateau with the only high point far away). Texels are
+//! then searches the pyramid best first (a block's key `rise / dist` bounds
+//! every cell in it; blocks whose key cannot narrow the cone are dropped) and
+//! stops at the first cell popped: `O(log N)` heap operations per texel when
+//! one cell clearly dominates, more where many cells have nearly the same
+//! ratio (ramps seen from afar), bounded by the pyramid's `4N/3` blocks. Texels are
 //! independent, so rows run in parallel and the bytes do not depend on the
 //! thread count.
 
@@ -316,51 +317,66 @@ fn cone_row(pyr: &Pyramid, hs: &[f32], border: Border, j: usize, row: &mut [f64]
     let d_b = (1.0 / w as f64).min(1.0 / h as f64);
     let (cw, ch) = pyr.dims[0];
     {
-        let mut stack: Vec<(usize, usize, usize)> = Vec::with_capacity(64);
+        let mut heap: std::collections::BinaryHeap<(u64, usize, usize, usize)> =
+            std::collections::BinaryHeap::with_capacity(256);
+        let mut last: Option<(usize, usize)> = None;
         for (i, v) in row.iter_mut().enumerate() {
             let m = footprint_min(hs, w, h, border, i, j);
             // Near part: the cells meeting B = F grown by one texel.
             let mut inv = (1.0 / CONE_MAX_RATIO).max(near_slope(&pyr.grad, cw, ch, border, i, j));
-            // Far part: descend the pyramid, nearest block first.
-            stack.clear();
-            stack.push((top, 0, 0));
-            while let Some((l, a, b)) = stack.pop() {
+            // Far part: best first over the pyramid. A block's key
+            // `rise / max(dist, d_B)` bounds the ratio of every cell in it
+            // (cells rise no higher and lie no nearer), so the first cell
+            // popped that is not inside B has the largest ratio of all: done.
+            heap.clear();
+            let key = |l: usize, a: usize, b: usize| -> f64 {
                 let (lw, _) = pyr.dims[l];
                 let rise = pyr.levels[l][b * lw + a] as f64 - m;
                 if !(rise > 0.0) {
-                    continue;
+                    return 0.0;
                 }
                 let (x0, x1, y0, y1) = pyr.extent(l, a, b);
                 let dx = pyr.ax.dist(x0, x1, i) / w as f64;
                 let dy = pyr.ay.dist(y0, y1, j) / h as f64;
-                let d = dx.max(dy).max(d_b);
-                if rise <= inv * d {
-                    continue;
+                rise / dx.max(dy).max(d_b)
+            };
+            // Warm start: the cell that bounded the previous texel of the row
+            // is a candidate here too (usually the answer or close to it),
+            // which lets the search drop nearly every block. Same result:
+            // the value is the maximum over cells whichever order finds it.
+            if let Some((a, b)) = last {
+                let (x0, x1, y0, y1) = pyr.extent(0, a, b);
+                if !(pyr.ax.inside_grown(x0, x1, i) && pyr.ay.inside_grown(y0, y1, j)) {
+                    inv = inv.max(key(0, a, b));
+                }
+            }
+            let k = key(top, 0, 0);
+            if k > inv {
+                heap.push((k.to_bits(), top, 0, 0));
+            }
+            // Positive f64 keys order like their bits.
+            while let Some((kb, l, a, b)) = heap.pop() {
+                let k = f64::from_bits(kb);
+                if k <= inv {
+                    break;
                 }
                 if l == 0 {
+                    let (x0, x1, y0, y1) = pyr.extent(0, a, b);
                     if pyr.ax.inside_grown(x0, x1, i) && pyr.ay.inside_grown(y0, y1, j) {
                         continue; // every point of it is in B: the near bound covers it
                     }
-                    inv = rise / d;
-                    continue;
+                    inv = k;
+                    last = Some((a, b));
+                    break;
                 }
-                // Children, pushed farthest first so the nearest is popped first.
                 let (cw1, ch1) = pyr.dims[l - 1];
-                let mut kids: [(f64, usize, usize); 4] = [(0.0, 0, 0); 4];
-                let mut nk = 0;
                 for cb in 2 * b..(2 * b + 2).min(ch1) {
                     for ca in 2 * a..(2 * a + 2).min(cw1) {
-                        let (x0, x1, y0, y1) = pyr.extent(l - 1, ca, cb);
-                        let dx = pyr.ax.dist(x0, x1, i) / w as f64;
-                        let dy = pyr.ay.dist(y0, y1, j) / h as f64;
-                        kids[nk] = (dx.max(dy), ca, cb);
-                        nk += 1;
+                        let k = key(l - 1, ca, cb);
+                        if k > inv {
+                            heap.push((k.to_bits(), l - 1, ca, cb));
+                        }
                     }
-                }
-                let kids = &mut kids[..nk];
-                kids.sort_by(|p, q| q.0.total_cmp(&p.0));
-                for &(_, ca, cb) in kids.iter() {
-                    stack.push((l - 1, ca, cb));
                 }
             }
             // 1/inv in f64 and a relative margin far above its rounding.

@@ -33,6 +33,7 @@ use half::f16;
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 
+use crate::cone::{cone_ratios, cone_violates_slope, encode_cone, ConeMap};
 use crate::decode::{
     decode_heightmap, hex, read_raw, Budget, DecodeOptions, Heightfield, DEFAULT_MAX_BYTES,
 };
@@ -49,7 +50,6 @@ use crate::quantize::{Encoding, Rounding, Sample, Samples};
 use crate::zones::{
     encode_heights, radius, zone_maps_stored, zone_specs, ZoneMap, ZoneSpec, DEFAULT_DELTAS,
 };
-use crate::cone::{cone_ratios, cone_violates_slope, encode_cone, ConeMap};
 use crate::Border;
 
 /// Everything a build needs, validated by [`BuildOptions::validate`] before any
@@ -482,7 +482,9 @@ fn compute_images(
         ),
     };
     let cone = opts.wants(MapKind::Cone).then(|| {
-        let ratios = cone_ratios(&stored_f32, w, h, opts.border, &|| progress(Stage::ConeBand));
+        let ratios = cone_ratios(&stored_f32, w, h, opts.border, &|| {
+            progress(Stage::ConeBand)
+        });
         match enc {
             Encoding::Unorm8 => Samples::U8(encode_cone(&ratios)),
             Encoding::Unorm16 => Samples::U16(encode_cone(&ratios)),
@@ -1092,7 +1094,9 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
         let n = e.channels.len();
         let ok = match e.kind {
             MapKind::HeightNormal => n == 4,
-            MapKind::Cone => n == 1 && e.channels[0].delta.is_none() && e.channels[0].radius.is_none(),
+            MapKind::Cone => {
+                n == 1 && e.channels[0].delta.is_none() && e.channels[0].radius.is_none()
+            }
             _ => {
                 (1..=4).contains(&n)
                     && e.channels

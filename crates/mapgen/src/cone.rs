@@ -41,6 +41,9 @@
 //! independent, so rows run in parallel and the bytes do not depend on the
 //! thread count.
 
+// `!(a > b)` is deliberate: it is true when either side is NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use rayon::prelude::*;
 
 use crate::quantize::{Encoding, Rounding, Sample};

@@ -63,11 +63,11 @@ pub mod bench;
 pub mod manifest;
 
 pub use border::Border;
-pub use cone::{cone_map, cone_ratios, cone_violates_slope, ConeMap, CONE_MAX_RATIO, CONE_TICKS};
 pub use bundle::{
     build, compute_maps, read_bundle, read_manifest, verify_bundle, write_bundle, BuildOptions,
     Bundle, Maps, Stage,
 };
+pub use cone::{cone_map, cone_ratios, cone_violates_slope, ConeMap, CONE_MAX_RATIO, CONE_TICKS};
 pub use decode::{
     DecodeOptions, Fill, Heightfield, BUILD_BYTES_PER_PIXEL, DEFAULT_MAX_BYTES, DEFAULT_MAX_PIXELS,
 };

@@ -6,11 +6,11 @@
 //! `shaders/surface.wgsl` (keep in sync).
 
 pub use mapgen::Border;
+/// A cone map as the renderer reads it (decoded `√c` per texel; `docs/design.md` §9).
+pub use mapgen::ConeMap;
 /// A zone map as the renderer reads it: mapgen's type (the marchers use its f32
 /// `deltas` and `texels`; `deltas_f64` and `radii` are the manifest's values).
 pub use mapgen::ZoneMap;
-/// A cone map as the renderer reads it (decoded `√c` per texel; `docs/design.md` §9).
-pub use mapgen::ConeMap;
 
 /// Heights, optional normals and zone maps of one bundle, decoded to f32.
 #[derive(Debug, Clone, PartialEq)]

@@ -146,7 +146,10 @@ fn the_oracle_fails_for_cones_twice_as_wide() {
     // Every such map must break the doubled cones somewhere: the stored cones
     // are not so loose that the oracle could never fail.
     let mut failures = 0;
-    for (k, (w, h)) in [(5usize, 4usize), (6, 6), (3, 5), (4, 4)].into_iter().enumerate() {
+    for (k, (w, h)) in [(5usize, 4usize), (6, 6), (3, 5), (4, 4)]
+        .into_iter()
+        .enumerate()
+    {
         for border in [Border::Wrap, Border::Clamp] {
             let (hs, _) = maps_for(w, h, field(w, h, 1, 77 + k as u64), border, Format::Exr32);
             let c = cone_ratios(&hs, w, h, border, &|| {});
@@ -157,7 +160,10 @@ fn the_oracle_fails_for_cones_twice_as_wide() {
             }
         }
     }
-    assert!(failures >= 6, "only {failures} of 8 maps broke doubled cones");
+    assert!(
+        failures >= 6,
+        "only {failures} of 8 maps broke doubled cones"
+    );
 }
 
 #[test]

@@ -231,7 +231,10 @@ pub fn evaluate(
         angle_deg: vd.view.angle_deg,
         method: setting.method.name().to_string(),
         samples: setting.params.samples as u32,
-        refine: if matches!(setting.method, Method::Relief | Method::Zones | Method::Cone) {
+        refine: if matches!(
+            setting.method,
+            Method::Relief | Method::Zones | Method::Cone
+        ) {
             setting.params.refine
         } else {
             0

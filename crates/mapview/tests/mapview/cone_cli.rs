@@ -58,7 +58,11 @@ fn cone_renders_on_the_cpu() {
     let b = bundle(dir.path(), true);
     let png = dir.path().join("c.png");
     let out = mapview(&b, &["--backend", "cpu", "-o", png.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(png.exists());
 }
 
@@ -100,7 +104,11 @@ fn cone_renders_on_the_gpu_with_the_cpus_hits() {
             cexr.to_str().unwrap(),
         ],
     );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let alpha = |p: &Path| -> Vec<bool> {
         let img = exr::prelude::read_first_flat_layer_from_file(p).unwrap();
         let ch = img
@@ -117,7 +125,11 @@ fn cone_renders_on_the_gpu_with_the_cpus_hits() {
     let (g, c) = (alpha(&gexr), alpha(&cexr));
     assert_eq!(g.len(), c.len());
     let differ = g.iter().zip(&c).filter(|(a, b)| a != b).count();
-    assert!(differ * 1000 <= g.len(), "hit/miss differs on {differ} of {} px", g.len());
+    assert!(
+        differ * 1000 <= g.len(),
+        "hit/miss differs on {differ} of {} px",
+        g.len()
+    );
     let hits = c.iter().filter(|m| !**m).count();
     assert!(hits > g.len() / 10, "only {hits} of {} px hit", g.len());
 }

@@ -33,7 +33,7 @@ fn walk(s: &Surface, ray: &PrismRay) -> Result<f64, TestCaseError> {
     let mut probe = Probe::new(s, ray);
     let mut a = 0.0f32;
     let mut f = probe.f(0.0);
-    if !(f > 0.0) {
+    if f.is_nan() || f <= 0.0 {
         return Ok(0.0);
     }
     for _ in 0..200 {
@@ -55,7 +55,10 @@ fn walk(s: &Surface, ray: &PrismRay) -> Result<f64, TestCaseError> {
         }
         a = next;
         f = probe.f(a);
-        prop_assert!(f > 0.0, "a cone step landed on or below the surface (f32 f = {f})");
+        prop_assert!(
+            f > 0.0,
+            "a cone step landed on or below the surface (f32 f = {f})"
+        );
     }
     Ok(a as f64)
 }
@@ -75,7 +78,11 @@ fn check(s: &Surface, ray: &PrismRay) -> Result<(), TestCaseError> {
         prop_assert!(c0.alpha.is_finite() && c0.point.iter().all(|v| v.is_finite()));
         prop_assert!(c0.iterations <= MAX_STEPS && c0.zone_fetches < MAX_STEPS);
         if lin.hit && !lin.capped {
-            prop_assert!(c0.hit, "samples {samples}: linear hits at {}, cone misses", lin.alpha);
+            prop_assert!(
+                c0.hit,
+                "samples {samples}: linear hits at {}, cone misses",
+                lin.alpha
+            );
             prop_assert!(
                 c0.alpha <= lin.alpha,
                 "samples {samples}: cone's first sample below {} is after linear's {}",
@@ -125,7 +132,13 @@ fn the_step_check_fails_for_widened_cones() {
     for seed in 0..20u64 {
         let (w, h) = (12, 9);
         let hs: Vec<f32> = (0..w * h)
-            .map(|k| if (k as u64 * 2654435761 + seed * 97) % 7 == 0 { 1.0 } else { 0.1 })
+            .map(|k| {
+                if (k as u64 * 2654435761 + seed * 97).is_multiple_of(7) {
+                    1.0
+                } else {
+                    0.1
+                }
+            })
             .collect();
         let s = Surface::from_heights(w, h, view::Border::Clamp, hs, 0.1).with_cone();
         let mut wide = s.clone();
@@ -133,7 +146,10 @@ fn the_step_check_fails_for_widened_cones() {
             *r = (*r * 2.0).min(1.0);
         }
         for k in 0..40 {
-            let t = [(k as f64 * 0.618).fract(), (k as f64 * 0.414 + seed as f64 * 0.1).fract()];
+            let t = [
+                (k as f64 * 0.618).fract(),
+                (k as f64 * 0.414 + seed as f64 * 0.1).fract(),
+            ];
             let Some(ray) = PrismRay::aimed(w, h, 0.1, t, 30.0 + k as f64, k as f64 * 37.0) else {
                 continue;
             };
@@ -155,7 +171,11 @@ fn the_step_check_fails_for_widened_cones() {
 fn without_a_cone_map_cone_is_a_capped_miss() {
     let s = Surface::from_heights(2, 2, view::Border::Wrap, vec![0.5; 4], 0.1);
     let ray = PrismRay::clip([0.5, 0.5, 2.0], [0.0, 0.0, -1.0]).unwrap();
-    let r = march_cone(&s, &ray, &MarchParams::new(10.0, 2, Skips::Count(0)).unwrap());
+    let r = march_cone(
+        &s,
+        &ray,
+        &MarchParams::new(10.0, 2, Skips::Count(0)).unwrap(),
+    );
     assert!(!r.hit && r.capped);
     let r = march_cone(
         &s.with_cone(),
@@ -195,8 +215,7 @@ fn disagreements(s: &Surface, what: &str) {
         for j in 0..40 {
             for i in 0..40 {
                 let target = [(i as f64 + 0.37) / 40.0, (j as f64 + 0.61) / 40.0];
-                let Some(ray) =
-                    PrismRay::aimed(s.width, s.height, s.depth, target, angle, -60.0)
+                let Some(ray) = PrismRay::aimed(s.width, s.height, s.depth, target, angle, -60.0)
                 else {
                     continue;
                 };
@@ -222,8 +241,14 @@ fn disagreements(s: &Surface, what: &str) {
         fetch_c as f64 / rays as f64,
         fetch_l as f64 / rays as f64
     );
-    assert!(cone_bad <= lin_bad, "{what}: cone {cone_bad} > linear {lin_bad}");
-    assert!(behind * 100 <= rays, "{what}: {behind} of {rays} far behind");
+    assert!(
+        cone_bad <= lin_bad,
+        "{what}: cone {cone_bad} > linear {lin_bad}"
+    );
+    assert!(
+        behind * 100 <= rays,
+        "{what}: {behind} of {rays} far behind"
+    );
 }
 
 #[test]

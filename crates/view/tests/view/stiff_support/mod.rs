@@ -201,7 +201,11 @@ pub fn check_cone_ray(s: &Surface, ray: &PrismRay, what: &str, tally: &mut Tally
         assert_eq!(c0.hit, c8.hit, "{tag}: refinement changed hit/miss");
         if lin.hit {
             tally.cone_checked += 1;
-            assert!(c0.hit, "{tag}: linear hits at {}, cone misses ({ray:?})", lin.alpha);
+            assert!(
+                c0.hit,
+                "{tag}: linear hits at {}, cone misses ({ray:?})",
+                lin.alpha
+            );
             assert!(
                 c0.alpha <= lin.alpha,
                 "{tag}: cone's first sample below {} after linear's {} ({ray:?})",

@@ -7,7 +7,8 @@
 //
 // Bindings (group 0), each present only when the variant uses it:
 // 0 params (uniform, one slot per draw), 1 height(-normal) map, 2 dilation map,
-// 3 erosion map, 4 hit buffer (storage), 6 maximum pyramid (maxmip). Twin of
+// 3 erosion map, 4 hit buffer (storage), 5 cone map (cone only), 6 maximum
+// pyramid (maxmip only). Twin of
 // crates/view/src/gpu/pipeline.rs.
 
 // Per-draw parameters. Twin of `Params` in crates/view/src/gpu/uniforms.rs
@@ -43,6 +44,10 @@ struct Params {
 // The maximum pyramid: level k in mip level k (base padded to powers of two).
 @group(0) @binding(6) var maxmip_map: texture_2d<f32>;
 //#endif
+//#if METHOD_CONE
+// The cone map: √c in R (docs/design.md §10).
+@group(0) @binding(5) var cone_map: texture_2d<f32>;
+//#endif
 
 // The library's texel hooks (surface.wgsl), indices already resolved.
 fn sz_height_texel(i: i32, j: i32) -> f32 {
@@ -72,6 +77,12 @@ fn sz_maxmip_texel(level: u32, i: i32, j: i32) -> f32 {
 
 fn sz_maxmip_top() -> u32 {
     return textureNumLevels(maxmip_map) - 1u;
+}
+//#endif
+
+//#if METHOD_CONE
+fn sz_cone_texel(i: i32, j: i32) -> f32 {
+    return textureLoad(cone_map, vec2<i32>(i, j), 0).r;
 }
 //#endif
 

@@ -33,6 +33,7 @@ use half::f16;
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 
+use crate::cone::{cone_ratios, cone_violates_slope, encode_cone, ConeMap};
 use crate::decode::{
     decode_heightmap, hex, read_raw, Budget, DecodeOptions, Heightfield, DEFAULT_MAX_BYTES,
 };
@@ -111,7 +112,7 @@ impl BuildOptions {
         self.maps.dedup();
         if self.maps.is_empty() {
             return Err(MapgenError::bad_params(
-                "--maps must name at least one of height-normal, dilation, erosion",
+                "--maps must name at least one of height-normal, dilation, erosion, cone",
             ));
         }
         if self.deltas.is_empty() || self.deltas.len() > 4 {
@@ -151,11 +152,14 @@ impl BuildOptions {
         }
         // The pyramid is its own mip chain, stored as one stacked image; KTX2
         // levels and `--mips` level files for it are not written yet.
-        if self.wants(MapKind::MaxMip) && (self.format.is_ktx2() || self.mips) {
-            return Err(MapgenError::bad_params(format!(
-                "--maps maxmip cannot be combined with {} yet (use a PNG, TIFF or EXR format without --mips)",
-                if self.format.is_ktx2() { "a KTX2 --format" } else { "--mips" }
-            )));
+        for kind in [MapKind::MaxMip, MapKind::Cone] {
+            if self.wants(kind) && (self.format.is_ktx2() || self.mips) {
+                return Err(MapgenError::bad_params(format!(
+                    "--maps {} cannot be combined with {} yet (use a PNG, TIFF or EXR format without --mips)",
+                    kind.name(),
+                    if self.format.is_ktx2() { "a KTX2 --format" } else { "--mips" }
+                )));
+            }
         }
         if self.decode.max_pixels == 0 {
             return Err(MapgenError::bad_params("--max-pixels must be positive"));
@@ -180,6 +184,8 @@ pub enum Stage {
     Normals,
     /// One zone channel (dilation and/or erosion for one δ) computed.
     Zone,
+    /// One of the [`crate::CONE_TICKS`] bands of cone-map rows computed.
+    ConeBand,
     /// One map file written.
     Written,
     /// Bundle in place.
@@ -193,6 +199,11 @@ impl Stage {
         1 + opts.wants(MapKind::HeightNormal) as u64
             + if zones { opts.deltas.len() as u64 } else { 0 }
             + opts.maps.len() as u64
+            + if opts.wants(MapKind::Cone) {
+                crate::CONE_TICKS
+            } else {
+                0
+            }
             + 1
     }
 }
@@ -557,7 +568,32 @@ fn compute_images(
         // Last: the manifest lists height-normal, dilation, erosion, maxmip
         // (level 0 only: the pyramid is its own mip chain).
         if let Some(stored) = &level.stored {
-            images.push(maxmip_image(stored, w, h, opts.border, enc));
+            if opts.wants(MapKind::MaxMip) {
+                images.push(maxmip_image(stored, w, h, opts.border, enc));
+            }
+            if opts.wants(MapKind::Cone) {
+                let ratios = cone_ratios(stored, w, h, opts.border, &|| progress(Stage::ConeBand));
+                let samples = match enc {
+                    Encoding::Unorm8 => Samples::U8(encode_cone(&ratios)),
+                    Encoding::Unorm16 => Samples::U16(encode_cone(&ratios)),
+                    Encoding::F16 => Samples::F16(encode_cone(&ratios)),
+                    Encoding::F32 => Samples::F32(encode_cone(&ratios)),
+                };
+                images.push((
+                    MapKind::Cone,
+                    MapImage {
+                        width: w,
+                        height: h,
+                        channels: 1,
+                        samples,
+                    },
+                    vec![ChannelInfo {
+                        name: "cone.sqrt_ratio".into(),
+                        delta: None,
+                        radius: None,
+                    }],
+                ));
+            }
         }
         out.push(images);
     }
@@ -761,7 +797,7 @@ struct LevelSamples {
     hn: Option<Samples>,
     dil: Option<Samples>,
     ero: Option<Samples>,
-    /// Level 0 only, when `maxmip` is asked: the decoded stored heights.
+    /// Level 0 only, when `maxmip` or `cone` is asked: the decoded stored heights.
     stored: Option<Vec<f32>>,
 }
 
@@ -799,7 +835,7 @@ fn stage<S: Sample + Default, T: Lane>(
             stored = encode_heights(&downsample_heights(&above, pw, ph));
         }
         let decoded: Vec<f32> = stored.par_iter().map(|s| s.decode()).collect();
-        if k == 0 && opts.wants(MapKind::MaxMip) {
+        if k == 0 && (opts.wants(MapKind::MaxMip) || opts.wants(MapKind::Cone)) {
             maxmip_src = Some(decoded.clone());
         }
         let hn = opts.wants(MapKind::HeightNormal).then(|| {
@@ -1058,6 +1094,8 @@ pub struct Maps {
     pub mips: Vec<Maps>,
     /// Maximum mipmaps of the stored heights, if present.
     pub maxmip: Option<crate::MaxMip>,
+    /// Cone map (decoded `√c` per texel), if present.
+    pub cone: Option<ConeMap>,
 }
 
 impl Maps {
@@ -1074,6 +1112,7 @@ impl Maps {
             erosion: None,
             mips: Vec::new(),
             maxmip: None,
+            cone: None,
         }
     }
 
@@ -1100,6 +1139,13 @@ impl Maps {
                 self.maxmip = Some(crate::MaxMip::from_atlas(self.width, self.height, |k| {
                     get(k, 0)
                 }));
+            }
+            MapKind::Cone => {
+                self.cone = Some(ConeMap {
+                    width: self.width,
+                    height: self.height,
+                    roots: (0..n).into_par_iter().map(|k| get(k, 0)).collect(),
+                });
             }
             kind => {
                 let c = channels.len();
@@ -1156,6 +1202,8 @@ pub struct Bundle {
     pub mips: Vec<Maps>,
     /// Maximum mipmaps of the stored heights, if present.
     pub maxmip: Option<crate::MaxMip>,
+    /// Cone map (decoded `√c` per texel), if present.
+    pub cone: Option<ConeMap>,
 }
 
 impl Bundle {
@@ -1173,6 +1221,7 @@ impl Bundle {
             erosion: self.erosion,
             mips: self.mips,
             maxmip: self.maxmip,
+            cone: self.cone,
         }
     }
 }
@@ -1278,7 +1327,7 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
         let n = e.channels.len();
         let ok = match e.kind {
             MapKind::HeightNormal => n == 4,
-            MapKind::MaxMip => {
+            MapKind::MaxMip | MapKind::Cone => {
                 n == 1 && e.channels[0].delta.is_none() && e.channels[0].radius.is_none()
             }
             _ => {
@@ -1469,6 +1518,16 @@ fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps, level: usize) -> Result
                 return Err(MapgenError::bad_data(&file(kind), why));
             }
         }
+        if let Some(c) = &maps.cone {
+            if let Some((i, j, r, lim)) = cone_violates_slope(hs, w, maps.height, maps.border, c) {
+                return Err(MapgenError::bad_data(
+                    &file(MapKind::Cone),
+                    format!(
+                        "texel ({i}, {j}) cone ratio {r} is wider than the slope next to it allows ({lim}): not a cone map of these heights"
+                    ),
+                ));
+            }
+        }
     } else if let (Some(d), Some(e)) = (&maps.dilation, &maps.erosion) {
         let bad = (0..n).into_par_iter().find_map_first(|k| {
             let (dc, dv) = (0..d.channels())
@@ -1617,6 +1676,7 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
         dilation,
         erosion,
         maxmip,
+        cone,
         ..
     } = all.remove(0);
     Ok(Bundle {
@@ -1632,6 +1692,7 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
         erosion,
         mips: all,
         maxmip,
+        cone,
         manifest: m,
     })
 }

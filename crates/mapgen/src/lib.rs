@@ -53,13 +53,14 @@
 
 mod border;
 mod bundle;
+mod cone;
 mod decode;
 mod encode;
 mod error;
 mod filter;
 mod fsread;
-mod mips;
 mod maxmip;
+mod mips;
 mod normals;
 mod quantize;
 mod zones;
@@ -73,14 +74,15 @@ pub use bundle::{
     build, compute_maps, read_bundle, read_manifest, verify_bundle, write_bundle, BuildOptions,
     Bundle, Maps, Stage,
 };
+pub use cone::{cone_map, cone_ratios, cone_violates_slope, ConeMap, CONE_MAX_RATIO, CONE_TICKS};
 pub use decode::{
     DecodeOptions, Fill, Heightfield, BUILD_BYTES_PER_PIXEL, DEFAULT_MAX_BYTES, DEFAULT_MAX_PIXELS,
 };
 pub use encode::{write_map, Format, MapImage};
 pub use error::{MapgenError, Result};
 pub use manifest::{Manifest, MapKind};
-pub use mips::{children, downsample_heights, downsample_normals, mip_levels, mip_size};
 pub use maxmip::{atlas_rows, level_sizes, MaxLevel, MaxMip};
+pub use mips::{children, downsample_heights, downsample_normals, mip_levels, mip_size};
 pub use normals::{gradient, normal_from_gradient, NormalConvention, NormalMethod};
 pub use quantize::{requantize, Encoding, Rounding, Samples};
 pub use zones::{parse_deltas, radius, ZoneMap, DEFAULT_DELTAS};

@@ -38,7 +38,7 @@ pub struct Manifest {
     pub depth: f64,
     /// How the normal map was made (recorded even when no normal map was asked for).
     pub normal: NormalInfo,
-    /// The maps present, in the order height-normal, dilation, erosion, maxmip.
+    /// The maps present, in the order height-normal, dilation, erosion, maxmip, cone.
     pub maps: Vec<MapEntry>,
 }
 
@@ -162,6 +162,9 @@ pub enum MapKind {
     /// channel, the levels stacked vertically (`W × Σ_k ceil(H/2^k)`).
     #[serde(rename = "maxmip")]
     MaxMip,
+    /// Conservative cone ratios for cone step mapping: one channel, `√c`
+    /// rounded down (docs/design.md §10).
+    Cone,
 }
 
 impl MapKind {
@@ -172,6 +175,7 @@ impl MapKind {
             MapKind::Dilation => "dilation",
             MapKind::Erosion => "erosion",
             MapKind::MaxMip => "maxmip",
+            MapKind::Cone => "cone",
         }
     }
 
@@ -182,6 +186,7 @@ impl MapKind {
             MapKind::Dilation => "dilation",
             MapKind::Erosion => "erosion",
             MapKind::MaxMip => "maxmip",
+            MapKind::Cone => "cone",
         }
     }
 }
@@ -194,8 +199,9 @@ impl std::str::FromStr for MapKind {
             "dilation" => Ok(MapKind::Dilation),
             "erosion" => Ok(MapKind::Erosion),
             "maxmip" => Ok(MapKind::MaxMip),
+            "cone" => Ok(MapKind::Cone),
             o => Err(format!(
-                "unknown map `{o}` (expected height-normal, dilation, erosion or maxmip)"
+                "unknown map `{o}` (expected height-normal, dilation, erosion, maxmip or cone)"
             )),
         }
     }
@@ -255,7 +261,7 @@ pub struct LevelEntry {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ChannelInfo {
-    /// `normal.x`, `normal.y`, `normal.z`, `height`, or `delta0`..`delta3`.
+    /// `normal.x`, `normal.y`, `normal.z`, `height`, `delta0`..`delta3`, or `cone.sqrt_ratio`.
     pub name: String,
     /// Zone channels: box half-width δ as a fraction of the texture size.
     #[serde(default, skip_serializing_if = "Option::is_none")]

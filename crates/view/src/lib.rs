@@ -18,4 +18,4 @@ pub mod shade;
 pub mod surface;
 
 pub use ray::PrismRay;
-pub use surface::{Border, MaxMip, Surface, ZoneMap};
+pub use surface::{Border, ConeMap, MaxMip, Surface, ZoneMap};

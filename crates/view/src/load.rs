@@ -47,5 +47,6 @@ pub fn load_surface(dir: &Path, depth: Option<f32>) -> Result<Surface, LoadError
         erosion: b.erosion,
         maxmip: b.maxmip,
         depth,
+        cone: b.cone,
     })
 }

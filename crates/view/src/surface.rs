@@ -6,6 +6,8 @@
 //! `shaders/surface.wgsl` (keep in sync).
 
 pub use mapgen::Border;
+/// A cone map as the renderer reads it (decoded `√c` per texel; `docs/design.md` §10).
+pub use mapgen::ConeMap;
 /// The maximum pyramid the `maxmip` marcher walks: mapgen's type.
 pub use mapgen::MaxMip;
 /// A zone map as the renderer reads it: mapgen's type (the marchers use its f32
@@ -34,6 +36,8 @@ pub struct Surface {
     pub maxmip: Option<MaxMip>,
     /// Displacement depth relative to the quad width.
     pub depth: f32,
+    /// Cone map (conservative cone ratios, `--method cone`), if the bundle has one.
+    pub cone: Option<ConeMap>,
 }
 
 impl Surface {
@@ -61,6 +65,7 @@ impl Surface {
             erosion: None,
             maxmip: None,
             depth,
+            cone: None,
         }
     }
 
@@ -72,6 +77,20 @@ impl Surface {
             self.width,
             self.height,
             self.border,
+        ));
+        self
+    }
+
+    /// This surface with its cone map built from its heights (taken as
+    /// stored; `√c` kept in f32), as `mapgen --maps …,cone` would store it in
+    /// an f32 bundle. For tests and in-memory surfaces.
+    pub fn with_cone(mut self) -> Self {
+        self.cone = Some(mapgen::cone_map(
+            &self.heights,
+            self.width,
+            self.height,
+            self.border,
+            mapgen::Encoding::F32,
         ));
         self
     }

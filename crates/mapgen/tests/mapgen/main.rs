@@ -3,12 +3,13 @@
 mod atomic;
 mod bundle_checks;
 mod bundle_io;
+mod cone;
 mod conservative;
 mod facade;
 mod fuzz;
 mod inputs;
 mod ktx2_files;
 mod limits;
-mod mips;
 mod maxmip;
+mod mips;
 mod roundtrip;

@@ -180,6 +180,7 @@ fn only_requested_maps_are_written() {
                     MapKind::Erosion => b.erosion.as_ref().unwrap().channels(),
                     // Not built here (tests/mapgen/maxmip.rs covers it).
                     MapKind::MaxMip => unreachable!("maxmip is not asked for"),
+                    MapKind::Cone => 1,
                 };
                 assert_eq!(got, want);
             }

@@ -349,8 +349,14 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
             let vd = sweep::prepare_view(surface, view, size, ppd)?;
             let mut zero_skip: Option<((u32, u32), Vec<bool>)> = None;
             for st in &settings {
-                if st.method == Method::MaxMip && surface.maxmip.is_none() {
-                    let n = format!("{name}: no maxmip rows (the bundle has no maximum pyramid; rebuild it with `--maps …,maxmip`)");
+                let missing = match st.method {
+                    Method::MaxMip if surface.maxmip.is_none() => Some(format!("{name}: no maxmip rows (the bundle has no maximum pyramid; rebuild it with `--maps …,maxmip`)")),
+                    Method::Cone if surface.cone.is_none() => Some(format!(
+                        "{name}: no cone map, cone rows skipped (rebuild with `mapgen build --maps height-normal,dilation,erosion,cone`)"
+                    )),
+                    _ => None,
+                };
+                if let Some(n) = missing {
                     if !notices.contains(&n) {
                         notices.push(n);
                     }

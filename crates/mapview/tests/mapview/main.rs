@@ -2,11 +2,12 @@
 //! and the report.
 
 mod cli;
+mod cone_cli;
 mod gpu_cli;
 mod hardening;
 mod ktx2_bundle;
-mod mesh_cli;
 mod maxmip_cli;
+mod mesh_cli;
 mod report_cli;
 
 mod window_smoke;

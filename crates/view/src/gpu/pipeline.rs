@@ -6,6 +6,7 @@
 //! 2 dilation map (zones with skips), 3 erosion map (zones with skips, bundle
 //! has erosion), 4 hit buffer (storage, when a hit readback is asked for),
 //! 6 maximum pyramid (`maxmip` only; one texture, level k in mip level k).
+//! 5 cone map (method cone).
 
 use super::{GpuError, ShaderVariant};
 
@@ -68,6 +69,9 @@ pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
     }
     if v.method == crate::march::Method::MaxMip {
         e.push(texture_entry(MAXMIP_BINDING));
+    }
+    if v.method == crate::march::Method::Cone {
+        e.push(texture_entry(5));
     }
     if v.hit_buffer {
         e.push(wgpu::BindGroupLayoutEntry {

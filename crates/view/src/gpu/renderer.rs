@@ -62,6 +62,7 @@ pub struct Renderer {
     dilation_tex: Option<MapTexture>,
     erosion_tex: Option<MapTexture>,
     maxmip_tex: Option<MapTexture>,
+    cone_tex: Option<MapTexture>,
     pipelines: HashMap<ShaderVariant, Pipeline>,
     slots: Vec<Option<Slot>>,
 }
@@ -152,6 +153,18 @@ impl Renderer {
                 textures::upload_maxmip(device, queue, adapter_name, mm, format)
             })
             .transpose()?;
+        let cone_tex = surface
+            .cone
+            .as_ref()
+            .map(|c| -> Result<MapTexture, GpuError> {
+                let enc = encodings
+                    .cone
+                    .unwrap_or_else(|| textures::detect_encoding(c.roots.iter()));
+                let format = textures::texture_format(enc, 1, norm16);
+                let bytes = textures::encode_texels("cone", &c.roots, 1, &[true], format, w)?;
+                up("cone map", format, &bytes)
+            })
+            .transpose()?;
         Ok(Renderer {
             device: device.clone(),
             queue: queue.clone(),
@@ -164,6 +177,7 @@ impl Renderer {
             dilation_tex,
             erosion_tex,
             maxmip_tex,
+            cone_tex,
             pipelines: HashMap::new(),
             slots: Vec::new(),
         })
@@ -222,6 +236,12 @@ impl Renderer {
             return Err(GpuError::MissingMap {
                 map: "maxmip",
                 needed_by: "method maxmip (rebuild the bundle with --maps …,maxmip)".into(),
+            });
+        }
+        if cfg.method == Method::Cone && self.cone_tex.is_none() {
+            return Err(GpuError::MissingMap {
+                map: "cone",
+                needed_by: "--method cone".into(),
             });
         }
         Ok(ShaderVariant {
@@ -346,6 +366,16 @@ impl Renderer {
                 .expect("variant checked against the maps");
             entries.push(wgpu::BindGroupEntry {
                 binding: super::pipeline::MAXMIP_BINDING,
+                resource: wgpu::BindingResource::TextureView(&t.view),
+            });
+        }
+        if v.method == Method::Cone {
+            let t = self
+                .cone_tex
+                .as_ref()
+                .expect("variant checked against the maps");
+            entries.push(wgpu::BindGroupEntry {
+                binding: 5,
                 resource: wgpu::BindingResource::TextureView(&t.view),
             });
         }

@@ -31,6 +31,8 @@ pub struct MapEncodings {
     pub dilation: Option<Encoding>,
     /// Erosion map.
     pub erosion: Option<Encoding>,
+    /// Cone map.
+    pub cone: Option<Encoding>,
 }
 
 impl MapEncodings {
@@ -46,6 +48,7 @@ impl MapEncodings {
                 MapKind::Erosion => e.erosion = Some(enc),
                 // Maxima of stored heights: uploaded in the heights' encoding.
                 MapKind::MaxMip => {}
+                MapKind::Cone => e.cone = Some(enc),
             }
         }
         e

@@ -25,12 +25,14 @@
 // so a NaN can never pass a guard.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod cone;
 mod linear;
 mod maxmip;
 mod pom;
 mod relief;
 mod zones;
 
+pub use cone::{cone_search, cone_step, march_cone, CONE_EPS};
 pub use linear::{linear_search, march_linear, Search};
 pub use maxmip::{
     march_maxmip, maxmip_block_hi, maxmip_block_lo, maxmip_cell_of, maxmip_exit, maxmip_patch_f,
@@ -72,27 +74,32 @@ pub enum Method {
     /// the bundle's max pyramid to the exact bilinear patch, in f32 (needs
     /// `Surface::maxmip`).
     MaxMip,
+    /// Conservative cone steps (the bundle's cone map), grid steps where the
+    /// cones are narrower, bisection of the bracket (`docs/design.md` §10).
+    Cone,
 }
 
 impl Method {
     /// Every method.
-    pub const ALL: [Method; 6] = [
+    pub const ALL: [Method; 7] = [
         Method::Linear,
         Method::Relief,
         Method::Pom,
         Method::Zones,
         Method::Exact,
         Method::MaxMip,
+        Method::Cone,
     ];
 
     /// The ray marchers: every method but the exact tracer. These are the
     /// ones the GPU renderer compiles (`exact` is CPU only).
-    pub const MARCHERS: [Method; 5] = [
+    pub const MARCHERS: [Method; 6] = [
         Method::Linear,
         Method::Relief,
         Method::Pom,
         Method::Zones,
         Method::MaxMip,
+        Method::Cone,
     ];
 
     /// Whether this is one of [`Method::MARCHERS`] (has a WGSL twin).
@@ -109,6 +116,7 @@ impl Method {
             Method::Zones => "zones",
             Method::Exact => "exact",
             Method::MaxMip => "maxmip",
+            Method::Cone => "cone",
         }
     }
 }
@@ -123,8 +131,9 @@ impl std::str::FromStr for Method {
             "zones" => Ok(Method::Zones),
             "exact" => Ok(Method::Exact),
             "maxmip" => Ok(Method::MaxMip),
+            "cone" => Ok(Method::Cone),
             other => Err(format!(
-                "unknown method `{other}` (expected linear, relief, pom, zones, exact or maxmip)"
+                "unknown method `{other}` (expected linear, relief, pom, zones, maxmip, cone or exact)"
             )),
         }
     }
@@ -171,9 +180,11 @@ pub enum ParamError {
 /// cap flag set — on the CPU and the GPU alike.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MarchParams {
-    /// Samples per unit ray length in prism coordinates (`Δ = 1/samples`).
+    /// Samples per unit ray length in prism coordinates (`Δ = 1/samples`; for
+    /// cone the shortest step, taken where the cones are narrower).
     pub samples: f32,
-    /// Refinement iterations (relief: bisections, zones: secant steps; pom ignores it).
+    /// Refinement iterations (relief and cone: bisections, zones: secant steps;
+    /// pom ignores it).
     pub refine: u32,
     /// Zone skips in each direction (zones only).
     pub skips: Skips,
@@ -224,7 +235,8 @@ pub struct MarchResult {
     pub point: [f32; 3],
     /// Bilinear height samples taken.
     pub height_fetches: u32,
-    /// Zone-map texel reads (all channels of a texel count once).
+    /// Zone-map texel reads (all channels of a texel count once; cone-map
+    /// texel reads count here too).
     pub zone_fetches: u32,
     /// Loop bodies executed (samples, skips, refinements).
     pub iterations: u32,
@@ -275,6 +287,13 @@ impl<'a> Probe<'a> {
     pub fn zone_texel(&mut self, map: &crate::ZoneMap, p: [f32; 3]) -> [f32; 4] {
         self.zone_fetches += 1;
         map.texels[self.surface.nearest_index(p[0], p[1])]
+    }
+
+    /// The cone ratio of the texel of `map` nearest to `p`: one zone fetch.
+    #[inline]
+    pub fn cone_ratio(&mut self, map: &crate::ConeMap, p: [f32; 3]) -> f32 {
+        self.zone_fetches += 1;
+        map.ratio(self.surface.nearest_index(p[0], p[1]))
     }
 
     /// A miss with the counters so far.
@@ -353,6 +372,7 @@ pub fn march(
         Method::Pom => march_pom(surface, ray, params),
         Method::Zones => march_zones(surface, ray, params),
         Method::MaxMip => march_maxmip(surface, ray, params),
+        Method::Cone => march_cone(surface, ray, params),
         Method::Exact => {
             let tracer = crate::exact::ExactTracer::new(surface);
             exact_result(ray, &tracer.trace(ray))

@@ -7,7 +7,8 @@
 //
 // Bindings (group 0), each present only when the variant uses it:
 // 0 params (uniform, one slot per draw), 1 height(-normal) map, 2 dilation map,
-// 3 erosion map, 4 hit buffer (storage). Twin of crates/view/src/gpu/pipeline.rs.
+// 3 erosion map, 4 hit buffer (storage), 5 material map (albedo RGB, roughness
+// A; with ALBEDO). Twin of crates/view/src/gpu/pipeline.rs.
 
 // Per-draw parameters. Twin of `Params` in crates/view/src/gpu/uniforms.rs
 // (#[repr(C)], bytemuck): keep the field order, types and padding in sync —
@@ -37,6 +38,19 @@ struct Params {
 //#endif
 //#if EROSION
 @group(0) @binding(3) var erosion_map: texture_2d<f32>;
+//#endif
+
+//#if ALBEDO
+@group(0) @binding(5) var material_map: texture_2d<f32>;
+
+// The material hooks (shade.wgsl): texel (i, j), resolved, and the map's size.
+fn sz_material_texel(i: i32, j: i32) -> vec4<f32> {
+    return textureLoad(material_map, vec2<i32>(i, j), 0);
+}
+
+fn sz_material_size() -> vec2<i32> {
+    return vec2<i32>(textureDimensions(material_map));
+}
 //#endif
 
 // The library's texel hooks (surface.wgsl), indices already resolved.
@@ -100,7 +114,7 @@ fn vs_main(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
 struct GpuHit {
     // Entry point E (xyz) and α_X (w), prism coordinates.
     entry: vec4<f32>,
-    // Unit direction (xyz); w unused.
+    // Unit direction (xyz); the depth a hit writes (w; 0 for a miss).
     dir: vec4<f32>,
     // Hit parameter α (x) and hit point P (yzw); entry point and 0 for a miss.
     hit: vec4<f32>,
@@ -114,10 +128,27 @@ struct GpuHit {
 
 struct FragOut {
     @location(0) color: vec4<f32>,
+//#if DEPTH_OUT
     @builtin(frag_depth) depth: f32,
+//#endif
 }
 
+// The depth a hit at prism point p writes: prism → prism-local world → clip,
+// z/w clamped to [0, 1]. Twin of render::hit_depth.
+fn hit_depth(p: vec3<f32>) -> f32 {
+    let clip = params.view_proj * vec4<f32>(prism_to_world(p), 1.0);
+    return clamp(clip.z / clip.w, 0.0, 1.0);
+}
+
+// With DEPTH_OUT the fragment writes the hit's depth (the rasterized depth is
+// the prism's back face); the hit lies on the pixel's ray in front of that
+// face, so the written depth never exceeds the rasterized one: conservative
+// depth `less_equal` holds (CONSERVATIVE_DEPTH, where the device has
+// SHADER_EARLY_DEPTH_TEST).
 @fragment
+//#if CONSERVATIVE_DEPTH
+@early_depth_test(less_equal)
+//#endif
 fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     // frag.xy is the pixel centre (px + 0.5, py + 0.5), exactly representable.
     let cam = params.camera;
@@ -126,6 +157,10 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     var res = SzMarchResult(false, 0.0, r.entry, 0u, 0u, 0u, false);
     if r.valid {
         res = sz_march(surf, r, params.march);
+    }
+    var depth = 0.0;
+    if res.hit {
+        depth = hit_depth(res.point);
     }
 //#if HIT_BUFFER
     let px = vec2<u32>(frag.xy);
@@ -141,7 +176,7 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     }
     hits[px.y * u32(cam.viewport.x) + px.x] = GpuHit(
         vec4<f32>(r.entry, r.alpha_exit),
-        vec4<f32>(r.dir, 0.0),
+        vec4<f32>(r.dir, depth),
         vec4<f32>(res.alpha, res.point),
         vec4<u32>(res.height_fetches, res.zone_fetches, res.iterations, flags));
 //#endif
@@ -149,22 +184,27 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     if !res.hit {
 //#if VIEW_STEPS
         if r.valid {
-            out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales);
+            out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales, params.march, depth);
+//#if DEPTH_OUT
             out.depth = frag.z;
+//#endif
             return out;
         }
 //#endif
 //#if VIEW_HITS
         if r.valid {
-            out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales);
+            out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales, params.march, depth);
+//#if DEPTH_OUT
             out.depth = frag.z;
+//#endif
             return out;
         }
 //#endif
         discard;
     }
-    out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales);
-    let clip = params.view_proj * vec4<f32>(prism_to_world(res.point), 1.0);
-    out.depth = clamp(clip.z / clip.w, 0.0, 1.0);
+    out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales, params.march, depth);
+//#if DEPTH_OUT
+    out.depth = depth;
+//#endif
     return out;
 }

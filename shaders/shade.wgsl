@@ -10,12 +10,15 @@ struct SzLight {
     dir: vec4<f32>,
     // Blinn-Phong: ambient, diffuse, specular weights, shininess.
     material: vec4<f32>,
+    // Shadow rays: the light's prism direction (xyz, shadow::light_in_prism)
+    // and the penumbra in prism units (w, 0 for hard shadows).
+    shadow: vec4<f32>,
 }
 
 // Debug-view scales; twin of `SzDebugScales` in crates/view/src/gpu/uniforms.rs
 // (#[repr(C)], keep in sync), made from render::DebugScales.
 struct SzDebugScales {
-    // Depth view: the α range (min, max), near white → far black.
+    // Depth view: the range (min, max) of the written depth, near white → far black.
     depth_range: vec2<f32>,
     // Steps view: the iteration count drawn white (≥ 1).
     steps: f32,
@@ -95,20 +98,79 @@ fn sz_to_srgb(v_in: f32) -> f32 {
     return 1.055 * pow(v, 1.0 / 2.4) - 0.055;
 }
 
-// Blinn-Phong; twin of shade::shade. `view` points from the hit to the eye.
-fn sz_shade(normal: vec3<f32>, view: vec3<f32>, light: SzLight, z: f32) -> vec3<f32> {
+// The built-in albedo, a warm grey brightened with the height; twin of
+// shade::default_albedo.
+fn sz_default_albedo(z: f32) -> vec3<f32> {
+    let bright = 0.6 + 0.4 * clamp(z, 0.0, 1.0);
+    return vec3<f32>(0.78 * bright, 0.72 * bright, 0.64 * bright);
+}
+
+// (n·l)⁺; twin of shade::facing.
+fn sz_facing(normal: vec3<f32>, light: SzLight) -> f32 {
+    return max(dot(normal, light.dir.xyz), 0.0);
+}
+
+// Blinn-Phong with albedo, exponent and light visibility; twin of
+// shade::shade_lit. `view` points from the hit to the eye.
+fn sz_shade_lit(normal: vec3<f32>, view: vec3<f32>, light: SzLight, albedo: vec3<f32>, shininess: f32, visibility: f32) -> vec3<f32> {
     let l = light.dir.xyz;
     let m = light.material;
     let ndl = max(dot(normal, l), 0.0);
     let h = sz_normalize3(l + view);
     var spec = 0.0;
     if ndl > 0.0 {
-        spec = pow(max(dot(normal, h), 0.0), m.w);
+        spec = pow(max(dot(normal, h), 0.0), shininess);
     }
-    let bright = 0.6 + 0.4 * clamp(z, 0.0, 1.0);
-    let albedo = vec3<f32>(0.78 * bright, 0.72 * bright, 0.64 * bright);
-    return albedo * (m.x + m.y * ndl) + vec3<f32>(m.z * spec);
+    return albedo * (m.x + m.y * ndl * visibility) + vec3<f32>(m.z * spec * visibility);
 }
+
+// Blinn-Phong with the built-in albedo, unshadowed; twin of shade::shade.
+fn sz_shade(normal: vec3<f32>, view: vec3<f32>, light: SzLight, z: f32) -> vec3<f32> {
+    return sz_shade_lit(normal, view, light, sz_default_albedo(z), light.material.w, 1.0);
+}
+
+//#if ROUGHNESS_MAP
+// Blinn-Phong exponent of a roughness; twin of shade::roughness_shininess
+// (SZ_MIN_ROUGHNESS is shade::MIN_ROUGHNESS).
+fn sz_roughness_shininess(r_in: f32) -> f32 {
+    let r = clamp(r_in, SZ_MIN_ROUGHNESS, 1.0);
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    return max(2.0 / r4 - 2.0, 1.0);
+}
+//#endif
+
+//#if ALBEDO
+// Material texel (i, j) resolved by the border mode; twin of Material::texel
+// (the host's hooks sz_material_texel and sz_material_size).
+fn sz_material_texel_at(surf: SzSurface, i: i32, j: i32) -> vec4<f32> {
+    let n = sz_material_size();
+    return sz_material_texel(sz_resolve_index(i, n.x), sz_resolve_index(j, n.y));
+}
+
+// Bilinear material sample at (s, t) on the material's own grid; twin of
+// Material::sample.
+fn sz_material_at(surf: SzSurface, s: f32, t: f32) -> vec4<f32> {
+    let size = vec2<f32>(sz_material_size());
+    let x = s * size.x - 0.5;
+    let y = t * size.y - 0.5;
+    let x0 = floor(x);
+    let y0 = floor(y);
+    let fx = x - x0;
+    let fy = y - y0;
+    let i0 = i32(x0);
+    let j0 = i32(y0);
+    let a = sz_material_texel_at(surf, i0, j0);
+    let b = sz_material_texel_at(surf, i0 + 1, j0);
+    let c = sz_material_texel_at(surf, i0, j0 + 1);
+    let d = sz_material_texel_at(surf, i0 + 1, j0 + 1);
+    var out: vec4<f32>;
+    for (var k = 0; k < 4; k++) {
+        out[k] = sz_lerp(sz_lerp(a[k], b[k], fx), sz_lerp(c[k], d[k], fx), fy);
+    }
+    return out;
+}
+//#endif
 //#endif
 
 //#if VIEW_STEPS
@@ -121,7 +183,9 @@ fn sz_ramp(x_in: f32) -> vec4<f32> {
 
 // Colour of an in-prism pixel; misses reach here only for the views that draw
 // them (steps, hits). Twin of the per-pixel colour of render_cpu.
-fn sz_pixel_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam: SzCamera, light: SzLight, scales: SzDebugScales) -> vec4<f32> {
+// `march`: the draw's marcher parameters (the shadow rays' spacing and skips);
+// `depth`: the depth the hit writes (render::hit_depth).
+fn sz_pixel_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam: SzCamera, light: SzLight, scales: SzDebugScales, march: SzMarchParams, depth: f32) -> vec4<f32> {
 //#if VIEW_HITS
     if res.capped {
         return SZ_CAP_COLOUR;
@@ -137,7 +201,7 @@ fn sz_pixel_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam: SzCa
 //#if VIEW_DEPTH
     var x = 0.0;
     if scales.depth_range.y > scales.depth_range.x {
-        x = (res.alpha - scales.depth_range.x) / (scales.depth_range.y - scales.depth_range.x);
+        x = (depth - scales.depth_range.x) / (scales.depth_range.y - scales.depth_range.x);
     }
     let g = 1.0 - x;
     return vec4<f32>(g, g, g, 1.0);
@@ -154,7 +218,20 @@ fn sz_pixel_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam: SzCa
     // View vector: the prism direction back in world units, reversed.
     let s = cam.prism_scale.xyz;
     let dw = sz_normalize3(vec3<f32>(-r.dir.x / s.x, -r.dir.y / s.y, -r.dir.z / s.z));
-    let c = sz_shade(n, dw, light, res.point.z);
+    var albedo = sz_default_albedo(res.point.z);
+    var shininess = light.material.w;
+//#if ALBEDO
+    let m = sz_material_at(surf, res.point.x, res.point.y);
+    albedo = m.xyz;
+//#if ROUGHNESS_MAP
+    shininess = sz_roughness_shininess(m.w);
+//#endif
+//#endif
+    var vis = 1.0;
+//#if SHADOWS
+    vis = sz_hit_visibility(surf, light, march, res.point, n);
+//#endif
+    let c = sz_shade_lit(n, dw, light, albedo, shininess, vis);
     return vec4<f32>(sz_to_srgb(c.x), sz_to_srgb(c.y), sz_to_srgb(c.z), 1.0);
 //#endif
 }

@@ -217,7 +217,7 @@ impl App {
         let depth_view = depth_view(&ctx, w, h);
         let targets = Targets {
             color: format,
-            depth: DEPTH_FORMAT,
+            depth: Some(DEPTH_FORMAT),
         };
         let renderer = Renderer::new(
             &ctx.device,

@@ -231,7 +231,8 @@ pub fn open_device() -> anyhow::Result<(wgpu::Adapter, wgpu::Device, wgpu::Queue
     }))?;
     let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
         label: Some("embed"),
-        required_features: adapter.features() & wgpu::Features::TEXTURE_FORMAT_16BIT_NORM,
+        required_features: adapter.features()
+            & (wgpu::Features::TEXTURE_FORMAT_16BIT_NORM | wgpu::Features::SHADER_EARLY_DEPTH_TEST),
         required_limits: adapter.limits(),
         experimental_features: wgpu::ExperimentalFeatures::disabled(),
         memory_hints: wgpu::MemoryHints::Performance,
@@ -302,7 +303,7 @@ pub fn render(
     // The layer: one renderer per surface, one uniform slot per draw of it.
     let targets = Targets {
         color: COLOR,
-        depth: DEPTH,
+        depth: Some(DEPTH),
     };
     let mut renderers = Vec::new();
     for t in &scene.tiles {

@@ -98,6 +98,7 @@ mod tests {
             zone_fetches: 2,
             iterations: 9,
             capped: false,
+            depth: 0.5,
         };
         let mut miss = hit;
         miss.hit = false;

@@ -14,6 +14,7 @@ pub mod march;
 pub mod ray;
 pub mod render;
 pub mod shade;
+pub mod shadow;
 pub mod surface;
 
 pub use ray::PrismRay;

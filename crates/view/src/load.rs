@@ -41,5 +41,6 @@ pub fn load_surface(dir: &Path, depth: Option<f32>) -> Result<Surface, LoadError
         dilation: b.dilation,
         erosion: b.erosion,
         depth,
+        material: None,
     })
 }

@@ -10,7 +10,10 @@ use rayon::prelude::*;
 use crate::camera::{prism_ray, stu_normal_to_world, world_to_prism, Camera};
 use crate::exact::ExactTracer;
 use crate::march::{exact_result, march, MarchParams, MarchResult, Method};
-use crate::shade::{height_normals, normal_at, normalize, shade, to_srgb8, Light};
+use crate::shade::{
+    default_albedo, facing, height_normals, normal_at, normalize, shade_lit, to_srgb8, Light,
+    Shadows,
+};
 use crate::Surface;
 
 /// What the image shows instead of the shaded surface.
@@ -18,7 +21,9 @@ use crate::Surface;
 pub enum DebugView {
     /// Loop iterations per pixel, black → red → yellow → white, scaled to the frame maximum.
     Steps,
-    /// Hit parameter `α`, near white → far black, scaled to the frame's range.
+    /// The depth the hit writes (`clip.z/clip.w` of the hit point, the
+    /// fragment's `frag_depth`), near white → far black, scaled to the
+    /// frame's range of it.
     Depth,
     /// Normal at the hit, `(n + 1)/2` as RGB.
     Normal,
@@ -64,7 +69,8 @@ impl DebugView {
 pub struct DebugScales {
     /// Steps view: the iteration count drawn white (≥ 1).
     pub steps: f32,
-    /// Depth view: the α range drawn white to black (`lo < hi`, else all white).
+    /// Depth view: the range of the hits' written depth ([`HitRecord::depth`])
+    /// drawn white to black (`lo < hi`, else all white).
     pub depth: [f32; 2],
 }
 
@@ -79,14 +85,14 @@ impl Default for DebugScales {
 
 impl DebugScales {
     /// The scales of a frame: its largest iteration count (at least 1) and the
-    /// range of α over its hits (`[0, 0]` without hits).
+    /// range of the written depth over its hits (`[0, 0]` without hits).
     pub fn of_hits(hits: &[HitRecord]) -> DebugScales {
         let steps = hits.iter().map(|h| h.iterations).max().unwrap_or(0).max(1) as f32;
         let (lo, hi) = hits
             .iter()
-            .filter(|h| h.hit)
+            .filter(|h| h.hit && h.depth.is_finite())
             .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), h| {
-                (a.min(h.alpha), b.max(h.alpha))
+                (a.min(h.depth), b.max(h.depth))
             });
         DebugScales {
             steps,
@@ -149,6 +155,10 @@ pub struct HitRecord {
     pub iterations: u32,
     /// A loop cap was reached.
     pub capped: bool,
+    /// Depth the hit writes: `clip.z/clip.w` of the hit point mapped through
+    /// the camera's `view_proj`, clamped to `[0, 1]` ([`hit_depth`]); NaN for
+    /// a miss.
+    pub depth: f32,
 }
 
 impl HitRecord {
@@ -170,10 +180,11 @@ impl HitRecord {
             zone_fetches: 0,
             iterations: 0,
             capped: false,
+            depth: n,
         }
     }
 
-    fn from_result(ray: &crate::PrismRay, r: &MarchResult) -> HitRecord {
+    fn from_result(ray: &crate::PrismRay, r: &MarchResult, depth: f32) -> HitRecord {
         let n = f32::NAN;
         HitRecord {
             in_prism: true,
@@ -186,8 +197,23 @@ impl HitRecord {
             zone_fetches: r.zone_fetches,
             iterations: r.iterations,
             capped: r.capped,
+            depth: if r.hit { depth } else { n },
         }
     }
+}
+
+/// The depth a hit at prism point `p` writes: prism → prism-local world
+/// (`p / scale`, componentwise), then `view_proj` (column-major), then
+/// `clamp(z/w, 0, 1)`. The same f32 operations as `prism.wgsl`'s fragment.
+pub fn hit_depth(view_proj: &[[f32; 4]; 4], scale: [f32; 3], p: [f32; 3]) -> f32 {
+    let q = [p[0] / scale[0], p[1] / scale[1], p[2] / scale[2], 1.0];
+    let row = |r: usize| {
+        view_proj[0][r] * q[0]
+            + view_proj[1][r] * q[1]
+            + view_proj[2][r] * q[2]
+            + view_proj[3][r] * q[3]
+    };
+    (row(2) / row(3)).clamp(0.0, 1.0)
 }
 
 /// A rendered frame.
@@ -203,6 +229,17 @@ pub struct Frame {
     pub rgba: Vec<u8>,
 }
 
+impl Frame {
+    /// The depth buffer the frame leaves: [`HitRecord::depth`] of every hit,
+    /// 1 (the clear value) elsewhere, row-major.
+    pub fn depth_buffer(&self) -> Vec<f32> {
+        self.hits
+            .iter()
+            .map(|h| if h.hit { h.depth } else { 1.0 })
+            .collect()
+    }
+}
+
 /// Marches every pixel's ray with `method` (exact: one tracer for the frame).
 pub fn trace_pixels(
     surface: &Surface,
@@ -213,6 +250,7 @@ pub fn trace_pixels(
     let (w, h) = (camera.width, camera.height);
     let scale = world_to_prism(surface.width, surface.height, surface.depth);
     let tracer = (method == Method::Exact).then(|| ExactTracer::new(surface));
+    let view_proj = camera.view_proj().ok();
     (0..w as usize * h as usize)
         .into_par_iter()
         .map(|i| {
@@ -225,7 +263,11 @@ pub fn trace_pixels(
                 Some(t) => exact_result(&ray, &t.trace(&ray)),
                 None => march(surface, &ray, method, params),
             };
-            HitRecord::from_result(&ray, &r)
+            let depth = match &view_proj {
+                Some(vp) if r.hit => hit_depth(vp, scale, r.point),
+                _ => f32::NAN,
+            };
+            HitRecord::from_result(&ray, &r, depth)
         })
         .collect()
 }
@@ -295,7 +337,7 @@ pub fn render_cpu(surface: &Surface, cfg: &RenderConfig) -> Frame {
                 Some(DebugView::Steps) => ramp(h.iterations as f32 / max_iter),
                 Some(DebugView::Depth) if h.hit => {
                     let x = if amax > amin {
-                        (h.alpha - amin) / (amax - amin)
+                        (h.depth - amin) / (amax - amin)
                     } else {
                         0.0
                     };
@@ -329,15 +371,7 @@ pub fn render_cpu(surface: &Surface, cfg: &RenderConfig) -> Frame {
                 _ if !h.hit => MISS,
                 Some(DebugView::Depth) | Some(DebugView::Normal) => MISS,
                 None => {
-                    let n =
-                        stu_normal_to_world(normal_at(surface, normals, h.point[0], h.point[1]));
-                    // View vector: the prism direction back in world units, reversed.
-                    let dw = normalize([
-                        -h.dir[0] / scale[0],
-                        -h.dir[1] / scale[1],
-                        -h.dir[2] / scale[2],
-                    ]);
-                    let c = shade(n, dw, &cfg.light, h.point[2]);
+                    let c = shaded_colour(surface, normals, cfg, h, scale);
                     [to_srgb8(c[0]), to_srgb8(c[1]), to_srgb8(c[2]), 255]
                 }
             };
@@ -350,6 +384,48 @@ pub fn render_cpu(surface: &Surface, cfg: &RenderConfig) -> Frame {
         hits,
         rgba,
     }
+}
+
+/// Linear RGB of a hit in the shaded view: the normal at the hit, the albedo
+/// (the surface's material map, else the built-in one), the light's
+/// visibility ([`hit_visibility`]). Twin of the `VIEW_SHADED` part of
+/// `sz_pixel_colour`.
+fn shaded_colour(
+    surface: &Surface,
+    normals: &[[f32; 3]],
+    cfg: &RenderConfig,
+    h: &HitRecord,
+    scale: [f32; 3],
+) -> [f32; 3] {
+    let light = &cfg.light;
+    let n = stu_normal_to_world(normal_at(surface, normals, h.point[0], h.point[1]));
+    // View vector: the prism direction back in world units, reversed.
+    let dw = normalize([
+        -h.dir[0] / scale[0],
+        -h.dir[1] / scale[1],
+        -h.dir[2] / scale[2],
+    ]);
+    let (albedo, shininess) = match &surface.material {
+        Some(m) => m.albedo_shininess(surface.border, h.point[0], h.point[1], light.shininess),
+        None => (default_albedo(h.point[2]), light.shininess),
+    };
+    let vis = hit_visibility(surface, cfg, h, n);
+    shade_lit(n, dw, light, albedo, shininess, vis)
+}
+
+/// The light's visibility at a hit with world shading normal `n`: 1 without
+/// shadows; 0 where the hit faces away from the light (`n·l ≤ 0`: attached
+/// shadow, where the visibility multiplies nothing, so no ray is traced);
+/// else the shadow ray's ([`crate::shadow::shadow_visibility`]).
+pub fn hit_visibility(surface: &Surface, cfg: &RenderConfig, h: &HitRecord, n: [f32; 3]) -> f32 {
+    if cfg.light.shadows == Shadows::Off {
+        return 1.0;
+    }
+    if !(facing(n, &cfg.light) > 0.0) {
+        return 0.0;
+    }
+    crate::shadow::shadow_visibility(surface, h.point, &cfg.light, cfg.method, &cfg.params)
+        .visibility
 }
 
 /// Writes `frame.rgba` as an 8-bit sRGB RGBA PNG, atomically (written aside
@@ -428,14 +504,36 @@ mod tests {
         let d = DebugScales::of_hits(&f.hits);
         let max = f.hits.iter().map(|h| h.iterations).max().unwrap();
         assert_eq!(d.steps, max.max(1) as f32);
-        let hit_alphas: Vec<f32> = f.hits.iter().filter(|h| h.hit).map(|h| h.alpha).collect();
-        assert!(hit_alphas.len() > 1);
+        let hit_depths: Vec<f32> = f.hits.iter().filter(|h| h.hit).map(|h| h.depth).collect();
+        assert!(hit_depths.len() > 1);
         assert!(d.depth[0] < d.depth[1]);
-        assert!(hit_alphas
+        assert!(hit_depths
             .iter()
             .all(|&a| d.depth[0] <= a && a <= d.depth[1]));
-        assert!(hit_alphas.contains(&d.depth[0]) && hit_alphas.contains(&d.depth[1]));
+        assert!(hit_depths.contains(&d.depth[0]) && hit_depths.contains(&d.depth[1]));
         assert_eq!(DebugScales::of_hits(&[]), DebugScales::default());
+    }
+
+    #[test]
+    fn depth_is_the_projected_hit_point() {
+        let (s, cfg) = scene();
+        let f = render_cpu(&s, &cfg);
+        let vp = cfg.camera.view_proj().unwrap();
+        let scale = world_to_prism(16, 16, 0.1);
+        let buf = f.depth_buffer();
+        for (i, h) in f.hits.iter().enumerate() {
+            if h.hit {
+                assert_eq!(h.depth, hit_depth(&vp, scale, h.point));
+                assert!(h.depth > 0.0 && h.depth < 1.0, "{}", h.depth);
+                assert_eq!(buf[i], h.depth);
+            } else {
+                assert!(h.depth.is_nan());
+                assert_eq!(buf[i], 1.0);
+            }
+        }
+        // Depth grows along a ray: the entry point projects nearer than the hit.
+        let h = f.hits.iter().find(|h| h.hit && h.alpha > 0.01).unwrap();
+        assert!(hit_depth(&vp, scale, h.entry) < h.depth);
     }
 
     #[test]

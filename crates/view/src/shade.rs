@@ -21,9 +21,59 @@ pub struct Light {
     pub diffuse: f32,
     /// Specular weight.
     pub specular: f32,
-    /// Specular exponent.
+    /// Specular exponent (`--roughness VALUE` sets it through
+    /// [`roughness_shininess`]; a roughness map overrides it per texel).
     pub shininess: f32,
+    /// Whether hits cast shadow rays towards the light ([`crate::shadow`]).
+    pub shadows: Shadows,
+    /// Soft shadows: the tangent of the light's angular radius (world), the
+    /// width of the penumbra ramp (`docs/design.md` §9). Ignored by hard shadows.
+    pub penumbra: f32,
 }
+
+/// Self-shadowing of the displaced surface (`--shadows off|hard|soft`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Shadows {
+    /// No shadow rays: the shadow code is not compiled into the shader.
+    #[default]
+    Off,
+    /// Shadowed iff the shadow ray meets the surface (visibility 0 or 1).
+    Hard,
+    /// Visibility from the closest approach of the shadow ray to the surface.
+    Soft,
+}
+
+impl Shadows {
+    /// Every mode.
+    pub const ALL: [Shadows; 3] = [Shadows::Off, Shadows::Hard, Shadows::Soft];
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Shadows::Off => "off",
+            Shadows::Hard => "hard",
+            Shadows::Soft => "soft",
+        }
+    }
+}
+
+impl std::str::FromStr for Shadows {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "off" => Ok(Shadows::Off),
+            "hard" => Ok(Shadows::Hard),
+            "soft" => Ok(Shadows::Soft),
+            o => Err(format!(
+                "unknown shadow mode `{o}` (expected off, hard or soft)"
+            )),
+        }
+    }
+}
+
+/// Default [`Light::penumbra`]: tan of a 2.9° angular radius (a broad sun, so
+/// that penumbrae are visible at preview sizes).
+pub const DEFAULT_PENUMBRA: f32 = 0.05;
 
 impl Light {
     /// A light from `dir` (need not be unit; must be non-zero and finite) with
@@ -39,6 +89,8 @@ impl Light {
             diffuse: 0.75,
             specular: 0.25,
             shininess: 32.0,
+            shadows: Shadows::Off,
+            penumbra: DEFAULT_PENUMBRA,
         })
     }
 }
@@ -108,10 +160,32 @@ pub fn normal_at(surface: &Surface, normals: &[[f32; 3]], s: f32, t: f32) -> [f3
     }
 }
 
-/// Linear RGB of a hit: albedo (a warm grey brightened with the height `z`)
-/// times ambient + diffuse, plus Blinn–Phong specular. `view` points from the
+/// The built-in albedo: a warm grey brightened with the height `z`.
+pub fn default_albedo(z: f32) -> [f32; 3] {
+    let shade = 0.6 + 0.4 * z.clamp(0.0, 1.0);
+    [0.78 * shade, 0.72 * shade, 0.64 * shade]
+}
+
+/// Linear RGB of a hit: the built-in albedo ([`default_albedo`]) times ambient
+/// + diffuse, plus Blinn–Phong specular, unshadowed. `view` points from the
 /// hit towards the eye (unit, world).
 pub fn shade(normal: [f32; 3], view: [f32; 3], light: &Light, z: f32) -> [f32; 3] {
+    shade_lit(normal, view, light, default_albedo(z), light.shininess, 1.0)
+}
+
+/// Linear RGB of a hit with `albedo` (linear), specular exponent `shininess`
+/// and light `visibility ∈ [0, 1]` (1: unshadowed): `albedo·(ambient +
+/// diffuse·(n·l)⁺·v) + specular·spec·v`, the ambient term unshadowed. With
+/// `v = 1` the same f32 operations as before shadows existed. Twin of
+/// `sz_shade_lit` in `shaders/shade.wgsl`.
+pub fn shade_lit(
+    normal: [f32; 3],
+    view: [f32; 3],
+    light: &Light,
+    albedo: [f32; 3],
+    shininess: f32,
+    visibility: f32,
+) -> [f32; 3] {
     let ndl = dot(normal, light.dir).max(0.0);
     let h = normalize([
         light.dir[0] + view[0],
@@ -119,17 +193,242 @@ pub fn shade(normal: [f32; 3], view: [f32; 3], light: &Light, z: f32) -> [f32; 3
         light.dir[2] + view[2],
     ]);
     let spec = if ndl > 0.0 {
-        dot(normal, h).max(0.0).powf(light.shininess)
+        dot(normal, h).max(0.0).powf(shininess)
     } else {
         0.0
     };
-    let shade = 0.6 + 0.4 * z.clamp(0.0, 1.0);
-    let albedo = [0.78 * shade, 0.72 * shade, 0.64 * shade];
     let mut c = [0.0f32; 3];
     for k in 0..3 {
-        c[k] = albedo[k] * (light.ambient + light.diffuse * ndl) + light.specular * spec;
+        c[k] = albedo[k] * (light.ambient + light.diffuse * ndl * visibility)
+            + light.specular * spec * visibility;
     }
     c
+}
+
+/// `n · l` of the shading normal with the light, clamped at 0 (the diffuse
+/// factor of [`shade_lit`]): where it is 0 the hit faces away from the light
+/// and no shadow ray is traced (attached shadow, visibility 0).
+pub fn facing(normal: [f32; 3], light: &Light) -> f32 {
+    dot(normal, light.dir).max(0.0)
+}
+
+/// Smallest roughness accepted (`--roughness`), so the exponent stays finite.
+pub const MIN_ROUGHNESS: f32 = 0.02;
+
+/// Blinn–Phong exponent of a roughness `r ∈ [MIN_ROUGHNESS, 1]`: the usual
+/// Beckmann match `2/r⁴ − 2` (with `α = r²`), at least 1. Twin of
+/// `sz_roughness_shininess`.
+pub fn roughness_shininess(r: f32) -> f32 {
+    let r = r.clamp(MIN_ROUGHNESS, 1.0);
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    (2.0 / r4 - 2.0).max(1.0)
+}
+
+/// sRGB-encoded `[0, 1]` → linear (the IEC 61966-2-1 curve).
+pub fn srgb_to_linear(v: f32) -> f32 {
+    if v <= 0.040_45 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// A material map sampled at the hit's `(s, t)`: linear albedo in RGB and
+/// roughness in A, its own size, read bilinearly with the surface's border
+/// mode (the same taps and weights as [`Surface::height_bilinear`] on its own
+/// grid). The GPU gets the same f32 texels (`Rgba32Float`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Material {
+    /// Texels per row.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Linear albedo (RGB) and roughness (A), row-major.
+    pub texels: Vec<[f32; 4]>,
+    /// Whether A is a roughness map (else the light's shininess is used).
+    pub roughness_map: bool,
+}
+
+/// Largest albedo / roughness image accepted (either side), in texels.
+pub const MAX_MATERIAL_SIDE: u32 = 16384;
+
+/// Why a material image could not be read (one line, naming the file).
+#[derive(Debug, thiserror::Error)]
+pub enum MaterialError {
+    /// Not a readable PNG.
+    #[error("{path}: {why}")]
+    Decode {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        why: String,
+    },
+    /// Roughness and albedo sizes differ.
+    #[error("{path}: roughness map is {got_w}x{got_h}, the albedo is {want_w}x{want_h}")]
+    Size {
+        /// The roughness file.
+        path: String,
+        /// Its width.
+        got_w: usize,
+        /// Its height.
+        got_h: usize,
+        /// The albedo's width.
+        want_w: usize,
+        /// The albedo's height.
+        want_h: usize,
+    },
+}
+
+/// An image decoded to `[0, 1]` channel values: width, height, channels
+/// (1–4, grey/grey-alpha/RGB/RGBA as stored), values row-major.
+fn decode_png(path: &std::path::Path) -> Result<(usize, usize, usize, Vec<f32>), MaterialError> {
+    let err = |why: String| MaterialError::Decode {
+        path: path.display().to_string(),
+        why,
+    };
+    let file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
+    let mut dec = png::Decoder::new_with_limits(
+        std::io::BufReader::new(file),
+        png::Limits { bytes: 1 << 30 },
+    );
+    dec.set_transformations(png::Transformations::EXPAND);
+    let mut reader = dec
+        .read_info()
+        .map_err(|e| err(format!("not a readable PNG: {e}")))?;
+    let (w, h) = {
+        let info = reader.info();
+        (info.width, info.height)
+    };
+    if w == 0 || h == 0 || w > MAX_MATERIAL_SIDE || h > MAX_MATERIAL_SIDE {
+        return Err(err(format!(
+            "image is {w}x{h}, sides must be 1 to {MAX_MATERIAL_SIDE}"
+        )));
+    }
+    let size = reader
+        .output_buffer_size()
+        .ok_or_else(|| err("image too large".into()))?;
+    let mut buf = vec![0u8; size];
+    let frame = reader
+        .next_frame(&mut buf)
+        .map_err(|e| err(format!("not a readable PNG: {e}")))?;
+    let channels = frame.color_type.samples();
+    let values: Vec<f32> = match frame.bit_depth {
+        png::BitDepth::Sixteen => buf[..frame.buffer_size()]
+            .chunks_exact(2)
+            .map(|b| u16::from_be_bytes([b[0], b[1]]) as f32 / 65535.0)
+            .collect(),
+        _ => buf[..frame.buffer_size()]
+            .iter()
+            .map(|&b| b as f32 / 255.0)
+            .collect(),
+    };
+    let (w, h) = (w as usize, h as usize);
+    if values.len() != w * h * channels {
+        return Err(err("truncated image data".into()));
+    }
+    Ok((w, h, channels, values))
+}
+
+/// What `--roughness` gives: a constant or a grey map.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Roughness {
+    /// One roughness for the whole surface (sets [`Light::shininess`]).
+    Value(f32),
+    /// A grey PNG (first channel, linear), the albedo's size.
+    Map(std::path::PathBuf),
+}
+
+impl Material {
+    /// Reads an sRGB albedo PNG (grey, grey-alpha, RGB or RGBA, 8 or 16 bit;
+    /// alpha ignored) and converts it to linear; with a roughness map, reads
+    /// its first channel as linear roughness (it must have the albedo's size).
+    pub fn from_png(
+        albedo: &std::path::Path,
+        roughness: Option<&std::path::Path>,
+    ) -> Result<Material, MaterialError> {
+        let (w, h, c, v) = decode_png(albedo)?;
+        let mut texels: Vec<[f32; 4]> = (0..w * h)
+            .map(|i| {
+                let px = &v[i * c..i * c + c];
+                let rgb = if c >= 3 {
+                    [px[0], px[1], px[2]]
+                } else {
+                    [px[0]; 3]
+                };
+                let l = rgb.map(srgb_to_linear);
+                [l[0], l[1], l[2], 1.0]
+            })
+            .collect();
+        if let Some(rp) = roughness {
+            let (rw, rh, rc, rv) = decode_png(rp)?;
+            if (rw, rh) != (w, h) {
+                return Err(MaterialError::Size {
+                    path: rp.display().to_string(),
+                    got_w: rw,
+                    got_h: rh,
+                    want_w: w,
+                    want_h: h,
+                });
+            }
+            for (i, t) in texels.iter_mut().enumerate() {
+                t[3] = rv[i * rc];
+            }
+        }
+        Ok(Material {
+            width: w,
+            height: h,
+            texels,
+            roughness_map: roughness.is_some(),
+        })
+    }
+
+    /// Texel `(i, j)`, indices resolved by `border`.
+    pub fn texel(&self, border: crate::Border, i: i64, j: i64) -> [f32; 4] {
+        let i = border.resolve(i, self.width);
+        let j = border.resolve(j, self.height);
+        self.texels[j * self.width + i]
+    }
+
+    /// Bilinear sample at `(s, t)` (texel centres at `(i + 0.5)/W`), the
+    /// taps and weights of [`Surface::height_bilinear`]. Twin of
+    /// `sz_material_at`.
+    pub fn sample(&self, border: crate::Border, s: f32, t: f32) -> [f32; 4] {
+        let x = s * self.width as f32 - 0.5;
+        let y = t * self.height as f32 - 0.5;
+        let x0 = x.floor();
+        let y0 = y.floor();
+        let fx = x - x0;
+        let fy = y - y0;
+        let (i0, j0) = (x0 as i64, y0 as i64);
+        let a = self.texel(border, i0, j0);
+        let b = self.texel(border, i0 + 1, j0);
+        let c = self.texel(border, i0, j0 + 1);
+        let d = self.texel(border, i0 + 1, j0 + 1);
+        let mut out = [0.0f32; 4];
+        for k in 0..4 {
+            out[k] = lerp(lerp(a[k], b[k], fx), lerp(c[k], d[k], fx), fy);
+        }
+        out
+    }
+
+    /// Albedo and specular exponent at `(s, t)`: the map's roughness through
+    /// [`roughness_shininess`] when it has one, else `shininess`.
+    pub fn albedo_shininess(
+        &self,
+        border: crate::Border,
+        s: f32,
+        t: f32,
+        shininess: f32,
+    ) -> ([f32; 3], f32) {
+        let m = self.sample(border, s, t);
+        let sh = if self.roughness_map {
+            roughness_shininess(m[3])
+        } else {
+            shininess
+        };
+        ([m[0], m[1], m[2]], sh)
+    }
 }
 
 /// Linear `[0, 1]` → sRGB 8-bit (clamped: shading may exceed 1 in highlights).

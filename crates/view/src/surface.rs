@@ -29,6 +29,8 @@ pub struct Surface {
     pub erosion: Option<ZoneMap>,
     /// Displacement depth relative to the quad width.
     pub depth: f32,
+    /// Albedo (and roughness) map sampled at the hit (`mapview --albedo`), if any.
+    pub material: Option<crate::shade::Material>,
 }
 
 impl Surface {
@@ -55,6 +57,7 @@ impl Surface {
             dilation: None,
             erosion: None,
             depth,
+            material: None,
         }
     }
 

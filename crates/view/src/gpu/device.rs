@@ -31,9 +31,12 @@ pub struct GpuContext {
     pub fragment_storage: bool,
 }
 
-/// Features the renderer uses when the adapter offers them.
+/// Features the renderer uses when the adapter offers them
+/// (`SHADER_EARLY_DEPTH_TEST`: conservative depth for the hit's frag_depth).
 pub fn wanted_features() -> wgpu::Features {
-    wgpu::Features::TEXTURE_FORMAT_16BIT_NORM | wgpu::Features::TIMESTAMP_QUERY
+    wgpu::Features::TEXTURE_FORMAT_16BIT_NORM
+        | wgpu::Features::TIMESTAMP_QUERY
+        | wgpu::Features::SHADER_EARLY_DEPTH_TEST
 }
 
 impl GpuContext {

@@ -34,7 +34,7 @@ pub mod uniforms;
 pub use device::GpuContext;
 pub use offscreen::{GpuFrame, Offscreen};
 pub use renderer::{Renderer, Targets};
-pub use shader::ShaderVariant;
+pub use shader::{ShaderVariant, ShadingOptions};
 pub use textures::{Encoding, MapEncodings};
 pub use timing::{Timing, TimingSource};
 

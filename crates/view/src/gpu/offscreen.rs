@@ -63,7 +63,7 @@ impl Offscreen {
     ) -> Result<Self, GpuError> {
         let targets = Targets {
             color: COLOR_FORMAT,
-            depth: DEPTH_FORMAT,
+            depth: Some(DEPTH_FORMAT),
         };
         let renderer = Renderer::new(
             &ctx.device,

@@ -4,7 +4,8 @@
 //! Bindings (group 0), each present only when the variant uses it:
 //! 0 `params` (uniform, one buffer per draw slot), 1 height(-normal) map,
 //! 2 dilation map (zones with skips), 3 erosion map (zones with skips, bundle
-//! has erosion), 4 hit buffer (storage, when a hit readback is asked for).
+//! has erosion), 4 hit buffer (storage, when a hit readback is asked for),
+//! 5 material map (albedo and roughness, `Rgba32Float`, when the scene has one).
 
 use super::{GpuError, ShaderVariant};
 
@@ -22,8 +23,8 @@ pub struct Pipeline {
     pub pipeline: wgpu::RenderPipeline,
     /// The colour target format it was built for.
     pub color_format: wgpu::TextureFormat,
-    /// The depth target format it was built for.
-    pub depth_format: wgpu::TextureFormat,
+    /// The depth target format it was built for (`None`: no depth attachment).
+    pub depth_format: Option<wgpu::TextureFormat>,
 }
 
 fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
@@ -62,6 +63,9 @@ pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
     if v.erosion {
         e.push(texture_entry(3));
     }
+    if v.shading.albedo {
+        e.push(texture_entry(5));
+    }
     if v.hit_buffer {
         e.push(wgpu::BindGroupLayoutEntry {
             binding: 4,
@@ -79,12 +83,13 @@ pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
 
 impl Pipeline {
     /// Composes, compiles and links `variant` for targets of `color_format`
-    /// and `depth_format` (depth test `Less`, depth written).
+    /// and `depth_format` (depth test `Less`, depth written; `None`: no depth
+    /// attachment, and the variant must not write depth).
     pub fn new(
         device: &wgpu::Device,
         variant: ShaderVariant,
         color_format: wgpu::TextureFormat,
-        depth_format: wgpu::TextureFormat,
+        depth_format: Option<wgpu::TextureFormat>,
     ) -> Result<Self, GpuError> {
         let source = variant.source()?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -121,8 +126,8 @@ impl Pipeline {
                 cull_mode: Some(wgpu::Face::Front),
                 ..Default::default()
             },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: depth_format,
+            depth_stencil: depth_format.map(|format| wgpu::DepthStencilState {
+                format,
                 depth_write_enabled: Some(true),
                 depth_compare: Some(wgpu::CompareFunction::Less),
                 stencil: Default::default(),

@@ -27,9 +27,10 @@ use super::pipeline::Pipeline;
 use super::shader::{error_view_on_gpu, exact_on_gpu};
 use super::textures::{self, Encoding, MapEncodings, MapTexture};
 use super::uniforms::{Params, SzSurface};
-use super::{GpuError, ShaderVariant};
+use super::{GpuError, ShaderVariant, ShadingOptions};
 use crate::march::Method;
 use crate::render::{DebugScales, DebugView, RenderConfig};
+use crate::shade::Shadows;
 use crate::Surface;
 
 /// The host's render target formats the pipelines are built for.
@@ -38,8 +39,10 @@ pub struct Targets {
     /// Colour attachment 0. The shaders write sRGB-encoded values (as the
     /// CPU's 8-bit output), so a non-sRGB format shows what the CPU writes.
     pub color: wgpu::TextureFormat,
-    /// Depth attachment (depth test `Less`, written).
-    pub depth: wgpu::TextureFormat,
+    /// Depth attachment (depth test `Less`, written: the fragments write the
+    /// hit point's depth). `None`: the host's pass has no depth attachment,
+    /// and the shaders write no depth.
+    pub depth: Option<wgpu::TextureFormat>,
 }
 
 /// One draw's uniform buffer and bind group.
@@ -61,6 +64,9 @@ pub struct Renderer {
     height_tex: MapTexture,
     dilation_tex: Option<MapTexture>,
     erosion_tex: Option<MapTexture>,
+    material_tex: Option<MapTexture>,
+    roughness_map: bool,
+    conservative_depth: bool,
     pipelines: HashMap<ShaderVariant, Pipeline>,
     slots: Vec<Option<Slot>>,
 }
@@ -142,6 +148,26 @@ impl Renderer {
             .as_ref()
             .map(|m| zone("erosion", m, encodings.erosion))
             .transpose()?;
+        let material_tex = surface
+            .material
+            .as_ref()
+            .map(|m| -> Result<MapTexture, GpuError> {
+                let flat: Vec<f32> = m.texels.iter().flatten().copied().collect();
+                let format = wgpu::TextureFormat::Rgba32Float;
+                let bytes =
+                    textures::encode_texels("material", &flat, 4, &[true; 4], format, m.width)?;
+                textures::upload(
+                    device,
+                    queue,
+                    adapter_name,
+                    "material map",
+                    m.width,
+                    m.height,
+                    format,
+                    &bytes,
+                )
+            })
+            .transpose()?;
         Ok(Renderer {
             device: device.clone(),
             queue: queue.clone(),
@@ -153,6 +179,11 @@ impl Renderer {
             height_tex,
             dilation_tex,
             erosion_tex,
+            material_tex,
+            roughness_map: surface.material.as_ref().is_some_and(|m| m.roughness_map),
+            conservative_depth: device
+                .features()
+                .contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST),
             pipelines: HashMap::new(),
             slots: Vec::new(),
         })
@@ -166,6 +197,13 @@ impl Renderer {
     /// The adapter's name (for reports).
     pub fn adapter_name(&self) -> &str {
         &self.adapter_name
+    }
+
+    /// Bytes of the uploaded material map (0 without one), for reports.
+    pub fn material_bytes(&self) -> u64 {
+        self.material_tex.as_ref().map_or(0, |t| {
+            t.texture.size().width as u64 * t.texture.size().height as u64 * 16
+        })
     }
 
     /// Formats of the uploaded maps (height, dilation, erosion), for reports.
@@ -196,7 +234,10 @@ impl Renderer {
 
     /// The shader variant a draw of `cfg` needs (`hit_buffer`: the hit buffer
     /// is bound), or why there is none (CPU-only method or view, or the map
-    /// the method needs is missing).
+    /// the method needs is missing). Depth is written when the targets have a
+    /// depth format (conservatively where the device has
+    /// `SHADER_EARLY_DEPTH_TEST`); shadows (`cfg.light.shadows`) and the
+    /// material map (the surface's) only in the shaded view.
     pub fn variant(&self, cfg: &RenderConfig, hit_buffer: bool) -> Result<ShaderVariant, GpuError> {
         Self::check_gpu(cfg.method, cfg.debug)?;
         let (budget, _) = cfg.params.skips.budget();
@@ -215,6 +256,19 @@ impl Renderer {
             wrap: self.wrap,
             view: cfg.debug,
             hit_buffer,
+            shading: ShadingOptions {
+                depth_out: self.targets.depth.is_some(),
+                conservative_depth: self.targets.depth.is_some() && self.conservative_depth,
+                shadows: if cfg.debug.is_none() {
+                    cfg.light.shadows
+                } else {
+                    Shadows::Off
+                },
+                albedo: cfg.debug.is_none() && self.material_tex.is_some(),
+                roughness_map: cfg.debug.is_none()
+                    && self.material_tex.is_some()
+                    && self.roughness_map,
+            },
         })
     }
 
@@ -319,6 +373,16 @@ impl Renderer {
                 .expect("variant checked against the maps");
             entries.push(wgpu::BindGroupEntry {
                 binding: 3,
+                resource: wgpu::BindingResource::TextureView(&t.view),
+            });
+        }
+        if v.shading.albedo {
+            let t = self
+                .material_tex
+                .as_ref()
+                .expect("variant checked against the maps");
+            entries.push(wgpu::BindGroupEntry {
+                binding: 5,
                 resource: wgpu::BindingResource::TextureView(&t.view),
             });
         }

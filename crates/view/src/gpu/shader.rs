@@ -25,6 +25,7 @@ use super::GpuError;
 use crate::march::{Method, FAR, MAX_REFINE, MAX_SKIPS, MAX_STEPS, ZONE_EPS};
 use crate::ray::PRISM_FLOOR;
 use crate::render::DebugView;
+use crate::shade::{Shadows, MIN_ROUGHNESS};
 
 /// When a source file is part of a variant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,6 +74,11 @@ pub const LIBRARY: &[(&str, &str, Include)] = &[
         Include::Methods(&[Method::Zones]),
     ),
     (
+        "shadow.wgsl",
+        include_str!("../../../../shaders/shadow.wgsl"),
+        Include::Always,
+    ),
+    (
         "shade.wgsl",
         include_str!("../../../../shaders/shade.wgsl"),
         Include::Always,
@@ -99,6 +105,12 @@ pub const KNOWN_DEFINES: &[&str] = &[
     "VIEW_HITS",
     "NEEDS_NORMAL",
     "HIT_BUFFER",
+    "DEPTH_OUT",
+    "CONSERVATIVE_DEPTH",
+    "SHADOWS",
+    "SHADOWS_SOFT",
+    "ALBEDO",
+    "ROUGHNESS_MAP",
 ];
 
 /// A WGSL `f32` literal that denotes exactly `x` (the f64 digits of the f32
@@ -123,6 +135,7 @@ pub fn shared_constants() -> Vec<(&'static str, &'static str, String)> {
         ("SZ_HIT_FLAG_RAY", "u32", u(HIT_FLAG_RAY)),
         ("SZ_HIT_FLAG_HIT", "u32", u(HIT_FLAG_HIT)),
         ("SZ_HIT_FLAG_CAPPED", "u32", u(HIT_FLAG_CAPPED)),
+        ("SZ_MIN_ROUGHNESS", "f32", f32_literal(MIN_ROUGHNESS)),
     ]
 }
 
@@ -156,6 +169,29 @@ pub struct ShaderVariant {
     pub view: Option<DebugView>,
     /// The per-pixel hit buffer is bound and written.
     pub hit_buffer: bool,
+    /// Depth output, shadows and the material map.
+    pub shading: ShadingOptions,
+}
+
+/// The parts of a variant that only some scenes ask for: each compiles code
+/// (and the material map declares a binding) only when set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct ShadingOptions {
+    /// The fragment writes the hit's depth (`@builtin(frag_depth)`, define
+    /// `DEPTH_OUT`); the host has a depth target. Without it no depth is written.
+    pub depth_out: bool,
+    /// With `depth_out`: `@early_depth_test(less_equal)` (define
+    /// `CONSERVATIVE_DEPTH`; needs `Features::SHADER_EARLY_DEPTH_TEST`). The
+    /// hit lies on the ray in front of the rasterized back face, so the
+    /// written depth never exceeds the rasterized one.
+    pub conservative_depth: bool,
+    /// Shadow rays (`SHADOWS`, and `SHADOWS_SOFT` for the soft rule); shaded view only.
+    pub shadows: Shadows,
+    /// The material map is bound (binding 5) and sampled for the albedo
+    /// (`ALBEDO`); shaded view only.
+    pub albedo: bool,
+    /// The material map's A channel is a roughness map (`ROUGHNESS_MAP`).
+    pub roughness_map: bool,
 }
 
 /// The views a shader can draw (`None`: shaded).
@@ -204,6 +240,25 @@ impl ShaderVariant {
         if self.hit_buffer {
             d.push("HIT_BUFFER");
         }
+        let sh = &self.shading;
+        if sh.depth_out {
+            d.push("DEPTH_OUT");
+            if sh.conservative_depth {
+                d.push("CONSERVATIVE_DEPTH");
+            }
+        }
+        if sh.shadows != Shadows::Off {
+            d.push("SHADOWS");
+            if sh.shadows == Shadows::Soft {
+                d.push("SHADOWS_SOFT");
+            }
+        }
+        if sh.albedo {
+            d.push("ALBEDO");
+            if sh.roughness_map {
+                d.push("ROUGHNESS_MAP");
+            }
+        }
         Ok(d)
     }
 
@@ -221,7 +276,7 @@ impl ShaderVariant {
                     for wrap in [false, true] {
                         for view in GPU_VIEWS {
                             for hit_buffer in [false, true] {
-                                v.push(ShaderVariant {
+                                let base = ShaderVariant {
                                     method,
                                     dilation,
                                     erosion,
@@ -229,7 +284,13 @@ impl ShaderVariant {
                                     wrap,
                                     view,
                                     hit_buffer,
-                                });
+                                    shading: ShadingOptions {
+                                        depth_out: true,
+                                        ..Default::default()
+                                    },
+                                };
+                                v.push(base);
+                                v.extend(shading_variants(base));
                             }
                         }
                     }
@@ -240,12 +301,57 @@ impl ShaderVariant {
     }
 
     /// The composed WGSL of this variant: the library and the prism host.
+    ///
+    /// (Every variant of [`ShaderVariant::all`] carries `depth_out`, as the
+    /// offscreen host draws them; [`shading_variants`] adds the others.)
     pub fn source(&self) -> Result<String, GpuError> {
         let defines = self.defines()?;
         let mut out = compose_library(self.method, &defines)?;
         push_file(&mut out, PRISM_HOST.0, PRISM_HOST.1, &defines)?;
         Ok(out)
     }
+}
+
+/// The variants beside `base` (which has `depth_out` and nothing else) that
+/// exercise the shading options without the full product: no depth output,
+/// conservative depth; and in the shaded view shadows hard and soft, the
+/// material map with and without roughness, alone and together.
+fn shading_variants(base: ShaderVariant) -> Vec<ShaderVariant> {
+    let with = |sh: ShadingOptions| ShaderVariant {
+        shading: sh,
+        ..base
+    };
+    let d = ShadingOptions {
+        depth_out: true,
+        ..Default::default()
+    };
+    let mut v = vec![
+        with(ShadingOptions::default()),
+        with(ShadingOptions {
+            conservative_depth: true,
+            ..d
+        }),
+    ];
+    if base.view.is_none() && !base.hit_buffer {
+        for shadows in [Shadows::Hard, Shadows::Soft] {
+            v.push(with(ShadingOptions { shadows, ..d }));
+        }
+        for (albedo, roughness_map) in [(true, false), (true, true)] {
+            v.push(with(ShadingOptions {
+                albedo,
+                roughness_map,
+                ..d
+            }));
+            v.push(with(ShadingOptions {
+                albedo,
+                roughness_map,
+                shadows: Shadows::Soft,
+                conservative_depth: true,
+                ..d
+            }));
+        }
+    }
+    v
 }
 
 /// `exact` asked of the GPU (the error the CLI reports).
@@ -446,6 +552,7 @@ mod tests {
             wrap: false,
             view: None,
             hit_buffer: false,
+            shading: ShadingOptions::default(),
         };
         assert!(v.defines().is_err());
         let v = ShaderVariant {

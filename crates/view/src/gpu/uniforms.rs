@@ -114,15 +114,37 @@ pub struct SzLight {
     pub dir: [f32; 4],
     /// Blinn-Phong ambient, diffuse, specular weights and shininess.
     pub material: [f32; 4],
+    /// Shadow rays: the light's prism direction (xyz,
+    /// [`crate::shadow::light_in_prism`]) and the penumbra in prism units (w,
+    /// [`crate::shadow::shadow_params`]; 0 for hard shadows).
+    pub shadow: [f32; 4],
 }
 
 impl SzLight {
-    /// The GPU form of `l`.
+    /// The GPU form of `l`, without the shadow part (see [`SzLight::for_surface`]).
     pub fn of(l: &Light) -> SzLight {
         SzLight {
             dir: [l.dir[0], l.dir[1], l.dir[2], 0.0],
             material: [l.ambient, l.diffuse, l.specular, l.shininess],
+            shadow: [0.0; 4],
         }
+    }
+
+    /// The GPU form of `cfg`'s light over a `width × height` surface at
+    /// `depth`, with the shadow rays' direction and penumbra computed by the
+    /// CPU's own functions.
+    pub fn for_surface(cfg: &RenderConfig, width: usize, height: usize, depth: f32) -> SzLight {
+        let l = &cfg.light;
+        let mut out = SzLight::of(l);
+        let scale = world_to_prism(width, height, depth);
+        let dir = crate::shadow::light_in_prism(scale, l.dir);
+        let pen = if l.shadows == crate::shade::Shadows::Soft && l.penumbra > 0.0 {
+            crate::shadow::penumbra_in_prism(scale, l.dir, l.penumbra)
+        } else {
+            0.0
+        };
+        out.shadow = [dir[0], dir[1], dir[2], pen];
+        out
     }
 }
 
@@ -193,7 +215,7 @@ impl Params {
             },
             surface: *surface,
             march: SzMarchParams::of(&cfg.params),
-            light: SzLight::of(&cfg.light),
+            light: SzLight::for_surface(cfg, w, h, surface.depth),
             scales: SzDebugScales::of(scales),
         })
     }
@@ -213,7 +235,7 @@ pub const HIT_FLAG_CAPPED: u32 = 4;
 pub struct GpuHit {
     /// Entry point (xyz) and α_X (w).
     pub entry: [f32; 4],
-    /// Unit direction (xyz).
+    /// Unit direction (xyz) and, for a hit, the depth it writes (w).
     pub dir: [f32; 4],
     /// α (x) and the hit point (yzw).
     pub hit: [f32; 4],
@@ -250,6 +272,7 @@ pub fn hit_record(g: &GpuHit) -> crate::render::HitRecord {
         zone_fetches: g.counts[1],
         iterations: g.counts[2],
         capped: flags & HIT_FLAG_CAPPED != 0,
+        depth: if hit { g.dir[3] } else { n },
     }
 }
 

@@ -12,6 +12,7 @@ use view::gpu::uniforms::{
     GpuHit, Params, SzCamera, SzDebugScales, SzLight, SzMarchParams, SzSurface,
 };
 use view::gpu::ShaderVariant;
+use view::gpu::ShadingOptions;
 use view::march::Method;
 use view::render::DebugView;
 
@@ -19,12 +20,16 @@ fn validate(v: &ShaderVariant) -> (naga::Module, String) {
     let src = v.source().unwrap_or_else(|e| panic!("{v:?}: {e}"));
     let module = naga::front::wgsl::parse_str(&src)
         .unwrap_or_else(|e| panic!("{v:?} does not parse:\n{}", e.emit_to_string(&src)));
-    naga::valid::Validator::new(
-        naga::valid::ValidationFlags::all(),
-        naga::valid::Capabilities::default(),
-    )
-    .validate(&module)
-    .unwrap_or_else(|e| panic!("{v:?} does not validate:\n{}", e.emit_to_string(&src)));
+    // Conservative depth needs the capability the device feature
+    // SHADER_EARLY_DEPTH_TEST grants; every other variant validates without it.
+    let caps = if v.shading.conservative_depth {
+        naga::valid::Capabilities::EARLY_DEPTH_TEST
+    } else {
+        naga::valid::Capabilities::default()
+    };
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), caps)
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{v:?} does not validate:\n{}", e.emit_to_string(&src)));
     (module, src)
 }
 
@@ -63,8 +68,18 @@ fn variants_declare_exactly_the_bindings_their_layout_has() {
         wrap: true,
         view: Some(DebugView::Hits),
         hit_buffer: false,
+        shading: Default::default(),
     };
     assert_eq!(bindings(&validate(&base).0), BTreeSet::from([0, 1]));
+    let albedo = ShaderVariant {
+        view: None,
+        shading: ShadingOptions {
+            albedo: true,
+            ..Default::default()
+        },
+        ..base
+    };
+    assert_eq!(bindings(&validate(&albedo).0), BTreeSet::from([0, 1, 5]));
     let zones = ShaderVariant {
         method: Method::Zones,
         dilation: true,
@@ -122,6 +137,45 @@ fn only_the_chosen_method_is_compiled() {
             v.normal_map && matches!(v.view, None | Some(DebugView::Normal))
         );
         assert_eq!(names.contains("sz_erosion_texel"), v.erosion, "{v:?}");
+        // Shadow rays, their skips, the material map: only where asked for.
+        let sh = v.shading;
+        let shadows = sh.shadows != view::shade::Shadows::Off;
+        assert_eq!(names.contains("sz_march_shadow"), shadows, "{v:?}");
+        assert_eq!(
+            names.contains("sz_shadow_forward_skips"),
+            shadows && v.dilation,
+            "{v:?}"
+        );
+        assert_eq!(names.contains("sz_material_at"), sh.albedo, "{v:?}");
+        assert_eq!(
+            names.contains("sz_roughness_shininess"),
+            sh.albedo && sh.roughness_map,
+            "{v:?}"
+        );
+        // frag_depth and the early-depth declaration only with DEPTH_OUT.
+        let ep = module
+            .entry_points
+            .iter()
+            .find(|e| e.name == "fs_main")
+            .expect("fs_main");
+        let writes_depth = ep.function.result.as_ref().is_some_and(|r| {
+            let ty = &module.types[r.ty].inner;
+            match ty {
+                naga::TypeInner::Struct { members, .. } => members.iter().any(|m| {
+                    matches!(
+                        m.binding,
+                        Some(naga::Binding::BuiltIn(naga::BuiltIn::FragDepth))
+                    )
+                }),
+                _ => false,
+            }
+        });
+        assert_eq!(writes_depth, sh.depth_out, "{v:?}");
+        assert_eq!(
+            ep.early_depth_test.is_some(),
+            sh.depth_out && sh.conservative_depth,
+            "{v:?}"
+        );
     }
 }
 
@@ -136,12 +190,14 @@ fn library_names_carry_the_prefix() {
         "PRISM_INDEX",
         "PRISM_PAD",
         "prism_to_world",
+        "hit_depth",
         "vs_main",
         "fs_main",
         "params",
         "height_map",
         "dilation_map",
         "erosion_map",
+        "material_map",
         "hits",
     ];
     let prefixed = |n: &str| n.starts_with("sz_") || n.starts_with("Sz") || n.starts_with("SZ_");
@@ -186,6 +242,7 @@ fn shared_constants_have_the_rust_values() {
         wrap: false,
         view: Some(DebugView::Hits),
         hit_buffer: true,
+        shading: Default::default(),
     };
     let (module, _) = validate(&v);
     let shared = shared_constants();
@@ -264,6 +321,11 @@ fn wgsl_structs_match_their_rust_twins() {
         wrap: false,
         view: None,
         hit_buffer: true,
+        shading: ShadingOptions {
+            shadows: view::shade::Shadows::Soft,
+            albedo: true,
+            ..Default::default()
+        },
     };
     let (module, _) = validate(&v);
     let check = |name: &str, rust: Vec<(String, u32)>, size: usize| {
@@ -303,7 +365,7 @@ fn wgsl_structs_match_their_rust_twins() {
     );
     check(
         "SzLight",
-        rust_offsets!(SzLight, dir, material),
+        rust_offsets!(SzLight, dir, material, shadow),
         std::mem::size_of::<SzLight>(),
     );
     check(

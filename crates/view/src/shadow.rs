@@ -44,7 +44,12 @@
 
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::camera::world_to_prism;
+use rayon::prelude::*;
+
+use crate::camera::{stu_normal_to_world, world_to_prism};
+use crate::exact::ExactTracer;
+use crate::render::{Frame, RenderConfig};
+use crate::shade::{facing, height_normals, normal_at};
 use crate::march::{horizontal_rate, zone_step, MarchParams, Method, Probe, FAR, MAX_STEPS};
 use crate::ray::PRISM_FLOOR;
 use crate::shade::{Light, Shadows};
@@ -323,6 +328,116 @@ pub fn shadow_visibility(
     let ray = shadow_ray(point, l);
     let sp = shadow_params(surface, light, params);
     march_shadow(surface, &ray, &sp, shadow_zones(surface, method, params))
+}
+
+/// The exact shadow oracle: whether the shadow ray from `p` along `l`, on
+/// `[delta, β_X]` (the marcher's segment, [`shadow_ray`]), meets the bilinear
+/// surface: its first intersection by the exact tracer ([`ExactTracer`],
+/// f64 per-cell quadratics) on the ray started at `β = delta`, or `g < 0`
+/// already there (which the tracer reports as a miss, its entry rule), in
+/// f64. Shares no rule with [`march_shadow`] (no samples, no zones).
+pub fn exact_occluded(
+    tracer: &ExactTracer,
+    surface: &Surface,
+    p: [f32; 3],
+    l: [f32; 3],
+    delta: f32,
+) -> bool {
+    let full = shadow_ray(p, l);
+    if !(delta < full.alpha_exit) {
+        return false;
+    }
+    let start = full.at(delta);
+    let ray = PrismRay {
+        entry: start,
+        dir: l,
+        alpha_exit: full.alpha_exit - delta,
+    };
+    let g0 = start[2] as f64 - bilinear64(surface, start[0] as f64, start[1] as f64);
+    g0 < 0.0 || tracer.trace(&ray).hit
+}
+
+/// `M(s, t)` in f64 from the stored texels (design §1).
+fn bilinear64(s: &Surface, u: f64, v: f64) -> f64 {
+    let x = u * s.width as f64 - 0.5;
+    let y = v * s.height as f64 - 0.5;
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let (i, j) = (x0 as i64, y0 as i64);
+    let h = |a: i64, b: i64| s.texel(a, b) as f64;
+    let top = h(i, j) + (h(i + 1, j) - h(i, j)) * fx;
+    let bottom = h(i, j + 1) + (h(i + 1, j + 1) - h(i, j + 1)) * fx;
+    top + (bottom - top) * fy
+}
+
+/// Hard-shadow error of a frame against the exact oracle ([`shadow_error`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ShadowError {
+    /// Hits facing the light (`n·l > 0`), where a shadow ray is traced.
+    pub traced: usize,
+    /// Marcher shadowed, oracle lit.
+    pub false_shadow: usize,
+    /// Marcher lit, oracle shadowed (an occluder thinner than the sampling).
+    pub missed_shadow: usize,
+    /// Shadow-ray height fetches, all traced pixels together.
+    pub height_fetches: u64,
+    /// Shadow-ray zone fetches, all traced pixels together.
+    pub zone_fetches: u64,
+}
+
+impl ShadowError {
+    /// Mismatched pixels over traced pixels (0 when none traced).
+    pub fn rate(&self) -> f64 {
+        (self.false_shadow + self.missed_shadow) as f64 / self.traced.max(1) as f64
+    }
+}
+
+/// Hard-shadow error of `frame` (rendered from `cfg`, any shadow mode): for
+/// every hit facing the light, the marcher's hard shadow ray (`cfg`'s
+/// method's zones and sampling) against [`exact_occluded`]. For the report.
+pub fn shadow_error(surface: &Surface, cfg: &RenderConfig, frame: &Frame) -> ShadowError {
+    let computed;
+    let normals: &[[f32; 3]] = match &surface.normals {
+        Some(n) => n,
+        None => {
+            computed = height_normals(surface);
+            &computed
+        }
+    };
+    let tracer = ExactTracer::new(surface);
+    let light = Light {
+        shadows: Shadows::Hard,
+        ..cfg.light
+    };
+    let scale = world_to_prism(surface.width, surface.height, surface.depth);
+    let l = light_in_prism(scale, light.dir);
+    let delta = cfg.params.delta();
+    frame
+        .hits
+        .par_iter()
+        .filter(|h| h.hit)
+        .map(|h| {
+            let n = stu_normal_to_world(normal_at(surface, normals, h.point[0], h.point[1]));
+            let mut e = ShadowError::default();
+            if !(facing(n, &light) > 0.0) {
+                return e;
+            }
+            let r = shadow_visibility(surface, h.point, &light, cfg.method, &cfg.params);
+            let exact = exact_occluded(&tracer, surface, h.point, l, delta);
+            e.traced = 1;
+            e.false_shadow = (r.occluded && !exact) as usize;
+            e.missed_shadow = (!r.occluded && exact) as usize;
+            e.height_fetches = r.height_fetches as u64;
+            e.zone_fetches = r.zone_fetches as u64;
+            e
+        })
+        .reduce(ShadowError::default, |a, b| ShadowError {
+            traced: a.traced + b.traced,
+            false_shadow: a.false_shadow + b.false_shadow,
+            missed_shadow: a.missed_shadow + b.missed_shadow,
+            height_fetches: a.height_fetches + b.height_fetches,
+            zone_fetches: a.zone_fetches + b.zone_fetches,
+        })
 }
 
 #[cfg(test)]

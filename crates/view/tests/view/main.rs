@@ -17,5 +17,6 @@ mod march_safety;
 mod march_stiff;
 mod plateau;
 mod shaders_naga;
+mod shadow_oracle;
 mod stiff_maps;
 mod stiff_views;

@@ -48,10 +48,10 @@ use rayon::prelude::*;
 
 use crate::camera::{stu_normal_to_world, world_to_prism};
 use crate::exact::ExactTracer;
-use crate::render::{Frame, RenderConfig};
-use crate::shade::{facing, height_normals, normal_at};
 use crate::march::{horizontal_rate, zone_step, MarchParams, Method, Probe, FAR, MAX_STEPS};
 use crate::ray::PRISM_FLOOR;
+use crate::render::{Frame, RenderConfig};
+use crate::shade::{facing, height_normals, normal_at};
 use crate::shade::{Light, Shadows};
 use crate::{PrismRay, Surface, ZoneMap};
 

@@ -11,6 +11,7 @@ mod embed_example;
 mod exact_oracle;
 mod exact_stiff;
 mod gpu_agreement;
+mod gpu_shading;
 mod march_bundle;
 mod march_convergence;
 mod march_safety;

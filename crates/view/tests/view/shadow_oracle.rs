@@ -76,7 +76,11 @@ fn check_point(
     let (d, end) = (delta as f64, ray.alpha_exit as f64);
     let tracer = view::exact::ExactTracer::new(s);
     for (budget, over) in [(0u32, false), (2, false), (64, true)] {
-        let zones = if budget > 0 { s.dilation.as_ref() } else { None };
+        let zones = if budget > 0 {
+            s.dilation.as_ref()
+        } else {
+            None
+        };
         let hard = ShadowParams {
             delta,
             penumbra: 0.0,

@@ -26,7 +26,7 @@ use view::hits_exr::{write_hits_exr, HitsError};
 use view::load::{load_surface, LoadError};
 use view::march::{MarchParams, Method, ParamError, Skips};
 use view::render::{render_cpu, write_png, DebugView, Frame, RenderConfig};
-use view::shade::Light;
+use view::shade::{roughness_shininess, Light, Material, MaterialError, Shadows, MIN_ROUGHNESS};
 use view::Surface;
 
 /// Which renderer draws the frame.
@@ -123,6 +123,18 @@ pub struct Args {
     /// `--window --screenshot`: frames before the screenshot); 1 to 10000.
     #[arg(long)]
     pub frames: Option<u64>,
+    /// Material preview: an sRGB albedo PNG sampled at the hit's (s, t)
+    /// (bilinear, the bundle's border mode; any size up to 16384 per side).
+    #[arg(long)]
+    pub albedo: Option<PathBuf>,
+    /// Roughness: a value in [0.02, 1] (Blinn-Phong exponent 2/r⁴ − 2), or a
+    /// grey PNG of the albedo's size (needs --albedo).
+    #[arg(long)]
+    pub roughness: Option<String>,
+    /// Self-shadowing: off | hard | soft. Default: soft in the previews (the
+    /// window, and renders with --albedo), off otherwise; debug views never shadow.
+    #[arg(long)]
+    pub shadows: Option<Shadows>,
 }
 
 /// Bad command-line values (the user's fault).
@@ -182,6 +194,12 @@ pub enum CliError {
     /// Marcher parameters out of range.
     #[error(transparent)]
     Params(#[from] ParamError),
+    /// A roughness value out of range.
+    #[error("--roughness {0}: a value must lie in [0.02, 1]")]
+    Roughness(f32),
+    /// A roughness map without an albedo.
+    #[error("--roughness {0}: a roughness map needs --albedo (or give a value in [0.02, 1])")]
+    RoughnessNeedsAlbedo(String),
 }
 
 /// A fully validated invocation.
@@ -215,6 +233,10 @@ pub struct ViewConfig {
     pub screenshot: Option<PathBuf>,
     /// Frames to time (GPU) or to render before the screenshot.
     pub frames: Option<usize>,
+    /// Albedo PNG (material preview).
+    pub albedo: Option<PathBuf>,
+    /// Roughness map (a value is folded into `light.shininess`).
+    pub roughness_map: Option<PathBuf>,
 }
 
 fn numbers(flag: &'static str, value: &str, n: usize) -> Result<Vec<f32>, CliError> {
@@ -342,13 +364,33 @@ impl Args {
                 fov_deg: self.fov,
             },
         };
-        let light = match &self.light {
+        let mut light = match &self.light {
             Some(v) => {
                 let n = numbers("light", v, 3)?;
                 Light::from_dir([n[0], n[1], n[2]]).ok_or(CliError::Light)?
             }
             None => Light::default(),
         };
+        let preview = self.window || self.albedo.is_some();
+        light.shadows = match (self.debug, self.shadows) {
+            (Some(_), _) => Shadows::Off,
+            (None, Some(s)) => s,
+            (None, None) if preview => Shadows::Soft,
+            (None, None) => Shadows::Off,
+        };
+        let mut roughness_map = None;
+        if let Some(r) = &self.roughness {
+            match r.trim().parse::<f32>() {
+                Ok(v) if (MIN_ROUGHNESS..=1.0).contains(&v) => {
+                    light.shininess = roughness_shininess(v)
+                }
+                Ok(v) => return Err(CliError::Roughness(v)),
+                Err(_) if self.albedo.is_none() => {
+                    return Err(CliError::RoughnessNeedsAlbedo(r.clone()))
+                }
+                Err(_) => roughness_map = Some(PathBuf::from(r)),
+            }
+        }
         // The camera's ranges that do not need the map (a look-at's distance
         // from the prism centre is checked when the bundle is loaded).
         camera.check()?;
@@ -367,6 +409,8 @@ impl Args {
             window: self.window,
             screenshot: self.screenshot.clone(),
             frames: self.frames.map(|n| n as usize),
+            albedo: self.albedo.clone(),
+            roughness_map,
         })
     }
 }
@@ -405,6 +449,18 @@ pub enum RunError {
     /// Writing the hits EXR failed.
     #[error(transparent)]
     Hits(#[from] HitsError),
+    /// The albedo or roughness image could not be read.
+    #[error(transparent)]
+    Material(#[from] MaterialError),
+}
+
+/// The bundle with the material map of `--albedo` / `--roughness`.
+fn load(cfg: &ViewConfig) -> Result<Surface, RunError> {
+    let mut surface = load_surface(&cfg.bundle, cfg.depth)?;
+    if let Some(a) = &cfg.albedo {
+        surface.material = Some(Material::from_png(a, cfg.roughness_map.as_deref())?);
+    }
+    Ok(surface)
 }
 
 impl RunError {
@@ -481,7 +537,7 @@ fn render_on_gpu(
     fallback: bool,
 ) -> Result<Option<(Frame, RunSummary)>, RunError> {
     use view::gpu::{MapEncodings, Offscreen};
-    let surface = load_surface(&cfg.bundle, cfg.depth)?;
+    let surface = load(cfg)?;
     let encodings = mapgen::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
@@ -513,7 +569,7 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     use crate::window::{run_window, Orbit, WindowOptions};
     use view::gpu::{MapEncodings, Renderer};
     use view::render::DebugScales;
-    let surface = load_surface(&cfg.bundle, cfg.depth)?;
+    let surface = load(cfg)?;
     let encodings = mapgen::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
@@ -529,10 +585,11 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     let rc = render_config(cfg, &surface)?;
     Renderer::check_gpu(rc.method, rc.debug).map_err(RunError::Gpu)?;
     // Fixed debug scales in the window (the CPU scales each frame to its own
-    // maximum; a live view keeps them steady): iterations of a full march, α to √3.
+    // maximum; a live view keeps them steady): iterations of a full march; the
+    // depth view's range is the prism's, set per frame by the window.
     let scales = DebugScales {
         steps: (cfg.params.samples * 1.75).max(1.0),
-        depth: [0.0, 3.0f32.sqrt()],
+        depth: [0.0, 1.0],
     };
     let (mw, mh, depth) = (surface.width, surface.height, surface.depth);
     let make = move |o: &Orbit, w: u32, h: u32| -> Camera {
@@ -544,7 +601,13 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
         };
         Camera::new(&spec, mw, mh, depth, w.max(1), h.max(1)).expect("orbit values kept in range")
     };
+    let name = cfg
+        .bundle
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| cfg.bundle.display().to_string());
     let opts = WindowOptions {
+        name,
         orbit: Orbit {
             theta_deg: angle,
             phi_deg: azimuth,
@@ -581,7 +644,7 @@ fn run_window(_cfg: &ViewConfig) -> Result<RunSummary, RunError> {
 
 fn render_on_cpu(cfg: &ViewConfig, notice: bool) -> Result<(Frame, RunSummary), RunError> {
     let _ = notice;
-    let surface = load_surface(&cfg.bundle, cfg.depth)?;
+    let surface = load(cfg)?;
     if cfg.method == Method::Zones
         && surface.dilation.is_none()
         && cfg.params.skips != Skips::Count(0)
@@ -674,6 +737,10 @@ mod tests {
             &["--fov", "0.05"],
             &["--distance", "-1"],
             &["--hits", "h.png"],
+            &["--shadows", "hardly"],
+            &["--roughness", "0.01"],
+            &["--roughness", "2"],
+            &["--roughness", "r.png"],
         ] {
             assert!(args(bad).unwrap().validate().is_err(), "{bad:?}");
         }
@@ -682,9 +749,32 @@ mod tests {
             &["--size", "8192x8192"],
             &["--depth", "0.2"],
             &["--hits", "h.EXR"],
+            &["--roughness", "0.5"],
+            &["--albedo", "a.png", "--roughness", "r.png"],
         ] {
             assert!(args(good).unwrap().validate().is_ok(), "{good:?}");
         }
+    }
+
+    #[test]
+    fn shadows_default_to_soft_in_previews_only() {
+        let sh = |extra: &[&str]| args(extra).unwrap().validate().unwrap().light.shadows;
+        assert_eq!(sh(&[]), Shadows::Off);
+        assert_eq!(sh(&["--albedo", "a.png"]), Shadows::Soft);
+        assert_eq!(sh(&["--shadows", "hard"]), Shadows::Hard);
+        assert_eq!(sh(&["--albedo", "a.png", "--shadows", "off"]), Shadows::Off);
+        assert_eq!(
+            sh(&["--albedo", "a.png", "--debug", "normal"]),
+            Shadows::Off
+        );
+        let c = args(&["--roughness", "0.5"]).unwrap().validate().unwrap();
+        assert_eq!(c.light.shininess, roughness_shininess(0.5));
+        assert!(c.roughness_map.is_none());
+        let c = args(&["--albedo", "a.png", "--roughness", "r.png"])
+            .unwrap()
+            .validate()
+            .unwrap();
+        assert_eq!(c.roughness_map.as_deref(), Some(Path::new("r.png")));
     }
 
     #[test]

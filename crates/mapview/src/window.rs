@@ -6,8 +6,12 @@
 //!
 //! Mouse: drag to orbit (angle from the normal and azimuth), wheel to zoom.
 //! Keys: `M` method, `+`/`-` sample rate, `R`/`F` refinements up/down, `K`
-//! skips (0, 1, 2, until no progress), `V` debug view, `Esc` quit. The title
-//! shows the settings and the median frame time of the last 30 frames.
+//! skips (0, 1, 2, until no progress), `V` debug view, `S` shadows (off, hard,
+//! soft), `Esc` quit. The title shows the map name, the settings, the mean
+//! height + zone fetches per pixel of the primary rays (from the CPU twin: a
+//! 64-pixel-wide CPU render of the same view, redone when the view or the
+//! settings change; shadow rays not counted) and the median frame time of the
+//! last 30 frames.
 //! `screenshot` + `frames`: render that many frames, save the last one (read
 //! back from the presented surface texture), exit.
 
@@ -28,7 +32,7 @@ use view::gpu::timing::{median, PassTimer};
 use view::gpu::{GpuContext, GpuError, MapEncodings, Offscreen, Renderer, Targets};
 use view::march::{MarchParams, Method, Skips, MAX_REFINE};
 use view::render::{DebugScales, DebugView, RenderConfig};
-use view::shade::Light;
+use view::shade::{Light, Shadows};
 use view::Surface;
 
 /// Orbit camera state the window edits.
@@ -47,6 +51,8 @@ pub type CameraFn = dyn Fn(&Orbit, u32, u32) -> Camera;
 
 /// What the window shows and how it ends.
 pub struct WindowOptions {
+    /// The map's name (the title shows it).
+    pub name: String,
     /// Initial camera.
     pub orbit: Orbit,
     /// Initial inner size of the window.
@@ -107,6 +113,7 @@ pub fn run_window(
         times: Vec::new(),
         drag: None,
         cursor: (0.0, 0.0),
+        fetches: None,
     };
     event_loop
         .run_app(&mut app)
@@ -139,6 +146,17 @@ struct App {
     times: Vec<f64>,
     drag: Option<(f64, f64)>,
     cursor: (f64, f64),
+    /// Mean primary-ray fetches from the CPU twin, and the view they were measured for.
+    fetches: Option<(FetchKey, f64)>,
+}
+
+/// What the CPU twin's fetch count depends on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FetchKey {
+    orbit: Orbit,
+    method: Method,
+    params: MarchParams,
+    size: (u32, u32),
 }
 
 fn depth_view(ctx: &GpuContext, w: u32, h: u32) -> wgpu::TextureView {
@@ -242,7 +260,32 @@ impl App {
         Ok(())
     }
 
-    fn title(&self, st: &State) -> String {
+    /// Mean height + zone fetches per in-prism pixel of the current view's
+    /// primary rays, from the CPU twin at 64 pixels wide (cached per view).
+    fn cpu_fetches(&mut self) -> f64 {
+        let o = &self.opts;
+        let key = FetchKey {
+            orbit: o.orbit,
+            method: o.method,
+            params: o.params,
+            size: o.size,
+        };
+        if let Some((k, v)) = self.fetches {
+            if k == key {
+                return v;
+            }
+        }
+        let w = 64u32;
+        let h = ((o.size.1 as u64 * 64) / o.size.0.max(1) as u64).clamp(1, 256) as u32;
+        let camera = (self.camera)(&o.orbit, w, h);
+        let hits = view::render::trace_pixels(&self.surface, &camera, o.method, &o.params);
+        let inside: Vec<_> = hits.iter().filter(|h| h.in_prism).collect();
+        let v = inside.iter().map(|h| h.fetches() as f64).sum::<f64>() / inside.len().max(1) as f64;
+        self.fetches = Some((key, v));
+        v
+    }
+
+    fn title(&self, st: &State, fetches: f64) -> String {
         let s = &self.opts;
         let skips = match s.params.skips {
             Skips::Count(n) => n.to_string(),
@@ -250,15 +293,18 @@ impl App {
         };
         let ms = median(&self.times).unwrap_or(0.0);
         format!(
-            "mapview — {} {} spp, refine {}, skips {}, {} — {:.2} ms median ({}, {})",
+            "mapview — {} — {} {} spp, refine {}, skips {}, {}, shadows {} — {:.1} fetches/px (CPU twin) — {:.2} ms median ({}, {})",
+            s.name,
             s.method.name(),
             s.params.samples,
             s.params.refine,
             skips,
             DebugView::name_of(s.debug),
+            s.light.shadows.name(),
+            fetches,
             ms,
             if st.ctx.has_timestamps() {
-                "GPU timestamps"
+                "timestamps"
             } else {
                 "wall clock"
             },
@@ -280,7 +326,9 @@ impl App {
 
     fn redraw(&mut self, event_loop: &ActiveEventLoop) -> Result<(), WindowError> {
         let cfg = self.frame_config();
-        let scales = self.opts.scales;
+        let mut scales = self.opts.scales;
+        scales.depth = view::render::prism_depth_range(&cfg.camera, &self.surface);
+        let fetches = self.cpu_fetches();
         let last =
             self.opts.screenshot.is_some() && self.frames_done + 1 >= self.opts.frames.unwrap_or(1);
         let st = self.state.as_mut().expect("initialized");
@@ -349,7 +397,7 @@ impl App {
         }
         self.frames_done += 1;
         let st = self.state.as_ref().expect("initialized");
-        st.window.set_title(&self.title(st));
+        st.window.set_title(&self.title(st, fetches));
         if last {
             let path = self.opts.screenshot.clone().expect("screenshot asked for");
             let rgba = match readback {
@@ -424,6 +472,13 @@ impl App {
                     Skips::Count(1) => Skips::Count(2),
                     Skips::Count(_) => Skips::UntilNoProgress,
                     Skips::UntilNoProgress => Skips::Count(0),
+                }
+            }
+            Key::Character("s") | Key::Character("S") => {
+                s.light.shadows = match s.light.shadows {
+                    Shadows::Off => Shadows::Hard,
+                    Shadows::Hard => Shadows::Soft,
+                    Shadows::Soft => Shadows::Off,
                 }
             }
             Key::Character("v") | Key::Character("V") => {

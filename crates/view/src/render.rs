@@ -229,6 +229,29 @@ pub struct Frame {
     pub rgba: Vec<u8>,
 }
 
+/// The range of depths a hit can write under `camera`: the min and max of
+/// [`hit_depth`] over the prism's 8 corners (the prism is convex and the
+/// projection's depth is monotone along every ray in front of the eye), for
+/// hosts that draw the depth view with fixed scales (the window).
+pub fn prism_depth_range(camera: &Camera, surface: &Surface) -> [f32; 2] {
+    let Ok(vp) = camera.view_proj() else {
+        return [0.0, 1.0];
+    };
+    let scale = world_to_prism(surface.width, surface.height, surface.depth);
+    let (mut lo, mut hi) = (1.0f32, 0.0f32);
+    for c in 0..8 {
+        let p = [(c & 1) as f32, ((c >> 1) & 1) as f32, ((c >> 2) & 1) as f32];
+        let z = hit_depth(&vp, scale, p);
+        lo = lo.min(z);
+        hi = hi.max(z);
+    }
+    if lo < hi {
+        [lo, hi]
+    } else {
+        [0.0, 1.0]
+    }
+}
+
 impl Frame {
     /// The depth buffer the frame leaves: [`HitRecord::depth`] of every hit,
     /// 1 (the clear value) elsewhere, row-major.
@@ -421,7 +444,7 @@ pub fn hit_visibility(surface: &Surface, cfg: &RenderConfig, h: &HitRecord, n: [
     if cfg.light.shadows == Shadows::Off {
         return 1.0;
     }
-    if !(facing(n, &cfg.light) > 0.0) {
+    if facing(n, &cfg.light) <= 0.0 {
         return 0.0;
     }
     crate::shadow::shadow_visibility(surface, h.point, &cfg.light, cfg.method, &cfg.params)

@@ -166,9 +166,9 @@ pub fn default_albedo(z: f32) -> [f32; 3] {
     [0.78 * shade, 0.72 * shade, 0.64 * shade]
 }
 
-/// Linear RGB of a hit: the built-in albedo ([`default_albedo`]) times ambient
-/// + diffuse, plus Blinn–Phong specular, unshadowed. `view` points from the
-/// hit towards the eye (unit, world).
+/// Linear RGB of a hit: the built-in albedo ([`default_albedo`]) times
+/// ambient plus diffuse, plus Blinn–Phong specular, unshadowed. `view` points
+/// from the hit towards the eye (unit, world).
 pub fn shade(normal: [f32; 3], view: [f32; 3], light: &Light, z: f32) -> [f32; 3] {
     shade_lit(normal, view, light, default_albedo(z), light.shininess, 1.0)
 }

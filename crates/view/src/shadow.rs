@@ -419,7 +419,7 @@ pub fn shadow_error(surface: &Surface, cfg: &RenderConfig, frame: &Frame) -> Sha
         .map(|h| {
             let n = stu_normal_to_world(normal_at(surface, normals, h.point[0], h.point[1]));
             let mut e = ShadowError::default();
-            if !(facing(n, &light) > 0.0) {
+            if facing(n, &light) <= 0.0 {
                 return e;
             }
             let r = shadow_visibility(surface, h.point, &light, cfg.method, &cfg.params);

@@ -29,11 +29,7 @@
 //!
 //! Outside the band every decided pixel must match: zero mismatches.
 
-#[path = "../../examples/embed.rs"]
-#[allow(dead_code)]
-mod embed;
-
-use embed::{Layers, CLEAR};
+use crate::embed_example::embed::{self, Layers, CLEAR};
 use view::camera::world_to_prism;
 use view::render::render_cpu;
 

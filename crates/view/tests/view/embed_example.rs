@@ -29,7 +29,7 @@
 
 #[path = "../../examples/embed.rs"]
 #[allow(dead_code)]
-mod embed;
+pub(crate) mod embed;
 
 use embed::{Layers, CLEAR};
 use view::camera::world_to_prism;

@@ -90,7 +90,7 @@ fn check_point(
         let r = march_shadow(s, &ray, &hard, zones);
         prop_assert!(r.visibility == 0.0 || r.visibility == 1.0);
         prop_assert_eq!(r.occluded, r.visibility == 0.0);
-        if !(d < end) {
+        if d >= end {
             prop_assert!(!r.occluded, "nothing to sample, yet shadowed");
             continue;
         }

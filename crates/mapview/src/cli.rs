@@ -721,6 +721,7 @@ mod tests {
         assert!(matches!(la.camera, CameraSpec::LookAt { .. }));
         assert!(args(&["--method", "nope"]).is_err());
         assert!(args(&["--debug", "error"]).is_ok());
+        assert!(args(&["--shadows", "hardly"]).is_err());
         for bad in [
             &["--size", "0x4"][..],
             &["--skips", "65"],
@@ -737,7 +738,6 @@ mod tests {
             &["--fov", "0.05"],
             &["--distance", "-1"],
             &["--hits", "h.png"],
-            &["--shadows", "hardly"],
             &["--roughness", "0.01"],
             &["--roughness", "2"],
             &["--roughness", "r.png"],

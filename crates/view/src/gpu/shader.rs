@@ -262,7 +262,12 @@ impl ShaderVariant {
         Ok(d)
     }
 
-    /// Every variant the renderer can build (for validation tests).
+    /// Every variant the renderer can build (for validation tests): each
+    /// method, zone-map, normal-map, border, view and hit-buffer combination
+    /// with `depth_out` (as the offscreen host draws them), plus for each the
+    /// shading options without the full product: no depth output, conservative
+    /// depth, and in the shaded view shadows hard and soft and the material
+    /// map with and without roughness.
     pub fn all() -> Vec<ShaderVariant> {
         let mut v = Vec::new();
         for method in Method::MARCHERS {
@@ -301,9 +306,6 @@ impl ShaderVariant {
     }
 
     /// The composed WGSL of this variant: the library and the prism host.
-    ///
-    /// (Every variant of [`ShaderVariant::all`] carries `depth_out`, as the
-    /// offscreen host draws them; [`shading_variants`] adds the others.)
     pub fn source(&self) -> Result<String, GpuError> {
         let defines = self.defines()?;
         let mut out = compose_library(self.method, &defines)?;

@@ -475,4 +475,64 @@ mod tests {
         assert_eq!(to_srgb8(1.0), 255);
         assert_eq!(to_srgb8(2.0), 255);
     }
+
+    fn write_png(path: &std::path::Path, w: u32, h: u32, color: png::ColorType, data: &[u8]) {
+        let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+        let mut e = png::Encoder::new(f, w, h);
+        e.set_color(color);
+        e.set_depth(png::BitDepth::Eight);
+        e.write_header().unwrap().write_image_data(data).unwrap();
+    }
+
+    #[test]
+    fn material_from_png_is_linear_and_bilinear() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("a.png");
+        // 2x1 RGB: black, sRGB 188 (linear ≈ 0.5029).
+        write_png(&a, 2, 1, png::ColorType::Rgb, &[0, 0, 0, 188, 188, 188]);
+        let r = dir.path().join("r.png");
+        write_png(&r, 2, 1, png::ColorType::Grayscale, &[51, 255]);
+        let m = Material::from_png(&a, Some(&r)).unwrap();
+        assert_eq!((m.width, m.height, m.roughness_map), (2, 1, true));
+        let lin = srgb_to_linear(188.0 / 255.0);
+        assert!((lin - 0.5029).abs() < 1e-3, "{lin}");
+        assert_eq!(m.texels[1], [lin, lin, lin, 1.0]);
+        assert_eq!(m.texels[0][3], 0.2);
+        // Halfway between the texel centres (s = 0.5): the mean, clamp border.
+        let mid = m.sample(crate::Border::Clamp, 0.5, 0.5);
+        assert!((mid[0] - lin / 2.0).abs() < 1e-7);
+        // Wrap: s = 0 lies between texel 1 (wrapped) and texel 0.
+        let w = m.sample(crate::Border::Wrap, 0.0, 0.5);
+        assert!((w[0] - lin / 2.0).abs() < 1e-7);
+        let (alb, sh) = m.albedo_shininess(crate::Border::Clamp, 0.25, 0.5, 32.0);
+        assert_eq!(alb, [0.0; 3]);
+        assert_eq!(sh, roughness_shininess(0.2));
+        assert_eq!(roughness_shininess(1.0), 1.0);
+        assert!(roughness_shininess(0.0) == roughness_shininess(MIN_ROUGHNESS));
+    }
+
+    #[test]
+    fn bad_material_files_are_one_line_errors_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let bad = dir.path().join("bad.png");
+        std::fs::write(&bad, b"not a png").unwrap();
+        let e = Material::from_png(&bad, None).unwrap_err().to_string();
+        assert!(
+            e.contains("bad.png") && e.contains("not a readable PNG"),
+            "{e}"
+        );
+        assert!(!e.contains('\n'));
+        let missing = dir.path().join("missing.png");
+        let e = Material::from_png(&missing, None).unwrap_err().to_string();
+        assert!(e.contains("missing.png"), "{e}");
+        let a = dir.path().join("a.png");
+        write_png(&a, 2, 1, png::ColorType::Rgb, &[0; 6]);
+        let r = dir.path().join("r.png");
+        write_png(&r, 1, 1, png::ColorType::Grayscale, &[0]);
+        let e = Material::from_png(&a, Some(&r)).unwrap_err().to_string();
+        assert!(
+            e.contains("r.png") && e.contains("1x1") && e.contains("2x1"),
+            "{e}"
+        );
+    }
 }

@@ -330,15 +330,6 @@ fn decode_png(path: &std::path::Path) -> Result<(usize, usize, usize, Vec<f32>),
     Ok((w, h, channels, values))
 }
 
-/// What `--roughness` gives: a constant or a grey map.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Roughness {
-    /// One roughness for the whole surface (sets [`Light::shininess`]).
-    Value(f32),
-    /// A grey PNG (first channel, linear), the albedo's size.
-    Map(std::path::PathBuf),
-}
-
 impl Material {
     /// Reads an sRGB albedo PNG (grey, grey-alpha, RGB or RGBA, 8 or 16 bit;
     /// alpha ignored) and converts it to linear; with a roughness map, reads

@@ -80,6 +80,9 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
     if cfg.frames.is_some() {
         return Err(MeshRunError::Unsupported("--frames").into());
     }
+    if cfg.albedo.is_some() {
+        return Err(MeshRunError::Unsupported("--albedo").into());
+    }
     let surface = load_surface(&cfg.bundle, cfg.depth).map_err(|e: LoadError| RunError::Load(e))?;
     if cfg.method == Method::Zones
         && surface.dilation.is_none()

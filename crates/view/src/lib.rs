@@ -15,6 +15,7 @@ pub mod mesh;
 pub mod ray;
 pub mod render;
 pub mod shade;
+pub mod shadow;
 pub mod surface;
 
 pub use ray::PrismRay;

@@ -48,5 +48,6 @@ pub fn load_surface(dir: &Path, depth: Option<f32>) -> Result<Surface, LoadError
         maxmip: b.maxmip,
         depth,
         cone: b.cone,
+        material: None,
     })
 }

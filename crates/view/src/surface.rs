@@ -38,6 +38,8 @@ pub struct Surface {
     pub depth: f32,
     /// Cone map (conservative cone ratios, `--method cone`), if the bundle has one.
     pub cone: Option<ConeMap>,
+    /// Albedo (and roughness) map sampled at the hit (`mapview --albedo`), if any.
+    pub material: Option<crate::shade::Material>,
 }
 
 impl Surface {
@@ -66,6 +68,7 @@ impl Surface {
             maxmip: None,
             depth,
             cone: None,
+            material: None,
         }
     }
 

@@ -7,6 +7,7 @@
 //! has erosion), 4 hit buffer (storage, when a hit readback is asked for),
 //! 6 maximum pyramid (`maxmip` only; one texture, level k in mip level k).
 //! 5 cone map (method cone).
+//! 7 material map (albedo and roughness, `Rgba32Float`, when the scene has one).
 
 use super::{GpuError, ShaderVariant};
 
@@ -16,6 +17,8 @@ pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 /// Binding of the maximum pyramid (`maxmip` variants only).
 pub const MAXMIP_BINDING: u32 = 6;
+/// Binding of the material map (albedo and roughness; `ALBEDO` variants only).
+pub const MATERIAL_BINDING: u32 = 7;
 
 /// A compiled variant.
 pub struct Pipeline {
@@ -27,8 +30,8 @@ pub struct Pipeline {
     pub pipeline: wgpu::RenderPipeline,
     /// The colour target format it was built for.
     pub color_format: wgpu::TextureFormat,
-    /// The depth target format it was built for.
-    pub depth_format: wgpu::TextureFormat,
+    /// The depth target format it was built for (`None`: no depth attachment).
+    pub depth_format: Option<wgpu::TextureFormat>,
 }
 
 fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
@@ -73,6 +76,9 @@ pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
     if v.method == crate::march::Method::Cone {
         e.push(texture_entry(5));
     }
+    if v.shading.albedo {
+        e.push(texture_entry(MATERIAL_BINDING));
+    }
     if v.hit_buffer {
         e.push(wgpu::BindGroupLayoutEntry {
             binding: 4,
@@ -90,12 +96,13 @@ pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
 
 impl Pipeline {
     /// Composes, compiles and links `variant` for targets of `color_format`
-    /// and `depth_format` (depth test `Less`, depth written).
+    /// and `depth_format` (depth test `Less`, depth written; `None`: no depth
+    /// attachment, and the variant must not write depth).
     pub fn new(
         device: &wgpu::Device,
         variant: ShaderVariant,
         color_format: wgpu::TextureFormat,
-        depth_format: wgpu::TextureFormat,
+        depth_format: Option<wgpu::TextureFormat>,
     ) -> Result<Self, GpuError> {
         let source = variant.source()?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -132,8 +139,8 @@ impl Pipeline {
                 cull_mode: Some(wgpu::Face::Front),
                 ..Default::default()
             },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: depth_format,
+            depth_stencil: depth_format.map(|format| wgpu::DepthStencilState {
+                format,
                 depth_write_enabled: Some(true),
                 depth_compare: Some(wgpu::CompareFunction::Less),
                 stencil: Default::default(),

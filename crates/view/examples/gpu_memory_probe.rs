@@ -22,6 +22,10 @@ fn rss() -> String {
 }
 fn main() {
     let mode = std::env::args().nth(1).unwrap();
+    let size: u32 = std::env::args()
+        .nth(2)
+        .map(|v| v.parse().expect("size"))
+        .unwrap_or(32);
     let dir = std::path::Path::new("out/brick");
     let s = view::load::load_surface(dir, None).unwrap();
     let m = mapgen::read_manifest(dir).unwrap();
@@ -36,8 +40,8 @@ fn main() {
         s.width,
         s.height,
         s.depth,
-        32,
-        32,
+        size,
+        size,
     )
     .unwrap();
     let cfg = RenderConfig {
@@ -49,8 +53,17 @@ fn main() {
     };
     for i in 0..=400 {
         match mode.as_str() {
+            "time-per-pass" => {
+                let t = r.time_frames_per_pass(&cfg, 1).unwrap();
+                if i % 100 == 0 {
+                    println!("time {i}: median {:.3} ms at {size}²", t.median_ms);
+                }
+            }
             "time" => {
-                r.time_frames(&cfg, 1).unwrap();
+                let t = r.time_frames(&cfg, 1).unwrap();
+                if i % 100 == 0 {
+                    println!("time {i}: median {:.3} ms at {size}²", t.median_ms);
+                }
             }
             _ => {
                 r.render(&cfg, &DebugScales::default(), false).unwrap();

@@ -2,8 +2,9 @@
 //!
 //! The device asks for the adapter's own limits (large maps need more than the
 //! WebGPU defaults) and for the optional features the renderer can use:
-//! `TEXTURE_FORMAT_16BIT_NORM` (exact `unorm16` textures) and `TIMESTAMP_QUERY`
-//! (GPU frame times). Everything else degrades: without 16-bit norm formats a
+//! `TEXTURE_FORMAT_16BIT_NORM` (exact `unorm16` textures), `TIMESTAMP_QUERY`
+//! (GPU frame times) and `TIMESTAMP_QUERY_INSIDE_PASSES` (times between draws,
+//! [`super::timing::DrawTimer`]). Everything else degrades: without 16-bit norm formats a
 //! `unorm16` map is uploaded as `Rgba32Float` (exact), without timestamps frame
 //! times come from the wall clock.
 
@@ -33,7 +34,9 @@ pub struct GpuContext {
 
 /// Features the renderer uses when the adapter offers them.
 pub fn wanted_features() -> wgpu::Features {
-    wgpu::Features::TEXTURE_FORMAT_16BIT_NORM | wgpu::Features::TIMESTAMP_QUERY
+    wgpu::Features::TEXTURE_FORMAT_16BIT_NORM
+        | wgpu::Features::TIMESTAMP_QUERY
+        | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES
 }
 
 impl GpuContext {

@@ -7,7 +7,7 @@ use super::pipeline::DEPTH_FORMAT;
 use super::readback::{read_buffer, TextureReadback};
 use super::renderer::{Renderer, Targets};
 use super::textures::{self, MapEncodings};
-use super::timing::{median, PassTimer, Timing, TimingSource};
+use super::timing::{median, DrawTimer, PassTimer, Timing, TimingSource};
 use super::uniforms::{hit_record, GpuHit};
 use super::{GpuContext, GpuError};
 use crate::render::{DebugScales, DebugView, Frame, RenderConfig};
@@ -47,6 +47,7 @@ pub struct Offscreen {
     renderer: Renderer,
     frames: Option<Frames>,
     timer: Option<PassTimer>,
+    draw_timer: Option<DrawTimer>,
 }
 
 impl Offscreen {
@@ -79,6 +80,7 @@ impl Offscreen {
             renderer,
             frames: None,
             timer,
+            draw_timer: None,
         })
     }
 
@@ -319,15 +321,104 @@ impl Offscreen {
 
     /// Renders `frames` frames of `cfg` (after one warm-up frame that also
     /// compiles the pipeline; no hit buffer) and returns the median time per
-    /// frame, from GPU timestamps when the device has them, else the wall
-    /// clock around submit-and-wait.
+    /// frame. With timestamps inside passes (`TIMESTAMP_QUERY_INSIDE_PASSES`)
+    /// all of them are draws of one render pass, timed between consecutive
+    /// draws ([`TimingSource::TimestampBetweenDraws`]: the pipeline is bound
+    /// once, see [`super::timing`] for why); else one pass per frame, timed
+    /// by pass timestamps when the device has them, else by the wall clock
+    /// around submit-and-wait.
     pub fn time_frames(&mut self, cfg: &RenderConfig, frames: usize) -> Result<Timing, GpuError> {
+        Renderer::check_gpu(cfg.method, cfg.debug)?;
+        self.ensure_frames(cfg.camera.width, cfg.camera.height, false)?;
+        let f = self.frames.take().expect("frames just ensured");
+        let result = if self.ctx.features.contains(
+            wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES,
+        ) {
+            self.time_between_draws(&f, cfg, frames)
+        } else {
+            self.time_into(&f, cfg, frames)
+        };
+        self.frames = Some(f);
+        result
+    }
+
+    /// Per-pass timing ([`Offscreen::time_frames`] without timestamps inside
+    /// passes), public so that the two can be compared (`gpu_memory_probe`).
+    pub fn time_frames_per_pass(
+        &mut self,
+        cfg: &RenderConfig,
+        frames: usize,
+    ) -> Result<Timing, GpuError> {
         Renderer::check_gpu(cfg.method, cfg.debug)?;
         self.ensure_frames(cfg.camera.width, cfg.camera.height, false)?;
         let f = self.frames.take().expect("frames just ensured");
         let result = self.time_into(&f, cfg, frames);
         self.frames = Some(f);
         result
+    }
+
+    fn time_between_draws(
+        &mut self,
+        f: &Frames,
+        cfg: &RenderConfig,
+        frames: usize,
+    ) -> Result<Timing, GpuError> {
+        let n = frames.clamp(1, 4096) as u32;
+        if self.draw_timer.as_ref().is_none_or(|t| t.draws() < n) {
+            self.draw_timer = DrawTimer::new(&self.ctx.device, &self.ctx.queue, n);
+        }
+        let timer = self
+            .draw_timer
+            .as_ref()
+            .ok_or_else(|| GpuError::Device("timestamp queries inside passes".into()))?;
+        self.renderer
+            .prepare(0, cfg, &DebugScales::default(), None)?;
+        let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("safezone timed draws"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &f.color_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &f.depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            // Warm-up draw: on lavapipe the shader is compiled here.
+            self.renderer.draw(&mut pass, 0)?;
+            for i in 0..n {
+                pass.write_timestamp(&timer.query_set, i);
+                // The same pipeline and bind group: wgpu elides the rebinds,
+                // and the prism shader writes frag_depth, so every draw runs
+                // the fragment shader on every covered pixel (late depth test).
+                self.renderer.draw(&mut pass, 0)?;
+            }
+            pass.write_timestamp(&timer.query_set, n);
+        }
+        timer.resolve(&mut encoder, n);
+        self.ctx.queue.submit([encoder.finish()]);
+        self.ctx.wait_idle()?;
+        let times = timer.times_ms(&self.ctx.device, n)?;
+        Ok(Timing {
+            median_ms: median(&times).unwrap_or(0.0),
+            frames_ms: times,
+            source: TimingSource::TimestampBetweenDraws,
+            adapter_name: self.ctx.adapter_name.clone(),
+        })
     }
 
     fn time_into(

@@ -1,6 +1,17 @@
-//! Frame times: GPU timestamps around the render pass where the adapter has
-//! `TIMESTAMP_QUERY`, otherwise the wall clock around submit-and-wait (which
+//! Frame times: GPU timestamps between consecutive draws inside one render
+//! pass where the adapter has `TIMESTAMP_QUERY_INSIDE_PASSES` ([`DrawTimer`]),
+//! else timestamps around the render pass where it has `TIMESTAMP_QUERY`
+//! ([`PassTimer`]), otherwise the wall clock around submit-and-wait (which
 //! includes submission and synchronization overhead, hence the label).
+//!
+//! Why between draws: Mesa 22.x lavapipe recompiles the fragment shader with
+//! its uniforms inlined every time a pipeline is bound, at the first draw
+//! after the bind, and never frees the previous compilation (README "Known
+//! defect"). A pass timed from its beginning includes that compilation
+//! (≈ 7 ms for the relief shader on this project's machine, whatever the
+//! image size) and each timed pass leaks its ≈ 1.4 MB. One pass with a
+//! warm-up draw and timestamps between the following draws measures the
+//! draws alone, and binds the pipeline once per timing.
 
 use super::GpuError;
 
@@ -9,6 +20,9 @@ use super::GpuError;
 pub enum TimingSource {
     /// GPU timestamp queries at the start and end of the render pass.
     Timestamp,
+    /// GPU timestamp queries between consecutive draws of one render pass
+    /// (after a warm-up draw).
+    TimestampBetweenDraws,
     /// Wall clock from submit to the GPU going idle.
     WallClock,
 }
@@ -18,6 +32,7 @@ impl TimingSource {
     pub fn label(self) -> &'static str {
         match self {
             TimingSource::Timestamp => "GPU timestamps",
+            TimingSource::TimestampBetweenDraws => "GPU timestamps between draws",
             TimingSource::WallClock => "wall clock around submit-and-wait",
         }
     }
@@ -128,6 +143,86 @@ impl PassTimer {
         let t0 = u64::from_le_bytes(bytes[0..8].try_into().expect("8 bytes"));
         let t1 = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes"));
         Ok(t1.saturating_sub(t0) as f64 * self.period_ns / 1.0e6)
+    }
+}
+
+/// Timestamps written inside one render pass, one before each timed draw and
+/// one after the last ([`DrawTimer::times_ms`] gives the differences).
+pub struct DrawTimer {
+    /// The query set (`draws + 1` queries).
+    pub query_set: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    draws: u32,
+    period_ns: f64,
+}
+
+impl DrawTimer {
+    /// A timer of up to `draws` draws, or `None` when the device has no
+    /// timestamp queries inside passes.
+    pub fn new(device: &wgpu::Device, queue: &wgpu::Queue, draws: u32) -> Option<DrawTimer> {
+        let need = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES;
+        if !device.features().contains(need) || draws == 0 {
+            return None;
+        }
+        let count = draws + 1;
+        let query_set = device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("draw timestamps"),
+            ty: wgpu::QueryType::Timestamp,
+            count,
+        });
+        let size = count as u64 * std::mem::size_of::<u64>() as u64;
+        let resolve = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("draw timestamp resolve"),
+            size,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("draw timestamp readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Some(DrawTimer {
+            query_set,
+            resolve,
+            readback,
+            draws,
+            period_ns: queue.get_timestamp_period() as f64,
+        })
+    }
+
+    /// How many draws it can time.
+    pub fn draws(&self) -> u32 {
+        self.draws
+    }
+
+    /// Records the resolve and copy of the first `draws + 1` queries after the pass.
+    pub fn resolve(&self, encoder: &mut wgpu::CommandEncoder, draws: u32) {
+        let n = draws.min(self.draws) + 1;
+        encoder.resolve_query_set(&self.query_set, 0..n, &self.resolve, 0);
+        encoder.copy_buffer_to_buffer(
+            &self.resolve,
+            0,
+            &self.readback,
+            0,
+            n as u64 * std::mem::size_of::<u64>() as u64,
+        );
+    }
+
+    /// The `draws` draw times in ms (after the submission completed).
+    pub fn times_ms(&self, device: &wgpu::Device, draws: u32) -> Result<Vec<f64>, GpuError> {
+        let bytes = super::readback::read_buffer(device, &self.readback)?;
+        let n = draws.min(self.draws) as usize + 1;
+        let t: Vec<u64> = bytes
+            .chunks_exact(8)
+            .take(n)
+            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
+        Ok(t.windows(2)
+            .map(|w| w[1].saturating_sub(w[0]) as f64 * self.period_ns / 1.0e6)
+            .collect())
     }
 }
 

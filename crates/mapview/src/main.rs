@@ -44,6 +44,13 @@ fn usage(e: &dyn std::error::Error) -> ExitCode {
 }
 
 fn main() -> ExitCode {
+    // The report's GPU timing child (report::worker): a JSON job on stdin.
+    if std::env::args_os().nth(1).is_some_and(|a| a == "report-timing-worker") {
+        return match report::worker::serve() {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => failure(&e),
+        };
+    }
     if std::env::args_os().nth(1).is_some_and(|a| a == "report") {
         return match report::cli::run_from_args(std::env::args_os().skip(1).collect()) {
             Ok(_) => ExitCode::SUCCESS,

@@ -3,7 +3,10 @@
 
 use std::path::PathBuf;
 
-use super::{ReportConfig, ReportError, ReportSummary, TimingMode};
+use super::{ReportConfig, ReportError, ReportSummary, TimingMode, DEFAULT_WORKER_CELLS};
+
+/// The full sweep's depths (quad widths) unless `--depth` or `--depths` says otherwise.
+pub const FULL_DEPTHS: [f32; 4] = [0.02, 0.05, 0.1, 0.2];
 
 /// `mapview report`: error against run time for every method setting.
 #[derive(Debug, clap::Parser)]
@@ -18,10 +21,12 @@ pub struct ReportArgs {
     /// Output directory (results.csv, results.json, summary.md, plots).
     #[arg(short, long)]
     pub out: PathBuf,
-    /// Small sweep (4 angles + close-up, 36 settings, 128² images, under a minute).
+    /// Small sweep (4 angles + close-up, 38 settings, 128² images, each bundle at its
+    /// own depth). Without it: 7 angles 0–85° + close-up, 87 settings, depths
+    /// 0.02, 0.05, 0.1 and 0.2.
     #[arg(long)]
     pub quick: bool,
-    /// Image size per view, WxH (default 128x128 with --quick, else 256x256).
+    /// Image size per view, WxH (default 128x128).
     #[arg(long)]
     pub size: Option<String>,
     /// Frame timing: auto (GPU if an adapter exists, else CPU), gpu, cpu, off.
@@ -30,9 +35,19 @@ pub struct ReportArgs {
     /// Timed frames per setting (after one warm-up).
     #[arg(long)]
     pub frames: Option<usize>,
-    /// Override every bundle's displacement depth.
-    #[arg(long)]
+    /// Override every bundle's displacement depth (one depth, no depth sweep).
+    #[arg(long, conflicts_with = "depths")]
     pub depth: Option<f32>,
+    /// Depths to sweep, comma-separated (default without --quick: 0.02,0.05,0.1,0.2).
+    #[arg(long, value_delimiter = ',')]
+    pub depths: Option<Vec<f32>>,
+    /// Time on the GPU in this process instead of in child processes (on
+    /// lavapipe its memory then grows by ≈ 1.4 MB per timing).
+    #[arg(long)]
+    pub in_process_timing: bool,
+    /// GPU timings per child process.
+    #[arg(long, default_value_t = DEFAULT_WORKER_CELLS)]
+    pub worker_cells: usize,
     /// Leave out the stiff-case section.
     #[arg(long)]
     pub no_stiff: bool,
@@ -71,6 +86,17 @@ impl ReportArgs {
             timing: self.timing,
             frames: self.frames,
             depth: self.depth,
+            depths: match (&self.depths, self.depth, self.quick) {
+                (Some(d), _, _) => d.clone(),
+                (None, None, false) => FULL_DEPTHS.to_vec(),
+                _ => Vec::new(),
+            },
+            timing_worker: if self.in_process_timing {
+                None
+            } else {
+                std::env::current_exe().ok()
+            },
+            worker_cells: self.worker_cells.max(1),
             progress: !self.quiet,
             stiff_section: !self.no_stiff,
             mapgen_section: !self.no_mapgen,
@@ -127,6 +153,19 @@ mod tests {
         assert_eq!(c.size, Some((64, 32)));
         assert_eq!(c.timing, TimingMode::Off);
         assert!(c.quick && c.stiff_section && c.mapgen_section);
+        assert!(c.depths.is_empty(), "quick: each bundle at its own depth");
+        let full = ReportArgs::try_parse_from(["report", "b", "-o", "o"]).unwrap();
+        assert_eq!(full.to_config(String::new()).unwrap().depths, FULL_DEPTHS);
+        let one = ReportArgs::try_parse_from(["report", "b", "-o", "o", "--depth", "0.1"]).unwrap();
+        assert!(one.to_config(String::new()).unwrap().depths.is_empty());
+        let some =
+            ReportArgs::try_parse_from(["report", "b", "-o", "o", "--depths", "0.1,0.3"]).unwrap();
+        assert_eq!(some.to_config(String::new()).unwrap().depths, [0.1, 0.3]);
+        assert!(
+            ReportArgs::try_parse_from(["report", "b", "-o", "o", "--depth", "0.1", "--depths", "0.2"])
+                .is_err(),
+            "--depth and --depths conflict"
+        );
         let bad = ReportArgs::try_parse_from(["report", "b", "-o", "o", "--size", "64"]).unwrap();
         assert!(bad.to_config(String::new()).is_err());
         assert!(

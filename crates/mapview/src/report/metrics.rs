@@ -190,6 +190,73 @@ pub fn fetch_distribution(fetches: &[u32], in_prism: &[bool]) -> Distribution {
     Distribution::of(&v)
 }
 
+/// A group of pixels shaded together, as a `width × height` tile aligned to
+/// multiples of its size: its lanes run until the slowest one is done.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Lanes {
+    /// Tile width in pixels.
+    pub width: usize,
+    /// Tile height in pixels.
+    pub height: usize,
+}
+
+/// llvmpipe's fragment vector on AVX2: 8 lanes, two horizontally adjacent
+/// 2×2 quads of its 4×4 stamp (`generate_quad_mask` in Mesa's
+/// `lp_state_fs.c`: "Grouping is 01, 23 for 2 quad mode … with fs length 8"),
+/// i.e. 4×2 pixel tiles.
+pub const LANES_8: Lanes = Lanes {
+    width: 4,
+    height: 2,
+};
+
+/// A 32-lane GPU warp/wave of 8 quads, taken as an 8×4 pixel tile (the
+/// actual quad placement is the hardware's and not public; this is the
+/// report's assumption).
+pub const LANES_32: Lanes = Lanes {
+    width: 8,
+    height: 4,
+};
+
+/// The cost of divergence: for each `lanes` tile of a `width × height` image
+/// that holds at least one prism pixel, the largest `fetches` among its prism
+/// pixels (pixels outside the prism count 0: they have no fragment or stop at
+/// once); the mean of these maxima over those tiles. Compare with the mean
+/// over prism pixels: equal when every lane of every group does the same work.
+pub fn slowest_lane_mean(
+    fetches: &[u32],
+    in_prism: &[bool],
+    width: usize,
+    height: usize,
+    lanes: Lanes,
+) -> f64 {
+    assert_eq!(fetches.len(), width * height, "fetch buffer size");
+    assert_eq!(in_prism.len(), width * height, "prism mask size");
+    let (tw, th) = (lanes.width.max(1), lanes.height.max(1));
+    let (mut sum, mut groups) = (0.0f64, 0usize);
+    for ty in (0..height).step_by(th) {
+        for tx in (0..width).step_by(tw) {
+            let mut worst: Option<u32> = None;
+            for y in ty..(ty + th).min(height) {
+                for x in tx..(tx + tw).min(width) {
+                    let i = y * width + x;
+                    if in_prism[i] {
+                        worst = Some(worst.map_or(fetches[i], |w| w.max(fetches[i])));
+                    }
+                }
+            }
+            if let Some(w) = worst {
+                sum += w as f64;
+                groups += 1;
+            }
+        }
+    }
+    if groups == 0 {
+        0.0
+    } else {
+        sum / groups as f64
+    }
+}
+
 /// The workspace's one median (`None` when empty).
 pub use view::gpu::timing::median;
 
@@ -197,6 +264,59 @@ pub use view::gpu::timing::median;
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn slowest_lane_of_hand_made_tiles() {
+        // 8×2 image: two 4×2 tiles. Left tile: fetches 1..=8 (max 8); right
+        // tile: one prism pixel with 5, the rest outside the prism (ignored
+        // even with large counts).
+        let f: Vec<u32> = vec![1, 2, 3, 4, 99, 99, 5, 99, 5, 6, 7, 8, 99, 99, 99, 99];
+        let mut m = vec![true; 16];
+        for i in [4, 5, 7, 12, 13, 14, 15] {
+            m[i] = false;
+        }
+        assert_eq!(slowest_lane_mean(&f, &m, 8, 2, LANES_8), (8.0 + 5.0) / 2.0);
+        // One 8×4 group covers everything (rows past the image are absent).
+        assert_eq!(slowest_lane_mean(&f, &m, 8, 2, LANES_32), 8.0);
+        // No prism pixel: 0.
+        assert_eq!(slowest_lane_mean(&f, &[false; 16], 8, 2, LANES_8), 0.0);
+    }
+
+    proptest! {
+        /// Against a naive oracle that assigns each pixel to its tile by
+        /// integer division and keeps the maxima in a map; uniform work gives
+        /// that work, and the result never exceeds the largest count.
+        #[test]
+        fn slowest_lane_matches_a_per_pixel_oracle(
+            w in 1usize..20, h in 1usize..20, seed in any::<u64>(), uniform in any::<bool>()
+        ) {
+            let n = w * h;
+            let mut x = seed | 1;
+            let mut next = || { x ^= x << 13; x ^= x >> 7; x ^= x << 17; x };
+            let f: Vec<u32> = (0..n).map(|_| if uniform { 7 } else { (next() % 50) as u32 }).collect();
+            let m: Vec<bool> = (0..n).map(|_| next() % 3 != 0).collect();
+            let d = fetch_distribution(&f, &m);
+            for lanes in [LANES_8, LANES_32] {
+                let g = slowest_lane_mean(&f, &m, w, h, lanes);
+                let mut maxima = std::collections::HashMap::new();
+                for i in (0..n).filter(|&i| m[i]) {
+                    let key = ((i % w) / lanes.width, (i / w) / lanes.height);
+                    let e = maxima.entry(key).or_insert(0u32);
+                    *e = (*e).max(f[i]);
+                }
+                let want = if maxima.is_empty() {
+                    0.0
+                } else {
+                    maxima.values().map(|&v| v as f64).sum::<f64>() / maxima.len() as f64
+                };
+                prop_assert!((g - want).abs() <= 1e-9 * want.max(1.0), "{g} vs oracle {want}");
+                prop_assert!(g <= d.max + 1e-9);
+                if uniform && !maxima.is_empty() {
+                    prop_assert_eq!(g, 7.0);
+                }
+            }
+        }
+    }
 
     #[test]
     fn percentile_nearest_rank() {

@@ -22,9 +22,11 @@ pub mod record;
 #[cfg(test)]
 mod run_tests;
 pub mod scene;
+pub mod sections;
 pub mod stiff;
 pub mod sweep;
 pub mod tables;
+pub mod worker;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -33,7 +35,6 @@ use serde::Serialize;
 
 pub use record::Record;
 
-use view::march::Method;
 
 /// Why a report could not be made, split by who is at fault.
 #[derive(Debug, thiserror::Error)]
@@ -113,7 +114,8 @@ pub struct ReportConfig {
     pub out_dir: PathBuf,
     /// Small sweep (4 angles + close-up, 36 settings, 128² images).
     pub quick: bool,
-    /// Image size; default 128×128 quick, 256×256 full.
+    /// Image size; default 128×128 (quick and full: the full sweep has 16 data
+    /// sets × 8 views × 87 settings).
     pub size: Option<(u32, u32)>,
     /// Frame timing.
     pub timing: TimingMode,
@@ -121,6 +123,15 @@ pub struct ReportConfig {
     pub frames: Option<usize>,
     /// Depth override for every bundle.
     pub depth: Option<f32>,
+    /// Depths to sweep (each bundle at each; data sets are labelled
+    /// `bundle d<depth>`); empty: one pass at `depth` (or each bundle's own).
+    pub depths: Vec<f32>,
+    /// The `mapview` executable to run GPU timing in (child processes
+    /// `mapview report-timing-worker`, [`worker`]); `None` times in this
+    /// process.
+    pub timing_worker: Option<PathBuf>,
+    /// Timing cells per worker process (bounds its memory on lavapipe).
+    pub worker_cells: usize,
     /// Show a progress bar on stderr.
     pub progress: bool,
     /// Include the stiff-case section.
@@ -143,6 +154,9 @@ impl ReportConfig {
             timing: TimingMode::Auto,
             frames: None,
             depth: None,
+            depths: Vec::new(),
+            timing_worker: None,
+            worker_cells: DEFAULT_WORKER_CELLS,
             progress: true,
             stiff_section: true,
             mapgen_section: true,
@@ -150,6 +164,10 @@ impl ReportConfig {
         }
     }
 }
+
+/// Timing cells per worker process by default: ≈ 1.4 MB leaked per cell on
+/// lavapipe, so ≲ 0.3 GB per worker above its own ≈ 0.15 GB.
+pub const DEFAULT_WORKER_CELLS: usize = 200;
 
 /// What a run produced.
 #[derive(Debug, Clone, PartialEq)]
@@ -172,6 +190,7 @@ struct Meta<'a> {
     image_size: [u32; 2],
     quick: bool,
     views: Vec<String>,
+    depths: Vec<Option<f64>>,
     timing: &'a str,
     frames_per_setting: usize,
     cpu: String,
@@ -188,11 +207,25 @@ struct JsonOut<'a> {
     mapgen: Option<&'a mapgen_section::MapgenFigures>,
 }
 
-/// The frame timer of one bundle.
+/// The frame timer of one data set.
 enum Timer {
     Gpu(Box<view::gpu::Offscreen>),
+    /// GPU timing in child processes: the times, per view and setting.
+    Worker(Vec<Vec<Option<f64>>>),
     Cpu,
     Off,
+}
+
+/// One bundle at one depth.
+struct DataSet {
+    /// Records' `bundle` column.
+    label: String,
+    /// The bundle's directory name.
+    scene: String,
+    path: PathBuf,
+    depth: Option<f32>,
+    surface: view::Surface,
+    encodings: view::gpu::MapEncodings,
 }
 
 fn cpu_model() -> String {
@@ -213,12 +246,44 @@ fn write(path: &Path, bytes: &[u8], files: &mut Vec<PathBuf>) -> Result<(), Repo
     Ok(())
 }
 
-const COLORS: [(&str, [u8; 3]); 4] = [
+/// Plot colours of the known families; others (new methods) take the
+/// palette's colours in order of first appearance.
+const COLORS: [(&str, [u8; 3]); 6] = [
     ("linear", [127, 127, 127]),
     ("pom", [255, 127, 14]),
     ("relief", [31, 119, 180]),
     ("zones", [44, 160, 44]),
+    ("bevy-pom", [214, 39, 40]),
+    ("bevy-relief", [148, 103, 189]),
 ];
+const PALETTE: [[u8; 3]; 6] = [
+    [140, 86, 75],
+    [227, 119, 194],
+    [188, 189, 34],
+    [23, 190, 207],
+    [31, 31, 31],
+    [255, 187, 120],
+];
+
+/// The families in the aggregates, in order, with their colours.
+fn family_colors(aggs: &[tables::Aggregate]) -> Vec<(String, [u8; 3])> {
+    let mut out: Vec<(String, [u8; 3])> = Vec::new();
+    let mut extra = 0;
+    for a in aggs {
+        if out.iter().any(|(m, _)| *m == a.method) {
+            continue;
+        }
+        let c = match COLORS.iter().find(|(m, _)| *m == a.method) {
+            Some((_, c)) => *c,
+            None => {
+                extra += 1;
+                PALETTE[(extra - 1) % PALETTE.len()]
+            }
+        };
+        out.push((a.method.clone(), c));
+    }
+    out
+}
 
 fn scatter(
     aggs: &[tables::Aggregate],
@@ -226,7 +291,7 @@ fn scatter(
     cost: tables::Cost,
     timing_label: &str,
 ) -> plot::Scatter {
-    let series = COLORS
+    let series = family_colors(aggs)
         .iter()
         .map(|(m, c)| plot::Series {
             name: m.to_string(),
@@ -264,14 +329,27 @@ fn scatter(
     }
 }
 
+/// The depth whose data sets get their own plots and equal-error tables when
+/// the report sweeps depths: 0.05 when swept (the bundles' usual depth),
+/// else the first.
+fn reference_depth(depths: &[Option<f32>]) -> Option<f32> {
+    depths
+        .iter()
+        .flatten()
+        .copied()
+        .find(|d| (*d - 0.05).abs() < 1e-6)
+        .or_else(|| depths.first().copied().flatten())
+}
+
 /// Runs the report (see the module docs).
 pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
+    let started = std::time::Instant::now();
     if config.bundles.is_empty() {
         return Err(ReportError::Params("no bundle given".into()));
     }
     let size = config
         .size
-        .unwrap_or(if config.quick { (128, 128) } else { (256, 256) });
+        .unwrap_or((128, 128));
     if size.0 == 0 || size.1 == 0 || size.0 > 4096 || size.1 > 4096 {
         return Err(ReportError::Params(format!(
             "image size {}x{} must be within 1..4096 on each side",
@@ -282,41 +360,72 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         .frames
         .unwrap_or(if config.quick { 5 } else { 9 })
         .max(1);
+    for &d in &config.depths {
+        if !(d > 0.0 && d.is_finite() && d <= 1.0) {
+            return Err(ReportError::Params(format!(
+                "depth {d} must be within (0, 1]"
+            )));
+        }
+    }
     // The plots come last: a missing font fails before the sweep.
     plot::ensure_font()?;
     std::fs::create_dir_all(&config.out_dir).map_err(|e| ReportError::io(&config.out_dir, e))?;
     let ppd = flip::default_pixels_per_degree();
     let views = scene::views(config.quick);
     let settings = sweep::settings(config.quick);
+    let depths: Vec<Option<f32>> = if !config.depths.is_empty() {
+        config.depths.iter().map(|&d| Some(d)).collect()
+    } else {
+        vec![config.depth]
+    };
+    let ref_depth = reference_depth(&depths);
 
     // Load everything first: a bad bundle fails before any work.
-    let mut surfaces = Vec::new();
+    let mut datasets = Vec::new();
     for b in &config.bundles {
-        let name = b
+        let scene = b
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| b.display().to_string());
         let manifest = mapgen::read_manifest(b)?;
-        surfaces.push((
-            name,
-            view::load::load_surface(b, config.depth)?,
-            view::gpu::MapEncodings::from_manifest(&manifest),
-        ));
+        for &d in &depths {
+            let surface = view::load::load_surface(b, d)?;
+            let label = match d {
+                Some(d) if depths.len() > 1 => format!("{scene} d{d}"),
+                _ => scene.clone(),
+            };
+            datasets.push(DataSet {
+                label,
+                scene: scene.clone(),
+                path: b.clone(),
+                depth: d,
+                surface,
+                encodings: view::gpu::MapEncodings::from_manifest(&manifest),
+            });
+        }
     }
 
     let mut notices = Vec::new();
-    let mut timing_label = match config.timing {
-        TimingMode::Off => "not measured".to_string(),
-        TimingMode::Cpu => format!(
+    let cpu_label = || {
+        format!(
             "CPU reference wall clock, {} threads, {}",
             rayon::current_num_threads(),
             cpu_model()
-        ),
+        )
+    };
+    let mut timing_label = match config.timing {
+        TimingMode::Off => "not measured".to_string(),
+        TimingMode::Cpu => cpu_label(),
         _ => String::new(),
     };
+    // After a GPU failure under `auto`, the rest is timed on the CPU.
+    let mut gpu_failed = false;
+    let mut worker_peak_kb = 0u64;
+    let mut worker_runs = 0usize;
 
+    let per_set = views.len() * settings.len();
     let bar = if config.progress {
-        indicatif::ProgressBar::new((surfaces.len() * views.len() * settings.len()) as u64)
+        indicatif::ProgressBar::new((datasets.len() * per_set) as u64)
     } else {
         indicatif::ProgressBar::hidden()
     };
@@ -326,33 +435,85 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
     );
 
     let mut records = Vec::new();
-    for (name, surface, encodings) in &surfaces {
+    for ds in &datasets {
+        let surface = &ds.surface;
+        // Settings this bundle cannot render (a map it lacks), with a note.
+        let usable: Vec<bool> = settings
+            .iter()
+            .map(|st| match (st.missing_map)(surface, &st.params) {
+                None => true,
+                Some(map) => {
+                    let n = format!(
+                        "{}: no {map} map, so the {} settings that need it are left out",
+                        ds.scene, st.label
+                    );
+                    if !notices.contains(&n) {
+                        notices.push(n);
+                    }
+                    false
+                }
+            })
+            .collect();
+        let auto_fallback = |notices: &mut Vec<String>, e: &dyn std::fmt::Display| {
+            let n = format!("no GPU timing ({e}); using the CPU reference wall clock");
+            if !notices.contains(&n) {
+                notices.push(n);
+            }
+        };
         let mut timer = match config.timing {
             TimingMode::Off => Timer::Off,
             TimingMode::Cpu => Timer::Cpu,
-            TimingMode::Gpu | TimingMode::Auto => {
-                match view::gpu::Offscreen::new(surface, encodings) {
+            _ if gpu_failed => Timer::Cpu,
+            TimingMode::Gpu | TimingMode::Auto => match &config.timing_worker {
+                Some(exe) => {
+                    bar.set_message(format!("{} timing", ds.label));
+                    match time_in_workers(config, exe, ds, &views, &settings, &usable, size, frames)
+                    {
+                        Ok((times, label, peak, runs)) => {
+                            if timing_label.is_empty() {
+                                timing_label = label;
+                            }
+                            worker_peak_kb = worker_peak_kb.max(peak);
+                            worker_runs += runs;
+                            Timer::Worker(times)
+                        }
+                        Err((message, true)) if config.timing == TimingMode::Auto => {
+                            auto_fallback(&mut notices, &message);
+                            gpu_failed = true;
+                            Timer::Cpu
+                        }
+                        Err((message, _)) => {
+                            return Err(ReportError::Params(format!("GPU timing: {message}")))
+                        }
+                    }
+                }
+                None => match view::gpu::Offscreen::new(surface, &ds.encodings) {
                     Ok(r) => Timer::Gpu(Box::new(r)),
                     Err(e) if config.timing == TimingMode::Auto => {
-                        let n = format!("no GPU timing ({e}); using the CPU reference wall clock");
-                        if !notices.contains(&n) {
-                            notices.push(n);
-                        }
+                        auto_fallback(&mut notices, &e);
+                        gpu_failed = true;
                         Timer::Cpu
                     }
                     Err(e) => return Err(e.into()),
-                }
-            }
+                },
+            },
         };
-        for view in &views {
-            bar.set_message(format!("{name} {}", view.label));
+        if matches!(timer, Timer::Cpu) && timing_label.is_empty() {
+            timing_label = cpu_label();
+        }
+        for (vi, view) in views.iter().enumerate() {
+            bar.set_message(format!("{} {}", ds.label, view.label));
             let vd = sweep::prepare_view(surface, view, size, ppd)?;
-            let mut zero_skip: Option<((u32, u32), Vec<bool>)> = None;
-            for st in &settings {
+            let mut zero_skip: Option<((&str, u32, u32), Vec<bool>)> = None;
+            for (si, st) in settings.iter().enumerate() {
+                if !usable[si] {
+                    bar.inc(1);
+                    continue;
+                }
                 let frame = sweep::render_setting(surface, &vd, st);
-                let key = (st.params.samples as u32, st.params.refine);
+                let key = (st.label, st.params.samples as u32, st.params.refine);
                 let hits: Vec<bool> = frame.hits.iter().map(|h| h.hit).collect();
-                let z0 = if st.method == Method::Zones {
+                let z0 = if st.swept_skips {
                     if st.skips_label() == "0" {
                         zero_skip = Some((key, hits.clone()));
                     }
@@ -365,20 +526,11 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
                 };
                 let time_ms = match &mut timer {
                     Timer::Off => None,
-                    Timer::Cpu => {
-                        if timing_label.is_empty()
-                            || config.timing == TimingMode::Auto && !timing_label.starts_with("CPU")
-                        {
-                            timing_label = format!(
-                                "CPU reference wall clock, {} threads, {}",
-                                rayon::current_num_threads(),
-                                cpu_model()
-                            );
-                        }
-                        Some(sweep::cpu_time(surface, &vd, st, frames))
-                    }
+                    Timer::Cpu => Some(sweep::cpu_time(surface, &vd, st, frames)),
+                    Timer::Worker(t) => t[vi][si],
                     Timer::Gpu(r) => {
-                        let rc = sweep::config(&vd.camera, st.method, st.params);
+                        let params = st.params_for(surface, &vd.camera);
+                        let rc = sweep::config(&vd.camera, st.method, params);
                         let t = r.time_frames(&rc, frames)?;
                         if timing_label.is_empty() {
                             timing_label = format!("{} on {}", t.source.label(), t.adapter_name);
@@ -387,7 +539,8 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
                     }
                 };
                 records.push(sweep::evaluate(
-                    name,
+                    &ds.label,
+                    &ds.scene,
                     surface,
                     &vd,
                     st,
@@ -414,6 +567,13 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
     } else {
         None
     };
+    let memory = Memory {
+        report_peak_kb: worker::peak_rss_kb(),
+        worker_peak_kb,
+        worker_runs,
+        worker_cells: config.worker_cells,
+        seconds: started.elapsed().as_secs_f64(),
+    };
 
     let mut files = Vec::new();
     let out = &config.out_dir;
@@ -429,6 +589,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         image_size: [size.0, size.1],
         quick: config.quick,
         views: views.iter().map(|v| v.label.clone()).collect(),
+        depths: depths.iter().map(|d| d.map(f64::from)).collect(),
         timing: &timing_label,
         frames_per_setting: frames,
         cpu: cpu_model(),
@@ -446,14 +607,20 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         .map_err(|e| ReportError::Params(format!("JSON: {e}")))?;
     write(&out.join("results.json"), text.as_bytes(), &mut files)?;
 
-    let by_bundle = tables::aggregate(&records, true);
+    // Plots and the equal-error tables: the data sets at the reference depth
+    // (all of them without a depth sweep), and all data sets pooled.
+    let at_ref = |r: &&Record| {
+        depths.len() == 1 || ref_depth.is_none_or(|d| (r.depth - d as f64).abs() < 1e-6)
+    };
+    let ref_records: Vec<Record> = records.iter().filter(at_ref).cloned().collect();
+    let by_bundle = tables::aggregate(&ref_records, true);
     let pooled = tables::aggregate(&records, false);
     let mut plots = Vec::new();
     let timed = records.iter().all(|r| r.time_ms.is_some());
-    let names = tables::bundles(&records);
+    let names = tables::bundles(&ref_records);
     let mut targets: Vec<(&[tables::Aggregate], String)> =
         names.iter().map(|n| (&by_bundle[..], n.clone())).collect();
-    if names.len() > 1 {
+    if tables::bundles(&records).len() > 1 {
         targets.push((&pooled[..], "all".to_string()));
     }
     for (aggs, b) in targets {
@@ -481,17 +648,21 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         }
     }
 
-    let md = summary_markdown(
+    let md = summary_markdown(&Summary {
         config,
         size,
         frames,
-        &timing_label,
-        &records,
-        &by_bundle,
-        &plots,
-        &stiff_results,
-        mapgen_figs.as_ref(),
-    );
+        depths: &depths,
+        timing_label: &timing_label,
+        records: &records,
+        ref_records: &ref_records,
+        aggs: &by_bundle,
+        plots: &plots,
+        stiff_results: &stiff_results,
+        mapgen_figs: mapgen_figs.as_ref(),
+        notices: &notices,
+        memory: &memory,
+    });
     write(&out.join("summary.md"), md.as_bytes(), &mut files)?;
     Ok(ReportSummary {
         records,
@@ -499,6 +670,85 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         files,
         notices,
     })
+}
+
+/// Peak memory and run time of a report.
+struct Memory {
+    report_peak_kb: u64,
+    worker_peak_kb: u64,
+    worker_runs: usize,
+    worker_cells: usize,
+    seconds: f64,
+}
+
+/// Times every usable (view, setting) of `ds` in child processes, at most
+/// `config.worker_cells` cells each. Returns the times per view and setting,
+/// the timing label, the largest worker peak RSS (kB) and the number of
+/// workers; or the failure message and whether the environment is at fault.
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn time_in_workers(
+    config: &ReportConfig,
+    exe: &Path,
+    ds: &DataSet,
+    views: &[scene::ViewSpec],
+    settings: &[sweep::Setting],
+    usable: &[bool],
+    size: (u32, u32),
+    frames: usize,
+) -> Result<(Vec<Vec<Option<f64>>>, String, u64, usize), (String, bool)> {
+    let mut cells = Vec::new();
+    let mut slots = Vec::new();
+    for (vi, v) in views.iter().enumerate() {
+        let camera = v
+            .camera(&ds.surface, size.0, size.1)
+            .map_err(|e| (e.to_string(), false))?;
+        for (si, st) in settings.iter().enumerate() {
+            if usable[si] {
+                let params = st.params_for(&ds.surface, &camera);
+                cells.push(worker::Cell::new(v, st.method, &params));
+                slots.push((vi, si));
+            }
+        }
+    }
+    let mut times = vec![vec![None; settings.len()]; views.len()];
+    let (mut label, mut peak, mut runs) = (String::new(), 0u64, 0usize);
+    let chunk = config.worker_cells.max(1);
+    for (cs, ss) in cells.chunks(chunk).zip(slots.chunks(chunk)) {
+        let job = worker::Job {
+            bundle: ds.path.clone(),
+            depth: ds.depth,
+            size,
+            frames,
+            cells: cs.to_vec(),
+        };
+        runs += 1;
+        match worker::run_in_child(exe, &job) {
+            worker::Reply::Times {
+                times: t,
+                label: l,
+                peak_rss_kb,
+            } => {
+                if t.len() != ss.len() {
+                    return Err((
+                        format!("a timing worker returned {} times for {} cells", t.len(), ss.len()),
+                        true,
+                    ));
+                }
+                for ((vi, si), ct) in ss.iter().zip(t) {
+                    times[*vi][*si] = Some(ct.median_ms);
+                }
+                if label.is_empty() {
+                    label = l;
+                }
+                peak = peak.max(peak_rss_kb);
+            }
+            worker::Reply::Failed {
+                message,
+                environment,
+            } => return Err((message, environment)),
+        }
+    }
+    Ok((times, label, peak, runs))
 }
 
 fn sanitize(s: &str) -> String {
@@ -513,58 +763,164 @@ fn sanitize(s: &str) -> String {
         .collect()
 }
 
-#[allow(clippy::too_many_arguments)]
-fn summary_markdown(
-    config: &ReportConfig,
+/// Everything the summary is made of.
+struct Summary<'a> {
+    config: &'a ReportConfig,
     size: (u32, u32),
     frames: usize,
-    timing_label: &str,
-    records: &[Record],
-    aggs: &[tables::Aggregate],
-    plots: &[String],
-    stiff_results: &[stiff::CaseResult],
-    mapgen_figs: Option<&mapgen_section::MapgenFigures>,
-) -> String {
+    depths: &'a [Option<f32>],
+    timing_label: &'a str,
+    records: &'a [Record],
+    /// The records at the reference depth (all of them without a depth sweep).
+    ref_records: &'a [Record],
+    /// Aggregates of `ref_records` per data set.
+    aggs: &'a [tables::Aggregate],
+    plots: &'a [String],
+    stiff_results: &'a [stiff::CaseResult],
+    mapgen_figs: Option<&'a mapgen_section::MapgenFigures>,
+    notices: &'a [String],
+    memory: &'a Memory,
+}
+
+fn summary_markdown(m: &Summary<'_>) -> String {
+    let (config, records, aggs) = (m.config, m.records, m.aggs);
     let mut s = String::from("# Accuracy and speed of the ray-marching methods\n\n");
     if !config.command.is_empty() {
         let _ = writeln!(s, "Regenerate with `{}`.\n", config.command);
     }
+    let depth_text = if m.depths.len() > 1 {
+        format!(
+            "Every bundle at depths {} (quad widths; data sets `scene d<depth>`); plots and the equal-error tables use the \
+data sets at depth {} and all data sets pooled. ",
+            m.depths
+                .iter()
+                .flatten()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            reference_depth(m.depths).map_or("-".to_string(), |d| d.to_string())
+        )
+    } else {
+        match m.depths.first().copied().flatten() {
+            Some(d) => format!("Every bundle at depth {d}. "),
+            None => "Each bundle at its own depth. ".to_string(),
+        }
+    };
     let _ = writeln!(
         s,
         "Images {}×{} per view; views {} (orbit camera around the prism centre: angle from the surface normal, azimuth 30°, \
 distance 1.6 quad widths, 40° field of view; close-up: 60° at 0.3 quad widths), rendered by the viewer's CPU reference \
-(`render_cpu`, default light). \
+(`render_cpu`, default light). {depth_text}\
 Errors are against the exact first intersection with the bilinear surface (`view::exact`): wrong hit/miss % of the pixels \
 whose ray enters the prism, hit error in texels `|(Δs·W, Δt·H)|` and in height (units of the full depth), and the shaded \
 image against the shaded exact image: RMSE (sRGB, 1 = full scale) and mean **LDR-FLIP** (Andersson et al. 2020, \
 re-implemented in `crates/mapview/src/report/flip.rs`, {:.1} pixels per degree). Fetches are exact counts from the CPU reference \
 (height samples + zone texel reads, per pixel whose ray enters the prism). Frame time: median of {} frames after a \
 warm-up, **{}**; CPU model {}, {} threads. Timing columns vary between runs; everything else is deterministic.\n",
-        size.0,
-        size.1,
+        m.size.0,
+        m.size.1,
         scene::views(config.quick).iter().map(|v| v.label.clone()).collect::<Vec<_>>().join(", "),
         flip::default_pixels_per_degree(),
-        frames,
-        timing_label,
+        m.frames,
+        m.timing_label,
         cpu_model(),
         rayon::current_num_threads()
     );
-    let _ = writeln!(s, "## Findings\n");
-    s += &tables::findings(
-        aggs,
-        records.iter().all(|r| r.time_ms.is_some()),
-        timing_label,
+    let mem = m.memory;
+    let _ = writeln!(
+        s,
+        "This run took {:.0} s; peak resident memory {:.0} MB in the report process{}.\n",
+        mem.seconds,
+        mem.report_peak_kb as f64 / 1024.0,
+        if mem.worker_runs > 0 {
+            format!(
+                " and {:.0} MB in the largest of its {} GPU timing workers (child processes of at most {} timings each, \
+which bound lavapipe's per-bind leak: README \"Known defect\")",
+                mem.worker_peak_kb as f64 / 1024.0,
+                mem.worker_runs,
+                mem.worker_cells
+            )
+        } else {
+            String::new()
+        }
     );
+    if !m.notices.is_empty() {
+        for n in m.notices {
+            let _ = writeln!(s, "- Note: {n}");
+        }
+        s.push('\n');
+    }
+    let _ = writeln!(s, "## Settings\n");
+    let _ = writeln!(
+        s,
+        "The settings table (`crates/mapview/src/report/sweep.rs`, `FAMILIES`): every family over the sample rates, \
+refinements and skips it sweeps; a family whose maps a bundle lacks is left out for that bundle with a note.\n"
+    );
+    s += &sections::settings_table(config.quick);
     s.push('\n');
-    if !plots.is_empty() {
+    let _ = writeln!(s, "## Findings\n");
+    s += &tables::findings(aggs, m.ref_records.iter().all(|r| r.time_ms.is_some()), m.timing_label);
+    s.push('\n');
+    if !m.plots.is_empty() {
         let _ = writeln!(s, "## Plots\n");
-        for p in plots {
+        for p in m.plots {
             let _ = writeln!(s, "![{p}]({p}.png)\n");
         }
-        let _ = writeln!(s, "Each point is a setting averaged over views; filled points joined by a staircase are each method's Pareto front (no other setting of that method is both cheaper and more accurate).\n");
+        let _ = writeln!(s, "Each point is a setting averaged over views; filled points joined by a staircase are each family's Pareto front (no other setting of that family is both cheaper and more accurate).\n");
+    }
+    let _ = writeln!(s, "## By view angle\n");
+    let _ = writeln!(
+        s,
+        "Mean over data sets of mean FLIP, fetches per prism pixel and median frame time (ms, {}) for the reference settings.\n",
+        m.timing_label
+    );
+    s += &sections::angle_sweep(records);
+    s.push('\n');
+    if m.depths.len() > 1 {
+        let _ = writeln!(s, "## By depth\n");
+        let _ = writeln!(
+            s,
+            "Mean over views. At depth 0.05 an 85° view is only ≈ 30° from vertical in prism coordinates (z is scaled by \
+1/depth), so shallow depths hardly test grazing rays; deeper ones do.\n"
+        );
+        s += &sections::depth_sweep(records);
+        s.push('\n');
+    }
+    let _ = writeln!(s, "## Divergence: the slowest lane per shading group\n");
+    let _ = writeln!(
+        s,
+        "A group of pixels shaded together runs until its slowest lane is done. Beside the mean fetches per prism pixel: \
+the mean over groups of the group's largest fetch count, for llvmpipe's 8-lane fragment vectors (4×2 pixels: two \
+horizontally adjacent 2×2 quads of its 4×4 stamp, Mesa `lp_state_fs.c`) and for a 32-lane GPU warp taken as 8×4 \
+pixels (an assumption: the hardware's quad placement is not public). Pooled over data sets and views.\n"
+    );
+    s += &sections::slowest_lanes(records);
+    s.push('\n');
+    let bevy = sections::bevy_rates(records);
+    if !bevy.is_empty() {
+        let _ = writeln!(s, "## Bevy's parallax mapping as baselines\n");
+        let _ = writeln!(
+            s,
+            "Bevy's `StandardMaterial` defaults to `ParallaxMappingMethod::Occlusion` with `max_parallax_layer_count = 16` \
+and `parallax_depth_scale = 0.1`; `ParallaxMappingMethod::DEFAULT_RELIEF_MAPPING` is `Relief {{ max_steps: 5 }}`. Its \
+`parallaxed_uv` (`bevy_pbr/src/render/parallax_mapping.wgsl`) steps through the depth in `layers = mix(16, 1, |V.z|)` \
+equal layers (`V` the unit tangent-space view vector: 16 at grazing, 1 straight down), stopping at the first layer below \
+the surface or after `layers + 1` steps; Occlusion then interpolates linearly between the last two layers, fetching the \
+previous one again; Relief steps back half a layer and bisects `max_steps` times (one fetch each). Our settings that \
+reproduce them: **`bevy-pom` = `pom` and `bevy-relief` = `relief` with `refine` 5**, at the sample rate that gives \
+Bevy's depth step on the view's central ray, `samples = layers·|d_z|` (`d` the unit ray direction in prism \
+coordinates). Where they differ: (1) our rate is fixed per image, Bevy's layer count varies per pixel with the view \
+angle (exact at the image centre, up to the 40° field of view's spread elsewhere); (2) Bevy's Occlusion re-fetches the \
+previous layer (one fetch more than our `pom` counts, same result); (3) Bevy's march stops after `layers + 1` steps \
+(at the floor), ours at the prism exit, and Bevy has no side entry (the mesh is flat), ours enters through the prism's \
+sides; (4) Bevy samples the depth map with a filtering sampler at mip 0 (bilinear, as our fetches). Depth 0.1 is Bevy's \
+default scale. Bevy's layer rate, samples per unit prism length as rendered:\n"
+        );
+        s += &bevy;
+        s.push('\n');
     }
     let _ = writeln!(s, "## Paper-style tables\n");
-    s += &tables::table1(records);
+    s += &tables::table1(m.ref_records);
     s.push('\n');
     s += &tables::table2(records);
     s.push('\n');
@@ -576,7 +932,7 @@ warm-up, **{}**; CPU model {}, {} threads. Timing columns vary between runs; eve
         "For every setting on relief's Pareto front, the cheapest zones setting whose mean FLIP is no worse; a ratio above 1 \
 means zones reach that error for less.\n"
     );
-    if records.iter().all(|r| r.time_ms.is_some()) {
+    if m.ref_records.iter().all(|r| r.time_ms.is_some()) {
         let _ = writeln!(s, "By frame time:");
         s += &tables::zones_vs_relief(aggs, tables::Cost::Time);
         s.push('\n');
@@ -590,14 +946,14 @@ means zones reach that error for less.\n"
     let _ = writeln!(s, "## Where methods go wrong\n");
     s += &tables::weaknesses(records, 1.0, 25);
     s.push('\n');
-    if !stiff_results.is_empty() {
+    if !m.stiff_results.is_empty() {
         let _ = writeln!(s, "## Stiff and extreme cases\n");
-        s += &stiff::markdown(stiff_results);
+        s += &stiff::markdown(m.stiff_results);
         let _ = writeln!(s, "The standing test suite (`crates/view/tests/stiff_*.rs`, `tests/stiff_inputs.rs`) asserts the same invariants on these maps and on 8193×3, 8192², δ below a texel and above the map, depths 0.001–1, grazing and vertical rays, and invalid inputs.\n");
     }
-    if let Some(m) = mapgen_figs {
+    if let Some(mf) = m.mapgen_figs {
         let _ = writeln!(s, "## mapgen: precision, size and build time\n");
-        s += &mapgen_section::markdown(m);
+        s += &mapgen_section::markdown(mf);
     }
     s
 }

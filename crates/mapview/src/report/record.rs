@@ -6,16 +6,25 @@ use serde::{Deserialize, Serialize};
 /// Error and cost of one method setting on one view of one bundle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Record {
-    /// Bundle name (its directory name).
+    /// Data set: the bundle's directory name, with ` d<depth>` appended
+    /// when the report sweeps depths.
     pub bundle: String,
+    /// The bundle's directory name (the scene).
+    pub scene: String,
+    /// Displacement depth rendered (quad widths).
+    pub depth: f64,
     /// View label (`"0°"`, …, `"close-up"`).
     pub view: String,
     /// Camera angle from the surface normal, degrees.
     pub angle_deg: f64,
-    /// `linear`, `pom`, `relief` or `zones`.
+    /// The settings table's family label (`linear`, `pom`, `relief`,
+    /// `zones`, `bevy-pom`, …; `sweep::FAMILIES`).
     pub method: String,
-    /// Samples per unit prism length.
+    /// Samples per unit prism length (Bevy families: the maximum layer count).
     pub samples: u32,
+    /// Samples per unit prism length actually used in this view (differs
+    /// from `samples` for Bevy's layer rule).
+    pub samples_used: f64,
     /// Refinements (relief: bisections, zones: secant steps; 0 for linear and pom).
     pub refine: u32,
     /// Skips each way for zones (`"0"`, `"1"`, …, `"until"`); `"-"` for the other methods.
@@ -51,6 +60,11 @@ pub struct Record {
     pub fetches_mean: f64,
     /// 99th percentile of fetches per prism pixel.
     pub fetches_p99: f64,
+    /// The slowest lane's fetches per 8-pixel group (4×2 pixel tiles, as
+    /// llvmpipe's 8-wide fragment vectors), mean over groups with a prism pixel.
+    pub fetches_slowest8: f64,
+    /// The same per 32-pixel group (8×4 tiles, a GPU warp of 8 quads).
+    pub fetches_slowest32: f64,
     /// Mean height fetches per prism pixel.
     pub height_fetches_mean: f64,
     /// Mean zone fetches per prism pixel.
@@ -69,10 +83,25 @@ impl Record {
 
     /// A short description of the setting, e.g. `zones s75 r2 k1`.
     pub fn setting(&self) -> String {
-        match self.method.as_str() {
-            "zones" => format!("zones s{} r{} k{}", self.samples, self.refine, self.skips),
-            "relief" => format!("relief s{} r{}", self.samples, self.refine),
-            m => format!("{m} s{}", self.samples),
-        }
+        setting_label(&self.method, self.samples, self.refine, &self.skips)
     }
+}
+
+/// `zones s75 r2 k1`, `relief s25 r2`, `pom s10`, `bevy-pom L16`,
+/// `bevy-relief L16 r5`: the rate, then refinements when there are any, then
+/// skips when the family has them.
+pub fn setting_label(method: &str, samples: u32, refine: u32, skips: &str) -> String {
+    let rate = if method.starts_with("bevy") {
+        format!("L{samples}")
+    } else {
+        format!("s{samples}")
+    };
+    let mut s = format!("{method} {rate}");
+    if refine > 0 || method == "relief" || skips != "-" {
+        s += &format!(" r{refine}");
+    }
+    if skips != "-" {
+        s += &format!(" k{skips}");
+    }
+    s
 }

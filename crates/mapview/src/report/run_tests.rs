@@ -60,8 +60,8 @@ fn report_writes_everything_and_is_deterministic() {
     cb.stiff_section = false;
     run(&cb).unwrap();
 
-    // 2 bundles × 5 views × 36 settings.
-    assert_eq!(ra.records.len(), 2 * 5 * 36);
+    // 2 bundles × 5 views × 38 settings.
+    assert_eq!(ra.records.len(), 2 * 5 * 38);
     for f in [
         "results.csv",
         "results.json",
@@ -95,6 +95,8 @@ fn report_writes_everything_and_is_deterministic() {
         ">\npom\n<",
         ">\nrelief\n<",
         ">\nzones\n<",
+        ">\nbevy-pom\n<",
+        ">\nbevy-relief\n<",
         "fetches per prism pixel",
         "all: mean FLIP vs fetches",
     ] {
@@ -118,6 +120,10 @@ fn report_writes_everything_and_is_deterministic() {
             assert!(v.is_finite() && v >= 0.0, "{}: {v}", r.setting());
         }
         assert!(r.flip <= 1.0);
+        // The slowest lane of a group does at least the group's work on average
+        // only per group, but never more than the worst pixel.
+        assert!(r.fetches_slowest8 <= r.fetches_slowest32 + 1e-9, "{}", r.setting());
+        assert!(r.fetches_slowest8 > 0.0);
         if r.method == "zones" {
             assert_eq!(
                 r.skip_losses,
@@ -153,6 +159,10 @@ fn report_writes_everything_and_is_deterministic() {
         "Zones against relief",
         "Stiff and extreme cases",
         "LDR-FLIP",
+        "## Settings",
+        "## By view angle",
+        "## Divergence: the slowest lane per shading group",
+        "## Bevy's parallax mapping as baselines",
     ] {
         assert!(md.contains(needle), "summary lacks {needle}");
     }
@@ -160,4 +170,51 @@ fn report_writes_everything_and_is_deterministic() {
         serde_json::from_slice(&std::fs::read(a.join("results.json")).unwrap()).unwrap();
     assert_eq!(json["records"].as_array().unwrap().len(), ra.records.len());
     assert_eq!(json["meta"]["timing"], "not measured");
+}
+
+#[test]
+fn depth_sweep_labels_data_sets_and_a_dead_worker_falls_back_to_cpu_timing() {
+    let d = tempfile::tempdir().unwrap();
+    let waves = bundle(d.path(), "waves", 16, |i, j| {
+        ((i as f32 * 0.9).sin() * (j as f32 * 0.5).cos() + 1.0) * 0.5
+    });
+    let out = d.path().join("o");
+    let mut c = config(vec![waves], &out);
+    c.size = Some((12, 10));
+    c.depths = vec![0.05, 0.2];
+    c.stiff_section = false;
+    c.timing = TimingMode::Auto;
+    c.frames = Some(1);
+    c.timing_worker = Some(d.path().join("no-such-mapview"));
+    let r = run(&c).unwrap();
+    assert_eq!(r.records.len(), 2 * 5 * 38);
+    for (label, depth) in [("waves d0.05", 0.05), ("waves d0.2", 0.2)] {
+        let rs: Vec<_> = r.records.iter().filter(|x| x.bundle == label).collect();
+        assert_eq!(rs.len(), 5 * 38, "{label}");
+        assert!(rs.iter().all(|x| x.scene == "waves" && (x.depth - depth).abs() < 1e-6));
+    }
+    // Bevy's rate depends on the depth: the same layers along a flatter prism-space
+    // ray (z scaled by 1/depth) take fewer samples per unit length.
+    let rate = |label: &str| {
+        r.records
+            .iter()
+            .find(|x| x.bundle == label && x.method == "bevy-pom" && x.view == "60°")
+            .unwrap()
+            .samples_used
+    };
+    assert!(rate("waves d0.2") < rate("waves d0.05"));
+    // The worker cannot start: auto falls back to the CPU clock, says so, and times everything.
+    assert!(
+        r.notices.iter().any(|n| n.contains("no GPU timing") && n.contains("no-such-mapview")),
+        "{:?}",
+        r.notices
+    );
+    assert!(r.timing_label.starts_with("CPU reference wall clock"));
+    assert!(r.records.iter().all(|x| x.time_ms.is_some()));
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("## By depth"), "{md}");
+    assert!(md.contains("| waves | 0.2 |"), "{md}");
+    // Plots only at the reference depth (0.05) and pooled.
+    assert!(out.join("waves_d0_05_flip_vs_fetches.png").exists());
+    assert!(!out.join("waves_d0_2_flip_vs_fetches.png").exists());
 }

@@ -3,13 +3,14 @@
 //! viewer's own (`view::camera`, `view::render`), so the report measures
 //! exactly what `mapview` renders.
 
+use serde::{Deserialize, Serialize};
 use view::camera::{Camera, CameraSpec};
 use view::Surface;
 
 use super::ReportError;
 
 /// One camera of the sweep.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ViewSpec {
     /// Label in tables (`"45°"`, `"close-up"`).
     pub label: String,

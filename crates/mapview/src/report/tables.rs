@@ -91,13 +91,9 @@ pub struct Aggregate {
 }
 
 impl Aggregate {
-    /// `zones s75 r2 k1` style description.
+    /// `zones s75 r2 k1` style description ([`super::record::setting_label`]).
     pub fn setting(&self) -> String {
-        match self.method.as_str() {
-            "zones" => format!("zones s{} r{} k{}", self.samples, self.refine, self.skips),
-            "relief" => format!("relief s{} r{}", self.samples, self.refine),
-            m => format!("{m} s{}", self.samples),
-        }
+        super::record::setting_label(&self.method, self.samples, self.refine, &self.skips)
     }
 }
 
@@ -848,10 +844,13 @@ mod tests {
     ) -> Record {
         Record {
             bundle: bundle.into(),
+            scene: bundle.into(),
+            depth: 0.05,
             view: view.into(),
             angle_deg: view.trim_end_matches('°').parse().unwrap_or(45.0),
             method: method.into(),
             samples,
+            samples_used: samples as f64,
             refine,
             skips: skips.into(),
             prism_pixels: 100,
@@ -868,6 +867,8 @@ mod tests {
             flip,
             fetches_mean: t * 10.0,
             fetches_p99: t * 20.0,
+            fetches_slowest8: t * 12.0,
+            fetches_slowest32: t * 14.0,
             height_fetches_mean: t * 10.0,
             zone_fetches_mean: 0.0,
             capped_pixels: 0,

@@ -10,6 +10,13 @@
 //! shows the settings and the median frame time of the last 30 frames.
 //! `screenshot` + `frames`: render that many frames, save the last one (read
 //! back from the presented surface texture), exit.
+//!
+//! Memory: on Mesa 22.x lavapipe every frame's pipeline bind recompiles the
+//! fragment shader with its uniforms inlined and never frees it (≈ 1.4 MB per
+//! frame; README "Known defect"), so on llvmpipe the interactive window draws
+//! only when something changes (input, resize) instead of continuously; an
+//! idle window then stays at its size. `screenshot` + `frames` still renders
+//! every frame asked for.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -126,6 +133,8 @@ struct State {
     timer: Option<PassTimer>,
     depth_view: wgpu::TextureView,
     can_copy: bool,
+    /// Draw only on change (llvmpipe's per-bind leak), not continuously.
+    on_demand: bool,
 }
 
 struct App {
@@ -229,6 +238,7 @@ impl App {
         )?;
         let timer = PassTimer::new(&ctx.device, &ctx.queue);
         self.opts.size = (w, h);
+        let on_demand = self.opts.screenshot.is_none() && ctx.adapter_name.contains("llvmpipe");
         self.state = Some(State {
             window,
             wsurface,
@@ -238,6 +248,7 @@ impl App {
             timer,
             depth_view,
             can_copy,
+            on_demand,
         });
         Ok(())
     }
@@ -380,12 +391,19 @@ impl App {
             event_loop.exit();
             return Ok(());
         }
-        self.state
-            .as_ref()
-            .expect("initialized")
-            .window
-            .request_redraw();
+        let st = self.state.as_ref().expect("initialized");
+        if !st.on_demand {
+            st.window.request_redraw();
+        }
         Ok(())
+    }
+
+    /// The view changed: draw it (continuous drawing asks anyway; on-demand
+    /// drawing needs the request).
+    fn changed(&self) {
+        if let Some(st) = &self.state {
+            st.window.request_redraw();
+        }
     }
 
     fn key(&mut self, key: &Key) {
@@ -475,6 +493,7 @@ impl ApplicationHandler for App {
                     event_loop.exit();
                 } else {
                     self.key(&event.logical_key);
+                    self.changed();
                 }
             }
             WindowEvent::MouseInput {
@@ -491,6 +510,7 @@ impl ApplicationHandler for App {
                     o.phi_deg -= (position.x - x0) as f32 * 0.3;
                     o.theta_deg = (o.theta_deg + (position.y - y0) as f32 * 0.3).clamp(0.0, 89.0);
                     self.drag = Some(self.cursor);
+                    self.changed();
                 }
             }
             WindowEvent::MouseWheel { delta, .. } => {
@@ -500,6 +520,7 @@ impl ApplicationHandler for App {
                 };
                 let o = &mut self.opts.orbit;
                 o.distance = (o.distance * 0.9f32.powf(lines)).clamp(0.05, 100.0);
+                self.changed();
             }
             _ => {}
         }

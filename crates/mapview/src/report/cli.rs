@@ -22,7 +22,7 @@ pub struct ReportArgs {
     #[arg(short, long)]
     pub out: PathBuf,
     /// Small sweep (4 angles + close-up, 38 settings, 128² images, each bundle at its
-    /// own depth). Without it: 7 angles 0–85° + close-up, 87 settings, depths
+    /// own depth). Without it: 7 angles 0–85° + close-up, 70 settings, depths
     /// 0.02, 0.05, 0.1 and 0.2.
     #[arg(long)]
     pub quick: bool,

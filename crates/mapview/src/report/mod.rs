@@ -115,11 +115,11 @@ pub struct ReportConfig {
     /// Small sweep (4 angles + close-up, 36 settings, 128² images).
     pub quick: bool,
     /// Image size; default 128×128 (quick and full: the full sweep has 16 data
-    /// sets × 8 views × 87 settings).
+    /// sets × 8 views × 70 settings).
     pub size: Option<(u32, u32)>,
     /// Frame timing.
     pub timing: TimingMode,
-    /// Timed frames per setting (after one warm-up); default 3 quick, 7 full.
+    /// Timed frames per setting (after one warm-up); default 3 quick, 5 full.
     pub frames: Option<usize>,
     /// Depth override for every bundle.
     pub depth: Option<f32>,
@@ -358,7 +358,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
     }
     let frames = config
         .frames
-        .unwrap_or(if config.quick { 5 } else { 9 })
+        .unwrap_or(if config.quick { 3 } else { 5 })
         .max(1);
     for &d in &config.depths {
         if !(d > 0.0 && d.is_finite() && d <= 1.0) {

@@ -46,7 +46,7 @@ pub fn settings_table(quick: bool) -> String {
         let rate = match fam.rate {
             Rate::Swept => format!("{} per unit length", list(&g.samples)),
             Rate::BevyLayers(l) => {
-                format!("Bevy's `mix({l}, 1, |V.z|)` layers, per view")
+                format!("Bevy's `mix({l}, 1, abs(V.z))` layers, per view")
             }
         };
         let refine = match fam.refine {

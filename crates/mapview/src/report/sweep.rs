@@ -155,7 +155,7 @@ impl Grid {
             }
         } else {
             Grid {
-                samples: vec![10, 25, 50, 75, 150],
+                samples: vec![10, 25, 75, 150],
                 refines: vec![0, 2, 5],
                 skips: vec![
                     Skips::Count(0),
@@ -513,7 +513,7 @@ mod tests {
             }
         }
         assert_eq!(settings(true).len(), 38);
-        assert_eq!(settings(false).len(), 87);
+        assert_eq!(settings(false).len(), 70);
     }
 
     /// Bevy's rule on the central ray, against the definition computed

@@ -45,7 +45,10 @@ fn usage(e: &dyn std::error::Error) -> ExitCode {
 
 fn main() -> ExitCode {
     // The report's GPU timing child (report::worker): a JSON job on stdin.
-    if std::env::args_os().nth(1).is_some_and(|a| a == "report-timing-worker") {
+    if std::env::args_os()
+        .nth(1)
+        .is_some_and(|a| a == "report-timing-worker")
+    {
         return match report::worker::serve() {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => failure(&e),

@@ -162,8 +162,10 @@ mod tests {
             ReportArgs::try_parse_from(["report", "b", "-o", "o", "--depths", "0.1,0.3"]).unwrap();
         assert_eq!(some.to_config(String::new()).unwrap().depths, [0.1, 0.3]);
         assert!(
-            ReportArgs::try_parse_from(["report", "b", "-o", "o", "--depth", "0.1", "--depths", "0.2"])
-                .is_err(),
+            ReportArgs::try_parse_from([
+                "report", "b", "-o", "o", "--depth", "0.1", "--depths", "0.2"
+            ])
+            .is_err(),
             "--depth and --depths conflict"
         );
         let bad = ReportArgs::try_parse_from(["report", "b", "-o", "o", "--size", "64"]).unwrap();

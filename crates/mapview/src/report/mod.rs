@@ -35,7 +35,6 @@ use serde::Serialize;
 
 pub use record::Record;
 
-
 /// Why a report could not be made, split by who is at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
@@ -347,9 +346,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
     if config.bundles.is_empty() {
         return Err(ReportError::Params("no bundle given".into()));
     }
-    let size = config
-        .size
-        .unwrap_or((128, 128));
+    let size = config.size.unwrap_or((128, 128));
     if size.0 == 0 || size.1 == 0 || size.0 > 4096 || size.1 > 4096 {
         return Err(ReportError::Params(format!(
             "image size {}x{} must be within 1..4096 on each side",
@@ -504,7 +501,9 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         for (vi, view) in views.iter().enumerate() {
             bar.set_message(format!("{} {}", ds.label, view.label));
             let vd = sweep::prepare_view(surface, view, size, ppd)?;
-            let mut zero_skip: Option<((&str, u32, u32), Vec<bool>)> = None;
+            // (family, samples, refine) of the last 0-skip rendering, and its hits.
+            type ZeroSkip<'a> = ((&'a str, u32, u32), Vec<bool>);
+            let mut zero_skip: Option<ZeroSkip> = None;
             for (si, st) in settings.iter().enumerate() {
                 if !usable[si] {
                     bar.inc(1);
@@ -730,7 +729,11 @@ fn time_in_workers(
             } => {
                 if t.len() != ss.len() {
                     return Err((
-                        format!("a timing worker returned {} times for {} cells", t.len(), ss.len()),
+                        format!(
+                            "a timing worker returned {} times for {} cells",
+                            t.len(),
+                            ss.len()
+                        ),
                         true,
                     ));
                 }
@@ -859,7 +862,11 @@ refinements and skips it sweeps; a family whose maps a bundle lacks is left out 
     s += &sections::settings_table(config.quick);
     s.push('\n');
     let _ = writeln!(s, "## Findings\n");
-    s += &tables::findings(aggs, m.ref_records.iter().all(|r| r.time_ms.is_some()), m.timing_label);
+    s += &tables::findings(
+        aggs,
+        m.ref_records.iter().all(|r| r.time_ms.is_some()),
+        m.timing_label,
+    );
     s.push('\n');
     if !m.plots.is_empty() {
         let _ = writeln!(s, "## Plots\n");

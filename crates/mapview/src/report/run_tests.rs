@@ -122,7 +122,11 @@ fn report_writes_everything_and_is_deterministic() {
         assert!(r.flip <= 1.0);
         // The slowest lane of a group does at least the group's work on average
         // only per group, but never more than the worst pixel.
-        assert!(r.fetches_slowest8 <= r.fetches_slowest32 + 1e-9, "{}", r.setting());
+        assert!(
+            r.fetches_slowest8 <= r.fetches_slowest32 + 1e-9,
+            "{}",
+            r.setting()
+        );
         assert!(r.fetches_slowest8 > 0.0);
         if r.method == "zones" {
             assert_eq!(
@@ -191,7 +195,9 @@ fn depth_sweep_labels_data_sets_and_a_dead_worker_falls_back_to_cpu_timing() {
     for (label, depth) in [("waves d0.05", 0.05), ("waves d0.2", 0.2)] {
         let rs: Vec<_> = r.records.iter().filter(|x| x.bundle == label).collect();
         assert_eq!(rs.len(), 5 * 38, "{label}");
-        assert!(rs.iter().all(|x| x.scene == "waves" && (x.depth - depth).abs() < 1e-6));
+        assert!(rs
+            .iter()
+            .all(|x| x.scene == "waves" && (x.depth - depth).abs() < 1e-6));
     }
     // Bevy's rate depends on the depth: the same layers along a flatter prism-space
     // ray (z scaled by 1/depth) take fewer samples per unit length.
@@ -205,7 +211,9 @@ fn depth_sweep_labels_data_sets_and_a_dead_worker_falls_back_to_cpu_timing() {
     assert!(rate("waves d0.2") < rate("waves d0.05"));
     // The worker cannot start: auto falls back to the CPU clock, says so, and times everything.
     assert!(
-        r.notices.iter().any(|n| n.contains("no GPU timing") && n.contains("no-such-mapview")),
+        r.notices
+            .iter()
+            .any(|n| n.contains("no GPU timing") && n.contains("no-such-mapview")),
         "{:?}",
         r.notices
     );

@@ -150,10 +150,7 @@ pub fn angle_sweep(records: &[Record]) -> String {
 /// Bevy's layer rate as rendered: samples per unit prism length by data set
 /// and view (the rule of [`super::sweep::bevy_samples`]).
 pub fn bevy_rates(records: &[Record]) -> String {
-    let bevy: Vec<&Record> = records
-        .iter()
-        .filter(|r| r.method == "bevy-pom")
-        .collect();
+    let bevy: Vec<&Record> = records.iter().filter(|r| r.method == "bevy-pom").collect();
     if bevy.is_empty() {
         return String::new();
     }
@@ -316,7 +313,10 @@ mod tests {
         let d = depth_sweep(&v);
         assert!(d.contains("| b | 0.1 | 0.0300 | 10.0 | 2.00 |"), "{d}");
         let l = slowest_lanes(&v);
-        assert!(l.contains("| zones s75 r2 k1 | 10.00 | 15.00 | 1.50× | 20.00 | 2.00× |"), "{l}");
+        assert!(
+            l.contains("| zones s75 r2 k1 | 10.00 | 15.00 | 1.50× | 20.00 | 2.00× |"),
+            "{l}"
+        );
         let b = bevy_rates(&v);
         assert!(b.contains("| b d0.1 | 8.0 | 8.0 |"), "{b}");
         let t = settings_table(true);

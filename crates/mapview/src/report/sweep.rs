@@ -419,7 +419,11 @@ pub fn evaluate(
         bundle: dataset.to_string(),
         scene: scene.to_string(),
         // The f32 as printed (0.05, not 0.05000000074505806).
-        depth: surface.depth.to_string().parse().unwrap_or(surface.depth as f64),
+        depth: surface
+            .depth
+            .to_string()
+            .parse()
+            .unwrap_or(surface.depth as f64),
         view: vd.view.label.clone(),
         angle_deg: vd.view.angle_deg,
         method: setting.label.to_string(),
@@ -583,7 +587,10 @@ mod tests {
                 })
         };
         for st in [
-            find("linear", MarchParams::new(10.0, 0, Skips::Count(0)).unwrap()),
+            find(
+                "linear",
+                MarchParams::new(10.0, 0, Skips::Count(0)).unwrap(),
+            ),
             find("zones", MarchParams::new(75.0, 4, Skips::Count(0)).unwrap()),
             find("zones", MarchParams::new(75.0, 4, Skips::Count(2)).unwrap()),
         ] {

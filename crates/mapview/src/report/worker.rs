@@ -161,8 +161,8 @@ pub fn serve() -> Result<(), ReportError> {
     std::io::stdin()
         .read_to_string(&mut text)
         .map_err(|e| ReportError::io(Path::new("<stdin>"), e))?;
-    let job: Job = serde_json::from_str(&text)
-        .map_err(|e| ReportError::Params(format!("worker job: {e}")))?;
+    let job: Job =
+        serde_json::from_str(&text).map_err(|e| ReportError::Params(format!("worker job: {e}")))?;
     let reply = time_job(&job);
     let out = serde_json::to_string(&reply)
         .map_err(|e| ReportError::Params(format!("worker reply: {e}")))?;
@@ -191,7 +191,12 @@ pub fn run_in_child(exe: &Path, job: &Job) -> Reply {
         .spawn()
     {
         Ok(c) => c,
-        Err(e) => return failed(format!("{}: cannot start a timing worker: {e}", exe.display())),
+        Err(e) => {
+            return failed(format!(
+                "{}: cannot start a timing worker: {e}",
+                exe.display()
+            ))
+        }
     };
     if let Some(mut stdin) = child.stdin.take() {
         if let Err(e) = stdin.write_all(text.as_bytes()) {
@@ -254,7 +259,10 @@ mod tests {
             cells: vec![],
         };
         match run_in_child(Path::new("/nonexistent/mapview"), &job) {
-            Reply::Failed { environment, message } => {
+            Reply::Failed {
+                environment,
+                message,
+            } => {
                 assert!(environment);
                 assert!(message.contains("/nonexistent/mapview"), "{message}");
             }

@@ -99,7 +99,10 @@ fn report_times_in_bounded_workers() {
     let recs = json["records"].as_array().unwrap();
     // 2 depths × 5 views × 38 settings, all timed.
     assert_eq!(recs.len(), 2 * 5 * 38);
-    assert!(recs.iter().all(|r| r["time_ms"].as_f64().is_some()), "untimed record");
+    assert!(
+        recs.iter().all(|r| r["time_ms"].as_f64().is_some()),
+        "untimed record"
+    );
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     // 190 cells per data set in chunks of 80: 3 workers each, 6 in all.
     assert!(md.contains("largest of its 6 GPU timing workers"), "{md}");

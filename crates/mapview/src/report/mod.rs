@@ -602,7 +602,8 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         stiff: &stiff_results,
         mapgen: mapgen_figs.as_ref(),
     };
-    let text = serde_json::to_string_pretty(&json)
+    // Compact: the full sweep has ~9000 records (pretty-printed it is 8.7 MB).
+    let text = serde_json::to_string(&json)
         .map_err(|e| ReportError::Params(format!("JSON: {e}")))?;
     write(&out.join("results.json"), text.as_bytes(), &mut files)?;
 

@@ -1,12 +1,14 @@
 //! Reproducer of the GPU path's memory growth (README "Known defect"): renders a
-//! 32² frame of `out/brick` 400 times and prints the RSS every 100.
-//! `cargo run --release -p view --example gpu_memory_probe -- time|render`.
-//! Seen on lavapipe (Mesa 22.3.6): ≈ 1.4 MB per submission in both modes;
-//! caching the bind group and skipping the uniform write did not change it (so
-//! it is neither the per-frame bind group nor `write_buffer`); an empty clear
-//! pass submitted the same way does not grow at all, so it comes with our draw —
-//! possibly llvmpipe re-JITting the fragment shader per draw. Not seen on a real
-//! GPU (none was available).
+//! frame of `out/brick` (32² or the size given) 400 times and prints the RSS
+//! every 100.
+//! `cargo run --release -p view --example gpu_memory_probe -- time|time-per-pass|render [SIZE]`.
+//! On lavapipe (Mesa 22.3.6) every pipeline bind compiles the fragment shader
+//! anew with its uniforms inlined and keeps it (≈ 1.4 MB; bisected by the
+//! `lavapipe_leak` example): `render` and `time-per-pass` bind once per frame
+//! (`time-per-pass` 2 frames per call: 2.8 MB, and its times include the
+//! ≈ 7 ms compilation), `time` (`Offscreen::time_frames`, draws of one pass
+//! timed between draws) once per call and without the compilation in the
+//! times. Not seen on a real GPU (none was available).
 
 use view::camera::{Camera, CameraSpec};
 use view::gpu::{MapEncodings, Offscreen};

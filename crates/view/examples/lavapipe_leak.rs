@@ -22,7 +22,12 @@
 //! * `draws=N` — number of draws (400).
 //! * `bundle=DIR` — the bundle (`out/brick`).
 //!
-//! Findings on lavapipe (Mesa 22.3.6, LLVM 15) are in README "Known defect".
+//! Findings on lavapipe (Mesa 22.3.6, LLVM 15; README "Known defect"): the
+//! prism shader grows ≈ 1430 kB per draw (relief; linear 1250, zones 1990)
+//! at any size and with every switch above but `shader` and `vertices=0`;
+//! `shader=trivial|depth|loop|loopdepth|uloop`, `fs=fs_constant` and
+//! `vertices=0` do not grow. Each pipeline bind makes lavapipe compile the
+//! fragment shader anew with its uniforms inlined and keep it.
 
 use std::collections::HashMap;
 

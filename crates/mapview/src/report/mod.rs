@@ -603,8 +603,8 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         mapgen: mapgen_figs.as_ref(),
     };
     // Compact: the full sweep has ~9000 records (pretty-printed it is 8.7 MB).
-    let text = serde_json::to_string(&json)
-        .map_err(|e| ReportError::Params(format!("JSON: {e}")))?;
+    let text =
+        serde_json::to_string(&json).map_err(|e| ReportError::Params(format!("JSON: {e}")))?;
     write(&out.join("results.json"), text.as_bytes(), &mut files)?;
 
     // Plots and the equal-error tables: the data sets at the reference depth

@@ -548,8 +548,10 @@ mod tests {
                 }
             }
         }
-        assert_eq!(settings(true).len(), 38);
-        assert_eq!(settings(false).len(), 70);
+        // 38 / 70 settings of the first families, one maxmip row, cone over
+        // rates × refinements (quick 3 × 2, full 4 × 3).
+        assert_eq!(settings(true).len(), 38 + 1 + 6);
+        assert_eq!(settings(false).len(), 70 + 1 + 12);
     }
 
     /// Bevy's rule on the central ray, against the definition computed

@@ -22,6 +22,14 @@ struct SzMarchParams {
     // Zone skips each way (Skips::budget) and whether the request exceeded the cap.
     skip_budget: u32,
     skip_over: u32,
+    // Zones' probes between samples (march::ZoneMode::probes): gate factor
+    // (probe after f(α_k) > zone_gate·Δ·(−d_z); SZ_FAR: never) and most probes
+    // chained after one sample (0: none).
+    zone_gate: f32,
+    zone_chain: u32,
+    // Padding to the next member's 16-byte alignment in Params.
+    _pad0: u32,
+    _pad1: u32,
 }
 
 // Outcome of marching one ray; twin of march::MarchResult.
@@ -107,11 +115,6 @@ fn sz_first_grid_index_after(alpha: f32, delta: f32) -> u32 {
         n += 1;
     }
     return k;
-}
-
-// max(|d_s|, |d_t|); twin of march::horizontal_rate.
-fn sz_horizontal_rate(d: vec3<f32>) -> f32 {
-    return max(abs(d.x), abs(d.y));
 }
 //#endif
 

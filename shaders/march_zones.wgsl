@@ -6,25 +6,66 @@
 // (surface.wgsl); SZ_ZONE_EPS is march::ZONE_EPS, written into the composed
 // source from the Rust value.
 
-// Safe step of one zone channel; twin of march::zone_step. Both limits are
-// compared, never multiplied; SZ_FAR stands for "unbounded".
-fn sz_zone_step(gap: f32, rate: f32, delta: f32, h: f32) -> f32 {
-    if !(gap > SZ_ZONE_EPS) {
-        return 0.0;
+// Per-ray constants of the zone steps (reciprocals once per ray: no division
+// in the hot loop), the probe gate between samples and the chain length;
+// twin of march::ZoneRay.
+struct SzZoneRay {
+    inv_s: f32,
+    inv_t: f32,
+    inv_down: f32,
+    inv_up: f32,
+    texel: vec2<f32>,
+    pos: vec2<bool>,
+    gate: f32,
+    chain: u32,
+}
+
+// 1/x for x > 0, else SZ_FAR; twin of recip_or_far.
+fn sz_recip_or_far(x: f32) -> f32 {
+    if x > 0.0 {
+        return min(1.0 / x, SZ_FAR);
     }
-    let half = delta - SZ_ZONE_EPS;
-    if !(half > 0.0) {
-        return 0.0;
+    return SZ_FAR;
+}
+
+// The per-ray zone constants; twin of march::zone_ray (the gate factor and
+// chain length come from ZoneMode::probes through SzMarchParams; without
+// DILATION, i.e. no skips, there are no probes between samples).
+fn sz_zone_ray(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzZoneRay {
+    let d = r.dir;
+    let budget = params.skip_budget;
+    let g = params.zone_gate;
+    let chain = params.zone_chain;
+    var mid = chain > 0u && budget > 0u;
+//#if !DILATION
+    mid = false;
+//#endif
+    let drop = max(-d.z, 0.0);
+    var zr = SzZoneRay(
+        sz_recip_or_far(abs(d.x)),
+        sz_recip_or_far(abs(d.y)),
+        sz_recip_or_far(-d.z),
+        sz_recip_or_far(d.z),
+        vec2<f32>(1.0 / surf.size.x, 1.0 / surf.size.y),
+        vec2<bool>(d.x >= 0.0, d.y >= 0.0),
+        SZ_FAR,
+        0u,
+    );
+    if mid {
+        zr.gate = g * sz_delta(params) * drop;
+        zr.chain = chain;
     }
-    var wall = SZ_FAR;
-    if h > 0.0 {
-        wall = min(half / h, SZ_FAR);
-    }
-    var face = SZ_FAR;
-    if rate > 0.0 {
-        face = min((gap - SZ_ZONE_EPS) / rate, SZ_FAR);
-    }
-    return min(wall, face);
+    return zr;
+}
+
+// Safe steps of the four zone channels at once (texel-aligned walls, no
+// division, products of finite factors only); twin of march::zone_steps.
+fn sz_zone_steps(gap: vec4<f32>, deltas: vec4<f32>, off: vec2<f32>, inv_h: vec2<f32>, inv_rate: f32) -> vec4<f32> {
+    let wall_s = (vec4<f32>(off.x) + deltas - SZ_ZONE_EPS) * inv_h.x;
+    let wall_t = (vec4<f32>(off.y) + deltas - SZ_ZONE_EPS) * inv_h.y;
+    let face = (gap - SZ_ZONE_EPS) * inv_rate;
+    let ok = (gap > vec4<f32>(SZ_ZONE_EPS)) & (deltas > vec4<f32>(SZ_ZONE_EPS));
+    return select(vec4<f32>(0.0), min(min(wall_s, wall_t), face), ok);
 }
 
 // Zone texel of the map a skip kind reads (0, 1: dilation; 2: erosion), one
@@ -44,32 +85,31 @@ fn sz_zone_texel(probe: ptr<function, SzProbe>, kind: u32, p: vec3<f32>) -> vec4
 //#endif
 }
 
-// Largest step over the zone channels at p (one zone fetch); kind selects the
-// row of the table in zones.rs: 0 forward dilation, 1 backward dilation,
-// 2 backward erosion. Twin of union_step.
-fn sz_union_step(probe: ptr<function, SzProbe>, kind: u32, p: vec3<f32>) -> f32 {
+// Largest zone step at p (one zone fetch); kind: 0 forward dilation,
+// 1 backward dilation, 2 backward erosion; walls of the texel p reads,
+// widened by δ_c. Twin of union_step.
+fn sz_union_step(probe: ptr<function, SzProbe>, zr: SzZoneRay, kind: u32, p: vec3<f32>) -> f32 {
     let texel = sz_zone_texel(probe, kind, p);
-    let d = (*probe).ray.dir;
-    let h = sz_horizontal_rate(d);
     let surf = (*probe).surface;
     var deltas = surf.dil_deltas;
-    var channels = surf.dil_channels;
     if kind == 2u {
         deltas = surf.ero_deltas;
-        channels = surf.ero_channels;
     }
-    var step = 0.0;
-    for (var c = 0u; c < min(channels, 4u); c++) {
-        var gap = p.z - texel[c];
-        var rate = -d.z;
-        if kind == 1u {
-            rate = d.z;
-        } else if kind == 2u {
-            gap = texel[c] - p.z;
-        }
-        step = max(step, sz_zone_step(gap, rate, deltas[c], h));
+    let x = p.x * surf.size.x;
+    let y = p.y * surf.size.y;
+    let fx = floor(x);
+    let fy = floor(y);
+    // Forwards the step moves towards +s when d_s ≥ 0; backwards the opposite.
+    let fwd = kind == 0u;
+    let off_s = select(x - fx, fx + 1.0 - x, zr.pos.x == fwd) * zr.texel.x;
+    let off_t = select(y - fy, fy + 1.0 - y, zr.pos.y == fwd) * zr.texel.y;
+    let gap = select(vec4<f32>(p.z) - texel, texel - vec4<f32>(p.z), kind == 2u);
+    var inv_rate = zr.inv_down;
+    if kind == 1u {
+        inv_rate = zr.inv_up;
     }
-    return step;
+    let st = sz_zone_steps(gap, deltas, vec2<f32>(off_s, off_t), vec2<f32>(zr.inv_s, zr.inv_t), inv_rate);
+    return max(max(st.x, st.y), max(st.z, st.w));
 }
 
 // What is known about f(α2); twin of march::EndState.
@@ -94,7 +134,7 @@ struct SzZoneSegment {
 
 //#if DILATION
 // Forward skips from α1 through the dilation zones; twin of forward_skips.
-fn sz_forward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSegment>, budget: u32, over: bool) {
+fn sz_forward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSegment>, zr: SzZoneRay, budget: u32, over: bool) {
     let end = (*probe).ray.alpha_exit;
     var n = 0u;
     while n < budget {
@@ -103,7 +143,7 @@ fn sz_forward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSegm
         }
         (*probe).iterations += 1u;
         let p = sz_ray_at((*probe).ray, (*seg).alpha1);
-        let step = sz_union_step(probe, 0u, p);
+        let step = sz_union_step(probe, zr, 0u, p);
         let next = (*seg).alpha1 + step;
         if !(next > (*seg).alpha1) {
             return;
@@ -127,7 +167,7 @@ fn sz_forward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSegm
 
 // Backward skips from α2 = α_X: dilation when f(α_X) > 0, erosion when
 // f(α_X) < 0 and bound, none when f(α_X) = 0; twin of backward_skips.
-fn sz_backward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSegment>, budget: u32, over: bool) {
+fn sz_backward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSegment>, zr: SzZoneRay, budget: u32, over: bool) {
     let end = (*probe).ray.alpha_exit;
     (*probe).iterations += 1u;
     let fx = sz_f(probe, end);
@@ -150,7 +190,7 @@ fn sz_backward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSeg
     while n < budget {
         (*probe).iterations += 1u;
         let p = sz_ray_at((*probe).ray, (*seg).alpha2);
-        let step = sz_union_step(probe, kind, p);
+        let step = sz_union_step(probe, zr, kind, p);
         let next = (*seg).alpha2 - step;
         if !(next < (*seg).alpha2) {
             return;
@@ -176,7 +216,7 @@ fn sz_backward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSeg
 
 // Steps 1–4: f(0), forward skips, backward skips; twin of zones_segment_probe.
 // Without DILATION (no skips asked for) this is [0, α_X] with an unknown end.
-fn sz_zones_segment_probe(probe: ptr<function, SzProbe>, params: SzMarchParams) -> SzZoneSegment {
+fn sz_zones_segment_probe(probe: ptr<function, SzProbe>, zr: SzZoneRay, params: SzMarchParams) -> SzZoneSegment {
     let end = (*probe).ray.alpha_exit;
     (*probe).iterations += 1u;
     let f0 = sz_f(probe, 0.0);
@@ -192,11 +232,11 @@ fn sz_zones_segment_probe(probe: ptr<function, SzProbe>, params: SzMarchParams) 
         return seg;
     }
 //#if DILATION
-    sz_forward_skips(probe, &seg, budget, over);
+    sz_forward_skips(probe, &seg, zr, budget, over);
     if seg.empty {
         return seg;
     }
-    sz_backward_skips(probe, &seg, budget, over);
+    sz_backward_skips(probe, &seg, zr, budget, over);
 //#endif
     return seg;
 }
@@ -213,9 +253,9 @@ struct SzBracket {
     hi_fetched: bool,
 }
 
-// Step 5: the global grid restricted to (α1, α2), then α2 itself; twin of
-// regular_sampling.
-fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, params: SzMarchParams) -> SzBracket {
+// Step 5: the global grid restricted to (α1, α2), then α2 itself, with the
+// zone mode's probes between samples; twin of regular_sampling.
+fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: SzZoneRay, params: SzMarchParams) -> SzBracket {
     let delta = sz_delta(params);
     var b = SzBracket(false, seg.alpha1, seg.f_start, seg.start_fetched, seg.alpha2, 0.0, false);
     if !(delta > 0.0) {
@@ -223,11 +263,11 @@ fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, params
         return b;
     }
     let a2 = seg.alpha2;
+    var end = seg.end;
     var k = sz_first_grid_index_after(seg.alpha1, delta);
-    // The CPU returns from inside the loop at the segment's last point; here
-    // the loop only breaks there and the end is handled after it (same
-    // samples, same counts), so the loop body has a single height fetch —
-    // divergent lanes on SIMD rasterizers otherwise run both fetch sites.
+    // The CPU loop likewise only breaks at the segment's last point and
+    // handles it after the loop, so the loop body has a single height fetch
+    // (divergent lanes on SIMD rasterizers otherwise run both fetch sites).
     var at_end = false;
     while (*probe).height_fetches < SZ_MAX_STEPS {
         (*probe).iterations += 1u;
@@ -248,16 +288,45 @@ fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, params
         b.f_lo = fa;
         b.lo_fetched = true;
         k += 1u;
+//#if DILATION
+        if fa > zr.gate {
+            // Probes between samples (zr.chain > 0 only: the gate is SZ_FAR otherwise).
+            var start = a;
+            var n = 0u;
+            while n < zr.chain && (*probe).zone_fetches < SZ_MAX_STEPS {
+                (*probe).iterations += 1u;
+                let p = sz_ray_at((*probe).ray, start);
+                let step = sz_union_step(probe, zr, 0u, p);
+                let next = start + step;
+                if !(next > sz_grid_alpha(k, delta, a2)) {
+                    break;
+                }
+                n += 1u;
+                if next >= a2 {
+                    // (α_k, α2] is above the surface.
+                    if end == SZ_END_UNKNOWN {
+                        end = SZ_END_ABOVE;
+                    }
+                    k = sz_first_grid_index_after(a2, delta);
+                    break;
+                }
+                b.lo = next;
+                b.lo_fetched = false;
+                k = sz_first_grid_index_after(next, delta);
+                start = next;
+            }
+        }
+//#endif
     }
     if !at_end {
         (*probe).capped = true;
         return b;
     }
     // The last point of the segment.
-    if seg.end == SZ_END_ABOVE {
+    if end == SZ_END_ABOVE {
         return b;
     }
-    if seg.end == SZ_END_BELOW {
+    if end == SZ_END_BELOW {
         b.found = true;
         b.hi = a2;
         b.f_hi = seg.f_end;
@@ -321,14 +390,15 @@ fn sz_march_zones(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMa
     var probe = sz_probe_new(surf, r);
     let budget = sz_refine_budget(params);
     probe.capped = probe.capped || budget.y != 0u;
-    let seg = sz_zones_segment_probe(&probe, params);
+    let zr = sz_zone_ray(surf, r, params);
+    let seg = sz_zones_segment_probe(&probe, zr, params);
     if seg.empty {
         return sz_miss(&probe);
     }
     if seg.f_start == 0.0 && seg.start_fetched && seg.alpha1 == 0.0 {
         return sz_hit(&probe, 0.0);
     }
-    let b = sz_regular_sampling(&probe, seg, params);
+    let b = sz_regular_sampling(&probe, seg, zr, params);
     if !b.found {
         return sz_miss(&probe);
     }

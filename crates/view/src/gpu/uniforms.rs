@@ -91,17 +91,30 @@ pub struct SzMarchParams {
     pub skip_budget: u32,
     /// 1 when more skips were requested than the cap.
     pub skip_over: u32,
+    /// Zones' probes between samples, gate factor ([`crate::march::ZoneMode::probes`]).
+    pub zone_gate: f32,
+    /// Zones' probes between samples, chain length ([`crate::march::ZoneMode::probes`]).
+    pub zone_chain: u32,
+    /// Padding (WGSL struct alignment of the next member of `Params`).
+    pub _pad0: u32,
+    /// Padding.
+    pub _pad1: u32,
 }
 
 impl SzMarchParams {
     /// The GPU form of `p` (validated once, by [`MarchParams::new`]).
     pub fn of(p: &MarchParams) -> SzMarchParams {
         let (skip_budget, skip_over) = p.skips.budget();
+        let (zone_gate, zone_chain) = p.zone_mode.probes();
         SzMarchParams {
             samples: p.samples,
             refine: p.refine,
             skip_budget,
             skip_over: skip_over as u32,
+            zone_gate,
+            zone_chain,
+            _pad0: 0,
+            _pad1: 0,
         }
     }
 }
@@ -257,7 +270,7 @@ pub fn hit_record(g: &GpuHit) -> crate::render::HitRecord {
 mod tests {
     use super::*;
     use crate::camera::{Camera, CameraSpec};
-    use crate::march::{MarchParams, Method, Skips, MAX_SKIPS};
+    use crate::march::{MarchParams, Method, Skips, ZoneMode, MAX_SKIPS};
     use crate::{Border, Surface, ZoneMap};
 
     #[test]
@@ -297,7 +310,11 @@ mod tests {
                 samples: 50.0,
                 refine: 3,
                 skip_budget: MAX_SKIPS,
-                skip_over: 1
+                skip_over: 1,
+                zone_gate: ZoneMode::default().probes().0,
+                zone_chain: ZoneMode::default().probes().1,
+                _pad0: 0,
+                _pad1: 0,
             }
         );
         assert_eq!(p.scales.steps, 1.0);

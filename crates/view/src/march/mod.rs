@@ -33,8 +33,9 @@ pub use linear::{linear_search, march_linear, Search};
 pub use pom::{chord_root, march_pom};
 pub use relief::{bisect_refine, march_relief};
 pub use zones::{
-    backward_skips, forward_skips, march_zones, regular_sampling, secant_refine, zone_step,
-    zones_segment, zones_segment_probe, Bracket, EndState, ZoneSegment, ZONE_EPS,
+    backward_skips, forward_skips, march_zones, march_zones_logged, regular_sampling,
+    secant_refine, union_step, zone_ray, zone_steps, zones_segment, zones_segment_probe, Bracket,
+    EndState, SkipRecord, ZoneRay, ZoneSegment, BOXES_GATE, REPROBE_GATE, ZONE_EPS,
 };
 
 use crate::{PrismRay, Surface};
@@ -130,6 +131,64 @@ impl Skips {
     }
 }
 
+/// Where the zones method uses its zone maps (`docs/design.md` §6, zones).
+/// Every mode samples the same global grid `α_k = f32(k)·Δ`; the modes differ
+/// only in which grid points they may leave out because a zone proves them
+/// above the surface.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum ZoneMode {
+    /// The paper's skips at the two ends of the ray only, then plain sampling.
+    Ends,
+    /// End skips, then after a regular sample far enough above the surface
+    /// (`f(α_k) > REPROBE_GATE·Δ·(−d_z)`) one zone probe: if its box exit
+    /// passes the next grid point, the grid resumes after the exit.
+    #[default]
+    Reprobe,
+    /// End skips, then box-stepping: after every regular sample that may
+    /// start a useful skip (`f(α_k) > BOXES_GATE·Δ·(−d_z)`), zone probes are
+    /// chained from box exit to box exit while each passes the next grid point.
+    Boxes,
+}
+
+impl ZoneMode {
+    /// Every mode.
+    pub const ALL: [ZoneMode; 3] = [ZoneMode::Ends, ZoneMode::Reprobe, ZoneMode::Boxes];
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            ZoneMode::Ends => "ends",
+            ZoneMode::Reprobe => "reprobe",
+            ZoneMode::Boxes => "boxes",
+        }
+    }
+
+    /// The probes between samples: the gate factor `G` (probe after a sample
+    /// with `f(α_k) > G·Δ·(−d_z)`; [`FAR`]: never) and the most probes chained
+    /// after one sample (0: none). What `SzMarchParams` carries to the shader.
+    pub fn probes(self) -> (f32, u32) {
+        match self {
+            ZoneMode::Ends => (FAR, 0),
+            ZoneMode::Reprobe => (REPROBE_GATE, 1),
+            ZoneMode::Boxes => (BOXES_GATE, MAX_SKIPS),
+        }
+    }
+}
+
+impl std::str::FromStr for ZoneMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "ends" => Ok(ZoneMode::Ends),
+            "reprobe" => Ok(ZoneMode::Reprobe),
+            "boxes" => Ok(ZoneMode::Boxes),
+            other => Err(format!(
+                "unknown zone mode `{other}` (expected ends, reprobe or boxes)"
+            )),
+        }
+    }
+}
+
 /// Bad marcher parameters (the caller's fault).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParamError {
@@ -158,6 +217,9 @@ pub struct MarchParams {
     pub refine: u32,
     /// Zone skips in each direction (zones only).
     pub skips: Skips,
+    /// Where zones uses its zone maps (zones with skips only; default
+    /// [`ZoneMode::default`]).
+    pub zone_mode: ZoneMode,
 }
 
 impl MarchParams {
@@ -178,7 +240,16 @@ impl MarchParams {
             samples,
             refine,
             skips,
+            zone_mode: ZoneMode::default(),
         })
+    }
+
+    /// These parameters with zone mode `mode`.
+    pub fn with_zone_mode(self, mode: ZoneMode) -> Self {
+        MarchParams {
+            zone_mode: mode,
+            ..self
+        }
     }
 
     /// Grid spacing `Δ = 1/samples` (f32 division, as the shader does).
@@ -228,6 +299,9 @@ pub struct Probe<'a> {
     pub iterations: u32,
     /// Whether any loop reached its cap.
     pub capped: bool,
+    /// When `Some`, every zone skip that made progress is appended (tests
+    /// and debugging; the shader has no twin of this).
+    pub skip_log: Option<Vec<SkipRecord>>,
 }
 
 impl<'a> Probe<'a> {
@@ -240,6 +314,7 @@ impl<'a> Probe<'a> {
             zone_fetches: 0,
             iterations: 0,
             capped: false,
+            skip_log: None,
         }
     }
 
@@ -356,12 +431,6 @@ pub fn exact_result(ray: &PrismRay, h: &crate::exact::ExactHit) -> MarchResult {
         iterations: 0,
         capped: false,
     }
-}
-
-/// `max(|d_s|, |d_t|)`: how fast the ray leaves a square box horizontally.
-#[inline]
-pub fn horizontal_rate(dir: [f32; 3]) -> f32 {
-    dir[0].abs().max(dir[1].abs())
 }
 
 #[cfg(test)]

@@ -56,13 +56,177 @@
 //! with an f64 referee. A zone narrower than `ε` (δ < 2⁻¹⁹) gives no step.
 
 use super::{
-    first_grid_index_after, grid_alpha, horizontal_rate, MarchParams, MarchResult, Probe, Skips,
-    FAR, MAX_STEPS,
+    first_grid_index_after, grid_alpha, MarchParams, MarchResult, Probe, Skips, ZoneMode, FAR,
+    MAX_STEPS,
 };
 use crate::{PrismRay, Surface, ZoneMap};
 
 /// Shrink of every zone face, in prism units (see the module docs).
 pub const ZONE_EPS: f32 = 1.0 / 524_288.0;
+
+/// `reprobe`: a regular sample at `α_k` is followed by a zone probe when
+/// `f(α_k) > REPROBE_GATE·Δ·(−d_z)` (see [`zone_ray`]).
+pub const REPROBE_GATE: f32 = 3.0;
+
+/// `boxes`: the probe gate of [`ZoneMode::Boxes`]; 1 is the least value at
+/// which a skip can pass the next grid point at all (see [`zone_ray`]).
+pub const BOXES_GATE: f32 = 1.0;
+
+/// One zone skip that made progress (recorded when `Probe::skip_log` is set).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SkipRecord {
+    /// Where the skip starts (the probed point's `α`).
+    pub from: f32,
+    /// Where it lands (`from + step` forwards, `from − step` backwards,
+    /// before any clamping to the segment).
+    pub to: f32,
+    /// 0 forward dilation (ends and between samples), 1 backward dilation,
+    /// 2 backward erosion: `(from, to)` is above the surface for 0 and 1,
+    /// below it for 2.
+    pub kind: u32,
+}
+
+/// Per-ray constants of the zone steps (reciprocals computed once per ray,
+/// so that the hot loop has no division), the probe gate between samples
+/// and the length of a probe chain. Twin of `SzZoneRay` in WGSL.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZoneRay {
+    /// `1/|d_s|`, or [`FAR`] when `d_s = 0`.
+    pub inv_s: f32,
+    /// `1/|d_t|`, or [`FAR`] when `d_t = 0`.
+    pub inv_t: f32,
+    /// `1/(−d_z)` when `d_z < 0` (the ray drops), else [`FAR`].
+    pub inv_down: f32,
+    /// `1/d_z` when `d_z > 0` (the ray rises), else [`FAR`].
+    pub inv_up: f32,
+    /// `1/W` and `1/H` (texel size in prism units).
+    pub texel: [f32; 2],
+    /// `d_s ≥ 0` and `d_t ≥ 0`: which texel wall a forward step meets.
+    pub pos: [bool; 2],
+    /// Between samples, probe the zones at `α_k` only when `f(α_k) > gate`
+    /// ([`FAR`]: never).
+    pub gate: f32,
+    /// Most probes chained after one sample (0: no probes between samples).
+    pub chain: u32,
+}
+
+/// `1/x` for `x > 0`, else [`FAR`].
+#[inline]
+fn recip_or_far(x: f32) -> f32 {
+    if x > 0.0 {
+        (1.0 / x).min(FAR)
+    } else {
+        FAR
+    }
+}
+
+/// The per-ray zone constants of `ray` over `surface` under `params`.
+///
+/// The gate: a zone step from `α_k` is at most the face distance
+/// `(z − D_c − ε)/(−d_z)` of its best channel, and `z − D_c ≤ z − M = f(α_k)`
+/// (`D_c` bounds `M` at the point), so a step can pass the next grid point
+/// `α_k + Δ` only if `f(α_k) > Δ·(−d_z)`. Probing only above
+/// `G·Δ·(−d_z)` (`G` = [`REPROBE_GATE`] or [`BOXES_GATE`]) skips probes that
+/// cannot (G = 1) or rarely (G > 1) pay; the gate is per ray, from its slope.
+/// A ray that does not drop (`d_z ≥ 0`) has no face limit: gate 0.
+/// `Ends`, no skips or no dilation map: no probes between samples.
+/// Twin of `sz_zone_ray` in WGSL.
+pub fn zone_ray(surface: &Surface, ray: &PrismRay, params: &MarchParams) -> ZoneRay {
+    let d = ray.dir;
+    let (budget, _) = params.skips.budget();
+    let (g, chain) = params.zone_mode.probes();
+    let mid = chain > 0 && budget > 0 && surface.dilation.is_some();
+    let drop = (-d[2]).max(0.0);
+    ZoneRay {
+        inv_s: recip_or_far(d[0].abs()),
+        inv_t: recip_or_far(d[1].abs()),
+        inv_down: recip_or_far(-d[2]),
+        inv_up: recip_or_far(d[2]),
+        texel: [1.0 / surface.width as f32, 1.0 / surface.height as f32],
+        pos: [d[0] >= 0.0, d[1] >= 0.0],
+        gate: if mid { g * params.delta() * drop } else { FAR },
+        chain: if mid { chain } else { 0 },
+    }
+}
+
+/// Safe steps of the four zone channels at once (module docs, "texel-aligned
+/// walls"): `gap[c]` from the ray height to channel `c`'s face (positive
+/// inside), `inv_rate` the reciprocal of the rate at which the gap shrinks
+/// ([`FAR`] when it does not), `off` the distances from the point to the
+/// texel walls the step moves towards (prism units, s and t), `inv_h` the
+/// reciprocals `1/|d_s|`, `1/|d_t|`. A channel with `gap ≤ ε` or `δ ≤ ε`
+/// (unused channels have `δ = 0`) gives 0. No division; every product is of
+/// finite factors (≤ 2·FAR). Twin of `sz_zone_steps` in WGSL (one `vec4`).
+#[inline]
+pub fn zone_steps(
+    gap: [f32; 4],
+    deltas: [f32; 4],
+    off: [f32; 2],
+    inv_h: [f32; 2],
+    inv_rate: f32,
+) -> [f32; 4] {
+    let mut out = [0.0f32; 4];
+    for c in 0..4 {
+        let wall_s = (off[0] + deltas[c] - ZONE_EPS) * inv_h[0];
+        let wall_t = (off[1] + deltas[c] - ZONE_EPS) * inv_h[1];
+        let face = (gap[c] - ZONE_EPS) * inv_rate;
+        let ok = gap[c] > ZONE_EPS && deltas[c] > ZONE_EPS;
+        out[c] = if ok {
+            wall_s.min(wall_t).min(face)
+        } else {
+            0.0
+        };
+    }
+    out
+}
+
+/// Largest zone step at `p` (one zone fetch): the union of the channels'
+/// zones is empty (solid) too. `kind` selects the table row: 0 forward
+/// dilation, 1 backward dilation, 2 backward erosion. The walls are those of
+/// the texel `p` reads, widened by `δ_c` (module docs). Twin of
+/// `sz_union_step` in WGSL.
+pub fn union_step(probe: &mut Probe, zr: &ZoneRay, map: &ZoneMap, p: [f32; 3], kind: u32) -> f32 {
+    let texel = probe.zone_texel(map, p);
+    let mut deltas = [0.0f32; 4];
+    for (k, &x) in map.deltas.iter().take(4).enumerate() {
+        deltas[k] = x;
+    }
+    let x = p[0] * probe.surface.width as f32;
+    let y = p[1] * probe.surface.height as f32;
+    let fx = x.floor();
+    let fy = y.floor();
+    // Forwards the step moves towards +s when d_s ≥ 0; backwards the opposite.
+    let fwd = kind == 0;
+    let off_s = if zr.pos[0] == fwd {
+        fx + 1.0 - x
+    } else {
+        x - fx
+    } * zr.texel[0];
+    let off_t = if zr.pos[1] == fwd {
+        fy + 1.0 - y
+    } else {
+        y - fy
+    } * zr.texel[1];
+    let mut gap = [0.0f32; 4];
+    for c in 0..4 {
+        gap[c] = if kind == 2 {
+            texel[c] - p[2]
+        } else {
+            p[2] - texel[c]
+        };
+    }
+    let inv_rate = if kind == 1 { zr.inv_up } else { zr.inv_down };
+    let st = zone_steps(gap, deltas, [off_s, off_t], [zr.inv_s, zr.inv_t], inv_rate);
+    st[0].max(st[1]).max(st[2].max(st[3]))
+}
+
+/// Appends a skip to the probe's log when it has one.
+#[inline]
+fn log_skip(probe: &mut Probe, from: f32, to: f32, kind: u32) {
+    if let Some(log) = probe.skip_log.as_mut() {
+        log.push(SkipRecord { from, to, kind });
+    }
+}
 
 /// What is known about `f(α2)` at the far end of the zones segment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -103,48 +267,6 @@ pub struct ZoneSegment {
     pub backward: u32,
 }
 
-/// Safe step of one zone channel (module docs): `gap` from the ray height to
-/// the zone's face (positive inside), `rate` at which that gap shrinks per unit
-/// step, `delta` the box half-width, `h = max(|d_s|, |d_t|)`. Both limits are
-/// compared, never multiplied, and [`FAR`] stands for "unbounded".
-/// Twin of `zone_step` in WGSL.
-#[inline]
-pub fn zone_step(gap: f32, rate: f32, delta: f32, h: f32) -> f32 {
-    if !(gap > ZONE_EPS) {
-        return 0.0;
-    }
-    let half = delta - ZONE_EPS;
-    if !(half > 0.0) {
-        return 0.0;
-    }
-    let wall = if h > 0.0 { (half / h).min(FAR) } else { FAR };
-    let face = if rate > 0.0 {
-        ((gap - ZONE_EPS) / rate).min(FAR)
-    } else {
-        FAR
-    };
-    wall.min(face)
-}
-
-/// Largest step over the zone channels at `p` (one zone fetch).
-/// `kind` selects the table row: 0 forward dilation, 1 backward dilation,
-/// 2 backward erosion.
-fn union_step(probe: &mut Probe, map: &ZoneMap, p: [f32; 3], kind: u32) -> f32 {
-    let texel = probe.zone_texel(map, p);
-    let d = probe.ray.dir;
-    let h = horizontal_rate(d);
-    let mut step = 0.0f32;
-    for (c, &delta) in map.deltas.iter().enumerate().take(4) {
-        let (gap, rate) = match kind {
-            0 => (p[2] - texel[c], -d[2]),
-            1 => (p[2] - texel[c], d[2]),
-            _ => (texel[c] - p[2], -d[2]),
-        };
-        step = step.max(zone_step(gap, rate, delta, h));
-    }
-    step
-}
-
 /// Forward skips from `α1` through the dilation zones: at most `budget` skips,
 /// stopping when a step makes no progress (`α1 + step == α1`) or passes `α_X`
 /// (then the segment is empty). Updates `seg.alpha1`, `seg.forward`,
@@ -152,6 +274,7 @@ fn union_step(probe: &mut Probe, map: &ZoneMap, p: [f32; 3], kind: u32) -> f32 {
 pub fn forward_skips(
     probe: &mut Probe,
     seg: &mut ZoneSegment,
+    zr: &ZoneRay,
     map: &ZoneMap,
     budget: u32,
     over: bool,
@@ -164,11 +287,12 @@ pub fn forward_skips(
         }
         probe.iterations += 1;
         let p = probe.ray.at(seg.alpha1);
-        let step = union_step(probe, map, p, 0);
+        let step = union_step(probe, zr, map, p, 0);
         let next = seg.alpha1 + step;
         if !(next > seg.alpha1) {
             return;
         }
+        log_skip(probe, seg.alpha1, next, 0);
         n += 1;
         seg.forward += 1;
         if next >= end {
@@ -192,7 +316,13 @@ pub fn forward_skips(
 /// empties the segment; an erosion skip reaching `α1` leaves `α2 = α1`, a
 /// known-below end (the hit is `α1` itself). Costs the fetch of `f(α_X)`.
 /// Twin of `backward_skips` in WGSL.
-pub fn backward_skips(probe: &mut Probe, seg: &mut ZoneSegment, budget: u32, over: bool) {
+pub fn backward_skips(
+    probe: &mut Probe,
+    seg: &mut ZoneSegment,
+    zr: &ZoneRay,
+    budget: u32,
+    over: bool,
+) {
     let end = probe.ray.alpha_exit;
     probe.iterations += 1;
     let fx = probe.f(end);
@@ -221,11 +351,12 @@ pub fn backward_skips(probe: &mut Probe, seg: &mut ZoneSegment, budget: u32, ove
     while n < budget {
         probe.iterations += 1;
         let p = probe.ray.at(seg.alpha2);
-        let step = union_step(probe, map, p, kind);
+        let step = union_step(probe, zr, map, p, kind);
         let next = seg.alpha2 - step;
         if !(next < seg.alpha2) {
             return;
         }
+        log_skip(probe, seg.alpha2, next, kind);
         n += 1;
         seg.backward += 1;
         seg.end_fetched = false;
@@ -248,7 +379,7 @@ pub fn backward_skips(probe: &mut Probe, seg: &mut ZoneSegment, budget: u32, ove
 /// Returns the segment that regular sampling must search; `probe` carries the
 /// fetch counts. With `Skips::Count(0)` (or no dilation map) this is
 /// `[0, α_X]` with an unknown end, i.e. plain sampling.
-pub fn zones_segment_probe(probe: &mut Probe, skips: Skips) -> ZoneSegment {
+pub fn zones_segment_probe(probe: &mut Probe, zr: &ZoneRay, skips: Skips) -> ZoneSegment {
     let end = probe.ray.alpha_exit;
     probe.iterations += 1;
     let f0 = probe.f(0.0);
@@ -276,13 +407,13 @@ pub fn zones_segment_probe(probe: &mut Probe, skips: Skips) -> ZoneSegment {
         return seg;
     }
     if let Some(dil) = probe.surface.dilation.as_ref() {
-        forward_skips(probe, &mut seg, dil, budget, over);
+        forward_skips(probe, &mut seg, zr, dil, budget, over);
     }
     if seg.empty {
         return seg;
     }
     if probe.surface.dilation.is_some() || probe.surface.erosion.is_some() {
-        backward_skips(probe, &mut seg, budget, over);
+        backward_skips(probe, &mut seg, zr, budget, over);
     }
     seg
 }
@@ -291,7 +422,14 @@ pub fn zones_segment_probe(probe: &mut Probe, skips: Skips) -> ZoneSegment {
 /// the safety tests and debug views). See [`zones_segment_probe`].
 pub fn zones_segment(surface: &Surface, ray: &PrismRay, skips: Skips) -> ZoneSegment {
     let mut probe = Probe::new(surface, ray);
-    zones_segment_probe(&mut probe, skips)
+    let params = MarchParams {
+        samples: 1.0,
+        refine: 0,
+        skips,
+        zone_mode: ZoneMode::Ends,
+    };
+    let zr = zone_ray(surface, ray, &params);
+    zones_segment_probe(&mut probe, &zr, skips)
 }
 
 /// A bracket `[lo, hi]` with `f(lo) > 0`, `f(hi) ≤ 0`, values fetched lazily.
@@ -315,55 +453,49 @@ pub struct Bracket {
 /// itself, until a sample is on or below the surface. `α2` is not fetched when
 /// its state is known (above: miss; below: it closes the bracket) or its value
 /// was fetched by the backward skips. Returns `None` for a miss. At most
-/// [`MAX_STEPS`] samples in all (counting `f(0)`). Twin of `regular_sampling`.
+/// [`MAX_STEPS`] samples in all (counting `f(0)`).
+///
+/// Between samples (`zr.chain > 0`, modes `reprobe` and `boxes`): after a
+/// sample `α_k` above the surface with `f(α_k) > zr.gate`, a forward
+/// dilation probe at `P(α_k)`; if its exit `α' = α_k + step` passes the next
+/// grid point, `(α_k, α']` is above the surface, so the bracket's lower end
+/// becomes `α'` (value not fetched) and sampling resumes at the first grid
+/// point after `α'` — the same global grid, only points proven above are left
+/// out. `boxes` probes again at `α'` (up to `zr.chain` probes in a row).
+/// Probes stop for the rest of the ray once it has made [`MAX_STEPS`] zone
+/// fetches (plain sampling goes on; the answer is unaffected).
+/// An exit at or past `α2` leaves no grid point: a miss unless `α2` is
+/// known below. Twin of `sz_regular_sampling` (one height-fetch site in the
+/// loop, the end handled after it).
 pub fn regular_sampling(
     probe: &mut Probe,
     seg: &ZoneSegment,
+    zr: &ZoneRay,
     params: &MarchParams,
 ) -> Option<Bracket> {
     let delta = params.delta();
+    let mut b = Bracket {
+        lo: seg.alpha1,
+        f_lo: seg.f_start,
+        lo_fetched: seg.start_fetched,
+        hi: seg.alpha2,
+        f_hi: 0.0,
+        hi_fetched: false,
+    };
     if !(delta > 0.0 && delta.is_finite()) {
         probe.capped = true;
         return None;
     }
     let a2 = seg.alpha2;
-    let mut b = Bracket {
-        lo: seg.alpha1,
-        f_lo: seg.f_start,
-        lo_fetched: seg.start_fetched,
-        hi: a2,
-        f_hi: 0.0,
-        hi_fetched: false,
-    };
+    let mut end = seg.end;
     let mut k = first_grid_index_after(seg.alpha1, delta);
+    let mut at_end = false;
     while probe.height_fetches < MAX_STEPS {
         probe.iterations += 1;
         let a = grid_alpha(k, delta, a2);
         if a >= a2 {
-            // The last point of the segment.
-            match seg.end {
-                EndState::Above => return None,
-                EndState::Below => {
-                    b.hi = a2;
-                    b.f_hi = seg.f_end;
-                    b.hi_fetched = seg.end_fetched;
-                    return Some(b);
-                }
-                EndState::Unknown => {
-                    let fa = if seg.end_fetched {
-                        seg.f_end
-                    } else {
-                        probe.f(a2)
-                    };
-                    if fa <= 0.0 {
-                        b.hi = a2;
-                        b.f_hi = fa;
-                        b.hi_fetched = true;
-                        return Some(b);
-                    }
-                    return None;
-                }
-            }
+            at_end = true;
+            break;
         }
         let fa = probe.f(a);
         if fa <= 0.0 {
@@ -376,9 +508,65 @@ pub fn regular_sampling(
         b.f_lo = fa;
         b.lo_fetched = true;
         k += 1;
+        if fa > zr.gate {
+            // Probes between samples (zr.chain > 0 only: the gate is FAR otherwise).
+            if let Some(map) = probe.surface.dilation.as_ref() {
+                let mut start = a;
+                let mut n = 0u32;
+                while n < zr.chain && probe.zone_fetches < MAX_STEPS {
+                    probe.iterations += 1;
+                    let p = probe.ray.at(start);
+                    let step = union_step(probe, zr, map, p, 0);
+                    let next = start + step;
+                    if !(next > grid_alpha(k, delta, a2)) {
+                        break;
+                    }
+                    log_skip(probe, start, next, 0);
+                    n += 1;
+                    if next >= a2 {
+                        // (α_k, α2] is above the surface.
+                        if end == EndState::Unknown {
+                            end = EndState::Above;
+                        }
+                        k = first_grid_index_after(a2, delta);
+                        break;
+                    }
+                    b.lo = next;
+                    b.lo_fetched = false;
+                    k = first_grid_index_after(next, delta);
+                    start = next;
+                }
+            }
+        }
     }
-    probe.capped = true;
-    None
+    if !at_end {
+        probe.capped = true;
+        return None;
+    }
+    // The last point of the segment.
+    match end {
+        EndState::Above => None,
+        EndState::Below => {
+            b.hi = a2;
+            b.f_hi = seg.f_end;
+            b.hi_fetched = seg.end_fetched;
+            Some(b)
+        }
+        EndState::Unknown => {
+            let fa = if seg.end_fetched {
+                seg.f_end
+            } else {
+                probe.f(a2)
+            };
+            if fa <= 0.0 {
+                b.hi = a2;
+                b.f_hi = fa;
+                b.hi_fetched = true;
+                return Some(b);
+            }
+            None
+        }
+    }
 }
 
 /// Step 6: `refine` regula-falsi steps on the bracket. Each step takes the
@@ -424,22 +612,41 @@ pub fn secant_refine(probe: &mut Probe, b: Bracket, refine: u32) -> f32 {
     a
 }
 
-/// `zones`: segment by skips, regular sampling, secant refinement.
+/// `zones`: segment by skips, regular sampling (with the zone mode's probes
+/// between samples), secant refinement. Twin of `sz_march_zones` in WGSL.
 pub fn march_zones(surface: &Surface, ray: &PrismRay, params: &MarchParams) -> MarchResult {
     let mut probe = Probe::new(surface, ray);
+    march_zones_probe(&mut probe, params)
+}
+
+/// [`march_zones`] that also returns every skip that made progress, in
+/// order (for the safety tests: each is checked against an oracle).
+pub fn march_zones_logged(
+    surface: &Surface,
+    ray: &PrismRay,
+    params: &MarchParams,
+) -> (MarchResult, Vec<SkipRecord>) {
+    let mut probe = Probe::new(surface, ray);
+    probe.skip_log = Some(Vec::new());
+    let r = march_zones_probe(&mut probe, params);
+    (r, probe.skip_log.take().unwrap_or_default())
+}
+
+fn march_zones_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult {
     let (refine, over) = params.refine_budget();
     probe.capped |= over;
-    let seg = zones_segment_probe(&mut probe, params.skips);
+    let zr = zone_ray(probe.surface, probe.ray, params);
+    let seg = zones_segment_probe(probe, &zr, params.skips);
     if seg.empty {
         return probe.miss();
     }
     if seg.f_start == 0.0 && seg.start_fetched && seg.alpha1 == 0.0 {
         return probe.hit(0.0);
     }
-    match regular_sampling(&mut probe, &seg, params) {
+    match regular_sampling(probe, &seg, &zr, params) {
         None => probe.miss(),
         Some(b) => {
-            let a = secant_refine(&mut probe, b, refine);
+            let a = secant_refine(probe, b, refine);
             probe.hit(a)
         }
     }

@@ -7,7 +7,7 @@
 use view::camera::{prism_ray, world_to_prism, Camera, CameraSpec};
 use view::gpu::uniforms::{GpuHit, HIT_FLAG_CAPPED, HIT_FLAG_HIT, HIT_FLAG_RAY};
 use view::gpu::{GpuError, MapEncodings, Offscreen};
-use view::march::{self, MarchParams, MarchResult, Method, Skips};
+use view::march::{self, MarchParams, MarchResult, Method, Skips, ZoneMode};
 use view::render::{DebugScales, DebugView, RenderConfig};
 use view::shade::Light;
 use view::{Border, PrismRay, Surface, ZoneMap};
@@ -449,7 +449,40 @@ fn run_surface_with(
             MarchParams::new(30.0, 5, Skips::UntilNoProgress).unwrap(),
             "zones30max",
         ),
+        (
+            Method::Zones,
+            MarchParams::new(75.0, 3, Skips::Count(2))
+                .unwrap()
+                .with_zone_mode(ZoneMode::Reprobe),
+            "zones75s2reprobe",
+        ),
+        (
+            Method::Zones,
+            MarchParams::new(75.0, 3, Skips::Count(2))
+                .unwrap()
+                .with_zone_mode(ZoneMode::Boxes),
+            "zones75s2boxes",
+        ),
+        (
+            Method::Zones,
+            MarchParams::new(30.0, 5, Skips::UntilNoProgress)
+                .unwrap()
+                .with_zone_mode(ZoneMode::Boxes),
+            "zones30maxboxes",
+        ),
     ];
+    // The zone settings above without a mode of their own run as `ends`
+    // (the paper's end skips); the mode cases follow.
+    let methods: Vec<(Method, MarchParams, &str)> = methods
+        .into_iter()
+        .map(|(m, p, l)| {
+            if l.ends_with("reprobe") || l.ends_with("boxes") {
+                (m, p, l)
+            } else {
+                (m, p.with_zone_mode(ZoneMode::Ends), l)
+            }
+        })
+        .collect();
     let mut failures = Vec::new();
     for theta in [0.0, 45.0, 80.0] {
         let cam = orbit(&surface, theta);

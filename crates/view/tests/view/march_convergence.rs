@@ -17,14 +17,16 @@
 use crate::common::*;
 use proptest::prelude::*;
 use view::march::{
-    march, regular_sampling, zones_segment_probe, EndState, MarchParams, Method, Probe, Skips,
-    MAX_REFINE, MAX_SKIPS, MAX_STEPS,
+    march, march_zones_logged, regular_sampling, zone_ray, zones_segment_probe, EndState,
+    MarchParams, Method, Probe, Skips, ZoneMode, MAX_REFINE, MAX_SKIPS, MAX_STEPS,
 };
 
 const NEAR: f64 = 1e-6;
 
 fn params(samples: f32, refine: u32, skips: Skips) -> MarchParams {
-    MarchParams::new(samples, refine, skips).unwrap()
+    MarchParams::new(samples, refine, skips)
+        .unwrap()
+        .with_zone_mode(ZoneMode::Ends)
 }
 
 proptest! {
@@ -57,11 +59,18 @@ proptest! {
                     (Method::Pom, 0, true, 1.01 * dl),
                     (Method::Zones, 6, true, 1.01 * dl),
                 ] {
-                    for skips in [Skips::Count(0), Skips::Count(2), Skips::UntilNoProgress] {
+                    for (skips, mode) in [
+                        (Skips::Count(0), ZoneMode::Ends),
+                        (Skips::Count(2), ZoneMode::Ends),
+                        (Skips::UntilNoProgress, ZoneMode::Ends),
+                        (Skips::Count(2), ZoneMode::Reprobe),
+                        (Skips::Count(2), ZoneMode::Boxes),
+                    ] {
                         if method != Method::Zones && skips != Skips::Count(0) {
                             continue;
                         }
-                        let r = march(&s, &ray, method, &params(samples, refine, skips));
+                        let pm = params(samples, refine, skips).with_zone_mode(mode);
+                        let r = march(&s, &ray, method, &pm);
                         prop_assert!(r.hit, "{method:?} {skips:?} @ {samples} missed the hit at {h}");
                         let a = r.alpha as f64;
                         // Chord/secant roots stay in the bracketing grid interval;
@@ -91,8 +100,9 @@ proptest! {
             let Some(ray) = make_ray(&s, kind, o, d, g) else { continue };
             let p0 = params(samples, refine, Skips::Count(0));
             let mut probe0 = Probe::new(&s, &ray);
-            let seg0 = zones_segment_probe(&mut probe0, Skips::Count(0));
-            let b0 = if seg0.empty { None } else { regular_sampling(&mut probe0, &seg0, &p0) };
+            let zr0 = zone_ray(&s, &ray, &p0);
+            let seg0 = zones_segment_probe(&mut probe0, &zr0, Skips::Count(0));
+            let b0 = if seg0.empty { None } else { regular_sampling(&mut probe0, &seg0, &zr0, &p0) };
             let r0 = march(&s, &ray, Method::Zones, &p0);
             if !seg0.entered_below && seg0.f_start == 0.0 {
                 // The entry is on the surface: every variant reports α = 0.
@@ -105,7 +115,8 @@ proptest! {
             for skips in [Skips::Count(1), Skips::Count(3), Skips::UntilNoProgress] {
                 let p = params(samples, refine, skips);
                 let mut probe = Probe::new(&s, &ray);
-                let seg = zones_segment_probe(&mut probe, skips);
+                let zr = zone_ray(&s, &ray, &p);
+                let seg = zones_segment_probe(&mut probe, &zr, skips);
                 let r = march(&s, &ray, Method::Zones, &p);
                 let Some(b0) = b0 else {
                     // Plain sampling found nothing; skipping cannot find more
@@ -121,7 +132,7 @@ proptest! {
                 if !inside || seg.empty {
                     continue;
                 }
-                let b = regular_sampling(&mut probe, &seg, &p);
+                let b = regular_sampling(&mut probe, &seg, &zr, &p);
                 prop_assert!(b.is_some(), "skips {skips:?} lost the bracket {b0:?}, seg {seg:?}");
                 let b = b.unwrap();
                 prop_assert_eq!((b.lo, b.hi), (b0.lo, b0.hi));
@@ -129,6 +140,65 @@ proptest! {
                 prop_assert!(r.hit && r0.hit);
                 prop_assert!(r.height_fetches <= r0.height_fetches + 2,
                     "skips cost more height fetches: {} vs {}", r.height_fetches, r0.height_fetches);
+            }
+        }
+    }
+
+    /// Probes between samples leave out only grid points a zone proves above
+    /// the surface: `reprobe` and `boxes` find the same first grid point on
+    /// or below the surface as `ends` (same segment, same grid), unless one of
+    /// their logged skips covers that point (a rounding-level disagreement
+    /// between the f32 sample and the zone's proof; `march_safety` judges the
+    /// skip against the referee). A miss stays a miss, and a probe costs at
+    /// most one extra height fetch (the lazily fetched lower end).
+    #[test]
+    fn probes_between_samples_keep_the_bracket(
+        surface in map_strategy(),
+        deltas in deltas_strategy(),
+        rays in proptest::collection::vec(ray_strategy(), 10),
+        samples in 3.0f32..300.0,
+        refine in 0u32..6,
+    ) {
+        let s = with_zones(surface, &deltas);
+        for (kind, o, d, g) in rays {
+            let Some(ray) = make_ray(&s, kind, o, d, g) else { continue };
+            for skips in [Skips::Count(1), Skips::Count(2), Skips::UntilNoProgress] {
+                let pe = params(samples, refine, skips);
+                let mut probe_e = Probe::new(&s, &ray);
+                let zre = zone_ray(&s, &ray, &pe);
+                let seg = zones_segment_probe(&mut probe_e, &zre, skips);
+                if seg.empty || (seg.f_start == 0.0 && seg.alpha1 == 0.0) {
+                    continue;
+                }
+                let be = regular_sampling(&mut probe_e, &seg, &zre, &pe);
+                let re = march(&s, &ray, Method::Zones, &pe);
+                for mode in [ZoneMode::Reprobe, ZoneMode::Boxes] {
+                    let pm = pe.with_zone_mode(mode);
+                    let mut probe = Probe::new(&s, &ray);
+                    probe.skip_log = Some(Vec::new());
+                    let zr = zone_ray(&s, &ray, &pm);
+                    let seg_m = zones_segment_probe(&mut probe, &zr, skips);
+                    prop_assert_eq!(seg_m, seg, "the end skips do not depend on the mode");
+                    let b = regular_sampling(&mut probe, &seg, &zr, &pm);
+                    let log = probe.skip_log.take().unwrap();
+                    let (rm, _) = march_zones_logged(&s, &ray, &pm);
+                    match be {
+                        None => prop_assert!(b.is_none() && !rm.hit, "{mode:?} found a bracket plain sampling missed: {b:?}"),
+                        Some(be) => {
+                            let covered = log.iter().any(|r| r.kind == 0 && r.from < be.hi && r.to >= be.hi);
+                            if covered {
+                                continue;
+                            }
+                            prop_assert!(b.is_some(), "{mode:?} lost the bracket {be:?}");
+                            let b = b.unwrap();
+                            prop_assert_eq!(b.hi, be.hi, "{:?}: {:?} vs {:?}", mode, b, be);
+                            prop_assert!(b.lo >= be.lo && b.lo < b.hi, "{:?}: {:?} vs {:?}", mode, b, be);
+                            prop_assert!(rm.hit && re.hit);
+                            prop_assert!(rm.height_fetches <= re.height_fetches + 1,
+                                "{mode:?}: {} height fetches vs {}", rm.height_fetches, re.height_fetches);
+                        }
+                    }
+                }
             }
         }
     }
@@ -145,14 +215,26 @@ proptest! {
         for (kind, o, d, g) in rays {
             let Some(ray) = make_ray(&s, kind, o, d, g) else { continue };
             for method in [Method::Linear, Method::Relief, Method::Pom, Method::Zones] {
-                for skips in [Skips::Count(0), Skips::Count(MAX_SKIPS), Skips::UntilNoProgress] {
-                    let r = march(&s, &ray, method, &params(samples, refine, skips));
+                for (skips, mode) in [
+                    (Skips::Count(0), ZoneMode::Ends),
+                    (Skips::Count(MAX_SKIPS), ZoneMode::Ends),
+                    (Skips::UntilNoProgress, ZoneMode::Ends),
+                    (Skips::Count(2), ZoneMode::Reprobe),
+                    (Skips::UntilNoProgress, ZoneMode::Boxes),
+                ] {
+                    let r = march(&s, &ray, method, &params(samples, refine, skips).with_zone_mode(mode));
                     prop_assert!(r.alpha.is_finite() && r.point.iter().all(|v| v.is_finite()), "{r:?}");
                     prop_assert!(r.alpha >= 0.0 && r.alpha <= ray.alpha_exit, "{r:?} exit {}", ray.alpha_exit);
                     let cap = MAX_STEPS + 2 + MAX_REFINE + 2;
                     prop_assert!(r.height_fetches <= cap, "{r:?}");
-                    prop_assert!(r.zone_fetches <= 2 * MAX_SKIPS, "{r:?}");
-                    prop_assert!(r.iterations <= MAX_STEPS + 2 * MAX_SKIPS + MAX_REFINE + 3, "{r:?}");
+                    // Probes between samples stop at MAX_STEPS zone fetches.
+                    let (zcap, icap) = if mode == ZoneMode::Ends {
+                        (2 * MAX_SKIPS, MAX_STEPS + 2 * MAX_SKIPS + MAX_REFINE + 3)
+                    } else {
+                        (2 * MAX_SKIPS + MAX_STEPS, 2 * MAX_STEPS + 2 * MAX_SKIPS + MAX_REFINE + 3)
+                    };
+                    prop_assert!(r.zone_fetches <= zcap, "{r:?}");
+                    prop_assert!(r.iterations <= icap, "{r:?}");
                     if method != Method::Zones {
                         prop_assert_eq!(r.zone_fetches, 0);
                     }

@@ -16,7 +16,7 @@
 
 use crate::common::*;
 use proptest::prelude::*;
-use view::march::{zones_segment, EndState, Skips};
+use view::march::{march_zones_logged, zones_segment, EndState, MarchParams, Skips, ZoneMode};
 
 const F64_SLACK: f64 = 1e-12;
 /// How far the f64 referee may disagree with the f32 marcher about the sign of
@@ -84,8 +84,74 @@ fn check(s: &view::Surface, ray: &view::PrismRay, skips: Skips) -> Result<(), Te
     Ok(())
 }
 
+/// Every skip `march_zones` took (end skips and probes between samples, in
+/// every zone mode) against the referee: forward and backward dilation skips
+/// strictly above the surface, erosion skips strictly below, over the part
+/// of the skip inside the ray's `[0, α_X]`.
+pub fn check_logged(
+    s: &view::Surface,
+    ray: &view::PrismRay,
+    params: &MarchParams,
+) -> Result<usize, TestCaseError> {
+    let (r, log) = march_zones_logged(s, ray, params);
+    prop_assert!(r.alpha.is_finite() && r.point.iter().all(|v| v.is_finite()));
+    let end = ray.alpha_exit as f64;
+    let f0 = f64_at(s, ray, 0.0);
+    for rec in &log {
+        prop_assert!(rec.from.is_finite() && rec.to.is_finite(), "{rec:?}");
+        let (a, b) = if rec.kind == 0 {
+            prop_assert!(rec.to > rec.from, "{rec:?}");
+            (rec.from as f64, (rec.to as f64).min(end))
+        } else {
+            prop_assert!(rec.to < rec.from, "{rec:?}");
+            ((rec.to as f64).max(0.0), rec.from as f64)
+        };
+        if !(b > a) {
+            continue;
+        }
+        let (lo, hi) = f_range(s, ray, a, b);
+        if rec.kind == 2 {
+            prop_assert!(
+                hi < F64_SLACK,
+                "{:?}: erosion skip {rec:?}: max f = {hi}",
+                params.zone_mode
+            );
+        } else {
+            let floor = if a == 0.0 { f0.min(0.0) } else { 0.0 };
+            prop_assert!(
+                lo > floor - F64_SLACK,
+                "{:?}: skip {rec:?} passes the surface: min f = {lo} (hit {:?})",
+                params.zone_mode,
+                first_hit(s, ray)
+            );
+        }
+    }
+    Ok(log.len())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 4000, ..ProptestConfig::default() })]
+
+    /// Issue 10: skips between samples (`reprobe`, `boxes`) and the end
+    /// skips of every mode never pass a crossing, at any sample rate.
+    #[test]
+    fn every_skip_of_every_mode_is_clear_of_the_surface(
+        surface in map_strategy(),
+        deltas in deltas_strategy(),
+        rays in proptest::collection::vec(ray_strategy(), 8),
+        samples in prop_oneof![1.0f32..20.0, 20.0f32..400.0],
+    ) {
+        let s = with_zones(surface, &deltas);
+        for (kind, o, d, g) in rays {
+            let Some(ray) = make_ray(&s, kind, o, d, g) else { continue };
+            for mode in ZoneMode::ALL {
+                for skips in [Skips::Count(1), Skips::Count(2), Skips::UntilNoProgress] {
+                    let p = MarchParams::new(samples, 2, skips).unwrap().with_zone_mode(mode);
+                    check_logged(&s, &ray, &p)?;
+                }
+            }
+        }
+    }
 
     #[test]
     fn zone_segment_contains_first_hit(

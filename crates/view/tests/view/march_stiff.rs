@@ -4,7 +4,7 @@
 
 use crate::common::*;
 use view::march::{
-    march, zone_step, zones_segment, EndState, MarchParams, Method, Skips, FAR, MAX_SKIPS,
+    march, zone_steps, zones_segment, EndState, MarchParams, Method, Skips, FAR, MAX_SKIPS,
     MAX_STEPS, ZONE_EPS,
 };
 use view::{Border, PrismRay, Surface};
@@ -25,27 +25,51 @@ fn spike() -> Surface {
     )
 }
 
+/// One channel of [`zone_steps`] (the others unused: δ = 0).
+fn zone_step(gap: f32, inv_rate: f32, delta: f32, off: [f32; 2], inv_h: [f32; 2]) -> f32 {
+    let st = zone_steps(
+        [gap, 0.5, 0.5, 0.5],
+        [delta, 0.0, 0.0, 0.0],
+        off,
+        inv_h,
+        inv_rate,
+    );
+    assert_eq!(&st[1..], &[0.0; 3], "unused channels (δ = 0) give no step");
+    st[0]
+}
+
 #[test]
 fn zone_step_is_finite_and_compares_infinities() {
-    // Vertical ray (h = 0), dropping towards the face: face distance only.
-    let s = zone_step(0.5, 1.0, 0.1, 0.0);
+    // Vertical ray (no horizontal motion: 1/|d_s| = FAR), dropping at rate 1
+    // towards the face: face distance only.
+    let s = zone_step(0.5, 1.0, 0.1, [0.0; 2], [FAR; 2]);
     assert!((s - (0.5 - ZONE_EPS)).abs() < 1e-7);
-    // Vertical ray moving away from the face: unbounded, reported as FAR.
-    assert_eq!(zone_step(0.5, -1.0, 0.1, 0.0), FAR);
-    // Horizontal ray (rate 0): wall distance only.
-    assert!((zone_step(0.5, 0.0, 0.1, 1.0) - (0.1 - ZONE_EPS)).abs() < 1e-7);
+    // Vertical ray moving away from the face: both limits "unbounded", the
+    // result is finite and at least FAR·(δ − ε).
+    let up = zone_step(0.5, FAR, 0.1, [0.0; 2], [FAR; 2]);
+    assert!(up.is_finite() && up >= FAR * 0.09, "{up}");
+    // Horizontal ray (no face limit) along s at unit speed from a texel wall:
+    // the wall distance δ − ε ...
+    assert!((zone_step(0.5, FAR, 0.1, [0.0, 0.3], [1.0, FAR]) - (0.1 - ZONE_EPS)).abs() < 1e-7);
+    // ... and from inside the texel, the distance to the texel's wall plus δ − ε.
+    let w = zone_step(0.5, FAR, 0.1, [0.05, 0.3], [2.0, FAR]);
+    assert!((w - (0.15 - ZONE_EPS) * 2.0).abs() < 1e-6, "{w}");
+    // The nearer of the two walls decides.
+    let w2 = zone_step(0.5, FAR, 0.1, [0.05, 0.01], [1.0, 1.0]);
+    assert!((w2 - (0.11 - ZONE_EPS)).abs() < 1e-7, "{w2}");
     // Ties and points outside the zone: no step.
-    assert_eq!(zone_step(0.0, 1.0, 0.1, 0.5), 0.0);
-    assert_eq!(zone_step(-0.2, 1.0, 0.1, 0.5), 0.0);
-    assert_eq!(zone_step(ZONE_EPS, 1.0, 0.1, 0.5), 0.0);
-    // A zone narrower than the margin gives no step.
-    assert_eq!(zone_step(0.5, 1.0, ZONE_EPS * 0.5, 0.5), 0.0);
-    for (g, r, d, h) in [
-        (1.0, 0.0, 1.0, 0.0),
-        (1e-30, 1e-30, 1e-30, 1e-30),
-        (1.0, 1e-38, 0.3, 1e-38),
+    assert_eq!(zone_step(0.0, 1.0, 0.1, [0.0; 2], [2.0; 2]), 0.0);
+    assert_eq!(zone_step(-0.2, 1.0, 0.1, [0.0; 2], [2.0; 2]), 0.0);
+    assert_eq!(zone_step(ZONE_EPS, 1.0, 0.1, [0.0; 2], [2.0; 2]), 0.0);
+    // A zone narrower than the margin gives no step, even inside a texel.
+    assert_eq!(zone_step(0.5, 1.0, ZONE_EPS * 0.5, [0.1; 2], [2.0; 2]), 0.0);
+    for (g, r, d, o, h) in [
+        (1.0, FAR, 1.0, 1.0, FAR),
+        (1e-30, 1e30, 1e-30, 0.0, 1e30),
+        (1.0, FAR, 0.3, 1.0, FAR),
+        (f32::NAN, 1.0, 0.3, 0.0, 1.0),
     ] {
-        let v = zone_step(g, r, d, h);
+        let v = zone_step(g, r, d, [o; 2], [h; 2]);
         assert!(v.is_finite() && v >= 0.0, "{g} {r} {d} {h} -> {v}");
     }
 }
@@ -118,16 +142,20 @@ fn ties_give_no_step_and_walls_are_respected() {
     let seg = zones_segment(&s, &tie, Skips::UntilNoProgress);
     assert_eq!(seg.alpha1, 0.0);
     assert_eq!(seg.forward, 0);
-    // A skip bounded by the box wall: from the middle of a texel, moving along +s
-    // with a gentle slope, the first step is (δ − ε)/|d_s|, landing just short
-    // of the wall of the box; the next starts from there.
+    // A skip bounded by the box wall: from the start of texel 0 (s = 0),
+    // moving along +s horizontally, the first step reaches the texel's wall at
+    // s = 1/4 plus δ − ε (texel-aligned walls: texel 0's dilation bounds M up
+    // to s = 1/4 + δ), landing just short of that; the next starts from there.
     let wall = PrismRay {
         entry: [0.0, 0.375, 0.9],
         dir: [1.0, 0.0, -0.0],
         alpha_exit: 1.0,
     };
     let seg = zones_segment(&s, &wall, Skips::Count(1));
-    assert!((seg.alpha1 - (0.25 - ZONE_EPS)).abs() < 1e-6, "{seg:?}");
+    assert!(
+        (seg.alpha1 - (0.25 + 0.25 - ZONE_EPS)).abs() < 1e-6,
+        "{seg:?}"
+    );
     let seg = zones_segment(&s, &wall, Skips::UntilNoProgress);
     assert!(seg.empty, "{seg:?}");
 }

@@ -298,7 +298,17 @@ fn wgsl_structs_match_their_rust_twins() {
     );
     check(
         "SzMarchParams",
-        rust_offsets!(SzMarchParams, samples, refine, skip_budget, skip_over),
+        rust_offsets!(
+            SzMarchParams,
+            samples,
+            refine,
+            skip_budget,
+            skip_over,
+            zone_gate,
+            zone_chain,
+            _pad0,
+            _pad1
+        ),
         std::mem::size_of::<SzMarchParams>(),
     );
     check(

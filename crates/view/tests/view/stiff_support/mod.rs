@@ -9,7 +9,8 @@
 
 use view::exact::ExactTracer;
 use view::march::{
-    march, zones_segment, MarchParams, MarchResult, Method, Skips, MAX_REFINE, MAX_SKIPS, MAX_STEPS,
+    march, zones_segment, MarchParams, MarchResult, Method, Skips, ZoneMode, MAX_REFINE, MAX_SKIPS,
+    MAX_STEPS,
 };
 use view::{Border, PrismRay, Surface, ZoneMap};
 
@@ -111,10 +112,12 @@ pub fn settings() -> Vec<(Method, MarchParams)> {
                 Skips::Count(4),
                 Skips::UntilNoProgress,
             ] {
-                v.push((
-                    Method::Zones,
-                    MarchParams::new(samples, refine, skips).unwrap(),
-                ));
+                let p = MarchParams::new(samples, refine, skips).unwrap();
+                v.push((Method::Zones, p.with_zone_mode(ZoneMode::Ends)));
+                if matches!(skips, Skips::Count(2) | Skips::UntilNoProgress) {
+                    v.push((Method::Zones, p.with_zone_mode(ZoneMode::Reprobe)));
+                    v.push((Method::Zones, p.with_zone_mode(ZoneMode::Boxes)));
+                }
             }
         }
     }
@@ -212,11 +215,12 @@ pub fn check_ray(s: &Surface, tracer: &ExactTracer, ray: &PrismRay, what: &str, 
     for (method, params) in settings() {
         let r = march(s, ray, method, &params);
         let tag = format!(
-            "{what}: {} s{} r{} {:?}",
+            "{what}: {} s{} r{} {:?} {}",
             method.name(),
             params.samples,
             params.refine,
-            params.skips
+            params.skips,
+            params.zone_mode.name()
         );
         assert!(finite_result(&r), "{tag}: non-finite result {r:?}");
         assert!(
@@ -229,11 +233,24 @@ pub fn check_ray(s: &Surface, tracer: &ExactTracer, ray: &PrismRay, what: &str, 
             "{tag}: {} height fetches exceed the caps",
             r.height_fetches
         );
+        // Probes between samples (reprobe, boxes) stop at MAX_STEPS zone fetches.
+        let zcap = if params.zone_mode == ZoneMode::Ends {
+            2 * MAX_SKIPS + 2
+        } else {
+            2 * MAX_SKIPS + MAX_STEPS + 2
+        };
         assert!(
-            r.zone_fetches <= 2 * MAX_SKIPS + 2,
+            r.zone_fetches <= zcap,
             "{tag}: {} zone fetches exceed the skip caps",
             r.zone_fetches
         );
+        if method == Method::Zones && params.skips != Skips::Count(0) {
+            // Every skip taken (end skips and probes between samples) is clear
+            // of the surface by the f64 referee.
+            if let Err(e) = crate::march_safety::check_logged(s, ray, &params) {
+                panic!("{tag}: {e} ({ray:?})");
+            }
+        }
         if r.hit {
             assert!(
                 r.alpha >= 0.0 && r.alpha <= ray.alpha_exit,

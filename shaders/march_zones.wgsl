@@ -85,6 +85,12 @@ fn sz_zone_texel(probe: ptr<function, SzProbe>, kind: u32, p: vec3<f32>) -> vec4
 //#endif
 }
 
+// floor(s·W), floor(t·H) of p, unresolved (the texel a zone lookup at p
+// reads); twin of march::texel_cell.
+fn sz_texel_cell(surf: SzSurface, p: vec3<f32>) -> vec2<f32> {
+    return vec2<f32>(floor(p.x * surf.size.x), floor(p.y * surf.size.y));
+}
+
 // Largest zone step at p (one zone fetch); kind: 0 forward dilation,
 // 1 backward dilation, 2 backward erosion; walls of the texel p reads,
 // widened by δ_c. Twin of union_step.
@@ -269,6 +275,8 @@ fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: Sz
     // handles it after the loop, so the loop body has a single height fetch
     // (divergent lanes on SIMD rasterizers otherwise run both fetch sites).
     var at_end = false;
+    // Texel of the last probe between samples (none yet: SZ_FAR).
+    var last_cell = vec2<f32>(SZ_FAR);
     while (*probe).height_fetches < SZ_MAX_STEPS {
         (*probe).iterations += 1u;
         let a = sz_grid_alpha(k, delta, a2);
@@ -294,8 +302,14 @@ fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: Sz
             var start = a;
             var n = 0u;
             while n < zr.chain && (*probe).zone_fetches < SZ_MAX_STEPS {
-                (*probe).iterations += 1u;
                 let p = sz_ray_at((*probe).ray, start);
+                let cell = sz_texel_cell((*probe).surface, p);
+                if all(cell == last_cell) {
+                    // Same texel as the last probe: same box exit.
+                    break;
+                }
+                last_cell = cell;
+                (*probe).iterations += 1u;
                 let step = sz_union_step(probe, zr, 0u, p);
                 let next = start + step;
                 if !(next > sz_grid_alpha(k, delta, a2)) {

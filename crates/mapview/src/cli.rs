@@ -24,7 +24,7 @@ use clap::{Parser, ValueEnum};
 use view::camera::{Camera, CameraError, CameraSpec};
 use view::hits_exr::{write_hits_exr, HitsError};
 use view::load::{load_surface, LoadError};
-use view::march::{MarchParams, Method, ParamError, Skips};
+use view::march::{MarchParams, Method, ParamError, Skips, ZoneMode};
 use view::render::{render_cpu, write_png, DebugView, Frame, RenderConfig};
 use view::shade::Light;
 use view::Surface;
@@ -80,6 +80,12 @@ pub struct Args {
     /// Zone skips each way: a count (at most 64) or `max` (until no progress).
     #[arg(long, default_value = "2")]
     pub skips: String,
+    /// Zones: where the zone maps are used besides the paper's skips at both
+    /// ends of the ray: ends (nowhere else) | reprobe (one probe after a
+    /// regular sample well above the surface) | boxes (box-stepping between
+    /// samples). Same grid, same hits in every mode (docs/zones-speed.md).
+    #[arg(long, default_value_t = ZoneMode::default())]
+    pub zone_mode: ZoneMode,
     /// Image size WxH (at most 2^26 pixels and 16384 per side).
     #[arg(long, default_value = "512x512")]
     pub size: String,
@@ -309,7 +315,8 @@ impl Args {
     /// Checks every value and builds the [`ViewConfig`] (camera values are
     /// checked against the map when the bundle is loaded).
     pub fn validate(&self) -> Result<ViewConfig, CliError> {
-        let params = MarchParams::new(self.samples, self.refine, parse_skips(&self.skips)?)?;
+        let params = MarchParams::new(self.samples, self.refine, parse_skips(&self.skips)?)?
+            .with_zone_mode(self.zone_mode);
         let size = parse_size(&self.size)?;
         if let Some(n) = self.frames {
             if !(1..=MAX_FRAMES).contains(&n) {
@@ -650,7 +657,16 @@ mod tests {
         let c = a.validate().unwrap();
         assert_eq!(c.method, Method::Relief);
         assert_eq!(c.params.skips, Skips::UntilNoProgress);
+        assert_eq!(c.params.zone_mode, ZoneMode::default());
         assert_eq!(c.size, (64, 32));
+        for m in ZoneMode::ALL {
+            let c = args(&["--zone-mode", m.name()])
+                .unwrap()
+                .validate()
+                .unwrap();
+            assert_eq!(c.params.zone_mode, m);
+        }
+        assert!(args(&["--zone-mode", "middle"]).is_err());
         let la = args(&["--look-at", "0.5,-1,1,0.5,0.5,0", "--light", "-1,0,1"])
             .unwrap()
             .validate()

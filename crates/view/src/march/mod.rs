@@ -34,8 +34,9 @@ pub use pom::{chord_root, march_pom};
 pub use relief::{bisect_refine, march_relief};
 pub use zones::{
     backward_skips, forward_skips, march_zones, march_zones_logged, regular_sampling,
-    secant_refine, union_step, zone_ray, zone_steps, zones_segment, zones_segment_probe, Bracket,
-    EndState, SkipRecord, ZoneRay, ZoneSegment, BOXES_GATE, REPROBE_GATE, ZONE_EPS,
+    secant_refine, texel_cell, union_step, zone_ray, zone_steps, zones_segment,
+    zones_segment_probe, Bracket, EndState, SkipRecord, ZoneRay, ZoneSegment, BOXES_GATE,
+    REPROBE_GATE, ZONE_EPS,
 };
 
 use crate::{PrismRay, Surface};
@@ -172,6 +173,12 @@ impl ZoneMode {
             ZoneMode::Reprobe => (REPROBE_GATE, 1),
             ZoneMode::Boxes => (BOXES_GATE, MAX_SKIPS),
         }
+    }
+}
+
+impl std::fmt::Display for ZoneMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

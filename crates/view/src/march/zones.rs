@@ -220,6 +220,17 @@ pub fn union_step(probe: &mut Probe, zr: &ZoneRay, map: &ZoneMap, p: [f32; 3], k
     st[0].max(st[1]).max(st[2].max(st[3]))
 }
 
+/// `[floor(s·W), floor(t·H)]` of `p`, unresolved: the texel the zone lookup
+/// at `p` reads, as f32 (the same products and floors as [`union_step`]).
+/// Twin of `sz_texel_cell` in WGSL.
+#[inline]
+pub fn texel_cell(surface: &Surface, p: [f32; 3]) -> [f32; 2] {
+    [
+        (p[0] * surface.width as f32).floor(),
+        (p[1] * surface.height as f32).floor(),
+    ]
+}
+
 /// Appends a skip to the probe's log when it has one.
 #[inline]
 fn log_skip(probe: &mut Probe, from: f32, to: f32, kind: u32) {
@@ -462,6 +473,10 @@ pub struct Bracket {
 /// becomes `α'` (value not fetched) and sampling resumes at the first grid
 /// point after `α'` — the same global grid, only points proven above are left
 /// out. `boxes` probes again at `α'` (up to `zr.chain` probes in a row).
+/// A probe in the texel of the previous probe is not made: with texel-aligned
+/// walls the box exit of a (texel, channel) is a fixed `α` whatever the
+/// start point in the texel (the walls are fixed planes, the face a fixed
+/// height), so it would land where the failed one did.
 /// Probes stop for the rest of the ray once it has made [`MAX_STEPS`] zone
 /// fetches (plain sampling goes on; the answer is unaffected).
 /// An exit at or past `α2` leaves no grid point: a miss unless `α2` is
@@ -490,6 +505,8 @@ pub fn regular_sampling(
     let mut end = seg.end;
     let mut k = first_grid_index_after(seg.alpha1, delta);
     let mut at_end = false;
+    // Texel of the last probe between samples (none yet: FAR).
+    let mut last_cell = [FAR, FAR];
     while probe.height_fetches < MAX_STEPS {
         probe.iterations += 1;
         let a = grid_alpha(k, delta, a2);
@@ -514,8 +531,15 @@ pub fn regular_sampling(
                 let mut start = a;
                 let mut n = 0u32;
                 while n < zr.chain && probe.zone_fetches < MAX_STEPS {
-                    probe.iterations += 1;
                     let p = probe.ray.at(start);
+                    let cell = texel_cell(probe.surface, p);
+                    if cell == last_cell {
+                        // Same texel as the last probe: same box exit (module
+                        // docs), which did not pass the grid point it had to.
+                        break;
+                    }
+                    last_cell = cell;
+                    probe.iterations += 1;
                     let step = union_step(probe, zr, map, p, 0);
                     let next = start + step;
                     if !(next > grid_alpha(k, delta, a2)) {

@@ -95,7 +95,7 @@ fn sz_refine_budget(params: SzMarchParams) -> vec2<u32> {
     return vec2<u32>(min(params.refine, SZ_MAX_REFINE), u32(params.refine > SZ_MAX_REFINE));
 }
 
-//#if METHOD_ZONES
+//#if DILATION
 // Smallest k with f32(k)·Δ > alpha; twin of march::first_grid_index_after
 // (floor(alpha/Δ) is a guess corrected both ways, at most 4 times each).
 fn sz_first_grid_index_after(alpha: f32, delta: f32) -> u32 {

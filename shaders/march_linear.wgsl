@@ -1,7 +1,7 @@
 // `linear`: uniform steps on the global grid; the first sample with f ≤ 0 is
 // the hit. Also the search relief and pom start with. Twin of
-// crates/view/src/march/linear.rs (keep in sync). Composed for linear, relief
-// and pom.
+// crates/view/src/march/linear.rs (keep in sync). Composed for linear, relief,
+// pom and zones (zones without skips).
 
 // Search kinds; twin of march::Search.
 const SZ_SEARCH_ENTERED_BELOW: u32 = 0u;

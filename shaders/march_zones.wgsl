@@ -6,6 +6,7 @@
 // (surface.wgsl); SZ_ZONE_EPS is march::ZONE_EPS, written into the composed
 // source from the Rust value.
 
+//#if DILATION
 // Per-ray constants of the zone steps (reciprocals once per ray: no division
 // in the hot loop), the probe gate between samples and the chain length;
 // twin of march::ZoneRay.
@@ -36,10 +37,7 @@ fn sz_zone_ray(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzZoneR
     let budget = params.skip_budget;
     let g = params.zone_gate;
     let chain = params.zone_chain;
-    var mid = chain > 0u && budget > 0u;
-//#if !DILATION
-    mid = false;
-//#endif
+    let mid = chain > 0u && budget > 0u;
     let drop = max(-d.z, 0.0);
     var zr = SzZoneRay(
         sz_recip_or_far(abs(d.x)),
@@ -78,11 +76,7 @@ fn sz_zone_texel(probe: ptr<function, SzProbe>, kind: u32, p: vec3<f32>) -> vec4
         return sz_erosion_texel(c.x, c.y);
     }
 //#endif
-//#if DILATION
     return sz_dilation_texel(c.x, c.y);
-//#else
-    return vec4<f32>(1.0);
-//#endif
 }
 
 // floor(s·W), floor(t·H) of p, unresolved (the texel a zone lookup at p
@@ -138,7 +132,6 @@ struct SzZoneSegment {
     backward: u32,
 }
 
-//#if DILATION
 // Forward skips from α1 through the dilation zones; twin of forward_skips.
 fn sz_forward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSegment>, zr: SzZoneRay, budget: u32, over: bool) {
     let end = (*probe).ray.alpha_exit;
@@ -218,7 +211,6 @@ fn sz_backward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSeg
         (*probe).capped = true;
     }
 }
-//#endif
 
 // Steps 1–4: f(0), forward skips, backward skips; twin of zones_segment_probe.
 // Without DILATION (no skips asked for) this is [0, α_X] with an unknown end.
@@ -237,15 +229,15 @@ fn sz_zones_segment_probe(probe: ptr<function, SzProbe>, zr: SzZoneRay, params: 
     if budget == 0u || f0 == 0.0 {
         return seg;
     }
-//#if DILATION
     sz_forward_skips(probe, &seg, zr, budget, over);
     if seg.empty {
         return seg;
     }
     sz_backward_skips(probe, &seg, zr, budget, over);
-//#endif
     return seg;
 }
+
+//#endif
 
 // A bracket [lo, hi] with f(lo) > 0 ≥ f(hi), values fetched lazily; twin of
 // march::Bracket (plus `found`, the CPU's Option).
@@ -259,6 +251,7 @@ struct SzBracket {
     hi_fetched: bool,
 }
 
+//#if DILATION
 // Step 5: the global grid restricted to (α1, α2), then α2 itself, with the
 // zone mode's probes between samples; twin of regular_sampling.
 fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: SzZoneRay, params: SzMarchParams) -> SzBracket {
@@ -296,7 +289,6 @@ fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: Sz
         b.f_lo = fa;
         b.lo_fetched = true;
         k += 1u;
-//#if DILATION
         if fa > zr.gate {
             // Probes between samples (zr.chain > 0 only: the gate is SZ_FAR otherwise).
             var start = a;
@@ -330,7 +322,6 @@ fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: Sz
                 start = next;
             }
         }
-//#endif
     }
     if !at_end {
         (*probe).capped = true;
@@ -359,6 +350,8 @@ fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: Sz
     }
     return b;
 }
+
+//#endif
 
 // Step 6: refine regula-falsi steps; twin of secant_refine.
 fn sz_secant_refine(probe: ptr<function, SzProbe>, b: SzBracket, refine: u32) -> f32 {
@@ -398,24 +391,40 @@ fn sz_secant_refine(probe: ptr<function, SzProbe>, b: SzBracket, refine: u32) ->
     return a;
 }
 
-// zones: segment by skips, regular sampling, secant refinement; twin of
-// march_zones.
+// zones: segment by skips, regular sampling, secant refinement; without
+// skips relief's sampling loop and the secant; twin of march_zones. The skip
+// code is compiled only with DILATION (the variant of skips > 0).
 fn sz_march_zones(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarchResult {
     var probe = sz_probe_new(surf, r);
     let budget = sz_refine_budget(params);
     probe.capped = probe.capped || budget.y != 0u;
-    let zr = sz_zone_ray(surf, r, params);
-    let seg = sz_zones_segment_probe(&probe, zr, params);
-    if seg.empty {
-        return sz_miss(&probe);
+//#if DILATION
+    if params.skip_budget != 0u {
+        let zr = sz_zone_ray(surf, r, params);
+        let seg = sz_zones_segment_probe(&probe, zr, params);
+        if seg.empty {
+            return sz_miss(&probe);
+        }
+        if seg.f_start == 0.0 && seg.start_fetched && seg.alpha1 == 0.0 {
+            return sz_hit(&probe, 0.0);
+        }
+        let b = sz_regular_sampling(&probe, seg, zr, params);
+        if !b.found {
+            return sz_miss(&probe);
+        }
+        let a = sz_secant_refine(&probe, b, budget.x);
+        return sz_hit(&probe, a);
     }
-    if seg.f_start == 0.0 && seg.start_fetched && seg.alpha1 == 0.0 {
+//#endif
+    // No skips: the samples of regular sampling over [0, α_X] are exactly
+    // those of linear search, so this is relief's loop, then the secant.
+    let s = sz_linear_search(&probe, params);
+    if s.kind == SZ_SEARCH_AT_ENTRY {
         return sz_hit(&probe, 0.0);
     }
-    let b = sz_regular_sampling(&probe, seg, zr, params);
-    if !b.found {
-        return sz_miss(&probe);
+    if s.kind == SZ_SEARCH_BRACKET {
+        let a = sz_secant_refine(&probe, SzBracket(true, s.lo, s.f_lo, true, s.hi, s.f_hi, true), budget.x);
+        return sz_hit(&probe, a);
     }
-    let a = sz_secant_refine(&probe, b, budget.x);
-    return sz_hit(&probe, a);
+    return sz_miss(&probe);
 }

@@ -55,7 +55,7 @@ pub const LIBRARY: &[(&str, &str, Include)] = &[
     (
         "march_linear.wgsl",
         include_str!("../../../../shaders/march_linear.wgsl"),
-        Include::Methods(&[Method::Linear, Method::Relief, Method::Pom]),
+        Include::Methods(&[Method::Linear, Method::Relief, Method::Pom, Method::Zones]),
     ),
     (
         "march_relief.wgsl",
@@ -212,7 +212,7 @@ impl ShaderVariant {
         let mut v = Vec::new();
         for method in Method::MARCHERS {
             let zone_opts: &[(bool, bool)] = if method == Method::Zones {
-                &[(true, false), (true, true)]
+                &[(false, false), (true, false), (true, true)]
             } else {
                 &[(false, false)]
             };

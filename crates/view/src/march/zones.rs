@@ -13,14 +13,24 @@
 //! holds `E_c` with `M(q) ≥ E_c` on the same boxes, so `B(p) × [0, E_c)` is
 //! solid: every ray point in it has `f < 0`.
 //!
-//! # How long the ray stays in a zone
+//! # How long the ray stays in a zone (texel-aligned walls)
 //!
-//! Moving by `β ≥ 0` along `±d` from `p`, the horizontal offset is `β·|d_s|`,
-//! `β·|d_t|`; the ray stays in the box while `β·max(|d_s|,|d_t|) ≤ δ_c`, i.e.
-//! `β ≤ δ_c / max(|d_s|,|d_t|)` — unbounded for a vertical ray (the quotient
-//! is never formed then: it is a comparison against zero, never `0·∞`). (The
-//! paper's Cg code takes `max(ray.x, ray.y)` without the absolute values, which
-//! is wrong for rays going towards −s or −t.)
+//! The lookup reads the texel `T = (i, j)`, `i = floor(s·W)`, `j = floor(t·H)`
+//! of `p`, and by the radius rule (`docs/design.md` §2) `D_c(T)` bounds `M`
+//! not only on the box of `p` but on the box of *every* point of `T`: on
+//! `[i/W − δ_c, (i+1)/W + δ_c] × [j/H − δ_c, (j+1)/H + δ_c]`. So the ray stays
+//! in the zone while its horizontal position stays in that rectangle, not
+//! only while it is within `δ_c` of `p`: moving by `β ≥ 0` along `±d`, the
+//! distance to the wall it moves towards is `off_s + δ_c` with `off_s` the
+//! distance from `p_s` to the texel's own wall on that side (`(i+1)/W − p_s`
+//! going towards +s, `p_s − i/W` towards −s), so the wall limit is
+//! `β ≤ (off_s + δ_c)/|d_s|`, and the same in `t`; the smaller decides. (The
+//! paper measures `δ` from the sample point, which wastes up to a texel per
+//! skip; its Cg code also takes `max(ray.x, ray.y)` without absolute values,
+//! wrong for rays going towards −s or −t.) A consequence the marcher uses:
+//! the exit `α + β` of a (texel, channel) box is the same for every start
+//! point in the texel (the walls are fixed planes, the face a fixed height),
+//! so a second probe in the texel of a failed one would land where it did.
 //!
 //! The height changes by `β·d_z` forwards and `−β·d_z` backwards. Writing
 //! `gap` for the distance from the ray height to the zone's horizontal face
@@ -39,25 +49,48 @@
 //! of the wall and face distances; `gap ≤ 0` (outside, or a tie `z = D_c`)
 //! gives no step, because a ray *on* the face may touch the surface at once.
 //! The zones of all channels are empty (or solid), so their union is too: the
-//! skip is the **largest** channel step.
+//! skip is the **largest** channel step. The four channels are one `vec4` in
+//! WGSL ([`zone_steps`]); the quotients are products with reciprocals
+//! computed once per ray ([`ZoneRay`]: `1/|d_s|`, `1/|d_t|`, `1/(∓d_z)`, [`FAR`]
+//! for a zero or wrong-signed component), so the hot loop has no division.
+//! Every product has finite factors (`≤ 1.25·FAR`), so no infinity or NaN.
 //!
 //! # Safety margin against f32 rounding
 //!
 //! Every zone is shrunk by [`ZONE_EPS`] = 2⁻¹⁹ ≈ 1.9e-6 (prism units) on every
-//! face before the step is computed: the box half-width becomes `δ_c − ε` and
-//! the gap `gap − ε` (a gap not above `ε` gives no step). The rounding this has
-//! to absorb, per coordinate, with `u = 2⁻²⁴`: the ray point `E + α·d` (two
-//! roundings of values ≤ √3: ≤ 3u·√3 ≈ 3.1e-7), the step quotient (≤ 2u·√3 ≈
-//! 2.1e-7), the sum `α + step` (≤ u·√3 ≈ 1.0e-7), the nearest-texel `floor(s·W)`
-//! (≤ u ≈ 6e-8 in `s`) and the f32 bilinear evaluation exceeding the largest of
-//! its taps (≤ 2u ≈ 1.2e-7 in height): ≈ 8e-7 in all, under half of `ε`. So
-//! the ray from the old to the new `α`, evaluated exactly (f64) on the same f32
-//! ray and texels, stays strictly inside the zone. The tests check exactly that
-//! with an f64 referee. A zone narrower than `ε` (δ < 2⁻¹⁹) gives no step.
+//! face before the step is computed: the wall distance becomes `off + δ_c − ε`
+//! and the gap `gap − ε` (a gap not above `ε`, or `δ_c ≤ ε`, gives no step).
+//! The rounding this has to absorb, per coordinate, with `u = 2⁻²⁴`: the ray
+//! point `E + α·d` (two roundings of values ≤ √3: ≤ 3u·√3 ≈ 3.1e-7); the
+//! texel choice `floor(fl(s·W))` (`p` may lie up to `u` outside the texel it
+//! reads, ≈ 6e-8); the wall offset `(i + 1 − x)·(1/W)` from `x = fl(s·W)` (the
+//! subtraction is exact, `x` and the product `·(1/W)` round: ≤ 2u ≈ 1.2e-7);
+//! the sum `off + δ − ε` (≤ u·1.25); the step product with a reciprocal
+//! that is itself rounded (≤ 2 roundings relative, up to 2.5 ulp for a WGSL
+//! division: ≤ 3.5u·(off + δ) ≤ 2.7e-7 horizontally, ≤ 3.5u·gap ≤ 2.1e-7
+//! vertically); the sum `α + step` (≤ u·√3 ≈ 1.0e-7); and the f32 bilinear
+//! evaluation exceeding the largest of its taps (≤ 2u ≈ 1.2e-7 in height).
+//! Horizontally ≈ 3.1 + 0.6 + 1.2 + 0.1 + 2.7 + 1.0 ≈ 8.7e-7, vertically
+//! ≈ 3.1 + 2.1 + 1.0 + 1.2 ≈ 7.4e-7: each under half of `ε`. So the ray from
+//! the old to the new `α`, evaluated exactly (f64) on the same f32 ray and
+//! texels, stays strictly inside the zone. The tests check exactly that with
+//! an f64 referee, for every skip of every [`ZoneMode`] (`march_safety`);
+//! with `ε = 0`, or a wall half a texel too far, they fail.
+//!
+//! # Skips between samples ([`ZoneMode`])
+//!
+//! `ends` is the paper: skips at the two ends of the ray, plain sampling in
+//! between. `reprobe` and `boxes` also probe the dilation map after a regular
+//! sample `α_k` with `f(α_k) > 0` (see [`regular_sampling`]): the zone at
+//! `P(α_k)` is empty, so `(α_k, α_k + step]` holds no crossing and every grid
+//! point in it is above the surface. The grid resumes at the first grid point
+//! after the exit: the samples are still `α_k = f32(k)·Δ`, a subset of plain
+//! sampling's, so every method keeps sharing sample parameters and the first
+//! grid point on or below the surface is the same as without the probes.
 
 use super::{
-    first_grid_index_after, grid_alpha, MarchParams, MarchResult, Probe, Skips, ZoneMode, FAR,
-    MAX_STEPS,
+    first_grid_index_after, grid_alpha, linear_search, MarchParams, MarchResult, Probe, Search,
+    Skips, ZoneMode, FAR, MAX_STEPS,
 };
 use crate::{PrismRay, Surface, ZoneMap};
 
@@ -637,7 +670,10 @@ pub fn secant_refine(probe: &mut Probe, b: Bracket, refine: u32) -> f32 {
 }
 
 /// `zones`: segment by skips, regular sampling (with the zone mode's probes
-/// between samples), secant refinement. Twin of `sz_march_zones` in WGSL.
+/// between samples), secant refinement; with no skips ([`Skips::Count`]`(0)`)
+/// linear search (relief's loop: the same samples as regular sampling over
+/// `[0, α_X]`, so equal fetches cost equal time) and the secant. Twin of
+/// `sz_march_zones` in WGSL.
 pub fn march_zones(surface: &Surface, ray: &PrismRay, params: &MarchParams) -> MarchResult {
     let mut probe = Probe::new(surface, ray);
     march_zones_probe(&mut probe, params)
@@ -659,6 +695,27 @@ pub fn march_zones_logged(
 fn march_zones_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult {
     let (refine, over) = params.refine_budget();
     probe.capped |= over;
+    if params.skips.budget().0 == 0 {
+        // No skips: the samples of regular sampling over [0, α_X] are exactly
+        // those of linear search, so this is relief's loop, then the secant
+        // (the shader compiles only this without DILATION).
+        return match linear_search(probe, params) {
+            Search::EnteredBelow | Search::Miss => probe.miss(),
+            Search::AtEntry => probe.hit(0.0),
+            Search::Bracket { lo, f_lo, hi, f_hi } => {
+                let b = Bracket {
+                    lo,
+                    f_lo,
+                    lo_fetched: true,
+                    hi,
+                    f_hi,
+                    hi_fetched: true,
+                };
+                let a = secant_refine(probe, b, refine);
+                probe.hit(a)
+            }
+        };
+    }
     let zr = zone_ray(probe.surface, probe.ray, params);
     let seg = zones_segment_probe(probe, &zr, params.skips);
     if seg.empty {

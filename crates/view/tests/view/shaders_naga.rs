@@ -95,11 +95,13 @@ fn only_the_chosen_method_is_compiled() {
             let f = format!("sz_march_{}", m.name());
             assert_eq!(names.contains(&f), m == v.method, "{v:?}: {f}");
         }
-        // The search relief and pom share with linear, and the chord root pom
-        // shares with zones (written once, in march_pom.wgsl).
+        // The search relief, pom and zones (without skips) share with
+        // linear, and the chord root pom shares with zones (written once, in
+        // march_pom.wgsl).
+        assert!(names.contains("sz_linear_search"), "{v:?}");
         assert_eq!(
-            names.contains("sz_linear_search"),
-            v.method != Method::Zones,
+            names.contains("sz_regular_sampling"),
+            v.method == Method::Zones && v.dilation,
             "{v:?}"
         );
         assert_eq!(

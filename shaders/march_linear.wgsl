@@ -3,6 +3,8 @@
 // crates/view/src/march/linear.rs (keep in sync). Composed for linear, relief,
 // pom and zones (zones without skips).
 
+//#if !DILATION
+// (Zones with skips, the only variant with DILATION, does not use it.)
 // Search kinds; twin of march::Search.
 const SZ_SEARCH_ENTERED_BELOW: u32 = 0u;
 const SZ_SEARCH_MISS: u32 = 1u;
@@ -58,6 +60,8 @@ fn sz_linear_search(probe: ptr<function, SzProbe>, params: SzMarchParams) -> SzS
     }
     return SzSearch(SZ_SEARCH_MISS, 0.0, 0.0, 0.0, 0.0);
 }
+
+//#endif
 
 //#if METHOD_LINEAR
 // linear: the hit is the first grid sample with f ≤ 0; twin of march_linear.

@@ -268,60 +268,77 @@ fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: Sz
     // handles it after the loop, so the loop body has a single height fetch
     // (divergent lanes on SIMD rasterizers otherwise run both fetch sites).
     var at_end = false;
+    var found = false;
+    var a = 0.0;
+    var fa = 0.0;
     // Texel of the last probe between samples (none yet: SZ_FAR).
     var last_cell = vec2<f32>(SZ_FAR);
+    // Outer loop: plain sampling (the inner loop, as tight as linear search's)
+    // until a hit, the end, or a sample worth a probe; then the probes.
     while (*probe).height_fetches < SZ_MAX_STEPS {
-        (*probe).iterations += 1u;
-        let a = sz_grid_alpha(k, delta, a2);
-        if a >= a2 {
-            at_end = true;
-            break;
-        }
-        let fa = sz_f(probe, a);
-        if fa <= 0.0 {
-            b.found = true;
-            b.hi = a;
-            b.f_hi = fa;
-            b.hi_fetched = true;
-            return b;
-        }
-        b.lo = a;
-        b.f_lo = fa;
-        b.lo_fetched = true;
-        k += 1u;
-        if fa > zr.gate {
-            // Probes between samples (zr.chain > 0 only: the gate is SZ_FAR otherwise).
-            var start = a;
-            var n = 0u;
-            while n < zr.chain && (*probe).zone_fetches < SZ_MAX_STEPS {
-                let p = sz_ray_at((*probe).ray, start);
-                let cell = sz_texel_cell((*probe).surface, p);
-                if all(cell == last_cell) {
-                    // Same texel as the last probe: same box exit.
-                    break;
-                }
-                last_cell = cell;
-                (*probe).iterations += 1u;
-                let step = sz_union_step(probe, zr, 0u, p);
-                let next = start + step;
-                if !(next > sz_grid_alpha(k, delta, a2)) {
-                    break;
-                }
-                n += 1u;
-                if next >= a2 {
-                    // (α_k, α2] is above the surface.
-                    if end == SZ_END_UNKNOWN {
-                        end = SZ_END_ABOVE;
-                    }
-                    k = sz_first_grid_index_after(a2, delta);
-                    break;
-                }
-                b.lo = next;
-                b.lo_fetched = false;
-                k = sz_first_grid_index_after(next, delta);
-                start = next;
+        var probe_now = false;
+        while (*probe).height_fetches < SZ_MAX_STEPS {
+            (*probe).iterations += 1u;
+            a = sz_grid_alpha(k, delta, a2);
+            if a >= a2 {
+                at_end = true;
+                break;
+            }
+            fa = sz_f(probe, a);
+            if fa <= 0.0 {
+                found = true;
+                break;
+            }
+            b.lo = a;
+            b.f_lo = fa;
+            b.lo_fetched = true;
+            k += 1u;
+            if fa > zr.gate {
+                probe_now = true;
+                break;
             }
         }
+        if !probe_now {
+            break;
+        }
+        // Probes between samples (zr.chain > 0 only: the gate is SZ_FAR otherwise).
+        var start = a;
+        var n = 0u;
+        while n < zr.chain && (*probe).zone_fetches < SZ_MAX_STEPS {
+            let p = sz_ray_at((*probe).ray, start);
+            let cell = sz_texel_cell((*probe).surface, p);
+            if all(cell == last_cell) {
+                // Same texel as the last probe: same box exit.
+                break;
+            }
+            last_cell = cell;
+            (*probe).iterations += 1u;
+            let step = sz_union_step(probe, zr, 0u, p);
+            let next = start + step;
+            if !(next > sz_grid_alpha(k, delta, a2)) {
+                break;
+            }
+            n += 1u;
+            if next >= a2 {
+                // (α_k, α2] is above the surface.
+                if end == SZ_END_UNKNOWN {
+                    end = SZ_END_ABOVE;
+                }
+                k = sz_first_grid_index_after(a2, delta);
+                break;
+            }
+            b.lo = next;
+            b.lo_fetched = false;
+            k = sz_first_grid_index_after(next, delta);
+            start = next;
+        }
+    }
+    if found {
+        b.found = true;
+        b.hi = a;
+        b.f_hi = fa;
+        b.hi_fetched = true;
+        return b;
     }
     if !at_end {
         (*probe).capped = true;
@@ -338,14 +355,14 @@ fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: Sz
         b.hi_fetched = seg.end_fetched;
         return b;
     }
-    var fa = seg.f_end;
+    var fe = seg.f_end;
     if !seg.end_fetched {
-        fa = sz_f(probe, a2);
+        fe = sz_f(probe, a2);
     }
-    if fa <= 0.0 {
+    if fe <= 0.0 {
         b.found = true;
         b.hi = a2;
-        b.f_hi = fa;
+        b.f_hi = fe;
         b.hi_fetched = true;
     }
     return b;
@@ -399,23 +416,21 @@ fn sz_march_zones(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMa
     let budget = sz_refine_budget(params);
     probe.capped = probe.capped || budget.y != 0u;
 //#if DILATION
-    if params.skip_budget != 0u {
-        let zr = sz_zone_ray(surf, r, params);
-        let seg = sz_zones_segment_probe(&probe, zr, params);
-        if seg.empty {
-            return sz_miss(&probe);
-        }
-        if seg.f_start == 0.0 && seg.start_fetched && seg.alpha1 == 0.0 {
-            return sz_hit(&probe, 0.0);
-        }
-        let b = sz_regular_sampling(&probe, seg, zr, params);
-        if !b.found {
-            return sz_miss(&probe);
-        }
-        let a = sz_secant_refine(&probe, b, budget.x);
-        return sz_hit(&probe, a);
+    let zr = sz_zone_ray(surf, r, params);
+    let seg = sz_zones_segment_probe(&probe, zr, params);
+    if seg.empty {
+        return sz_miss(&probe);
     }
-//#endif
+    if seg.f_start == 0.0 && seg.start_fetched && seg.alpha1 == 0.0 {
+        return sz_hit(&probe, 0.0);
+    }
+    let b = sz_regular_sampling(&probe, seg, zr, params);
+    if !b.found {
+        return sz_miss(&probe);
+    }
+    let a = sz_secant_refine(&probe, b, budget.x);
+    return sz_hit(&probe, a);
+//#else
     // No skips: the samples of regular sampling over [0, α_X] are exactly
     // those of linear search, so this is relief's loop, then the secant.
     let s = sz_linear_search(&probe, params);
@@ -427,4 +442,5 @@ fn sz_march_zones(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMa
         return sz_hit(&probe, a);
     }
     return sz_miss(&probe);
+//#endif
 }

@@ -139,11 +139,13 @@ impl Skips {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum ZoneMode {
     /// The paper's skips at the two ends of the ray only, then plain sampling.
+    /// The default: the fastest on llvmpipe in every case measured
+    /// (`docs/zones-speed.md`).
+    #[default]
     Ends,
     /// End skips, then after a regular sample far enough above the surface
     /// (`f(α_k) > REPROBE_GATE·Δ·(−d_z)`) one zone probe: if its box exit
     /// passes the next grid point, the grid resumes after the exit.
-    #[default]
     Reprobe,
     /// End skips, then box-stepping: after every regular sample that may
     /// start a useful skip (`f(α_k) > BOXES_GATE·Δ·(−d_z)`), zone probes are

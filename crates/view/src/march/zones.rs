@@ -538,63 +538,81 @@ pub fn regular_sampling(
     let mut end = seg.end;
     let mut k = first_grid_index_after(seg.alpha1, delta);
     let mut at_end = false;
+    let mut found = false;
+    let mut a = 0.0f32;
+    let mut fa = 0.0f32;
     // Texel of the last probe between samples (none yet: FAR).
     let mut last_cell = [FAR, FAR];
+    // Outer loop: plain sampling (the inner loop, as tight as linear search's)
+    // until a hit, the end, or a sample worth a probe; then the probes.
     while probe.height_fetches < MAX_STEPS {
-        probe.iterations += 1;
-        let a = grid_alpha(k, delta, a2);
-        if a >= a2 {
-            at_end = true;
-            break;
-        }
-        let fa = probe.f(a);
-        if fa <= 0.0 {
-            b.hi = a;
-            b.f_hi = fa;
-            b.hi_fetched = true;
-            return Some(b);
-        }
-        b.lo = a;
-        b.f_lo = fa;
-        b.lo_fetched = true;
-        k += 1;
-        if fa > zr.gate {
-            // Probes between samples (zr.chain > 0 only: the gate is FAR otherwise).
-            if let Some(map) = probe.surface.dilation.as_ref() {
-                let mut start = a;
-                let mut n = 0u32;
-                while n < zr.chain && probe.zone_fetches < MAX_STEPS {
-                    let p = probe.ray.at(start);
-                    let cell = texel_cell(probe.surface, p);
-                    if cell == last_cell {
-                        // Same texel as the last probe: same box exit (module
-                        // docs), which did not pass the grid point it had to.
-                        break;
-                    }
-                    last_cell = cell;
-                    probe.iterations += 1;
-                    let step = union_step(probe, zr, map, p, 0);
-                    let next = start + step;
-                    if !(next > grid_alpha(k, delta, a2)) {
-                        break;
-                    }
-                    log_skip(probe, start, next, 0);
-                    n += 1;
-                    if next >= a2 {
-                        // (α_k, α2] is above the surface.
-                        if end == EndState::Unknown {
-                            end = EndState::Above;
-                        }
-                        k = first_grid_index_after(a2, delta);
-                        break;
-                    }
-                    b.lo = next;
-                    b.lo_fetched = false;
-                    k = first_grid_index_after(next, delta);
-                    start = next;
-                }
+        let mut probe_now = false;
+        while probe.height_fetches < MAX_STEPS {
+            probe.iterations += 1;
+            a = grid_alpha(k, delta, a2);
+            if a >= a2 {
+                at_end = true;
+                break;
+            }
+            fa = probe.f(a);
+            if fa <= 0.0 {
+                found = true;
+                break;
+            }
+            b.lo = a;
+            b.f_lo = fa;
+            b.lo_fetched = true;
+            k += 1;
+            if fa > zr.gate {
+                probe_now = true;
+                break;
             }
         }
+        if !probe_now {
+            break;
+        }
+        // Probes between samples (zr.chain > 0 only: the gate is FAR otherwise).
+        let Some(map) = probe.surface.dilation.as_ref() else {
+            break;
+        };
+        let mut start = a;
+        let mut n = 0u32;
+        while n < zr.chain && probe.zone_fetches < MAX_STEPS {
+            let p = probe.ray.at(start);
+            let cell = texel_cell(probe.surface, p);
+            if cell == last_cell {
+                // Same texel as the last probe: same box exit (module docs),
+                // which did not pass the grid point it had to.
+                break;
+            }
+            last_cell = cell;
+            probe.iterations += 1;
+            let step = union_step(probe, zr, map, p, 0);
+            let next = start + step;
+            if !(next > grid_alpha(k, delta, a2)) {
+                break;
+            }
+            log_skip(probe, start, next, 0);
+            n += 1;
+            if next >= a2 {
+                // (α_k, α2] is above the surface.
+                if end == EndState::Unknown {
+                    end = EndState::Above;
+                }
+                k = first_grid_index_after(a2, delta);
+                break;
+            }
+            b.lo = next;
+            b.lo_fetched = false;
+            k = first_grid_index_after(next, delta);
+            start = next;
+        }
+    }
+    if found {
+        b.hi = a;
+        b.f_hi = fa;
+        b.hi_fetched = true;
+        return Some(b);
     }
     if !at_end {
         probe.capped = true;
@@ -610,14 +628,14 @@ pub fn regular_sampling(
             Some(b)
         }
         EndState::Unknown => {
-            let fa = if seg.end_fetched {
+            let fe = if seg.end_fetched {
                 seg.f_end
             } else {
                 probe.f(a2)
             };
-            if fa <= 0.0 {
+            if fe <= 0.0 {
                 b.hi = a2;
-                b.f_hi = fa;
+                b.f_hi = fe;
                 b.hi_fetched = true;
                 return Some(b);
             }

@@ -106,7 +106,7 @@ pub fn check_logged(
             prop_assert!(rec.to < rec.from, "{rec:?}");
             ((rec.to as f64).max(0.0), rec.from as f64)
         };
-        if !(b > a) {
+        if b <= a {
             continue;
         }
         let (lo, hi) = f_range(s, ray, a, b);

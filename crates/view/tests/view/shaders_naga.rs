@@ -98,7 +98,11 @@ fn only_the_chosen_method_is_compiled() {
         // The search relief, pom and zones (without skips) share with
         // linear, and the chord root pom shares with zones (written once, in
         // march_pom.wgsl).
-        assert!(names.contains("sz_linear_search"), "{v:?}");
+        assert_eq!(
+            names.contains("sz_linear_search"),
+            !(v.method == Method::Zones && v.dilation),
+            "{v:?}"
+        );
         assert_eq!(
             names.contains("sz_regular_sampling"),
             v.method == Method::Zones && v.dilation,

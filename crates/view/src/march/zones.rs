@@ -513,8 +513,15 @@ pub struct Bracket {
 /// Probes stop for the rest of the ray once it has made [`MAX_STEPS`] zone
 /// fetches (plain sampling goes on; the answer is unaffected).
 /// An exit at or past `α2` leaves no grid point: a miss unless `α2` is
-/// known below. Twin of `sz_regular_sampling` (one height-fetch site in the
-/// loop, the end handled after it).
+/// known below.
+///
+/// Loop structure (the shader's, for SIMD rasterizers): an inner loop as
+/// tight as linear search's (one height-fetch site) runs until a hit, the
+/// end, or a sample that passes the gate; the probes run in the outer loop,
+/// which re-enters it. (llvmpipe executes an `if` block inside a loop on every
+/// iteration, masked, even when no lane takes it: a probe block inside the
+/// sampling loop made `ends`, which never probes, 1.3× slower.) The end is
+/// handled after the loops. Twin of `sz_regular_sampling`.
 pub fn regular_sampling(
     probe: &mut Probe,
     seg: &ZoneSegment,

@@ -48,6 +48,27 @@ fn sz_shadow_ray(p: vec3<f32>, l: vec3<f32>) -> SzPrismRay {
 }
 
 //#if DILATION
+// Safe step of one zone channel; twin of shadow::zone_step. Both limits are
+// compared, never multiplied; SZ_FAR stands for "unbounded".
+fn sz_zone_step(gap: f32, rate: f32, delta: f32, h: f32) -> f32 {
+    if !(gap > SZ_ZONE_EPS) {
+        return 0.0;
+    }
+    let half = delta - SZ_ZONE_EPS;
+    if !(half > 0.0) {
+        return 0.0;
+    }
+    var wall = SZ_FAR;
+    if h > 0.0 {
+        wall = min(half / h, SZ_FAR);
+    }
+    var face = SZ_FAR;
+    if rate > 0.0 {
+        face = min((gap - SZ_ZONE_EPS) / rate, SZ_FAR);
+    }
+    return min(wall, face);
+}
+
 // Largest safe step over the dilation channels at beta (one zone fetch);
 // twin of shadow::shadow_step.
 fn sz_shadow_step(probe: ptr<function, SzProbe>, beta: f32, r: f32, forward: bool) -> f32 {

@@ -48,12 +48,36 @@ use rayon::prelude::*;
 
 use crate::camera::{stu_normal_to_world, world_to_prism};
 use crate::exact::ExactTracer;
-use crate::march::{horizontal_rate, zone_step, MarchParams, Method, Probe, FAR, MAX_STEPS};
+use crate::march::{horizontal_rate, MarchParams, Method, Probe, FAR, MAX_STEPS, ZONE_EPS};
 use crate::ray::PRISM_FLOOR;
 use crate::render::{Frame, RenderConfig};
 use crate::shade::{facing, height_normals, normal_at};
 use crate::shade::{Light, Shadows};
 use crate::{PrismRay, Surface, ZoneMap};
+
+/// Safe step of one zone channel: `gap` from the ray height to the zone's
+/// face (positive inside), `rate` at which that gap shrinks per unit step,
+/// `delta` the box half-width, `h = max(|d_s|, |d_t|)`. Both limits are
+/// compared, never multiplied, and [`FAR`] stands for "unbounded" (the
+/// zone marcher's step before its 4-channel form; the shadow ray measures its
+/// walls from the sample point). Twin of `sz_zone_step` in `shadow.wgsl`.
+#[inline]
+pub fn zone_step(gap: f32, rate: f32, delta: f32, h: f32) -> f32 {
+    if !(gap > ZONE_EPS) {
+        return 0.0;
+    }
+    let half = delta - ZONE_EPS;
+    if !(half > 0.0) {
+        return 0.0;
+    }
+    let wall = if h > 0.0 { (half / h).min(FAR) } else { FAR };
+    let face = if rate > 0.0 {
+        ((gap - ZONE_EPS) / rate).min(FAR)
+    } else {
+        FAR
+    };
+    wall.min(face)
+}
 
 /// What one shadow ray found.
 #[derive(Debug, Clone, Copy, PartialEq)]

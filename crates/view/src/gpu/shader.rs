@@ -59,7 +59,13 @@ pub const LIBRARY: &[(&str, &str, Include)] = &[
     (
         "march_linear.wgsl",
         include_str!("../../../../shaders/march_linear.wgsl"),
-        Include::Methods(&[Method::Linear, Method::Relief, Method::Pom, Method::Cone]),
+        Include::Methods(&[
+            Method::Linear,
+            Method::Relief,
+            Method::Pom,
+            Method::Zones,
+            Method::Cone,
+        ]),
     ),
     (
         "march_relief.wgsl",
@@ -297,7 +303,7 @@ impl ShaderVariant {
         let mut v = Vec::new();
         for method in Method::MARCHERS {
             let zone_opts: &[(bool, bool)] = if method == Method::Zones {
-                &[(true, false), (true, true)]
+                &[(false, false), (true, false), (true, true)]
             } else {
                 &[(false, false)]
             };

@@ -13,14 +13,24 @@
 //! holds `E_c` with `M(q) ≥ E_c` on the same boxes, so `B(p) × [0, E_c)` is
 //! solid: every ray point in it has `f < 0`.
 //!
-//! # How long the ray stays in a zone
+//! # How long the ray stays in a zone (texel-aligned walls)
 //!
-//! Moving by `β ≥ 0` along `±d` from `p`, the horizontal offset is `β·|d_s|`,
-//! `β·|d_t|`; the ray stays in the box while `β·max(|d_s|,|d_t|) ≤ δ_c`, i.e.
-//! `β ≤ δ_c / max(|d_s|,|d_t|)` — unbounded for a vertical ray (the quotient
-//! is never formed then: it is a comparison against zero, never `0·∞`). (The
-//! paper's Cg code takes `max(ray.x, ray.y)` without the absolute values, which
-//! is wrong for rays going towards −s or −t.)
+//! The lookup reads the texel `T = (i, j)`, `i = floor(s·W)`, `j = floor(t·H)`
+//! of `p`, and by the radius rule (`docs/design.md` §2) `D_c(T)` bounds `M`
+//! not only on the box of `p` but on the box of *every* point of `T`: on
+//! `[i/W − δ_c, (i+1)/W + δ_c] × [j/H − δ_c, (j+1)/H + δ_c]`. So the ray stays
+//! in the zone while its horizontal position stays in that rectangle, not
+//! only while it is within `δ_c` of `p`: moving by `β ≥ 0` along `±d`, the
+//! distance to the wall it moves towards is `off_s + δ_c` with `off_s` the
+//! distance from `p_s` to the texel's own wall on that side (`(i+1)/W − p_s`
+//! going towards +s, `p_s − i/W` towards −s), so the wall limit is
+//! `β ≤ (off_s + δ_c)/|d_s|`, and the same in `t`; the smaller decides. (The
+//! paper measures `δ` from the sample point, which wastes up to a texel per
+//! skip; its Cg code also takes `max(ray.x, ray.y)` without absolute values,
+//! wrong for rays going towards −s or −t.) A consequence the marcher uses:
+//! the exit `α + β` of a (texel, channel) box is the same for every start
+//! point in the texel (the walls are fixed planes, the face a fixed height),
+//! so a second probe in the texel of a failed one would land where it did.
 //!
 //! The height changes by `β·d_z` forwards and `−β·d_z` backwards. Writing
 //! `gap` for the distance from the ray height to the zone's horizontal face
@@ -39,30 +49,228 @@
 //! of the wall and face distances; `gap ≤ 0` (outside, or a tie `z = D_c`)
 //! gives no step, because a ray *on* the face may touch the surface at once.
 //! The zones of all channels are empty (or solid), so their union is too: the
-//! skip is the **largest** channel step.
+//! skip is the **largest** channel step. The four channels are one `vec4` in
+//! WGSL ([`zone_steps`]); the quotients are products with reciprocals
+//! computed once per ray ([`ZoneRay`]: `1/|d_s|`, `1/|d_t|`, `1/(∓d_z)`, [`FAR`]
+//! for a zero or wrong-signed component), so the hot loop has no division.
+//! Every product has finite factors (`≤ 1.25·FAR`), so no infinity or NaN.
 //!
 //! # Safety margin against f32 rounding
 //!
 //! Every zone is shrunk by [`ZONE_EPS`] = 2⁻¹⁹ ≈ 1.9e-6 (prism units) on every
-//! face before the step is computed: the box half-width becomes `δ_c − ε` and
-//! the gap `gap − ε` (a gap not above `ε` gives no step). The rounding this has
-//! to absorb, per coordinate, with `u = 2⁻²⁴`: the ray point `E + α·d` (two
-//! roundings of values ≤ √3: ≤ 3u·√3 ≈ 3.1e-7), the step quotient (≤ 2u·√3 ≈
-//! 2.1e-7), the sum `α + step` (≤ u·√3 ≈ 1.0e-7), the nearest-texel `floor(s·W)`
-//! (≤ u ≈ 6e-8 in `s`) and the f32 bilinear evaluation exceeding the largest of
-//! its taps (≤ 2u ≈ 1.2e-7 in height): ≈ 8e-7 in all, under half of `ε`. So
-//! the ray from the old to the new `α`, evaluated exactly (f64) on the same f32
-//! ray and texels, stays strictly inside the zone. The tests check exactly that
-//! with an f64 referee. A zone narrower than `ε` (δ < 2⁻¹⁹) gives no step.
+//! face before the step is computed: the wall distance becomes `off + δ_c − ε`
+//! and the gap `gap − ε` (a gap not above `ε`, or `δ_c ≤ ε`, gives no step).
+//! The rounding this has to absorb, per coordinate, with `u = 2⁻²⁴`: the ray
+//! point `E + α·d` (two roundings of values ≤ √3: ≤ 3u·√3 ≈ 3.1e-7); the
+//! texel choice `floor(fl(s·W))` (`p` may lie up to `u` outside the texel it
+//! reads, ≈ 6e-8); the wall offset `(i + 1 − x)·(1/W)` from `x = fl(s·W)` (the
+//! subtraction is exact, `x` and the product `·(1/W)` round: ≤ 2u ≈ 1.2e-7);
+//! the sum `off + δ − ε` (≤ u·1.25); the step product with a reciprocal
+//! that is itself rounded (≤ 2 roundings relative, up to 2.5 ulp for a WGSL
+//! division: ≤ 3.5u·(off + δ) ≤ 2.7e-7 horizontally, ≤ 3.5u·gap ≤ 2.1e-7
+//! vertically); the sum `α + step` (≤ u·√3 ≈ 1.0e-7); and the f32 bilinear
+//! evaluation exceeding the largest of its taps (≤ 2u ≈ 1.2e-7 in height).
+//! Horizontally ≈ 3.1 + 0.6 + 1.2 + 0.1 + 2.7 + 1.0 ≈ 8.7e-7, vertically
+//! ≈ 3.1 + 2.1 + 1.0 + 1.2 ≈ 7.4e-7: each under half of `ε`. So the ray from
+//! the old to the new `α`, evaluated exactly (f64) on the same f32 ray and
+//! texels, stays strictly inside the zone. The tests check exactly that with
+//! an f64 referee, for every skip of every [`ZoneMode`] (`march_safety`);
+//! with `ε = 0`, or a wall half a texel too far, they fail.
+//!
+//! # Skips between samples ([`ZoneMode`])
+//!
+//! `ends` is the paper: skips at the two ends of the ray, plain sampling in
+//! between. `reprobe` and `boxes` also probe the dilation map after a regular
+//! sample `α_k` with `f(α_k) > 0` (see [`regular_sampling`]): the zone at
+//! `P(α_k)` is empty, so `(α_k, α_k + step]` holds no crossing and every grid
+//! point in it is above the surface. The grid resumes at the first grid point
+//! after the exit: the samples are still `α_k = f32(k)·Δ`, a subset of plain
+//! sampling's, so every method keeps sharing sample parameters and the first
+//! grid point on or below the surface is the same as without the probes.
 
 use super::{
-    first_grid_index_after, grid_alpha, horizontal_rate, MarchParams, MarchResult, Probe, Skips,
-    FAR, MAX_STEPS,
+    first_grid_index_after, grid_alpha, linear_search, MarchParams, MarchResult, Probe, Search,
+    Skips, ZoneMode, FAR, MAX_STEPS,
 };
 use crate::{PrismRay, Surface, ZoneMap};
 
 /// Shrink of every zone face, in prism units (see the module docs).
 pub const ZONE_EPS: f32 = 1.0 / 524_288.0;
+
+/// `reprobe`: a regular sample at `α_k` is followed by a zone probe when
+/// `f(α_k) > REPROBE_GATE·Δ·(−d_z)` (see [`zone_ray`]).
+pub const REPROBE_GATE: f32 = 3.0;
+
+/// `boxes`: the probe gate of [`ZoneMode::Boxes`]; 1 is the least value at
+/// which a skip can pass the next grid point at all (see [`zone_ray`]).
+pub const BOXES_GATE: f32 = 1.0;
+
+/// One zone skip that made progress (recorded when `Probe::skip_log` is set).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SkipRecord {
+    /// Where the skip starts (the probed point's `α`).
+    pub from: f32,
+    /// Where it lands (`from + step` forwards, `from − step` backwards,
+    /// before any clamping to the segment).
+    pub to: f32,
+    /// 0 forward dilation (ends and between samples), 1 backward dilation,
+    /// 2 backward erosion: `(from, to)` is above the surface for 0 and 1,
+    /// below it for 2.
+    pub kind: u32,
+}
+
+/// Per-ray constants of the zone steps (reciprocals computed once per ray,
+/// so that the hot loop has no division), the probe gate between samples
+/// and the length of a probe chain. Twin of `SzZoneRay` in WGSL.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZoneRay {
+    /// `1/|d_s|`, or [`FAR`] when `d_s = 0`.
+    pub inv_s: f32,
+    /// `1/|d_t|`, or [`FAR`] when `d_t = 0`.
+    pub inv_t: f32,
+    /// `1/(−d_z)` when `d_z < 0` (the ray drops), else [`FAR`].
+    pub inv_down: f32,
+    /// `1/d_z` when `d_z > 0` (the ray rises), else [`FAR`].
+    pub inv_up: f32,
+    /// `1/W` and `1/H` (texel size in prism units).
+    pub texel: [f32; 2],
+    /// `d_s ≥ 0` and `d_t ≥ 0`: which texel wall a forward step meets.
+    pub pos: [bool; 2],
+    /// Between samples, probe the zones at `α_k` only when `f(α_k) > gate`
+    /// ([`FAR`]: never).
+    pub gate: f32,
+    /// Most probes chained after one sample (0: no probes between samples).
+    pub chain: u32,
+}
+
+/// `1/x` for `x > 0`, else [`FAR`].
+#[inline]
+fn recip_or_far(x: f32) -> f32 {
+    if x > 0.0 {
+        (1.0 / x).min(FAR)
+    } else {
+        FAR
+    }
+}
+
+/// The per-ray zone constants of `ray` over `surface` under `params`.
+///
+/// The gate: a zone step from `α_k` is at most the face distance
+/// `(z − D_c − ε)/(−d_z)` of its best channel, and `z − D_c ≤ z − M = f(α_k)`
+/// (`D_c` bounds `M` at the point), so a step can pass the next grid point
+/// `α_k + Δ` only if `f(α_k) > Δ·(−d_z)`. Probing only above
+/// `G·Δ·(−d_z)` (`G` = [`REPROBE_GATE`] or [`BOXES_GATE`]) skips probes that
+/// cannot (G = 1) or rarely (G > 1) pay; the gate is per ray, from its slope.
+/// A ray that does not drop (`d_z ≥ 0`) has no face limit: gate 0.
+/// `Ends`, no skips or no dilation map: no probes between samples.
+/// Twin of `sz_zone_ray` in WGSL.
+pub fn zone_ray(surface: &Surface, ray: &PrismRay, params: &MarchParams) -> ZoneRay {
+    let d = ray.dir;
+    let (budget, _) = params.skips.budget();
+    let (g, chain) = params.zone_mode.probes();
+    let mid = chain > 0 && budget > 0 && surface.dilation.is_some();
+    let drop = (-d[2]).max(0.0);
+    ZoneRay {
+        inv_s: recip_or_far(d[0].abs()),
+        inv_t: recip_or_far(d[1].abs()),
+        inv_down: recip_or_far(-d[2]),
+        inv_up: recip_or_far(d[2]),
+        texel: [1.0 / surface.width as f32, 1.0 / surface.height as f32],
+        pos: [d[0] >= 0.0, d[1] >= 0.0],
+        gate: if mid { g * params.delta() * drop } else { FAR },
+        chain: if mid { chain } else { 0 },
+    }
+}
+
+/// Safe steps of the four zone channels at once (module docs, "texel-aligned
+/// walls"): `gap[c]` from the ray height to channel `c`'s face (positive
+/// inside), `inv_rate` the reciprocal of the rate at which the gap shrinks
+/// ([`FAR`] when it does not), `off` the distances from the point to the
+/// texel walls the step moves towards (prism units, s and t), `inv_h` the
+/// reciprocals `1/|d_s|`, `1/|d_t|`. A channel with `gap ≤ ε` or `δ ≤ ε`
+/// (unused channels have `δ = 0`) gives 0. No division; every product is of
+/// finite factors (≤ 2·FAR). Twin of `sz_zone_steps` in WGSL (one `vec4`).
+#[inline]
+pub fn zone_steps(
+    gap: [f32; 4],
+    deltas: [f32; 4],
+    off: [f32; 2],
+    inv_h: [f32; 2],
+    inv_rate: f32,
+) -> [f32; 4] {
+    let mut out = [0.0f32; 4];
+    for c in 0..4 {
+        let wall_s = (off[0] + deltas[c] - ZONE_EPS) * inv_h[0];
+        let wall_t = (off[1] + deltas[c] - ZONE_EPS) * inv_h[1];
+        let face = (gap[c] - ZONE_EPS) * inv_rate;
+        let ok = gap[c] > ZONE_EPS && deltas[c] > ZONE_EPS;
+        out[c] = if ok {
+            wall_s.min(wall_t).min(face)
+        } else {
+            0.0
+        };
+    }
+    out
+}
+
+/// Largest zone step at `p` (one zone fetch): the union of the channels'
+/// zones is empty (solid) too. `kind` selects the table row: 0 forward
+/// dilation, 1 backward dilation, 2 backward erosion. The walls are those of
+/// the texel `p` reads, widened by `δ_c` (module docs). Twin of
+/// `sz_union_step` in WGSL.
+pub fn union_step(probe: &mut Probe, zr: &ZoneRay, map: &ZoneMap, p: [f32; 3], kind: u32) -> f32 {
+    let texel = probe.zone_texel(map, p);
+    let mut deltas = [0.0f32; 4];
+    for (k, &x) in map.deltas.iter().take(4).enumerate() {
+        deltas[k] = x;
+    }
+    let x = p[0] * probe.surface.width as f32;
+    let y = p[1] * probe.surface.height as f32;
+    let fx = x.floor();
+    let fy = y.floor();
+    // Forwards the step moves towards +s when d_s ≥ 0; backwards the opposite.
+    let fwd = kind == 0;
+    let off_s = if zr.pos[0] == fwd {
+        fx + 1.0 - x
+    } else {
+        x - fx
+    } * zr.texel[0];
+    let off_t = if zr.pos[1] == fwd {
+        fy + 1.0 - y
+    } else {
+        y - fy
+    } * zr.texel[1];
+    let mut gap = [0.0f32; 4];
+    for c in 0..4 {
+        gap[c] = if kind == 2 {
+            texel[c] - p[2]
+        } else {
+            p[2] - texel[c]
+        };
+    }
+    let inv_rate = if kind == 1 { zr.inv_up } else { zr.inv_down };
+    let st = zone_steps(gap, deltas, [off_s, off_t], [zr.inv_s, zr.inv_t], inv_rate);
+    st[0].max(st[1]).max(st[2].max(st[3]))
+}
+
+/// `[floor(s·W), floor(t·H)]` of `p`, unresolved: the texel the zone lookup
+/// at `p` reads, as f32 (the same products and floors as [`union_step`]).
+/// Twin of `sz_texel_cell` in WGSL.
+#[inline]
+pub fn texel_cell(surface: &Surface, p: [f32; 3]) -> [f32; 2] {
+    [
+        (p[0] * surface.width as f32).floor(),
+        (p[1] * surface.height as f32).floor(),
+    ]
+}
+
+/// Appends a skip to the probe's log when it has one.
+#[inline]
+fn log_skip(probe: &mut Probe, from: f32, to: f32, kind: u32) {
+    if let Some(log) = probe.skip_log.as_mut() {
+        log.push(SkipRecord { from, to, kind });
+    }
+}
 
 /// What is known about `f(α2)` at the far end of the zones segment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -103,48 +311,6 @@ pub struct ZoneSegment {
     pub backward: u32,
 }
 
-/// Safe step of one zone channel (module docs): `gap` from the ray height to
-/// the zone's face (positive inside), `rate` at which that gap shrinks per unit
-/// step, `delta` the box half-width, `h = max(|d_s|, |d_t|)`. Both limits are
-/// compared, never multiplied, and [`FAR`] stands for "unbounded".
-/// Twin of `zone_step` in WGSL.
-#[inline]
-pub fn zone_step(gap: f32, rate: f32, delta: f32, h: f32) -> f32 {
-    if !(gap > ZONE_EPS) {
-        return 0.0;
-    }
-    let half = delta - ZONE_EPS;
-    if !(half > 0.0) {
-        return 0.0;
-    }
-    let wall = if h > 0.0 { (half / h).min(FAR) } else { FAR };
-    let face = if rate > 0.0 {
-        ((gap - ZONE_EPS) / rate).min(FAR)
-    } else {
-        FAR
-    };
-    wall.min(face)
-}
-
-/// Largest step over the zone channels at `p` (one zone fetch).
-/// `kind` selects the table row: 0 forward dilation, 1 backward dilation,
-/// 2 backward erosion.
-fn union_step(probe: &mut Probe, map: &ZoneMap, p: [f32; 3], kind: u32) -> f32 {
-    let texel = probe.zone_texel(map, p);
-    let d = probe.ray.dir;
-    let h = horizontal_rate(d);
-    let mut step = 0.0f32;
-    for (c, &delta) in map.deltas.iter().enumerate().take(4) {
-        let (gap, rate) = match kind {
-            0 => (p[2] - texel[c], -d[2]),
-            1 => (p[2] - texel[c], d[2]),
-            _ => (texel[c] - p[2], -d[2]),
-        };
-        step = step.max(zone_step(gap, rate, delta, h));
-    }
-    step
-}
-
 /// Forward skips from `α1` through the dilation zones: at most `budget` skips,
 /// stopping when a step makes no progress (`α1 + step == α1`) or passes `α_X`
 /// (then the segment is empty). Updates `seg.alpha1`, `seg.forward`,
@@ -152,6 +318,7 @@ fn union_step(probe: &mut Probe, map: &ZoneMap, p: [f32; 3], kind: u32) -> f32 {
 pub fn forward_skips(
     probe: &mut Probe,
     seg: &mut ZoneSegment,
+    zr: &ZoneRay,
     map: &ZoneMap,
     budget: u32,
     over: bool,
@@ -164,11 +331,12 @@ pub fn forward_skips(
         }
         probe.iterations += 1;
         let p = probe.ray.at(seg.alpha1);
-        let step = union_step(probe, map, p, 0);
+        let step = union_step(probe, zr, map, p, 0);
         let next = seg.alpha1 + step;
         if !(next > seg.alpha1) {
             return;
         }
+        log_skip(probe, seg.alpha1, next, 0);
         n += 1;
         seg.forward += 1;
         if next >= end {
@@ -192,7 +360,13 @@ pub fn forward_skips(
 /// empties the segment; an erosion skip reaching `α1` leaves `α2 = α1`, a
 /// known-below end (the hit is `α1` itself). Costs the fetch of `f(α_X)`.
 /// Twin of `backward_skips` in WGSL.
-pub fn backward_skips(probe: &mut Probe, seg: &mut ZoneSegment, budget: u32, over: bool) {
+pub fn backward_skips(
+    probe: &mut Probe,
+    seg: &mut ZoneSegment,
+    zr: &ZoneRay,
+    budget: u32,
+    over: bool,
+) {
     let end = probe.ray.alpha_exit;
     probe.iterations += 1;
     let fx = probe.f(end);
@@ -221,11 +395,12 @@ pub fn backward_skips(probe: &mut Probe, seg: &mut ZoneSegment, budget: u32, ove
     while n < budget {
         probe.iterations += 1;
         let p = probe.ray.at(seg.alpha2);
-        let step = union_step(probe, map, p, kind);
+        let step = union_step(probe, zr, map, p, kind);
         let next = seg.alpha2 - step;
         if !(next < seg.alpha2) {
             return;
         }
+        log_skip(probe, seg.alpha2, next, kind);
         n += 1;
         seg.backward += 1;
         seg.end_fetched = false;
@@ -248,7 +423,7 @@ pub fn backward_skips(probe: &mut Probe, seg: &mut ZoneSegment, budget: u32, ove
 /// Returns the segment that regular sampling must search; `probe` carries the
 /// fetch counts. With `Skips::Count(0)` (or no dilation map) this is
 /// `[0, α_X]` with an unknown end, i.e. plain sampling.
-pub fn zones_segment_probe(probe: &mut Probe, skips: Skips) -> ZoneSegment {
+pub fn zones_segment_probe(probe: &mut Probe, zr: &ZoneRay, skips: Skips) -> ZoneSegment {
     let end = probe.ray.alpha_exit;
     probe.iterations += 1;
     let f0 = probe.f(0.0);
@@ -276,13 +451,13 @@ pub fn zones_segment_probe(probe: &mut Probe, skips: Skips) -> ZoneSegment {
         return seg;
     }
     if let Some(dil) = probe.surface.dilation.as_ref() {
-        forward_skips(probe, &mut seg, dil, budget, over);
+        forward_skips(probe, &mut seg, zr, dil, budget, over);
     }
     if seg.empty {
         return seg;
     }
     if probe.surface.dilation.is_some() || probe.surface.erosion.is_some() {
-        backward_skips(probe, &mut seg, budget, over);
+        backward_skips(probe, &mut seg, zr, budget, over);
     }
     seg
 }
@@ -291,7 +466,14 @@ pub fn zones_segment_probe(probe: &mut Probe, skips: Skips) -> ZoneSegment {
 /// the safety tests and debug views). See [`zones_segment_probe`].
 pub fn zones_segment(surface: &Surface, ray: &PrismRay, skips: Skips) -> ZoneSegment {
     let mut probe = Probe::new(surface, ray);
-    zones_segment_probe(&mut probe, skips)
+    let params = MarchParams {
+        samples: 1.0,
+        refine: 0,
+        skips,
+        zone_mode: ZoneMode::Ends,
+    };
+    let zr = zone_ray(surface, ray, &params);
+    zones_segment_probe(&mut probe, &zr, skips)
 }
 
 /// A bracket `[lo, hi]` with `f(lo) > 0`, `f(hi) ≤ 0`, values fetched lazily.
@@ -315,70 +497,158 @@ pub struct Bracket {
 /// itself, until a sample is on or below the surface. `α2` is not fetched when
 /// its state is known (above: miss; below: it closes the bracket) or its value
 /// was fetched by the backward skips. Returns `None` for a miss. At most
-/// [`MAX_STEPS`] samples in all (counting `f(0)`). Twin of `regular_sampling`.
+/// [`MAX_STEPS`] samples in all (counting `f(0)`).
+///
+/// Between samples (`zr.chain > 0`, modes `reprobe` and `boxes`): after a
+/// sample `α_k` above the surface with `f(α_k) > zr.gate`, a forward
+/// dilation probe at `P(α_k)`; if its exit `α' = α_k + step` passes the next
+/// grid point, `(α_k, α']` is above the surface, so the bracket's lower end
+/// becomes `α'` (value not fetched) and sampling resumes at the first grid
+/// point after `α'` — the same global grid, only points proven above are left
+/// out. `boxes` probes again at `α'` (up to `zr.chain` probes in a row).
+/// A probe in the texel of the previous probe is not made: with texel-aligned
+/// walls the box exit of a (texel, channel) is a fixed `α` whatever the
+/// start point in the texel (the walls are fixed planes, the face a fixed
+/// height), so it would land where the failed one did.
+/// Probes stop for the rest of the ray once it has made [`MAX_STEPS`] zone
+/// fetches (plain sampling goes on; the answer is unaffected).
+/// An exit at or past `α2` leaves no grid point: a miss unless `α2` is
+/// known below.
+///
+/// Loop structure (the shader's, for SIMD rasterizers): an inner loop as
+/// tight as linear search's (one height-fetch site) runs until a hit, the
+/// end, or a sample that passes the gate; the probes run in the outer loop,
+/// which re-enters it. (llvmpipe executes an `if` block inside a loop on every
+/// iteration, masked, even when no lane takes it: a probe block inside the
+/// sampling loop made `ends`, which never probes, 1.3× slower.) The end is
+/// handled after the loops. Twin of `sz_regular_sampling`.
 pub fn regular_sampling(
     probe: &mut Probe,
     seg: &ZoneSegment,
+    zr: &ZoneRay,
     params: &MarchParams,
 ) -> Option<Bracket> {
     let delta = params.delta();
+    let mut b = Bracket {
+        lo: seg.alpha1,
+        f_lo: seg.f_start,
+        lo_fetched: seg.start_fetched,
+        hi: seg.alpha2,
+        f_hi: 0.0,
+        hi_fetched: false,
+    };
     if !(delta > 0.0 && delta.is_finite()) {
         probe.capped = true;
         return None;
     }
     let a2 = seg.alpha2;
-    let mut b = Bracket {
-        lo: seg.alpha1,
-        f_lo: seg.f_start,
-        lo_fetched: seg.start_fetched,
-        hi: a2,
-        f_hi: 0.0,
-        hi_fetched: false,
-    };
+    let mut end = seg.end;
     let mut k = first_grid_index_after(seg.alpha1, delta);
+    let mut at_end = false;
+    let mut found = false;
+    let mut a = 0.0f32;
+    let mut fa = 0.0f32;
+    // Texel of the last probe between samples (none yet: FAR).
+    let mut last_cell = [FAR, FAR];
+    // Outer loop: plain sampling (the inner loop, as tight as linear search's)
+    // until a hit, the end, or a sample worth a probe; then the probes.
     while probe.height_fetches < MAX_STEPS {
-        probe.iterations += 1;
-        let a = grid_alpha(k, delta, a2);
-        if a >= a2 {
-            // The last point of the segment.
-            match seg.end {
-                EndState::Above => return None,
-                EndState::Below => {
-                    b.hi = a2;
-                    b.f_hi = seg.f_end;
-                    b.hi_fetched = seg.end_fetched;
-                    return Some(b);
-                }
-                EndState::Unknown => {
-                    let fa = if seg.end_fetched {
-                        seg.f_end
-                    } else {
-                        probe.f(a2)
-                    };
-                    if fa <= 0.0 {
-                        b.hi = a2;
-                        b.f_hi = fa;
-                        b.hi_fetched = true;
-                        return Some(b);
-                    }
-                    return None;
-                }
+        let mut probe_now = false;
+        while probe.height_fetches < MAX_STEPS {
+            probe.iterations += 1;
+            a = grid_alpha(k, delta, a2);
+            if a >= a2 {
+                at_end = true;
+                break;
+            }
+            fa = probe.f(a);
+            if fa <= 0.0 {
+                found = true;
+                break;
+            }
+            b.lo = a;
+            b.f_lo = fa;
+            b.lo_fetched = true;
+            k += 1;
+            if fa > zr.gate {
+                probe_now = true;
+                break;
             }
         }
-        let fa = probe.f(a);
-        if fa <= 0.0 {
-            b.hi = a;
-            b.f_hi = fa;
-            b.hi_fetched = true;
-            return Some(b);
+        if !probe_now {
+            break;
         }
-        b.lo = a;
-        b.f_lo = fa;
-        b.lo_fetched = true;
-        k += 1;
+        // Probes between samples (zr.chain > 0 only: the gate is FAR otherwise).
+        let Some(map) = probe.surface.dilation.as_ref() else {
+            break;
+        };
+        let mut start = a;
+        let mut n = 0u32;
+        while n < zr.chain && probe.zone_fetches < MAX_STEPS {
+            let p = probe.ray.at(start);
+            let cell = texel_cell(probe.surface, p);
+            if cell == last_cell {
+                // Same texel as the last probe: same box exit (module docs),
+                // which did not pass the grid point it had to.
+                break;
+            }
+            last_cell = cell;
+            probe.iterations += 1;
+            let step = union_step(probe, zr, map, p, 0);
+            let next = start + step;
+            if !(next > grid_alpha(k, delta, a2)) {
+                break;
+            }
+            log_skip(probe, start, next, 0);
+            n += 1;
+            if next >= a2 {
+                // (α_k, α2] is above the surface.
+                if end == EndState::Unknown {
+                    end = EndState::Above;
+                }
+                k = first_grid_index_after(a2, delta);
+                break;
+            }
+            b.lo = next;
+            b.lo_fetched = false;
+            k = first_grid_index_after(next, delta);
+            start = next;
+        }
     }
-    probe.capped = true;
-    None
+    if found {
+        b.hi = a;
+        b.f_hi = fa;
+        b.hi_fetched = true;
+        return Some(b);
+    }
+    if !at_end {
+        probe.capped = true;
+        return None;
+    }
+    // The last point of the segment.
+    match end {
+        EndState::Above => None,
+        EndState::Below => {
+            b.hi = a2;
+            b.f_hi = seg.f_end;
+            b.hi_fetched = seg.end_fetched;
+            Some(b)
+        }
+        EndState::Unknown => {
+            let fe = if seg.end_fetched {
+                seg.f_end
+            } else {
+                probe.f(a2)
+            };
+            if fe <= 0.0 {
+                b.hi = a2;
+                b.f_hi = fe;
+                b.hi_fetched = true;
+                return Some(b);
+            }
+            None
+        }
+    }
 }
 
 /// Step 6: `refine` regula-falsi steps on the bracket. Each step takes the
@@ -424,22 +694,65 @@ pub fn secant_refine(probe: &mut Probe, b: Bracket, refine: u32) -> f32 {
     a
 }
 
-/// `zones`: segment by skips, regular sampling, secant refinement.
+/// `zones`: segment by skips, regular sampling (with the zone mode's probes
+/// between samples), secant refinement; with no skips ([`Skips::Count`]`(0)`)
+/// linear search (relief's loop: the same samples as regular sampling over
+/// `[0, α_X]`, so equal fetches cost equal time) and the secant. Twin of
+/// `sz_march_zones` in WGSL.
 pub fn march_zones(surface: &Surface, ray: &PrismRay, params: &MarchParams) -> MarchResult {
     let mut probe = Probe::new(surface, ray);
+    march_zones_probe(&mut probe, params)
+}
+
+/// [`march_zones`] that also returns every skip that made progress, in
+/// order (for the safety tests: each is checked against an oracle).
+pub fn march_zones_logged(
+    surface: &Surface,
+    ray: &PrismRay,
+    params: &MarchParams,
+) -> (MarchResult, Vec<SkipRecord>) {
+    let mut probe = Probe::new(surface, ray);
+    probe.skip_log = Some(Vec::new());
+    let r = march_zones_probe(&mut probe, params);
+    (r, probe.skip_log.take().unwrap_or_default())
+}
+
+fn march_zones_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult {
     let (refine, over) = params.refine_budget();
     probe.capped |= over;
-    let seg = zones_segment_probe(&mut probe, params.skips);
+    if params.skips.budget().0 == 0 {
+        // No skips: the samples of regular sampling over [0, α_X] are exactly
+        // those of linear search, so this is relief's loop, then the secant
+        // (the shader compiles only this without DILATION).
+        return match linear_search(probe, params) {
+            Search::EnteredBelow | Search::Miss => probe.miss(),
+            Search::AtEntry => probe.hit(0.0),
+            Search::Bracket { lo, f_lo, hi, f_hi } => {
+                let b = Bracket {
+                    lo,
+                    f_lo,
+                    lo_fetched: true,
+                    hi,
+                    f_hi,
+                    hi_fetched: true,
+                };
+                let a = secant_refine(probe, b, refine);
+                probe.hit(a)
+            }
+        };
+    }
+    let zr = zone_ray(probe.surface, probe.ray, params);
+    let seg = zones_segment_probe(probe, &zr, params.skips);
     if seg.empty {
         return probe.miss();
     }
     if seg.f_start == 0.0 && seg.start_fetched && seg.alpha1 == 0.0 {
         return probe.hit(0.0);
     }
-    match regular_sampling(&mut probe, &seg, params) {
+    match regular_sampling(probe, &seg, &zr, params) {
         None => probe.miss(),
         Some(b) => {
-            let a = secant_refine(&mut probe, b, refine);
+            let a = secant_refine(probe, b, refine);
             probe.hit(a)
         }
     }

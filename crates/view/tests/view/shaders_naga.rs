@@ -126,11 +126,18 @@ fn only_the_chosen_method_is_compiled() {
             let f = format!("sz_march_{}", m.name());
             assert_eq!(names.contains(&f), m == v.method, "{v:?}: {f}");
         }
-        // The search relief and pom share with linear, and the chord root pom
-        // shares with zones (written once, in march_pom.wgsl).
+        // The search relief, pom and zones (without skips) share with
+        // linear, and the chord root pom shares with zones (written once, in
+        // march_pom.wgsl).
         assert_eq!(
             names.contains("sz_linear_search"),
-            matches!(v.method, Method::Linear | Method::Relief | Method::Pom),
+            matches!(v.method, Method::Linear | Method::Relief | Method::Pom)
+                || (v.method == Method::Zones && !v.dilation),
+            "{v:?}"
+        );
+        assert_eq!(
+            names.contains("sz_regular_sampling"),
+            v.method == Method::Zones && v.dilation,
             "{v:?}"
         );
         assert_eq!(
@@ -381,7 +388,17 @@ fn wgsl_structs_match_their_rust_twins() {
     );
     check(
         "SzMarchParams",
-        rust_offsets!(SzMarchParams, samples, refine, skip_budget, skip_over),
+        rust_offsets!(
+            SzMarchParams,
+            samples,
+            refine,
+            skip_budget,
+            skip_over,
+            zone_gate,
+            zone_chain,
+            _pad0,
+            _pad1
+        ),
         std::mem::size_of::<SzMarchParams>(),
     );
     check(

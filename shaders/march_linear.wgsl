@@ -20,6 +20,8 @@ struct SzSearch {
     f_hi: f32,
 }
 
+//#if !METHOD_CONE
+// (Cone takes only the SzSearch type: its own search returns one.)
 // Samples α_k = k·Δ (k = 0, 1, …, the last clamped to α_X) until f(α_k) ≤ 0,
 // at most SZ_MAX_STEPS samples; twin of march::linear_search.
 fn sz_linear_search(probe: ptr<function, SzProbe>, params: SzMarchParams) -> SzSearch {
@@ -60,6 +62,7 @@ fn sz_linear_search(probe: ptr<function, SzProbe>, params: SzMarchParams) -> SzS
     }
     return SzSearch(SZ_SEARCH_MISS, 0.0, 0.0, 0.0, 0.0);
 }
+//#endif
 
 //#endif
 

@@ -211,29 +211,12 @@ impl Offscreen {
         }
         let timer = if timed { self.timer.as_ref() } else { None };
         {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("safezone offscreen pass"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &f.color_view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &f.depth_view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Store,
-                    }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: timer.map(|t| t.writes()),
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let mut pass = begin_cleared_pass(
+                encoder,
+                f,
+                "safezone offscreen pass",
+                timer.map(|t| t.writes()),
+            );
             self.renderer.draw(&mut pass, 0)?;
         }
         if let Some(t) = timer {
@@ -375,29 +358,7 @@ impl Offscreen {
             .prepare(0, cfg, &DebugScales::default(), None)?;
         let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
         {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("safezone timed draws"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &f.color_view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &f.depth_view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Store,
-                    }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let mut pass = begin_cleared_pass(&mut encoder, f, "safezone timed draws", None);
             // Warm-up draw: on lavapipe the shader is compiled here.
             self.renderer.draw(&mut pass, 0)?;
             for i in 0..n {
@@ -457,4 +418,37 @@ impl Offscreen {
             adapter_name: self.ctx.adapter_name.clone(),
         })
     }
+}
+
+/// A pass over the frame's colour and depth targets, both cleared (opaque
+/// black, depth 1: design §8 "Misses"), with optional timestamp writes.
+fn begin_cleared_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    f: &'e Frames,
+    label: &'static str,
+    timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'e>>,
+) -> wgpu::RenderPass<'e> {
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: &f.color_view,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations {
+                load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                store: wgpu::StoreOp::Store,
+            },
+        })],
+        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+            view: &f.depth_view,
+            depth_ops: Some(wgpu::Operations {
+                load: wgpu::LoadOp::Clear(1.0),
+                store: wgpu::StoreOp::Store,
+            }),
+            stencil_ops: None,
+        }),
+        timestamp_writes,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
 }

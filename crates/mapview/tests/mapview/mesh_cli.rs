@@ -99,3 +99,55 @@ fn bad_mesh_flags_are_one_line_errors() {
         assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
     }
 }
+
+/// The real sample model (`testdata/meshes/BoxTextured.glb`, SOURCES.md)
+/// renders from the command line, and its hits cover the box: at a corner
+/// view three faces and their two hard edges are in the picture.
+#[test]
+fn the_sample_glb_renders() {
+    let tmp = tempfile::tempdir().unwrap();
+    let b = brick_bundle(tmp.path());
+    let glb = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/meshes/BoxTextured.glb");
+    let png = tmp.path().join("box.png");
+    let exr = tmp.path().join("box.exr");
+    let out = mapview(
+        &b,
+        &[
+            "--mesh",
+            glb.to_str().unwrap(),
+            "--size",
+            "48x48",
+            "--angle",
+            "55",
+            "--azimuth",
+            "45",
+            "--distance",
+            "2.4",
+            "-o",
+            png.to_str().unwrap(),
+            "--hits",
+            exr.to_str().unwrap(),
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let img = exr::prelude::read_all_flat_layers_from_file(&exr).unwrap();
+    let layer = &img.layer_data[0];
+    let tri = layer
+        .channel_data
+        .list
+        .iter()
+        .find(|c| c.name.to_string() == "triangle")
+        .expect("a triangle channel");
+    let mut seen = std::collections::BTreeSet::new();
+    for k in 0..48 * 48 {
+        let v = tri.sample_data.value_by_flat_index(k).to_f32();
+        if v.is_finite() && v >= 0.0 {
+            seen.insert(v as u32);
+        }
+    }
+    assert!(
+        seen.len() >= 6,
+        "only triangles {seen:?} visible: three faces expected"
+    );
+}

@@ -63,8 +63,16 @@ pub struct Mesh {
     pub name: String,
     /// Vertex positions (world).
     pub positions: Vec<[f64; 3]>,
-    /// Unit vertex normals: the prism's lid is `V + depth·n`.
+    /// Unit vertex normals, for shading (the tangent frame of the normal map).
     pub normals: Vec<[f64; 3]>,
+    /// Unit extrusion directions of the shell: the prism's lid is
+    /// `V + depth·m`. The [`Mesh::normals`] welded over vertices at the same
+    /// position (`docs/meshes.md` §1, "Hard edges"): where a file splits a
+    /// vertex into several normals (a flat-shaded cube's edges), every copy
+    /// gets the normalized sum of the distinct normals, so neighbouring
+    /// prisms share their side face and the shell has no crack; elsewhere
+    /// it is the normal itself, bit for bit.
+    pub shell_normals: Vec<[f64; 3]>,
     /// Texture coordinates (u, v) = (s, t) of the height map, unscaled.
     pub uvs: Vec<[f64; 2]>,
     /// Unit tangents (∂P/∂s direction) with the bitangent sign in `w`
@@ -88,6 +96,7 @@ impl Mesh {
     /// - Normals that are zero are replaced by the area-weighted face normal
     ///   of the vertex's triangles; every normal is renormalized.
     /// - Tangents: `None` generates MikkTSpace tangents ([`tangents`]).
+    /// - Shell normals: [`weld_normals`] of the (repaired) normals.
     pub fn new(
         name: &str,
         positions: Vec<[f64; 3]>,
@@ -177,10 +186,12 @@ impl Mesh {
                 }
             })
             .collect();
+        let shell_normals = weld_normals(&positions, &normals);
         let mut mesh = Mesh {
             name: name.to_string(),
             positions,
             normals,
+            shell_normals,
             uvs,
             tangents: Vec::new(),
             triangles: kept,
@@ -218,6 +229,47 @@ impl Mesh {
             }
         }
     }
+}
+
+/// The shell's extrusion directions ([`Mesh::shell_normals`]): vertices are
+/// grouped by bit-identical position; a group whose vertices carry one
+/// normal keeps it unchanged; a group with several distinct normals (a hard
+/// edge or corner) gives every member the normalized sum of its *distinct*
+/// normals (each counted once, so a vertex duplicated only for a uv seam does
+/// not weigh twice). If that sum is shorter than `1e-6` (opposite normals: a
+/// two-sided sheet) the members keep their own normals. Deterministic: the
+/// distinct normals are summed in the order of their first vertex.
+pub fn weld_normals(positions: &[[f64; 3]], normals: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    let mut groups: std::collections::HashMap<[u64; 3], Vec<usize>> =
+        std::collections::HashMap::new();
+    for (i, p) in positions.iter().enumerate() {
+        groups.entry(p.map(f64::to_bits)).or_default().push(i);
+    }
+    let mut out = normals.to_vec();
+    for members in groups.values() {
+        let mut distinct: Vec<[f64; 3]> = Vec::new();
+        for &i in members {
+            let n = normals[i];
+            if !distinct
+                .iter()
+                .any(|d| d.map(f64::to_bits) == n.map(f64::to_bits))
+            {
+                distinct.push(n);
+            }
+        }
+        if distinct.len() < 2 {
+            continue;
+        }
+        let sum = distinct.iter().fold([0.0; 3], |acc, &n| add(acc, n));
+        let l = norm(sum);
+        if l < 1e-6 {
+            continue;
+        }
+        for &i in members {
+            out[i] = scale(sum, 1.0 / l);
+        }
+    }
+    out
 }
 
 pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {

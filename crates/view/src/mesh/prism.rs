@@ -60,7 +60,7 @@ pub struct Crossing {
 pub struct Prism {
     /// Base vertices.
     pub v: [[f64; 3]; 3],
-    /// Lid offsets `D·n_i`.
+    /// Lid offsets `D·m_i` (`m` the shell normals, [`Mesh::shell_normals`]).
     pub a: [[f64; 3]; 3],
     /// Texture coordinates of the vertices (scaled by the scene's uv scale).
     pub uv: [[f64; 2]; 3],
@@ -74,7 +74,7 @@ impl Prism {
         let t = mesh.triangles[k];
         let v = t.map(|i| mesh.positions[i as usize]);
         let a = t.map(|i| {
-            let n = mesh.normals[i as usize];
+            let n = mesh.shell_normals[i as usize];
             [n[0] * depth, n[1] * depth, n[2] * depth]
         });
         let uv = t.map(|i| {

@@ -72,7 +72,7 @@ pub struct MeshScene {
     /// Multiplier of the mesh's texture coordinates.
     pub uv_scale: f64,
     /// Per prism, per side `k`: whether another triangle has the same edge
-    /// (same two positions and normals, bit for bit), i.e. the face is shared.
+    /// (same two positions and shell normals, bit for bit), i.e. the face is shared.
     pub shared: Vec<[bool; 3]>,
 }
 
@@ -85,7 +85,7 @@ impl MeshScene {
         let bvh = Bvh::new(&prisms);
         let key = |i: u32| {
             let p = mesh.positions[i as usize].map(f64::to_bits);
-            let n = mesh.normals[i as usize].map(f64::to_bits);
+            let n = mesh.shell_normals[i as usize].map(f64::to_bits);
             [p[0], p[1], p[2], n[0], n[1], n[2]]
         };
         let mut count = std::collections::HashMap::new();

@@ -100,6 +100,12 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
             mesh.name, mesh.dropped
         );
     }
+    if mesh.against_winding > 0 {
+        eprintln!(
+            "mapview: {}: {} triangles have vertex normals against their winding; the shell is extruded along the normals, so those faces show from the normals' side only",
+            mesh.name, mesh.against_winding
+        );
+    }
     let scene = MeshScene::new(mesh, surface.depth as f64, choice.uv_scale);
     let camera = Camera::new(&cfg.camera, 1, 1, surface.depth, cfg.size.0, cfg.size.1)
         .map_err(|e: CameraError| RunError::Camera(e))?;

@@ -83,6 +83,12 @@ pub struct Mesh {
     /// Triangles dropped by [`Mesh::new`] because they have no area in
     /// space or in (u, v): they cannot carry a prism.
     pub dropped: usize,
+    /// Triangles kept whose vertex normals do not all lie on the side of
+    /// their winding (`n_i · ((V_1 − V_0) × (V_2 − V_0)) ≤ 0` for some `i`):
+    /// inward-facing files, or normals that disagree across a triangle.
+    /// Kept as they are (`docs/meshes.md` §1, "Inconsistent normals"); counted
+    /// so that the CLI can say so.
+    pub against_winding: usize,
 }
 
 impl Mesh {
@@ -97,6 +103,8 @@ impl Mesh {
     ///   of the vertex's triangles; every normal is renormalized.
     /// - Tangents: `None` generates MikkTSpace tangents ([`tangents`]).
     /// - Shell normals: [`weld_normals`] of the (repaired) normals.
+    /// - Normals against the winding are kept and counted
+    ///   ([`Mesh::against_winding`]).
     pub fn new(
         name: &str,
         positions: Vec<[f64; 3]>,
@@ -187,6 +195,14 @@ impl Mesh {
             })
             .collect();
         let shell_normals = weld_normals(&positions, &normals);
+        let against_winding = kept
+            .iter()
+            .filter(|t| {
+                let [a, b, c] = t.map(|i| positions[i as usize]);
+                let f = cross(sub(b, a), sub(c, a));
+                t.iter().any(|&i| dot(normals[i as usize], f) <= 0.0)
+            })
+            .count();
         let mut mesh = Mesh {
             name: name.to_string(),
             positions,
@@ -196,6 +212,7 @@ impl Mesh {
             tangents: Vec::new(),
             triangles: kept,
             dropped,
+            against_winding,
         };
         mesh.tangents = match tangents {
             Some(t) if t.iter().flatten().all(|x| x.is_finite()) => t,

@@ -166,3 +166,89 @@ fn sample_model_is_watertight_along_its_hard_edges() {
     }
     assert!(checked > 3000, "only {checked} base-mesh rays checked");
 }
+
+/// Normals against the winding (`docs/meshes.md` §1, "Inconsistent normals"):
+/// kept and counted; the shell follows the normals, so an inward-facing quad
+/// shows from its normals' side and not from its winding's; a triangle with
+/// one flipped vertex normal folds its prism — hits stay finite, no NaN.
+#[test]
+fn normals_against_the_winding_are_counted_and_follow_the_normals() {
+    use view::mesh::Mesh;
+    let depth = 0.08;
+    let s = bumps(depth);
+    let params = MarchParams::new(24.0, 2, Skips::Count(2)).unwrap();
+    let pos = vec![
+        [0.0, -1.0, 0.0],
+        [1.0, -1.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ];
+    let uv = vec![[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]];
+    // Counter-clockwise seen from +z: the winding's side is up.
+    let tri = vec![[0, 1, 2], [0, 2, 3]];
+    let mesh = |normals: Vec<[f64; 3]>| {
+        Mesh::new(
+            "t",
+            pos.clone(),
+            Some(normals),
+            uv.clone(),
+            None,
+            tri.clone(),
+        )
+        .unwrap()
+    };
+    let up = mesh(vec![[0.0, 0.0, 1.0]; 4]);
+    assert_eq!(up.against_winding, 0);
+    let down = mesh(vec![[0.0, 0.0, -1.0]; 4]);
+    assert_eq!(down.against_winding, 2);
+    let mut folded = vec![[0.0, 0.0, 1.0]; 4];
+    folded[1] = [0.0, 0.0, -1.0];
+    let folded = mesh(folded);
+    assert_eq!(folded.against_winding, 1, "only triangle 0 has vertex 1");
+
+    let size = 32u32;
+    let hits = |m: &Mesh, angle: f32| {
+        let scene = MeshScene::new(m.clone(), depth as f64, 1.0);
+        let spec = CameraSpec::Orbit {
+            angle_deg: angle,
+            azimuth_deg: -90.0,
+            distance: 2.0,
+            fov_deg: 30.0,
+        };
+        let cam = Camera::new(&spec, 1, 1, depth, size, size).expect("camera");
+        let mut n = 0;
+        for i in 0..(size * size) as usize {
+            let (o, w) = pixel_ray(&cam, i);
+            let h = trace_ray(&s, &scene, Method::Zones, &params, None, o, w);
+            if h.hit {
+                assert!(
+                    h.alpha.is_finite() && h.point.iter().all(|x| x.is_finite()),
+                    "{}: pixel {i}: non-finite hit {h:?}",
+                    m.name
+                );
+                n += 1;
+            } else {
+                assert!(h.alpha.is_nan(), "a miss has no distance: {h:?}");
+            }
+        }
+        n
+    };
+    let pixels = (size * size) as usize;
+    // From above (angle 0) and from below (angle 180).
+    assert!(
+        hits(&up, 0.0) > pixels / 2,
+        "the upward quad shows from above"
+    );
+    assert_eq!(hits(&up, 180.0), 0, "…and not from below");
+    assert_eq!(
+        hits(&down, 0.0),
+        0,
+        "the inward quad does not show from above"
+    );
+    assert!(
+        hits(&down, 180.0) > pixels / 2,
+        "…but from its normals' side"
+    );
+    // Folded: finite, whatever it shows.
+    let _ = hits(&folded, 0.0) + hits(&folded, 180.0) + hits(&folded, 60.0);
+}

@@ -1,8 +1,9 @@
 // `cone`: conservative cone step mapping with the footprint-robust cones of
 // docs/design.md §10, grid steps where the cones are narrower, bisection of the
 // bracket. Twin of crates/view/src/march/cone.rs (keep in sync). Composed for
-// cone only (with march_linear.wgsl for SzSearch and march_relief.wgsl for
-// sz_bisect_refine, as cone.rs uses linear::Search and relief::bisect_refine).
+// cone only (with march_linear.wgsl for the search loop and march_relief.wgsl
+// for sz_bisect_refine, as cone.rs uses linear::linear_search_with and
+// relief::bisect_refine).
 // The cone map is read through the host's hook sz_cone_texel(i, j) -> f32
 // (the stored √c of texel (i, j), indices resolved by the border mode).
 
@@ -30,55 +31,24 @@ fn sz_cone_step(ratio: f32, f: f32, d: vec3<f32>) -> f32 {
     return min(num / den, SZ_FAR);
 }
 
-// Cone steps, at least to the next grid point, until f ≤ 0 (at most
-// SZ_MAX_STEPS samples, f(0) included); twin of march::cone_search.
-fn sz_cone_search(probe: ptr<function, SzProbe>, params: SzMarchParams) -> SzSearch {
-    let delta = sz_delta(params);
-    let end = (*probe).ray.alpha_exit;
-    if !(delta > 0.0) {
-        (*probe).capped = true;
-        return SzSearch(SZ_SEARCH_MISS, 0.0, 0.0, 0.0, 0.0);
-    }
-    (*probe).iterations += 1u;
-    let f0 = sz_f(probe, 0.0);
-    if f0 < 0.0 {
-        return SzSearch(SZ_SEARCH_ENTERED_BELOW, 0.0, 0.0, 0.0, 0.0);
-    }
-    if f0 == 0.0 {
-        return SzSearch(SZ_SEARCH_AT_ENTRY, 0.0, 0.0, 0.0, 0.0);
-    }
-    var lo = 0.0;
-    var f_lo = f0;
-    var n = 1u;
-    while n < SZ_MAX_STEPS {
-        if lo >= end {
-            return SzSearch(SZ_SEARCH_MISS, 0.0, 0.0, 0.0, 0.0);
-        }
-        (*probe).iterations += 1u;
-        let ratio = sz_cone_ratio(probe, sz_ray_at((*probe).ray, lo));
-        let step = sz_cone_step(ratio, f_lo, (*probe).ray.dir);
-        let g = sz_grid_alpha(sz_first_grid_index_after(lo, delta), delta, end);
-        let a = min(max(lo + step, g), end);
-        let fa = sz_f(probe, a);
-        if fa <= 0.0 {
-            return SzSearch(SZ_SEARCH_BRACKET, lo, f_lo, a, fa);
-        }
-        lo = a;
-        f_lo = fa;
-        n += 1u;
-    }
-    if lo < end {
-        (*probe).capped = true;
-    }
-    return SzSearch(SZ_SEARCH_MISS, 0.0, 0.0, 0.0, 0.0);
+// The cone search's next sample from lo (f(lo) = f_lo > 0): the cone step, at
+// least to the first grid point after lo, at most α_X (one zone fetch); the
+// hook sz_linear_search calls in the cone variant, so that search is
+// march::cone_search. Twin of march::cone_next.
+fn sz_next_sample(probe: ptr<function, SzProbe>, k: u32, lo: f32, f_lo: f32, delta: f32, end: f32) -> f32 {
+    let ratio = sz_cone_ratio(probe, sz_ray_at((*probe).ray, lo));
+    let step = sz_cone_step(ratio, f_lo, (*probe).ray.dir);
+    let g = sz_grid_alpha(sz_first_grid_index_after(lo, delta), delta, end);
+    return min(max(lo + step, g), end);
 }
 
-// cone: sz_cone_search, then sz_bisect_refine; twin of march_cone.
+// cone: sz_linear_search with the cone step (= march::cone_search), then
+// sz_bisect_refine; twin of march_cone.
 fn sz_march_cone(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarchResult {
     var probe = sz_probe_new(surf, r);
     let budget = sz_refine_budget(params);
     probe.capped = probe.capped || budget.y != 0u;
-    let s = sz_cone_search(&probe, params);
+    let s = sz_linear_search(&probe, params);
     if s.kind == SZ_SEARCH_AT_ENTRY {
         return sz_hit(&probe, 0.0);
     }

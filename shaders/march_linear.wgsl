@@ -1,7 +1,9 @@
 // `linear`: uniform steps on the global grid; the first sample with f ≤ 0 is
-// the hit. Also the search relief and pom start with. Twin of
-// crates/view/src/march/linear.rs (keep in sync). Composed for linear, relief,
-// pom, zones (zones without skips) and cone (cone's search returns its SzSearch).
+// the hit. Also the search relief and pom start with, and the loop of cone's
+// search (its next sample is the hook sz_next_sample: the grid point here,
+// the cone step in march_cone.wgsl). Twin of crates/view/src/march/linear.rs
+// (keep in sync). Composed for linear, relief, pom, zones (zones without
+// skips) and cone.
 
 //#if !DILATION
 // (Zones with skips, the only variant with DILATION, does not use it.)
@@ -20,10 +22,10 @@ struct SzSearch {
     f_hi: f32,
 }
 
-//#if !METHOD_CONE
-// (Cone takes only the SzSearch type: its own search returns one.)
-// Samples α_k = k·Δ (k = 0, 1, …, the last clamped to α_X) until f(α_k) ≤ 0,
-// at most SZ_MAX_STEPS samples; twin of march::linear_search.
+// From f(0), samples α = sz_next_sample(probe, k, lo, f(lo), Δ, α_X) (k = 1,
+// 2, …) until f(α) ≤ 0, at most SZ_MAX_STEPS samples with f(0); twin of
+// march::linear_search_with (march::linear_search with the grid point,
+// march::cone_search with the cone step).
 fn sz_linear_search(probe: ptr<function, SzProbe>, params: SzMarchParams) -> SzSearch {
     let delta = sz_delta(params);
     let end = (*probe).ray.alpha_exit;
@@ -48,7 +50,7 @@ fn sz_linear_search(probe: ptr<function, SzProbe>, params: SzMarchParams) -> SzS
             return SzSearch(SZ_SEARCH_MISS, 0.0, 0.0, 0.0, 0.0);
         }
         (*probe).iterations += 1u;
-        let a = sz_grid_alpha(k, delta, end);
+        let a = sz_next_sample(probe, k, lo, f_lo, delta, end);
         let fa = sz_f(probe, a);
         if fa <= 0.0 {
             return SzSearch(SZ_SEARCH_BRACKET, lo, f_lo, a, fa);
@@ -61,6 +63,13 @@ fn sz_linear_search(probe: ptr<function, SzProbe>, params: SzMarchParams) -> SzS
         (*probe).capped = true;
     }
     return SzSearch(SZ_SEARCH_MISS, 0.0, 0.0, 0.0, 0.0);
+}
+
+//#if !METHOD_CONE
+// The linear search's next sample: grid point k (twin of the closure in
+// march::linear_search). The cone variant defines its own (march_cone.wgsl).
+fn sz_next_sample(probe: ptr<function, SzProbe>, k: u32, lo: f32, f_lo: f32, delta: f32, end: f32) -> f32 {
+    return sz_grid_alpha(k, delta, end);
 }
 //#endif
 

@@ -22,9 +22,10 @@
 //! horizontally: `β = (c·(f − ε) − ε)/(r − c·d_z)`, 0 when that is not positive,
 //! [`FAR`] when the ray climbs at least as steeply as the cone (`r − c·d_z ≤ 0`).
 
+use super::linear::linear_search_with;
 use super::{
     bisect_refine, first_grid_index_after, grid_alpha, horizontal_rate, MarchParams, MarchResult,
-    Probe, Search, FAR, MAX_STEPS, ZONE_EPS,
+    Probe, Search, FAR, ZONE_EPS,
 };
 use crate::{ConeMap, PrismRay, Surface};
 
@@ -49,53 +50,31 @@ pub fn cone_step(ratio: f32, f: f32, dir: [f32; 3]) -> f32 {
     (num / den).min(FAR)
 }
 
-/// The cone search over `[0, α_X]` (at most [`MAX_STEPS`] samples, `f(0)`
+/// The cone search over `[0, α_X]` (at most [`super::MAX_STEPS`] samples, `f(0)`
 /// included), returning the bracket of the first sample on or below the
-/// surface as [`super::linear_search`] does. Twin of `sz_cone_search` in WGSL.
+/// surface: [`linear_search_with`] whose next sample is [`cone_next`]. Twin of
+/// `sz_linear_search` in the cone variant (whose `sz_next_sample` is the cone step).
 pub fn cone_search(probe: &mut Probe, cone: &ConeMap, params: &MarchParams) -> Search {
-    let delta = params.delta();
-    let end = probe.ray.alpha_exit;
-    if !(delta > 0.0 && delta.is_finite()) {
-        probe.capped = true;
-        return Search::Miss;
-    }
-    probe.iterations += 1;
-    let f0 = probe.f(0.0);
-    if f0 < 0.0 {
-        return Search::EnteredBelow;
-    }
-    if f0 == 0.0 {
-        return Search::AtEntry;
-    }
-    let mut lo = 0.0f32;
-    let mut f_lo = f0;
-    let mut n = 1u32;
-    while n < MAX_STEPS {
-        if lo >= end {
-            return Search::Miss;
-        }
-        probe.iterations += 1;
-        let ratio = probe.cone_ratio(cone, probe.ray.at(lo));
-        let step = cone_step(ratio, f_lo, probe.ray.dir);
-        let g = grid_alpha(first_grid_index_after(lo, delta), delta, end);
-        let a = (lo + step).max(g).min(end);
-        let fa = probe.f(a);
-        if fa <= 0.0 {
-            return Search::Bracket {
-                lo,
-                f_lo,
-                hi: a,
-                f_hi: fa,
-            };
-        }
-        lo = a;
-        f_lo = fa;
-        n += 1;
-    }
-    if lo < end {
-        probe.capped = true;
-    }
-    Search::Miss
+    linear_search_with(probe, params, |p, _, lo, f_lo, delta, end| {
+        cone_next(p, cone, lo, f_lo, delta, end)
+    })
+}
+
+/// The cone search's next sample from `lo` (`f(lo) = f_lo > 0`): the cone
+/// step, at least to the first grid point after `lo`, at most `α_X` (module
+/// docs; one zone fetch). Twin of the cone variant's `sz_next_sample` in WGSL.
+pub fn cone_next(
+    probe: &mut Probe,
+    cone: &ConeMap,
+    lo: f32,
+    f_lo: f32,
+    delta: f32,
+    end: f32,
+) -> f32 {
+    let ratio = probe.cone_ratio(cone, probe.ray.at(lo));
+    let step = cone_step(ratio, f_lo, probe.ray.dir);
+    let g = grid_alpha(first_grid_index_after(lo, delta), delta, end);
+    (lo + step).max(g).min(end)
 }
 
 /// `cone`: [`cone_search`], then [`bisect_refine`]; hit `α = hi`. A surface

@@ -31,8 +31,26 @@ pub enum Search {
 }
 
 /// Samples `α_k = k·Δ` (`k = 0, 1, …`, the last clamped to `α_X`) until
-/// `f(α_k) ≤ 0`, at most [`MAX_STEPS`] samples. Twin of `linear_search` in WGSL.
+/// `f(α_k) ≤ 0`, at most [`MAX_STEPS`] samples. Twin of `sz_linear_search`
+/// with `sz_next_sample` = the grid point in WGSL.
 pub fn linear_search(probe: &mut Probe, params: &MarchParams) -> Search {
+    linear_search_with(probe, params, |_, k, _, _, delta, end| {
+        grid_alpha(k, delta, end)
+    })
+}
+
+/// The search loop of [`linear_search`] and of the cone search
+/// ([`super::cone_search`]): from `f(0)`, samples `α = next(probe, k, lo,
+/// f(lo), Δ, α_X)` (`k = 1, 2, …`; `lo` the last sample, above the surface)
+/// until `f(α) ≤ 0`, at most [`MAX_STEPS`] samples with `f(0)`; `next` must
+/// return a point in `(lo, α_X]`. Twin of `sz_linear_search` in WGSL, whose
+/// next sample is the hook `sz_next_sample` (the grid point, or the cone
+/// step in the cone variant).
+pub fn linear_search_with(
+    probe: &mut Probe,
+    params: &MarchParams,
+    mut next: impl FnMut(&mut Probe, u32, f32, f32, f32, f32) -> f32,
+) -> Search {
     let delta = params.delta();
     let end = probe.ray.alpha_exit;
     if !(delta > 0.0 && delta.is_finite()) {
@@ -57,7 +75,7 @@ pub fn linear_search(probe: &mut Probe, params: &MarchParams) -> Search {
             return Search::Miss;
         }
         probe.iterations += 1;
-        let a = grid_alpha(k, delta, end);
+        let a = next(probe, k, lo, f_lo, delta, end);
         let fa = probe.f(a);
         if fa <= 0.0 {
             return Search::Bracket {

@@ -126,13 +126,15 @@ fn only_the_chosen_method_is_compiled() {
             let f = format!("sz_march_{}", m.name());
             assert_eq!(names.contains(&f), m == v.method, "{v:?}: {f}");
         }
-        // The search relief, pom and zones (without skips) share with
+        // The search relief, pom, cone and zones (without skips) share with
         // linear, and the chord root pom shares with zones (written once, in
         // march_pom.wgsl).
         assert_eq!(
             names.contains("sz_linear_search"),
-            matches!(v.method, Method::Linear | Method::Relief | Method::Pom)
-                || (v.method == Method::Zones && !v.dilation),
+            matches!(
+                v.method,
+                Method::Linear | Method::Relief | Method::Pom | Method::Cone
+            ) || (v.method == Method::Zones && !v.dilation),
             "{v:?}"
         );
         assert_eq!(

@@ -150,17 +150,6 @@ impl BuildOptions {
                 self.format.name()
             )));
         }
-        // The pyramid is its own mip chain, stored as one stacked image; KTX2
-        // levels and `--mips` level files for it are not written yet.
-        for kind in [MapKind::MaxMip, MapKind::Cone] {
-            if self.wants(kind) && (self.format.is_ktx2() || self.mips) {
-                return Err(MapgenError::bad_params(format!(
-                    "--maps {} cannot be combined with {} yet (use a PNG, TIFF or EXR format without --mips)",
-                    kind.name(),
-                    if self.format.is_ktx2() { "a KTX2 --format" } else { "--mips" }
-                )));
-            }
-        }
         if self.decode.max_pixels == 0 {
             return Err(MapgenError::bad_params("--max-pixels must be positive"));
         }
@@ -668,7 +657,11 @@ fn write_map_levels(
         Some(l) if !opts.format.is_ktx2() => (l.bytes, l.sha256.clone()),
         _ => hash_file(&path)?,
     };
-    if !(opts.mips || opts.format.is_ktx2()) {
+    // A KTX2 file always lists its levels; PNG/TIFF/EXR list them with
+    // `--mips`. The maximum pyramid (its own chain, stacked in one image) and
+    // the cone map have no mip chain: one level in KTX2, none listed
+    // otherwise (docs/manifest.md, "levels").
+    if !opts.format.is_ktx2() && (!opts.mips || !kind.has_mip_chain()) {
         level_entries.clear();
     }
     Ok(MapEntry {
@@ -1359,11 +1352,10 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
 fn check_levels(path: &Path, m: &Manifest) -> Result<()> {
     let (w, h) = (m.width as usize, m.height as usize);
     let bad = |why: String| Err(MapgenError::bad_data(path, why));
-    let counts: Vec<usize> = m.maps.iter().map(|e| e.levels.len()).collect();
+    let chains = || m.maps.iter().filter(|e| e.kind.has_mip_chain());
+    let counts: Vec<usize> = chains().map(|e| e.levels.len()).collect();
     if counts.windows(2).any(|p| p[0] != p[1]) {
-        let list: Vec<String> = m
-            .maps
-            .iter()
+        let list: Vec<String> = chains()
             .map(|e| format!("{} {}", e.file, e.levels.len()))
             .collect();
         return bad(format!(
@@ -1375,6 +1367,36 @@ fn check_levels(path: &Path, m: &Manifest) -> Result<()> {
     for e in &m.maps {
         if e.format.is_ktx2() && e.levels.is_empty() {
             return bad(format!("{}: a KTX2 map must list its levels", e.file));
+        }
+        if !e.kind.has_mip_chain() {
+            // One image of its own size: listed (KTX2) as its only level.
+            let rows = if e.kind == MapKind::MaxMip {
+                crate::atlas_rows(w, h)
+            } else {
+                h
+            };
+            let want = if e.format.is_ktx2() { 1 } else { 0 };
+            if e.levels.len() != want {
+                return bad(format!(
+                    "{}: lists {} levels; a {} map in {} lists {want}",
+                    e.file,
+                    e.levels.len(),
+                    e.kind.name(),
+                    e.format.name()
+                ));
+            }
+            if let Some(l) = e.levels.first() {
+                if l.level != 0
+                    || (l.width as usize, l.height as usize) != (w, rows)
+                    || l.file != e.file
+                {
+                    return bad(format!(
+                        "{}: levels[0] is level {} of {}x{} in `{}`, expected level 0 of {w}x{rows} in the map's own file",
+                        e.file, l.level, l.width, l.height, l.file
+                    ));
+                }
+            }
+            continue;
         }
         let chain = mip_levels(w, h) as usize;
         if e.levels.len() > chain {
@@ -1608,7 +1630,12 @@ pub fn verify_bundle(dir: &Path) -> Result<Manifest> {
 pub fn read_bundle(dir: &Path) -> Result<Bundle> {
     let m = read_manifest(dir)?;
     let (w, h) = (m.width as usize, m.height as usize);
-    let n_levels = m.maps.first().map(|e| e.levels.len().max(1)).unwrap_or(1);
+    let n_levels = m
+        .maps
+        .iter()
+        .find(|e| e.kind.has_mip_chain())
+        .map(|e| e.levels.len().max(1))
+        .unwrap_or(1);
     let mut all: Vec<Maps> = (0..n_levels)
         .map(|k| {
             let (lw, lh) = mip_size(w, h, k as u32);
@@ -1619,15 +1646,15 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
         let path = dir.join(&e.file);
         let data = read_verified(&path, e.bytes, &e.sha256)?;
         // Each level's file (named in errors) and channel planes.
-        let levels: Vec<(PathBuf, Vec<Vec<f32>>)> = if e.format.is_ktx2() {
-            decode_ktx2_map(&path, &data, e, w, h)?
+        // The maxmip image stacks its levels: W × Σ ceil(H/2^k) texels.
+        let rows = if e.kind == MapKind::MaxMip {
+            crate::atlas_rows(w, h)
         } else {
-            // The maxmip image stacks its levels: W × Σ ceil(H/2^k) texels.
-            let rows = if e.kind == MapKind::MaxMip {
-                crate::atlas_rows(w, h)
-            } else {
-                h
-            };
+            h
+        };
+        let levels: Vec<(PathBuf, Vec<Vec<f32>>)> = if e.format.is_ktx2() {
+            decode_ktx2_map(&path, &data, e, w, rows)?
+        } else {
             let mut v = vec![(path.clone(), decode_map_file(&path, data, e, w, rows)?)];
             for l in e.levels.iter().skip(1) {
                 let p = dir.join(&l.file);

@@ -3,7 +3,9 @@
 //!
 //! mapgen writes one 2D texture per map, every level of its mip chain, always
 //! four channels (RGBA; a zone map with fewer δ channels has its unused
-//! channels stored as 0), in the vkFormat of the map's encoding:
+//! channels stored as 0; the one-channel `maxmip` and `cone` maps hold their
+//! value in R, and each is one level: the stacked pyramid image, the cone
+//! map), in the vkFormat of the map's encoding:
 //!
 //! | encoding | vkFormat | typeSize | texel bytes |
 //! |---|---|---|---|

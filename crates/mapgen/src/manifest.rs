@@ -179,6 +179,13 @@ impl MapKind {
         }
     }
 
+    /// Whether the map has a mip chain (`--mips`, KTX2 levels; design §9):
+    /// height-normal and the zone maps. The maximum pyramid is a chain of its
+    /// own, stacked in one image, and the cone map has none; each is one image.
+    pub fn has_mip_chain(self) -> bool {
+        !matches!(self, MapKind::MaxMip | MapKind::Cone)
+    }
+
     /// File stem inside a bundle.
     pub fn file_stem(self) -> &'static str {
         match self {

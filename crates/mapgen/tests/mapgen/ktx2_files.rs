@@ -527,3 +527,114 @@ fn ktx2_bytes_do_not_depend_on_threads() {
     };
     assert_eq!(run(1, "t1"), run(3, "t3"));
 }
+
+/// `maxmip` and `cone` in KTX2 bundles and with `--mips` (once refused): each
+/// is one image — one KTX2 level holding the stacked pyramid or the cone map
+/// in R (G, B, A zero) — read back with the `ktx2` crate to the same values
+/// the PNG/EXR/TIFF bundle of the same encoding stores; the other maps keep
+/// their full chains beside them; with `--mips` a PNG bundle writes no level
+/// files for them and lists no levels.
+#[test]
+fn maxmip_and_cone_maps_in_ktx2_and_with_mips() {
+    use mapgen::{atlas_rows, MapKind};
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (13usize, 6usize);
+    let with_maps = |mut o: BuildOptions| {
+        o.maps = vec![
+            MapKind::HeightNormal,
+            MapKind::Dilation,
+            MapKind::Erosion,
+            MapKind::MaxMip,
+            MapKind::Cone,
+        ];
+        o
+    };
+    for format in [
+        Format::Ktx2Unorm8,
+        Format::Ktx2,
+        Format::Ktx2F16,
+        Format::Ktx2F32,
+    ] {
+        for zstd in [false, true] {
+            let name = format!("{}-{zstd}", format.name());
+            let reference = bundle(
+                dir.path(),
+                &format!("ref-{name}"),
+                w,
+                h,
+                &with_maps(opts(twin(format), true, false, Border::Wrap)),
+            );
+            let b = bundle(
+                dir.path(),
+                &name,
+                w,
+                h,
+                &with_maps(opts(format, true, zstd, Border::Wrap)),
+            );
+            assert_eq!(
+                b.clone().into_maps(),
+                reference.clone().into_maps(),
+                "{name}"
+            );
+            let ref_mm = reference.maxmip.clone().expect("reference pyramid");
+            let ref_cone = reference.cone.clone().expect("reference cone map");
+            assert_eq!(b.maxmip.as_ref(), Some(&ref_mm), "{name}");
+            assert_eq!(b.cone.as_ref(), Some(&ref_cone), "{name}");
+            assert_eq!(b.mips.len() + 1, mip_levels(w, h) as usize, "{name}");
+            for (kind, rows) in [(MapKind::MaxMip, atlas_rows(w, h)), (MapKind::Cone, h)] {
+                let e = b.manifest.maps.iter().find(|e| e.kind == kind).unwrap();
+                assert_eq!(e.levels.len(), 1, "{name} {kind:?}");
+                let bytes = std::fs::read(b.dir.join(&e.file)).unwrap();
+                let r = ktx2::Reader::new(&bytes[..]).unwrap();
+                let hd = r.header();
+                assert_eq!(hd.format, Some(vk(format)), "{name}");
+                assert_eq!((hd.pixel_width, hd.pixel_height), (w as u32, rows as u32));
+                assert_eq!(hd.level_count, 1);
+                let lv = r.levels().next().unwrap();
+                assert_eq!(e.levels[0].sha256, hex(&Sha256::digest(lv.data)));
+                let raw = if zstd {
+                    let mut v = Vec::new();
+                    std::io::Read::read_to_end(
+                        &mut ruzstd::decoding::StreamingDecoder::new(lv.data).unwrap(),
+                        &mut v,
+                    )
+                    .unwrap();
+                    v
+                } else {
+                    lv.data.to_vec()
+                };
+                let got = decode_le(format, &raw);
+                let want: Vec<f32> = match kind {
+                    MapKind::MaxMip => ref_mm.to_atlas(),
+                    _ => ref_cone.roots.clone(),
+                };
+                assert_eq!(got.len(), 4 * want.len(), "{name} {kind:?}");
+                for (t, &v) in want.iter().enumerate() {
+                    assert_eq!(
+                        &got[4 * t..4 * t + 4],
+                        &[v, 0.0, 0.0, 0.0],
+                        "{name} {kind:?} texel {t}"
+                    );
+                }
+            }
+        }
+    }
+    // PNG with --mips: chains for the three maps, one file each for the others.
+    let b = bundle(
+        dir.path(),
+        "png-mips",
+        w,
+        h,
+        &with_maps(opts(Format::Png16, true, false, Border::Clamp)),
+    );
+    for e in &b.manifest.maps {
+        let want = if e.kind.has_mip_chain() {
+            mip_levels(w, h) as usize
+        } else {
+            0
+        };
+        assert_eq!(e.levels.len(), want, "{:?}", e.kind);
+    }
+    let files = std::fs::read_dir(&b.dir).unwrap().count();
+    assert_eq!(files, 1 + 3 * mip_levels(w, h) as usize + 2);
+}

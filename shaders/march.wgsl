@@ -27,9 +27,11 @@ struct SzMarchParams {
     // chained after one sample (0: none).
     zone_gate: f32,
     zone_chain: u32,
-    // Padding to the next member's 16-byte alignment in Params.
-    _pad0: u32,
-    _pad1: u32,
+    // Level of detail (with LOD; lod.wgsl, docs/design.md §12): levels in the
+    // uploaded chains and the bias factor f32(2^B). They also pad to the next
+    // member's 16-byte alignment in Params.
+    lod_levels: u32,
+    lod_scale: f32,
 }
 
 // Outcome of marching one ray; twin of march::MarchResult.

@@ -62,24 +62,34 @@ fn sz_material_size() -> vec2<i32> {
 }
 //#endif
 
+// The mip level the height and zone hooks read. With LOD (docs/design.md
+// §12) the maps are bound with their mip chains and fs_main sets the level
+// its footprint picks before marching, and 0 again before shading (shading is
+// level 0's); without LOD it is the constant 0.
+//#if LOD
+var<private> lod_level: i32;
+//#else
+const lod_level: i32 = 0;
+//#endif
+
 // The library's texel hooks (surface.wgsl), indices already resolved.
 fn sz_height_texel(i: i32, j: i32) -> f32 {
 //#if NORMAL_MAP
-    return textureLoad(height_map, vec2<i32>(i, j), 0).a;
+    return textureLoad(height_map, vec2<i32>(i, j), lod_level).a;
 //#else
-    return textureLoad(height_map, vec2<i32>(i, j), 0).r;
+    return textureLoad(height_map, vec2<i32>(i, j), lod_level).r;
 //#endif
 }
 
 //#if DILATION
 fn sz_dilation_texel(i: i32, j: i32) -> vec4<f32> {
-    return textureLoad(dilation_map, vec2<i32>(i, j), 0);
+    return textureLoad(dilation_map, vec2<i32>(i, j), lod_level);
 }
 //#endif
 
 //#if EROSION
 fn sz_erosion_texel(i: i32, j: i32) -> vec4<f32> {
-    return textureLoad(erosion_map, vec2<i32>(i, j), 0);
+    return textureLoad(erosion_map, vec2<i32>(i, j), lod_level);
 }
 //#endif
 
@@ -180,9 +190,20 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     let surf = params.surface;
     let r = sz_pixel_ray(cam, frag.xy);
     var res = SzMarchResult(false, 0.0, r.entry, 0u, 0u, 0u, false);
+//#if LOD
+    // Twin of the level choice in render::trace_pixels (lod::pixel_level).
+    var level = 0u;
+    if r.valid {
+        level = sz_lod_level(sz_lod_footprint(cam, frag.xy, r.entry.z, surf.size), params.march.lod_scale, params.march.lod_levels);
+        lod_level = i32(level);
+        res = sz_march(sz_lod_surface(surf, level), r, params.march);
+        lod_level = 0;
+    }
+//#else
     if r.valid {
         res = sz_march(surf, r, params.march);
     }
+//#endif
     var depth = 0.0;
     if res.hit {
         depth = hit_depth(res.point);
@@ -199,6 +220,9 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     if res.capped {
         flags |= SZ_HIT_FLAG_CAPPED;
     }
+//#if LOD
+    flags |= level << SZ_HIT_LEVEL_SHIFT;
+//#endif
     hits[px.y * u32(cam.viewport.x) + px.x] = GpuHit(
         vec4<f32>(r.entry, r.alpha_exit),
         vec4<f32>(r.dir, depth),

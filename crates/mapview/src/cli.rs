@@ -23,7 +23,7 @@ use clap::{Parser, ValueEnum};
 
 use view::camera::{Camera, CameraError, CameraSpec};
 use view::hits_exr::{write_hits_exr, HitsError};
-use view::load::{load_surface, LoadError};
+use view::load::{load_surface_with, LoadError, LoadOptions};
 use view::march::{MarchParams, Method, ParamError, Skips, ZoneMode};
 use view::render::{render_cpu, write_png, DebugView, Frame, RenderConfig};
 use view::shade::{roughness_shininess, Light, Material, MaterialError, Shadows, MIN_ROUGHNESS};
@@ -151,6 +151,15 @@ pub struct Args {
     /// window, and renders with --albedo), off otherwise; debug views never shadow.
     #[arg(long)]
     pub shadows: Option<Shadows>,
+    /// Level of detail: march each pixel on the mip level its footprint picks
+    /// (linear, relief, pom, zones; needs a bundle built with `--mips` or a
+    /// KTX2 format; docs/design.md §12).
+    #[arg(long)]
+    pub lod: bool,
+    /// With `--lod`: added to log2 of the footprint before the floor
+    /// (positive: coarser levels), in [-16, 16].
+    #[arg(long, requires = "lod", allow_negative_numbers = true)]
+    pub lod_bias: Option<f32>,
 }
 
 /// Bad command-line values (the user's fault).
@@ -216,6 +225,9 @@ pub enum CliError {
     /// A roughness value out of range.
     #[error("--roughness {0}: a value must lie in [0.02, 1]")]
     Roughness(f32),
+    /// `--lod` with a method or scene that has no levels, or a bad `--lod-bias`.
+    #[error("{0}")]
+    Lod(String),
     /// A roughness map without an albedo.
     #[error("--roughness {0}: a roughness map needs --albedo (or give a value in [0.02, 1])")]
     RoughnessNeedsAlbedo(String),
@@ -349,11 +361,33 @@ pub fn check_output(
 }
 
 impl Args {
+    /// `--lod [--lod-bias B]` checked against the method and the scene.
+    fn lod_option(&self) -> Result<Option<view::lod::Lod>, CliError> {
+        if !self.lod {
+            return Ok(None);
+        }
+        if !self.method.uses_lod() {
+            return Err(CliError::Lod(format!(
+                "--lod: method {} has no mip levels to march (use linear, relief, pom or zones)",
+                self.method.name()
+            )));
+        }
+        if self.mesh.is_some() {
+            return Err(CliError::Lod(
+                "--lod with --mesh is not supported yet (the quad only)".into(),
+            ));
+        }
+        let lod = view::lod::Lod::new(self.lod_bias.unwrap_or(0.0))
+            .map_err(|e| CliError::Lod(format!("--lod-bias: {e}")))?;
+        Ok(Some(lod))
+    }
+
     /// Checks every value and builds the [`ViewConfig`] (camera values are
     /// checked against the map when the bundle is loaded).
     pub fn validate(&self) -> Result<ViewConfig, CliError> {
         let params = MarchParams::new(self.samples, self.refine, parse_skips(&self.skips)?)?
-            .with_zone_mode(self.zone_mode);
+            .with_zone_mode(self.zone_mode)
+            .with_lod(self.lod_option()?);
         let size = parse_size(&self.size)?;
         if let Some(n) = self.frames {
             if !(1..=MAX_FRAMES).contains(&n) {
@@ -496,7 +530,13 @@ pub enum RunError {
 
 /// The bundle with the material map of `--albedo` / `--roughness`.
 fn load(cfg: &ViewConfig) -> Result<Surface, RunError> {
-    let mut surface = load_surface(&cfg.bundle, cfg.depth)?;
+    let mut surface = load_surface_with(
+        &cfg.bundle,
+        &LoadOptions {
+            depth: cfg.depth,
+            lod: cfg.params.lod.is_some(),
+        },
+    )?;
     if let Some(a) = &cfg.albedo {
         surface.material = Some(Material::from_png(a, cfg.roughness_map.as_deref())?);
     }

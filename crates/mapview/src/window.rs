@@ -7,7 +7,8 @@
 //! Mouse: drag to orbit (angle from the normal and azimuth), wheel to zoom.
 //! Keys: `M` method, `+`/`-` sample rate, `R`/`F` refinements up/down, `K`
 //! skips (0, 1, 2, until no progress), `V` debug view, `S` shadows (off, hard,
-//! soft), `Esc` quit. The title shows the map name, the settings, the mean
+//! soft), `L` level of detail on/off (with `--lod`, which loads the levels),
+//! `Esc` quit. The title shows the map name, the settings, the mean
 //! height + zone fetches per pixel of the primary rays (from the CPU twin: a
 //! 64-pixel-wide CPU render of the same view, redone when the view or the
 //! settings change; shadow rays not counted) and the median frame time of the
@@ -121,6 +122,7 @@ pub fn run_window(
         drag: None,
         cursor: (0.0, 0.0),
         fetches: None,
+        lod_off: None,
     };
     event_loop
         .run_app(&mut app)
@@ -157,6 +159,8 @@ struct App {
     cursor: (f64, f64),
     /// Mean primary-ray fetches from the CPU twin, and the view they were measured for.
     fetches: Option<(FetchKey, f64)>,
+    /// The LOD setting `L` switched off (restored by the next `L`).
+    lod_off: Option<view::lod::Lod>,
 }
 
 /// What the CPU twin's fetch count depends on.
@@ -304,7 +308,7 @@ impl App {
         };
         let ms = median(&self.times).unwrap_or(0.0);
         format!(
-            "mapview — {} — {} {} spp, refine {}, skips {}, {}, shadows {} — {:.1} fetches/px (CPU twin) — {:.2} ms median ({}, {})",
+            "mapview — {} — {} {} spp, refine {}, skips {}, {}, shadows {}, lod {} — {:.1} fetches/px (CPU twin) — {:.2} ms median ({}, {})",
             s.name,
             s.method.name(),
             s.params.samples,
@@ -312,6 +316,10 @@ impl App {
             skips,
             DebugView::name_of(s.debug),
             s.light.shadows.name(),
+            match s.params.lod {
+                Some(l) => format!("on (bias {})", l.bias),
+                None => "off".into(),
+            },
             fetches,
             ms,
             if st.ctx.has_timestamps() {
@@ -468,20 +476,24 @@ impl App {
                 s.method = all[(i + 1) % all.len()];
             }
             Key::Character("+") | Key::Character("=") => {
+                let keep = s.params;
                 s.params = MarchParams::new(
                     (s.params.samples * 1.25).min(4096.0),
                     s.params.refine,
                     s.params.skips,
                 )
-                .unwrap_or(s.params);
+                .map(|p| p.with_zone_mode(keep.zone_mode).with_lod(keep.lod))
+                .unwrap_or(keep);
             }
             Key::Character("-") => {
+                let keep = s.params;
                 s.params = MarchParams::new(
                     (s.params.samples / 1.25).max(1.0),
                     s.params.refine,
                     s.params.skips,
                 )
-                .unwrap_or(s.params);
+                .map(|p| p.with_zone_mode(keep.zone_mode).with_lod(keep.lod))
+                .unwrap_or(keep);
             }
             Key::Character("r") | Key::Character("R") => {
                 s.params.refine = (s.params.refine + 1).min(MAX_REFINE)
@@ -502,6 +514,15 @@ impl App {
                     Shadows::Off => Shadows::Hard,
                     Shadows::Hard => Shadows::Soft,
                     Shadows::Soft => Shadows::Off,
+                }
+            }
+            Key::Character("l") | Key::Character("L") if !self.surface.levels.is_empty() => {
+                s.params.lod = match s.params.lod {
+                    Some(l) => {
+                        self.lod_off = Some(l);
+                        None
+                    }
+                    None => Some(self.lod_off.unwrap_or(view::lod::Lod { bias: 0.0 })),
                 }
             }
             Key::Character("v") | Key::Character("V") => {

@@ -145,6 +145,7 @@ mod tests {
             iterations: 9,
             capped: false,
             depth: 0.5,
+            level: 0,
         };
         let mut miss = hit;
         miss.hit = false;

@@ -10,6 +10,7 @@ pub mod exact;
 pub mod gpu;
 pub mod hits_exr;
 pub mod load;
+pub mod lod;
 pub mod march;
 pub mod mesh;
 pub mod ray;

@@ -1,8 +1,10 @@
 //! Builds a [`Surface`] from a mapgen bundle (`mapgen::read_bundle`, which
 //! decodes every map to f32 exactly as the GPU does), in any of mapgen's
 //! formats (PNG/TIFF/EXR files or KTX2). A bundle's mip levels are read and
-//! checked by the reader but left out of the surface: nothing uses them yet,
-//! so they reach neither the marchers nor GPU memory.
+//! checked by the reader; they become [`Surface::levels`] only when level of
+//! detail is asked for ([`LoadOptions::lod`]), otherwise they are dropped
+//! before the surface is built, so they reach neither the marchers nor GPU
+//! memory.
 
 use std::path::Path;
 
@@ -20,21 +22,83 @@ pub enum LoadError {
     /// A depth override that is not a positive finite number.
     #[error("depth must be a positive finite number, got {0}")]
     Depth(f32),
+    /// Level of detail asked of a bundle built without mip chains.
+    #[error("bundle {0}: no mip levels for --lod (rebuild it with `mapgen build --mips`, or a KTX2 --format)")]
+    NoMips(std::path::PathBuf),
+    /// A mip level without heights (a bundle reader invariant broken).
+    #[error("bundle {0}: mip level {1} has no heights")]
+    LevelHeights(std::path::PathBuf, usize),
+}
+
+/// What to load besides level 0.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LoadOptions {
+    /// Overrides the manifest's displacement depth.
+    pub depth: Option<f32>,
+    /// Keep the bundle's mip levels ([`Surface::levels`]) for level of
+    /// detail; a bundle without them is an error ([`LoadError::NoMips`]).
+    pub lod: bool,
 }
 
 /// Reads the bundle in `dir`; `depth` overrides the manifest's displacement depth.
+/// Mip levels are dropped (see [`load_surface_with`]).
 pub fn load_surface(dir: &Path, depth: Option<f32>) -> Result<Surface, LoadError> {
-    let mut b = mapgen::read_bundle(dir)?;
-    // Levels ≥ 1 are for the LOD work; drop them before building the surface.
-    b.mips = Vec::new();
-    let heights = b
-        .heights
-        .ok_or_else(|| LoadError::NoHeights(dir.to_path_buf()))?;
-    let depth = match depth {
+    load_surface_with(
+        dir,
+        &LoadOptions {
+            depth,
+            ..Default::default()
+        },
+    )
+}
+
+/// Reads the bundle in `dir` with `opts`.
+pub fn load_surface_with(dir: &Path, opts: &LoadOptions) -> Result<Surface, LoadError> {
+    let b = mapgen::read_bundle(dir)?;
+    surface_from_maps(b.into_maps(), dir, opts)
+}
+
+/// The surface of decoded maps (`mapgen::compute_maps`, or a bundle's
+/// [`mapgen::Bundle::into_maps`]); `dir` names the bundle in errors.
+pub fn surface_from_maps(
+    mut b: mapgen::Maps,
+    dir: &Path,
+    opts: &LoadOptions,
+) -> Result<Surface, LoadError> {
+    let depth = match opts.depth {
         Some(d) if !(d > 0.0 && d.is_finite()) => return Err(LoadError::Depth(d)),
         Some(d) => d,
         None => b.depth,
     };
+    let mips = std::mem::take(&mut b.mips);
+    if opts.lod && mips.is_empty() && b.width.max(b.height) > 1 {
+        return Err(LoadError::NoMips(dir.to_path_buf()));
+    }
+    let heights = b
+        .heights
+        .ok_or_else(|| LoadError::NoHeights(dir.to_path_buf()))?;
+    let mut levels = Vec::new();
+    if opts.lod {
+        for (k, m) in mips.into_iter().enumerate() {
+            let h = m
+                .heights
+                .ok_or_else(|| LoadError::LevelHeights(dir.to_path_buf(), k + 1))?;
+            levels.push(Surface {
+                width: m.width,
+                height: m.height,
+                border: b.border,
+                heights: h,
+                normals: m.normals,
+                dilation: m.dilation,
+                erosion: m.erosion,
+                maxmip: None,
+                depth,
+                cone: None,
+                material: None,
+                levels: Vec::new(),
+            });
+        }
+    }
     Ok(Surface {
         width: b.width,
         height: b.height,
@@ -49,5 +113,6 @@ pub fn load_surface(dir: &Path, depth: Option<f32>) -> Result<Surface, LoadError
         depth,
         cone: b.cone,
         material: None,
+        levels,
     })
 }

@@ -159,6 +159,8 @@ pub struct HitRecord {
     /// the camera's `view_proj`, clamped to `[0, 1]` ([`hit_depth`]); NaN for
     /// a miss.
     pub depth: f32,
+    /// The mip level the ray marched (0 without level of detail; design §12).
+    pub level: u32,
 }
 
 impl HitRecord {
@@ -181,10 +183,11 @@ impl HitRecord {
             iterations: 0,
             capped: false,
             depth: n,
+            level: 0,
         }
     }
 
-    fn from_result(ray: &crate::PrismRay, r: &MarchResult, depth: f32) -> HitRecord {
+    fn from_result(ray: &crate::PrismRay, r: &MarchResult, depth: f32, level: u32) -> HitRecord {
         let n = f32::NAN;
         HitRecord {
             in_prism: true,
@@ -198,6 +201,7 @@ impl HitRecord {
             iterations: r.iterations,
             capped: r.capped,
             depth: if r.hit { depth } else { n },
+            level,
         }
     }
 }
@@ -264,6 +268,9 @@ impl Frame {
 }
 
 /// Marches every pixel's ray with `method` (exact: one tracer for the frame).
+/// With `params.lod` and a method that [uses it](Method::uses_lod), each
+/// pixel marches the level [`crate::lod::pixel_level`] picks
+/// ([`Surface::level`]; level 0 where the surface has no levels).
 pub fn trace_pixels(
     surface: &Surface,
     camera: &Camera,
@@ -274,6 +281,7 @@ pub fn trace_pixels(
     let scale = world_to_prism(surface.width, surface.height, surface.depth);
     let tracer = (method == Method::Exact).then(|| ExactTracer::new(surface));
     let view_proj = camera.view_proj().ok();
+    let lod = params.lod.filter(|_| method.uses_lod());
     (0..w as usize * h as usize)
         .into_par_iter()
         .map(|i| {
@@ -282,15 +290,28 @@ pub fn trace_pixels(
             let Some(ray) = prism_ray(scale, o, d) else {
                 return HitRecord::outside();
             };
+            let level = match &lod {
+                Some(l) => crate::lod::pixel_level(
+                    camera,
+                    scale,
+                    px,
+                    py,
+                    ray.entry[2],
+                    [surface.width, surface.height],
+                    surface.level_count(),
+                    l,
+                ),
+                None => 0,
+            };
             let r = match &tracer {
                 Some(t) => exact_result(&ray, &t.trace(&ray)),
-                None => march(surface, &ray, method, params),
+                None => march(surface.level(level), &ray, method, params),
             };
             let depth = match &view_proj {
                 Some(vp) if r.hit => hit_depth(vp, scale, r.point),
                 _ => f32::NAN,
             };
-            HitRecord::from_result(&ray, &r, depth)
+            HitRecord::from_result(&ray, &r, depth, level)
         })
         .collect()
 }
@@ -330,6 +351,8 @@ pub fn render_cpu(surface: &Surface, cfg: &RenderConfig) -> Frame {
             trace_pixels(surface, cam, Method::Exact, &cfg.params)
         }
     });
+    // Shading is level 0's at the hit's (s, t) with or without LOD (design
+    // §12): only the march uses the level.
     let computed;
     let normals: &[[f32; 3]] = match &surface.normals {
         Some(n) => n,

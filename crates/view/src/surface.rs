@@ -40,6 +40,12 @@ pub struct Surface {
     pub cone: Option<ConeMap>,
     /// Albedo (and roughness) map sampled at the hit (`mapview --albedo`), if any.
     pub material: Option<crate::shade::Material>,
+    /// Mip levels 1, 2, … (`docs/design.md` §9, §12): each a surface of its
+    /// own size `max(1, ⌊W/2^k⌋) × max(1, ⌊H/2^k⌋)` with its heights, normals
+    /// and zone maps (no maxmip, cone, material or levels of its own). Loaded
+    /// only when level of detail is asked for ([`crate::load::LoadOptions`]);
+    /// empty otherwise, and then nothing of them is in memory or uploaded.
+    pub levels: Vec<Surface>,
 }
 
 impl Surface {
@@ -69,7 +75,22 @@ impl Surface {
             depth,
             cone: None,
             material: None,
+            levels: Vec::new(),
         }
+    }
+
+    /// Levels in the chain: 1 (level 0 itself) plus [`Surface::levels`].
+    pub fn level_count(&self) -> u32 {
+        1 + self.levels.len() as u32
+    }
+
+    /// Level `k` (0: this surface; clamped to the last level).
+    pub fn level(&self, k: u32) -> &Surface {
+        if k == 0 || self.levels.is_empty() {
+            return self;
+        }
+        let i = (k as usize - 1).min(self.levels.len() - 1);
+        &self.levels[i]
     }
 
     /// This surface with its maximum pyramid built from its heights (what

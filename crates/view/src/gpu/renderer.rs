@@ -69,6 +69,8 @@ pub struct Renderer {
     material_tex: Option<MapTexture>,
     roughness_map: bool,
     conservative_depth: bool,
+    /// Levels in the uploaded height and zone chains (1: level 0 only).
+    levels: u32,
     pipelines: HashMap<ShaderVariant, Pipeline>,
     slots: Vec<Option<Slot>>,
 }
@@ -89,46 +91,66 @@ impl Renderer {
         let norm16 = device
             .features()
             .contains(wgpu::Features::TEXTURE_FORMAT_16BIT_NORM);
-        let up = |label: &str, format, bytes: &[u8]| {
-            textures::upload(device, queue, adapter_name, label, w, h, format, bytes)
+        // Level 0, and with level of detail (the surface has levels, loaded
+        // only when asked for) every level as the texture's mip chain.
+        let chain: Vec<&Surface> = (0..surface.level_count())
+            .map(|k| surface.level(k))
+            .collect();
+        let up = |label: &str, format, levels: &[Vec<u8>]| {
+            let refs: Vec<&[u8]> = levels.iter().map(Vec::as_slice).collect();
+            textures::upload_chain(device, queue, adapter_name, label, w, h, format, &refs)
         };
         let height_enc = encodings
             .height
             .unwrap_or_else(|| textures::detect_encoding(surface.heights.iter()));
         let height_tex = match &surface.normals {
-            Some(normals) => {
-                let mut v = Vec::with_capacity(w * h * 4);
-                for (n, &z) in normals.iter().zip(&surface.heights) {
-                    v.extend_from_slice(&[
-                        (n[0] + 1.0) * 0.5,
-                        (n[1] + 1.0) * 0.5,
-                        (n[2] + 1.0) * 0.5,
-                        z,
-                    ]);
-                }
+            Some(_) => {
                 let format = textures::texture_format(height_enc, 4, norm16);
-                let bytes = textures::encode_texels(
-                    "height-normal",
-                    &v,
-                    4,
-                    &[false, false, false, true],
-                    format,
-                    w,
-                )?;
-                up("height-normal map", format, &bytes)?
+                let mut levels = Vec::with_capacity(chain.len());
+                for l in &chain {
+                    let Some(normals) = &l.normals else {
+                        return Err(GpuError::MissingMap {
+                            map: "height-normal",
+                            needed_by: "a mip level (every level needs the normals level 0 has)"
+                                .into(),
+                        });
+                    };
+                    let mut v = Vec::with_capacity(l.width * l.height * 4);
+                    for (n, &z) in normals.iter().zip(&l.heights) {
+                        v.extend_from_slice(&[
+                            (n[0] + 1.0) * 0.5,
+                            (n[1] + 1.0) * 0.5,
+                            (n[2] + 1.0) * 0.5,
+                            z,
+                        ]);
+                    }
+                    levels.push(textures::encode_texels(
+                        "height-normal",
+                        &v,
+                        4,
+                        &[false, false, false, true],
+                        format,
+                        l.width,
+                    )?);
+                }
+                up("height-normal map", format, &levels)?
             }
             None => {
                 let format = textures::texture_format(height_enc, 1, norm16);
-                let bytes =
-                    textures::encode_texels("height", &surface.heights, 1, &[true], format, w)?;
-                up("height map", format, &bytes)?
+                let mut levels = Vec::with_capacity(chain.len());
+                for l in &chain {
+                    levels.push(textures::encode_texels(
+                        "height", &l.heights, 1, &[true], format, l.width,
+                    )?);
+                }
+                up("height map", format, &levels)?
             }
         };
         let zone = |name: &'static str,
+                    pick: fn(&Surface) -> Option<&crate::ZoneMap>,
                     map: &crate::ZoneMap,
                     enc: Option<Encoding>|
          -> Result<MapTexture, GpuError> {
-            let flat: Vec<f32> = map.texels.iter().flatten().copied().collect();
             let used: Vec<f32> = map
                 .texels
                 .iter()
@@ -137,18 +159,28 @@ impl Renderer {
             let enc = enc.unwrap_or_else(|| textures::detect_encoding(used.iter()));
             let format = textures::texture_format(enc, 4, norm16);
             let exact: Vec<bool> = (0..4).map(|c| c < map.channels()).collect();
-            let bytes = textures::encode_texels(name, &flat, 4, &exact, format, w)?;
-            up(name, format, &bytes)
+            let mut levels = Vec::with_capacity(chain.len());
+            for l in &chain {
+                let m = pick(l).ok_or_else(|| GpuError::MissingMap {
+                    map: name,
+                    needed_by: "a mip level (every level needs the zone maps level 0 has)".into(),
+                })?;
+                let flat: Vec<f32> = m.texels.iter().flatten().copied().collect();
+                levels.push(textures::encode_texels(
+                    name, &flat, 4, &exact, format, m.width,
+                )?);
+            }
+            up(name, format, &levels)
         };
         let dilation_tex = surface
             .dilation
             .as_ref()
-            .map(|m| zone("dilation", m, encodings.dilation))
+            .map(|m| zone("dilation", |l| l.dilation.as_ref(), m, encodings.dilation))
             .transpose()?;
         let erosion_tex = surface
             .erosion
             .as_ref()
-            .map(|m| zone("erosion", m, encodings.erosion))
+            .map(|m| zone("erosion", |l| l.erosion.as_ref(), m, encodings.erosion))
             .transpose()?;
         // The pyramid holds maxima of stored heights: exact in their encoding.
         let maxmip_tex = surface
@@ -168,7 +200,7 @@ impl Renderer {
                     .unwrap_or_else(|| textures::detect_encoding(c.roots.iter()));
                 let format = textures::texture_format(enc, 1, norm16);
                 let bytes = textures::encode_texels("cone", &c.roots, 1, &[true], format, w)?;
-                up("cone map", format, &bytes)
+                textures::upload(device, queue, adapter_name, "cone map", w, h, format, &bytes)
             })
             .transpose()?;
         let material_tex = surface
@@ -209,6 +241,7 @@ impl Renderer {
             conservative_depth: device
                 .features()
                 .contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST),
+            levels: surface.level_count(),
             pipelines: HashMap::new(),
             slots: Vec::new(),
         })
@@ -279,6 +312,12 @@ impl Renderer {
                 needed_by: "method maxmip (rebuild the bundle with --maps …,maxmip)".into(),
             });
         }
+        let lod = cfg.params.lod.is_some() && cfg.method.uses_lod();
+        if lod && self.levels < 2 && self.surface.size_i[0].max(self.surface.size_i[1]) > 1 {
+            return Err(GpuError::Params(
+                "level of detail needs the surface's mip levels (a bundle built with --mips, loaded with --lod)".into(),
+            ));
+        }
         if cfg.method == Method::Cone && self.cone_tex.is_none() {
             return Err(GpuError::MissingMap {
                 map: "cone",
@@ -305,6 +344,7 @@ impl Renderer {
                 roughness_map: cfg.debug.is_none()
                     && self.material_tex.is_some()
                     && self.roughness_map,
+                lod,
             },
         })
     }
@@ -337,7 +377,10 @@ impl Renderer {
         hits: Option<&wgpu::Buffer>,
     ) -> Result<(), GpuError> {
         let variant = self.variant(cfg, hits.is_some())?;
-        let params = Params::new(&self.surface, cfg, scales)?;
+        let mut params = Params::new(&self.surface, cfg, scales)?;
+        if variant.shading.lod {
+            params.march.lod_levels = self.levels;
+        }
         self.pipeline(variant)?;
         if self.slots.len() <= slot {
             self.slots.resize_with(slot + 1, || None);

@@ -20,7 +20,7 @@
 //! the files' text minus the inactive lines, so naga error positions map back
 //! by file (each file starts with a `// file:` line).
 
-use super::uniforms::{HIT_FLAG_CAPPED, HIT_FLAG_HIT, HIT_FLAG_RAY};
+use super::uniforms::{HIT_FLAG_CAPPED, HIT_FLAG_HIT, HIT_FLAG_RAY, HIT_LEVEL_SHIFT};
 use super::GpuError;
 use crate::march::{
     Method, CONE_EPS, FAR, MAXMIP_BISECT, MAXMIP_EPS, MAX_MAXMIP_STEPS, MAX_REFINE, MAX_SKIPS,
@@ -37,6 +37,8 @@ pub enum Include {
     Always,
     /// Variants whose method is one of these.
     Methods(&'static [Method]),
+    /// Variants with the `LOD` define (level of detail).
+    Lod,
 }
 
 /// The WGSL library, in composition order, with when each file is needed.
@@ -93,6 +95,11 @@ pub const LIBRARY: &[(&str, &str, Include)] = &[
         Include::Methods(&[Method::Cone]),
     ),
     (
+        "lod.wgsl",
+        include_str!("../../../../shaders/lod.wgsl"),
+        Include::Lod,
+    ),
+    (
         "shadow.wgsl",
         include_str!("../../../../shaders/shadow.wgsl"),
         Include::Always,
@@ -133,6 +140,7 @@ pub const KNOWN_DEFINES: &[&str] = &[
     "SHADOWS_SOFT",
     "ALBEDO",
     "ROUGHNESS_MAP",
+    "LOD",
 ];
 
 /// A WGSL `f32` literal that denotes exactly `x` (the f64 digits of the f32
@@ -162,6 +170,8 @@ pub fn shared_constants() -> Vec<(&'static str, &'static str, String)> {
         ("SZ_MAXMIP_BISECT", "u32", u(MAXMIP_BISECT)),
         ("SZ_MAXMIP_EPS", "f32", f32_literal(MAXMIP_EPS)),
         ("SZ_MIN_ROUGHNESS", "f32", f32_literal(MIN_ROUGHNESS)),
+        ("SZ_HIT_LEVEL_SHIFT", "u32", u(HIT_LEVEL_SHIFT)),
+        ("SZ_MAX_LOD_LEVELS", "u32", u(crate::lod::MAX_LOD_LEVELS)),
     ]
 }
 
@@ -218,6 +228,10 @@ pub struct ShadingOptions {
     pub albedo: bool,
     /// The material map's A channel is a roughness map (`ROUGHNESS_MAP`).
     pub roughness_map: bool,
+    /// Level of detail (`LOD`, design §12): the maps are bound with their mip
+    /// chains, the fragment picks a level from its footprint and marches it
+    /// (`shaders/lod.wgsl`). Without it no level code is compiled.
+    pub lod: bool,
 }
 
 /// The views a shader can draw (`None`: shaded).
@@ -283,6 +297,9 @@ impl ShaderVariant {
             if sh.shadows == Shadows::Soft {
                 d.push("SHADOWS_SOFT");
             }
+        }
+        if sh.lod {
+            d.push("LOD");
         }
         if sh.albedo {
             d.push("ALBEDO");
@@ -365,6 +382,18 @@ fn shading_variants(base: ShaderVariant) -> Vec<ShaderVariant> {
             ..d
         }),
     ];
+    if base.method.uses_lod() {
+        v.push(with(ShadingOptions { lod: true, ..d }));
+    }
+    if base.view.is_none() && !base.hit_buffer && base.method.uses_lod() {
+        v.push(with(ShadingOptions {
+            lod: true,
+            shadows: Shadows::Soft,
+            albedo: true,
+            conservative_depth: true,
+            ..d
+        }));
+    }
     if base.view.is_none() && !base.hit_buffer {
         for shadows in [Shadows::Hard, Shadows::Soft] {
             v.push(with(ShadingOptions { shadows, ..d }));
@@ -414,6 +443,7 @@ pub fn compose_library(method: Method, defines: &[&str]) -> Result<String, GpuEr
         let needed = match include {
             Include::Always => true,
             Include::Methods(ms) => ms.contains(&method),
+            Include::Lod => defines.contains(&"LOD"),
         };
         if needed {
             push_file(&mut out, name, text, defines)?;

@@ -189,7 +189,52 @@ pub fn upload(
     format: wgpu::TextureFormat,
     bytes: &[u8],
 ) -> Result<MapTexture, GpuError> {
+    upload_chain(
+        device,
+        queue,
+        adapter,
+        label,
+        width,
+        height,
+        format,
+        &[bytes],
+    )
+}
+
+/// Creates a sampled 2-D texture of `levels.len()` mip levels, level `k`
+/// holding `levels[k]` (tightly packed rows) at WebGPU's mip size
+/// `max(1, width >> k) × max(1, height >> k)` — mapgen's
+/// [`mapgen::mip_size`] (design §9), so a bundle's chain uploads as it is.
+/// A byte count that does not match the level's size is an error naming
+/// the map and level (never a validation panic).
+#[allow(clippy::too_many_arguments)]
+pub fn upload_chain(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    adapter: &str,
+    label: &str,
+    width: usize,
+    height: usize,
+    format: wgpu::TextureFormat,
+    levels: &[&[u8]],
+) -> Result<MapTexture, GpuError> {
     check_size(device, adapter, label, width, height)?;
+    let bpt = format.block_copy_size(None).unwrap_or(4);
+    let count = levels.len().max(1) as u32;
+    if count > mapgen::mip_levels(width, height) {
+        return Err(GpuError::Params(format!(
+            "{label}: {count} mip levels for a {width}×{height} map"
+        )));
+    }
+    for (k, b) in levels.iter().enumerate() {
+        let (lw, lh) = mapgen::mip_size(width, height, k as u32);
+        if b.len() != lw * lh * bpt as usize {
+            return Err(GpuError::Params(format!(
+                "{label}: mip level {k} has {} bytes, expected {lw}×{lh} texels",
+                b.len()
+            )));
+        }
+    }
     let size = wgpu::Extent3d {
         width: width as u32,
         height: height as u32,
@@ -198,29 +243,35 @@ pub fn upload(
     let texture = device.create_texture(&wgpu::TextureDescriptor {
         label: Some(label),
         size,
-        mip_level_count: 1,
+        mip_level_count: count,
         sample_count: 1,
         dimension: wgpu::TextureDimension::D2,
         format,
         usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     });
-    let bpt = format.block_copy_size(None).unwrap_or(4);
-    queue.write_texture(
-        wgpu::TexelCopyTextureInfo {
-            texture: &texture,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
-        bytes,
-        wgpu::TexelCopyBufferLayout {
-            offset: 0,
-            bytes_per_row: Some(width as u32 * bpt),
-            rows_per_image: None,
-        },
-        size,
-    );
+    for (k, bytes) in levels.iter().enumerate() {
+        let (lw, lh) = mapgen::mip_size(width, height, k as u32);
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &texture,
+                mip_level: k as u32,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            bytes,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(lw as u32 * bpt),
+                rows_per_image: None,
+            },
+            wgpu::Extent3d {
+                width: lw as u32,
+                height: lh as u32,
+                depth_or_array_layers: 1,
+            },
+        );
+    }
     let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
     Ok(MapTexture {
         texture,

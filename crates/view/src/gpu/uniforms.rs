@@ -95,10 +95,13 @@ pub struct SzMarchParams {
     pub zone_gate: f32,
     /// Zones' probes between samples, chain length ([`crate::march::ZoneMode::probes`]).
     pub zone_chain: u32,
-    /// Padding (WGSL struct alignment of the next member of `Params`).
-    pub _pad0: u32,
-    /// Padding.
-    pub _pad1: u32,
+    /// Level of detail (with the `LOD` define; design §12): the levels in
+    /// the uploaded chains ([`crate::Surface::level_count`]; written by the
+    /// renderer, 0 here). Also pads `Params` to its next member's alignment.
+    pub lod_levels: u32,
+    /// Level of detail: the bias factor `f32(2^B)` ([`crate::lod::Lod::scale`];
+    /// 1 without LOD).
+    pub lod_scale: f32,
 }
 
 impl SzMarchParams {
@@ -113,8 +116,8 @@ impl SzMarchParams {
             skip_over: skip_over as u32,
             zone_gate,
             zone_chain,
-            _pad0: 0,
-            _pad1: 0,
+            lod_levels: 0,
+            lod_scale: p.lod.map_or(1.0, |l| l.scale()),
         }
     }
 }
@@ -240,6 +243,9 @@ pub const HIT_FLAG_RAY: u32 = 1;
 pub const HIT_FLAG_HIT: u32 = 2;
 /// Flag: a loop reached its cap.
 pub const HIT_FLAG_CAPPED: u32 = 4;
+/// The marched mip level is stored in the flags from this bit up (with `LOD`;
+/// [`crate::render::HitRecord::level`]).
+pub const HIT_LEVEL_SHIFT: u32 = 8;
 
 /// One pixel of the hit buffer. Twin of `struct GpuHit` in `shaders/prism.wgsl`
 /// (keep in sync). A pixel the prism does not cover stays zero (no flags).
@@ -286,6 +292,7 @@ pub fn hit_record(g: &GpuHit) -> crate::render::HitRecord {
         iterations: g.counts[2],
         capped: flags & HIT_FLAG_CAPPED != 0,
         depth: if hit { g.dir[3] } else { n },
+        level: flags >> HIT_LEVEL_SHIFT,
     }
 }
 
@@ -336,8 +343,8 @@ mod tests {
                 skip_over: 1,
                 zone_gate: ZoneMode::default().probes().0,
                 zone_chain: ZoneMode::default().probes().1,
-                _pad0: 0,
-                _pad1: 0,
+                lod_levels: 0,
+                lod_scale: 1.0,
             }
         );
         assert_eq!(p.scales.steps, 1.0);

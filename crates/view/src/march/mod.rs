@@ -104,6 +104,18 @@ impl Method {
         Method::Cone,
     ];
 
+    /// Whether the renderer marches this method on the mip level a pixel's
+    /// footprint picks when [`MarchParams::lod`] is on: linear, relief, pom
+    /// and zones (zones reads the level's own zone maps, design §9). `maxmip`
+    /// and `cone` have no mip chain of their pyramid or cone map, and `exact`
+    /// is the level-0 oracle: they ignore LOD (the CLI refuses `--lod` with them).
+    pub fn uses_lod(self) -> bool {
+        matches!(
+            self,
+            Method::Linear | Method::Relief | Method::Pom | Method::Zones
+        )
+    }
+
     /// Whether this is one of [`Method::MARCHERS`] (has a WGSL twin).
     pub fn is_marcher(self) -> bool {
         self != Method::Exact
@@ -259,6 +271,10 @@ pub struct MarchParams {
     /// Where zones uses its zone maps (zones with skips only; default
     /// [`ZoneMode::default`]).
     pub zone_mode: ZoneMode,
+    /// Level of detail (`docs/design.md` §12): `Some` marches each pixel on
+    /// the mip level its footprint picks (linear, relief, pom, zones; the
+    /// others ignore it, [`Method::uses_lod`]). `None` (the default): level 0.
+    pub lod: Option<crate::lod::Lod>,
 }
 
 impl MarchParams {
@@ -280,7 +296,13 @@ impl MarchParams {
             refine,
             skips,
             zone_mode: ZoneMode::default(),
+            lod: None,
         })
+    }
+
+    /// These parameters with level of detail `lod` (`None`: off).
+    pub fn with_lod(self, lod: Option<crate::lod::Lod>) -> Self {
+        MarchParams { lod, ..self }
     }
 
     /// These parameters with zone mode `mode`.

@@ -471,6 +471,7 @@ pub fn zones_segment(surface: &Surface, ray: &PrismRay, skips: Skips) -> ZoneSeg
         refine: 0,
         skips,
         zone_mode: ZoneMode::Ends,
+        lod: None,
     };
     let zr = zone_ray(surface, ray, &params);
     zones_segment_probe(&mut probe, &zr, skips)

@@ -15,6 +15,7 @@
 
 pub mod cli;
 pub mod flip;
+pub mod lod;
 pub mod mapgen_section;
 pub mod metrics;
 pub mod plot;
@@ -566,6 +567,15 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
     } else {
         None
     };
+    // Level of detail (its own bundles' mip chains; report/lod.rs).
+    let lod_table = lod::run(
+        &config.bundles,
+        config.quick,
+        size,
+        (config.timing != TimingMode::Off).then_some(frames),
+        !gpu_failed && matches!(config.timing, TimingMode::Gpu | TimingMode::Auto),
+        ppd,
+    )?;
     let memory = Memory {
         report_peak_kb: worker::peak_rss_kb(),
         worker_peak_kb,
@@ -648,6 +658,11 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         }
     }
 
+    write(
+        &out.join("lod.csv"),
+        lod::csv(&lod_table).as_bytes(),
+        &mut files,
+    )?;
     let md = summary_markdown(&Summary {
         config,
         size,
@@ -662,7 +677,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         mapgen_figs: mapgen_figs.as_ref(),
         notices: &notices,
         memory: &memory,
-    });
+    }) + &lod::markdown(&lod_table);
     write(&out.join("summary.md"), md.as_bytes(), &mut files)?;
     Ok(ReportSummary {
         records,

@@ -916,4 +916,34 @@ mod tests {
             Err(CliError::Extension { ext: "png", .. })
         ));
     }
+
+    #[test]
+    fn lod_flags_are_validated() {
+        let v = |extra: &[&str]| args(extra).unwrap().validate();
+        assert_eq!(v(&[]).unwrap().params.lod, None);
+        assert_eq!(
+            v(&["--lod"]).unwrap().params.lod,
+            Some(view::lod::Lod { bias: 0.0 })
+        );
+        assert_eq!(
+            v(&["--lod", "--lod-bias", "-1.5", "--method", "relief"])
+                .unwrap()
+                .params
+                .lod,
+            Some(view::lod::Lod { bias: -1.5 })
+        );
+        assert!(args(&["--lod-bias", "1"]).is_err(), "--lod-bias needs --lod");
+        for bad in [
+            &["--lod", "--lod-bias", "17"][..],
+            &["--lod", "--lod-bias", "NaN"],
+            &["--lod", "--method", "maxmip"],
+            &["--lod", "--method", "cone"],
+            &["--lod", "--method", "exact"],
+            &["--lod", "--mesh", "sphere"],
+        ] {
+            let e = v(bad).unwrap_err();
+            assert!(matches!(e, CliError::Lod(_)), "{bad:?}: {e}");
+            assert!(e.to_string().contains("--lod"), "{e}");
+        }
+    }
 }

@@ -175,6 +175,7 @@ pub fn lod_level(footprint: f32, scale: f32, levels: u32) -> u32 {
 /// `size = (W, H)` level-0 texels and `levels` levels, its ray entering the
 /// prism at height `entry_z`. What the CPU renderer calls per pixel; the
 /// shader's `fs_main` does the same with `sz_lod_footprint` and `sz_lod_level`.
+#[allow(clippy::too_many_arguments)]
 pub fn pixel_level(
     camera: &crate::camera::Camera,
     k: [f32; 3],

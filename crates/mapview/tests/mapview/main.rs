@@ -6,6 +6,7 @@ mod cone_cli;
 mod gpu_cli;
 mod hardening;
 mod ktx2_bundle;
+mod lod_cli;
 mod maxmip_cli;
 mod mesh_cli;
 mod report_cli;

@@ -88,13 +88,13 @@ fn cfg(camera: Camera, method: Method, params: MarchParams) -> RenderConfig {
 
 // ------------------------------------------------------ level selection ---
 
-/// `log2` of the footprint in f64, computed independently of `view::lod`:
-/// the pixel position → plane-point map `q(x, y)` (the camera's
-/// `inv_view_proj` widened to f64, near and far points unprojected, the line
-/// cut with the plane), differentiated by central differences (`h = 1/64`
-/// pixel) — the Jacobian at the pixel centre instead of the production's
-/// one-pixel forward differences in f32 — then `log2` in f64 (the production
-/// has no logarithm). `None` where a line misses the plane.
+/// `log2` of the footprint in f64, computed independently of `view::lod`
+/// from the definition (design §12): the pixel position → plane-point map
+/// `q(x, y)` (the camera's `inv_view_proj` widened to f64, near and far
+/// points unprojected, the line cut with the plane), its one-pixel
+/// differences towards `+x` and `+y` in texels, the larger L∞ length, then
+/// `log2` and the floor in f64 (the production has no logarithm and works in
+/// f32). `None` where a line misses the plane.
 fn reference_log2_footprint(
     cam: &Camera,
     k: [f32; 3],
@@ -133,12 +133,11 @@ fn reference_log2_footprint(
         Some([a[0] + tau * (b[0] - a[0]), a[1] + tau * (b[1] - a[1])])
     };
     let (cx, cy) = (px as f64 + 0.5, py as f64 + 0.5);
-    let hh = 1.0 / 64.0;
+    let p0 = point(cx, cy)?;
     let axis = |dx: f64, dy: f64| -> Option<f64> {
-        let p = point(cx + dx * hh, cy + dy * hh)?;
-        let q = point(cx - dx * hh, cy - dy * hh)?;
-        let ds = (p[0] - q[0]) / (2.0 * hh) * size.0 as f64;
-        let dt = (p[1] - q[1]) / (2.0 * hh) * size.1 as f64;
+        let p = point(cx + dx, cy + dy)?;
+        let ds = (p[0] - p0[0]) * size.0 as f64;
+        let dt = (p[1] - p0[1]) * size.1 as f64;
         Some(ds.abs().max(dt.abs()))
     };
     let fp = axis(1.0, 0.0)?.max(axis(0.0, 1.0)?);
@@ -154,7 +153,14 @@ fn level_selection_matches_a_finite_difference_reference() {
     let mut compared = 0usize;
     let mut seen = vec![0usize; top as usize + 1];
     let mut near_boundary = 0usize;
-    for &(angle, dist) in &[(0.0f32, 1.2f32), (0.0, 6.0), (45.0, 3.0), (70.0, 8.0), (80.0, 2.0)] {
+    for &(angle, dist) in &[
+        (0.0f32, 1.2f32),
+        (0.0, 6.0),
+        (45.0, 3.0),
+        (70.0, 8.0),
+        (80.0, 2.0),
+        (60.0, 40.0),
+    ] {
         for &bias in &[0.0f32, 1.0, -1.0, 0.5] {
             let cam = orbit(&s, angle, dist, 48, 40);
             let params = MarchParams::new(40.0, 0, Skips::Count(0))
@@ -178,8 +184,8 @@ fn level_selection_matches_a_finite_difference_reference() {
                     None => top as f64,
                     Some(l) => {
                         let x = l + bias as f64;
-                        // The production uses one-pixel forward differences in
-                        // f32: within 0.05 of a level boundary either side is right.
+                        // The production rounds in f32: within 0.05 of a level
+                        // boundary either side is right.
                         if (x - x.round()).abs() < 0.05 && x > 0.5 && x < top as f64 + 0.5 {
                             near_boundary += 1;
                             continue;

@@ -396,8 +396,8 @@ fn wgsl_structs_match_their_rust_twins() {
             skip_over,
             zone_gate,
             zone_chain,
-            _pad0,
-            _pad1
+            lod_levels,
+            lod_scale
         ),
         std::mem::size_of::<SzMarchParams>(),
     );

@@ -9,10 +9,8 @@ use std::process::Command;
 fn bundle(dir: &Path, mips: bool) -> std::path::PathBuf {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/brick.png");
     let out = dir.join(if mips { "with" } else { "without" });
-    let opts = mapgen::BuildOptions {
-        mips,
-        ..Default::default()
-    };
+    let mut opts = mapgen::BuildOptions::default();
+    opts.mips = mips;
     mapgen::build(&src, &out, &opts, &|_| {}).unwrap();
     out
 }

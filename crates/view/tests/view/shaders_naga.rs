@@ -227,6 +227,7 @@ fn library_names_carry_the_prefix() {
         "cone_map",
         "material_map",
         "hits",
+        "lod_level",
     ];
     let prefixed = |n: &str| n.starts_with("sz_") || n.starts_with("Sz") || n.starts_with("SZ_");
     for v in ShaderVariant::all() {

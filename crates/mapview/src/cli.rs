@@ -932,7 +932,10 @@ mod tests {
                 .lod,
             Some(view::lod::Lod { bias: -1.5 })
         );
-        assert!(args(&["--lod-bias", "1"]).is_err(), "--lod-bias needs --lod");
+        assert!(
+            args(&["--lod-bias", "1"]).is_err(),
+            "--lod-bias needs --lod"
+        );
         for bad in [
             &["--lod", "--lod-bias", "17"][..],
             &["--lod", "--lod-bias", "NaN"],

@@ -224,6 +224,9 @@ mod tests {
         assert!(Lod::new(16.5).is_err());
         assert!(Lod::new(-16.0).is_ok());
         assert_eq!(Lod::new(0.0).unwrap().scale(), 1.0);
-        assert_eq!(Lod::new(0.5).unwrap().scale(), std::f64::consts::SQRT_2 as f32);
+        assert_eq!(
+            Lod::new(0.5).unwrap().scale(),
+            std::f64::consts::SQRT_2 as f32
+        );
     }
 }

@@ -175,11 +175,7 @@ pub fn run(
     gpu_timing: bool,
     ppd: f64,
 ) -> Result<LodTable, ReportError> {
-    let (size, ss) = if quick {
-        ((64, 64), 2)
-    } else {
-        (size, 4)
-    };
+    let (size, ss) = if quick { ((64, 64), 2) } else { (size, 4) };
     let mut table = LodTable {
         supersampling: ss,
         size,
@@ -199,7 +195,9 @@ pub fn run(
         ) {
             Ok(s) => s,
             Err(e @ LoadError::NoMips(_)) => {
-                table.notes.push(format!("{e}: left out of the LOD section"));
+                table
+                    .notes
+                    .push(format!("{e}: left out of the LOD section"));
                 continue;
             }
             Err(e) => return Err(e.into()),
@@ -242,7 +240,8 @@ pub fn run(
                         (Some(n), Some(r)) => {
                             let t = r.time_frames(&rc, n)?;
                             if table.timing.is_empty() {
-                                table.timing = format!("{} on {}", t.source.label(), t.adapter_name);
+                                table.timing =
+                                    format!("{} on {}", t.source.label(), t.adapter_name);
                             }
                             Some(t.median_ms)
                         }
@@ -322,7 +321,9 @@ level 0, a number is `--lod --lod-bias B`. Time: {}.\n",
         s.push_str("No bundle with mip chains: nothing measured.\n");
         return s;
     }
-    s.push_str("| scene | distance | setting | LOD | FLIP | ×off | level | fetches/px | ms | ×off |\n");
+    s.push_str(
+        "| scene | distance | setting | LOD | FLIP | ×off | level | fetches/px | ms | ×off |\n",
+    );
     s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
     let mut base: Option<(f64, Option<f64>)> = None;
     for r in &t.rows {
@@ -330,7 +331,13 @@ level 0, a number is `--lod --lod-bias B`. Time: {}.\n",
             base = Some((r.flip, r.time_ms));
         }
         let (bf, bt) = base.unwrap_or((r.flip, r.time_ms));
-        let ratio = |a: f64, b: f64| if b > 0.0 { format!("{:.2}", a / b) } else { "–".into() };
+        let ratio = |a: f64, b: f64| {
+            if b > 0.0 {
+                format!("{:.2}", a / b)
+            } else {
+                "–".into()
+            }
+        };
         let _ = writeln!(
             s,
             "| {} | {}× | {} | {} | {:.4} | {} | {:.2} | {:.1} | {} | {} |",

@@ -34,9 +34,17 @@ fn lod_renders_with_mips_and_refuses_a_bundle_without() {
     let (a, b) = (tmp.path().join("a.png"), tmp.path().join("b.png"));
     let far = ["--distance", "8"];
     let out = run(&with, &a, &far);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let out = run(&with, &b, &[&far[..], &["--lod"]].concat());
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_ne!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
 
     let out = run(&without, &a, &["--lod"]);

@@ -140,7 +140,12 @@ impl Renderer {
                 let mut levels = Vec::with_capacity(chain.len());
                 for l in &chain {
                     levels.push(textures::encode_texels(
-                        "height", &l.heights, 1, &[true], format, l.width,
+                        "height",
+                        &l.heights,
+                        1,
+                        &[true],
+                        format,
+                        l.width,
                     )?);
                 }
                 up("height map", format, &levels)?
@@ -200,7 +205,16 @@ impl Renderer {
                     .unwrap_or_else(|| textures::detect_encoding(c.roots.iter()));
                 let format = textures::texture_format(enc, 1, norm16);
                 let bytes = textures::encode_texels("cone", &c.roots, 1, &[true], format, w)?;
-                textures::upload(device, queue, adapter_name, "cone map", w, h, format, &bytes)
+                textures::upload(
+                    device,
+                    queue,
+                    adapter_name,
+                    "cone map",
+                    w,
+                    h,
+                    format,
+                    &bytes,
+                )
             })
             .transpose()?;
         let material_tex = surface

@@ -106,10 +106,8 @@ fn reference_log2_footprint(
         let un = |z: f64| {
             let mut v = [0f64; 4];
             for (r, o) in v.iter_mut().enumerate() {
-                *o = m[0][r] as f64 * nx
-                    + m[1][r] as f64 * ny
-                    + m[2][r] as f64 * z
-                    + m[3][r] as f64;
+                *o =
+                    m[0][r] as f64 * nx + m[1][r] as f64 * ny + m[2][r] as f64 * z + m[3][r] as f64;
             }
             [
                 v[0] / v[3] * k[0] as f64,
@@ -221,7 +219,11 @@ fn level_grows_with_distance_and_bias() {
         let inside: Vec<_> = hits.iter().filter(|h| h.in_prism).collect();
         inside.iter().map(|h| h.level as f64).sum::<f64>() / inside.len() as f64
     };
-    let (a, b, c) = (mean_level(1.5, 0.0), mean_level(6.0, 0.0), mean_level(6.0, 1.0));
+    let (a, b, c) = (
+        mean_level(1.5, 0.0),
+        mean_level(6.0, 0.0),
+        mean_level(6.0, 1.0),
+    );
     assert!(a < b && b < c, "{a} {b} {c}");
 }
 
@@ -293,7 +295,11 @@ fn lod_changes_distant_frames_and_uses_coarse_levels() {
         &s,
         &cfg(cam, Method::Zones, p.with_lod(Some(Lod::new(0.0).unwrap()))),
     );
-    let coarse = on.hits.iter().filter(|h| h.in_prism && h.level >= 2).count();
+    let coarse = on
+        .hits
+        .iter()
+        .filter(|h| h.in_prism && h.level >= 2)
+        .count();
     let inside = on.hits.iter().filter(|h| h.in_prism).count();
     assert!(coarse * 2 > inside, "{coarse} of {inside} at level ≥ 2");
     assert!(!same(&off, &on));
@@ -366,8 +372,7 @@ fn zones_on_every_level_skip_no_crossing() {
                             if z.hit {
                                 let dl = p.delta();
                                 assert!(
-                                    z.alpha <= lin.alpha + 1e-6
-                                        && z.alpha >= lin.alpha - dl - 1e-6,
+                                    z.alpha <= lin.alpha + 1e-6 && z.alpha >= lin.alpha - dl - 1e-6,
                                     "{name} level {level} ({px},{py}): zones {} linear {}",
                                     z.alpha,
                                     lin.alpha
@@ -435,10 +440,22 @@ fn gpu_lod_agrees_with_the_cpu_twin() {
     const N: u32 = 64;
     let lod = Some(Lod::new(0.0).unwrap());
     let settings = [
-        (Method::Linear, MarchParams::new(40.0, 0, Skips::Count(0)).unwrap()),
-        (Method::Relief, MarchParams::new(75.0, 2, Skips::Count(0)).unwrap()),
-        (Method::Pom, MarchParams::new(75.0, 0, Skips::Count(0)).unwrap()),
-        (Method::Zones, MarchParams::new(75.0, 3, Skips::Count(2)).unwrap()),
+        (
+            Method::Linear,
+            MarchParams::new(40.0, 0, Skips::Count(0)).unwrap(),
+        ),
+        (
+            Method::Relief,
+            MarchParams::new(75.0, 2, Skips::Count(0)).unwrap(),
+        ),
+        (
+            Method::Pom,
+            MarchParams::new(75.0, 0, Skips::Count(0)).unwrap(),
+        ),
+        (
+            Method::Zones,
+            MarchParams::new(75.0, 3, Skips::Count(2)).unwrap(),
+        ),
     ];
     let mut failures = Vec::new();
     for &(angle, dist) in &[(0.0f32, 4.0f32), (55.0, 8.0)] {
@@ -488,7 +505,9 @@ fn gpu_lod_agrees_with_the_cpu_twin() {
                 failures.push(format!("{tag}: only {coarse} of {inside} px at level > 0"));
             }
             if level_diff * 100 > inside {
-                failures.push(format!("{tag}: level differs on {level_diff} of {inside} px"));
+                failures.push(format!(
+                    "{tag}: level differs on {level_diff} of {inside} px"
+                ));
             }
             if same_ray_hit * 1000 > inside || same_ray_alpha * 1000 > both.max(1) {
                 failures.push(format!(

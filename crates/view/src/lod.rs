@@ -24,6 +24,10 @@
 //! No screen-space derivatives (`dpdx`): they are computed per 2×2 quad
 //! with implementation-defined precision, so the CPU could not twin them.
 
+// `!(a > b)` is deliberate: it is true when either side is NaN, so a NaN can
+// never pass a guard (as in `crate::march`).
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::march::FAR;
 
 /// Most mip levels a level loop walks (a 2^31-texel side has 32 levels).

@@ -135,8 +135,8 @@ fn supersampled_exact(
         for dy in 0..ss {
             for dx in 0..ss {
                 let j = ((y * ss + dy) * (w * ss) + x * ss + dx) as usize;
-                for c in 0..3 {
-                    acc[c] += srgb_to_linear(big.pixels[j][c]);
+                for (a, &v) in acc.iter_mut().zip(&big.pixels[j]) {
+                    *a += srgb_to_linear(v);
                 }
             }
         }

@@ -229,6 +229,7 @@ fn library_names_carry_the_prefix() {
         "cone_map",
         "material_map",
         "hits",
+        "lod_level",
     ];
     let prefixed = |n: &str| n.starts_with("sz_") || n.starts_with("Sz") || n.starts_with("SZ_");
     for v in ShaderVariant::all() {
@@ -398,8 +399,8 @@ fn wgsl_structs_match_their_rust_twins() {
             skip_over,
             zone_gate,
             zone_chain,
-            _pad0,
-            _pad1
+            lod_levels,
+            lod_scale
         ),
         std::mem::size_of::<SzMarchParams>(),
     );

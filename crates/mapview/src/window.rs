@@ -36,7 +36,10 @@ use view::gpu::pipeline::DEPTH_FORMAT;
 use view::gpu::readback::TextureReadback;
 use view::gpu::shader::GPU_VIEWS;
 use view::gpu::timing::{median, PassTimer};
+use view::gpu::mesh::MeshRenderer;
+use view::gpu::mesh_offscreen::MeshOffscreen;
 use view::gpu::{GpuContext, GpuError, MapEncodings, Offscreen, Renderer, Targets};
+use view::mesh::walk::{walk_frame, WalkScene};
 use view::march::{MarchParams, Method, Skips, MAX_REFINE};
 use view::render::{DebugScales, DebugView, RenderConfig};
 use view::shade::{Light, Shadows};
@@ -107,6 +110,31 @@ pub fn run_window(
     opts: WindowOptions,
     camera: Box<CameraFn>,
 ) -> Result<(), WindowError> {
+    run(surface, encodings, opts, camera, None)
+}
+
+/// [`run_window`] for a displaced mesh (`mapview --mesh … --window`): the
+/// mesh layer (`view::gpu::mesh::MeshRenderer`) draws instead of the quad's;
+/// the title's fetch count comes from the mesh's CPU twin
+/// (`view::mesh::walk`); shadows are not drawn on meshes (the `S` key has
+/// no effect).
+pub fn run_mesh_window(
+    surface: &Surface,
+    encodings: &MapEncodings,
+    opts: WindowOptions,
+    camera: Box<CameraFn>,
+    mesh: WalkScene,
+) -> Result<(), WindowError> {
+    run(surface, encodings, opts, camera, Some(mesh))
+}
+
+fn run(
+    surface: &Surface,
+    encodings: &MapEncodings,
+    opts: WindowOptions,
+    camera: Box<CameraFn>,
+    mesh: Option<WalkScene>,
+) -> Result<(), WindowError> {
     let event_loop = EventLoop::new().map_err(|e| WindowError::System(e.to_string()))?;
     event_loop.set_control_flow(ControlFlow::Poll);
     let mut app = App {
@@ -121,6 +149,7 @@ pub fn run_window(
         drag: None,
         cursor: (0.0, 0.0),
         fetches: None,
+        mesh,
     };
     event_loop
         .run_app(&mut app)
@@ -137,6 +166,8 @@ struct State {
     config: wgpu::SurfaceConfiguration,
     ctx: GpuContext,
     renderer: Renderer,
+    /// The mesh layer, drawing instead of `renderer` (mesh windows).
+    mesh_renderer: Option<MeshRenderer>,
     timer: Option<PassTimer>,
     depth_view: wgpu::TextureView,
     can_copy: bool,
@@ -157,6 +188,8 @@ struct App {
     cursor: (f64, f64),
     /// Mean primary-ray fetches from the CPU twin, and the view they were measured for.
     fetches: Option<(FetchKey, f64)>,
+    /// The displaced mesh (mesh windows).
+    mesh: Option<WalkScene>,
 }
 
 /// What the CPU twin's fetch count depends on.
@@ -254,6 +287,18 @@ impl App {
             &self.surface,
             &self.encodings,
         )?;
+        let mesh_renderer = match &self.mesh {
+            Some(m) => Some(MeshRenderer::from_walk(
+                &ctx.device,
+                &ctx.queue,
+                targets,
+                &ctx.adapter_name,
+                &self.surface,
+                &self.encodings,
+                m,
+            )?),
+            None => None,
+        };
         let timer = PassTimer::new(&ctx.device, &ctx.queue);
         self.opts.size = (w, h);
         let on_demand = self.opts.screenshot.is_none() && ctx.adapter_name.contains("llvmpipe");
@@ -263,6 +308,7 @@ impl App {
             config,
             ctx,
             renderer,
+            mesh_renderer,
             timer,
             depth_view,
             can_copy,
@@ -289,6 +335,17 @@ impl App {
         let w = 64u32;
         let h = ((o.size.1 as u64 * 64) / o.size.0.max(1) as u64).clamp(1, 256) as u32;
         let camera = (self.camera)(&o.orbit, w, h);
+        if let Some(m) = &self.mesh {
+            let hits = walk_frame(&self.surface, m, &camera, o.method, &o.params);
+            let inside: Vec<_> = hits.iter().filter(|h| h.in_shell()).collect();
+            let v = inside
+                .iter()
+                .map(|h| (h.counts[0] + h.counts[1]) as f64)
+                .sum::<f64>()
+                / inside.len().max(1) as f64;
+            self.fetches = Some((key, v));
+            return v;
+        }
         let hits = view::render::trace_pixels(&self.surface, &camera, o.method, &o.params);
         let inside: Vec<_> = hits.iter().filter(|h| h.in_prism).collect();
         let v = inside.iter().map(|h| h.fetches() as f64).sum::<f64>() / inside.len().max(1) as f64;
@@ -338,7 +395,10 @@ impl App {
     fn redraw(&mut self, event_loop: &ActiveEventLoop) -> Result<(), WindowError> {
         let cfg = self.frame_config();
         let mut scales = self.opts.scales;
-        scales.depth = view::render::prism_depth_range(&cfg.camera, &self.surface);
+        scales.depth = match &self.mesh {
+            Some(m) => box_depth_range(&cfg.camera, m.root_box()),
+            None => view::render::prism_depth_range(&cfg.camera, &self.surface),
+        };
         let fetches = self.cpu_fetches();
         let last =
             self.opts.screenshot.is_some() && self.frames_done + 1 >= self.opts.frames.unwrap_or(1);
@@ -357,7 +417,10 @@ impl App {
             }
         };
         let view = frame.texture.create_view(&Default::default());
-        st.renderer.prepare(0, &cfg, &scales, None)?;
+        match st.mesh_renderer.as_mut() {
+            Some(m) => m.prepare(0, &cfg, &scales, None)?,
+            None => st.renderer.prepare(0, &cfg, &scales, None)?,
+        }
         let mut encoder = st.ctx.device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -383,7 +446,10 @@ impl App {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            st.renderer.draw(&mut pass, 0)?;
+            match &st.mesh_renderer {
+                Some(m) => m.draw(&mut pass, 0)?,
+                None => st.renderer.draw(&mut pass, 0)?,
+            }
         }
         if let Some(t) = &st.timer {
             t.resolve(&mut encoder);
@@ -427,9 +493,25 @@ impl App {
                 None => {
                     // The surface cannot be copied from: render the same frame
                     // with the offscreen host on the same device.
-                    let mut off =
-                        Offscreen::with_context(st.ctx.clone(), &self.surface, &self.encodings)?;
-                    off.render(&cfg, &scales, false)?.rgba
+                    match &self.mesh {
+                        Some(m) => {
+                            let mut off = MeshOffscreen::with_context(
+                                st.ctx.clone(),
+                                &self.surface,
+                                &self.encodings,
+                                m,
+                            )?;
+                            off.render(&cfg, &scales, false)?.rgba
+                        }
+                        None => {
+                            let mut off = Offscreen::with_context(
+                                st.ctx.clone(),
+                                &self.surface,
+                                &self.encodings,
+                            )?;
+                            off.render(&cfg, &scales, false)?.rgba
+                        }
+                    }
                 }
             };
             write_png(&path, w, h, &rgba).map_err(|reason| WindowError::Screenshot {
@@ -584,6 +666,30 @@ impl ApplicationHandler for App {
             }
             _ => {}
         }
+    }
+}
+
+/// The range of the written depth over the corners of a box in front of the
+/// camera (the depth view's scale in a mesh window), `[0, 1]` if degenerate.
+fn box_depth_range(camera: &Camera, (lo, hi): ([f32; 3], [f32; 3])) -> [f32; 2] {
+    let Ok(vp) = camera.view_proj() else {
+        return [0.0, 1.0];
+    };
+    let (mut a, mut b) = (f32::INFINITY, f32::NEG_INFINITY);
+    for i in 0..8 {
+        let p = [
+            if i & 1 == 0 { lo[0] } else { hi[0] },
+            if i & 2 == 0 { lo[1] } else { hi[1] },
+            if i & 4 == 0 { lo[2] } else { hi[2] },
+        ];
+        let z = view::mesh::walk::mesh_hit_depth(&vp, p);
+        a = a.min(z);
+        b = b.max(z);
+    }
+    if a < b {
+        [a, b]
+    } else {
+        [0.0, 1.0]
     }
 }
 

@@ -22,6 +22,8 @@
 //! uniforms`.
 
 pub mod device;
+pub mod mesh;
+pub mod mesh_offscreen;
 pub mod offscreen;
 pub mod pipeline;
 pub mod readback;

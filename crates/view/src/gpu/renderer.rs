@@ -214,6 +214,22 @@ impl Renderer {
         })
     }
 
+    /// The view of the map bound at `binding` in the prism host's layout (1
+    /// height(-normal), 2 dilation, 3 erosion, 5 cone, 6 maximum pyramid, 7
+    /// material), if uploaded: for other hosts of the WGSL library that bind
+    /// the same maps (the mesh renderer, [`super::mesh`]).
+    pub fn map_view(&self, binding: u32) -> Option<&wgpu::TextureView> {
+        match binding {
+            1 => Some(&self.height_tex.view),
+            2 => self.dilation_tex.as_ref().map(|t| &t.view),
+            3 => self.erosion_tex.as_ref().map(|t| &t.view),
+            5 => self.cone_tex.as_ref().map(|t| &t.view),
+            6 => self.maxmip_tex.as_ref().map(|t| &t.view),
+            7 => self.material_tex.as_ref().map(|t| &t.view),
+            _ => None,
+        }
+    }
+
     /// The target formats the pipelines are built for.
     pub fn targets(&self) -> Targets {
         self.targets

@@ -137,7 +137,7 @@ pub const KNOWN_DEFINES: &[&str] = &[
 
 /// A WGSL `f32` literal that denotes exactly `x` (the f64 digits of the f32
 /// value: parsing them as an abstract float and converting to f32 is exact).
-fn f32_literal(x: f32) -> String {
+pub(crate) fn f32_literal(x: f32) -> String {
     let s = format!("{:e}", x as f64);
     debug_assert_eq!(s.parse::<f64>().map(|v| v as f32), Ok(x));
     s
@@ -397,7 +397,7 @@ pub fn error_view_on_gpu() -> GpuError {
     GpuError::Params("debug view `error` needs the exact tracer, CPU only (--backend cpu)".into())
 }
 
-fn push_file(out: &mut String, name: &str, text: &str, defines: &[&str]) -> Result<(), GpuError> {
+pub(crate) fn push_file(out: &mut String, name: &str, text: &str, defines: &[&str]) -> Result<(), GpuError> {
     out.push_str("// file: ");
     out.push_str(name);
     out.push('\n');

@@ -149,4 +149,18 @@ impl Bvh {
         }
         true
     }
+
+    /// The nodes (root first) as `(min, max, first, count)` — leaf: prisms
+    /// `order[first..first + count]`; inner (`count == 0`): children `first`
+    /// and `first + 1` — and the prism order the leaves index. For flattening
+    /// into GPU buffers (`super::walk`).
+    pub fn flat(&self) -> (Vec<([f64; 3], [f64; 3], u32, u32)>, &[u32]) {
+        (
+            self.nodes
+                .iter()
+                .map(|n| (n.lo, n.hi, n.first, n.count))
+                .collect(),
+            &self.order,
+        )
+    }
 }

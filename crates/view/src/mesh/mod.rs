@@ -21,6 +21,7 @@ pub mod prism;
 pub mod shapes;
 pub mod tangents;
 pub mod trace;
+pub mod walk;
 
 pub use prism::Prism;
 pub use shapes::Shape;

@@ -20,6 +20,7 @@ mod march_safety;
 mod march_stiff;
 mod maxmip_oracle;
 mod mesh;
+mod mesh_gpu;
 mod plateau;
 mod shaders_naga;
 mod shadow_oracle;

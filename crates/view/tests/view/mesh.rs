@@ -15,7 +15,7 @@ use view::{Border, Surface};
 use crate::common::with_zones;
 
 /// A bumpy 32×32 map (values on the 8-bit grid), with brute-force zones.
-fn bumps(border: Border, depth: f32) -> Surface {
+pub(crate) fn bumps(border: Border, depth: f32) -> Surface {
     let (w, h) = (32usize, 32usize);
     let heights = (0..w * h)
         .map(|k| {
@@ -31,7 +31,7 @@ fn bumps(border: Border, depth: f32) -> Surface {
     )
 }
 
-fn camera(angle: f32, azimuth: f32, depth: f32, size: u32) -> Camera {
+pub(crate) fn camera(angle: f32, azimuth: f32, depth: f32, size: u32) -> Camera {
     let spec = CameraSpec::Orbit {
         angle_deg: angle,
         azimuth_deg: azimuth,
@@ -43,7 +43,7 @@ fn camera(angle: f32, azimuth: f32, depth: f32, size: u32) -> Camera {
 
 /// Independent base-mesh test: does the ray meet any base triangle (plane
 /// intersection, then edge-function signs), at `α ∈ [0, 1]`?
-fn hits_base(scene: &MeshScene, o: [f64; 3], w: [f64; 3]) -> bool {
+pub(crate) fn hits_base(scene: &MeshScene, o: [f64; 3], w: [f64; 3]) -> bool {
     let m = &scene.mesh;
     m.triangles.iter().any(|t| {
         let [a, b, c] = t.map(|i| m.positions[i as usize]);
@@ -204,7 +204,7 @@ fn tracer_agrees_with_the_mesh_oracle() {
     }
 }
 
-fn write_gltf(dir: &Path, glb: bool, with_uv: bool) -> std::path::PathBuf {
+pub(crate) fn write_gltf(dir: &Path, glb: bool, with_uv: bool) -> std::path::PathBuf {
     // A unit quad of two triangles with a texture seam down the middle: the
     // vertices on the seam are duplicated (same position and normal, other u).
     let pos: [[f32; 3]; 6] = [

@@ -1,0 +1,782 @@
+// The mesh host: displaced triangle meshes (docs/meshes.md §6). A second host
+// of the WGSL library (surface.wgsl, ray.wgsl, march*.wgsl, shade.wgsl),
+// composed only for mesh draws (view::gpu::mesh::MeshVariant): the mesh's
+// buffers are declared here and nowhere else. The padded root box of the
+// prism hierarchy is rasterized (back faces: one fragment per covered pixel,
+// the eye may be inside); every fragment walks the ray of its own pixel
+// centre. Twin of crates/view/src/mesh/walk.rs (keep in sync): the same
+// functions (sz_ prefix), loops, caps and f32 operations in the same order.
+//
+// Bindings (group 0), each present only when the variant uses it:
+// 0 params (uniform), 1 height(-normal) map, 2 dilation map, 3 erosion map,
+// 4 mesh hit buffer (storage, HIT_BUFFER), 5 cone map, 6 maximum pyramid,
+// 8 prisms, 9 hierarchy nodes (storage, read), 10 shading frames (storage,
+// read; NEEDS_NORMAL). Twin of crates/view/src/gpu/mesh.rs (layout_entries).
+//
+// SZ_MAX_WALK_SEGMENTS, SZ_BVH_STACK, SZ_FACE_EPS, SZ_SAME_POINT,
+// SZ_NO_NEIGHBOUR, SZ_HIT_FLAG_WALL and the face codes are walk.rs's
+// constants, written into the composed source from the Rust values.
+
+// One prism; twin of `GpuPrism` in crates/view/src/mesh/walk.rs.
+struct SzMeshPrism {
+    // Base vertices (xyz).
+    v: array<vec4<f32>, 3>,
+    // Lid offsets D·n_i (xyz).
+    a: array<vec4<f32>, 3>,
+    // Texture coordinates × uv scale.
+    uv: array<vec2<f32>, 3>,
+    // The triangle's index in the mesh.
+    triangle: u32,
+    _pad: u32,
+    // Per side: neighbour | side << 24 | flip << 26, or SZ_NO_NEIGHBOUR.
+    neighbour: vec4<u32>,
+}
+
+// A prism's shading frame; twin of `GpuPrismFrame`.
+struct SzMeshFrame {
+    // Vertex normals (xyz).
+    n: array<vec4<f32>, 3>,
+    // Vertex tangents (xyz) and bitangent sign (w).
+    t: array<vec4<f32>, 3>,
+}
+
+// A hierarchy node; twin of `GpuBvhNode`.
+struct SzBvhNode {
+    lo: vec3<f32>,
+    // Leaf: first prism; inner: first child.
+    first: u32,
+    hi: vec3<f32>,
+    // Leaf: prism count; inner: 0.
+    count: u32,
+}
+
+// One pixel of the mesh hit buffer; twin of `GpuMeshHit`.
+struct SzMeshHit {
+    // t along the unit ray (x), world hit point (yzw).
+    hit: vec4<f32>,
+    // Texture-space hit (xyz), the depth written (w).
+    stu: vec4<f32>,
+    // Barycentrics (xyz).
+    bary: vec4<f32>,
+    // Height fetches, zone fetches, iterations, flags.
+    counts: vec4<u32>,
+    // Triangle (u32 max for a miss), segments, prism position of the hit, 0.
+    ids: vec4<u32>,
+}
+
+// Per-draw parameters. Twin of `MeshParams` in crates/view/src/gpu/mesh.rs
+// (#[repr(C)], bytemuck): the naga test checks the layout.
+struct MeshParams {
+    // World → clip (rasterizing the box, writing the hit depth).
+    view_proj: mat4x4<f32>,
+    // Clip → world (inv_view_proj) and the viewport; prism_scale unused.
+    camera: SzCamera,
+    surface: SzSurface,
+    march: SzMarchParams,
+    light: SzLight,
+    scales: SzDebugScales,
+    // The rasterized box (the root box, padded; xyz).
+    box_lo: vec4<f32>,
+    box_hi: vec4<f32>,
+}
+
+@group(0) @binding(0) var<uniform> params: MeshParams;
+@group(0) @binding(1) var height_map: texture_2d<f32>;
+//#if DILATION
+@group(0) @binding(2) var dilation_map: texture_2d<f32>;
+//#endif
+//#if EROSION
+@group(0) @binding(3) var erosion_map: texture_2d<f32>;
+//#endif
+//#if METHOD_MAXMIP
+@group(0) @binding(6) var maxmip_map: texture_2d<f32>;
+//#endif
+//#if METHOD_CONE
+@group(0) @binding(5) var cone_map: texture_2d<f32>;
+//#endif
+@group(0) @binding(8) var<storage, read> prisms: array<SzMeshPrism>;
+@group(0) @binding(9) var<storage, read> nodes: array<SzBvhNode>;
+//#if NEEDS_NORMAL
+@group(0) @binding(10) var<storage, read> frames: array<SzMeshFrame>;
+//#endif
+//#if HIT_BUFFER
+@group(0) @binding(4) var<storage, read_write> hits: array<SzMeshHit>;
+//#endif
+
+// The library's texel hooks (surface.wgsl); the same as prism.wgsl's.
+fn sz_height_texel(i: i32, j: i32) -> f32 {
+//#if NORMAL_MAP
+    return textureLoad(height_map, vec2<i32>(i, j), 0).a;
+//#else
+    return textureLoad(height_map, vec2<i32>(i, j), 0).r;
+//#endif
+}
+
+//#if DILATION
+fn sz_dilation_texel(i: i32, j: i32) -> vec4<f32> {
+    return textureLoad(dilation_map, vec2<i32>(i, j), 0);
+}
+//#endif
+
+//#if EROSION
+fn sz_erosion_texel(i: i32, j: i32) -> vec4<f32> {
+    return textureLoad(erosion_map, vec2<i32>(i, j), 0);
+}
+//#endif
+
+//#if METHOD_MAXMIP
+fn sz_maxmip_texel(level: u32, i: i32, j: i32) -> f32 {
+    return textureLoad(maxmip_map, vec2<i32>(i, j), i32(level)).r;
+}
+
+fn sz_maxmip_top() -> u32 {
+    return textureNumLevels(maxmip_map) - 1u;
+}
+//#endif
+
+//#if METHOD_CONE
+fn sz_cone_texel(i: i32, j: i32) -> f32 {
+    return textureLoad(cone_map, vec2<i32>(i, j), 0).r;
+}
+//#endif
+
+//#if NEEDS_NORMAL
+//#if NORMAL_MAP
+fn sz_normal_texel(i: i32, j: i32) -> vec3<f32> {
+    return textureLoad(height_map, vec2<i32>(i, j), 0).xyz * 2.0 - 1.0;
+}
+//#endif
+//#endif
+
+// ------------------------------------------------------------ f32 vectors
+fn sz_dot3(a: vec3<f32>, b: vec3<f32>) -> f32 {
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+
+fn sz_cross3(a: vec3<f32>, b: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+}
+
+// ------------------------------------------------------------- crossings
+struct SzCrossing {
+    t: f32,
+    face: u32,
+    bary: vec3<f32>,
+    h: f32,
+    enter: bool,
+}
+
+fn sz_no_crossing() -> SzCrossing {
+    return SzCrossing(0.0, 0u, vec3<f32>(0.0), 0.0, false);
+}
+
+struct SzTri {
+    ok: bool,
+    t: f32,
+    b1: f32,
+    b2: f32,
+    det: f32,
+}
+
+// Möller–Trumbore with SZ_FACE_EPS; twin of walk::ray_triangle.
+fn sz_ray_triangle(o: vec3<f32>, d: vec3<f32>, p0: vec3<f32>, p1: vec3<f32>, p2: vec3<f32>) -> SzTri {
+    var r = SzTri(false, 0.0, 0.0, 0.0, 0.0);
+    let e1 = p1 - p0;
+    let e2 = p2 - p0;
+    let pv = sz_cross3(d, e2);
+    let det = sz_dot3(e1, pv);
+    let scale = sqrt(sz_dot3(e1, e1)) * sqrt(sz_dot3(e2, e2));
+    if !(abs(det) > 1.0e-7 * scale) {
+        return r;
+    }
+    let inv = 1.0 / det;
+    let tv = o - p0;
+    let b1 = sz_dot3(tv, pv) * inv;
+    let qv = sz_cross3(tv, e1);
+    let b2 = sz_dot3(d, qv) * inv;
+    let t = sz_dot3(e2, qv) * inv;
+    if !(b1 >= -SZ_FACE_EPS && b2 >= -SZ_FACE_EPS && b1 + b2 <= 1.0 + SZ_FACE_EPS && t >= 0.0) {
+        return r;
+    }
+    var c1 = max(b1, 0.0);
+    var c2 = max(b2, 0.0);
+    let sum = c1 + c2;
+    if sum > 1.0 {
+        c1 = c1 / sum;
+        c2 = c2 / sum;
+    }
+    return SzTri(true, t, c1, c2, det);
+}
+
+struct SzRoots {
+    n: u32,
+    r: vec2<f32>,
+}
+
+// Twin of walk::quadratic_roots.
+fn sz_quadratic_roots(a: f32, b: f32, c: f32) -> SzRoots {
+    let scale = max(max(abs(a), abs(b)), abs(c));
+    if !(scale > 0.0) || !(scale < 3.0e38) {
+        return SzRoots(0u, vec2<f32>(0.0));
+    }
+    if abs(a) <= 1.0e-10 * scale {
+        if abs(b) > 1.0e-30 {
+            return SzRoots(1u, vec2<f32>(-c / b, 0.0));
+        }
+        return SzRoots(0u, vec2<f32>(0.0));
+    }
+    let disc = b * b - 4.0 * a * c;
+    if disc < 0.0 {
+        return SzRoots(0u, vec2<f32>(0.0));
+    }
+    let sgn = select(-1.0, 1.0, b >= 0.0);
+    let q = -0.5 * (b + sgn * sqrt(disc));
+    if q == 0.0 {
+        return SzRoots(1u, vec2<f32>(0.0));
+    }
+    return SzRoots(2u, vec2<f32>(c / q, q / a));
+}
+
+struct SzSide {
+    n: u32,
+    t: vec2<f32>,
+    u: vec2<f32>,
+    h: vec2<f32>,
+    enter: vec2<u32>,
+}
+
+// Side patch crossings; twin of walk::ray_side.
+fn sz_ray_side(o: vec3<f32>, d: vec3<f32>, vi: vec3<f32>, vj: vec3<f32>, ai: vec3<f32>, aj: vec3<f32>) -> SzSide {
+    var out = SzSide(0u, vec2<f32>(0.0), vec2<f32>(0.0), vec2<f32>(0.0), vec2<u32>(0u));
+    var helper = vec3<f32>(0.0, 0.0, 1.0);
+    if abs(d.x) < 0.6 {
+        helper = vec3<f32>(1.0, 0.0, 0.0);
+    } else if abs(d.y) < 0.6 {
+        helper = vec3<f32>(0.0, 1.0, 0.0);
+    }
+    let c = sz_cross3(d, helper);
+    let cl = sqrt(sz_dot3(c, c));
+    let p1 = vec3<f32>(c.x / cl, c.y / cl, c.z / cl);
+    let p2 = sz_cross3(d, p1);
+    let q0 = vi - o;
+    let q1 = vj - vi;
+    let q3 = aj - ai;
+    let a1 = sz_dot3(p1, q0);
+    let b1 = sz_dot3(p1, q1);
+    let c1 = sz_dot3(p1, ai);
+    let d1 = sz_dot3(p1, q3);
+    let a2 = sz_dot3(p2, q0);
+    let b2 = sz_dot3(p2, q1);
+    let c2 = sz_dot3(p2, ai);
+    let d2 = sz_dot3(p2, q3);
+    let qa = b2 * d1 - d2 * b1;
+    let qb = a2 * d1 + b2 * c1 - c2 * b1 - d2 * a1;
+    let qc = a2 * c1 - c2 * a1;
+    let roots = sz_quadratic_roots(qa, qb, qc);
+    for (var r = 0u; r < roots.n; r++) {
+        let u0 = roots.r[r];
+        if !(u0 >= -SZ_FACE_EPS && u0 <= 1.0 + SZ_FACE_EPS) {
+            continue;
+        }
+        let den1 = c1 + u0 * d1;
+        let den2 = c2 + u0 * d2;
+        var h0: f32;
+        if abs(den1) >= abs(den2) {
+            h0 = -(a1 + u0 * b1) / den1;
+        } else {
+            h0 = -(a2 + u0 * b2) / den2;
+        }
+        if !(h0 >= -SZ_FACE_EPS && h0 <= 1.0 + SZ_FACE_EPS) {
+            continue;
+        }
+        let u = clamp(u0, 0.0, 1.0);
+        let h = clamp(h0, 0.0, 1.0);
+        let q = (vi + q1 * u) + (ai * h + q3 * (u * h));
+        let t = sz_dot3(q - o, d);
+        if !(t >= 0.0) {
+            continue;
+        }
+        let qu = q1 + q3 * h;
+        let qh = ai + q3 * u;
+        out.t[out.n] = t;
+        out.u[out.n] = u;
+        out.h[out.n] = h;
+        out.enter[out.n] = u32(sz_dot3(d, sz_cross3(qu, qh)) < 0.0);
+        out.n += 1u;
+    }
+    return out;
+}
+
+struct SzCrossings {
+    n: u32,
+    xs: array<SzCrossing, 8>,
+}
+
+// Every crossing with the prism, sorted by (t, face); twin of walk::prism_crossings.
+fn sz_prism_crossings(pr: SzMeshPrism, o: vec3<f32>, d: vec3<f32>) -> SzCrossings {
+    var out: SzCrossings;
+    out.n = 0u;
+    for (var face = SZ_FACE_BASE; face <= SZ_FACE_LID; face++) {
+        let hf = select(0.0, 1.0, face == SZ_FACE_LID);
+        let p0 = pr.v[0].xyz + pr.a[0].xyz * hf;
+        let p1 = pr.v[1].xyz + pr.a[1].xyz * hf;
+        let p2 = pr.v[2].xyz + pr.a[2].xyz * hf;
+        let tri = sz_ray_triangle(o, d, p0, p1, p2);
+        if tri.ok {
+            var enter = tri.det < 0.0;
+            if face == SZ_FACE_LID {
+                enter = tri.det > 0.0;
+            }
+            out.xs[out.n] = SzCrossing(tri.t, face, vec3<f32>(1.0 - tri.b1 - tri.b2, tri.b1, tri.b2), hf, enter);
+            out.n += 1u;
+        }
+    }
+    for (var k = 0u; k < 3u; k++) {
+        let j = (k + 1u) % 3u;
+        let side = sz_ray_side(o, d, pr.v[k].xyz, pr.v[j].xyz, pr.a[k].xyz, pr.a[j].xyz);
+        for (var r = 0u; r < side.n; r++) {
+            var bary = vec3<f32>(0.0);
+            bary[k] = 1.0 - side.u[r];
+            bary[j] = side.u[r];
+            out.xs[out.n] = SzCrossing(side.t[r], SZ_FACE_SIDE + k, bary, side.h[r], side.enter[r] == 1u);
+            out.n += 1u;
+        }
+    }
+    for (var i = 1u; i < out.n; i++) {
+        let x = out.xs[i];
+        var j = i;
+        while j > 0u && (out.xs[j - 1u].t > x.t || (out.xs[j - 1u].t == x.t && out.xs[j - 1u].face > x.face)) {
+            out.xs[j] = out.xs[j - 1u];
+            j -= 1u;
+        }
+        out.xs[j] = x;
+    }
+    return out;
+}
+
+struct SzInterval {
+    ok: bool,
+    enter: SzCrossing,
+    exit: SzCrossing,
+}
+
+// Twin of walk::prism_interval.
+fn sz_prism_interval(pr: SzMeshPrism, o: vec3<f32>, d: vec3<f32>, t_min: f32) -> SzInterval {
+    let c = sz_prism_crossings(pr, o, d);
+    var inside = false;
+    var enter = sz_no_crossing();
+    for (var i = 0u; i < c.n; i++) {
+        let x = c.xs[i];
+        if !inside {
+            if x.enter {
+                inside = true;
+                enter = x;
+            }
+        } else if !x.enter {
+            inside = false;
+            if x.t > t_min {
+                return SzInterval(true, enter, x);
+            }
+        }
+    }
+    return SzInterval(false, enter, enter);
+}
+
+// Twin of walk::prism_exit (ok: false when none).
+fn sz_prism_exit(pr: SzMeshPrism, o: vec3<f32>, d: vec3<f32>, enter: SzCrossing) -> SzInterval {
+    let c = sz_prism_crossings(pr, o, d);
+    let tol = SZ_SAME_POINT * max(enter.t, 1.0);
+    for (var i = 0u; i < c.n; i++) {
+        let x = c.xs[i];
+        if x.enter || !(x.t > enter.t) {
+            continue;
+        }
+        if x.face == enter.face && x.t - enter.t <= tol {
+            continue;
+        }
+        return SzInterval(true, enter, x);
+    }
+    return SzInterval(false, enter, enter);
+}
+
+// Slab test; twin of walk::box_entry (a negative result: no crossing).
+fn sz_box_entry(n: SzBvhNode, o: vec3<f32>, d: vec3<f32>, t_max: f32) -> f32 {
+    var t0 = 0.0;
+    var t1 = t_max;
+    for (var k = 0; k < 3; k++) {
+        if d[k] == 0.0 {
+            if o[k] < n.lo[k] || o[k] > n.hi[k] {
+                return -1.0;
+            }
+            continue;
+        }
+        let inv = 1.0 / d[k];
+        let a = (n.lo[k] - o[k]) * inv;
+        let b = (n.hi[k] - o[k]) * inv;
+        t0 = max(t0, min(a, b));
+        t1 = min(t1, max(a, b));
+    }
+    if t0 <= t1 {
+        return t0;
+    }
+    return -1.0;
+}
+
+struct SzMeshSearch {
+    found: bool,
+    prism: u32,
+    enter: SzCrossing,
+    exit: SzCrossing,
+    capped: bool,
+}
+
+// The first interval ending after t_min; twin of walk::search.
+fn sz_search(o: vec3<f32>, d: vec3<f32>, t_min: f32, t_max: f32) -> SzMeshSearch {
+    var best = SzMeshSearch(false, 0u, sz_no_crossing(), sz_no_crossing(), false);
+    let count = arrayLength(&nodes);
+    var stack: array<u32, SZ_BVH_STACK>;
+    var top = 0u;
+    if sz_box_entry(nodes[0], o, d, t_max) >= 0.0 {
+        stack[0] = 0u;
+        top = 1u;
+    }
+    var guard = 0u;
+    while top > 0u && guard < 2u * count + 1u {
+        guard += 1u;
+        top -= 1u;
+        let node = nodes[stack[top]];
+        if node.count > 0u {
+            for (var p = node.first; p < node.first + node.count; p++) {
+                let iv = sz_prism_interval(prisms[p], o, d, t_min);
+                if iv.ok {
+                    if !best.found || iv.enter.t < best.enter.t || (iv.enter.t == best.enter.t && p < best.prism) {
+                        best.found = true;
+                        best.prism = p;
+                        best.enter = iv.enter;
+                        best.exit = iv.exit;
+                    }
+                }
+            }
+            continue;
+        }
+        for (var ci = 0u; ci < 2u; ci++) {
+            let c = node.first + ci;
+            let t0 = sz_box_entry(nodes[c], o, d, t_max);
+            if t0 >= 0.0 {
+                if best.found && t0 > best.enter.t {
+                    continue;
+                }
+                if top == SZ_BVH_STACK {
+                    best.capped = true;
+                    continue;
+                }
+                stack[top] = c;
+                top += 1u;
+            }
+        }
+    }
+    return best;
+}
+
+// Twin of walk::prism_stu.
+fn sz_prism_stu(pr: SzMeshPrism, bary: vec3<f32>, h: f32) -> vec3<f32> {
+    return vec3<f32>(
+        bary.x * pr.uv[0].x + bary.y * pr.uv[1].x + bary.z * pr.uv[2].x,
+        bary.x * pr.uv[0].y + bary.y * pr.uv[1].y + bary.z * pr.uv[2].y,
+        h);
+}
+
+struct SzWalkEntry {
+    prism: u32,
+    enter: SzCrossing,
+}
+
+// Twin of walk::neighbour_entry.
+fn sz_neighbour_entry(exit: SzCrossing, nb: u32) -> SzWalkEntry {
+    let k = exit.face - SZ_FACE_SIDE;
+    let u = exit.bary[(k + 1u) % 3u];
+    let side = (nb >> 24u) & 3u;
+    let flip = ((nb >> 26u) & 1u) == 1u;
+    var u2 = u;
+    if flip {
+        u2 = 1.0 - u;
+    }
+    var bary = vec3<f32>(0.0);
+    bary[side] = 1.0 - u2;
+    bary[(side + 1u) % 3u] = u2;
+    return SzWalkEntry(nb & 0x00FFFFFFu, SzCrossing(exit.t, SZ_FACE_SIDE + side, bary, exit.h, true));
+}
+
+struct SzMeshRay {
+    o: vec3<f32>,
+    d: vec3<f32>,
+    len: f32,
+}
+
+// Twin of walk::walk_pixel_ray (Camera::pixel_ray, then normalized).
+fn sz_mesh_pixel_ray(cam: SzCamera, centre: vec2<f32>) -> SzMeshRay {
+    let nx = (centre.x / cam.viewport.x) * 2.0 - 1.0;
+    let ny = 1.0 - (centre.y / cam.viewport.y) * 2.0;
+    let near = sz_unproject(cam.inv_view_proj, nx, ny, 0.0);
+    let far = sz_unproject(cam.inv_view_proj, nx, ny, 1.0);
+    let v = vec3<f32>(far.x - near.x, far.y - near.y, far.z - near.z);
+    let len = sqrt(sz_dot3(v, v));
+    return SzMeshRay(near, vec3<f32>(v.x / len, v.y / len, v.z / len), len);
+}
+
+// Twin of walk::mesh_hit_depth.
+fn sz_mesh_hit_depth(p: vec3<f32>) -> f32 {
+    let m = params.view_proj;
+    let z = m[0][2] * p.x + m[1][2] * p.y + m[2][2] * p.z + m[3][2];
+    let w = m[0][3] * p.x + m[1][3] * p.y + m[2][3] * p.z + m[3][3];
+    return clamp(z / w, 0.0, 1.0);
+}
+
+// Follows the ray through the prisms; twin of walk::walk_ray.
+fn sz_walk(surf: SzSurface, o: vec3<f32>, d: vec3<f32>, t_max: f32, mp: SzMarchParams) -> SzMeshHit {
+    var out = SzMeshHit(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<u32>(0u), vec4<u32>(0xFFFFFFFFu, 0u, 0u, 0u));
+    var flags = 0u;
+    var t_min = 0.0;
+    var walking = false;
+    var cur = 0u;
+    var cur_enter = sz_no_crossing();
+    var open = false;
+    var done = false;
+    var seg = 0u;
+    while seg < SZ_MAX_WALK_SEGMENTS {
+        seg += 1u;
+        var prism: u32;
+        var enter: SzCrossing;
+        var exit: SzCrossing;
+        var walked: bool;
+        if walking {
+            walking = false;
+            let iv = sz_prism_exit(prisms[cur], o, d, cur_enter);
+            if iv.ok {
+                prism = cur;
+                enter = cur_enter;
+                exit = iv.exit;
+                walked = true;
+            } else {
+                t_min = cur_enter.t;
+                open = false;
+                continue;
+            }
+        } else {
+            let s = sz_search(o, d, t_min, t_max);
+            if s.capped {
+                flags |= SZ_HIT_FLAG_CAPPED;
+            }
+            if !s.found {
+                done = true;
+                break;
+            }
+            prism = s.prism;
+            enter = s.enter;
+            exit = s.exit;
+            walked = false;
+        }
+        flags |= SZ_HIT_FLAG_RAY;
+        out.ids.y += 1u;
+        let pr = prisms[prism];
+        let e = sz_prism_stu(pr, enter.bary, enter.h);
+        var x = sz_prism_stu(pr, exit.bary, exit.h);
+        var span = 1.0;
+        if exit.face == SZ_FACE_BASE && e.z > 0.0 {
+            let lam = (e.z - SZ_PRISM_FLOOR) / (e.z - x.z);
+            x = vec3<f32>(e.x + (x.x - e.x) * lam, e.y + (x.y - e.y) * lam, SZ_PRISM_FLOOR);
+            span = lam;
+        }
+        let f0 = e.z - sz_height_bilinear(surf, e.x, e.y);
+        if f0 < 0.0 {
+            out.counts.x += 1u;
+            out.counts.z += 1u;
+            if walked && open {
+                flags |= SZ_HIT_FLAG_HIT | SZ_HIT_FLAG_WALL;
+                out.hit.x = enter.t;
+                out.bary = vec4<f32>(enter.bary, 0.0);
+                out.stu = vec4<f32>(e, 0.0);
+                out.ids.x = pr.triangle;
+                out.ids.z = prism;
+                done = true;
+                break;
+            }
+            open = false;
+        } else {
+            open = true;
+            let dv = x - e;
+            let len = sqrt(dv.x * dv.x + dv.y * dv.y + dv.z * dv.z);
+            if len > 0.0 && len < 3.0e38 {
+                var ray: SzPrismRay;
+                ray.entry = e;
+                ray.dir = vec3<f32>(dv.x / len, dv.y / len, dv.z / len);
+                ray.alpha_exit = len;
+                ray.valid = true;
+                let r = sz_march(surf, ray, mp);
+                out.counts.x += r.height_fetches;
+                out.counts.y += r.zone_fetches;
+                out.counts.z += r.iterations;
+                if r.capped {
+                    flags |= SZ_HIT_FLAG_CAPPED;
+                }
+                if r.hit {
+                    let lam = clamp(r.alpha / len, 0.0, 1.0) * span;
+                    flags |= SZ_HIT_FLAG_HIT;
+                    out.hit.x = enter.t + lam * (exit.t - enter.t);
+                    out.bary = vec4<f32>(
+                        enter.bary.x + lam * (exit.bary.x - enter.bary.x),
+                        enter.bary.y + lam * (exit.bary.y - enter.bary.y),
+                        enter.bary.z + lam * (exit.bary.z - enter.bary.z),
+                        0.0);
+                    out.stu = vec4<f32>(r.point, 0.0);
+                    out.ids.x = pr.triangle;
+                    out.ids.z = prism;
+                    done = true;
+                    break;
+                }
+            }
+        }
+        var nb = SZ_NO_NEIGHBOUR;
+        if exit.face >= SZ_FACE_SIDE {
+            nb = pr.neighbour[exit.face - SZ_FACE_SIDE];
+        }
+        if nb != SZ_NO_NEIGHBOUR {
+            let w = sz_neighbour_entry(exit, nb);
+            walking = true;
+            cur = w.prism;
+            cur_enter = w.enter;
+        } else {
+            t_min = exit.t;
+        }
+    }
+    if !done {
+        flags |= SZ_HIT_FLAG_CAPPED;
+    }
+    if (flags & SZ_HIT_FLAG_HIT) != 0u {
+        let t = out.hit.x;
+        out.hit = vec4<f32>(t, o.x + t * d.x, o.y + t * d.y, o.z + t * d.z);
+    }
+    out.counts.w = flags;
+    return out;
+}
+
+//#if NEEDS_NORMAL
+// The world normal at a hit: the map's (s, t, up) normal in the interpolated
+// frame (T, B = w·(N × T), N); twin of walk::mesh_world_normal.
+fn sz_mesh_world_normal(surf: SzSurface, h: SzMeshHit) -> vec3<f32> {
+    let ns = sz_normal_at(surf, h.stu.x, h.stu.y);
+    let f = frames[h.ids.z];
+    let b = h.bary;
+    let n = sz_normalize3(f.n[0].xyz * b.x + f.n[1].xyz * b.y + f.n[2].xyz * b.z);
+    let t = sz_normalize3(f.t[0].xyz * b.x + f.t[1].xyz * b.y + f.t[2].xyz * b.z);
+    let sgn = f.t[0].w * b.x + f.t[1].w * b.y + f.t[2].w * b.z;
+    let bt = sz_cross3(n, t) * select(1.0, -1.0, sgn < 0.0);
+    return sz_normalize3(t * ns.x + bt * ns.y + n * ns.z);
+}
+//#endif
+
+// Colour of a pixel whose ray met the shell (misses only for the steps and
+// hits views); twin of walk::mesh_colour.
+fn sz_mesh_colour(surf: SzSurface, h: SzMeshHit, d: vec3<f32>, depth: f32) -> vec4<f32> {
+//#if VIEW_HITS
+    if (h.counts.w & SZ_HIT_FLAG_CAPPED) != 0u {
+        return SZ_CAP_COLOUR;
+    }
+    if (h.counts.w & SZ_HIT_FLAG_HIT) != 0u {
+        return vec4<f32>(1.0, 1.0, 1.0, 1.0);
+    }
+    return SZ_MISS_GREY;
+//#endif
+//#if VIEW_STEPS
+    return sz_ramp(f32(h.counts.z) / params.scales.steps);
+//#endif
+//#if VIEW_DEPTH
+    var x = 0.0;
+    let range = params.scales.depth_range;
+    if range.y > range.x {
+        x = (depth - range.x) / (range.y - range.x);
+    }
+    let g = 1.0 - x;
+    return vec4<f32>(g, g, g, 1.0);
+//#endif
+//#if VIEW_NORMAL
+    let n = sz_mesh_world_normal(surf, h);
+    return vec4<f32>(n * 0.5 + 0.5, 1.0);
+//#endif
+//#if VIEW_SHADED
+    let n = sz_mesh_world_normal(surf, h);
+    let c = sz_shade(n, -d, params.light, h.stu.z);
+    return vec4<f32>(sz_to_srgb(c.x), sz_to_srgb(c.y), sz_to_srgb(c.z), 1.0);
+//#endif
+}
+
+// The box's 8 corners (x, y, z) ∈ {0,1}³, index x | y<<1 | z<<2; 12
+// triangles counter-clockwise seen from outside (the quad's PRISM_INDEX).
+const SZ_BOX_INDEX = array<u32, 36>(
+    4u, 6u, 2u, 4u, 2u, 0u, 1u, 3u, 7u, 1u, 7u, 5u, 1u, 5u, 4u, 1u, 4u, 0u,
+    2u, 6u, 7u, 2u, 7u, 3u, 2u, 3u, 1u, 2u, 1u, 0u, 4u, 5u, 7u, 4u, 7u, 6u);
+
+@vertex
+fn vs_main(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
+    let i = SZ_BOX_INDEX[vi];
+    let c = vec3<f32>(f32(i & 1u), f32((i >> 1u) & 1u), f32((i >> 2u) & 1u));
+    let lo = params.box_lo.xyz;
+    let hi = params.box_hi.xyz;
+    let p = lo + (hi - lo) * c;
+    return params.view_proj * vec4<f32>(p, 1.0);
+}
+
+struct FragOut {
+    @location(0) color: vec4<f32>,
+//#if DEPTH_OUT
+    @builtin(frag_depth) depth: f32,
+//#endif
+}
+
+@fragment
+//#if CONSERVATIVE_DEPTH
+@early_depth_test(less_equal)
+//#endif
+fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
+    let surf = params.surface;
+    let ray = sz_mesh_pixel_ray(params.camera, frag.xy);
+    var h = sz_walk(surf, ray.o, ray.d, ray.len, params.march);
+    let is_hit = (h.counts.w & SZ_HIT_FLAG_HIT) != 0u;
+    let in_shell = (h.counts.w & SZ_HIT_FLAG_RAY) != 0u;
+    var depth = 0.0;
+    if is_hit {
+        depth = sz_mesh_hit_depth(h.hit.yzw);
+        h.stu.w = depth;
+    }
+//#if HIT_BUFFER
+    let px = vec2<u32>(frag.xy);
+    hits[px.y * u32(params.camera.viewport.x) + px.x] = h;
+//#endif
+    var out: FragOut;
+    if !is_hit {
+//#if VIEW_STEPS
+        if in_shell {
+            out.color = sz_mesh_colour(surf, h, ray.d, depth);
+//#if DEPTH_OUT
+            out.depth = frag.z;
+//#endif
+            return out;
+        }
+//#endif
+//#if VIEW_HITS
+        if in_shell {
+            out.color = sz_mesh_colour(surf, h, ray.d, depth);
+//#if DEPTH_OUT
+            out.depth = frag.z;
+//#endif
+            return out;
+        }
+//#endif
+        discard;
+    }
+    out.color = sz_mesh_colour(surf, h, ray.d, depth);
+//#if DEPTH_OUT
+    out.depth = depth;
+//#endif
+    return out;
+}

@@ -376,15 +376,22 @@ fn gpu_mesh_agrees_with_the_f32_twin() {
                 assert!(hits > 500, "{name}: too few hits to judge ({hits})");
                 assert!(cov * 1000 <= 3 * n && hm * 1000 <= 3 * n, "{name} {method:?}");
                 assert!(far * 100 <= hits, "{name} {method:?}: {far}");
-                // Counts agree where both hit the same way (the walk is the same loop).
-                let same = gh
+                // Fetch counts: the same loop over the same segments, so they
+                // agree but where a refinement decision (a secant or
+                // bisection step on a root within ulps) falls the other way:
+                // within `refine + 1` height fetches on 99% of the pixels.
+                let both: Vec<_> = gh
                     .iter()
                     .zip(&ch)
                     .filter(|(a, b)| a.is_hit() == b.is_hit() && a.in_shell() && b.in_shell())
-                    .filter(|(a, b)| a.counts[0] == b.counts[0])
+                    .collect();
+                let equal = both.iter().filter(|(a, b)| a.counts[0] == b.counts[0]).count();
+                let near = both
+                    .iter()
+                    .filter(|(a, b)| a.counts[0].abs_diff(b.counts[0]) <= params.refine + 1)
                     .count();
-                let both = gh.iter().zip(&ch).filter(|(a, b)| a.is_hit() == b.is_hit() && a.in_shell() && b.in_shell()).count();
-                assert!(same * 100 >= 98 * both, "{name} {method:?}: fetch counts equal on {same}/{both}");
+                eprintln!("    height fetches equal on {equal}/{}, within refine + 1 on {near}", both.len());
+                assert!(near * 100 >= 99 * both.len(), "{name} {method:?}: fetch counts near on {near}/{}", both.len());
             }
         }
     }

@@ -173,7 +173,11 @@ pub fn mesh_hit_of(g: &GpuMeshHit, ray_len: f32) -> MeshHit {
     MeshHit {
         in_shell: g.in_shell(),
         hit,
-        alpha: if hit { g.hit[0] as f64 / ray_len as f64 } else { n },
+        alpha: if hit {
+            g.hit[0] as f64 / ray_len as f64
+        } else {
+            n
+        },
         point: if hit {
             [g.hit[1] as f64, g.hit[2] as f64, g.hit[3] as f64]
         } else {
@@ -312,8 +316,14 @@ fn mesh_window(
         screenshot: cfg.screenshot.clone(),
         frames: cfg.frames,
     };
-    run_mesh_window(surface, &encodings, opts, Box::new(make), WalkScene::new(scene))
-        .map_err(|e| RunError::Window(e.to_string()))?;
+    run_mesh_window(
+        surface,
+        &encodings,
+        opts,
+        Box::new(make),
+        WalkScene::new(scene),
+    )
+    .map_err(|e| RunError::Window(e.to_string()))?;
     Ok(RunSummary {
         backend: Backend::Gpu,
         seconds: 0.0,

@@ -32,15 +32,15 @@ use winit::keyboard::{Key, NamedKey};
 use winit::window::{Window, WindowId};
 
 use view::camera::Camera;
+use view::gpu::mesh::MeshRenderer;
+use view::gpu::mesh_offscreen::MeshOffscreen;
 use view::gpu::pipeline::DEPTH_FORMAT;
 use view::gpu::readback::TextureReadback;
 use view::gpu::shader::GPU_VIEWS;
 use view::gpu::timing::{median, PassTimer};
-use view::gpu::mesh::MeshRenderer;
-use view::gpu::mesh_offscreen::MeshOffscreen;
 use view::gpu::{GpuContext, GpuError, MapEncodings, Offscreen, Renderer, Targets};
-use view::mesh::walk::{walk_frame, WalkScene};
 use view::march::{MarchParams, Method, Skips, MAX_REFINE};
+use view::mesh::walk::{walk_frame, WalkScene};
 use view::render::{DebugScales, DebugView, RenderConfig};
 use view::shade::{Light, Shadows};
 use view::Surface;

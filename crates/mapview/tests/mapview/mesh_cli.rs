@@ -1,6 +1,7 @@
 //! `mapview BUNDLE --mesh NAME|FILE` (docs/meshes.md): every built-in shape and
 //! every marcher render on the CPU with hits, the mesh hits EXR has its
-//! channels, bad `--mesh`/`--uv-scale` values and unsupported combinations
+//! channels, the GPU renders meshes (with `--hits`, `--frames`, debug views,
+//! and agrees with the CPU on hit/miss), bad `--mesh`/`--uv-scale` values and unsupported combinations
 //! are one-line usage errors (exit 2), a bad glTF file is a one-line error
 //! naming it (exit 1).
 
@@ -83,7 +84,7 @@ fn bad_mesh_flags_are_one_line_errors() {
             "--uv-scale",
         ),
         (
-            vec!["--mesh", "sphere", "--backend", "gpu"],
+            vec!["--mesh", "sphere", "--albedo", "a.png"],
             2,
             "not supported with meshes yet",
         ),
@@ -98,4 +99,98 @@ fn bad_mesh_flags_are_one_line_errors() {
         assert!(err.contains(needle), "{args:?}: {err}");
         assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
     }
+}
+
+fn require_gpu() -> bool {
+    std::env::var("SAFEZONE_REQUIRE_GPU").is_ok_and(|v| v == "1")
+}
+
+/// The summary line's "H of N prism pixels hit".
+fn hits_of(err: &str) -> (usize, usize) {
+    let line = err
+        .lines()
+        .find(|l| l.contains("prism pixels hit"))
+        .unwrap_or_else(|| panic!("no summary: {err}"));
+    let w: Vec<&str> = line.split_whitespace().collect();
+    let i = w.iter().position(|&x| x == "of").expect("of");
+    (w[i - 1].parse().unwrap(), w[i + 1].parse().unwrap())
+}
+
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/mapview/build.rs)"
+)]
+fn meshes_render_on_the_gpu_with_hits_frames_and_debug_views() {
+    let tmp = tempfile::tempdir().unwrap();
+    let b = brick_bundle(tmp.path());
+    let png = tmp.path().join("g.png");
+    let exr = tmp.path().join("g.exr");
+    let common = [
+        "--size",
+        "48x40",
+        "--angle",
+        "50",
+        "--distance",
+        "2.2",
+        "--method",
+        "relief",
+    ];
+    let run = |extra: &[&str]| {
+        let mut a: Vec<&str> = vec!["--mesh", "sphere"];
+        a.extend_from_slice(&common);
+        a.extend_from_slice(extra);
+        a.extend(["-o", png.to_str().unwrap()]);
+        mapview(&b, &a)
+    };
+    let out = run(&[
+        "--backend",
+        "gpu",
+        "--hits",
+        exr.to_str().unwrap(),
+        "--frames",
+        "3",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    if !out.status.success() && err.contains("no GPU adapter") && !require_gpu() {
+        eprintln!("skipped: {err}");
+        return;
+    }
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("Gpu") && err.contains("median"), "{err}");
+    let img = exr::prelude::read_all_flat_layers_from_file(&exr).unwrap();
+    assert_eq!(
+        img.layer_data[0].channel_data.list.len(),
+        view::hits_exr::MESH_CHANNELS.len()
+    );
+    let (gpu_hits, gpu_shell) = hits_of(&err);
+    assert!(gpu_hits > 500, "{err}");
+    // The CPU reference on the same view: hit counts within 0.5% of the pixels.
+    let out = run(&["--backend", "cpu"]);
+    let cerr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{cerr}");
+    let (cpu_hits, _) = hits_of(&cerr);
+    assert!(
+        gpu_hits.abs_diff(cpu_hits) * 200 <= 48 * 40,
+        "GPU {gpu_hits} vs CPU {cpu_hits} hits ({gpu_shell} in the shell)"
+    );
+    // auto picks the GPU; every GPU debug view renders; error/exact stay on the CPU.
+    let out = run(&["--backend", "auto"]);
+    let aerr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && aerr.contains("Gpu"), "{aerr}");
+    for view in ["steps", "depth", "normal", "hits"] {
+        let out = run(&["--backend", "gpu", "--debug", view]);
+        assert!(
+            out.status.success(),
+            "{view}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let out = run(&["--backend", "auto", "--debug", "error"]);
+    let eerr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && eerr.contains("Cpu"), "{eerr}");
+    let out = run(&["--backend", "gpu", "--debug", "error"]);
+    let gerr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && gerr.contains("CPU only"), "{gerr}");
+    assert_eq!(gerr.trim_end().lines().count(), 1, "{gerr}");
 }

@@ -28,8 +28,8 @@ use super::uniforms::{SzCamera, SzDebugScales, SzLight, SzMarchParams, SzSurface
 use super::{GpuError, ShaderVariant, ShadingOptions};
 use crate::march::Method;
 use crate::mesh::walk::{
-    GpuBvhNode, GpuMeshHit, GpuPrism, GpuPrismFrame, WalkScene, BVH_STACK, FACE_BASE, FACE_LID,
-    FACE_SIDE, FACE_EPS, HIT_FLAG_WALL, MAX_WALK_SEGMENTS, NO_NEIGHBOUR, SAME_POINT,
+    GpuBvhNode, GpuMeshHit, GpuPrism, GpuPrismFrame, WalkScene, BVH_STACK, FACE_BASE, FACE_EPS,
+    FACE_LID, FACE_SIDE, HIT_FLAG_WALL, MAX_WALK_SEGMENTS, NO_NEIGHBOUR, SAME_POINT,
 };
 use crate::mesh::MeshScene;
 use crate::render::{DebugScales, DebugView, RenderConfig};

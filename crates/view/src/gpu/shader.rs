@@ -397,7 +397,12 @@ pub fn error_view_on_gpu() -> GpuError {
     GpuError::Params("debug view `error` needs the exact tracer, CPU only (--backend cpu)".into())
 }
 
-pub(crate) fn push_file(out: &mut String, name: &str, text: &str, defines: &[&str]) -> Result<(), GpuError> {
+pub(crate) fn push_file(
+    out: &mut String,
+    name: &str,
+    text: &str,
+    defines: &[&str],
+) -> Result<(), GpuError> {
     out.push_str("// file: ");
     out.push_str(name);
     out.push('\n');

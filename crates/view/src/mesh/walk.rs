@@ -215,10 +215,8 @@ impl WalkScene {
         for list in edges.values() {
             if let [(p, sp, fp), (q, sq, fq)] = list[..] {
                 let flip = fp != fq;
-                neighbour[p as usize][sp as usize] =
-                    pack_neighbour(position[q as usize], sq, flip);
-                neighbour[q as usize][sq as usize] =
-                    pack_neighbour(position[p as usize], sp, flip);
+                neighbour[p as usize][sp as usize] = pack_neighbour(position[q as usize], sq, flip);
+                neighbour[q as usize][sq as usize] = pack_neighbour(position[p as usize], sp, flip);
             }
         }
         let v4 = |v: [f64; 3]| [v[0] as f32, v[1] as f32, v[2] as f32, 0.0];
@@ -475,7 +473,11 @@ pub fn prism_crossings(pr: &GpuPrism, o: [f32; 3], d: [f32; 3]) -> (u32, [Crossi
         if let Some((t, b1, b2, det)) = ray_triangle(o, d, p(0), p(1), p(2)) {
             // det = −d·N: entering the base from below means d·N > 0 (det < 0);
             // entering the lid from above means d·N < 0 (det > 0).
-            let enter = if face == FACE_LID { det > 0.0 } else { det < 0.0 };
+            let enter = if face == FACE_LID {
+                det > 0.0
+            } else {
+                det < 0.0
+            };
             xs[n] = Crossing {
                 t,
                 face,
@@ -488,14 +490,7 @@ pub fn prism_crossings(pr: &GpuPrism, o: [f32; 3], d: [f32; 3]) -> (u32, [Crossi
     }
     for k in 0..3usize {
         let j = (k + 1) % 3;
-        let (count, sides) = ray_side(
-            o,
-            d,
-            xyz(pr.v[k]),
-            xyz(pr.v[j]),
-            xyz(pr.a[k]),
-            xyz(pr.a[j]),
-        );
+        let (count, sides) = ray_side(o, d, xyz(pr.v[k]), xyz(pr.v[j]), xyz(pr.a[k]), xyz(pr.a[j]));
         for &(t, u, h, enter) in sides.iter().take(count as usize) {
             let mut bary = [0.0f32; 3];
             bary[k] = 1.0 - u;
@@ -948,7 +943,9 @@ pub fn mesh_colour(
     use crate::render::DebugView;
     use crate::shade::to_srgb8;
     let unorm = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
-    if !h.is_hit() && !(h.in_shell() && matches!(cfg.debug, Some(DebugView::Steps | DebugView::Hits))) {
+    if !h.is_hit()
+        && !(h.in_shell() && matches!(cfg.debug, Some(DebugView::Steps | DebugView::Hits)))
+    {
         return None;
     }
     Some(match cfg.debug {

@@ -64,7 +64,10 @@ fn mesh_variants_validate_and_declare_exactly_their_layout() {
             .iter()
             .filter_map(|(_, f)| f.name.clone())
             .collect();
-        assert!(names.contains(&format!("sz_march_{}", v.method.name())), "{v:?}");
+        assert!(
+            names.contains(&format!("sz_march_{}", v.method.name())),
+            "{v:?}"
+        );
         for m in [Method::Zones, Method::MaxMip, Method::Cone] {
             let f = format!("sz_march_{}", m.name());
             assert_eq!(names.contains(&f), m == v.method, "{v:?}: {f}");
@@ -165,8 +168,8 @@ fn views() -> [(f32, f32); 4] {
 
 /// The f32 walk against the f64 reference tracer (same rules, f64 geometry
 /// and an all-intervals search): hit/miss ≥ 99.9% on sphere and torus at
-/// several views, and against the exact oracle ≥ 99.5% (the tracer's own
-/// bound in `mesh.rs`; the oracle samples the curved path).
+/// several views, and against the exact oracle ≥ 99.9% (measured: 16382 and
+/// 16384 of 16384 against the tracer, 2732 of 2732 against the oracle).
 #[test]
 fn walk_agrees_with_the_f64_tracer_and_the_oracle() {
     let depth = 0.06;
@@ -182,7 +185,14 @@ fn walk_agrees_with_the_f64_tracer_and_the_oracle() {
             let cam = camera(angle, az, depth, n);
             let hits = walk_frame(&s, &walk, &cam, Method::Relief, &params);
             for (i, h) in hits.iter().enumerate() {
-                assert!(h.hit.iter().chain(&h.stu).chain(&h.bary).all(|x| x.is_finite()), "NaN at {i}: {h:?}");
+                assert!(
+                    h.hit
+                        .iter()
+                        .chain(&h.stu)
+                        .chain(&h.bary)
+                        .all(|x| x.is_finite()),
+                    "NaN at {i}: {h:?}"
+                );
                 let (o, w) = pixel_ray(&cam, i);
                 let r = trace_ray(&s, &scene, Method::Relief, &params, None, o, w);
                 total += 1;
@@ -209,7 +219,7 @@ fn walk_agrees_with_the_f64_tracer_and_the_oracle() {
         );
         assert!(far * 100 <= both, "{}: {far} far hits", shape.name());
         assert!(rate >= 0.999, "{}: {rate}", shape.name());
-        assert!(orate >= 0.995, "{}: {orate}", shape.name());
+        assert!(orate >= 0.999, "{}: {orate}", shape.name());
     }
 }
 
@@ -224,7 +234,13 @@ fn walk_is_watertight_on_closed_meshes() {
     for shape in [Shape::Sphere, Shape::Cube, Shape::Torus, Shape::Cylinder] {
         let scene = MeshScene::new(shape.mesh(16), depth as f64, 2.0);
         let walk = WalkScene::new(&scene);
-        for (angle, az) in [(0.0, -90.0), (35.0, 10.0), (70.0, 200.0), (89.0, 45.0), (150.0, 300.0)] {
+        for (angle, az) in [
+            (0.0, -90.0),
+            (35.0, 10.0),
+            (70.0, 200.0),
+            (89.0, 45.0),
+            (150.0, 300.0),
+        ] {
             let cam = camera(angle, az, depth, 40);
             for method in [Method::Linear, Method::Relief, Method::Zones] {
                 for i in 0..(40 * 40) {
@@ -261,7 +277,14 @@ fn walk_handles_stiff_cases_without_nan() {
             for (size, angle) in [(1u32, 30.0f32), (7, 89.9), (9, 0.0)] {
                 let cam = camera(angle, 10.0, depth, size);
                 for h in walk_frame(&s, &walk, &cam, Method::Zones, &params) {
-                    assert!(h.hit.iter().chain(&h.stu).chain(&h.bary).all(|x| x.is_finite()), "{h:?}");
+                    assert!(
+                        h.hit
+                            .iter()
+                            .chain(&h.stu)
+                            .chain(&h.bary)
+                            .all(|x| x.is_finite()),
+                        "{h:?}"
+                    );
                 }
             }
             // The eye inside the shell of the sphere (just under the lid on +z).
@@ -292,7 +315,12 @@ fn offscreen(s: &Surface, walk: &WalkScene) -> Option<MeshOffscreen> {
     }
 }
 
-fn cfg(camera: Camera, method: Method, params: MarchParams, debug: Option<DebugView>) -> RenderConfig {
+fn cfg(
+    camera: Camera,
+    method: Method,
+    params: MarchParams,
+    debug: Option<DebugView>,
+) -> RenderConfig {
     RenderConfig {
         camera,
         method,
@@ -342,18 +370,45 @@ fn gpu_mesh_agrees_with_the_f32_twin() {
     let depth = 0.06f32;
     let s = bumps(Border::Wrap, depth).with_maxmip().with_cone();
     let scenes = [
-        ("sphere", MeshScene::new(Shape::Sphere.mesh(24), depth as f64, 1.0)),
-        ("torus", MeshScene::new(Shape::Torus.mesh(24), depth as f64, 2.0)),
-        ("cube", MeshScene::new(Shape::Cube.mesh(4), depth as f64, 1.0)),
+        (
+            "sphere",
+            MeshScene::new(Shape::Sphere.mesh(24), depth as f64, 1.0),
+        ),
+        (
+            "torus",
+            MeshScene::new(Shape::Torus.mesh(24), depth as f64, 2.0),
+        ),
+        (
+            "cube",
+            MeshScene::new(Shape::Cube.mesh(4), depth as f64, 1.0),
+        ),
         ("seam-quad", seam_quad_scene(depth as f64)),
     ];
     let methods = [
-        (Method::Linear, MarchParams::new(48.0, 0, Skips::Count(0)).unwrap()),
-        (Method::Relief, MarchParams::new(64.0, 4, Skips::Count(0)).unwrap()),
-        (Method::Pom, MarchParams::new(64.0, 0, Skips::Count(0)).unwrap()),
-        (Method::Zones, MarchParams::new(64.0, 3, Skips::Count(2)).unwrap()),
-        (Method::MaxMip, MarchParams::new(64.0, 0, Skips::Count(0)).unwrap()),
-        (Method::Cone, MarchParams::new(64.0, 4, Skips::Count(0)).unwrap()),
+        (
+            Method::Linear,
+            MarchParams::new(48.0, 0, Skips::Count(0)).unwrap(),
+        ),
+        (
+            Method::Relief,
+            MarchParams::new(64.0, 4, Skips::Count(0)).unwrap(),
+        ),
+        (
+            Method::Pom,
+            MarchParams::new(64.0, 0, Skips::Count(0)).unwrap(),
+        ),
+        (
+            Method::Zones,
+            MarchParams::new(64.0, 3, Skips::Count(2)).unwrap(),
+        ),
+        (
+            Method::MaxMip,
+            MarchParams::new(64.0, 0, Skips::Count(0)).unwrap(),
+        ),
+        (
+            Method::Cone,
+            MarchParams::new(64.0, 4, Skips::Count(0)).unwrap(),
+        ),
     ];
     for (name, scene) in &scenes {
         let walk = WalkScene::new(scene);
@@ -362,19 +417,27 @@ fn gpu_mesh_agrees_with_the_f32_twin() {
         };
         // The open quad is seen from above only (no walls, no back faces).
         let last = if *name == "seam-quad" { 70.0 } else { 120.0 };
-        for (k, (angle, az)) in [(0.0, -90.0), (55.0, 30.0), (last, 200.0)].into_iter().enumerate() {
+        for (k, (angle, az)) in [(0.0, -90.0), (55.0, 30.0), (last, 200.0)]
+            .into_iter()
+            .enumerate()
+        {
             let cam = camera(angle, az, depth, 96);
             // Two methods per view keeps the pipeline count (lavapipe memory) small.
             for (method, params) in [methods[2 * k], methods[2 * k + 1]] {
                 let c = cfg(cam, method, params, Some(DebugView::Hits));
-                let g = gpu.render(&c, &DebugScales::default(), true).expect("render");
+                let g = gpu
+                    .render(&c, &DebugScales::default(), true)
+                    .expect("render");
                 let gh = g.hits.expect("hits");
                 let ch = walk_frame(&s, &walk, &cam, method, &params);
                 let (n, cov, hm, far) = compare(&gh, &ch, depth / 64.0);
                 let hits = ch.iter().filter(|h| h.is_hit()).count();
                 eprintln!("{name} {angle}/{az} {method:?}: {hits} hits of {n}; coverage diff {cov}, hit/miss diff {hm}, far {far}");
                 assert!(hits > 500, "{name}: too few hits to judge ({hits})");
-                assert!(cov * 1000 <= 3 * n && hm * 1000 <= 3 * n, "{name} {method:?}");
+                assert!(
+                    cov * 1000 <= 3 * n && hm * 1000 <= 3 * n,
+                    "{name} {method:?}"
+                );
                 assert!(far * 100 <= hits, "{name} {method:?}: {far}");
                 // Fetch counts: the same loop over the same segments, so they
                 // agree but where a refinement decision (a secant or
@@ -385,13 +448,23 @@ fn gpu_mesh_agrees_with_the_f32_twin() {
                     .zip(&ch)
                     .filter(|(a, b)| a.is_hit() == b.is_hit() && a.in_shell() && b.in_shell())
                     .collect();
-                let equal = both.iter().filter(|(a, b)| a.counts[0] == b.counts[0]).count();
+                let equal = both
+                    .iter()
+                    .filter(|(a, b)| a.counts[0] == b.counts[0])
+                    .count();
                 let near = both
                     .iter()
                     .filter(|(a, b)| a.counts[0].abs_diff(b.counts[0]) <= params.refine + 1)
                     .count();
-                eprintln!("    height fetches equal on {equal}/{}, within refine + 1 on {near}", both.len());
-                assert!(near * 100 >= 99 * both.len(), "{name} {method:?}: fetch counts near on {near}/{}", both.len());
+                eprintln!(
+                    "    height fetches equal on {equal}/{}, within refine + 1 on {near}",
+                    both.len()
+                );
+                assert!(
+                    near * 100 >= 99 * both.len(),
+                    "{name} {method:?}: fetch counts near on {near}/{}",
+                    both.len()
+                );
             }
         }
     }
@@ -452,7 +525,9 @@ fn gpu_mesh_is_watertight() {
         for (angle, az) in [(0.0, -90.0), (35.0, 10.0), (89.0, 45.0), (150.0, 300.0)] {
             let cam = camera(angle, az, depth, 64);
             let c = cfg(cam, Method::Zones, params, Some(DebugView::Hits));
-            let g = gpu.render(&c, &DebugScales::default(), true).expect("render");
+            let g = gpu
+                .render(&c, &DebugScales::default(), true)
+                .expect("render");
             let gh = g.hits.expect("hits");
             for (i, h) in gh.iter().enumerate() {
                 let (o, w) = pixel_ray(&cam, i);
@@ -460,7 +535,11 @@ fn gpu_mesh_is_watertight() {
                     continue;
                 }
                 checked += 1;
-                assert!(h.is_hit() && !h.capped(), "{} {angle}/{az} pixel {i}: hole on the GPU ({h:?})", shape.name());
+                assert!(
+                    h.is_hit() && !h.capped(),
+                    "{} {angle}/{az} pixel {i}: hole on the GPU ({h:?})",
+                    shape.name()
+                );
             }
         }
     }

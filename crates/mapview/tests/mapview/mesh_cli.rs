@@ -193,6 +193,9 @@ fn meshes_render_on_the_gpu_with_hits_frames_and_debug_views() {
     let gerr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && gerr.contains("CPU only"), "{gerr}");
     // One line of ours (Mesa's lavapipe may add its own XDG_RUNTIME_DIR notice).
-    let ours = gerr.lines().filter(|l| !l.contains("XDG_RUNTIME_DIR")).count();
+    let ours = gerr
+        .lines()
+        .filter(|l| !l.contains("XDG_RUNTIME_DIR"))
+        .count();
     assert_eq!(ours, 1, "{gerr}");
 }

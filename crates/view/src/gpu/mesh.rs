@@ -409,7 +409,9 @@ pub struct MeshRenderer {
 
 /// The largest storage buffer binding the device allows (bytes).
 pub fn max_storage_bytes(limits: &wgpu::Limits) -> u64 {
-    (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size)
+    limits
+        .max_storage_buffer_binding_size
+        .min(limits.max_buffer_size)
 }
 
 /// Checks a storage buffer of `bytes` against `limits` (the error names what

@@ -22,6 +22,9 @@ struct Node {
     count: u32,
 }
 
+/// A node as [`Bvh::flat`] gives it: `(min, max, first, count)`.
+pub type FlatNode = ([f64; 3], [f64; 3], u32, u32);
+
 /// The hierarchy.
 #[derive(Debug, Clone)]
 pub struct Bvh {
@@ -154,7 +157,7 @@ impl Bvh {
     /// `order[first..first + count]`; inner (`count == 0`): children `first`
     /// and `first + 1` — and the prism order the leaves index. For flattening
     /// into GPU buffers (`super::walk`).
-    pub fn flat(&self) -> (Vec<([f64; 3], [f64; 3], u32, u32)>, &[u32]) {
+    pub fn flat(&self) -> (Vec<FlatNode>, &[u32]) {
         (
             self.nodes
                 .iter()

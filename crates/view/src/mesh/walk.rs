@@ -430,7 +430,7 @@ pub fn ray_side(
     let qc = a2 * c1 - c2 * a1;
     let (count, roots) = quadratic_roots(qa, qb, qc);
     for &u0 in roots.iter().take(count as usize) {
-        if !(u0 >= -FACE_EPS && u0 <= 1.0 + FACE_EPS) {
+        if !(-FACE_EPS..=1.0 + FACE_EPS).contains(&u0) {
             continue;
         }
         let den1 = c1 + u0 * d1;
@@ -440,7 +440,7 @@ pub fn ray_side(
         } else {
             -(a2 + u0 * b2) / den2
         };
-        if !(h0 >= -FACE_EPS && h0 <= 1.0 + FACE_EPS) {
+        if !(-FACE_EPS..=1.0 + FACE_EPS).contains(&h0) {
             continue;
         }
         let u = u0.clamp(0.0, 1.0);
@@ -943,9 +943,9 @@ pub fn mesh_colour(
     use crate::render::DebugView;
     use crate::shade::to_srgb8;
     let unorm = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
-    if !h.is_hit()
-        && !(h.in_shell() && matches!(cfg.debug, Some(DebugView::Steps | DebugView::Hits)))
-    {
+    let drawn = h.is_hit()
+        || (h.in_shell() && matches!(cfg.debug, Some(DebugView::Steps | DebugView::Hits)));
+    if !drawn {
         return None;
     }
     Some(match cfg.debug {

@@ -199,3 +199,60 @@ fn meshes_render_on_the_gpu_with_hits_frames_and_debug_views() {
         .count();
     assert_eq!(ours, 1, "{gerr}");
 }
+
+/// `--mesh sphere --window --screenshot`: the window draws the mesh layer;
+/// the screenshot shows the sphere (several colours, a dark background).
+#[cfg(feature = "window")]
+#[test]
+#[cfg_attr(
+    not(safezone_display),
+    ignore = "no Vulkan driver or no display at build time (see crates/mapview/build.rs)"
+)]
+fn the_window_draws_a_mesh() {
+    let has_display =
+        std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
+    if !has_display {
+        assert!(
+            !require_gpu(),
+            "SAFEZONE_REQUIRE_GPU=1 but no DISPLAY is set"
+        );
+        eprintln!("skipped: no display");
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let b = brick_bundle(tmp.path());
+    let shot = tmp.path().join("w.png");
+    let out = mapview(
+        &b,
+        &[
+            "--mesh",
+            "sphere",
+            "--window",
+            "--screenshot",
+            shot.to_str().unwrap(),
+            "--frames",
+            "2",
+            "--size",
+            "96x96",
+            "--angle",
+            "40",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&shot).unwrap()));
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0u8; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgba);
+    let px = |x: usize, y: usize| {
+        let i = (y * info.width as usize + x) * 4;
+        [buf[i], buf[i + 1], buf[i + 2]]
+    };
+    let (corner, centre) = (px(0, 0), px(48, 48));
+    assert!(corner.iter().all(|&c| c < 16), "background {corner:?}");
+    assert!(centre.iter().any(|&c| c > 64), "sphere {centre:?}");
+}

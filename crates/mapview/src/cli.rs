@@ -132,7 +132,7 @@ pub struct Args {
     #[arg(long)]
     pub frames: Option<u64>,
     /// Displace a base mesh instead of the quad: plane | cube | cylinder |
-    /// sphere | torus, or a `.gltf`/`.glb` file (CPU backend for now).
+    /// sphere | torus, or a `.gltf`/`.glb` file (CPU and GPU backends, window).
     #[arg(long, value_name = "NAME|FILE")]
     pub mesh: Option<String>,
     /// With `--mesh`: multiply the mesh's texture coordinates (tiling;

@@ -54,6 +54,19 @@ pub struct ReportArgs {
     /// Leave out the mapgen section.
     #[arg(long)]
     pub no_mapgen: bool,
+    /// Leave out the shadow section.
+    #[arg(long)]
+    pub no_shadows: bool,
+    /// Leave out the curved-mesh scene.
+    #[arg(long)]
+    pub no_mesh: bool,
+    /// Image size of the curved-mesh scene, WxH (default 48x48 quick, 96x96 full).
+    #[arg(long)]
+    pub mesh_size: Option<String>,
+    /// Only these sections, comma-separated: quad (the sweep), shadows, mesh,
+    /// stiff, mapgen (e.g. `--only shadows,mesh`).
+    #[arg(long, value_delimiter = ',')]
+    pub only: Option<Vec<String>>,
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
@@ -62,21 +75,29 @@ pub struct ReportArgs {
 impl ReportArgs {
     /// The report configuration; `command` is the command line to print in the summary.
     pub fn to_config(&self, command: String) -> Result<ReportConfig, ReportError> {
-        let size = match &self.size {
-            None => None,
-            Some(s) => {
-                let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| {
-                    ReportError::Params(format!("--size `{s}`: expected WxH, e.g. 256x256"))
-                })?;
-                let p = |v: &str| {
-                    v.trim().parse::<u32>().map_err(|_| {
-                        ReportError::Params(format!(
-                            "--size `{s}`: `{v}` is not a positive integer"
-                        ))
-                    })
-                };
-                Some((p(w)?, p(h)?))
+        let size = parse_size("--size", &self.size)?;
+        let mesh_size = parse_size("--mesh-size", &self.mesh_size)?;
+        if let Some((w, h)) = mesh_size {
+            if w == 0 || h == 0 || w > 1024 || h > 1024 {
+                return Err(ReportError::Params(format!(
+                    "--mesh-size {w}x{h} must be within 1..1024 on each side"
+                )));
             }
+        }
+        const SECTIONS: [&str; 5] = ["quad", "shadows", "mesh", "stiff", "mapgen"];
+        if let Some(o) = &self.only {
+            if let Some(bad) = o.iter().find(|x| !SECTIONS.contains(&x.as_str())) {
+                return Err(ReportError::Params(format!(
+                    "--only: unknown section `{bad}` (expected {})",
+                    SECTIONS.join(", ")
+                )));
+            }
+        }
+        let on = |name: &str, off: bool| {
+            !off && self
+                .only
+                .as_ref()
+                .is_none_or(|o| o.iter().any(|x| x == name))
         };
         Ok(ReportConfig {
             bundles: self.bundles.clone(),
@@ -98,11 +119,29 @@ impl ReportArgs {
             },
             worker_cells: self.worker_cells.max(1),
             progress: !self.quiet,
-            stiff_section: !self.no_stiff,
-            mapgen_section: !self.no_mapgen,
+            stiff_section: on("stiff", self.no_stiff),
+            mapgen_section: on("mapgen", self.no_mapgen),
             command,
+            quad_sweep: on("quad", false),
+            shadow_section: on("shadows", self.no_shadows),
+            mesh_section: on("mesh", self.no_mesh),
+            mesh_size,
         })
     }
+}
+
+/// Parses a `WxH` flag value.
+fn parse_size(flag: &str, v: &Option<String>) -> Result<Option<(u32, u32)>, ReportError> {
+    let Some(s) = v else { return Ok(None) };
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| {
+        ReportError::Params(format!("{flag} `{s}`: expected WxH, e.g. 256x256"))
+    })?;
+    let p = |v: &str| {
+        v.trim().parse::<u32>().map_err(|_| {
+            ReportError::Params(format!("{flag} `{s}`: `{v}` is not a positive integer"))
+        })
+    };
+    Ok(Some((p(w)?, p(h)?)))
 }
 
 /// Parses `mapview report …` (`args` without the program name, starting at
@@ -168,6 +207,25 @@ mod tests {
             .is_err(),
             "--depth and --depths conflict"
         );
+        let only = ReportArgs::try_parse_from([
+            "report", "b", "-o", "o", "--only", "shadows,mesh", "--mesh-size", "32x24",
+        ])
+        .unwrap()
+        .to_config(String::new())
+        .unwrap();
+        assert!(only.shadow_section && only.mesh_section);
+        assert!(!only.quad_sweep && !only.stiff_section && !only.mapgen_section);
+        assert_eq!(only.mesh_size, Some((32, 24)));
+        assert!(c.quad_sweep && c.shadow_section && c.mesh_section);
+        let no = ReportArgs::try_parse_from(["report", "b", "-o", "o", "--no-mesh", "--no-shadows"])
+            .unwrap()
+            .to_config(String::new())
+            .unwrap();
+        assert!(no.quad_sweep && !no.shadow_section && !no.mesh_section);
+        for bad in [["--only", "lod,quad"], ["--mesh-size", "0x4"]] {
+            let a = ReportArgs::try_parse_from(["report", "b", "-o", "o", bad[0], bad[1]]).unwrap();
+            assert!(a.to_config(String::new()).is_err(), "{bad:?}");
+        }
         let bad = ReportArgs::try_parse_from(["report", "b", "-o", "o", "--size", "64"]).unwrap();
         assert!(bad.to_config(String::new()).is_err());
         assert!(

@@ -16,6 +16,7 @@
 pub mod cli;
 pub mod flip;
 pub mod mapgen_section;
+pub mod mesh_scene;
 pub mod metrics;
 pub mod plot;
 pub mod record;
@@ -23,6 +24,7 @@ pub mod record;
 mod run_tests;
 pub mod scene;
 pub mod sections;
+pub mod shadows;
 pub mod stiff;
 pub mod sweep;
 pub mod tables;
@@ -139,6 +141,14 @@ pub struct ReportConfig {
     pub mapgen_section: bool,
     /// The command line to print in the summary (how to regenerate it).
     pub command: String,
+    /// Run the quad sweep (off: only the other sections, e.g. `--only shadows,mesh`).
+    pub quad_sweep: bool,
+    /// Include the shadow section ([`shadows`]).
+    pub shadow_section: bool,
+    /// Include the curved-mesh scene ([`mesh_scene`]).
+    pub mesh_section: bool,
+    /// Image size of the mesh scene (default [`mesh_scene::default_size`]).
+    pub mesh_size: Option<(u32, u32)>,
 }
 
 #[cfg(test)]
@@ -160,6 +170,10 @@ impl ReportConfig {
             stiff_section: true,
             mapgen_section: true,
             command: String::new(),
+            quad_sweep: true,
+            shadow_section: true,
+            mesh_section: true,
+            mesh_size: None,
         }
     }
 }
@@ -204,6 +218,10 @@ struct JsonOut<'a> {
     records: &'a [Record],
     stiff: &'a [stiff::CaseResult],
     mapgen: Option<&'a mapgen_section::MapgenFigures>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    shadows: Option<&'a [shadows::ShadowRecord]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mesh: Option<&'a [mesh_scene::MeshRecord]>,
 }
 
 /// The frame timer of one data set.
@@ -263,6 +281,22 @@ const PALETTE: [[u8; 3]; 6] = [
     [31, 31, 31],
     [255, 187, 120],
 ];
+
+/// The plot colour of a family: [`COLORS`] for the known ones, else a
+/// palette colour chosen by the name (stable across plots).
+fn family_color(method: &str) -> [u8; 3] {
+    match COLORS.iter().find(|(m, _)| *m == method) {
+        Some((_, c)) => *c,
+        None => match method {
+            "maxmip" => PALETTE[0],
+            "cone" => PALETTE[1],
+            _ => {
+                let h = method.bytes().fold(0usize, |a, b| a.wrapping_mul(31).wrapping_add(b as usize));
+                PALETTE[h % PALETTE.len()]
+            }
+        },
+    }
+}
 
 /// The families in the aggregates, in order, with their colours.
 fn family_colors(aggs: &[tables::Aggregate]) -> Vec<(String, [u8; 3])> {
@@ -432,7 +466,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
     );
 
     let mut records = Vec::new();
-    for ds in &datasets {
+    for ds in datasets.iter().filter(|_| config.quad_sweep) {
         let surface = &ds.surface;
         // Settings this bundle cannot render (a map it lacks), with a note.
         let usable: Vec<bool> = settings
@@ -551,6 +585,36 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
             }
         }
     }
+    // The data sets at the reference depth (all of them without a depth sweep).
+    let ref_sets: Vec<&DataSet> = datasets
+        .iter()
+        .filter(|d| depths.len() == 1 || d.depth == ref_depth)
+        .collect();
+    let shadow_sec = if config.shadow_section {
+        bar.set_message("shadows");
+        let sec = shadows::run(config, &ref_sets, &views, size, frames)?;
+        worker_peak_kb = worker_peak_kb.max(sec.worker_peak_kb);
+        worker_runs += sec.worker_runs;
+        for n in &sec.notices {
+            if !notices.contains(n) {
+                notices.push(n.clone());
+            }
+        }
+        Some(sec)
+    } else {
+        None
+    };
+    let mesh_sec = if config.mesh_section {
+        let sec = mesh_scene::run(config, &ref_sets, frames, &|m: &str| bar.set_message(m.to_string()))?;
+        for n in &sec.notices {
+            if !notices.contains(n) {
+                notices.push(n.clone());
+            }
+        }
+        Some(sec)
+    } else {
+        None
+    };
     bar.finish_and_clear();
 
     let stiff_results = if config.stiff_section {
@@ -601,6 +665,8 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         records: &records,
         stiff: &stiff_results,
         mapgen: mapgen_figs.as_ref(),
+        shadows: shadow_sec.as_ref().map(|s| &s.records[..]),
+        mesh: mesh_sec.as_ref().map(|s| &s.records[..]),
     };
     // Compact: the full sweep has ~9000 records (pretty-printed it is 8.7 MB).
     let text =
@@ -648,6 +714,40 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         }
     }
 
+    if let Some(sec) = &shadow_sec {
+        write(
+            &out.join("shadows.csv"),
+            shadows::csv(&sec.records).as_bytes(),
+            &mut files,
+        )?;
+    }
+    let mut mesh_plots = Vec::new();
+    if let Some(sec) = &mesh_sec {
+        write(
+            &out.join("mesh.csv"),
+            mesh_scene::csv(&sec.records).as_bytes(),
+            &mut files,
+        )?;
+        let mesh_timed = sec.records.iter().all(|r| r.time_ms.is_some());
+        for (stem, title, rows) in mesh_scene::plot_groups(&sec.records) {
+            let aggs = mesh_scene::aggregate(&rows);
+            for time in [true, false] {
+                if time && !mesh_timed {
+                    continue;
+                }
+                let sc = mesh_scene::scatter(&aggs, &title, time, &sec.timing_label);
+                let stem = format!("{stem}_err_vs_{}", if time { "time" } else { "fetches" });
+                write(
+                    &out.join(format!("{stem}.svg")),
+                    sc.to_svg()?.as_bytes(),
+                    &mut files,
+                )?;
+                write(&out.join(format!("{stem}.png")), &sc.to_png()?, &mut files)?;
+                mesh_plots.push(stem);
+            }
+        }
+    }
+
     let md = summary_markdown(&Summary {
         config,
         size,
@@ -662,6 +762,9 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         mapgen_figs: mapgen_figs.as_ref(),
         notices: &notices,
         memory: &memory,
+        shadows: shadow_sec.as_ref(),
+        mesh: mesh_sec.as_ref(),
+        mesh_plots: &mesh_plots,
     });
     write(&out.join("summary.md"), md.as_bytes(), &mut files)?;
     Ok(ReportSummary {
@@ -784,6 +887,9 @@ struct Summary<'a> {
     mapgen_figs: Option<&'a mapgen_section::MapgenFigures>,
     notices: &'a [String],
     memory: &'a Memory,
+    shadows: Option<&'a shadows::Section>,
+    mesh: Option<&'a mesh_scene::Section>,
+    mesh_plots: &'a [String],
 }
 
 fn summary_markdown(m: &Summary<'_>) -> String {
@@ -854,6 +960,15 @@ which bound lavapipe's per-bind leak: README \"Known defect\")",
         }
         s.push('\n');
     }
+    if records.is_empty() {
+        // No quad sweep (`--only`): the other sections alone.
+        let _ = writeln!(s, "## Findings\n");
+        s += &section_findings(m);
+        s.push('\n');
+        s += &stiff_and_mapgen(m);
+        s += &new_sections(m);
+        return s;
+    }
     let _ = writeln!(s, "## Settings\n");
     let _ = writeln!(
         s,
@@ -868,6 +983,7 @@ refinements and skips it sweeps; a family whose maps a bundle lacks is left out 
         m.ref_records.iter().all(|r| r.time_ms.is_some()),
         m.timing_label,
     );
+    s += &section_findings(m);
     s.push('\n');
     if !m.plots.is_empty() {
         let _ = writeln!(s, "## Plots\n");
@@ -954,6 +1070,42 @@ means zones reach that error for less.\n"
     let _ = writeln!(s, "## Where methods go wrong\n");
     s += &tables::weaknesses(records, 1.0, 25);
     s.push('\n');
+    s += &stiff_and_mapgen(m);
+    s += &new_sections(m);
+    s
+}
+
+/// The findings lines of the shadow and mesh sections.
+fn section_findings(m: &Summary<'_>) -> String {
+    let mut s = String::new();
+    if let Some(sec) = m.shadows {
+        s += &shadows::summary_line(sec);
+    }
+    if let Some(sec) = m.mesh {
+        s += &mesh_scene::summary_line(sec);
+    }
+    s
+}
+
+/// The shadow section and the curved-mesh scene.
+fn new_sections(m: &Summary<'_>) -> String {
+    let mut s = String::new();
+    if let Some(sec) = m.shadows {
+        let _ = writeln!(s, "## Shadows against the exact shadow oracle\n");
+        s += &shadows::markdown(sec, m.size);
+        let _ = writeln!(s, "Every row: `shadows.csv`.\n");
+    }
+    if let Some(sec) = m.mesh {
+        let _ = writeln!(s, "## Curved meshes: sphere and torus\n");
+        s += &mesh_scene::markdown(sec, m.config.quick, m.mesh_plots);
+        let _ = writeln!(s, "Every row: `mesh.csv`.\n");
+    }
+    s
+}
+
+/// The stiff-case and mapgen sections.
+fn stiff_and_mapgen(m: &Summary<'_>) -> String {
+    let mut s = String::new();
     if !m.stiff_results.is_empty() {
         let _ = writeln!(s, "## Stiff and extreme cases\n");
         s += &stiff::markdown(m.stiff_results);

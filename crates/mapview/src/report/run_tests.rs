@@ -41,6 +41,9 @@ fn config(bundles: Vec<std::path::PathBuf>, out: &Path) -> ReportConfig {
     c.timing = TimingMode::Off;
     c.progress = false;
     c.mapgen_section = false;
+    // The shadow and mesh sections have their own test below.
+    c.shadow_section = false;
+    c.mesh_section = false;
     c.command = "mapview report … --timing off".into();
     c
 }
@@ -236,4 +239,75 @@ fn depth_sweep_labels_data_sets_and_a_dead_worker_falls_back_to_cpu_timing() {
     // Plots only at the reference depth (0.05) and pooled.
     assert!(out.join("waves_d0_05_flip_vs_fetches.png").exists());
     assert!(!out.join("waves_d0_2_flip_vs_fetches.png").exists());
+}
+
+/// `--only shadows,mesh`: no quad sweep, the two sections with their files,
+/// sane numbers, CPU wall-clock timing labelled, and the depth sweep's
+/// reference data sets only.
+#[test]
+fn shadow_and_mesh_sections_alone() {
+    let d = tempfile::tempdir().unwrap();
+    let spikes = bundle(d.path(), "spikes", 24, |i, j| {
+        if i % 6 == 2 && j % 6 == 3 {
+            1.0
+        } else {
+            0.2
+        }
+    });
+    let out = d.path().join("o");
+    let mut c = config(vec![spikes], &out);
+    c.quad_sweep = false;
+    c.stiff_section = false;
+    c.shadow_section = true;
+    c.mesh_section = true;
+    c.size = Some((24, 20));
+    c.mesh_size = Some((20, 20));
+    c.depths = vec![0.05, 0.2];
+    c.timing = TimingMode::Cpu;
+    c.frames = Some(1);
+    let r = run(&c).unwrap();
+    assert!(r.records.is_empty(), "no quad sweep");
+    for f in [
+        "shadows.csv",
+        "mesh.csv",
+        "summary.md",
+        "mesh_sphere_err_vs_time.png",
+        "mesh_torus_err_vs_fetches.svg",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    for needle in [
+        "## Shadows against the exact shadow oracle",
+        "## Curved meshes: sphere and torus",
+        "* **Shadows**",
+        "* **Curved meshes**",
+        "CPU reference wall clock",
+    ] {
+        assert!(md.contains(needle), "summary lacks {needle}: {md}");
+    }
+    assert!(!md.contains("## Settings"));
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).unwrap()).unwrap();
+    let sh = json["shadows"].as_array().unwrap();
+    let me = json["mesh"].as_array().unwrap();
+    // One data set: the sweep's reference depth 0.05.
+    assert!(!sh.is_empty() && !me.is_empty());
+    for r in sh {
+        assert_eq!(r["bundle"], "spikes d0.05");
+        let wrong = r["hard_wrong_pct"].as_f64().unwrap();
+        let soft = r["soft_err_max"].as_f64().unwrap();
+        assert!((0.0..=100.0).contains(&wrong), "{r}");
+        assert!((0.0..=1.0).contains(&soft), "{r}");
+        for t in ["time_off_ms", "time_hard_ms", "time_soft_ms"] {
+            assert!(r[t].as_f64().unwrap() > 0.0, "{r}");
+        }
+    }
+    for r in me {
+        assert_eq!(r["bundle"], "spikes d0.05");
+        let agree = r["agree_pct"].as_f64().unwrap();
+        assert!((0.0..=100.0).contains(&agree), "{r}");
+        assert!(r["time_ms"].as_f64().unwrap() > 0.0, "{r}");
+        assert!(r["shell_pixels"].as_u64().unwrap() > 0, "{r}");
+    }
 }

@@ -36,6 +36,12 @@ pub struct Cell {
     pub refine: u32,
     /// Skips each way; `None` for until-no-progress.
     pub skips: Option<u32>,
+    /// Light direction (world, unit); `None`: the viewer's default light.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub light: Option<[f32; 3]>,
+    /// Shadow mode (`off`, `hard`, `soft`); `None`: off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shadows: Option<String>,
 }
 
 impl Cell {
@@ -50,7 +56,26 @@ impl Cell {
                 Skips::Count(n) => Some(n),
                 Skips::UntilNoProgress => None,
             },
+            light: None,
+            shadows: None,
         }
+    }
+
+    /// The light this cell is drawn with: the viewer's default, or the
+    /// cell's direction and shadow mode (the default material).
+    pub fn light(&self) -> Result<view::shade::Light, ReportError> {
+        let mut l = match self.light {
+            None => view::shade::Light::default(),
+            Some(d) => view::shade::Light::from_dir(d).ok_or_else(|| {
+                ReportError::Params(format!("worker: light direction {d:?} is not usable"))
+            })?,
+        };
+        if let Some(m) = &self.shadows {
+            l.shadows = m
+                .parse()
+                .map_err(|e: String| ReportError::Params(format!("worker: {e}")))?;
+        }
+        Ok(l)
     }
 }
 
@@ -143,7 +168,9 @@ fn time_job_inner(job: &Job) -> Result<(Vec<CellTime>, String), ReportError> {
         let params = MarchParams::new(c.samples, c.refine, skips)
             .map_err(|e| ReportError::Params(format!("worker: {e}")))?;
         let camera = c.view.camera(&surface, job.size.0, job.size.1)?;
-        let t = r.time_frames(&super::sweep::config(&camera, method, params), job.frames)?;
+        let mut rc = super::sweep::config(&camera, method, params);
+        rc.light = c.light()?;
+        let t = r.time_frames(&rc, job.frames)?;
         if label.is_empty() {
             label = format!("{} on {}", t.source.label(), t.adapter_name);
         }

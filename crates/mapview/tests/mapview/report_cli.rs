@@ -88,6 +88,8 @@ fn report_times_in_bounded_workers() {
             "80",
             "--no-stiff",
             "--no-mapgen",
+            "--no-shadows",
+            "--no-mesh",
             "-q",
         ])
         .output()
@@ -113,4 +115,145 @@ fn report_times_in_bounded_workers() {
         .and_then(|v| v.parse().ok())
         .expect("the summary states the report's peak memory");
     assert!(mb > 0.0 && mb < 400.0, "report process peak {mb} MB");
+}
+
+/// Reads a CSV written by the report into rows of `column → value`.
+fn read_csv(path: &Path) -> Vec<std::collections::HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    lines
+        .map(|l| {
+            head.iter()
+                .cloned()
+                .zip(l.split(',').map(str::to_string))
+                .collect()
+        })
+        .collect()
+}
+
+/// `mapview report --only shadows,mesh` on a shipped sample: the two
+/// sections and their files, and numbers that could be wrong and are not:
+/// the low light casts more shadow than the default one (the oracle sees
+/// shadows at all), every shadow error is a fraction, and on the meshes the
+/// cheapest linear setting is measurably worse than relief at 75 samples.
+#[test]
+fn shadow_and_mesh_sections_from_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../testdata/plateau.png"
+    ));
+    let b = dir.path().join("plateau");
+    let mut opts = mapgen::BuildOptions::default();
+    opts.validate().unwrap();
+    mapgen::build(src, &b, &opts, &|_| {}).unwrap();
+    let out = dir.path().join("r");
+    let o = Command::new(env!("CARGO_BIN_EXE_mapview"))
+        .arg("report")
+        .arg(&b)
+        .arg("-o")
+        .arg(&out)
+        .args([
+            "--quick",
+            "--only",
+            "shadows,mesh",
+            "--timing",
+            "off",
+            "--size",
+            "40x40",
+            "--mesh-size",
+            "32x32",
+            "-q",
+        ])
+        .output()
+        .expect("mapview runs");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    for needle in [
+        "## Shadows against the exact shadow oracle",
+        "### Light low 20°: by scene",
+        "## Curved meshes: sphere and torus",
+        "### sphere: by setting",
+        "### torus: by setting",
+        "mesh_sphere_err_vs_fetches.png",
+    ] {
+        assert!(md.contains(needle), "summary lacks {needle}");
+    }
+    assert!(out.join("mesh_torus_err_vs_fetches.png").exists());
+    assert!(!out.join("mesh_torus_err_vs_time.png").exists(), "untimed");
+
+    let sh = read_csv(&out.join("shadows.csv"));
+    assert!(!sh.is_empty());
+    let f = |r: &std::collections::HashMap<String, String>, k: &str| -> f64 {
+        r[k].parse().unwrap_or_else(|_| panic!("{k} = {}", r[k]))
+    };
+    let shadowed = |light: &str| {
+        let rs: Vec<_> = sh.iter().filter(|r| r["light"] == light).collect();
+        assert!(!rs.is_empty(), "{light}");
+        rs.iter().map(|r| f(r, "exact_shadowed_pct")).sum::<f64>() / rs.len() as f64
+    };
+    assert!(
+        shadowed("low 20°") > shadowed("default 47°") + 1.0,
+        "low {} vs default {}",
+        shadowed("low 20°"),
+        shadowed("default 47°")
+    );
+    for r in &sh {
+        assert!(f(r, "traced") > 0.0, "{r:?}");
+        let w = f(r, "hard_wrong_pct");
+        assert!((0.0..=100.0).contains(&w), "{r:?}");
+        assert!(
+            (f(r, "false_shadow_pct") + f(r, "missed_shadow_pct") - w).abs() < 1e-3,
+            "{r:?}"
+        );
+        let s = f(r, "soft_err_max");
+        assert!((0.0..=1.0).contains(&s) && f(r, "soft_err_mean") <= s + 1e-9, "{r:?}");
+        assert!(r["time_off_ms"].is_empty(), "timing off");
+    }
+
+    let me = read_csv(&out.join("mesh.csv"));
+    for shape in ["sphere", "torus"] {
+        let err = |setting: &str| {
+            let rs: Vec<_> = me
+                .iter()
+                .filter(|r| r["shape"] == shape && r["setting"] == setting)
+                .collect();
+            assert_eq!(rs.len(), 3, "{shape} {setting}: one row per view");
+            rs.iter().map(|r| f(r, "pixel_err")).sum::<f64>() / 3.0
+        };
+        let (lin, rel) = (err("linear s10"), err("relief s75 r2"));
+        assert!(lin > rel, "{shape}: linear s10 {lin} vs relief s75 r2 {rel}");
+        for r in me.iter().filter(|r| r["shape"] == shape) {
+            let a = f(r, "agree_pct");
+            assert!((0.0..=100.0).contains(&a), "{r:?}");
+            assert!(f(r, "shell_pixels") > 0.0 && f(r, "fetches_mean") > 0.0, "{r:?}");
+        }
+        let rel_rows: Vec<_> = me
+            .iter()
+            .filter(|r| r["shape"] == shape && r["setting"] == "relief s75 r2")
+            .collect();
+        for r in rel_rows {
+            assert!(f(r, "agree_pct") > 97.0, "{r:?}");
+        }
+    }
+
+    // A section name that does not exist is a usage error naming it.
+    let o = Command::new(env!("CARGO_BIN_EXE_mapview"))
+        .arg("report")
+        .arg(&b)
+        .arg("-o")
+        .arg(dir.path().join("x"))
+        .args(["--only", "shadows,bogus", "--timing", "off", "-q"])
+        .output()
+        .expect("mapview runs");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("bogus"), "{err}");
 }

@@ -133,9 +133,9 @@ impl ReportArgs {
 /// Parses a `WxH` flag value.
 fn parse_size(flag: &str, v: &Option<String>) -> Result<Option<(u32, u32)>, ReportError> {
     let Some(s) = v else { return Ok(None) };
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| {
-        ReportError::Params(format!("{flag} `{s}`: expected WxH, e.g. 256x256"))
-    })?;
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| ReportError::Params(format!("{flag} `{s}`: expected WxH, e.g. 256x256")))?;
     let p = |v: &str| {
         v.trim().parse::<u32>().map_err(|_| {
             ReportError::Params(format!("{flag} `{s}`: `{v}` is not a positive integer"))
@@ -208,7 +208,14 @@ mod tests {
             "--depth and --depths conflict"
         );
         let only = ReportArgs::try_parse_from([
-            "report", "b", "-o", "o", "--only", "shadows,mesh", "--mesh-size", "32x24",
+            "report",
+            "b",
+            "-o",
+            "o",
+            "--only",
+            "shadows,mesh",
+            "--mesh-size",
+            "32x24",
         ])
         .unwrap()
         .to_config(String::new())
@@ -217,10 +224,11 @@ mod tests {
         assert!(!only.quad_sweep && !only.stiff_section && !only.mapgen_section);
         assert_eq!(only.mesh_size, Some((32, 24)));
         assert!(c.quad_sweep && c.shadow_section && c.mesh_section);
-        let no = ReportArgs::try_parse_from(["report", "b", "-o", "o", "--no-mesh", "--no-shadows"])
-            .unwrap()
-            .to_config(String::new())
-            .unwrap();
+        let no =
+            ReportArgs::try_parse_from(["report", "b", "-o", "o", "--no-mesh", "--no-shadows"])
+                .unwrap()
+                .to_config(String::new())
+                .unwrap();
         assert!(no.quad_sweep && !no.shadow_section && !no.mesh_section);
         for bad in [["--only", "lod,quad"], ["--mesh-size", "0x4"]] {
             let a = ReportArgs::try_parse_from(["report", "b", "-o", "o", bad[0], bad[1]]).unwrap();

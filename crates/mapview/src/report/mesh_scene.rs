@@ -382,7 +382,12 @@ pub(super) fn run(
         for &(shape, uv_scale) in &SHAPES {
             let scene = MeshScene::new(shape.mesh(SEGMENTS), surface.depth as f64, uv_scale);
             for view in &views {
-                progress(&format!("mesh {} {} {}", ds.label, shape.name(), view.label));
+                progress(&format!(
+                    "mesh {} {} {}",
+                    ds.label,
+                    shape.name(),
+                    view.label
+                ));
                 let cam = camera(view, surface.depth, size)?;
                 let t = std::time::Instant::now();
                 let oracle = oracle_view(surface, &scene, cam);
@@ -557,7 +562,12 @@ pub fn aggregate(rows: &[&MeshRecord]) -> Vec<MeshAggregate> {
 
 /// The scatter of pixel error against time or fetches, one series per
 /// family (the quad plots' colours), for `title`'s rows.
-pub fn scatter(aggs: &[MeshAggregate], title: &str, time: bool, timing_label: &str) -> plot::Scatter {
+pub fn scatter(
+    aggs: &[MeshAggregate],
+    title: &str,
+    time: bool,
+    timing_label: &str,
+) -> plot::Scatter {
     let mut fams: Vec<&str> = Vec::new();
     for a in aggs {
         if !fams.contains(&a.method.as_str()) {
@@ -669,11 +679,17 @@ spans 0–90° on a curved mesh in every view; our marchers take one rate per im
     }
     for shape in ordered(rs, |r| &r.shape) {
         let rows: Vec<&MeshRecord> = rs.iter().filter(|r| r.shape == shape).collect();
-        let _ = writeln!(s, "### {shape}: by setting (mean over data sets and views)\n");
+        let _ = writeln!(
+            s,
+            "### {shape}: by setting (mean over data sets and views)\n"
+        );
         s += &table(&aggregate(&rows));
         s.push('\n');
         let views = ordered(rs, |r| &r.view);
-        let _ = writeln!(s, "### {shape}: pixel error by view (mean over data sets)\n");
+        let _ = writeln!(
+            s,
+            "### {shape}: pixel error by view (mean over data sets)\n"
+        );
         let _ = write!(s, "| setting |");
         for v in &views {
             let _ = write!(s, " {v} |");
@@ -710,10 +726,14 @@ pub fn summary_line(sec: &Section) -> String {
     for shape in ordered(rs, |r| &r.shape) {
         let rows: Vec<&MeshRecord> = rs.iter().filter(|r| r.shape == shape).collect();
         let aggs = aggregate(&rows);
-        let best = aggs
+        let best = aggs.iter().min_by(|a, b| {
+            a.pixel_err
+                .total_cmp(&b.pixel_err)
+                .then(a.fetches.total_cmp(&b.fetches))
+        });
+        let worst = aggs
             .iter()
-            .min_by(|a, b| a.pixel_err.total_cmp(&b.pixel_err).then(a.fetches.total_cmp(&b.fetches)));
-        let worst = aggs.iter().max_by(|a, b| a.pixel_err.total_cmp(&b.pixel_err));
+            .max_by(|a, b| a.pixel_err.total_cmp(&b.pixel_err));
         if let (Some(b), Some(w)) = (best, worst) {
             parts.push(format!(
                 "{shape}: best {} (pixel error {:.4}, {:.2}% hit/miss agreement, {:.1} fetches{}), worst {} ({:.4}, {:.2}%)",
@@ -746,7 +766,12 @@ mod tests {
             let s = settings(quick);
             for f in super::super::sweep::FAMILIES {
                 let has = s.iter().any(|st| st.label == f.label);
-                assert_eq!(has, !f.label.starts_with("bevy"), "{} quick {quick}", f.label);
+                assert_eq!(
+                    has,
+                    !f.label.starts_with("bevy"),
+                    "{} quick {quick}",
+                    f.label
+                );
             }
         }
         assert!(settings(true).len() < settings(false).len());
@@ -780,13 +805,19 @@ mod tests {
             h.hit = false;
         }
         let b = judge(&broken, &oracle, 0.08);
-        assert!(b.false_miss_pct > 10.0 && b.pixel_err > good.pixel_err + 0.1, "{b:?}");
+        assert!(
+            b.false_miss_pct > 10.0 && b.pixel_err > good.pixel_err + 0.1,
+            "{b:?}"
+        );
         let mut moved = frame.clone();
         for h in moved.hits.iter_mut().filter(|h| h.hit) {
             h.alpha *= 1.05;
         }
         let m = judge(&moved, &oracle, 0.08);
-        assert!(m.depth_err_mean > good.depth_err_mean + 0.1, "{m:?} vs {good:?}");
+        assert!(
+            m.depth_err_mean > good.depth_err_mean + 0.1,
+            "{m:?} vs {good:?}"
+        );
         assert_eq!(m.silhouette_pixels, good.silhouette_pixels);
     }
 }

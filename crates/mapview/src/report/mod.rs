@@ -291,7 +291,9 @@ fn family_color(method: &str) -> [u8; 3] {
             "maxmip" => PALETTE[0],
             "cone" => PALETTE[1],
             _ => {
-                let h = method.bytes().fold(0usize, |a, b| a.wrapping_mul(31).wrapping_add(b as usize));
+                let h = method
+                    .bytes()
+                    .fold(0usize, |a, b| a.wrapping_mul(31).wrapping_add(b as usize));
                 PALETTE[h % PALETTE.len()]
             }
         },
@@ -605,7 +607,9 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         None
     };
     let mesh_sec = if config.mesh_section {
-        let sec = mesh_scene::run(config, &ref_sets, frames, &|m: &str| bar.set_message(m.to_string()))?;
+        let sec = mesh_scene::run(config, &ref_sets, frames, &|m: &str| {
+            bar.set_message(m.to_string())
+        })?;
         for n in &sec.notices {
             if !notices.contains(n) {
                 notices.push(n.clone());

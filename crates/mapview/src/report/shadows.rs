@@ -321,7 +321,10 @@ pub fn judge(
         .iter()
         .filter(|p| !p.method_shadowed && p.exact_shadowed)
         .count();
-    let errs: Vec<f64> = traced.iter().map(|p| (p.soft - p.soft_exact).abs()).collect();
+    let errs: Vec<f64> = traced
+        .iter()
+        .map(|p| (p.soft - p.soft_exact).abs())
+        .collect();
     let dist = Distribution::of(&errs);
     Judged {
         hits: frame.hits.iter().filter(|h| h.hit).count(),
@@ -915,7 +918,8 @@ pub fn summary_line(sec: &Section) -> String {
         return String::new();
     }
     let sets = ordered(rs, |r| &r.setting);
-    let pooled = |set: &str| -> Vec<&ShadowRecord> { rs.iter().filter(|r| r.setting == set).collect() };
+    let pooled =
+        |set: &str| -> Vec<&ShadowRecord> { rs.iter().filter(|r| r.setting == set).collect() };
     let range = |f: fn(&ShadowRecord) -> f64| {
         let v: Vec<f64> = sets
             .iter()
@@ -956,7 +960,9 @@ mod tests {
     use view::Border;
 
     fn random_surface(seed: u64, w: usize, h: usize, border: Border) -> Surface {
-        let mut x = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let mut x = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         let hs = (0..w * h)
             .map(|_| {
                 x = x
@@ -1029,7 +1035,10 @@ mod tests {
             }
         }
         assert!(checked > 100, "{checked}");
-        assert!(shadowed > 10 && shadowed < checked - 10, "{shadowed}/{checked}");
+        assert!(
+            shadowed > 10 && shadowed < checked - 10,
+            "{shadowed}/{checked}"
+        );
     }
 
     /// On a spiky map under the low light, the section's settings find
@@ -1071,16 +1080,25 @@ mod tests {
             fine.exact_shadowed_pct > 5.0 && fine.exact_shadowed_pct < 95.0,
             "{fine:?}"
         );
-        assert!(fine.false_shadow_pct + fine.missed_shadow_pct < 2.0, "{fine:?}");
+        assert!(
+            fine.false_shadow_pct + fine.missed_shadow_pct < 2.0,
+            "{fine:?}"
+        );
         assert!(fine.soft_err_mean < 0.05, "{fine:?}");
         let zones = run("zones", 200.0);
-        assert!(zones.false_shadow_pct + zones.missed_shadow_pct < 2.0, "{zones:?}");
+        assert!(
+            zones.false_shadow_pct + zones.missed_shadow_pct < 2.0,
+            "{zones:?}"
+        );
         let coarse = run("relief", 3.0);
         assert!(
             coarse.missed_shadow_pct > fine.missed_shadow_pct + 2.0,
             "coarse {coarse:?} vs fine {fine:?}"
         );
-        assert!(coarse.soft_err_mean > fine.soft_err_mean + 0.02, "{coarse:?}");
+        assert!(
+            coarse.soft_err_mean > fine.soft_err_mean + 0.02,
+            "{coarse:?}"
+        );
     }
 
     #[test]

@@ -214,7 +214,10 @@ fn shadow_and_mesh_sections_from_the_command_line() {
             "{r:?}"
         );
         let s = f(r, "soft_err_max");
-        assert!((0.0..=1.0).contains(&s) && f(r, "soft_err_mean") <= s + 1e-9, "{r:?}");
+        assert!(
+            (0.0..=1.0).contains(&s) && f(r, "soft_err_mean") <= s + 1e-9,
+            "{r:?}"
+        );
         assert!(r["time_off_ms"].is_empty(), "timing off");
     }
 
@@ -229,11 +232,17 @@ fn shadow_and_mesh_sections_from_the_command_line() {
             rs.iter().map(|r| f(r, "pixel_err")).sum::<f64>() / 3.0
         };
         let (lin, rel) = (err("linear s10"), err("relief s75 r2"));
-        assert!(lin > rel, "{shape}: linear s10 {lin} vs relief s75 r2 {rel}");
+        assert!(
+            lin > rel,
+            "{shape}: linear s10 {lin} vs relief s75 r2 {rel}"
+        );
         for r in me.iter().filter(|r| r["shape"] == shape) {
             let a = f(r, "agree_pct");
             assert!((0.0..=100.0).contains(&a), "{r:?}");
-            assert!(f(r, "shell_pixels") > 0.0 && f(r, "fetches_mean") > 0.0, "{r:?}");
+            assert!(
+                f(r, "shell_pixels") > 0.0 && f(r, "fetches_mean") > 0.0,
+                "{r:?}"
+            );
         }
         let rel_rows: Vec<_> = me
             .iter()

@@ -81,8 +81,8 @@ impl SectionLight {
 }
 
 /// The lights: the viewer's default (`[-0.4, -0.5, 0.75]`: 46.7° up, azimuth
-/// −128.7°) and a low light from the same azimuth (20° up), where shadows
-/// are long.
+/// −128.7°) and a low light from the same azimuth (10° up), where shadows
+/// are long (in prism units, at depth 0.05, still 74° up: z is scaled by 1/depth).
 pub const LIGHTS: [SectionLight; 2] = [
     SectionLight {
         label: "default 47°",
@@ -90,8 +90,8 @@ pub const LIGHTS: [SectionLight; 2] = [
         azimuth_deg: -128.66,
     },
     SectionLight {
-        label: "low 20°",
-        elevation_deg: 20.0,
+        label: "low 10°",
+        elevation_deg: 10.0,
         azimuth_deg: -128.66,
     },
 ];

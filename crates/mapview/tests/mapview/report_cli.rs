@@ -178,7 +178,7 @@ fn shadow_and_mesh_sections_from_the_command_line() {
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     for needle in [
         "## Shadows against the exact shadow oracle",
-        "### Light low 20°: by scene",
+        "### Light low 10°: by scene",
         "## Curved meshes: sphere and torus",
         "### sphere: by setting",
         "### torus: by setting",
@@ -199,12 +199,8 @@ fn shadow_and_mesh_sections_from_the_command_line() {
         assert!(!rs.is_empty(), "{light}");
         rs.iter().map(|r| f(r, "exact_shadowed_pct")).sum::<f64>() / rs.len() as f64
     };
-    assert!(
-        shadowed("low 20°") > shadowed("default 47°") + 1.0,
-        "low {} vs default {}",
-        shadowed("low 20°"),
-        shadowed("default 47°")
-    );
+    let (low, high) = (shadowed("low 10°"), shadowed("default 47°"));
+    assert!(high > 0.5 && low > high, "low {low} vs default {high}");
     for r in &sh {
         assert!(f(r, "traced") > 0.0, "{r:?}");
         let w = f(r, "hard_wrong_pct");

@@ -488,7 +488,7 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
-fn ordered<'a>(records: &'a [MeshRecord], key: fn(&MeshRecord) -> &str) -> Vec<&'a str> {
+fn ordered(records: &[MeshRecord], key: fn(&MeshRecord) -> &str) -> Vec<&str> {
     let mut out: Vec<&str> = Vec::new();
     for r in records {
         if !out.contains(&key(r)) {

@@ -199,7 +199,7 @@ pub struct ShadowRecord {
 pub fn exact_phi(surface: &Surface, p: [f32; 3], l: [f32; 3], delta: f32) -> f64 {
     let end = shadow_ray(p, l).alpha_exit as f64;
     let d = delta as f64;
-    if !(d < end) {
+    if d >= end || end.is_nan() {
         return f64::NEG_INFINITY;
     }
     let (w, h) = (surface.width as f64, surface.height as f64);
@@ -310,7 +310,7 @@ pub fn judge(
         if n == 0 {
             0.0
         } else {
-            traced.iter().map(|p| f(*p)).sum::<f64>() / n as f64
+            traced.iter().map(|p| f(p)).sum::<f64>() / n as f64
         }
     };
     let false_shadow = traced
@@ -804,7 +804,7 @@ fn mean_time(rs: &[&ShadowRecord], f: fn(&ShadowRecord) -> Option<f64>) -> Optio
     mean(rs.iter().filter_map(|r| f(r)))
 }
 
-fn ordered<'a>(records: &'a [ShadowRecord], key: fn(&ShadowRecord) -> &str) -> Vec<&'a str> {
+fn ordered(records: &[ShadowRecord], key: fn(&ShadowRecord) -> &str) -> Vec<&str> {
     let mut out: Vec<&str> = Vec::new();
     for r in records {
         if !out.contains(&key(r)) {

@@ -86,30 +86,32 @@ pub fn views(quick: bool) -> Vec<ViewSpec> {
         .collect()
 }
 
-/// Image size: 48² quick, 96² full (the oracle's cost grows with the pixels;
-/// `--mesh-size` overrides it).
+/// Image size: 48² quick, 64² full (the oracle's and the CPU tracer's cost
+/// grow with the pixels; `--mesh-size` overrides it).
 pub fn default_size(quick: bool) -> (u32, u32) {
     if quick {
         (48, 48)
     } else {
-        (96, 96)
+        (64, 64)
     }
 }
 
 /// The settings: every family of the sweep except the Bevy rows (module
-/// docs). Quick: rates 10 and 75 at 2 refinements and 1 skip; full: the
-/// quick sweep's grid (rates 10, 25, 75; refinements 0, 2; skips 0, 1, 2,
-/// until).
+/// docs) at 2 refinements (the families that sweep them). Quick: rates 10
+/// and 75, zones with 1 skip (11 settings); full: rates 10, 25 and 75, zones
+/// with 1 skip and with skips until no progress (19 settings).
 pub fn settings(quick: bool) -> Vec<Setting> {
     let all = super::sweep::settings(true);
+    let rates: &[u32] = if quick { &[10, 75] } else { &[10, 25, 75] };
     all.into_iter()
         .filter(|s| !matches!(s.rate, Rate::BevyLayers(_)))
         .filter(|s| {
-            !quick
-                || s.rate == Rate::Fixed
-                || ([10, 75].contains(&(s.params.samples as u32))
+            s.rate == Rate::Fixed
+                || (rates.contains(&(s.params.samples as u32))
                     && (s.params.refine == 2 || !matches!(s.label, "relief" | "zones" | "cone"))
-                    && (!s.swept_skips || s.params.skips == Skips::Count(1)))
+                    && (!s.swept_skips
+                        || s.params.skips == Skips::Count(1)
+                        || (!quick && s.params.skips == Skips::UntilNoProgress)))
         })
         .collect()
 }
@@ -159,8 +161,9 @@ impl MeshTimer {
     }
 }
 
-/// Median time (ms) of `frames` mesh frames of `cfg` after one warm-up, by
-/// `timer`; `None` when not timed. The one place a GPU timer plugs in.
+/// Median time (ms) of `frames` mesh frames of `cfg` by `timer` (the caller
+/// has just rendered the same frame, which is the warm-up); `None` when not
+/// timed. The one place a GPU timer plugs in.
 pub fn time_frame(
     timer: MeshTimer,
     surface: &Surface,
@@ -172,14 +175,11 @@ pub fn time_frame(
         MeshTimer::Off => None,
         MeshTimer::CpuWallClock => {
             let mut times = Vec::with_capacity(frames);
-            for n in 0..=frames {
+            for _ in 0..frames.max(1) {
                 let t = std::time::Instant::now();
                 let f = render_mesh_cpu(surface, scene, cfg);
-                let ms = t.elapsed().as_secs_f64() * 1e3;
+                times.push(t.elapsed().as_secs_f64() * 1e3);
                 std::hint::black_box(&f);
-                if n > 0 {
-                    times.push(ms);
-                }
             }
             super::metrics::median(&times)
         }
@@ -421,7 +421,9 @@ pub(super) fn run(
                     r.skips = st.skips_label();
                     r.setting =
                         setting_label(st.label, r.samples, st.params.refine, &st.skips_label());
-                    r.time_ms = time_frame(timer, surface, &scene, &cfg, frames);
+                    // At most 2 timed frames: the CPU tracer is slow, and
+                    // the evaluation frame above is the warm-up.
+                    r.time_ms = time_frame(timer, surface, &scene, &cfg, frames.min(2));
                     records.push(r);
                 }
             }
@@ -661,7 +663,7 @@ oracle (`view::mesh::oracle::trace_exact`; traced once per view, {:.0} s in all)
 (rays that meet a prism or the oracle's solid) of 1 for a hit/miss mismatch, else the depth error capped at 1, where the \
 depth error is the world distance between the method's and the oracle's hit along the ray in units of the depth. \
 Silhouette pixels: hit/miss mismatches (summed over data sets and views). Fetches: height + zone per shell pixel over all \
-segments. Frame time: **{}**. The Bevy rows are left out (their layer count follows the per-pixel view angle, which \
+segments. Frame time: median of at most 2 frames after the evaluated one, **{}**. The Bevy rows are left out (their layer count follows the per-pixel view angle, which \
 spans 0–90° on a curved mesh in every view; our marchers take one rate per image).\n",
         sec.size.0,
         sec.size.1,
@@ -774,7 +776,8 @@ mod tests {
                 );
             }
         }
-        assert!(settings(true).len() < settings(false).len());
+        assert_eq!(settings(true).len(), 11);
+        assert_eq!(settings(false).len(), 19);
         assert!(views(true).len() >= 3);
     }
 

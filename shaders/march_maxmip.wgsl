@@ -56,14 +56,34 @@ fn sz_maxmip_texel_index(i: i32, k: u32, n: i32, wrap: bool) -> i32 {
     return r >> k;
 }
 
-// Cell of coordinate x moving with rate d, clamped to [-1, n - 1]; twin of
-// maxmip_cell_of.
-fn sz_maxmip_cell_of(x: f32, d: f32, n: i32) -> i32 {
+// Cell of coordinate x moving with rate d: clamped to [-1, n - 1] under clamp,
+// unbounded (within ±2^24) under wrap; twin of maxmip_cell_of.
+fn sz_maxmip_cell_of(x: f32, d: f32, n: i32, wrap: bool) -> i32 {
     var c = floor(x);
     if d < 0.0 {
         c = ceil(x) - 1.0;
     }
+    if wrap {
+        return i32(clamp(c, -16777216.0, 16777216.0));
+    }
     return i32(min(max(c, -1.0), f32(n - 1)));
+}
+
+// Under wrap the first cell m·n of the period holding cell i (i = m·n + c,
+// 0 ≤ c < n); under clamp 0; twin of maxmip_period.
+fn sz_maxmip_period(i: i32, n: i32, wrap: bool) -> i32 {
+    if !wrap {
+        return 0;
+    }
+    let q = i / n;
+    return select(q, q - 1, i < 0 && q * n != i) * n;
+}
+
+// The level-k block of cell c as its first cell: period + canonical block
+// (the closure `block` in march_maxmip).
+fn sz_maxmip_block(c: i32, k: u32, n: i32, wrap: bool) -> i32 {
+    let p = sz_maxmip_period(c, n, wrap);
+    return p + sz_maxmip_block_lo(c - p, k, wrap);
 }
 
 // α at which e + α·d leaves [lo, hi] (SZ_FAR when d = 0); twin of maxmip_exit.
@@ -230,20 +250,22 @@ fn sz_march_maxmip(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzM
     let dy = r.dir.y * h;
     let alpha_x = r.alpha_exit;
     let top = sz_maxmip_top();
-    var ci = sz_maxmip_cell_of(xe, dx, nx);
-    var cj = sz_maxmip_cell_of(ye, dy, ny);
+    var ci = sz_maxmip_cell_of(xe, dx, nx, wrap);
+    var cj = sz_maxmip_cell_of(ye, dy, ny, wrap);
     var k = top;
     var a = 0.0;
     for (var step = 0u; step < SZ_MAX_MAXMIP_STEPS; step++) {
         probe.iterations += 1u;
-        let xlo = sz_maxmip_block_lo(ci, k, wrap);
-        let xhi = sz_maxmip_block_hi(ci, k, nx, wrap);
-        let ylo = sz_maxmip_block_lo(cj, k, wrap);
-        let yhi = sz_maxmip_block_hi(cj, k, ny, wrap);
+        let px = sz_maxmip_period(ci, nx, wrap);
+        let py = sz_maxmip_period(cj, ny, wrap);
+        let xlo = px + sz_maxmip_block_lo(ci - px, k, wrap);
+        let xhi = px + sz_maxmip_block_hi(ci - px, k, nx, wrap);
+        let ylo = py + sz_maxmip_block_lo(cj - py, k, wrap);
+        let yhi = py + sz_maxmip_block_hi(cj - py, k, ny, wrap);
         let ax = sz_maxmip_exit(xe, dx, f32(xlo), f32(xhi + 1));
         let ay = sz_maxmip_exit(ye, dy, f32(ylo), f32(yhi + 1));
         let a_exit = max(min(min(ax, ay), alpha_x), a);
-        let bound = sz_maxmip_read(&probe, k, ci, cj);
+        let bound = sz_maxmip_read(&probe, k, ci - px, cj - py);
         let z_lo = min(sz_ray_at(r, a).z, sz_ray_at(r, a_exit).z);
         if z_lo <= bound + SZ_MAXMIP_EPS {
             if k > 0u {
@@ -264,22 +286,22 @@ fn sz_march_maxmip(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzM
         if ax <= a_exit {
             ci = select(xlo - 1, xhi + 1, dx > 0.0);
         } else if dx != 0.0 {
-            let c = clamp(sz_maxmip_cell_of(xe + a * dx, dx, nx), xlo, xhi);
+            let c = clamp(sz_maxmip_cell_of(xe + a * dx, dx, nx, wrap), xlo, xhi);
             ci = select(min(c, ci), max(c, ci), dx > 0.0);
         }
         if ay <= a_exit {
             cj = select(ylo - 1, yhi + 1, dy > 0.0);
         } else if dy != 0.0 {
-            let c = clamp(sz_maxmip_cell_of(ye + a * dy, dy, ny), ylo, yhi);
+            let c = clamp(sz_maxmip_cell_of(ye + a * dy, dy, ny, wrap), ylo, yhi);
             cj = select(min(c, cj), max(c, cj), dy > 0.0);
         }
-        if ci < -1 || ci > nx - 1 || cj < -1 || cj > ny - 1 {
+        if !wrap && (ci < -1 || ci > nx - 1 || cj < -1 || cj > ny - 1) {
             return sz_miss(&probe);
         }
         // Ascend while the new cell's parent is not the old cell's (at most top times).
         while k < top
-            && (sz_maxmip_block_lo(ci, k + 1u, wrap) != sz_maxmip_block_lo(oi, k + 1u, wrap)
-                || sz_maxmip_block_lo(cj, k + 1u, wrap) != sz_maxmip_block_lo(oj, k + 1u, wrap)) {
+            && (sz_maxmip_block(ci, k + 1u, nx, wrap) != sz_maxmip_block(oi, k + 1u, nx, wrap)
+                || sz_maxmip_block(cj, k + 1u, ny, wrap) != sz_maxmip_block(oj, k + 1u, ny, wrap)) {
             k += 1u;
         }
     }

@@ -93,6 +93,7 @@ impl MeshVariant {
                 shadows: Shadows::Off,
                 albedo: false,
                 roughness_map: false,
+                lod: false,
             },
         }
     }

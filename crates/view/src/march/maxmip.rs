@@ -91,13 +91,34 @@ pub fn maxmip_texel_index(i: i32, k: u32, n: i32, wrap: bool) -> i32 {
 }
 
 /// The cell `[c, c + 1]` that a ray at coordinate `x` moving with rate `d`
-/// occupies (on a boundary: the one it moves into), clamped to `[−1, n − 1]`.
-/// Twin of `sz_maxmip_cell_of`.
+/// occupies (on a boundary: the one it moves into): under clamp within
+/// `[−1, n − 1]` (the prism's cells); under wrap unbounded — a mesh segment's
+/// texture coordinates may lie in any period — within `±2²⁴` (where f32
+/// coordinates stop resolving cells). Twin of `sz_maxmip_cell_of`.
 #[inline]
-pub fn maxmip_cell_of(x: f32, d: f32, n: i32) -> i32 {
+pub fn maxmip_cell_of(x: f32, d: f32, n: i32, wrap: bool) -> i32 {
     let c = if d < 0.0 { x.ceil() - 1.0 } else { x.floor() };
     // `as` saturates (NaN → 0); the clamp keeps the cell in the grid.
-    (c.max(-1.0).min((n - 1) as f32)) as i32
+    if wrap {
+        c.clamp(-16_777_216.0, 16_777_216.0) as i32
+    } else {
+        (c.max(-1.0).min((n - 1) as f32)) as i32
+    }
+}
+
+/// Under wrap the first cell `m·n` of the period holding cell `i` (`i = m·n + c`,
+/// `0 ≤ c < n`: the surface repeats every `n` cells, cell −1 being cell
+/// `n − 1` of period −1); under clamp 0 (cells stay in `[−1, n − 1]`). The
+/// walk reads blocks and bounds at the canonical cell `c` and places them at
+/// `m·n + …`; the patch test takes the cell as it is (its corners resolve by
+/// the border mode). Twin of `sz_maxmip_period`.
+#[inline]
+pub fn maxmip_period(i: i32, n: i32, wrap: bool) -> i32 {
+    if wrap {
+        i.div_euclid(n) * n
+    } else {
+        0
+    }
 }
 
 /// `α` at which `e + α·d` leaves `[lo, hi]` ([`FAR`] when `d = 0`). Twin of
@@ -264,24 +285,30 @@ pub fn march_maxmip(surface: &Surface, ray: &PrismRay, _params: &MarchParams) ->
     let (dx, dy) = (ray.dir[0] * w, ray.dir[1] * h);
     let alpha_x = ray.alpha_exit;
     let top = mm.top() as u32;
-    let mut ci = maxmip_cell_of(xe, dx, nx);
-    let mut cj = maxmip_cell_of(ye, dy, ny);
+    let mut ci = maxmip_cell_of(xe, dx, nx, wrap);
+    let mut cj = maxmip_cell_of(ye, dy, ny, wrap);
     let mut k = top;
     let mut a = 0.0f32;
+    // The level-`k` block of a cell, as its first cell: period + canonical block.
+    let block = |c: i32, k: u32, n: i32| {
+        let p = maxmip_period(c, n, wrap);
+        p + maxmip_block_lo(c - p, k, wrap)
+    };
     for _ in 0..MAX_MAXMIP_STEPS {
         probe.iterations += 1;
+        let (px, py) = (maxmip_period(ci, nx, wrap), maxmip_period(cj, ny, wrap));
         let (xlo, xhi) = (
-            maxmip_block_lo(ci, k, wrap),
-            maxmip_block_hi(ci, k, nx, wrap),
+            px + maxmip_block_lo(ci - px, k, wrap),
+            px + maxmip_block_hi(ci - px, k, nx, wrap),
         );
         let (ylo, yhi) = (
-            maxmip_block_lo(cj, k, wrap),
-            maxmip_block_hi(cj, k, ny, wrap),
+            py + maxmip_block_lo(cj - py, k, wrap),
+            py + maxmip_block_hi(cj - py, k, ny, wrap),
         );
         let ax = maxmip_exit(xe, dx, xlo as f32, (xhi + 1) as f32);
         let ay = maxmip_exit(ye, dy, ylo as f32, (yhi + 1) as f32);
         let a_exit = ax.min(ay).min(alpha_x).max(a);
-        let bound = maxmip_read(&mut probe, mm, k, ci, cj);
+        let bound = maxmip_read(&mut probe, mm, k, ci - px, cj - py);
         let z_lo = ray.at(a)[2].min(ray.at(a_exit)[2]);
         if z_lo <= bound + MAXMIP_EPS {
             if k > 0 {
@@ -303,22 +330,22 @@ pub fn march_maxmip(surface: &Surface, ray: &PrismRay, _params: &MarchParams) ->
         if ax <= a_exit {
             ci = if dx > 0.0 { xhi + 1 } else { xlo - 1 };
         } else if dx != 0.0 {
-            let c = maxmip_cell_of(xe + a * dx, dx, nx).clamp(xlo, xhi);
+            let c = maxmip_cell_of(xe + a * dx, dx, nx, wrap).clamp(xlo, xhi);
             ci = if dx > 0.0 { c.max(ci) } else { c.min(ci) };
         }
         if ay <= a_exit {
             cj = if dy > 0.0 { yhi + 1 } else { ylo - 1 };
         } else if dy != 0.0 {
-            let c = maxmip_cell_of(ye + a * dy, dy, ny).clamp(ylo, yhi);
+            let c = maxmip_cell_of(ye + a * dy, dy, ny, wrap).clamp(ylo, yhi);
             cj = if dy > 0.0 { c.max(cj) } else { c.min(cj) };
         }
-        if ci < -1 || ci > nx - 1 || cj < -1 || cj > ny - 1 {
+        if !wrap && (ci < -1 || ci > nx - 1 || cj < -1 || cj > ny - 1) {
             return probe.miss();
         }
         // Ascend while the new cell's parent is not the old cell's.
         while k < top
-            && (maxmip_block_lo(ci, k + 1, wrap) != maxmip_block_lo(oi, k + 1, wrap)
-                || maxmip_block_lo(cj, k + 1, wrap) != maxmip_block_lo(oj, k + 1, wrap))
+            && (block(ci, k + 1, nx) != block(oi, k + 1, nx)
+                || block(cj, k + 1, ny) != block(oj, k + 1, ny))
         {
             k += 1;
         }

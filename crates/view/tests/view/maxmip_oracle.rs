@@ -339,3 +339,45 @@ fn entry_rule() {
     let r = march_maxmip(&low, &side, &params());
     assert!(!r.hit && r.capped);
 }
+
+// ------------------------------------------------- texture space beyond [0, 1] ---
+
+/// Mesh segments are straight rays in texture space whose `(s, t)` may lie
+/// anywhere (a torus at uv scale 2 spans `s ∈ [0, 2]`; tiling glTF uvs). Under
+/// wrap the surface is periodic, so a ray moved by whole periods must find
+/// the same hit. (The walk used to stop at the pyramid's `[0, 1]²` domain: every
+/// moved ray missed — the torus's 4.95% false misses in the report's mesh scene.)
+#[test]
+fn wrap_rays_moved_by_whole_periods_find_the_same_hit() {
+    let s = sample("brick.png", false);
+    assert_eq!(s.border, Border::Wrap);
+    let mut rng = Rng(0xC0FFEE);
+    let (mut n, mut hits, mut bad) = (0u32, 0u32, 0u32);
+    while n < 1500 {
+        let p = std::array::from_fn(|_| rng.unit());
+        let kind = (rng.next_u64() % RAY_KINDS as u64) as usize;
+        let Some(ray) = make_ray(kind, p, s.width, s.height) else {
+            continue;
+        };
+        let want = march_maxmip(&s, &ray, &params());
+        for (ks, kt) in [(1.0f32, 0.0f32), (0.0, -1.0), (2.0, 3.0), (-3.0, 1.0)] {
+            let mut moved = ray;
+            moved.entry[0] += ks;
+            moved.entry[1] += kt;
+            let got = march_maxmip(&s, &moved, &params());
+            let same = got.hit == want.hit && (!got.hit || (got.alpha - want.alpha).abs() <= 1e-4);
+            if !same {
+                bad += 1;
+            }
+        }
+        hits += want.hit as u32;
+        n += 1;
+    }
+    assert!(
+        hits > n / 4,
+        "only {hits} of {n} rays hit: the test needs hits"
+    );
+    // The moved rays round differently (their texel coordinates are other
+    // floats): grazes may flip, nothing else.
+    assert!(bad <= 4 * n / 200, "{bad} of {} moved rays disagree", 4 * n);
+}

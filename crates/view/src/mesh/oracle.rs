@@ -18,11 +18,18 @@
 //! surface pokes above the ray over less than a quarter texel and less
 //! than 1/256 of the depth — the oracle's stated resolution. Hits are
 //! exact to the bisection (≈ 1e-15 of the box) once bracketed.
+//!
+//! The base triangle (`h = 0`) belongs to the closed solid `{0 ≤ h ≤ M}`
+//! (`M ≥ 0`): where `M = 0` the solid is the base alone, a set no sample
+//! can land on, so each prism's base crossing ([`base_crossing`], a plain
+//! plane and edge test) is a candidate of its own. (Without it the oracle
+//! missed every floor at height 0 — the inverted cube's deepest parts —
+//! and the report's mesh scene counted them as the methods' false hits.)
 
 // `!(a > b)` is deliberate: it is true when either side is NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::{norm, sub, MeshScene};
+use super::{cross, dot, norm, sub, MeshScene};
 use crate::Surface;
 
 /// Most samples per prism.
@@ -110,6 +117,16 @@ pub fn trace_exact(surface: &Surface, scene: &MeshScene, o: [f64; 3], w: [f64; 3
             n = MAX_SAMPLES;
             capped = true;
         }
+        if let Some(ab) = base_crossing(&pr.v, o, w) {
+            if ab >= a0 && ab <= a1 && (!best.hit || ab < best.alpha) {
+                best = OracleHit {
+                    hit: true,
+                    alpha: ab,
+                    triangle: pr.triangle,
+                    capped: best.capped,
+                };
+            }
+        }
         let solid = |a: f64| -> bool {
             let x = [o[0] + a * w[0], o[1] + a * w[1], o[2] + a * w[2]];
             match pr.inverse(x, 1e-12) {
@@ -153,4 +170,22 @@ pub fn trace_exact(surface: &Surface, scene: &MeshScene, o: [f64; 3], w: [f64; 3
         best.capped |= capped;
     });
     best
+}
+
+/// Where the ray `o + α·w`, `α ∈ [0, 1]`, meets the triangle `v` (edges
+/// included), if it does: the plane, then the signs of the three edge
+/// functions against the normal.
+pub fn base_crossing(v: &[[f64; 3]; 3], o: [f64; 3], w: [f64; 3]) -> Option<f64> {
+    let n = cross(sub(v[1], v[0]), sub(v[2], v[0]));
+    let den = dot(n, w);
+    if den == 0.0 || !den.is_finite() {
+        return None;
+    }
+    let a = dot(n, sub(v[0], o)) / den;
+    if !(0.0..=1.0).contains(&a) {
+        return None;
+    }
+    let p = [o[0] + a * w[0], o[1] + a * w[1], o[2] + a * w[2]];
+    let inside = (0..3).all(|k| dot(cross(sub(v[(k + 1) % 3], v[k]), sub(p, v[k])), n) >= 0.0);
+    inside.then_some(a)
 }

@@ -252,3 +252,48 @@ fn normals_against_the_winding_are_counted_and_follow_the_normals() {
     // Folded: finite, whatever it shows.
     let _ = hits(&folded, 0.0) + hits(&folded, 180.0) + hits(&folded, 60.0);
 }
+
+/// The mesh oracle on a floor at height 0 (the inverted cube's deepest parts):
+/// the displaced solid `{0 ≤ h ≤ M}` is then the base alone, which no sample
+/// can land on; the oracle must still hit every ray that meets the base mesh,
+/// where the tracer does (at the base), instead of counting them as the
+/// tracer's false hits.
+#[test]
+fn the_mesh_oracle_sees_a_floor_at_height_zero() {
+    use view::mesh::oracle::trace_exact;
+    let depth = 0.08f32;
+    let n = 8usize;
+    let mut heights = vec![0.0f32; n * n];
+    heights[3 * n + 3] = 1.0; // one bump, so the map is not all floor
+    let s = with_zones(
+        Surface::from_heights(n, n, Border::Wrap, heights, depth),
+        &[1.0 / 8.0, 1.0 / 4.0],
+    );
+    let scene = MeshScene::new(Shape::Sphere.mesh(12), depth as f64, 1.0);
+    let params = MarchParams::new(32.0, 2, Skips::Count(2)).unwrap();
+    let size = 24u32;
+    let spec = CameraSpec::Orbit {
+        angle_deg: 40.0,
+        azimuth_deg: 20.0,
+        distance: 2.2,
+        fov_deg: 40.0,
+    };
+    let cam = Camera::new(&spec, 1, 1, depth, size, size).expect("camera");
+    let (mut checked, mut agree) = (0, 0);
+    for i in 0..(size * size) as usize {
+        let (o, w) = pixel_ray(&cam, i);
+        if !hits_base(&scene.mesh, o, w) {
+            continue;
+        }
+        checked += 1;
+        let e = trace_exact(&s, &scene, o, w);
+        assert!(
+            e.hit,
+            "pixel {i}: the ray meets the base mesh, the oracle misses"
+        );
+        let h = trace_ray(&s, &scene, Method::Relief, &params, None, o, w);
+        agree += (h.hit && (h.alpha - e.alpha).abs() < 1e-3) as usize;
+    }
+    assert!(checked > 150, "{checked}");
+    assert!(agree * 100 >= checked * 99, "{agree} of {checked} agree");
+}

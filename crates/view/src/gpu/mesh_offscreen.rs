@@ -6,9 +6,9 @@
 //! the report (`render`, `time_frames`).
 
 use super::mesh::{MeshRenderer, MESH_HIT_BYTES};
-use super::offscreen::COLOR_FORMAT;
+use super::offscreen::{Frames, COLOR_FORMAT};
 use super::pipeline::DEPTH_FORMAT;
-use super::readback::{read_buffer, TextureReadback};
+use super::readback::read_buffer;
 use super::renderer::{Renderer, Targets};
 use super::textures::{self, MapEncodings};
 use super::timing::{median, DrawTimer, PassTimer, Timing, TimingSource};
@@ -29,16 +29,6 @@ pub struct MeshGpuFrame {
     /// Per-pixel mesh hit records (row-major) when asked for; pixels outside
     /// the rasterized box are all zero.
     pub hits: Option<Vec<GpuMeshHit>>,
-}
-
-struct Frames {
-    width: u32,
-    height: u32,
-    color: wgpu::Texture,
-    color_view: wgpu::TextureView,
-    depth_view: wgpu::TextureView,
-    readback: TextureReadback,
-    hits: Option<(wgpu::Buffer, wgpu::Buffer)>,
 }
 
 /// The offscreen mesh host (module docs).
@@ -130,63 +120,20 @@ impl MeshOffscreen {
                 &adapter,
             )?;
         }
-        if let Some(t) = &self.frames {
-            if t.width == width && t.height == height && t.hits.is_some() == hits {
-                return Ok(());
-            }
+        if self
+            .frames
+            .as_ref()
+            .is_some_and(|t| t.fit(width, height, hits))
+        {
+            return Ok(());
         }
-        let dev = &self.ctx.device;
-        let size = wgpu::Extent3d {
+        self.frames = Some(Frames::new(
+            &self.ctx.device,
             width,
             height,
-            depth_or_array_layers: 1,
-        };
-        let color = dev.create_texture(&wgpu::TextureDescriptor {
-            label: Some("mesh color target"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: COLOR_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
-        let depth = dev.create_texture(&wgpu::TextureDescriptor {
-            label: Some("mesh depth target"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: DEPTH_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-            view_formats: &[],
-        });
-        let hits = hits.then(|| {
-            let storage = dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("mesh hit buffer"),
-                size: hit_bytes,
-                usage: wgpu::BufferUsages::STORAGE
-                    | wgpu::BufferUsages::COPY_SRC
-                    | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let readback = dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("mesh hit readback"),
-                size: hit_bytes,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            (storage, readback)
-        });
-        self.frames = Some(Frames {
-            width,
-            height,
-            color_view: color.create_view(&Default::default()),
-            readback: TextureReadback::new(dev, width, height),
-            color,
-            depth_view: depth.create_view(&Default::default()),
-            hits,
-        });
+            hits.then_some(hit_bytes),
+            "mesh ",
+        ));
         Ok(())
     }
 

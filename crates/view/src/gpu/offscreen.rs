@@ -30,14 +30,88 @@ pub struct GpuFrame {
 }
 
 /// Render targets of one size.
-struct Frames {
-    width: u32,
-    height: u32,
-    color: wgpu::Texture,
-    color_view: wgpu::TextureView,
-    depth_view: wgpu::TextureView,
-    readback: TextureReadback,
-    hits: Option<(wgpu::Buffer, wgpu::Buffer)>,
+pub(super) struct Frames {
+    pub(super) width: u32,
+    pub(super) height: u32,
+    pub(super) color: wgpu::Texture,
+    pub(super) color_view: wgpu::TextureView,
+    pub(super) depth_view: wgpu::TextureView,
+    pub(super) readback: TextureReadback,
+    pub(super) hits: Option<(wgpu::Buffer, wgpu::Buffer)>,
+}
+
+impl Frames {
+    /// Whether these targets serve a `width × height` frame with (`hits`) or
+    /// without a hit buffer.
+    pub(super) fn fit(&self, width: u32, height: u32, hits: bool) -> bool {
+        self.width == width && self.height == height && self.hits.is_some() == hits
+    }
+
+    /// Colour and depth targets of `width × height`, their readback, and with
+    /// `hit_bytes` a storage hit buffer and its readback of that size
+    /// (`label` prefixes the objects' labels). Shared by [`Offscreen`] and the
+    /// mesh host (`super::mesh_offscreen`).
+    pub(super) fn new(
+        dev: &wgpu::Device,
+        width: u32,
+        height: u32,
+        hit_bytes: Option<u64>,
+        label: &str,
+    ) -> Frames {
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let target = |what: &str, format, usage| {
+            dev.create_texture(&wgpu::TextureDescriptor {
+                label: Some(&format!("{label}{what} target")),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let color = target(
+            "color",
+            COLOR_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        );
+        let depth = target(
+            "depth",
+            DEPTH_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
+        let hits = hit_bytes.map(|bytes| {
+            let storage = dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(&format!("{label}hit buffer")),
+                size: bytes,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let readback = dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(&format!("{label}hit readback")),
+                size: bytes,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            (storage, readback)
+        });
+        Frames {
+            width,
+            height,
+            color_view: color.create_view(&Default::default()),
+            readback: TextureReadback::new(dev, width, height),
+            color,
+            depth_view: depth.create_view(&Default::default()),
+            hits,
+        }
+    }
 }
 
 /// The offscreen host (module docs).
@@ -138,63 +212,20 @@ impl Offscreen {
                 });
             }
         }
-        if let Some(t) = &self.frames {
-            if t.width == width && t.height == height && t.hits.is_some() == hits {
-                return Ok(());
-            }
+        if self
+            .frames
+            .as_ref()
+            .is_some_and(|t| t.fit(width, height, hits))
+        {
+            return Ok(());
         }
-        let dev = &self.ctx.device;
-        let size = wgpu::Extent3d {
+        self.frames = Some(Frames::new(
+            &self.ctx.device,
             width,
             height,
-            depth_or_array_layers: 1,
-        };
-        let color = dev.create_texture(&wgpu::TextureDescriptor {
-            label: Some("color target"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: COLOR_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
-        let depth = dev.create_texture(&wgpu::TextureDescriptor {
-            label: Some("depth target"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: DEPTH_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-            view_formats: &[],
-        });
-        let hits = hits.then(|| {
-            let storage = dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("hit buffer"),
-                size: hit_bytes,
-                usage: wgpu::BufferUsages::STORAGE
-                    | wgpu::BufferUsages::COPY_SRC
-                    | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let readback = dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("hit readback"),
-                size: hit_bytes,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            (storage, readback)
-        });
-        self.frames = Some(Frames {
-            width,
-            height,
-            color_view: color.create_view(&Default::default()),
-            readback: TextureReadback::new(dev, width, height),
-            color,
-            depth_view: depth.create_view(&Default::default()),
-            hits,
-        });
+            hits.then_some(hit_bytes),
+            "",
+        ));
         Ok(())
     }
 

@@ -12,8 +12,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use mapgen::{
-    build, parse_deltas, verify_bundle, Border, BuildOptions, DecodeOptions, Fill, Format,
-    Heightfield, MapKind, MapgenError, NormalConvention, NormalMethod, Stage, DEFAULT_MAX_PIXELS,
+    build, parse_deltas, verify_bundle_with, Border, BuildOptions, DecodeOptions, Fill, Format,
+    Heightfield, MapKind, MapgenError, NormalConvention, NormalMethod, ReadLimits, Stage,
+    DEFAULT_MAX_PIXELS,
 };
 
 #[derive(Parser)]
@@ -32,12 +33,24 @@ enum Cmd {
     /// Build one bundle per input (one input: OUT is the bundle; several: OUT/STEM/, STEM the input file stem).
     Build(BuildArgs),
     /// Print a bundle's summary and verify its files against the manifest.
-    Info {
-        /// Bundle directory.
-        bundle: PathBuf,
-    },
+    Info(InfoArgs),
     /// Time the zone filters (and a whole build) on INPUT or a synthetic map.
     Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct InfoArgs {
+    /// Bundle directory.
+    bundle: PathBuf,
+    /// Memory budget of the whole read (every map, every level, the f32
+    /// planes and the checks), estimated from the manifest before reading:
+    /// bytes, or with a K, M, G or T suffix (binary units).
+    #[arg(long, default_value = "4G", value_parser = parse_bytes, allow_negative_numbers = true)]
+    max_bytes: u64,
+    /// Check the cone map at every texel against its definition (by default
+    /// a deterministic sample of 4096 texels; the slope bound at every texel).
+    #[arg(long)]
+    full: bool,
 }
 
 #[derive(Args)]
@@ -102,29 +115,9 @@ struct MapArgs {
 /// Most worker threads `--threads` accepts.
 const MAX_THREADS: usize = 1024;
 
-/// `4G`, `512M`, `1048576`: bytes with an optional binary K/M/G/T suffix.
+/// `--max-bytes` values ([`mapgen::parse_byte_count`], shared with `mapview`).
 fn parse_bytes(s: &str) -> Result<u64, String> {
-    let t = s.trim();
-    let (num, shift) = match t.char_indices().last() {
-        Some((i, c)) if c.is_ascii_alphabetic() => {
-            let shift = match c.to_ascii_uppercase() {
-                'K' => 10,
-                'M' => 20,
-                'G' => 30,
-                'T' => 40,
-                _ => return Err(format!("`{s}`: unknown unit (use K, M, G or T)")),
-            };
-            (&t[..i], shift)
-        }
-        _ => (t, 0),
-    };
-    let n: u64 = num
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{s}` is not a byte count (e.g. 4G, 512M, 1048576)"))?;
-    n.checked_mul(1u64 << shift)
-        .filter(|&v| v > 0)
-        .ok_or_else(|| format!("`{s}` must be a positive byte count below 2^64"))
+    mapgen::parse_byte_count(s)
 }
 
 #[derive(Args)]
@@ -339,8 +332,12 @@ fn cmd_build(a: BuildArgs) -> Result<(), Fail> {
     Ok(())
 }
 
-fn cmd_info(dir: &Path) -> Result<(), Fail> {
-    let m = match verify_bundle(dir) {
+fn cmd_info(a: &InfoArgs) -> Result<(), Fail> {
+    let dir: &Path = &a.bundle;
+    let mut limits = ReadLimits::default();
+    limits.max_bytes = a.max_bytes;
+    limits.full = a.full;
+    let m = match verify_bundle_with(dir, &limits) {
         Ok(m) => m,
         Err(e) => {
             eprintln!("error: {e}");
@@ -603,7 +600,7 @@ fn main() -> ExitCode {
     };
     let r = match cli.cmd {
         Cmd::Build(a) => cmd_build(a),
-        Cmd::Info { bundle } => cmd_info(&bundle),
+        Cmd::Info(a) => cmd_info(&a),
         Cmd::Bench(a) => cmd_bench(a),
     };
     match r {

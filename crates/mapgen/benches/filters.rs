@@ -1,4 +1,4 @@
-//! `cargo bench -p mapgen`: zone filters (dilation + erosion) per δ and all δ at once
+//! `cargo bench -p safezone-mapgen`: zone filters (dilation + erosion) per δ and all δ at once
 //! on a synthetic unorm16 map (default 2048², `MAPGEN_BENCH_SIZE` to change; the
 //! issue's 4096² figures come from `mapgen bench --size 4096`).
 #![allow(missing_docs)] // criterion_group! generates an undocumented pub fn

@@ -1,5 +1,5 @@
 //! Benchmark helpers shared by `mapgen bench` and the criterion bench
-//! (`cargo bench -p mapgen`): a synthetic map, the zone filters on unorm16 stored
+//! (`cargo bench -p safezone-mapgen`): a synthetic map, the zone filters on unorm16 stored
 //! heights (per δ, all δ together, and the older per-δ path for comparison) and
 //! their timing. Figures are printed, never asserted.
 
@@ -113,6 +113,29 @@ pub struct FilterTimes {
     pub per_delta: Vec<(f64, Duration)>,
     /// Best time of all δ, dilation and erosion (the maps of a default bundle).
     pub all: Duration,
+    /// Bytes of the maps `all` writes: 2 maps × δ count × 2 B per texel.
+    pub floor_bytes: usize,
+    /// The memory-bandwidth floor of `all`: best time of copying `floor_bytes`
+    /// into a fresh buffer on rayon's threads ([`memcpy_floor`]); no filter
+    /// writing those maps can beat it by much.
+    pub floor: Duration,
+}
+
+/// Best-of-`reps` time of copying `bytes` bytes from one buffer into a freshly
+/// allocated one, split over rayon's threads in 1 MiB pieces: what writing
+/// the zone maps alone costs (the filters also allocate their output, read
+/// their input and keep intermediate rows in cache).
+pub fn memcpy_floor(bytes: usize, reps: usize) -> Duration {
+    use rayon::prelude::*;
+    const PIECE: usize = 1 << 20;
+    let src: Vec<u8> = (0..bytes).map(|k| (k as u8).wrapping_mul(31)).collect();
+    best_of(reps, || {
+        let mut dst = vec![0u8; bytes];
+        dst.par_chunks_mut(PIECE)
+            .zip(src.par_chunks(PIECE))
+            .for_each(|(d, s)| d.copy_from_slice(s));
+        std::hint::black_box(&dst);
+    })
 }
 
 fn best_of(reps: usize, mut f: impl FnMut()) -> Duration {
@@ -161,7 +184,14 @@ pub fn time_filters(
         let r = zone_maps_stored::<u16>(heights, w, h, border, &specs, Which::BOTH, &|| {});
         std::hint::black_box(r);
     });
-    FilterTimes { per_delta, all }
+    let floor_bytes = 2 * specs.len() * w * h * std::mem::size_of::<u16>();
+    let floor = memcpy_floor(floor_bytes, reps);
+    FilterTimes {
+        per_delta,
+        all,
+        floor_bytes,
+        floor,
+    }
 }
 
 impl std::fmt::Display for FilterTimes {
@@ -180,12 +210,19 @@ impl std::fmt::Display for FilterTimes {
                 (t.as_secs_f64() / first - 1.0) * 100.0
             )?;
         }
-        write!(
+        writeln!(
             f,
             "  all {} deltas, dilation+erosion ({} filters): {:.1} ms",
             self.per_delta.len(),
             self.per_delta.len() * 2,
             self.all.as_secs_f64() * 1e3
+        )?;
+        write!(
+            f,
+            "  memcpy floor (copy of the {:.1} MiB those maps hold into a fresh buffer, same threads): {:.1} ms; the filters take {:.2}x it",
+            self.floor_bytes as f64 / (1u64 << 20) as f64,
+            self.floor.as_secs_f64() * 1e3,
+            self.all.as_secs_f64() / self.floor.as_secs_f64().max(1e-9)
         )
     }
 }
@@ -205,5 +242,20 @@ mod tests {
             assert_eq!(a, b, "{border:?}");
             assert_eq!(a.0.len(), w * h * deltas.len());
         }
+    }
+
+    #[test]
+    fn floor_is_reported_beside_the_filters() {
+        let (w, h) = (64, 48);
+        let t = time_filters(&synthetic(w, h), w, h, Border::Wrap, &[0.05, 0.2], 1);
+        assert_eq!(t.floor_bytes, 2 * 2 * w * h * 2);
+        assert!(t.floor > Duration::ZERO);
+        let text = t.to_string();
+        let last = text.lines().last().unwrap();
+        assert!(
+            last.starts_with("  memcpy floor (copy of the 0.0 MiB"),
+            "{last}"
+        );
+        assert!(last.contains("x it"), "{last}");
     }
 }

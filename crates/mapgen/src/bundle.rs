@@ -35,7 +35,8 @@ use sha2::{Digest, Sha256};
 
 use crate::cone::{cone_ratios, cone_violates_slope, encode_cone, ConeMap};
 use crate::decode::{
-    decode_heightmap, hex, read_raw, Budget, DecodeOptions, Heightfield, DEFAULT_MAX_BYTES,
+    decode_heightmap_for, hex, read_raw, Budget, BuildCost, DecodeOptions, Heightfield,
+    DEFAULT_MAX_BYTES,
 };
 use crate::encode::{write_map, Format, MapImage};
 use crate::error::{MapgenError, Result};
@@ -207,7 +208,7 @@ pub fn build(
 ) -> Result<Manifest> {
     let opts = validated(opts)?;
     check_target(out)?;
-    let hf = decode_heightmap(input, &opts.decode)?;
+    let hf = decode_heightmap_for(input, &opts.decode, Some(build_cost(&opts)))?;
     progress(Stage::Decoded);
     write_validated(hf, out, &opts, progress)
 }
@@ -252,6 +253,80 @@ pub fn compute_maps(hf: &Heightfield, opts: &BuildOptions) -> Result<Maps> {
     let mut maps = all.remove(0);
     maps.mips = all;
     Ok(maps)
+}
+
+/// What a build with `opts` holds at its peak once the input is decoded
+/// (`build` checks the larger of this and the decoder's four copies of the
+/// decoded samples plus the f32 heights, from the input's header before
+/// allocating; docs/hardening.md "Round 3"). Per level-0 pixel, with
+/// `s` bytes per stored sample, `c` δ channels and `z` zone maps:
+///
+/// * kept until written: the height-normal samples (`4s`) and the zone maps
+///   (`z·c·s`) of every level, the maximum pyramid's stacked image (about
+///   two texels per pixel: `2s`) and the cone map (`s`);
+/// * while computing (the larger of two stages): the stored, decoded and
+///   next-level heights and the filter's lanes, the filter's output before
+///   its conversion (`z·c·s`), the next level's f32 normals, 8 bytes of
+///   slack — or, for the maximum pyramid and cone map, the f32 pyramid and
+///   stacked image (14) and the cone's cells, slopes, pyramid and f64 ratios
+///   (26);
+/// * while writing (all maps in parallel): each map's serialized samples
+///   (KTX2 padded to four channels; its writer streams one level at a time
+///   through Zstandard) and its encoder's output: one copy, three for OpenEXR
+///   (measured: 56 B per pixel for `--format exr16 --maps dilation,erosion`).
+pub(crate) fn build_cost(opts: &BuildOptions) -> BuildCost {
+    let s = sample_bytes(opts.format.encoding());
+    let c = opts.deltas.len() as u64;
+    let ktx = opts.format.is_ktx2();
+    // Encoder buffers in half copies of the serialized samples.
+    let halves = match opts.format {
+        Format::Exr16 | Format::Exr32 => 6,
+        _ => 2,
+    };
+    let written = |ch: u64| (halves * if ktx { 4 } else { ch } * s).div_ceil(2);
+    let z = opts.wants(MapKind::Dilation) as u64 + opts.wants(MapKind::Erosion) as u64;
+    let (mm, cone) = (opts.wants(MapKind::MaxMip), opts.wants(MapKind::Cone));
+    let hn = opts.wants(MapKind::HeightNormal);
+    let mut cost = BuildCost {
+        level0_kept: 0,
+        per_level_kept: 0,
+        level0_work: 0,
+        level0_written: 0,
+        per_level_written: 0,
+        mips: opts.mips,
+    };
+    if hn {
+        cost.per_level_kept += 4 * s;
+        cost.per_level_written += written(4);
+    }
+    if z > 0 {
+        cost.per_level_kept += z * c * s;
+        cost.per_level_written += z * written(c);
+    }
+    if mm {
+        cost.level0_kept += 2 * s;
+        cost.level0_written += 2 * written(1);
+    }
+    if cone {
+        cost.level0_kept += s;
+        cost.level0_written += written(1);
+    }
+    // Stored and decoded level-0 heights, the next level's source (a
+    // quarter), the filter's lanes and its output before conversion, the
+    // next level's f32 normals (12 per level-1 texel), slack.
+    let zones = s + 4 + 1 + s + z * c * s + if hn { 3 } else { 0 } + 8;
+    let pyramids = 4 + if mm { 14 } else { 0 } + if cone { 26 } else { 0 };
+    cost.level0_work = zones.max(pyramids);
+    cost
+}
+
+/// Bytes a [`build`] with `opts` of a `w × h` input holds at its peak once
+/// the input is decoded (what it keeps, plus the larger of its computing and
+/// writing scratch; `build` refuses an input when this or the decoding —
+/// four copies of the decoded samples and the f32 heights — exceeds
+/// `--max-bytes`; see docs/hardening.md, "Round 3").
+pub fn build_bytes_needed(opts: &BuildOptions, w: usize, h: usize) -> u64 {
+    build_cost(opts).bytes(w as u64, h as u64)
 }
 
 fn validated(opts: &BuildOptions) -> Result<BuildOptions> {
@@ -1229,28 +1304,107 @@ const MAX_MANIFEST_BYTES: u64 = 1 << 20;
 /// A depth the renderer can use: positive, and a normal f32 (it renders in f32;
 /// 1e-300 would become 0 and 1e300 infinity, both a blank image).
 fn check_depth(d: f64) -> std::result::Result<(), String> {
-    if d > 0.0 && (d as f32).is_normal() {
+    if d.is_finite() && (MIN_DEPTH..=MAX_DEPTH).contains(&(d as f32)) {
         Ok(())
     } else {
         Err(format!(
-            "depth {d} must be a positive number representable in f32 ({:e} to {:e})",
-            f32::MIN_POSITIVE,
-            f32::MAX
+            "depth {d} must be a positive number in [{MIN_DEPTH:e}, {MAX_DEPTH}] quad widths (mapgen::MIN_DEPTH..=MAX_DEPTH, the viewer's range: its f32 camera maths overflows beyond)"
         ))
+    }
+}
+
+/// Smallest displacement depth (quad widths) a bundle may have: the viewer's
+/// camera works in f32 and refuses less (`view::camera::MIN_DEPTH` should be
+/// this constant).
+pub const MIN_DEPTH: f32 = 1e-6;
+
+/// Largest displacement depth (quad widths) a bundle may have (the viewer's
+/// `MAX_DEPTH`).
+pub const MAX_DEPTH: f32 = 1e4;
+
+/// Where a bundle's files come from: a directory ([`DirSource`], what
+/// [`read_bundle`] uses) or any store of named byte buffers — an engine's
+/// asset system, an archive, memory ([`MemorySource`]). The reader
+/// ([`read_bundle_from`]) makes every check on what it returns.
+pub trait BundleSource: Sync {
+    /// What errors name the bundle by; file `NAME` is shown as `base()/NAME`
+    /// (the directory for [`DirSource`]); [`Bundle::dir`] is this.
+    fn base(&self) -> PathBuf;
+    /// The bytes of file `name` (a plain file name from the manifest). At
+    /// most `max + 1` bytes need be returned: the caller refuses more than
+    /// `max`. An error names the file.
+    fn read(&self, name: &str, max: u64) -> Result<Vec<u8>>;
+}
+
+/// A bundle directory on disk: regular files only (no symlinks, FIFOs or
+/// devices), at most the declared size + 1 bytes read (docs/hardening.md).
+#[derive(Debug, Clone, Copy)]
+pub struct DirSource<'a>(pub &'a Path);
+
+impl BundleSource for DirSource<'_> {
+    fn base(&self) -> PathBuf {
+        self.0.to_path_buf()
+    }
+    fn read(&self, name: &str, max: u64) -> Result<Vec<u8>> {
+        let path = self.0.join(name);
+        let (what, limit) = if name == MANIFEST_FILE {
+            ("cannot read manifest", "the manifest size limit")
+        } else {
+            ("cannot read map", "the manifest's `bytes`")
+        };
+        let f = open_regular(&path, false, what)?;
+        read_at_most(&path, f, max, limit, bad_data_owned)
+    }
+}
+
+/// A bundle held in memory: file name → bytes (the manifest under
+/// `manifest.json`), named `label/NAME` in errors.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MemorySource {
+    /// What errors and [`Bundle::dir`] call the bundle.
+    pub label: PathBuf,
+    /// The files by name.
+    pub files: std::collections::BTreeMap<String, Vec<u8>>,
+}
+
+impl BundleSource for MemorySource {
+    fn base(&self) -> PathBuf {
+        self.label.clone()
+    }
+    fn read(&self, name: &str, max: u64) -> Result<Vec<u8>> {
+        let path = self.label.join(name);
+        let data = self.files.get(name).ok_or_else(|| {
+            MapgenError::io(
+                &path,
+                "cannot read file",
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            )
+        })?;
+        if data.len() as u64 > max {
+            return Err(MapgenError::bad_data(
+                &path,
+                format!("{} bytes is more than allowed ({max} bytes)", data.len()),
+            ));
+        }
+        Ok(data.clone())
     }
 }
 
 /// Parses and checks `DIR/manifest.json` (schema name and version, file names).
 pub fn read_manifest(dir: &Path) -> Result<Manifest> {
-    let path = dir.join(MANIFEST_FILE);
-    let f = open_regular(&path, false, "cannot read manifest")?;
-    let text = read_at_most(
-        &path,
-        f,
-        MAX_MANIFEST_BYTES,
-        "the manifest size limit",
-        bad_data_owned,
-    )?;
+    read_manifest_from(&DirSource(dir))
+}
+
+/// [`read_manifest`] from any [`BundleSource`].
+pub fn read_manifest_from(src: &dyn BundleSource) -> Result<Manifest> {
+    let path = src.base().join(MANIFEST_FILE);
+    let text = src.read(MANIFEST_FILE, MAX_MANIFEST_BYTES)?;
+    if text.len() as u64 > MAX_MANIFEST_BYTES {
+        return Err(MapgenError::bad_data(
+            &path,
+            format!("is more than the manifest size limit ({MAX_MANIFEST_BYTES} bytes)"),
+        ));
+    }
     let m: Manifest = serde_json::from_slice(&text)
         .map_err(|e| MapgenError::bad_data(&path, format!("invalid manifest: {e}")))?;
     if m.schema != SCHEMA {
@@ -1303,8 +1457,7 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest> {
         }
     }
     for e in &m.maps {
-        let bad_name =
-            e.file.is_empty() || e.file.contains(['/', '\\']) || e.file == "." || e.file == "..";
+        let bad_name = !plain_name(&e.file);
         if bad_name {
             return Err(MapgenError::bad_data(
                 &path,
@@ -1429,7 +1582,7 @@ fn check_levels(path: &Path, m: &Manifest) -> Result<()> {
             }
             if !own {
                 let f = l.file.as_str();
-                if f.is_empty() || f.contains(['/', '\\']) || f == "." || f == ".." {
+                if !plain_name(f) {
                     return bad(format!("level file name `{f}` is not a plain file name"));
                 }
                 if files.contains(&f) || f == MANIFEST_FILE {
@@ -1440,6 +1593,16 @@ fn check_levels(path: &Path, m: &Manifest) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// A plain file name inside the bundle: not empty, no separator, not `.`
+/// or `..`, no control character (a NUL cannot even be opened).
+fn plain_name(f: &str) -> bool {
+    !(f.is_empty()
+        || f.contains(['/', '\\'])
+        || f == "."
+        || f == ".."
+        || f.contains(char::is_control))
 }
 
 /// Every δ in (0, 1] and every radius the one [`radius`] gives for it on this size.
@@ -1472,20 +1635,130 @@ fn check_zone_channels(path: &Path, e: &MapEntry, w: usize, h: usize) -> Result<
 /// bounds a smaller one's from above (erosion from below), and dilation ≥ height
 /// ≥ erosion (dilation ≥ erosion without heights). One parallel pass over the
 /// decoded maps; the first offending texel in row-major order is named.
-fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps, level: usize) -> Result<()> {
-    let w = maps.width;
-    let n = w * maps.height;
-    let entry = |kind: MapKind| m.maps.iter().find(|e| e.kind == kind);
-    let file = |kind: MapKind| {
-        let f = entry(kind).map(|e| e.levels.get(level).map_or(e.file.as_str(), |l| &l.file));
-        dir.join(f.unwrap_or(kind.file_stem()))
-    };
-    // A KTX2 file holds every level: name the level in the message.
-    let lvl = if level > 0 && m.maps.first().is_some_and(|e| e.format.is_ktx2()) {
+/// The file holding level `level` of map `kind`.
+fn level_path(dir: &Path, m: &Manifest, kind: MapKind, level: usize) -> PathBuf {
+    let f = m
+        .maps
+        .iter()
+        .find(|e| e.kind == kind)
+        .map(|e| e.levels.get(level).map_or(e.file.as_str(), |l| &l.file));
+    dir.join(f.unwrap_or(kind.file_stem()))
+}
+
+/// `level K ` where a KTX2 file holds every level (names the level in messages).
+fn level_prefix(m: &Manifest, level: usize) -> String {
+    if level > 0 && m.maps.first().is_some_and(|e| e.format.is_ktx2()) {
         format!("level {level} ")
     } else {
         String::new()
+    }
+}
+
+/// Zone maps sharing one channel radius in [`check_windows`].
+type ZoneGroup<'a> = Vec<(MapKind, &'a ZoneMap)>;
+
+/// The zone maps' definition (docs/design.md §2): every dilation texel of
+/// channel `c` ≥ the maximum of the stored (decoded) heights over its window
+/// `[i ± R_s] × [j ± R_t]` under the bundle's border, every erosion texel ≤
+/// the minimum — recomputed with the build's O(1)-per-texel filter (one
+/// pass per δ, both extrema at once), at this level. Texel-by-texel
+/// comparisons with the height miss a map lowered to the height itself.
+fn check_windows(dir: &Path, m: &Manifest, maps: &Maps, level: usize) -> Result<()> {
+    let Some(hs) = &maps.heights else {
+        return Ok(());
     };
+    let (w, h) = (maps.width, maps.height);
+    let lvl = level_prefix(m, level);
+    let zones = [
+        (MapKind::Dilation, &maps.dilation),
+        (MapKind::Erosion, &maps.erosion),
+    ];
+    let channels = zones
+        .iter()
+        .filter_map(|(_, z)| z.as_ref().map(|z| z.channels()))
+        .max()
+        .unwrap_or(0);
+    let mut scratch = crate::filter::FilterScratch::default();
+    for c in 0..channels {
+        // One pass per distinct radius: dilation and erosion share it when equal.
+        let radii: Vec<(MapKind, &ZoneMap)> = zones
+            .iter()
+            .filter_map(|(k, z)| z.as_ref().filter(|z| c < z.channels()).map(|z| (*k, z)))
+            .collect();
+        let mut groups: Vec<([u32; 2], ZoneGroup<'_>)> = Vec::new();
+        for (k, z) in radii {
+            match groups.iter_mut().find(|(r, _)| *r == z.radii[c]) {
+                Some((_, v)) => v.push((k, z)),
+                None => groups.push((z.radii[c], vec![(k, z)])),
+            }
+        }
+        for ([rs, rt], group) in groups {
+            let dil = group
+                .iter()
+                .find(|(k, _)| *k == MapKind::Dilation)
+                .map(|g| g.1);
+            let ero = group
+                .iter()
+                .find(|(k, _)| *k == MapKind::Erosion)
+                .map(|g| g.1);
+            let which = Which {
+                max: dil.is_some(),
+                min: ero.is_some(),
+            };
+            let mut rows: Vec<Option<(MapKind, usize, f32, f32)>> = vec![None; h];
+            crate::filter::filter_2d_rows_with(
+                &mut scratch,
+                hs,
+                w,
+                h,
+                rs as usize,
+                rt as usize,
+                maps.border,
+                which,
+                &mut rows,
+                |j, mx, mn, out| {
+                    if let (Some(mx), Some(d)) = (mx, dil) {
+                        if let Some(i) = (0..w).find(|&i| d.texels[j * w + i][c] < mx[i]) {
+                            *out = Some((MapKind::Dilation, i, d.texels[j * w + i][c], mx[i]));
+                            return;
+                        }
+                    }
+                    if let (Some(mn), Some(e)) = (mn, ero) {
+                        if let Some(i) = (0..w).find(|&i| e.texels[j * w + i][c] > mn[i]) {
+                            *out = Some((MapKind::Erosion, i, e.texels[j * w + i][c], mn[i]));
+                        }
+                    }
+                },
+            );
+            if let Some((j, (kind, i, v, x))) =
+                rows.iter().enumerate().find_map(|(j, r)| r.map(|r| (j, r)))
+            {
+                let (what, op, ext) = if kind == MapKind::Dilation {
+                    ("dilation", "<", "maximum")
+                } else {
+                    ("erosion", ">", "minimum")
+                };
+                let d = if kind == MapKind::Dilation { dil } else { ero };
+                let delta = d.map_or(0.0, |z| z.deltas_f64[c]);
+                return Err(MapgenError::bad_data(
+                    &level_path(dir, m, kind, level),
+                    format!(
+                        "{lvl}texel ({i}, {j}) channel {c} (δ {delta}) is {v} {op} {x}, the {ext} of the heights within radius [{rs}, {rt}] ({} border): not the {what} of these heights",
+                        maps.border.name()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps, level: usize) -> Result<()> {
+    let w = maps.width;
+    let n = w * maps.height;
+    let file = |kind: MapKind| level_path(dir, m, kind, level);
+    // A KTX2 file holds every level: name the level in the message.
+    let lvl = level_prefix(m, level);
     let at = |k: usize| format!("{lvl}texel ({}, {})", k % w, k / w);
     // Channel nesting: channels sorted by δ.
     for (kind, z, up) in [
@@ -1567,6 +1840,120 @@ fn check_ordering(dir: &Path, m: &Manifest, maps: &Maps, level: usize) -> Result
     Ok(())
 }
 
+/// Every height-normal level `k ≥ 1` is what a build derives from level
+/// `k − 1` as stored (docs/design.md §9): heights the children's mean rounded
+/// to nearest in the map's encoding, normals the renormalized mean of the
+/// children's stored normals, biased and rounded to nearest — exactly, so a
+/// level taken from another image is refused. (Each level's zone maps are
+/// checked against that level's heights by [`check_windows`].)
+fn check_mip_chain(dir: &Path, m: &Manifest, all: &[Maps]) -> Result<()> {
+    let Some(e) = m.maps.iter().find(|e| e.kind == MapKind::HeightNormal) else {
+        return Ok(());
+    };
+    let enc = e.encoding;
+    let conv = m.normal.convention;
+    for k in 1..all.len() {
+        let (p, l) = (&all[k - 1], &all[k]);
+        let (Some(ph), Some(lh), Some(pn), Some(ln)) =
+            (&p.heights, &l.heights, &p.normals, &l.normals)
+        else {
+            continue;
+        };
+        let file = level_path(dir, m, MapKind::HeightNormal, k);
+        let lvl = if e.format.is_ktx2() {
+            format!("level {k} ")
+        } else {
+            String::new()
+        };
+        let want = downsample_heights(ph, p.width, p.height);
+        let at = |t: usize| format!("{lvl}texel ({}, {})", t % l.width, t / l.width);
+        if let Some(t) = (0..want.len())
+            .into_par_iter()
+            .find_first(|&t| lh[t] != crate::quantize::requantize(enc, want[t], Rounding::Nearest))
+        {
+            return Err(MapgenError::bad_data(
+                &file,
+                format!(
+                    "{} height is {}, the mean of its children at level {} is {}: not the mip level of the level above",
+                    at(t),
+                    lh[t],
+                    k - 1,
+                    want[t]
+                ),
+            ));
+        }
+        let normals = downsample_normals_with(|t| conv.flip(pn[t]), p.width, p.height);
+        let bias = |x: f32| {
+            2.0 * crate::quantize::requantize(enc, (x + 1.0) * 0.5, Rounding::Nearest) - 1.0
+        };
+        if let Some(t) = (0..normals.len()).into_par_iter().find_first(|&t| {
+            let n = normals[t];
+            conv.flip([bias(n[0]), bias(n[1]), bias(n[2])]) != ln[t]
+        }) {
+            return Err(MapgenError::bad_data(
+                &file,
+                format!(
+                    "{} normal is {:?}, the renormalized mean of its children at level {} is {:?}: not the mip level of the level above",
+                    at(t),
+                    ln[t],
+                    k - 1,
+                    conv.flip(normals[t])
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Level-0 texels of a `w × h` map the cone check visits: every texel when
+/// `full` or when there are at most [`CONE_SAMPLE_TEXELS`]; otherwise
+/// [`CONE_SAMPLE_TEXELS`] spread by a fixed hash (the same texels on every
+/// load of a bundle of this size), in row-major order.
+fn cone_sample(w: usize, h: usize, full: bool) -> Vec<usize> {
+    let n = w * h;
+    if full || n <= CONE_SAMPLE_TEXELS {
+        return (0..n).collect();
+    }
+    let mut v: Vec<usize> = (0..CONE_SAMPLE_TEXELS as u64)
+        .map(|i| {
+            // splitmix64
+            let mut z = i.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) % n as u64) as usize
+        })
+        .collect();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// The cone map against its definition at the texels of [`cone_sample`]:
+/// no stored `√c` above what a build stores for these heights
+/// (`cone::cone_first_wider`). The slope bound (`cone_violates_slope`, every
+/// texel) has run before, in [`check_ordering`].
+fn check_cone(dir: &Path, m: &Manifest, maps: &Maps, full: bool) -> Result<()> {
+    let (Some(hs), Some(c)) = (&maps.heights, &maps.cone) else {
+        return Ok(());
+    };
+    let Some(e) = m.maps.iter().find(|e| e.kind == MapKind::Cone) else {
+        return Ok(());
+    };
+    let (w, h) = (maps.width, maps.height);
+    let texels = cone_sample(w, h, full);
+    if let Some((i, j, r, a)) =
+        crate::cone::cone_first_wider(hs, w, h, maps.border, c, e.encoding, &texels)
+    {
+        return Err(MapgenError::bad_data(
+            &dir.join(&e.file),
+            format!(
+                "texel ({i}, {j}) stores √c = {r}, wider than the cone of these heights allows (√c ≤ {a}): not a cone map of these heights"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The maximum pyramid must bound what it claims: with heights, every texel
 /// of every level ≥ the pyramid rebuilt from them (`docs/design.md`, "Maximum
 /// mipmaps"); without, every level-`k+1` texel ≥ its `2 × 2` children.
@@ -1581,12 +1968,29 @@ fn check_maxmip(dir: &Path, m: &Manifest, maps: &Maps) -> Result<()> {
         .map(|e| dir.join(&e.file))
         .unwrap_or_else(|| dir.join(MapKind::MaxMip.file_stem()));
     let why = if let Some(hs) = &maps.heights {
+        // Exactly the pyramid of these heights (its values are stored
+        // heights, representable in the shared encoding: no rounding), at
+        // every level: a lowered texel would let the walk skip the surface,
+        // one from another image is refused as well.
         let want = crate::MaxMip::build(hs, maps.width, maps.height, maps.border);
-        mm.first_below(&want).map(|(k, a, b, v, t)| {
-            format!(
-                "level {k} texel ({a}, {b}) is {v}, below the maximum {t} of the heights it bounds"
-            )
-        })
+        mm.first_below(&want)
+            .map(|(k, a, b, v, t)| {
+                format!(
+                    "level {k} texel ({a}, {b}) is {v}, below the maximum {t} of the heights it bounds"
+                )
+            })
+            .or_else(|| {
+                mm.levels.iter().zip(&want.levels).enumerate().find_map(|(k, (l, t))| {
+                    let n = (0..l.values.len()).find(|&n| l.values[n] != t.values[n])?;
+                    Some(format!(
+                        "level {k} texel ({}, {}) is {}, the maximum of the heights it covers is {}: not the maximum pyramid of these heights",
+                        n % l.width,
+                        n / l.width,
+                        l.values[n],
+                        t.values[n]
+                    ))
+                })
+            })
     } else {
         (1..mm.levels.len()).find_map(|k| {
             let (p, l) = (&mm.levels[k - 1], &mm.levels[k]);
@@ -1617,18 +2021,188 @@ fn check_maxmip(dir: &Path, m: &Manifest, maps: &Maps) -> Result<()> {
     }
 }
 
+/// Cone texels checked exactly against the definition on every load (all of
+/// them with [`ReadLimits::full`]).
+pub const CONE_SAMPLE_TEXELS: usize = 4096;
+
+/// Limits and depth of one bundle read ([`read_bundle_with`]). `#[non_exhaustive]`:
+/// start from [`ReadLimits::default`] and set the fields.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub struct ReadLimits {
+    /// Most bytes the whole read may hold at once: every file, every decoded
+    /// level of every map, the f32 planes and the checks' scratch, estimated
+    /// from the manifest by [`read_bytes_needed`] before anything is read
+    /// (default [`DEFAULT_MAX_BYTES`], 4 GiB, as a build's `--max-bytes`).
+    pub max_bytes: u64,
+    /// Check the cone map at every texel against its definition instead of
+    /// a deterministic sample of [`CONE_SAMPLE_TEXELS`] (`mapgen info --full`).
+    pub full: bool,
+}
+
+impl Default for ReadLimits {
+    fn default() -> Self {
+        ReadLimits {
+            max_bytes: DEFAULT_MAX_BYTES,
+            full: false,
+        }
+    }
+}
+
+/// Bytes per sample of `enc`.
+fn sample_bytes(enc: Encoding) -> u64 {
+    match enc {
+        Encoding::Unorm8 => 1,
+        Encoding::Unorm16 | Encoding::F16 => 2,
+        Encoding::F32 => 4,
+    }
+}
+
+/// The most memory a [`read_bundle`] of a bundle with manifest `m` holds at
+/// once (bytes, an upper estimate), computed from the manifest alone: every
+/// file is refused unless its size and its image's size are the manifest's.
+///
+/// Maps are decoded one after the other, each on top of what the maps
+/// before it keep (height-normal 16 B per texel, zone maps 16, cone and
+/// maxmip 4; every level; `n_k` texels of level `k`, the stacked image for
+/// `maxmip`, `c` manifest channels, `s` bytes per sample). One map's decode
+/// peaks at the largest of: its file(s) and decoder buffers (PNG/TIFF/EXR:
+/// three copies of the largest level's `c·s` samples; KTX2: the samples of
+/// every level in RGBA, `4s`, plus the largest level's inflated Zstandard
+/// bytes); those samples with the largest level's RGBA f32 decode (KTX2, 16
+/// per texel) and every level's f32 planes (`4c`); the planes with what the
+/// map keeps. After decoding, the checks' scratch (32 B per level-0 texel:
+/// the window filters' planes, the cone and maximum pyramids, the next
+/// level's means) on top of everything kept; 8 B per level-0 texel and 1 MiB
+/// of slack.
+pub fn read_bytes_needed(m: &Manifest) -> u64 {
+    let (w, h) = (m.width as u64, m.height as u64);
+    let n0 = w.saturating_mul(h);
+    let mut kept = 0u64;
+    let mut peak = 0u64;
+    for e in &m.maps {
+        let rows = if e.kind == MapKind::MaxMip {
+            crate::atlas_rows(m.width as usize, m.height as usize) as u64
+        } else {
+            h
+        };
+        let texels: Vec<u64> = if e.kind.has_mip_chain() && !e.levels.is_empty() {
+            e.levels
+                .iter()
+                .map(|l| (l.width as u64).saturating_mul(l.height as u64))
+                .collect()
+        } else {
+            vec![w.saturating_mul(rows)]
+        };
+        let all: u64 = texels.iter().fold(0u64, |a, &t| a.saturating_add(t));
+        let largest = texels.iter().copied().max().unwrap_or(0);
+        let keep = match e.kind {
+            MapKind::HeightNormal | MapKind::Dilation | MapKind::Erosion => 16,
+            MapKind::MaxMip | MapKind::Cone => 4,
+        };
+        let this_keeps = all.saturating_mul(keep);
+        let c = e.channels.len() as u64;
+        let s = sample_bytes(e.encoding);
+        let files = if e.format.is_ktx2() || e.levels.is_empty() {
+            e.bytes
+        } else {
+            e.levels.iter().fold(0u64, |a, l| a.saturating_add(l.bytes))
+        };
+        let planes = all.saturating_mul(4 * c);
+        let decode = if e.format.is_ktx2() {
+            let samples = all.saturating_mul(4 * s);
+            let a = samples.saturating_add(largest.saturating_mul(4 * s));
+            let b = samples
+                .saturating_add(largest.saturating_mul(16))
+                .saturating_add(planes);
+            a.max(b)
+        } else {
+            largest
+                .saturating_mul(3 * c * s)
+                .max(planes.saturating_add(largest.saturating_mul(c * s)))
+        };
+        let map_peak = files
+            .saturating_add(decode)
+            .max(planes.saturating_add(this_keeps));
+        peak = peak.max(kept.saturating_add(map_peak));
+        kept = kept.saturating_add(this_keeps);
+    }
+    peak.max(kept.saturating_add(n0.saturating_mul(32)))
+        .saturating_add(n0.saturating_mul(8))
+        .saturating_add(1 << 20)
+}
+
+/// Refuses a read whose [`read_bytes_needed`] exceeds `limits.max_bytes`,
+/// before any map file is opened.
+fn check_read_budget(dir: &Path, m: &Manifest, limits: &ReadLimits) -> Result<()> {
+    let need = read_bytes_needed(m);
+    if need > limits.max_bytes {
+        let maps: Vec<String> = m
+            .maps
+            .iter()
+            .map(|e| {
+                format!(
+                    "{} {} {} level{}",
+                    e.kind.name(),
+                    e.format.name(),
+                    e.levels.len().max(1),
+                    if e.levels.len() > 1 { "s" } else { "" }
+                )
+            })
+            .collect();
+        return Err(MapgenError::limits(
+            &dir.join(MANIFEST_FILE),
+            format!(
+                "reading this {}x{} bundle ({}) needs about {} MiB, over the budget of {} (raise --max-bytes)",
+                m.width,
+                m.height,
+                maps.join(", "),
+                need.div_ceil(1 << 20),
+                if limits.max_bytes < 1 << 20 {
+                    format!("{} bytes", limits.max_bytes)
+                } else {
+                    format!("{} MiB", limits.max_bytes >> 20)
+                }
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Every check [`read_bundle`] makes (manifest consistency, each file's size and
 /// SHA-256, sizes and channels of the decoded maps, zone ordering), returning
 /// the manifest (what `mapgen info` prints as verified).
 pub fn verify_bundle(dir: &Path) -> Result<Manifest> {
-    Ok(read_bundle(dir)?.manifest)
+    verify_bundle_with(dir, &ReadLimits::default())
+}
+
+/// [`verify_bundle`] under `limits` (`mapgen info --max-bytes`, `--full`).
+pub fn verify_bundle_with(dir: &Path, limits: &ReadLimits) -> Result<Manifest> {
+    Ok(read_bundle_with(dir, limits)?.manifest)
 }
 
 /// Reads a bundle: manifest, verification of every file, and decoding of every
 /// map to f32 planes exactly as the GPU decodes them (docs/design.md §3), every
-/// mip level included (each checked as level 0 is).
+/// mip level included (each checked as level 0 is). Within the default
+/// [`ReadLimits`] (4 GiB); [`read_bundle_with`] takes others.
 pub fn read_bundle(dir: &Path) -> Result<Bundle> {
-    let m = read_manifest(dir)?;
+    read_bundle_with(dir, &ReadLimits::default())
+}
+
+/// [`read_bundle`] within `limits`: the whole read's memory
+/// ([`read_bytes_needed`]) is checked against `limits.max_bytes` from the
+/// manifest before any map is opened.
+pub fn read_bundle_with(dir: &Path, limits: &ReadLimits) -> Result<Bundle> {
+    read_bundle_from(&DirSource(dir), limits)
+}
+
+/// [`read_bundle_with`] from any [`BundleSource`] (files in memory, an
+/// engine's asset store): the same reads, limits and checks; errors name
+/// `src.base()/FILE`.
+pub fn read_bundle_from(src: &dyn BundleSource, limits: &ReadLimits) -> Result<Bundle> {
+    let m = read_manifest_from(src)?;
+    let dir = &src.base();
+    check_read_budget(dir, &m, limits)?;
     let (w, h) = (m.width as usize, m.height as usize);
     let n_levels = m
         .maps
@@ -1644,7 +2218,7 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
         .collect();
     for e in &m.maps {
         let path = dir.join(&e.file);
-        let data = read_verified(&path, e.bytes, &e.sha256)?;
+        let data = read_verified(src, &e.file, e.bytes, &e.sha256)?;
         // Each level's file (named in errors) and channel planes.
         // The maxmip image stacks its levels: W × Σ ceil(H/2^k) texels.
         let rows = if e.kind == MapKind::MaxMip {
@@ -1653,13 +2227,23 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
             h
         };
         let levels: Vec<(PathBuf, Vec<Vec<f32>>)> = if e.format.is_ktx2() {
-            decode_ktx2_map(&path, &data, e, w, rows)?
+            decode_ktx2_map(&path, &data, e, w, rows, limits.max_bytes)?
         } else {
-            let mut v = vec![(path.clone(), decode_map_file(&path, data, e, w, rows)?)];
+            let mut v = vec![(
+                path.clone(),
+                decode_map_file(&path, data, e, w, rows, limits.max_bytes)?,
+            )];
             for l in e.levels.iter().skip(1) {
                 let p = dir.join(&l.file);
-                let d = read_verified(&p, l.bytes, &l.sha256)?;
-                let planes = decode_map_file(&p, d, e, l.width as usize, l.height as usize)?;
+                let d = read_verified(src, &l.file, l.bytes, &l.sha256)?;
+                let planes = decode_map_file(
+                    &p,
+                    d,
+                    e,
+                    l.width as usize,
+                    l.height as usize,
+                    limits.max_bytes,
+                )?;
                 v.push((p, planes));
             }
             v
@@ -1695,8 +2279,11 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
     }
     for (k, maps) in all.iter().enumerate() {
         check_ordering(dir, &m, maps, k)?;
+        check_windows(dir, &m, maps, k)?;
     }
+    check_mip_chain(dir, &m, &all)?;
     check_maxmip(dir, &m, &all[0])?;
+    check_cone(dir, &m, &all[0], limits.full)?;
     let Maps {
         heights,
         normals,
@@ -1725,9 +2312,9 @@ pub fn read_bundle(dir: &Path) -> Result<Bundle> {
 }
 
 /// A bundle file's bytes, checked against the manifest's size and SHA-256.
-fn read_verified(path: &Path, bytes: u64, sha256: &str) -> Result<Vec<u8>> {
-    let f = open_regular(path, false, "cannot read map")?;
-    let data = read_at_most(path, f, bytes, "the manifest's `bytes`", bad_data_owned)?;
+fn read_verified(src: &dyn BundleSource, name: &str, bytes: u64, sha256: &str) -> Result<Vec<u8>> {
+    let path = &src.base().join(name);
+    let data = src.read(name, bytes)?;
     if data.len() as u64 != bytes {
         return Err(MapgenError::bad_data(
             path,
@@ -1751,14 +2338,16 @@ fn decode_map_file(
     e: &MapEntry,
     w: usize,
     h: usize,
+    max_bytes: u64,
 ) -> Result<Vec<Vec<f32>>> {
     // The manifest's size bounds what the decoder may allocate.
     let budget = Budget {
         max_pixels: (w * h) as u64,
-        max_bytes: DEFAULT_MAX_BYTES,
+        max_bytes,
         per_pixel: 0,
+        build: None,
         pixels_hint: "",
-        bytes_hint: "a bundle's map is limited to 4 GiB of decoded samples",
+        bytes_hint: "raise --max-bytes",
     };
     let raw = read_raw(path, &data, &budget).map_err(|err| match err {
         MapgenError::Limits { ref reason, .. } if reason.contains("pixels exceeds") => {
@@ -1814,19 +2403,17 @@ fn decode_ktx2_map(
     e: &MapEntry,
     w: usize,
     h: usize,
+    max_bytes: u64,
 ) -> Result<Vec<(PathBuf, Vec<Vec<f32>>)>> {
-    let img =
-        ktx2::read_ktx2(path, data, (w * h) as u64, DEFAULT_MAX_BYTES).map_err(
-            |err| match err {
-                MapgenError::Limits { ref reason, .. } if reason.contains("pixels exceeds") => {
-                    MapgenError::bad_data(
-                        path,
-                        format!("KTX2 texture is larger than the manifest's {w}x{h}"),
-                    )
-                }
-                err => err,
-            },
-        )?;
+    let img = ktx2::read_ktx2(path, data, (w * h) as u64, max_bytes).map_err(|err| match err {
+        MapgenError::Limits { ref reason, .. } if reason.contains("pixels exceeds") => {
+            MapgenError::bad_data(
+                path,
+                format!("KTX2 texture is larger than the manifest's {w}x{h}"),
+            )
+        }
+        err => err,
+    })?;
     if (img.width, img.height) != (w, h) {
         return Err(MapgenError::bad_data(
             path,

@@ -315,77 +315,128 @@ pub fn cone_ratios(
 
 /// One row `j` of [`cone_ratios`].
 fn cone_row(pyr: &Pyramid, hs: &[f32], border: Border, j: usize, row: &mut [f64]) {
+    let mut heap = std::collections::BinaryHeap::with_capacity(256);
+    let mut last: Option<(usize, usize)> = None;
+    for (i, v) in row.iter_mut().enumerate() {
+        *v = texel_ratio(pyr, hs, border, i, j, &mut heap, &mut last);
+    }
+}
+
+/// The search heap of [`texel_ratio`] (reused between texels).
+type Heap = std::collections::BinaryHeap<(u64, usize, usize, usize)>;
+
+/// The cone ratio of texel `(i, j)` (module docs). `last` is the cell that
+/// bounded the previous texel searched (a warm start; the value does not
+/// depend on it: it is the maximum over cells whichever order finds it).
+fn texel_ratio(
+    pyr: &Pyramid,
+    hs: &[f32],
+    border: Border,
+    i: usize,
+    j: usize,
+    heap: &mut Heap,
+    last: &mut Option<(usize, usize)>,
+) -> f64 {
     let (w, h) = (pyr.ax.n, pyr.ay.n);
     let top = pyr.levels.len() - 1;
     let d_b = (1.0 / w as f64).min(1.0 / h as f64);
     let (cw, ch) = pyr.dims[0];
-    {
-        let mut heap: std::collections::BinaryHeap<(u64, usize, usize, usize)> =
-            std::collections::BinaryHeap::with_capacity(256);
-        let mut last: Option<(usize, usize)> = None;
-        for (i, v) in row.iter_mut().enumerate() {
-            let m = footprint_min(hs, w, h, border, i, j);
-            // Near part: the cells meeting B = F grown by one texel.
-            let mut inv = (1.0 / CONE_MAX_RATIO).max(near_slope(&pyr.grad, cw, ch, border, i, j));
-            // Far part: best first over the pyramid. A block's key
-            // `rise / max(dist, d_B)` bounds the ratio of every cell in it
-            // (cells rise no higher and lie no nearer), so the first cell
-            // popped that is not inside B has the largest ratio of all: done.
-            heap.clear();
-            let key = |l: usize, a: usize, b: usize| -> f64 {
-                let (lw, _) = pyr.dims[l];
-                let rise = pyr.levels[l][b * lw + a] as f64 - m;
-                if !(rise > 0.0) {
-                    return 0.0;
-                }
-                let (x0, x1, y0, y1) = pyr.extent(l, a, b);
-                let dx = pyr.ax.dist(x0, x1, i) / w as f64;
-                let dy = pyr.ay.dist(y0, y1, j) / h as f64;
-                rise / dx.max(dy).max(d_b)
-            };
-            // Warm start: the cell that bounded the previous texel of the row
-            // is a candidate here too (usually the answer or close to it),
-            // which lets the search drop nearly every block. Same result:
-            // the value is the maximum over cells whichever order finds it.
-            if let Some((a, b)) = last {
-                let (x0, x1, y0, y1) = pyr.extent(0, a, b);
-                if !(pyr.ax.inside_grown(x0, x1, i) && pyr.ay.inside_grown(y0, y1, j)) {
-                    inv = inv.max(key(0, a, b));
-                }
-            }
-            let k = key(top, 0, 0);
-            if k > inv {
-                heap.push((k.to_bits(), top, 0, 0));
-            }
-            // Positive f64 keys order like their bits.
-            while let Some((kb, l, a, b)) = heap.pop() {
-                let k = f64::from_bits(kb);
-                if k <= inv {
-                    break;
-                }
-                if l == 0 {
-                    let (x0, x1, y0, y1) = pyr.extent(0, a, b);
-                    if pyr.ax.inside_grown(x0, x1, i) && pyr.ay.inside_grown(y0, y1, j) {
-                        continue; // every point of it is in B: the near bound covers it
-                    }
-                    inv = k;
-                    last = Some((a, b));
-                    break;
-                }
-                let (cw1, ch1) = pyr.dims[l - 1];
-                for cb in 2 * b..(2 * b + 2).min(ch1) {
-                    for ca in 2 * a..(2 * a + 2).min(cw1) {
-                        let k = key(l - 1, ca, cb);
-                        if k > inv {
-                            heap.push((k.to_bits(), l - 1, ca, cb));
-                        }
-                    }
-                }
-            }
-            // 1/inv in f64 and a relative margin far above its rounding.
-            *v = (1.0 / inv) * (1.0 - 1e-9);
+    let m = footprint_min(hs, w, h, border, i, j);
+    // Near part: the cells meeting B = F grown by one texel.
+    let mut inv = (1.0 / CONE_MAX_RATIO).max(near_slope(&pyr.grad, cw, ch, border, i, j));
+    // Far part: best first over the pyramid. A block's key
+    // `rise / max(dist, d_B)` bounds the ratio of every cell in it
+    // (cells rise no higher and lie no nearer), so the first cell
+    // popped that is not inside B has the largest ratio of all: done.
+    heap.clear();
+    let key = |l: usize, a: usize, b: usize| -> f64 {
+        let (lw, _) = pyr.dims[l];
+        let rise = pyr.levels[l][b * lw + a] as f64 - m;
+        if !(rise > 0.0) {
+            return 0.0;
+        }
+        let (x0, x1, y0, y1) = pyr.extent(l, a, b);
+        let dx = pyr.ax.dist(x0, x1, i) / w as f64;
+        let dy = pyr.ay.dist(y0, y1, j) / h as f64;
+        rise / dx.max(dy).max(d_b)
+    };
+    // Warm start: the cell that bounded the previous texel of the row
+    // is a candidate here too (usually the answer or close to it),
+    // which lets the search drop nearly every block.
+    if let Some((a, b)) = *last {
+        let (x0, x1, y0, y1) = pyr.extent(0, a, b);
+        if !(pyr.ax.inside_grown(x0, x1, i) && pyr.ay.inside_grown(y0, y1, j)) {
+            inv = inv.max(key(0, a, b));
         }
     }
+    let k = key(top, 0, 0);
+    if k > inv {
+        heap.push((k.to_bits(), top, 0, 0));
+    }
+    // Positive f64 keys order like their bits.
+    while let Some((kb, l, a, b)) = heap.pop() {
+        let k = f64::from_bits(kb);
+        if k <= inv {
+            break;
+        }
+        if l == 0 {
+            let (x0, x1, y0, y1) = pyr.extent(0, a, b);
+            if pyr.ax.inside_grown(x0, x1, i) && pyr.ay.inside_grown(y0, y1, j) {
+                continue; // every point of it is in B: the near bound covers it
+            }
+            inv = k;
+            *last = Some((a, b));
+            break;
+        }
+        let (cw1, ch1) = pyr.dims[l - 1];
+        for cb in 2 * b..(2 * b + 2).min(ch1) {
+            for ca in 2 * a..(2 * a + 2).min(cw1) {
+                let k = key(l - 1, ca, cb);
+                if k > inv {
+                    heap.push((k.to_bits(), l - 1, ca, cb));
+                }
+            }
+        }
+    }
+    // 1/inv in f64 and a relative margin far above its rounding.
+    (1.0 / inv) * (1.0 - 1e-9)
+}
+
+/// The first of `texels` (row-major indices, in the order given) whose
+/// stored `√c` is larger than the one a build stores for these heights —
+/// the cone ratio of the definition ([`cone_ratios`]) rounded down to
+/// `encoding` as [`encode_cone`] does — as `(i, j, stored √c, allowed √c)`.
+/// A narrower cone than the definition's is not an error (it is still
+/// conservative). The cost per texel is one texel of a build.
+pub(crate) fn cone_first_wider(
+    hs: &[f32],
+    w: usize,
+    h: usize,
+    border: Border,
+    cone: &ConeMap,
+    encoding: Encoding,
+    texels: &[usize],
+) -> Option<(usize, usize, f32, f32)> {
+    fn root<S: Sample>(c: f64) -> f32 {
+        encode_cone::<S>(&[c])[0].decode()
+    }
+    let allowed = |c: f64| match encoding {
+        Encoding::Unorm8 => root::<u8>(c),
+        Encoding::Unorm16 => root::<u16>(c),
+        Encoding::F16 => root::<half::f16>(c),
+        Encoding::F32 => root::<f32>(c),
+    };
+    let pyr = Pyramid::new(hs, w, h, border);
+    texels.par_chunks(256).find_map_first(|chunk| {
+        let mut heap = Heap::with_capacity(256);
+        let mut last = None;
+        chunk.iter().find_map(|&k| {
+            let (i, j) = (k % w, k / w);
+            let a = allowed(texel_ratio(&pyr, hs, border, i, j, &mut heap, &mut last));
+            let r = cone.roots[k];
+            (!(r <= a)).then_some((i, j, r, a))
+        })
+    })
 }
 
 /// The cone map of `w × h` heights (taken as stored) as a bundle in `encoding`

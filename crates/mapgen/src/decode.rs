@@ -90,10 +90,51 @@ pub(crate) struct Budget {
     /// Working set per pixel after decoding ([`BUILD_BYTES_PER_PIXEL`] for a
     /// build, 0 for reading a bundle's map).
     pub per_pixel: u64,
+    /// A build's working set by its options (replaces `per_pixel` when set).
+    pub build: Option<BuildCost>,
     /// How to raise the limits, for the error (`raise --max-pixels` …).
     pub pixels_hint: &'static str,
     /// How to raise the byte budget, for the error.
     pub bytes_hint: &'static str,
+}
+
+/// What a build holds from its options (`bundle::build_cost`), in bytes per
+/// level-0 pixel (`level0_*`) and per texel of every level written
+/// (`per_level_*`; level 0 only without mips): the maps kept until written,
+/// plus the larger of the computing stage's scratch and the encoders'
+/// buffers (the maps are written after every map is computed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct BuildCost {
+    pub level0_kept: u64,
+    pub per_level_kept: u64,
+    pub level0_work: u64,
+    pub level0_written: u64,
+    pub per_level_written: u64,
+    pub mips: bool,
+}
+
+impl BuildCost {
+    /// Bytes for a `w × h` input.
+    pub(crate) fn bytes(&self, w: u64, h: u64) -> u64 {
+        let px = w.saturating_mul(h);
+        let texels = if self.mips {
+            let (w, h) = (w as usize, h as usize);
+            (0..crate::mips::mip_levels(w, h)).fold(0u64, |a, k| {
+                let (lw, lh) = crate::mips::mip_size(w, h, k);
+                a.saturating_add(lw as u64 * lh as u64)
+            })
+        } else {
+            px
+        };
+        let per = |l0: u64, pl: u64| {
+            px.saturating_mul(l0)
+                .saturating_add(texels.saturating_mul(pl))
+        };
+        let kept = per(self.level0_kept, self.per_level_kept);
+        let work = px.saturating_mul(self.level0_work);
+        let written = per(self.level0_written, self.per_level_written);
+        kept.saturating_add(work.max(written))
+    }
 }
 
 impl Budget {
@@ -103,6 +144,7 @@ impl Budget {
             max_pixels: opts.max_pixels,
             max_bytes: opts.max_bytes,
             per_pixel: BUILD_BYTES_PER_PIXEL,
+            build: None,
             pixels_hint: "raise --max-pixels",
             bytes_hint: "raise --max-bytes",
         }
@@ -128,14 +170,33 @@ fn check_size(path: &Path, w: u64, h: u64, sample_bytes: u64, b: &Budget) -> Res
             ),
         ));
     }
-    let need = px.saturating_mul(sample_bytes.saturating_add(b.per_pixel));
+    // A build's decoder holds the file, its output, the converted samples
+    // and the planar split (four copies) and the f32 heights; it is done
+    // before the build's maps exist, so the larger of the two counts.
+    let (copies, extra) = match b.build {
+        Some(c) => (4, c.bytes(w, h)),
+        None => (1, px.saturating_mul(b.per_pixel)),
+    };
+    let decoding = px.saturating_mul(sample_bytes.saturating_mul(copies));
+    let need = if b.build.is_some() {
+        decoding.saturating_add(px.saturating_mul(4)).max(extra)
+    } else {
+        decoding.saturating_add(extra)
+    };
     if need > b.max_bytes {
         return Err(MapgenError::limits(
             path,
             format!(
-                "{w}x{h} at {sample_bytes} decoded bytes per pixel{} needs {} MiB, over the budget of {} MiB ({})",
-                if b.per_pixel > 0 {
-                    format!(" plus about {} for the build", b.per_pixel)
+                "{w}x{h} at {} decoded bytes per pixel{} needs {} MiB, over the budget of {} MiB ({})",
+                sample_bytes,
+                if b.build.is_some() {
+                    format!(
+                        " (decoding: {} per pixel with its copies and the f32 heights; the build: about {}; the larger counts)",
+                        sample_bytes * copies + 4,
+                        extra.div_ceil(px)
+                    )
+                } else if extra > 0 {
+                    format!(" plus about {} for the build", extra.div_ceil(px))
                 } else {
                     String::new()
                 },
@@ -220,6 +281,7 @@ fn read_png(path: &Path, bytes: &[u8], budget: &Budget) -> Result<RawImage> {
         0,
         &Budget {
             per_pixel: 0,
+            build: None,
             ..*budget
         },
     )?;
@@ -355,6 +417,12 @@ fn read_exr(path: &Path, bytes: &[u8], budget: &Budget) -> Result<RawImage> {
         })
         .sum();
     check_size(path, size.0 as u64, size.1 as u64, sample_bytes, budget)?;
+    check_exr_extent(
+        path,
+        &meta,
+        bytes.len() as u64,
+        size.0 as u64 * size.1 as u64 * sample_bytes,
+    )?;
     let image = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -403,6 +471,45 @@ fn read_exr(path: &Path, bytes: &[u8], budget: &Budget) -> Result<RawImage> {
         channels: chans,
         container: Container::Exr,
     })
+}
+
+/// What the file must at least hold for the size its header declares,
+/// checked before the reader allocates the channels: every chunk (of every
+/// layer) has an 8-byte offset-table entry and an 8-byte chunk header at
+/// least, and the `raw` bytes of samples fit what the compression can
+/// expand the file to (uncompressed 1:1, RLE 64:1 — a 2-byte run of 128 —,
+/// ZIP 1032:1 — deflate's limit —, PXR24 4/3 of that; others unbounded).
+fn check_exr_extent(path: &Path, meta: &exr::meta::MetaData, len: u64, raw: u64) -> Result<()> {
+    use exr::compression::Compression as C;
+    let chunks: u64 = meta.headers.iter().map(|h| h.chunk_count as u64).sum();
+    if chunks.saturating_mul(16) > len {
+        return Err(MapgenError::bad_data(
+            path,
+            format!(
+                "invalid OpenEXR: the header declares {chunks} chunks, which need at least {} bytes of offset table and chunk headers; the file has {len}",
+                chunks.saturating_mul(16)
+            ),
+        ));
+    }
+    let compression = meta.headers[0].compression;
+    let ratio = match compression {
+        C::Uncompressed => Some(1),
+        C::RLE => Some(64),
+        C::ZIP1 | C::ZIP16 => Some(1100),
+        C::PXR24 => Some(1500),
+        _ => None,
+    };
+    if let Some(r) = ratio {
+        if raw > len.saturating_mul(r) {
+            return Err(MapgenError::bad_data(
+                path,
+                format!(
+                    "invalid OpenEXR: the header declares {raw} bytes of samples, more than {compression} data can hold in a file of {len} bytes"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Replacement rule for NaN/±∞ float samples (`--fill-nonfinite`).
@@ -598,12 +705,24 @@ impl Heightfield {
 
 /// Reads `path`, hashes it, and maps the chosen channel to heights.
 pub(crate) fn decode_heightmap(path: &Path, opts: &DecodeOptions) -> Result<Heightfield> {
+    decode_heightmap_for(path, opts, None)
+}
+
+/// [`decode_heightmap`] budgeting a build of `cost` instead of
+/// [`BUILD_BYTES_PER_PIXEL`] (checked from the header, before allocating).
+pub(crate) fn decode_heightmap_for(
+    path: &Path,
+    opts: &DecodeOptions,
+    cost: Option<BuildCost>,
+) -> Result<Heightfield> {
     let f = crate::fsread::open_regular(path, true, "cannot read input")?;
     let bytes = crate::fsread::read_at_most(path, f, opts.max_bytes, "--max-bytes", |p, why| {
         MapgenError::limits(p, format!("{why} (raise --max-bytes)"))
     })?;
     let sha = hex(&Sha256::digest(&bytes));
-    let raw = read_raw(path, &bytes, &Budget::input(opts))?;
+    let mut budget = Budget::input(opts);
+    budget.build = cost;
+    let raw = read_raw(path, &bytes, &budget)?;
     drop(bytes);
     heights_from_raw(path, raw, opts, sha)
 }

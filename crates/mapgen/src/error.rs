@@ -18,7 +18,7 @@ pub type Result<T> = std::result::Result<T, MapgenError>;
 #[derive(Debug, thiserror::Error)]
 pub enum MapgenError {
     /// The data in a file is unusable.
-    #[error("{}: {reason}", path.display())]
+    #[error("{}: {reason}", shown(path))]
     BadData {
         /// The offending file.
         path: PathBuf,
@@ -26,7 +26,7 @@ pub enum MapgenError {
         reason: String,
     },
     /// The options are invalid (for this input, when `path` is set).
-    #[error("{}{reason}", path.as_ref().map(|p| format!("{}: ", p.display())).unwrap_or_default())]
+    #[error("{}{reason}", path.as_ref().map(|p| format!("{}: ", shown(p))).unwrap_or_default())]
     BadParams {
         /// The input the options were applied to, if any.
         path: Option<PathBuf>,
@@ -34,7 +34,7 @@ pub enum MapgenError {
         reason: String,
     },
     /// The input exceeds a configured limit.
-    #[error("{}: {reason}", path.display())]
+    #[error("{}: {reason}", shown(path))]
     Limits {
         /// The offending file.
         path: PathBuf,
@@ -42,7 +42,7 @@ pub enum MapgenError {
         reason: String,
     },
     /// Reading or writing a file failed.
-    #[error("{}: {what}: {source}", path.display())]
+    #[error("{}: {what}: {source}", shown(path))]
     Io {
         /// The file or directory concerned.
         path: PathBuf,
@@ -107,11 +107,35 @@ impl MapgenError {
     }
 }
 
-/// Decoder messages sometimes span lines; an error report must stay on one.
+/// A path as error messages show it: lossy UTF-8 with control characters
+/// escaped (`\0`, `\n`, `\u{1b}`, …), so a NUL byte or an escape sequence in a
+/// file name reaches the terminal as text, not raw.
+pub(crate) fn shown(p: &Path) -> String {
+    escape_controls(&p.to_string_lossy())
+}
+
+fn escape_controls(s: &str) -> String {
+    if !s.chars().any(char::is_control) {
+        return s.to_string();
+    }
+    s.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_debug().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
+/// Decoder messages sometimes span lines; an error report must stay on one
+/// (and a file name quoted in it shows its control characters escaped).
 fn one_line(s: String) -> String {
-    if s.contains('\n') {
+    let s = if s.contains('\n') {
         s.split_whitespace().collect::<Vec<_>>().join(" ")
     } else {
         s
-    }
+    };
+    escape_controls(&s)
 }

@@ -551,6 +551,26 @@ pub fn read_ktx2(path: &Path, bytes: &[u8], max_pixels: u64, max_bytes: u64) -> 
         total = total.saturating_add(want);
         spans.push(span);
     }
+    // The spec's order, which the writer follows: the smallest level first,
+    // each level's data after the DFD and KVD and after the next smaller
+    // level's, never overlapping another (a level's bytes belong to it alone).
+    let mut end = (dfd_off + dfd_len).max((kvd_off + kvd_len) as usize) as u64;
+    for k in (0..n).rev() {
+        let s = &spans[k];
+        if s.offset < end {
+            return Err(bad(format!(
+                "level {k} data (offset {}, {} bytes) overlaps or precedes {} (ending at byte {end}); levels must be stored in order, smallest first, without overlap",
+                s.offset,
+                s.length,
+                if k + 1 < n {
+                    format!("level {}", k + 1)
+                } else {
+                    "the descriptor and key/value data".to_string()
+                }
+            )));
+        }
+        end = s.offset + s.length;
+    }
     if total > max_bytes {
         return Err(MapgenError::limits(
             path,
@@ -562,12 +582,28 @@ pub fn read_ktx2(path: &Path, bytes: &[u8], max_pixels: u64, max_bytes: u64) -> 
         let stored = &bytes[s.offset as usize..(s.offset + s.length) as usize];
         let owned;
         let raw: &[u8] = if zstd {
+            match zstd_content_size(stored) {
+                Err(why) => return Err(bad(format!("level {k}: {why}"))),
+                Ok(Some(fcs)) if fcs != s.uncompressed => {
+                    return Err(bad(format!(
+                        "level {k}: its Zstandard frame declares {fcs} bytes, the level holds {}",
+                        s.uncompressed
+                    )))
+                }
+                Ok(_) => {}
+            }
+            // ruzstd's messages are Rust debug structures, some over several
+            // lines: say what failed and where instead.
             let dec = ruzstd::decoding::StreamingDecoder::new(stored)
-                .map_err(|e| bad(format!("level {k}: Zstandard frame: {e}")))?;
+                .map_err(|_| bad(format!("level {k}: invalid Zstandard frame header")))?;
             let mut v = Vec::with_capacity(s.uncompressed as usize);
-            dec.take(s.uncompressed + 1)
-                .read_to_end(&mut v)
-                .map_err(|e| bad(format!("level {k}: Zstandard data: {e}")))?;
+            if dec.take(s.uncompressed + 1).read_to_end(&mut v).is_err() {
+                return Err(bad(format!(
+                    "level {k}: corrupt Zstandard data (decoding failed after {} of {} bytes)",
+                    v.len(),
+                    s.uncompressed
+                )));
+            }
             if v.len() as u64 != s.uncompressed {
                 return Err(bad(format!(
                     "level {k} decompresses to {} bytes, expected {}",
@@ -607,6 +643,36 @@ pub fn read_ktx2(path: &Path, bytes: &[u8], max_pixels: u64, max_bytes: u64) -> 
         spans,
         levels,
     })
+}
+
+/// The `Frame_Content_Size` a Zstandard frame header declares (`None` when
+/// the header omits it, as ruzstd's encoder does), or why `b` does not start
+/// with a frame header (RFC 8878 §3.1.1).
+fn zstd_content_size(b: &[u8]) -> std::result::Result<Option<u64>, String> {
+    if b.len() < 5 || b[..4] != [0x28, 0xB5, 0x2F, 0xFD] {
+        return Err("not a Zstandard frame (no magic number)".into());
+    }
+    let fhd = b[4];
+    let single = fhd & 0x20 != 0;
+    let dict = [0usize, 1, 2, 4][(fhd & 3) as usize];
+    let fcs_len = match fhd >> 6 {
+        0 if single => 1,
+        0 => 0,
+        1 => 2,
+        2 => 4,
+        _ => 8,
+    };
+    let at = 5 + usize::from(!single) + dict;
+    let Some(f) = b.get(at..at + fcs_len) else {
+        return Err("Zstandard frame header is truncated".into());
+    };
+    if fcs_len == 0 {
+        return Ok(None);
+    }
+    let mut v = [0u8; 8];
+    v[..fcs_len].copy_from_slice(f);
+    let n = u64::from_le_bytes(v);
+    Ok(Some(if fcs_len == 2 { n + 256 } else { n }))
 }
 
 #[cfg(test)]

@@ -13,6 +13,8 @@
 //! * On disk: [`build`] (file → bundle) and [`write_bundle`] (heightfield →
 //!   bundle) write atomically; [`read_manifest`], [`verify_bundle`] and
 //!   [`read_bundle`] read one back. [`manifest`] is the manifest's schema.
+//! * From arrays: [`heightfield_from_array`] maps u8/u16/f16/f32/f64 samples
+//!   exactly as a file of them (the Python package `safezone`).
 //! * [`mod@bench`]: timing helpers of `mapgen bench`.
 //! * Mip chains ([`BuildOptions`]`.mips`, [`Maps::mips`], [`mip_size`],
 //!   docs/design.md §9): every level's zone maps bound the surface of that
@@ -51,6 +53,7 @@
 //! # Ok::<(), mapgen::MapgenError>(())
 //! ```
 
+mod array;
 mod border;
 mod bundle;
 mod cone;
@@ -69,10 +72,13 @@ pub mod bench;
 pub mod ktx2;
 pub mod manifest;
 
+pub use array::{heightfield_from_array, ArraySamples, ARRAY_NAME};
 pub use border::Border;
 pub use bundle::{
-    build, compute_maps, read_bundle, read_manifest, verify_bundle, write_bundle, BuildOptions,
-    Bundle, Maps, Stage,
+    build, build_bytes_needed, compute_maps, read_bundle, read_bundle_from, read_bundle_with,
+    read_bytes_needed, read_manifest, read_manifest_from, verify_bundle, verify_bundle_with,
+    write_bundle, BuildOptions, Bundle, BundleSource, DirSource, Maps, MemorySource, ReadLimits,
+    Stage, CONE_SAMPLE_TEXELS, MAX_DEPTH, MIN_DEPTH,
 };
 pub use cone::{cone_map, cone_ratios, cone_violates_slope, ConeMap, CONE_MAX_RATIO, CONE_TICKS};
 pub use decode::{
@@ -100,4 +106,31 @@ pub fn max_min_2d(
     border: Border,
 ) -> (Vec<f32>, Vec<f32>) {
     filter::max_min_2d(heights, w, h, rs, rt, border)
+}
+
+/// A byte count as the command-line tools take it (`--max-bytes`): `4G`,
+/// `512M`, `1048576` — bytes with an optional binary K/M/G/T suffix,
+/// positive, below 2^64. The error is one line quoting the input.
+pub fn parse_byte_count(s: &str) -> std::result::Result<u64, String> {
+    let t = s.trim();
+    let (num, shift) = match t.char_indices().last() {
+        Some((i, c)) if c.is_ascii_alphabetic() => {
+            let shift = match c.to_ascii_uppercase() {
+                'K' => 10,
+                'M' => 20,
+                'G' => 30,
+                'T' => 40,
+                _ => return Err(format!("`{s}`: unknown unit (use K, M, G or T)")),
+            };
+            (&t[..i], shift)
+        }
+        _ => (t, 0),
+    };
+    let n: u64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a byte count (e.g. 4G, 512M, 1048576)"))?;
+    n.checked_mul(1u64 << shift)
+        .filter(|&v| v > 0)
+        .ok_or_else(|| format!("`{s}` must be a positive byte count below 2^64"))
 }

@@ -21,11 +21,12 @@ use std::time::Instant;
 
 use clap::{Parser, ValueEnum};
 
+use crate::output::hits_exr::{write_hits_exr, HitsError};
+use crate::output::write_png;
 use view::camera::{Camera, CameraError, CameraSpec};
-use view::hits_exr::{write_hits_exr, HitsError};
 use view::load::{load_surface_with, LoadError, LoadOptions};
 use view::march::{MarchParams, Method, ParamError, Skips, ZoneMode};
-use view::render::{render_cpu, write_png, DebugView, Frame, RenderConfig};
+use view::render::{render_cpu, DebugView, Frame, RenderConfig};
 use view::shade::{roughness_shininess, Light, Material, MaterialError, Shadows, MIN_ROUGHNESS};
 use view::Surface;
 
@@ -160,6 +161,11 @@ pub struct Args {
     /// (positive: coarser levels), in [-16, 16].
     #[arg(long, requires = "lod", allow_negative_numbers = true)]
     pub lod_bias: Option<f32>,
+    /// Memory budget of reading the bundle (every map, level and decoded
+    /// plane, estimated from its manifest before anything is read): bytes,
+    /// or with a K, M, G or T suffix (binary units), as `mapgen`'s.
+    #[arg(long, default_value = "4G", value_parser = mapgen::parse_byte_count, allow_negative_numbers = true)]
+    pub max_bytes: u64,
 }
 
 /// Bad command-line values (the user's fault).
@@ -258,6 +264,8 @@ pub struct ViewConfig {
     pub hits: Option<PathBuf>,
     /// Depth override.
     pub depth: Option<f32>,
+    /// The read's memory budget (`--max-bytes`).
+    pub max_bytes: u64,
     /// Interactive window.
     pub window: bool,
     /// Window screenshot file.
@@ -470,6 +478,7 @@ impl Args {
             debug: self.debug,
             hits: self.hits.clone(),
             depth,
+            max_bytes: self.max_bytes,
             window: self.window,
             screenshot: self.screenshot.clone(),
             frames: self.frames.map(|n| n as usize),
@@ -495,6 +504,11 @@ pub enum RunError {
     /// `--method zones` with skips on a bundle without a dilation map.
     #[error("bundle {0}: --method zones with skips needs a dilation map (rebuild it with one, or pass --skips 0)")]
     NoDilation(PathBuf),
+    /// Another map the method needs is missing.
+    #[error(
+        "bundle {0}: --method {2} needs the {1} map (rebuild it with `mapgen build --maps …,{1}`)"
+    )]
+    NoMap(PathBuf, &'static str, &'static str),
     /// `--method maxmip` on a bundle without the maximum pyramid.
     #[error("bundle {0}: --method maxmip needs the maximum pyramid (rebuild it with `mapgen build … --maps height-normal,dilation,erosion,maxmip`)")]
     NoMaxMip(PathBuf),
@@ -535,6 +549,7 @@ fn load(cfg: &ViewConfig) -> Result<Surface, RunError> {
         &LoadOptions {
             depth: cfg.depth,
             lod: cfg.params.lod.is_some(),
+            max_bytes: Some(cfg.max_bytes),
         },
     )?;
     if let Some(a) = &cfg.albedo {
@@ -592,12 +607,21 @@ fn summarize(backend: Backend, seconds: f64, frame: &Frame) -> RunSummary {
     }
 }
 
-/// `--method cone` needs the bundle's cone map (every backend).
-fn check_cone(cfg: &ViewConfig, surface: &Surface) -> Result<(), RunError> {
-    if cfg.method == Method::Cone && surface.cone.is_none() {
-        return Err(RunError::NoCone(cfg.bundle.clone()));
+/// The maps the method needs ([`Method::needs`], the one place that says
+/// which), every backend: a missing one is the error naming its rebuild flags.
+pub(crate) fn check_maps(cfg: &ViewConfig, surface: &Surface) -> Result<(), RunError> {
+    use view::march::RuntimeMap;
+    match cfg.method.missing_map(&cfg.params, |m| surface.has_map(m)) {
+        None => Ok(()),
+        Some(RuntimeMap::Cone) => Err(RunError::NoCone(cfg.bundle.clone())),
+        Some(RuntimeMap::MaxMip) => Err(RunError::NoMaxMip(cfg.bundle.clone())),
+        Some(RuntimeMap::Dilation) => Err(RunError::NoDilation(cfg.bundle.clone())),
+        Some(m) => Err(RunError::NoMap(
+            cfg.bundle.clone(),
+            m.name(),
+            cfg.method.name(),
+        )),
     }
-    Ok(())
 }
 
 /// The render configuration of `cfg` over `surface` (its camera placed for the
@@ -629,11 +653,10 @@ fn render_on_gpu(
 ) -> Result<Option<(Frame, RunSummary)>, RunError> {
     use view::gpu::{MapEncodings, Offscreen};
     let surface = load(cfg)?;
-    check_cone(cfg, &surface)?;
+    check_maps(cfg, &surface)?;
     let encodings = mapgen::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
-    check_maxmip(cfg, &surface)?;
     let rc = render_config(cfg, &surface)?;
     let gpu = || -> Result<(Frame, RunSummary), view::gpu::GpuError> {
         let mut renderer = Offscreen::new(&surface, &encodings)?;
@@ -663,7 +686,7 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     use view::gpu::{MapEncodings, Renderer};
     use view::render::DebugScales;
     let surface = load(cfg)?;
-    check_cone(cfg, &surface)?;
+    check_maps(cfg, &surface)?;
     let encodings = mapgen::read_manifest(&cfg.bundle)
         .map(|m| MapEncodings::from_manifest(&m))
         .unwrap_or_default();
@@ -736,25 +759,10 @@ fn run_window(_cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     ))
 }
 
-/// `--method maxmip` needs the bundle's pyramid (`--maps …,maxmip`).
-fn check_maxmip(cfg: &ViewConfig, surface: &view::Surface) -> Result<(), RunError> {
-    if cfg.method == Method::MaxMip && surface.maxmip.is_none() {
-        return Err(RunError::NoMaxMip(cfg.bundle.clone()));
-    }
-    Ok(())
-}
-
 fn render_on_cpu(cfg: &ViewConfig, notice: bool) -> Result<(Frame, RunSummary), RunError> {
     let _ = notice;
     let surface = load(cfg)?;
-    check_cone(cfg, &surface)?;
-    if cfg.method == Method::Zones
-        && surface.dilation.is_none()
-        && cfg.params.skips != Skips::Count(0)
-    {
-        return Err(RunError::NoDilation(cfg.bundle.clone()));
-    }
-    check_maxmip(cfg, &surface)?;
+    check_maps(cfg, &surface)?;
     let rc = render_config(cfg, &surface)?;
     let t = Instant::now();
     let frame = render_cpu(&surface, &rc);

@@ -10,6 +10,7 @@
 
 mod cli;
 mod mesh_run;
+mod output;
 mod report;
 #[cfg(feature = "window")]
 mod window;

@@ -8,14 +8,15 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use crate::output::write_png;
 use view::camera::{Camera, CameraError};
-use view::load::{load_surface, LoadError};
-use view::march::{Method, Skips};
+use view::load::LoadError;
+use view::march::Method;
 use view::mesh::shapes::CENTRE;
 use view::mesh::trace::{MeshFrame, MeshHit};
 use view::mesh::walk::{walk_pixel_ray, GpuMeshHit, WalkScene};
 use view::mesh::{gltf_io, render_mesh_cpu, MeshError, MeshScene, Shape};
-use view::render::{write_png, DebugView, Frame, RenderConfig};
+use view::render::{DebugView, Frame, RenderConfig};
 
 use crate::cli::{Backend, CliError, RunError, RunSummary, ViewConfig};
 
@@ -78,19 +79,16 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
     if cfg.albedo.is_some() {
         return Err(MeshRunError::Unsupported("--albedo").into());
     }
-    let surface = load_surface(&cfg.bundle, cfg.depth).map_err(|e: LoadError| RunError::Load(e))?;
-    if cfg.method == Method::Zones
-        && surface.dilation.is_none()
-        && cfg.params.skips != Skips::Count(0)
-    {
-        return Err(RunError::NoDilation(cfg.bundle.clone()));
-    }
-    if cfg.method == Method::Cone && surface.cone.is_none() {
-        return Err(RunError::NoCone(cfg.bundle.clone()));
-    }
-    if cfg.method == Method::MaxMip && surface.maxmip.is_none() {
-        return Err(RunError::NoMaxMip(cfg.bundle.clone()));
-    }
+    let surface = view::load::load_surface_with(
+        &cfg.bundle,
+        &view::load::LoadOptions {
+            depth: cfg.depth,
+            max_bytes: Some(cfg.max_bytes),
+            ..Default::default()
+        },
+    )
+    .map_err(|e: LoadError| RunError::Load(e))?;
+    crate::cli::check_maps(cfg, &surface)?;
     let mesh = match &choice.source {
         MeshSource::Shape(s) => s.mesh(SEGMENTS),
         MeshSource::File(p) => gltf_io::load(p, CENTRE).map_err(MeshRunError::from)?,
@@ -108,8 +106,14 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
         );
     }
     let scene = MeshScene::new(mesh, surface.depth as f64, choice.uv_scale);
-    let camera = Camera::new(&cfg.camera, 1, 1, surface.depth, cfg.size.0, cfg.size.1)
-        .map_err(|e: CameraError| RunError::Camera(e))?;
+    let camera = Camera::about(
+        &cfg.camera,
+        view::mesh::shapes::CENTRE,
+        surface.depth,
+        cfg.size.0,
+        cfg.size.1,
+    )
+    .map_err(|e: CameraError| RunError::Camera(e))?;
     let rc = RenderConfig {
         camera,
         method: cfg.method,
@@ -145,7 +149,7 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
         rgba: frame.rgba.clone(),
     };
     if let Some(p) = &cfg.hits {
-        view::hits_exr::write_mesh_hits_exr(&frame, p)?;
+        crate::output::hits_exr::write_mesh_hits_exr(&frame, p)?;
     }
     write_png(&png, &output).map_err(|source| RunError::Png {
         path: output.clone(),
@@ -293,7 +297,8 @@ fn mesh_window(
             distance: o.distance,
             fov_deg: fov,
         };
-        Camera::new(&spec, 1, 1, depth, w.max(1), h.max(1)).expect("orbit values kept in range")
+        Camera::about(&spec, view::mesh::shapes::CENTRE, depth, w.max(1), h.max(1))
+            .expect("orbit values kept in range")
     };
     let name = format!(
         "{} on {}",

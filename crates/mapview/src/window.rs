@@ -279,10 +279,7 @@ impl App {
         };
         wsurface.configure(&ctx.device, &config);
         let depth_view = depth_view(&ctx, w, h);
-        let targets = Targets {
-            color: format,
-            depth: Some(DEPTH_FORMAT),
-        };
+        let targets = Targets::new(format, Some(DEPTH_FORMAT));
         let renderer = Renderer::new(
             &ctx.device,
             &ctx.queue,

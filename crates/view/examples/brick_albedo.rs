@@ -6,7 +6,7 @@
 //! from a hash of its first texel, shaded a little with the height; mortar is
 //! a warm grey. 8-bit sRGB RGB.
 //!
-//! `cargo run -p view --example brick_albedo -- testdata/brick.png testdata/brick_albedo.png`
+//! `cargo run -p safezone-view --example brick_albedo -- testdata/brick.png testdata/brick_albedo.png`
 
 use std::collections::VecDeque;
 

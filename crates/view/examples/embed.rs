@@ -11,7 +11,7 @@
 //! coloured box, its own trivial pipeline) standing in the second tile, partly
 //! sunk below its displaced surface. Writes a PNG.
 //!
-//! `cargo run --release -p view --example embed -- out.png`
+//! `cargo run --release -p safezone-view --example embed -- out.png`
 //!
 //! The core ([`scene`], [`open_device`], [`render`]) is also the test
 //! `tests/view/embed_example.rs`, which compares each tile with the CPU
@@ -301,10 +301,7 @@ pub fn render(
     let (w, h) = (scene.camera.width, scene.camera.height);
     let name = adapter.get_info().name;
     // The layer: one renderer per surface, one uniform slot per draw of it.
-    let targets = Targets {
-        color: COLOR,
-        depth: Some(DEPTH),
-    };
+    let targets = Targets::new(COLOR, Some(DEPTH));
     let mut renderers = Vec::new();
     for t in &scene.tiles {
         renderers.push(Renderer::new(

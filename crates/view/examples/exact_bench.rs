@@ -1,7 +1,7 @@
 //! Times the exact tracer: a 512² image of a synthetic 2048² map, rayon over
 //! pixels, for a perpendicular, a 60° and a grazing 80° view.
 //!
-//! `cargo run --release -p view --example exact_bench [-- MAP_SIZE IMAGE_SIZE [smooth|noise]]`
+//! `cargo run --release -p safezone-view --example exact_bench [-- MAP_SIZE IMAGE_SIZE [smooth|noise]]`
 //!
 //! `smooth`: five octaves of sines plus 2 % texel noise; `noise`: uniform
 //! per-texel noise (the worst case for the pyramid: every block is tall).

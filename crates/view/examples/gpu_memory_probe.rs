@@ -1,7 +1,7 @@
 //! Reproducer of the GPU path's memory growth (README "Known defect"): renders a
 //! frame of `out/brick` (32² or the size given) 400 times and prints the RSS
 //! every 100.
-//! `cargo run --release -p view --example gpu_memory_probe -- time|time-per-pass|render [SIZE]`.
+//! `cargo run --release -p safezone-view --example gpu_memory_probe -- time|time-per-pass|render [SIZE]`.
 //! On lavapipe (Mesa 22.3.6) every pipeline bind compiles the fragment shader
 //! anew with its uniforms inlined and keeps it (≈ 1.4 MB; bisected by the
 //! `lavapipe_leak` example): `render` and `time-per-pass` bind once per frame

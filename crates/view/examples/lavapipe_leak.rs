@@ -4,7 +4,7 @@
 //! bind group: uniform + height texture), one draw per submission, waited on,
 //! with every suspect switchable. Prints the RSS growth per draw in kB.
 //!
-//! `cargo run --release -p view --example lavapipe_leak -- [key=value]...`
+//! `cargo run --release -p safezone-view --example lavapipe_leak -- [key=value]...`
 //!
 //! * `shader=ours|trivial|depth|loop|loopdepth` — the prism shader of
 //!   `method` (relief by default) composed by [`view::gpu::ShaderVariant`], or
@@ -134,10 +134,7 @@ fn main() {
     let ctx = GpuContext::headless().expect("a GPU adapter");
     let (dev, queue) = (&ctx.device, &ctx.queue);
     // The height texture exactly as the renderer uploads it (via a renderer).
-    let targets = view::gpu::Targets {
-        color: wgpu::TextureFormat::Rgba8Unorm,
-        depth: Some(DEPTH_FORMAT),
-    };
+    let targets = view::gpu::Targets::new(wgpu::TextureFormat::Rgba8Unorm, Some(DEPTH_FORMAT));
     let enc = view::gpu::MapEncodings::from_manifest(&manifest);
     let height_tex = {
         let r = view::gpu::Renderer::new(dev, queue, targets, &ctx.adapter_name, &surface, &enc)
@@ -203,7 +200,7 @@ fn main() {
 
     let make_pipeline = || -> (wgpu::RenderPipeline, wgpu::BindGroupLayout) {
         if shader == "ours" && vs_entry == "vs_main" && fs_entry == "fs_main" {
-            let p = Pipeline::new(dev, variant, targets.color, targets.depth).expect("pipeline");
+            let p = Pipeline::new(dev, variant, &targets).expect("pipeline");
             return (p.pipeline, p.layout);
         }
         let depth = shader.ends_with("depth");

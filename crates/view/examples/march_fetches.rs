@@ -1,6 +1,6 @@
 //! Fetch counts per pixel and CPU render times of the marchers on a bundle.
 //!
-//! `cargo run --release -p view --example march_fetches -- BUNDLE [SIZE] [SAMPLES]`
+//! `cargo run --release -p safezone-view --example march_fetches -- BUNDLE [SIZE] [SAMPLES]`
 //!
 //! For a perpendicular (0°) and a 60° orbit view, prints per method the mean
 //! and 99th percentile of height, zone and total fetches over the pixels whose

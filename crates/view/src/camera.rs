@@ -54,10 +54,11 @@ pub const MIN_FOV_DEG: f32 = 0.1;
 pub const MIN_DISTANCE: f32 = 0.01;
 /// Largest distance of the eye from the prism centre, quad widths.
 pub const MAX_DISTANCE: f32 = 1e4;
-/// Smallest displacement depth the camera accepts, quad widths.
-pub const MIN_DEPTH: f32 = 1e-6;
-/// Largest displacement depth the camera accepts, quad widths.
-pub const MAX_DEPTH: f32 = 1e4;
+/// Smallest displacement depth the camera accepts, quad widths: mapgen's
+/// (one range for both tools; a bundle mapgen builds the viewer can show).
+pub const MIN_DEPTH: f32 = mapgen::MIN_DEPTH;
+/// Largest displacement depth the camera accepts, quad widths: mapgen's.
+pub const MAX_DEPTH: f32 = mapgen::MAX_DEPTH;
 
 /// Bad camera parameters (the caller's fault).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -184,7 +185,33 @@ pub struct Camera {
     pub width: u32,
     /// Image height in pixels.
     pub height: u32,
+    /// Host world directions → this camera's (the tile's) world directions,
+    /// column-major 3×3: the linear part of `model⁻¹` of
+    /// [`Camera::with_model`] (the identity for a camera placed in the tile's
+    /// own world). Lights are given in the host's world and brought into the
+    /// tile's frame with it ([`Camera::local_dir`]).
+    pub light_to_local: [[f32; 3]; 3],
+    /// The NDC depths of the two points each pixel's ray is unprojected from
+    /// (`[near, far]` of the projection: `[0, 1]` for [`Camera::new`]'s; a
+    /// reverse-Z projection's near plane is at 1; an infinite far plane is
+    /// replaced by a finite depth close to it, [`Camera::from_matrices`]).
+    pub ray_ndc: [f32; 2],
+    /// Where the image's top-left pixel lies in the host's render target
+    /// (framebuffer pixels; the host's viewport rectangle is `origin`,
+    /// `width × height`). Only the GPU layer reads it: the CPU renders the
+    /// viewport's `width × height` image.
+    pub viewport_origin: [f32; 2],
 }
+
+/// NDC depth standing in for an infinite far plane at depth 0 (reverse Z):
+/// the point `10⁶` near-plane distances from the eye.
+pub const INFINITE_FAR_REVERSE: f32 = 1.0e-6;
+/// NDC depth standing in for an infinite far plane at depth 1: `1 − 2⁻²⁰`,
+/// about `10⁶` near-plane distances from the eye.
+pub const INFINITE_FAR_STANDARD: f32 = 1.0 - 1.0 / 1_048_576.0;
+
+/// The 3×3 identity (column-major).
+pub const IDENTITY3: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
 fn check(v: f32, name: &'static str) -> Result<f32, CameraError> {
     if v.is_finite() {
@@ -276,6 +303,26 @@ impl Camera {
         width: u32,
         height: u32,
     ) -> Result<Camera, CameraError> {
+        let centre = [
+            0.5f64,
+            -0.5 * map_height as f64 / map_width as f64,
+            0.5 * depth as f64,
+        ];
+        Camera::about(spec, centre, depth, width, height)
+    }
+
+    /// A camera whose orbit (and look-at distance check) is about `centre`
+    /// (world) rather than the quad's prism centre: for meshes, whose centre
+    /// does not move with the displacement depth (a thicker shell must be
+    /// seen through the same pixel rays as a thinner one). `depth` is checked
+    /// as by [`Camera::new`].
+    pub fn about(
+        spec: &CameraSpec,
+        centre: [f64; 3],
+        depth: f32,
+        width: u32,
+        height: u32,
+    ) -> Result<Camera, CameraError> {
         if width == 0 || height == 0 {
             return Err(CameraError::Size(width, height));
         }
@@ -283,11 +330,9 @@ impl Camera {
         if !(MIN_DEPTH..=MAX_DEPTH).contains(&depth) {
             return Err(CameraError::Depth(depth));
         }
-        let centre = [
-            0.5f64,
-            -0.5 * map_height as f64 / map_width as f64,
-            0.5 * depth as f64,
-        ];
+        if centre.iter().any(|c| !c.is_finite()) {
+            return Err(CameraError::NotFinite("centre"));
+        }
         let (eye, back, right, fov) = match *spec {
             CameraSpec::Orbit {
                 angle_deg,
@@ -395,6 +440,9 @@ impl Camera {
             inv_view_proj: inv32,
             width,
             height,
+            light_to_local: IDENTITY3,
+            ray_ndc: [0.0, 1.0],
+            viewport_origin: [0.0, 0.0],
         };
         // The GPU rasterizes with the inverse of the rounded matrix.
         match camera.view_proj() {
@@ -442,6 +490,14 @@ impl Camera {
         for (r, out) in el.iter_mut().enumerate() {
             *out = (0..4).map(|c| inv_model[c][r] * e[c]).sum();
         }
+        // Directions: the linear part of model⁻¹ after the camera's own.
+        let prev = self.light_to_local.map(|col| col.map(|x| x as f64));
+        let mut l2l = [[0.0f32; 3]; 3];
+        for (c, col) in l2l.iter_mut().enumerate() {
+            for (r, v) in col.iter_mut().enumerate() {
+                *v = (0..3).map(|k| inv_model[k][r] * prev[c][k]).sum::<f64>() as f32;
+            }
+        }
         Ok(Camera {
             eye: [
                 (el[0] / el[3]) as f32,
@@ -451,7 +507,30 @@ impl Camera {
             inv_view_proj: local.map(|col| col.map(|x| x as f32)),
             width: self.width,
             height: self.height,
+            light_to_local: l2l,
+            ray_ndc: self.ray_ndc,
+            viewport_origin: self.viewport_origin,
         })
+    }
+
+    /// A unit direction of the host's world (a light's) in this camera's
+    /// frame: `normalize(light_to_local · d)`, `d` itself (bit for bit) when
+    /// the camera has no model transform. For a similarity model (rotation,
+    /// uniform scale, translation) angles are kept, so shading in the tile's
+    /// frame equals shading in the host's world; under a non-uniform scale the
+    /// tile's shading is that of the unscaled tile (docs/design.md §1).
+    pub fn local_dir(&self, d: [f32; 3]) -> [f32; 3] {
+        if self.light_to_local == IDENTITY3 {
+            return d;
+        }
+        let m = &self.light_to_local;
+        let v: [f32; 3] = std::array::from_fn(|r| m[0][r] * d[0] + m[1][r] * d[1] + m[2][r] * d[2]);
+        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if l > 0.0 && l.is_finite() {
+            [v[0] / l, v[1] / l, v[2] / l]
+        } else {
+            d
+        }
     }
 
     /// World-space ray through the centre of pixel `(px, py)` of a `w × h`
@@ -467,9 +546,102 @@ impl Camera {
             }
             [v[0] / v[3], v[1] / v[3], v[2] / v[3]]
         };
-        let near = un(0.0);
-        let far = un(1.0);
+        let near = un(self.ray_ndc[0]);
+        let far = un(self.ray_ndc[1]);
         (near, [far[0] - near[0], far[1] - near[1], far[2] - near[2]])
+    }
+
+    /// This camera drawn into the host's viewport rectangle at `(x, y)`
+    /// (framebuffer pixels, the rectangle `width × height`): the GPU layer
+    /// takes pixel `(x + px, y + py)` of the target as the image's `(px, py)`.
+    pub fn with_viewport_origin(mut self, x: u32, y: u32) -> Camera {
+        self.viewport_origin = [x as f32, y as f32];
+        self
+    }
+
+    /// A camera from the host's view and projection matrices (column-major,
+    /// `m[c][r]`; world → view and view → clip, wgpu's clip space: NDC depth
+    /// in `[0, 1]`) for a `width × height` viewport. Any depth convention:
+    /// standard (near plane at NDC depth 0) or reverse Z (near at 1), a finite
+    /// or an infinite far plane, perspective or orthographic.
+    ///
+    /// Derivation (docs/design.md §1, "Host cameras"): with `P⁻¹` the inverse
+    /// projection, the view-space points of NDC depth 0 and 1 on the axis are
+    /// `P⁻¹(0, 0, z, 1)`; one whose homogeneous `w` vanishes (relative to its
+    /// `xyz`) is the plane at infinity. The near plane is the finite one
+    /// nearer the eye; the pixel ray is unprojected from the near plane's
+    /// depth and the far plane's, or, where the far plane is at infinity,
+    /// from [`INFINITE_FAR_REVERSE`] / [`INFINITE_FAR_STANDARD`] (finite,
+    /// ≈ 10⁶ near distances away: the ray's direction and reach). The
+    /// hit's written depth is `clip.z/clip.w` of `proj·view`, so the host's
+    /// depth test orders it in whichever convention the host uses.
+    pub fn from_matrices(
+        view: &[[f32; 4]; 4],
+        proj: &[[f32; 4]; 4],
+        width: u32,
+        height: u32,
+    ) -> Result<Camera, CameraError> {
+        if width == 0 || height == 0 {
+            return Err(CameraError::Size(width, height));
+        }
+        let v = view.map(|col| col.map(|x| x as f64));
+        let p = proj.map(|col| col.map(|x| x as f64));
+        if v.iter().chain(p.iter()).flatten().any(|x| !x.is_finite()) {
+            return Err(CameraError::NotFinite("view/projection matrix"));
+        }
+        let inv_view = invert4(v).ok_or(CameraError::Degenerate)?;
+        let inv_proj = invert4(p).ok_or(CameraError::Degenerate)?;
+        // View-space points on the axis at NDC depth z: (distance, finite).
+        let axis = |z: f64| -> (f64, bool) {
+            let q: [f64; 4] = std::array::from_fn(|r| inv_proj[2][r] * z + inv_proj[3][r]);
+            let size = q[0].abs() + q[1].abs() + q[2].abs();
+            if !(q[3].abs() > 1e-12 * size) {
+                return (f64::INFINITY, false);
+            }
+            ((q[2] / q[3]).abs(), true)
+        };
+        let (d0, f0) = axis(0.0);
+        let (d1, f1) = axis(1.0);
+        let ray_ndc = match (f0, f1) {
+            (true, true) if d0 <= d1 => [0.0, 1.0],
+            (true, true) => [1.0, 0.0],
+            (true, false) => [0.0, INFINITE_FAR_STANDARD],
+            (false, true) => [1.0, INFINITE_FAR_REVERSE],
+            (false, false) => return Err(CameraError::Degenerate),
+        };
+        let overflow = CameraError::Overflow {
+            depth: 0.0,
+            distance: d0.min(d1),
+        };
+        let inv = invert4(mul4(p, v)).ok_or(CameraError::Degenerate)?;
+        let inv32 = inv.map(|col| col.map(|x| x as f32));
+        if inv32.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(overflow);
+        }
+        let e = inv_view[3];
+        let camera = Camera {
+            eye: [
+                (e[0] / e[3]) as f32,
+                (e[1] / e[3]) as f32,
+                (e[2] / e[3]) as f32,
+            ],
+            inv_view_proj: inv32,
+            width,
+            height,
+            light_to_local: IDENTITY3,
+            ray_ndc,
+            viewport_origin: [0.0, 0.0],
+        };
+        match camera.view_proj() {
+            Ok(vp) if vp.iter().flatten().all(|x| x.is_finite()) => Ok(camera),
+            _ => Err(overflow),
+        }
+    }
+
+    /// Whether the near plane is at NDC depth 1 (reverse Z): hits nearer the
+    /// eye write larger depths, so the host compares with `Greater`.
+    pub fn reverse_z(&self) -> bool {
+        self.ray_ndc[0] > self.ray_ndc[1]
     }
 }
 

@@ -31,6 +31,7 @@ pub enum LoadError {
 }
 
 /// What to load besides level 0.
+/// (Construct with `..Default::default()`: fields may be added.)
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LoadOptions {
     /// Overrides the manifest's displacement depth.
@@ -38,6 +39,10 @@ pub struct LoadOptions {
     /// Keep the bundle's mip levels ([`Surface::levels`]) for level of
     /// detail; a bundle without them is an error ([`LoadError::NoMips`]).
     pub lod: bool,
+    /// The read's memory budget in bytes (every file, level and decoded
+    /// plane, estimated from the manifest before anything is read;
+    /// [`mapgen::ReadLimits::max_bytes`]); `None`: the reader's default.
+    pub max_bytes: Option<u64>,
 }
 
 /// Reads the bundle in `dir`; `depth` overrides the manifest's displacement depth.
@@ -54,7 +59,11 @@ pub fn load_surface(dir: &Path, depth: Option<f32>) -> Result<Surface, LoadError
 
 /// Reads the bundle in `dir` with `opts`.
 pub fn load_surface_with(dir: &Path, opts: &LoadOptions) -> Result<Surface, LoadError> {
-    let b = mapgen::read_bundle(dir)?;
+    let mut limits = mapgen::ReadLimits::default();
+    if let Some(m) = opts.max_bytes {
+        limits.max_bytes = m;
+    }
+    let b = mapgen::read_bundle_with(dir, &limits)?;
     surface_from_maps(b.into_maps(), dir, opts)
 }
 

@@ -86,18 +86,20 @@ pub fn unproject(m: &[[f32; 4]; 4], nx: f32, ny: f32, z: f32) -> [f32; 3] {
 /// 0.5)` for a pixel centre) meets the prism plane `z = plane_z`: `(s, t)`
 /// and 1 in the third component, or `[0, 0, 0]` when the line is parallel to
 /// the plane or meets it behind the near plane. `viewport` is the image size
-/// in pixels, `k` the world → prism scaling. Twin of `sz_lod_plane_point`.
+/// in pixels, `ray_ndc` the NDC depths the ray is unprojected from
+/// ([`crate::camera::Camera::ray_ndc`]), `k` the world → prism scaling. Twin of `sz_lod_plane_point`.
 pub fn lod_plane_point(
     inv_view_proj: &[[f32; 4]; 4],
     viewport: [f32; 2],
+    ray_ndc: [f32; 2],
     k: [f32; 3],
     centre: [f32; 2],
     plane_z: f32,
 ) -> [f32; 3] {
     let nx = (centre[0] / viewport[0]) * 2.0 - 1.0;
     let ny = 1.0 - (centre[1] / viewport[1]) * 2.0;
-    let near = unproject(inv_view_proj, nx, ny, 0.0);
-    let far = unproject(inv_view_proj, nx, ny, 1.0);
+    let near = unproject(inv_view_proj, nx, ny, ray_ndc[0]);
+    let far = unproject(inv_view_proj, nx, ny, ray_ndc[1]);
     let o = [near[0] * k[0], near[1] * k[1], near[2] * k[2]];
     let d = [
         (far[0] - near[0]) * k[0],
@@ -127,15 +129,17 @@ pub fn lod_plane_point(
 pub fn lod_footprint(
     inv_view_proj: &[[f32; 4]; 4],
     viewport: [f32; 2],
+    ray_ndc: [f32; 2],
     k: [f32; 3],
     centre: [f32; 2],
     plane_z: f32,
     size: [f32; 2],
 ) -> f32 {
-    let p0 = lod_plane_point(inv_view_proj, viewport, k, centre, plane_z);
+    let p0 = lod_plane_point(inv_view_proj, viewport, ray_ndc, k, centre, plane_z);
     let p1 = lod_plane_point(
         inv_view_proj,
         viewport,
+        ray_ndc,
         k,
         [centre[0] + 1.0, centre[1]],
         plane_z,
@@ -143,6 +147,7 @@ pub fn lod_footprint(
     let p2 = lod_plane_point(
         inv_view_proj,
         viewport,
+        ray_ndc,
         k,
         [centre[0], centre[1] + 1.0],
         plane_z,
@@ -193,6 +198,7 @@ pub fn pixel_level(
     let fp = lod_footprint(
         &camera.inv_view_proj,
         [camera.width as f32, camera.height as f32],
+        camera.ray_ndc,
         k,
         [px as f32 + 0.5, py as f32 + 0.5],
         entry_z,

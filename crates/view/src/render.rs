@@ -132,6 +132,29 @@ pub struct RenderConfig {
     pub debug: Option<DebugView>,
 }
 
+impl RenderConfig {
+    /// The light in the frame the surface is marched and shaded in: the
+    /// host's world light brought into the tile's frame by the camera's model
+    /// transform ([`Camera::local_dir`]; the light itself without one).
+    pub fn local_light(&self) -> Light {
+        Light {
+            dir: self.camera.local_dir(self.light.dir),
+            ..self.light
+        }
+    }
+}
+
+/// Flag of a GPU hit-buffer pixel (`gpu::uniforms::GpuHit::counts[3]`, and
+/// the mesh walk's `GpuMeshHit`): the pixel's ray meets the prism (shell).
+pub const HIT_FLAG_RAY: u32 = 1;
+/// Flag: the method reports a hit.
+pub const HIT_FLAG_HIT: u32 = 2;
+/// Flag: a loop reached its cap.
+pub const HIT_FLAG_CAPPED: u32 = 4;
+/// The marched mip level is stored in the flags from this bit up (with `LOD`;
+/// [`HitRecord::level`]).
+pub const HIT_LEVEL_SHIFT: u32 = 8;
+
 /// Per-pixel result, in prism coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HitRecord {
@@ -443,7 +466,7 @@ fn shaded_colour(
     h: &HitRecord,
     scale: [f32; 3],
 ) -> [f32; 3] {
-    let light = &cfg.light;
+    let light = &cfg.local_light();
     let n = stu_normal_to_world(normal_at(surface, normals, h.point[0], h.point[1]));
     // View vector: the prism direction back in world units, reversed.
     let dw = normalize([
@@ -467,25 +490,17 @@ pub fn hit_visibility(surface: &Surface, cfg: &RenderConfig, h: &HitRecord, n: [
     if cfg.light.shadows == Shadows::Off {
         return 1.0;
     }
-    if facing(n, &cfg.light) <= 0.0 {
+    if facing(n, &cfg.local_light()) <= 0.0 {
         return 0.0;
     }
-    crate::shadow::shadow_visibility(surface, h.point, &cfg.light, cfg.method, &cfg.params)
-        .visibility
-}
-
-/// Writes `frame.rgba` as an 8-bit sRGB RGBA PNG, atomically (written aside
-/// and renamed into place: an earlier file at `path` survives a failed write).
-pub fn write_png(frame: &Frame, path: &std::path::Path) -> std::io::Result<()> {
-    crate::atomic::write_atomically(path, |file| {
-        let mut enc = png::Encoder::new(file, frame.width, frame.height);
-        enc.set_color(png::ColorType::Rgba);
-        enc.set_depth(png::BitDepth::Eight);
-        let mut w = enc.write_header().map_err(std::io::Error::other)?;
-        w.write_image_data(&frame.rgba)
-            .map_err(std::io::Error::other)?;
-        w.finish().map_err(std::io::Error::other)
-    })
+    crate::shadow::shadow_visibility(
+        surface,
+        h.point,
+        &cfg.local_light(),
+        cfg.method,
+        &cfg.params,
+    )
+    .visibility
 }
 
 #[cfg(test)]

@@ -431,7 +431,7 @@ pub fn shadow_error(surface: &Surface, cfg: &RenderConfig, frame: &Frame) -> Sha
     let tracer = ExactTracer::new(surface);
     let light = Light {
         shadows: Shadows::Hard,
-        ..cfg.light
+        ..cfg.local_light()
     };
     let scale = world_to_prism(surface.width, surface.height, surface.depth);
     let l = light_in_prism(scale, light.dir);

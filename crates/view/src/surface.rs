@@ -49,6 +49,19 @@ pub struct Surface {
 }
 
 impl Surface {
+    /// Whether the surface carries `map` (loaded from its bundle).
+    pub fn has_map(&self, map: crate::march::RuntimeMap) -> bool {
+        use crate::march::RuntimeMap;
+        match map {
+            RuntimeMap::Dilation => self.dilation.is_some(),
+            RuntimeMap::Erosion => self.erosion.is_some(),
+            RuntimeMap::MaxMip => self.maxmip.is_some(),
+            RuntimeMap::Cone => self.cone.is_some(),
+        }
+    }
+}
+
+impl Surface {
     /// A surface from heights alone (no normals, no zone maps).
     pub fn from_heights(
         width: usize,

@@ -436,3 +436,400 @@ fn png_with_an_inflating_iccp_chunk_is_built_in_little_memory() {
     assert_eq!(o.status.code(), Some(0), "{err}");
     assert!(out.join("manifest.json").is_file());
 }
+
+// ---- Issue 21 (docs/hardening.md, round 3) ----
+
+fn sha(b: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(b)
+        .iter()
+        .map(|x| format!("{x:02x}"))
+        .collect()
+}
+
+/// A one-map (height-normal) bundle in `format` written from a 1×1 field,
+/// whose map file is then replaced by `craft(the file written)` = (the new
+/// file, for KTX2 the level's stored bytes) claiming `w × h` (the manifest's
+/// sizes and hashes updated).
+fn crafted_bundle(
+    dir: &Path,
+    name: &str,
+    format: mapgen::Format,
+    (w, h): (u32, u32),
+    craft: impl FnOnce(Vec<u8>) -> (Vec<u8>, Option<Vec<u8>>),
+) -> std::path::PathBuf {
+    let b = dir.join(name);
+    let hf = mapgen::Heightfield::from_samples(1, 1, vec![0.5]).unwrap();
+    let mut o = mapgen::BuildOptions::default();
+    o.maps = vec![mapgen::MapKind::HeightNormal];
+    o.format = format;
+    o.ktx2_zstd = format.is_ktx2();
+    o.mips = format.is_ktx2();
+    mapgen::write_bundle(hf, &b, &o, &|_| {}).unwrap();
+    let p = b.join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+    m["width"] = w.into();
+    m["height"] = h.into();
+    let e = &mut m["maps"][0];
+    let fp = b.join(e["file"].as_str().unwrap());
+    let (file, level0) = craft(std::fs::read(&fp).unwrap());
+    let (file, level0) = (&file[..], level0.as_deref());
+    std::fs::write(&fp, file).unwrap();
+    e["bytes"] = file.len().into();
+    e["sha256"] = sha(file).into();
+    if let Some(l) = e
+        .get_mut("levels")
+        .and_then(|l| l.as_array_mut())
+        .and_then(|l| l.first_mut())
+    {
+        let d = level0.unwrap_or(file);
+        l["bytes"] = d.len().into();
+        l["sha256"] = sha(d).into();
+        l["width"] = w.into();
+        l["height"] = h.into();
+    }
+    std::fs::write(&p, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+    b
+}
+
+/// `mapgen info B` under a 1 GiB address-space limit.
+fn info_in_1g(b: &Path, extra: &[&str]) -> Output {
+    Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 1048576 && exec \"$0\" info \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_mapgen"))
+        .arg(b)
+        .args(extra)
+        .env("MALLOC_ARENA_MAX", "1")
+        .output()
+        .unwrap()
+}
+
+/// Two small files that decode to gigabytes: a 64 KiB height-normal KTX2 of
+/// 16384² (Zstandard RLE blocks of zeros: 2 GiB of samples, 4 GiB as f32)
+/// and a 16384² RGBA16 PNG with a short IDAT (1.3 MB). Refused from the manifest with
+/// one line naming it and `--max-bytes`, under a 1 GiB address-space limit
+/// (before: "memory allocation of 4294967296 bytes failed", abort).
+#[test]
+fn info_refuses_bundles_that_decode_to_gigabytes_in_little_memory() {
+    let d = tempfile::tempdir().unwrap();
+    let n = 16384u32;
+    // Zstandard frame: no content size, 128 KiB window, RLE blocks of 0.
+    let mut frame = vec![0x28, 0xB5, 0x2F, 0xFD, 0x00, 0x38];
+    let mut left = n as u64 * n as u64 * 8;
+    while left > 0 {
+        let size = left.min(128 << 10);
+        left -= size;
+        let hdr = ((size as u32) << 3) | 2 | u32::from(left == 0);
+        frame.extend(&hdr.to_le_bytes()[..3]);
+        frame.push(0);
+    }
+    let kb = crafted_bundle(d.path(), "ktx2", mapgen::Format::Ktx2, (n, n), |mut k| {
+        let off = u64::from_le_bytes(k[80..88].try_into().unwrap()) as usize;
+        k.truncate(off);
+        k.extend_from_slice(&frame);
+        k[20..24].copy_from_slice(&n.to_le_bytes());
+        k[24..28].copy_from_slice(&n.to_le_bytes());
+        k[88..96].copy_from_slice(&(frame.len() as u64).to_le_bytes());
+        k[96..104].copy_from_slice(&(n as u64 * n as u64 * 8).to_le_bytes());
+        (k, Some(frame.clone()))
+    });
+    // PNG: signature, IHDR 16384² RGBA 16-bit, an IDAT of 2 MB of zeros, IEND.
+    let chunk = |t: &[u8], data: &[u8]| {
+        let mut typed = t.to_vec();
+        typed.extend_from_slice(data);
+        let mut c = (data.len() as u32).to_be_bytes().to_vec();
+        c.extend_from_slice(&typed);
+        c.extend_from_slice(&crc32(&typed).to_be_bytes());
+        c
+    };
+    let mut ihdr = n.to_be_bytes().to_vec();
+    ihdr.extend(n.to_be_bytes());
+    ihdr.extend([16, 6, 0, 0, 0]);
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    png.extend(chunk(b"IHDR", &ihdr));
+    png.extend(chunk(b"IDAT", &zlib_zeros(800_000).0));
+    png.extend(chunk(b"IEND", b""));
+    let pb = crafted_bundle(d.path(), "png", mapgen::Format::Png16, (n, n), |_| {
+        (png, None)
+    });
+    for b in [&kb, &pb] {
+        let o = info_in_1g(b, &[]);
+        fails_with(&o, 1, "raise --max-bytes");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("manifest.json"), "{err}");
+    }
+    // An honest bundle passes in the same limit; `--max-bytes` below its
+    // estimate refuses it.
+    let ok = bundle(d.path());
+    let o = info_in_1g(&ok, &[]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    fails_with(
+        &info_in_1g(&ok, &["--max-bytes", "1K"]),
+        1,
+        "raise --max-bytes",
+    );
+}
+
+/// Runs mapgen with `args` under GNU time and returns its exit code, peak
+/// resident set (bytes) and stderr. Not `wait4` on our own child: a child
+/// spawned (vfork + exec) from this large, multi-threaded test process starts
+/// with this process's high-water mark in its `ru_maxrss`; GNU time forks
+/// from its own small image.
+fn peak_rss(args: &[std::ffi::OsString], dir: &Path) -> (i32, u64, String) {
+    let time = Path::new("/usr/bin/time");
+    assert!(
+        time.is_file(),
+        "this test measures peak RSS with GNU time at /usr/bin/time"
+    );
+    let rss = dir.join(format!("rss-{}", std::process::id()));
+    let o = Command::new(time)
+        .arg("-f")
+        .arg("%M")
+        .arg("-o")
+        .arg(&rss)
+        .arg(env!("CARGO_BIN_EXE_mapgen"))
+        .args(args)
+        .output()
+        .unwrap();
+    let kib: u64 = std::fs::read_to_string(&rss)
+        .unwrap()
+        .lines()
+        .last()
+        .and_then(|l| l.trim().parse().ok())
+        .expect("GNU time's %M");
+    let err = String::from_utf8_lossy(&o.stderr)
+        .lines()
+        .filter(|l| !l.starts_with("Command exited with non-zero status"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    (o.status.code().unwrap_or(-1), kib * 1024, err)
+}
+
+/// A `w × h` RGBA 16-bit PNG of a smooth field (the input shape of the
+/// issue's 4096² case).
+fn write_png_rgba16(path: &Path, w: u32, h: u32) {
+    let mut data = Vec::with_capacity((w * h * 8) as usize);
+    for j in 0..h {
+        for i in 0..w {
+            let v =
+                (32768.0 + 20000.0 * ((i as f32) * 0.05).sin() * ((j as f32) * 0.03).cos()) as u16;
+            for c in [v, v / 2, v / 3, 65535] {
+                data.extend(c.to_be_bytes());
+            }
+        }
+    }
+    let f = std::fs::File::create(path).unwrap();
+    let mut e = png::Encoder::new(f, w, h);
+    e.set_color(png::ColorType::Rgba);
+    e.set_depth(png::BitDepth::Sixteen);
+    e.write_header().unwrap().write_image_data(&data).unwrap();
+}
+
+/// `--max-bytes` counts every map, level and encoder buffer the options ask
+/// for: over a matrix of options on a 512² RGBA16 PNG the build's peak RSS
+/// (above the same build's on a 1×1 input) stays within the estimate
+/// (`mapgen::build_bytes_needed` plus the decoder's 8 bytes per pixel), a
+/// budget one byte below it is refused before decoding, and one at it builds.
+/// (Before: `--max-bytes 770M --format exr32 --mips` with all five maps on
+/// 4096² was accepted and peaked at 1.87 GB.)
+#[test]
+fn max_bytes_bounds_the_peak_of_a_build() {
+    let d = tempfile::tempdir().unwrap();
+    let n = 512u32;
+    let (big, tiny) = (d.path().join("big.png"), d.path().join("tiny.png"));
+    write_png_rgba16(&big, n, n);
+    write_png_rgba16(&tiny, 1, 1);
+    let all = "height-normal,dilation,erosion,maxmip,cone";
+    let matrix: [(&str, &[&str]); 6] = [
+        ("exr32", &["--format", "exr32", "--mips", "--maps", all]),
+        (
+            "ktx2-f32 zstd",
+            &["--format", "ktx2-f32", "--ktx2-zstd", "--maps", all],
+        ),
+        ("png16", &[]),
+        ("tiff32 mips", &["--format", "tiff32", "--mips"]),
+        (
+            "ktx2 hn,cone",
+            &["--format", "ktx2", "--maps", "height-normal,cone"],
+        ),
+        (
+            "exr16 zones",
+            &["--format", "exr16", "--maps", "dilation,erosion"],
+        ),
+    ];
+    for (name, args) in matrix {
+        let run = |input: &Path, out: &str, max: Option<u64>| {
+            let mut a: Vec<std::ffi::OsString> = ["build", "-q", "--threads", "2"]
+                .iter()
+                .chain(args)
+                .map(|s| s.into())
+                .collect();
+            if let Some(m) = max {
+                a.push("--max-bytes".into());
+                a.push(m.to_string().into());
+            }
+            a.push("-o".into());
+            a.push(d.path().join(out).into());
+            a.push(input.into());
+            peak_rss(&a, d.path())
+        };
+        // The estimate the build checks, from its own error one byte below.
+        let (code, _, err) = run(&big, "probe", Some(1 << 20));
+        assert_eq!(code, 1, "{name}: {err}");
+        let mib: u64 = err
+            .split(" needs ")
+            .nth(1)
+            .and_then(|s| s.split(' ').next())
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("{name}: {err}"));
+        let (c0, base, e0) = run(&tiny, &format!("t-{name}"), None);
+        assert_eq!(c0, 0, "{e0}");
+        let (c1, peak, e1) = run(&big, &format!("b-{name}"), None);
+        assert_eq!(c1, 0, "{e1}");
+        let used = peak.saturating_sub(base);
+        eprintln!(
+            "{name}: peak {} MiB above a 1x1 build's {} MiB; estimate {mib} MiB",
+            used >> 20,
+            base >> 20
+        );
+        assert!(
+            used <= mib << 20,
+            "{name}: {used} bytes used, estimate {mib} MiB"
+        );
+        // A budget just below the estimate is refused; at it, built.
+        let (c2, _, e2) = run(&big, &format!("lo-{name}"), Some((mib - 1) << 20));
+        assert_eq!(c2, 1, "{name}: {e2}");
+        assert!(e2.contains("raise --max-bytes"), "{e2}");
+        let (c3, _, e3) = run(&big, &format!("hi-{name}"), Some((mib + 1) << 20));
+        assert_eq!(c3, 0, "{name}: {e3}");
+    }
+}
+
+/// A failed build: exit 1, `error: …` with `want` on the first line, then
+/// the count of failed inputs.
+fn build_fails_with(o: &Output, want: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 2, "{err}");
+    assert!(
+        lines[0].starts_with("error: ") && lines[0].contains(want),
+        "expected `{want}` in: {err}"
+    );
+    assert_eq!(lines[1], "1 of 1 inputs failed", "{err}");
+}
+
+/// An OpenEXR header (no offset table, no data) declaring `w × h` with
+/// `n` half channels, uncompressed scan lines: a file of a few hundred bytes.
+fn exr_header_only(w: i32, h: i32, n: usize) -> Vec<u8> {
+    let mut v = vec![0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0];
+    let mut attr = |name: &str, ty: &str, data: &[u8]| {
+        v.extend(name.as_bytes());
+        v.push(0);
+        v.extend(ty.as_bytes());
+        v.push(0);
+        v.extend((data.len() as i32).to_le_bytes());
+        v.extend(data);
+    };
+    let mut ch = Vec::new();
+    for c in 0..n {
+        ch.extend(format!("C{c:02}").as_bytes());
+        ch.push(0);
+        ch.extend(1i32.to_le_bytes()); // half
+        ch.extend([0, 0, 0, 0]); // pLinear, reserved
+        ch.extend(1i32.to_le_bytes());
+        ch.extend(1i32.to_le_bytes());
+    }
+    ch.push(0);
+    attr("channels", "chlist", &ch);
+    attr("compression", "compression", &[0]);
+    let bx: Vec<u8> = [0, 0, w - 1, h - 1]
+        .iter()
+        .flat_map(|x: &i32| x.to_le_bytes())
+        .collect();
+    attr("dataWindow", "box2i", &bx);
+    attr("displayWindow", "box2i", &bx);
+    attr("lineOrder", "lineOrder", &[0]);
+    attr("pixelAspectRatio", "float", &1f32.to_le_bytes());
+    attr("screenWindowCenter", "v2f", &[0; 8]);
+    attr("screenWindowWidth", "float", &1f32.to_le_bytes());
+    v.push(0);
+    v
+}
+
+/// Issue 21 §6: `--depth` outside the viewer's [1e-6, 10000]; an EXR header
+/// of 4096² × 32 half channels in under 1 KB (1 GiB of channels) under a
+/// 512 MiB address-space limit; control characters in file names.
+#[test]
+fn depths_the_viewer_refuses_tiny_exr_bombs_and_control_characters() {
+    let d = tempfile::tempdir().unwrap();
+    let src = d.path().join("a.png");
+    write_png8(&src, 8, 8);
+    for depth in ["3.4e38", "1e5", "1e-7", "10000.5"] {
+        let o = mapgen()
+            .args(["build", "-q", "--depth", depth, "-o"])
+            .arg(d.path().join("x"))
+            .arg(&src)
+            .output()
+            .unwrap();
+        fails_with(&o, 2, "[1e-6, 10000]");
+    }
+    for depth in ["1e-6", "10000"] {
+        let o = mapgen()
+            .args(["build", "-q", "--depth", depth, "-o"])
+            .arg(d.path().join(format!("ok{depth}")))
+            .arg(&src)
+            .output()
+            .unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let exr = exr_header_only(4096, 4096, 32);
+    assert!(exr.len() < 1024, "{}", exr.len());
+    let e = d.path().join("bomb.exr");
+    std::fs::write(&e, &exr).unwrap();
+    let o = Command::new("sh")
+        .arg("-c")
+        // A budget that lets the header through: the chunk table refuses it.
+        .arg(
+            "ulimit -v 524288 && exec \"$0\" build -q --threads 1 --max-bytes 64G -o \"$1\" \"$2\"",
+        )
+        .arg(env!("CARGO_BIN_EXE_mapgen"))
+        .arg(d.path().join("eo"))
+        .arg(&e)
+        .env("MALLOC_ARENA_MAX", "1")
+        .output()
+        .unwrap();
+    build_fails_with(
+        &o,
+        "bomb.exr: invalid OpenEXR: the header declares 4096 chunks",
+    );
+    // A NUL byte in a manifest's file name, an escape sequence in an input's.
+    let b = bundle(d.path());
+    edit(
+        &b,
+        "\"file\": \"height_normal.png\"",
+        "\"file\": \"height\\u0000normal.png\"",
+    );
+    let o = mapgen().arg("info").arg(&b).output().unwrap();
+    assert!(!o.stderr.contains(&0), "raw NUL in: {:?}", o.stderr);
+    fails_with(&o, 1, "height\\0normal.png");
+    let o = mapgen()
+        .args(["build", "-q", "-o"])
+        .arg(d.path().join("y"))
+        .arg(d.path().join("x\u{1b}[31mred.png"))
+        .output()
+        .unwrap();
+    assert!(!o.stderr.contains(&0x1b), "raw ESC in: {:?}", o.stderr);
+    build_fails_with(&o, "x\\u{1b}[31mred.png: cannot read input");
+}

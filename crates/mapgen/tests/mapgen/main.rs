@@ -8,6 +8,7 @@ mod conservative;
 mod facade;
 mod fuzz;
 mod inputs;
+mod issue21;
 mod ktx2_files;
 mod limits;
 mod maxmip;

@@ -191,6 +191,7 @@ pub fn run(
             &LoadOptions {
                 depth: None,
                 lod: true,
+                ..Default::default()
             },
         ) {
             Ok(s) => s,

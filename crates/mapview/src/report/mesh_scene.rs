@@ -124,7 +124,7 @@ pub fn camera(view: &ViewSpec, depth: f32, size: (u32, u32)) -> Result<Camera, R
         distance: view.distance as f32,
         fov_deg: view.fov_deg as f32,
     };
-    Camera::new(&spec, 1, 1, depth, size.0, size.1)
+    Camera::about(&spec, view::mesh::shapes::CENTRE, depth, size.0, size.1)
         .map_err(|e| ReportError::Params(format!("mesh view {}: {e}", view.label)))
 }
 
@@ -369,7 +369,7 @@ pub(super) fn run(
     for ds in datasets {
         let surface = &ds.surface;
         for st in &settings {
-            if let Some(map) = (st.missing_map)(surface, &st.params) {
+            if let Some(map) = st.missing_map(surface) {
                 let n = format!(
                     "mesh scene: {}: no {map} map, so the {} settings are left out",
                     ds.scene, st.label
@@ -393,7 +393,7 @@ pub(super) fn run(
                 let oracle = oracle_view(surface, &scene, cam);
                 oracle_seconds += t.elapsed().as_secs_f64();
                 for st in &settings {
-                    if (st.missing_map)(surface, &st.params).is_some() {
+                    if st.missing_map(surface).is_some() {
                         continue;
                     }
                     let params: MarchParams = st.params;

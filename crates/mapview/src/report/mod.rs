@@ -477,7 +477,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         // Settings this bundle cannot render (a map it lacks), with a note.
         let usable: Vec<bool> = settings
             .iter()
-            .map(|st| match (st.missing_map)(surface, &st.params) {
+            .map(|st| match st.missing_map(surface) {
                 None => true,
                 Some(map) => {
                     let n = format!(

@@ -437,13 +437,13 @@ pub(super) fn run(
         let surface = &ds.surface;
         let usable: Vec<bool> = settings
             .iter()
-            .map(|st| (st.missing_map)(surface, &st.params).is_none())
+            .map(|st| st.missing_map(surface).is_none())
             .collect();
         for (st, _) in settings.iter().zip(&usable).filter(|(_, u)| !**u) {
             let n = format!(
                 "shadows: {}: no {} map, so {} is left out",
                 ds.scene,
-                (st.missing_map)(surface, &st.params).unwrap_or("?"),
+                st.missing_map(surface).unwrap_or("?"),
                 st.label
             );
             if !notices.contains(&n) {

@@ -52,27 +52,8 @@ pub struct Family {
     pub refine: Option<u32>,
     /// Whether the sweep varies the skips ([`Grid::skips`]); otherwise 0.
     pub skips: bool,
-    /// The map a bundle must have for these parameters, if it lacks it
-    /// (the setting is then left out with a note).
-    pub missing_map: fn(&Surface, &MarchParams) -> Option<&'static str>,
     /// One line for the summary's settings table.
     pub doc: &'static str,
-}
-
-fn needs_nothing(_: &Surface, _: &MarchParams) -> Option<&'static str> {
-    None
-}
-
-fn maxmip_map(s: &Surface, _: &MarchParams) -> Option<&'static str> {
-    s.maxmip.is_none().then_some("maxmip")
-}
-
-fn cone_map(s: &Surface, _: &MarchParams) -> Option<&'static str> {
-    s.cone.is_none().then_some("cone")
-}
-
-fn zones_maps(s: &Surface, p: &MarchParams) -> Option<&'static str> {
-    (p.skips.budget().0 > 0 && s.dilation.is_none()).then_some("dilation")
 }
 
 /// The settings table: every method the report sweeps, in report order.
@@ -84,7 +65,6 @@ pub const FAMILIES: &[Family] = &[
         rate: Rate::Swept,
         refine: Some(0),
         skips: false,
-        missing_map: needs_nothing,
         doc: "uniform steps; the first sample below the surface is the hit",
     },
     Family {
@@ -93,7 +73,6 @@ pub const FAMILIES: &[Family] = &[
         rate: Rate::Swept,
         refine: Some(0),
         skips: false,
-        missing_map: needs_nothing,
         doc: "linear, then the chord root of the last interval (no extra fetch)",
     },
     Family {
@@ -102,7 +81,6 @@ pub const FAMILIES: &[Family] = &[
         rate: Rate::Swept,
         refine: None,
         skips: false,
-        missing_map: needs_nothing,
         doc: "linear, then `refine` bisections of the last interval",
     },
     Family {
@@ -111,7 +89,6 @@ pub const FAMILIES: &[Family] = &[
         rate: Rate::Swept,
         refine: None,
         skips: true,
-        missing_map: zones_maps,
         doc: "safety-zone skips (dilation/erosion maps), regular sampling of the rest, `refine` secant steps",
     },
     Family {
@@ -120,7 +97,6 @@ pub const FAMILIES: &[Family] = &[
         rate: Rate::Fixed,
         refine: Some(0),
         skips: false,
-        missing_map: maxmip_map,
         doc: "maximum mipmaps: hierarchical walk of the max pyramid to the exact bilinear patch (Tevs et al. 2008; needs `--maps …,maxmip`)",
     },
     Family {
@@ -129,7 +105,6 @@ pub const FAMILIES: &[Family] = &[
         rate: Rate::Swept,
         refine: None,
         skips: false,
-        missing_map: cone_map,
         doc: "conservative cone steps (Dummer 2006), grid steps where cones are narrower, `refine` bisections (needs `--maps …,cone`)",
     },
     Family {
@@ -138,7 +113,6 @@ pub const FAMILIES: &[Family] = &[
         rate: Rate::BevyLayers(BEVY_MAX_LAYERS),
         refine: Some(0),
         skips: false,
-        missing_map: needs_nothing,
         doc: "Bevy `StandardMaterial` default: `ParallaxMappingMethod::Occlusion`, `max_parallax_layer_count = 16` (pom at Bevy's layer rate)",
     },
     Family {
@@ -147,7 +121,6 @@ pub const FAMILIES: &[Family] = &[
         rate: Rate::BevyLayers(BEVY_MAX_LAYERS),
         refine: Some(BEVY_RELIEF_STEPS),
         skips: false,
-        missing_map: needs_nothing,
         doc: "Bevy `ParallaxMappingMethod::DEFAULT_RELIEF_MAPPING` (`Relief { max_steps: 5 }`), 16 layers (relief r5 at Bevy's layer rate)",
     },
 ];
@@ -211,11 +184,17 @@ pub struct Setting {
     pub params: MarchParams,
     /// Whether skips are part of the setting.
     pub swept_skips: bool,
-    /// The map check of the family.
-    pub missing_map: fn(&Surface, &MarchParams) -> Option<&'static str>,
 }
 
 impl Setting {
+    /// The map a bundle must have for this setting, if `surface` lacks it
+    /// (the setting is then left out with a note): [`Method::missing_map`].
+    pub fn missing_map(&self, surface: &Surface) -> Option<&'static str> {
+        self.method
+            .missing_map(&self.params, |m| surface.has_map(m))
+            .map(|m| m.name())
+    }
+
     /// Skips as the report prints them (`-` for families without skips).
     pub fn skips_label(&self) -> String {
         match (self.swept_skips, self.params.skips) {
@@ -291,7 +270,6 @@ pub fn settings(quick: bool) -> Vec<Setting> {
                     rate: f.rate,
                     params: p(samples, r, k),
                     swept_skips: f.skips,
-                    missing_map: f.missing_map,
                 });
             }
         }

@@ -235,3 +235,35 @@ fn failures_are_one_line_without_a_backtrace() {
         "{err}"
     );
 }
+
+/// Issue 21 item 1, the viewer's side: the read is budgeted from the
+/// manifest before any map is decoded (`--max-bytes`, default 4G as
+/// mapgen's); a bundle over the budget is one line naming it, the quad and
+/// the mesh paths alike, and an absurd budget is a usage error.
+#[test]
+fn the_read_budget_refuses_before_decoding() {
+    let tmp = tempfile::tempdir().unwrap();
+    let b = brick_bundle(tmp.path());
+    let png = tmp.path().join("x.png");
+    let png = png.to_str().unwrap();
+    let base = ["--backend", "cpu", "--size", "8x8", "-o", png];
+    let ok = mapview(&b, &base);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    for extra in [
+        &["--max-bytes", "64K"][..],
+        &["--max-bytes", "64K", "--mesh", "sphere"],
+    ] {
+        let args: Vec<&str> = base.iter().copied().chain(extra.iter().copied()).collect();
+        let err = one_line(&mapview(&b, &args), 1, "budget", "over the budget");
+        assert!(err.contains("brick"), "names the bundle: {err}");
+    }
+    for bad in ["0", "-1", "12Q", "huge"] {
+        let args: Vec<&str> = base.iter().copied().chain(["--max-bytes", bad]).collect();
+        let out = mapview(&b, &args);
+        assert_eq!(out.status.code(), Some(2), "--max-bytes {bad}");
+    }
+}

@@ -23,6 +23,11 @@ fn mapview(bundle: &Path, args: &[&str]) -> Output {
         .unwrap()
 }
 
+/// The mesh hit buffer's channels (README, `--hits` with `--mesh`).
+const MESH_CHANNELS: [&str; 12] = [
+    "alpha", "W.x", "W.y", "W.z", "P.s", "P.t", "P.z", "triangle", "B.0", "B.1", "B.2", "fetches",
+];
+
 #[test]
 fn shapes_render_with_every_marcher_and_write_mesh_hits() {
     let tmp = tempfile::tempdir().unwrap();
@@ -63,7 +68,7 @@ fn shapes_render_with_every_marcher_and_write_mesh_hits() {
         let img = exr::prelude::read_all_flat_layers_from_file(&exr).unwrap();
         assert_eq!(
             img.layer_data[0].channel_data.list.len(),
-            view::hits_exr::MESH_CHANNELS.len()
+            MESH_CHANNELS.len()
         );
         assert!(std::fs::metadata(&png).unwrap().len() > 100);
     }
@@ -161,7 +166,7 @@ fn meshes_render_on_the_gpu_with_hits_frames_and_debug_views() {
     let img = exr::prelude::read_all_flat_layers_from_file(&exr).unwrap();
     assert_eq!(
         img.layer_data[0].channel_data.list.len(),
-        view::hits_exr::MESH_CHANNELS.len()
+        MESH_CHANNELS.len()
     );
     let (gpu_hits, gpu_shell) = hits_of(&err);
     assert!(gpu_hits > 500, "{err}");
@@ -311,5 +316,89 @@ fn the_sample_glb_renders() {
             seen.len() >= 6,
             "{backend}: only triangles {seen:?} visible: three faces expected"
         );
+    }
+}
+
+/// Pixels of a mesh hits EXR that hit (finite `alpha`).
+fn mesh_hit_mask(path: &Path) -> Vec<bool> {
+    let img = exr::prelude::read_all_flat_layers_from_file(path).unwrap();
+    let layer = &img.layer_data[0];
+    let alpha = layer
+        .channel_data
+        .list
+        .iter()
+        .find(|c| c.name.to_string() == "alpha")
+        .expect("alpha channel");
+    alpha
+        .sample_data
+        .values_as_f32()
+        .map(f32::is_finite)
+        .collect()
+}
+
+/// The reproduction: the cube at grazing views, a thick shell
+/// (`--depth 0.08`) against a thin one (`--depth 0.0001`, the base cube): a
+/// pixel whose ray meets the thin shell must hit the thick one, on both
+/// backends. It failed because the orbit's centre moved with the depth
+/// (`0.5·depth` up, the quad's prism centre), so the two runs traced different
+/// rays (the silhouette moved ≈ 3 pixels at 128²); meshes now orbit their own
+/// centre whatever the depth.
+#[test]
+fn a_thicker_shell_hides_no_pixel_of_the_base_cube() {
+    let tmp = tempfile::tempdir().unwrap();
+    let b = brick_bundle(tmp.path());
+    let gpu = std::env::var("SAFEZONE_REQUIRE_GPU").is_ok_and(|v| v == "1");
+    let mut backends = vec![("cpu", "exact")];
+    if gpu {
+        backends.push(("gpu", "zones"));
+    }
+    for (angle, az) in [("70", "35"), ("60", "35"), ("70", "0")] {
+        for &(backend, method) in &backends {
+            let mut masks = Vec::new();
+            for depth in ["0.08", "0.0001"] {
+                let hits = tmp
+                    .path()
+                    .join(format!("{backend}-{angle}-{az}-{depth}.exr"));
+                let png = tmp.path().join("x.png");
+                let out = mapview(
+                    &b,
+                    &[
+                        "--mesh",
+                        "cube",
+                        "--backend",
+                        backend,
+                        "--method",
+                        method,
+                        "--angle",
+                        angle,
+                        "--azimuth",
+                        az,
+                        "--size",
+                        "128x128",
+                        "--depth",
+                        depth,
+                        "--hits",
+                        hits.to_str().unwrap(),
+                        "-o",
+                        png.to_str().unwrap(),
+                    ],
+                );
+                assert!(
+                    out.status.success(),
+                    "{}",
+                    String::from_utf8_lossy(&out.stderr)
+                );
+                masks.push(mesh_hit_mask(&hits));
+            }
+            let lost = (0..masks[0].len())
+                .filter(|&i| masks[1][i] && !masks[0][i])
+                .count();
+            let thin = masks[1].iter().filter(|&&h| h).count();
+            assert!(thin > 1000, "{backend} {angle}/{az}: {thin} thin hits");
+            assert_eq!(
+                lost, 0,
+                "{backend} {angle}/{az}: {lost} of {thin} pixels hit the base cube but not the thick shell"
+            );
+        }
     }
 }

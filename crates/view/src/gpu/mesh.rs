@@ -21,6 +21,7 @@ use std::collections::HashMap;
 
 use bytemuck::{Pod, Zeroable};
 
+use super::bindings::{bindings, Binding, Host};
 use super::renderer::{Renderer, Targets};
 use super::shader::{compose_library, f32_literal, push_file, KNOWN_DEFINES};
 use super::textures::MapEncodings;
@@ -32,70 +33,49 @@ use crate::mesh::walk::{
     FACE_LID, FACE_SIDE, HIT_FLAG_WALL, MAX_WALK_SEGMENTS, NO_NEIGHBOUR, SAME_POINT,
 };
 use crate::mesh::MeshScene;
-use crate::render::{DebugScales, DebugView, RenderConfig};
+use crate::render::{DebugScales, RenderConfig};
 use crate::shade::Shadows;
 use crate::Surface;
 
 /// The mesh host shader.
-pub const MESH_HOST: (&str, &str) = ("mesh.wgsl", include_str!("../../../../shaders/mesh.wgsl"));
-
-/// Binding of the prism buffer.
-pub const PRISMS_BINDING: u32 = 8;
-/// Binding of the hierarchy nodes.
-pub const NODES_BINDING: u32 = 9;
-/// Binding of the shading frames (shaded and normal views only).
-pub const FRAMES_BINDING: u32 = 10;
-/// Binding of the mesh hit buffer.
-pub const MESH_HITS_BINDING: u32 = 4;
+pub const MESH_HOST: (&str, &str) = ("mesh.wgsl", include_str!("../../shaders/mesh.wgsl"));
 
 /// The rasterized box is the root box grown by this fraction of its largest
 /// side on every side, so that pixels whose centre ray grazes the shell are
 /// not lost to the rasterizer's edge rule; the walk decides.
 pub const BOX_PAD: f32 = 1.0e-3;
 
-/// Everything that selects compiled code and declared bindings of a mesh draw.
+/// Everything that selects compiled code and declared bindings of a mesh
+/// draw: the quad's [`ShaderVariant`] (same defines, same meaning) restricted
+/// to what mesh draws support — no shadows, no material map, no level of
+/// detail ([`MeshVariant::new`] clears them).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct MeshVariant {
-    /// The marcher (one of [`Method::MARCHERS`]).
-    pub method: Method,
-    /// The dilation map is bound (zones with skips).
-    pub dilation: bool,
-    /// The erosion map is bound.
-    pub erosion: bool,
-    /// The height texture carries a normal map.
-    pub normal_map: bool,
-    /// `wrap` border (else `clamp`).
-    pub wrap: bool,
-    /// The view (`None`: shaded; not `error`).
-    pub view: Option<DebugView>,
-    /// The mesh hit buffer is bound and written.
-    pub hit_buffer: bool,
-    /// The hit's depth is written (`frag_depth`).
-    pub depth_out: bool,
-    /// With `depth_out`: `@early_depth_test(less_equal)`.
-    pub conservative_depth: bool,
+pub struct MeshVariant(ShaderVariant);
+
+impl std::ops::Deref for MeshVariant {
+    type Target = ShaderVariant;
+    fn deref(&self) -> &ShaderVariant {
+        &self.0
+    }
 }
 
 impl MeshVariant {
-    /// The quad variant with the same defines (shadows and material off).
+    /// The mesh form of a quad variant: shadows, material map and level of
+    /// detail off (mesh draws have none yet, docs/meshes.md "Status").
+    pub fn new(mut v: ShaderVariant) -> MeshVariant {
+        v.shading = ShadingOptions {
+            shadows: Shadows::Off,
+            albedo: false,
+            roughness_map: false,
+            lod: false,
+            ..v.shading
+        };
+        MeshVariant(v)
+    }
+
+    /// The quad variant with the same defines.
     fn as_quad(&self) -> ShaderVariant {
-        ShaderVariant {
-            method: self.method,
-            dilation: self.dilation,
-            erosion: self.erosion,
-            normal_map: self.normal_map,
-            wrap: self.wrap,
-            view: self.view,
-            hit_buffer: self.hit_buffer,
-            shading: ShadingOptions {
-                depth_out: self.depth_out,
-                conservative_depth: self.depth_out && self.conservative_depth,
-                shadows: Shadows::Off,
-                albedo: false,
-                roughness_map: false,
-                lod: false,
-            },
-        }
+        self.0
     }
 
     /// The preprocessor defines (`Err` for `exact` and the `error` view).
@@ -105,7 +85,7 @@ impl MeshVariant {
 
     /// Whether the shading frames are bound (views that need the normal).
     pub fn needs_frames(&self) -> bool {
-        matches!(self.view, None | Some(DebugView::Normal))
+        self.0.needs_normal()
     }
 
     /// The composed WGSL: the library, the walk's constants, the mesh host.
@@ -115,6 +95,7 @@ impl MeshVariant {
         let mut out = compose_library(self.method, &defines)?;
         out.push_str(&mesh_constants());
         push_file(&mut out, MESH_HOST.0, MESH_HOST.1, &defines)?;
+        out.push_str(&super::bindings::declarations(&self.0, Host::Mesh));
         Ok(out)
     }
 
@@ -134,7 +115,7 @@ impl MeshVariant {
                 for nw in [false, true] {
                     for view in super::shader::GPU_VIEWS {
                         for hit_buffer in [false, true] {
-                            v.push(MeshVariant {
+                            v.push(MeshVariant::new(ShaderVariant {
                                 method,
                                 dilation,
                                 erosion,
@@ -142,14 +123,16 @@ impl MeshVariant {
                                 wrap: nw,
                                 view,
                                 hit_buffer,
-                                depth_out: true,
-                                conservative_depth: false,
-                            });
+                                shading: ShadingOptions {
+                                    depth_out: true,
+                                    ..Default::default()
+                                },
+                            }));
                         }
                     }
                 }
             }
-            let base = MeshVariant {
+            let base = ShaderVariant {
                 method,
                 dilation: false,
                 erosion: false,
@@ -157,15 +140,20 @@ impl MeshVariant {
                 wrap: false,
                 view: None,
                 hit_buffer: false,
-                depth_out: false,
-                conservative_depth: false,
+                shading: ShadingOptions::default(),
             };
-            v.push(base);
-            v.push(MeshVariant {
-                depth_out: true,
-                conservative_depth: true,
-                ..base
-            });
+            v.push(MeshVariant::new(base));
+            for reverse_z in [false, true] {
+                v.push(MeshVariant::new(ShaderVariant {
+                    shading: ShadingOptions {
+                        depth_out: true,
+                        conservative_depth: true,
+                        reverse_z,
+                        ..Default::default()
+                    },
+                    ..base
+                }));
+            }
         }
         v
     }
@@ -234,15 +222,10 @@ impl MeshParams {
         let pad = BOX_PAD * side.max(1e-3);
         Ok(MeshParams {
             view_proj,
-            camera: SzCamera {
-                inv_view_proj: c.inv_view_proj,
-                prism_scale: [1.0; 4],
-                viewport: [c.width as f32, c.height as f32],
-                _pad: [0.0; 2],
-            },
+            camera: SzCamera::of(c, [1.0; 3]),
             surface: *surface,
             march: SzMarchParams::of(&cfg.params),
-            light: SzLight::of(&cfg.light),
+            light: SzLight::of(&cfg.local_light()),
             scales: SzDebugScales::of(scales),
             box_lo: [lo[0] - pad, lo[1] - pad, lo[2] - pad, 1.0],
             box_hi: [hi[0] + pad, hi[1] + pad, hi[2] + pad, 1.0],
@@ -250,68 +233,10 @@ impl MeshParams {
     }
 }
 
-fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable: false },
-            view_dimension: wgpu::TextureViewDimension::D2,
-            multisampled: false,
-        },
-        count: None,
-    }
-}
-
-fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-/// The bind group layout entries of a mesh variant (module docs of `mesh.wgsl`).
+/// The bind group layout entries of a mesh variant (the binding table,
+/// [`super::bindings`]).
 pub fn layout_entries(v: &MeshVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
-    let mut e = vec![
-        wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<MeshParams>() as u64),
-            },
-            count: None,
-        },
-        texture_entry(1),
-    ];
-    if v.dilation {
-        e.push(texture_entry(2));
-    }
-    if v.erosion {
-        e.push(texture_entry(3));
-    }
-    if v.method == Method::Cone {
-        e.push(texture_entry(5));
-    }
-    if v.method == Method::MaxMip {
-        e.push(texture_entry(6));
-    }
-    e.push(storage_entry(PRISMS_BINDING, true));
-    e.push(storage_entry(NODES_BINDING, true));
-    if v.needs_frames() {
-        e.push(storage_entry(FRAMES_BINDING, true));
-    }
-    if v.hit_buffer {
-        e.push(storage_entry(MESH_HITS_BINDING, false));
-    }
-    e
+    super::bindings::layout_entries(v, Host::Mesh)
 }
 
 /// A compiled mesh variant.
@@ -326,6 +251,7 @@ impl MeshPipeline {
         variant: MeshVariant,
         targets: Targets,
     ) -> Result<MeshPipeline, GpuError> {
+        targets.check()?;
         let source = variant.source()?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -360,14 +286,8 @@ impl MeshPipeline {
                 cull_mode: Some(wgpu::Face::Front),
                 ..Default::default()
             },
-            depth_stencil: targets.depth.map(|format| wgpu::DepthStencilState {
-                format,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
+            depth_stencil: targets.depth_stencil(),
+            multisample: targets.multisample(),
             fragment: Some(wgpu::FragmentState {
                 module: &module,
                 entry_point: Some("fs_main"),
@@ -542,18 +462,7 @@ impl MeshRenderer {
     /// The mesh variant a draw of `cfg` needs, or why there is none (as
     /// [`Renderer::variant`]: CPU-only method or view, missing map).
     pub fn variant(&self, cfg: &RenderConfig, hit_buffer: bool) -> Result<MeshVariant, GpuError> {
-        let q = self.quad.variant(cfg, hit_buffer)?;
-        Ok(MeshVariant {
-            method: q.method,
-            dilation: q.dilation,
-            erosion: q.erosion,
-            normal_map: q.normal_map,
-            wrap: q.wrap,
-            view: q.view,
-            hit_buffer,
-            depth_out: q.shading.depth_out,
-            conservative_depth: q.shading.conservative_depth,
-        })
+        Ok(MeshVariant::new(self.quad.variant(cfg, hit_buffer)?))
     }
 
     /// Writes the parameters of one draw into slot `slot` (created as
@@ -614,54 +523,26 @@ impl MeshRenderer {
         uniforms: &wgpu::Buffer,
         hits: Option<&wgpu::Buffer>,
     ) -> wgpu::BindGroup {
-        let view = |b: u32| {
-            wgpu::BindingResource::TextureView(
-                self.quad
-                    .map_view(b)
-                    .expect("variant checked against the maps"),
-            )
-        };
-        let mut entries = vec![
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: uniforms.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: view(1),
-            },
-        ];
-        for (on, b) in [
-            (v.dilation, 2),
-            (v.erosion, 3),
-            (v.method == Method::Cone, 5),
-            (v.method == Method::MaxMip, 6),
-        ] {
-            if on {
-                entries.push(wgpu::BindGroupEntry {
-                    binding: b,
-                    resource: view(b),
-                });
-            }
-        }
-        entries.push(wgpu::BindGroupEntry {
-            binding: PRISMS_BINDING,
-            resource: self.prisms.as_entire_binding(),
-        });
-        entries.push(wgpu::BindGroupEntry {
-            binding: NODES_BINDING,
-            resource: self.nodes.as_entire_binding(),
-        });
-        if v.needs_frames() {
+        let mut entries = Vec::new();
+        for b in bindings(&v, Host::Mesh) {
+            let resource = match b {
+                Binding::Params => uniforms.as_entire_binding(),
+                Binding::Prisms => self.prisms.as_entire_binding(),
+                Binding::Nodes => self.nodes.as_entire_binding(),
+                Binding::Frames => self.frames.as_entire_binding(),
+                Binding::Hits => match hits {
+                    Some(h) => h.as_entire_binding(),
+                    None => continue,
+                },
+                map => wgpu::BindingResource::TextureView(
+                    self.quad
+                        .map_view(map)
+                        .expect("variant checked against the maps"),
+                ),
+            };
             entries.push(wgpu::BindGroupEntry {
-                binding: FRAMES_BINDING,
-                resource: self.frames.as_entire_binding(),
-            });
-        }
-        if let (true, Some(b)) = (v.hit_buffer, hits) {
-            entries.push(wgpu::BindGroupEntry {
-                binding: MESH_HITS_BINDING,
-                resource: b.as_entire_binding(),
+                binding: b.index(),
+                resource,
             });
         }
         self.device.create_bind_group(&wgpu::BindGroupDescriptor {

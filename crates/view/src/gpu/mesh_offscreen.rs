@@ -58,10 +58,7 @@ impl MeshOffscreen {
         encodings: &MapEncodings,
         scene: &WalkScene,
     ) -> Result<Self, GpuError> {
-        let targets = Targets {
-            color: COLOR_FORMAT,
-            depth: Some(DEPTH_FORMAT),
-        };
+        let targets = Targets::new(COLOR_FORMAT, Some(DEPTH_FORMAT));
         let renderer = MeshRenderer::from_walk(
             &ctx.device,
             &ctx.queue,

@@ -13,6 +13,8 @@
 //! * [`textures`]: texture formats from the bundle's encodings and the features.
 //! * [`shader`]: WGSL composition (generated constants, the library files a
 //!   variant needs, the prism host) and the `//#if` preprocessor.
+//! * [`bindings`]: the binding table of group 0 (numbers, WGSL declarations,
+//!   layout entries), emitted into the composed WGSL.
 //! * [`pipeline`]: bind group layouts and pipelines per variant.
 //! * [`uniforms`]: `#[repr(C)]` twins of the WGSL structs and their
 //!   construction from a [`crate::render::RenderConfig`].
@@ -21,6 +23,7 @@
 //! `timing → readback`; `renderer → pipeline → shader`, `renderer → textures,
 //! uniforms`.
 
+pub mod bindings;
 pub mod device;
 pub mod mesh;
 pub mod mesh_offscreen;
@@ -36,7 +39,7 @@ pub mod uniforms;
 pub use device::GpuContext;
 pub use offscreen::{GpuFrame, Offscreen};
 pub use renderer::{Renderer, Targets};
-pub use shader::{ShaderVariant, ShadingOptions};
+pub use shader::{ColorOutput, ShaderVariant, ShadingOptions};
 pub use textures::{Encoding, MapEncodings};
 pub use timing::{Timing, TimingSource};
 

@@ -136,10 +136,7 @@ impl Offscreen {
         surface: &Surface,
         encodings: &MapEncodings,
     ) -> Result<Self, GpuError> {
-        let targets = Targets {
-            color: COLOR_FORMAT,
-            depth: Some(DEPTH_FORMAT),
-        };
+        let targets = Targets::new(COLOR_FORMAT, Some(DEPTH_FORMAT));
         let renderer = Renderer::new(
             &ctx.device,
             &ctx.queue,

@@ -1,24 +1,13 @@
 //! Bind group layouts and render pipelines, one per [`ShaderVariant`] and
 //! target formats.
 //!
-//! Bindings (group 0), each present only when the variant uses it:
-//! 0 `params` (uniform, one buffer per draw slot), 1 height(-normal) map,
-//! 2 dilation map (zones with skips), 3 erosion map (zones with skips, bundle
-//! has erosion), 4 hit buffer (storage, when a hit readback is asked for),
-//! 6 maximum pyramid (`maxmip` only; one texture, level k in mip level k).
-//! 5 cone map (method cone).
-//! 7 material map (albedo and roughness, `Rgba32Float`, when the scene has one).
+//! Bindings: the table in [`super::bindings`].
 
 use super::{GpuError, ShaderVariant};
 
 /// Depth format of the targets this crate's hosts create (an embedding host
 /// passes its own to [`super::Renderer::new`]).
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-
-/// Binding of the maximum pyramid (`maxmip` variants only).
-pub const MAXMIP_BINDING: u32 = 6;
-/// Binding of the material map (albedo and roughness; `ALBEDO` variants only).
-pub const MATERIAL_BINDING: u32 = 7;
 
 /// A compiled variant.
 pub struct Pipeline {
@@ -34,76 +23,22 @@ pub struct Pipeline {
     pub depth_format: Option<wgpu::TextureFormat>,
 }
 
-fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable: false },
-            view_dimension: wgpu::TextureViewDimension::D2,
-            multisampled: false,
-        },
-        count: None,
-    }
-}
-
-/// The bind group layout entries of `v`.
+/// The bind group layout entries of `v` (the binding table, [`super::bindings`]).
 pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
-    let mut e = vec![
-        wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: wgpu::BufferSize::new(
-                    std::mem::size_of::<super::uniforms::Params>() as u64,
-                ),
-            },
-            count: None,
-        },
-        texture_entry(1),
-    ];
-    if v.dilation {
-        e.push(texture_entry(2));
-    }
-    if v.erosion {
-        e.push(texture_entry(3));
-    }
-    if v.method == crate::march::Method::MaxMip {
-        e.push(texture_entry(MAXMIP_BINDING));
-    }
-    if v.method == crate::march::Method::Cone {
-        e.push(texture_entry(5));
-    }
-    if v.shading.albedo {
-        e.push(texture_entry(MATERIAL_BINDING));
-    }
-    if v.hit_buffer {
-        e.push(wgpu::BindGroupLayoutEntry {
-            binding: 4,
-            visibility: wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: false },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        });
-    }
-    e
+    super::bindings::layout_entries(v, super::bindings::Host::Prism)
 }
 
 impl Pipeline {
-    /// Composes, compiles and links `variant` for targets of `color_format`
-    /// and `depth_format` (depth test `Less`, depth written; `None`: no depth
-    /// attachment, and the variant must not write depth).
+    /// Composes, compiles and links `variant` for the host's `targets`
+    /// (formats, depth test, sample count; no depth attachment: the variant
+    /// must not write depth).
     pub fn new(
         device: &wgpu::Device,
         variant: ShaderVariant,
-        color_format: wgpu::TextureFormat,
-        depth_format: Option<wgpu::TextureFormat>,
+        targets: &super::Targets,
     ) -> Result<Self, GpuError> {
+        targets.check()?;
+        let (color_format, depth_format) = (targets.color, targets.depth);
         let source = variant.source()?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -139,14 +74,8 @@ impl Pipeline {
                 cull_mode: Some(wgpu::Face::Front),
                 ..Default::default()
             },
-            depth_stencil: depth_format.map(|format| wgpu::DepthStencilState {
-                format,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
+            depth_stencil: targets.depth_stencil(),
+            multisample: targets.multisample(),
             fragment: Some(wgpu::FragmentState {
                 module: &module,
                 entry_point: Some("fs_main"),

@@ -23,32 +23,131 @@
 
 use std::collections::HashMap;
 
+use super::bindings::{bindings, Binding, Host};
 use super::pipeline::Pipeline;
 use super::shader::{error_view_on_gpu, exact_on_gpu};
 use super::textures::{self, Encoding, MapEncodings, MapTexture};
 use super::uniforms::{Params, SzSurface};
-use super::{GpuError, ShaderVariant, ShadingOptions};
+use super::{ColorOutput, GpuError, ShaderVariant, ShadingOptions};
 use crate::march::Method;
 use crate::render::{DebugScales, DebugView, RenderConfig};
 use crate::shade::Shadows;
 use crate::Surface;
 
-/// The host's render target formats the pipelines are built for.
+/// The host's render targets the pipelines are built for: formats, the depth
+/// test, the sample count and the colour encoding. Make it with
+/// [`Targets::new`] and the `with_*` methods (fields may be added).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub struct Targets {
-    /// Colour attachment 0. The shaders write sRGB-encoded values (as the
-    /// CPU's 8-bit output), so a non-sRGB format shows what the CPU writes.
+    /// Colour attachment 0.
     pub color: wgpu::TextureFormat,
-    /// Depth attachment (depth test `Less`, written: the fragments write the
-    /// hit point's depth). `None`: the host's pass has no depth attachment,
-    /// and the shaders write no depth.
+    /// Depth attachment (tested with [`Targets::depth_compare`] and written:
+    /// the fragments write the hit point's depth). `None`: the host's pass
+    /// has no depth attachment, and the shaders write no depth.
     pub depth: Option<wgpu::TextureFormat>,
+    /// The host's depth test: `Less`/`LessEqual` for standard depth (near at
+    /// 0), `Greater`/`GreaterEqual` for reverse Z (near at 1). It also picks
+    /// the direction of the conservative-depth promise.
+    pub depth_compare: wgpu::CompareFunction,
+    /// Samples per pixel of the host's pass (1 or the MSAA count). The
+    /// fragment runs once per pixel, at its centre, and writes every covered
+    /// sample.
+    pub samples: u32,
+    /// What the colour attachment receives.
+    pub output: ColorOutput,
+}
+
+impl Targets {
+    /// `color` and `depth` with the defaults: depth test `Less`, one sample,
+    /// display-encoded colour (what this crate's own hosts use).
+    pub fn new(color: wgpu::TextureFormat, depth: Option<wgpu::TextureFormat>) -> Targets {
+        Targets {
+            color,
+            depth,
+            depth_compare: wgpu::CompareFunction::Less,
+            samples: 1,
+            output: ColorOutput::Display,
+        }
+    }
+
+    /// With the host's depth test.
+    pub fn with_depth_compare(mut self, compare: wgpu::CompareFunction) -> Targets {
+        self.depth_compare = compare;
+        self
+    }
+
+    /// With the host pass's sample count.
+    pub fn with_samples(mut self, samples: u32) -> Targets {
+        self.samples = samples;
+        self
+    }
+
+    /// With the colour encoding.
+    pub fn with_output(mut self, output: ColorOutput) -> Targets {
+        self.output = output;
+        self
+    }
+
+    /// Whether the depth test is reverse Z (nearer = larger depth).
+    pub fn reverse_z(&self) -> bool {
+        matches!(
+            self.depth_compare,
+            wgpu::CompareFunction::Greater | wgpu::CompareFunction::GreaterEqual
+        )
+    }
+
+    /// Whether a conservative-depth promise can be made for this depth test
+    /// (an ordering compare; `Always`, `Equal`, … get none).
+    pub fn ordered_depth(&self) -> bool {
+        matches!(
+            self.depth_compare,
+            wgpu::CompareFunction::Less
+                | wgpu::CompareFunction::LessEqual
+                | wgpu::CompareFunction::Greater
+                | wgpu::CompareFunction::GreaterEqual
+        )
+    }
+
+    /// Checks the sample count (1, 2, 4, 8 or 16).
+    pub fn check(&self) -> Result<(), GpuError> {
+        if !matches!(self.samples, 1 | 2 | 4 | 8 | 16) {
+            return Err(GpuError::Params(format!(
+                "target sample count {} (expected 1, 2, 4, 8 or 16)",
+                self.samples
+            )));
+        }
+        Ok(())
+    }
+
+    /// The pipeline's depth-stencil state: the host's format and compare,
+    /// depth written.
+    pub fn depth_stencil(&self) -> Option<wgpu::DepthStencilState> {
+        self.depth.map(|format| wgpu::DepthStencilState {
+            format,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(self.depth_compare),
+            stencil: Default::default(),
+            bias: Default::default(),
+        })
+    }
+
+    /// The pipeline's multisample state.
+    pub fn multisample(&self) -> wgpu::MultisampleState {
+        wgpu::MultisampleState {
+            count: self.samples,
+            ..Default::default()
+        }
+    }
 }
 
 /// One draw's uniform buffer and bind group.
 struct Slot {
     uniforms: wgpu::Buffer,
     variant: ShaderVariant,
+    /// The hit buffer the bind group binds (bind groups are kept while the
+    /// variant and this buffer stay the same).
+    hits: Option<wgpu::Buffer>,
     bind_group: wgpu::BindGroup,
 }
 
@@ -261,19 +360,29 @@ impl Renderer {
         })
     }
 
-    /// The view of the map bound at `binding` in the prism host's layout (1
-    /// height(-normal), 2 dilation, 3 erosion, 5 cone, 6 maximum pyramid, 7
-    /// material), if uploaded: for other hosts of the WGSL library that bind
-    /// the same maps (the mesh renderer, [`super::mesh`]).
-    pub fn map_view(&self, binding: u32) -> Option<&wgpu::TextureView> {
+    /// The view of the map behind `binding` ([`super::bindings::Binding`]),
+    /// if uploaded: for other hosts of the WGSL library that bind the same
+    /// maps (the mesh renderer, [`super::mesh`]). `None` for the buffers.
+    pub fn map_view(&self, binding: Binding) -> Option<&wgpu::TextureView> {
         match binding {
-            1 => Some(&self.height_tex.view),
-            2 => self.dilation_tex.as_ref().map(|t| &t.view),
-            3 => self.erosion_tex.as_ref().map(|t| &t.view),
-            5 => self.cone_tex.as_ref().map(|t| &t.view),
-            6 => self.maxmip_tex.as_ref().map(|t| &t.view),
-            7 => self.material_tex.as_ref().map(|t| &t.view),
+            Binding::Height => Some(&self.height_tex.view),
+            Binding::Dilation => self.dilation_tex.as_ref().map(|t| &t.view),
+            Binding::Erosion => self.erosion_tex.as_ref().map(|t| &t.view),
+            Binding::Cone => self.cone_tex.as_ref().map(|t| &t.view),
+            Binding::MaxMip => self.maxmip_tex.as_ref().map(|t| &t.view),
+            Binding::Material => self.material_tex.as_ref().map(|t| &t.view),
             _ => None,
+        }
+    }
+
+    /// Whether `map` was uploaded.
+    pub fn has_map(&self, map: crate::march::RuntimeMap) -> bool {
+        use crate::march::RuntimeMap;
+        match map {
+            RuntimeMap::Dilation => self.dilation_tex.is_some(),
+            RuntimeMap::Erosion => self.erosion_tex.is_some(),
+            RuntimeMap::MaxMip => self.maxmip_tex.is_some(),
+            RuntimeMap::Cone => self.cone_tex.is_some(),
         }
     }
 
@@ -330,29 +439,17 @@ impl Renderer {
         Self::check_gpu(cfg.method, cfg.debug)?;
         let (budget, _) = cfg.params.skips.budget();
         let zones_skip = cfg.method == Method::Zones && budget > 0;
-        if zones_skip && self.dilation_tex.is_none() {
+        if let Some(m) = cfg.method.missing_map(&cfg.params, |m| self.has_map(m)) {
             return Err(GpuError::MissingMap {
-                map: "dilation",
-                needed_by: "zones with skips".into(),
-            });
-        }
-        if cfg.method == Method::MaxMip && self.maxmip_tex.is_none() {
-            return Err(GpuError::MissingMap {
-                map: "maxmip",
-                needed_by: "method maxmip (rebuild the bundle with --maps …,maxmip)".into(),
+                map: m.name(),
+                needed_by: format!("method {}", cfg.method.name()),
             });
         }
         let lod = cfg.params.lod.is_some() && cfg.method.uses_lod();
         if lod && self.levels < 2 && self.surface.size_i[0].max(self.surface.size_i[1]) > 1 {
             return Err(GpuError::Params(
-                "level of detail needs the surface's mip levels (a bundle built with --mips, loaded with --lod)".into(),
+                "level of detail needs the surface's mip levels (load the bundle with LoadOptions::lod from one built with mip chains)".into(),
             ));
-        }
-        if cfg.method == Method::Cone && self.cone_tex.is_none() {
-            return Err(GpuError::MissingMap {
-                map: "cone",
-                needed_by: "--method cone".into(),
-            });
         }
         Ok(ShaderVariant {
             method: cfg.method,
@@ -364,7 +461,11 @@ impl Renderer {
             hit_buffer,
             shading: ShadingOptions {
                 depth_out: self.targets.depth.is_some(),
-                conservative_depth: self.targets.depth.is_some() && self.conservative_depth,
+                conservative_depth: self.targets.depth.is_some()
+                    && self.conservative_depth
+                    && self.targets.ordered_depth(),
+                reverse_z: self.targets.reverse_z(),
+                output: self.targets.output,
                 shadows: if cfg.debug.is_none() {
                     cfg.light.shadows
                 } else {
@@ -382,12 +483,7 @@ impl Renderer {
     /// The pipeline of `variant`, compiled on first use.
     pub fn pipeline(&mut self, variant: ShaderVariant) -> Result<&Pipeline, GpuError> {
         if !self.pipelines.contains_key(&variant) {
-            let p = Pipeline::new(
-                &self.device,
-                variant,
-                self.targets.color,
-                self.targets.depth,
-            )?;
+            let p = Pipeline::new(&self.device, variant, &self.targets)?;
             self.pipelines.insert(variant, p);
         }
         Ok(&self.pipelines[&variant])
@@ -415,6 +511,15 @@ impl Renderer {
         if self.slots.len() <= slot {
             self.slots.resize_with(slot + 1, || None);
         }
+        // The slot's bind group stays valid while the variant and the hit
+        // buffer do: only the uniforms are written (no bind group per frame).
+        if let Some(s) = &self.slots[slot] {
+            if s.variant == variant && s.hits.as_ref() == hits {
+                self.queue
+                    .write_buffer(&s.uniforms, 0, bytemuck::bytes_of(&params));
+                return Ok(());
+            }
+        }
         let uniforms = match self.slots[slot].take() {
             Some(s) => s.uniforms,
             None => self.device.create_buffer(&wgpu::BufferDescriptor {
@@ -430,9 +535,27 @@ impl Renderer {
         self.slots[slot] = Some(Slot {
             uniforms,
             variant,
+            hits: hits.cloned(),
             bind_group,
         });
         Ok(())
+    }
+
+    /// Compiles, before the first frame, the pipelines the draws of `cfgs`
+    /// will need (with or without a hit buffer), so that no `prepare` of a
+    /// later frame stalls on a shader compile; returns how many were new.
+    /// (wgpu 30 creates render pipelines synchronously: a host that must not
+    /// block calls this from a loading thread.)
+    pub fn prewarm(&mut self, cfgs: &[RenderConfig], hit_buffer: bool) -> Result<usize, GpuError> {
+        let mut new = 0;
+        for cfg in cfgs {
+            let v = self.variant(cfg, hit_buffer)?;
+            if !self.pipelines.contains_key(&v) {
+                self.pipeline(v)?;
+                new += 1;
+            }
+        }
+        Ok(new)
     }
 
     /// Records the draw of prepared slot `slot` into the host's pass (which
@@ -455,71 +578,22 @@ impl Renderer {
         uniforms: &wgpu::Buffer,
         hits: Option<&wgpu::Buffer>,
     ) -> wgpu::BindGroup {
-        let v = &pipeline.variant;
-        let mut entries = vec![
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: uniforms.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: wgpu::BindingResource::TextureView(&self.height_tex.view),
-            },
-        ];
-        if v.dilation {
-            let t = self
-                .dilation_tex
-                .as_ref()
-                .expect("variant checked against the maps");
+        let mut entries = Vec::new();
+        for b in bindings(&pipeline.variant, Host::Prism) {
+            let resource = match b {
+                Binding::Params => uniforms.as_entire_binding(),
+                Binding::Hits => match hits {
+                    Some(h) => h.as_entire_binding(),
+                    None => continue,
+                },
+                map => wgpu::BindingResource::TextureView(
+                    self.map_view(map)
+                        .expect("variant checked against the maps"),
+                ),
+            };
             entries.push(wgpu::BindGroupEntry {
-                binding: 2,
-                resource: wgpu::BindingResource::TextureView(&t.view),
-            });
-        }
-        if v.erosion {
-            let t = self
-                .erosion_tex
-                .as_ref()
-                .expect("variant checked against the maps");
-            entries.push(wgpu::BindGroupEntry {
-                binding: 3,
-                resource: wgpu::BindingResource::TextureView(&t.view),
-            });
-        }
-        if v.method == Method::MaxMip {
-            let t = self
-                .maxmip_tex
-                .as_ref()
-                .expect("variant checked against the maps");
-            entries.push(wgpu::BindGroupEntry {
-                binding: super::pipeline::MAXMIP_BINDING,
-                resource: wgpu::BindingResource::TextureView(&t.view),
-            });
-        }
-        if v.method == Method::Cone {
-            let t = self
-                .cone_tex
-                .as_ref()
-                .expect("variant checked against the maps");
-            entries.push(wgpu::BindGroupEntry {
-                binding: 5,
-                resource: wgpu::BindingResource::TextureView(&t.view),
-            });
-        }
-        if v.shading.albedo {
-            let t = self
-                .material_tex
-                .as_ref()
-                .expect("variant checked against the maps");
-            entries.push(wgpu::BindGroupEntry {
-                binding: super::pipeline::MATERIAL_BINDING,
-                resource: wgpu::BindingResource::TextureView(&t.view),
-            });
-        }
-        if let (true, Some(b)) = (v.hit_buffer, hits) {
-            entries.push(wgpu::BindGroupEntry {
-                binding: 4,
-                resource: b.as_entire_binding(),
+                binding: b.index(),
+                resource,
             });
         }
         self.device.create_bind_group(&wgpu::BindGroupDescriptor {

@@ -45,22 +45,22 @@ pub enum Include {
 pub const LIBRARY: &[(&str, &str, Include)] = &[
     (
         "surface.wgsl",
-        include_str!("../../../../shaders/surface.wgsl"),
+        include_str!("../../shaders/surface.wgsl"),
         Include::Always,
     ),
     (
         "ray.wgsl",
-        include_str!("../../../../shaders/ray.wgsl"),
+        include_str!("../../shaders/ray.wgsl"),
         Include::Always,
     ),
     (
         "march.wgsl",
-        include_str!("../../../../shaders/march.wgsl"),
+        include_str!("../../shaders/march.wgsl"),
         Include::Always,
     ),
     (
         "march_linear.wgsl",
-        include_str!("../../../../shaders/march_linear.wgsl"),
+        include_str!("../../shaders/march_linear.wgsl"),
         Include::Methods(&[
             Method::Linear,
             Method::Relief,
@@ -71,48 +71,48 @@ pub const LIBRARY: &[(&str, &str, Include)] = &[
     ),
     (
         "march_relief.wgsl",
-        include_str!("../../../../shaders/march_relief.wgsl"),
+        include_str!("../../shaders/march_relief.wgsl"),
         Include::Methods(&[Method::Relief, Method::Cone]),
     ),
     (
         "march_pom.wgsl",
-        include_str!("../../../../shaders/march_pom.wgsl"),
+        include_str!("../../shaders/march_pom.wgsl"),
         Include::Methods(&[Method::Pom, Method::Zones]),
     ),
     (
         "march_zones.wgsl",
-        include_str!("../../../../shaders/march_zones.wgsl"),
+        include_str!("../../shaders/march_zones.wgsl"),
         Include::Methods(&[Method::Zones]),
     ),
     (
         "march_maxmip.wgsl",
-        include_str!("../../../../shaders/march_maxmip.wgsl"),
+        include_str!("../../shaders/march_maxmip.wgsl"),
         Include::Methods(&[Method::MaxMip]),
     ),
     (
         "march_cone.wgsl",
-        include_str!("../../../../shaders/march_cone.wgsl"),
+        include_str!("../../shaders/march_cone.wgsl"),
         Include::Methods(&[Method::Cone]),
     ),
     (
         "lod.wgsl",
-        include_str!("../../../../shaders/lod.wgsl"),
+        include_str!("../../shaders/lod.wgsl"),
         Include::Lod,
     ),
     (
         "shadow.wgsl",
-        include_str!("../../../../shaders/shadow.wgsl"),
+        include_str!("../../shaders/shadow.wgsl"),
         Include::Always,
     ),
     (
         "shade.wgsl",
-        include_str!("../../../../shaders/shade.wgsl"),
+        include_str!("../../shaders/shade.wgsl"),
         Include::Always,
     ),
 ];
 
 /// The viewer's host shader (bindings, hooks, entry points).
-pub const PRISM_HOST: (&str, &str) = ("prism.wgsl", include_str!("../../../../shaders/prism.wgsl"));
+pub const PRISM_HOST: (&str, &str) = ("prism.wgsl", include_str!("../../shaders/prism.wgsl"));
 
 /// Every name a `//#if` may test.
 pub const KNOWN_DEFINES: &[&str] = &[
@@ -141,6 +141,9 @@ pub const KNOWN_DEFINES: &[&str] = &[
     "ALBEDO",
     "ROUGHNESS_MAP",
     "LOD",
+    "REVERSE_Z",
+    "OUTPUT_LINEAR",
+    "OUTPUT_HDR",
 ];
 
 /// A WGSL `f32` literal that denotes exactly `x` (the f64 digits of the f32
@@ -172,6 +175,11 @@ pub fn shared_constants() -> Vec<(&'static str, &'static str, String)> {
         ("SZ_MIN_ROUGHNESS", "f32", f32_literal(MIN_ROUGHNESS)),
         ("SZ_HIT_LEVEL_SHIFT", "u32", u(HIT_LEVEL_SHIFT)),
         ("SZ_MAX_LOD_LEVELS", "u32", u(crate::lod::MAX_LOD_LEVELS)),
+        (
+            "SZ_UNIFORM_LAYOUT",
+            "u32",
+            u(super::uniforms::UNIFORM_LAYOUT),
+        ),
     ]
 }
 
@@ -232,6 +240,31 @@ pub struct ShadingOptions {
     /// chains, the fragment picks a level from its footprint and marches it
     /// (`shaders/lod.wgsl`). Without it no level code is compiled.
     pub lod: bool,
+    /// The host's depth test is reverse Z (`REVERSE_Z`): with
+    /// `conservative_depth` the promise is `greater_equal` (the hit is nearer
+    /// than the rasterized back face, and nearer is larger).
+    pub reverse_z: bool,
+    /// The colour encoding (`OUTPUT_LINEAR`, and `OUTPUT_HDR` for the
+    /// unclamped form).
+    pub output: ColorOutput,
+}
+
+/// What the fragment writes to colour attachment 0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[non_exhaustive]
+pub enum ColorOutput {
+    /// Display-encoded (sRGB transfer) values in `[0, 1]`, as the CPU's 8-bit
+    /// output: for a non-sRGB 8-bit target that is shown as is.
+    #[default]
+    Display,
+    /// Linear values clamped to `[0, 1]`, for an `*Srgb` target (the hardware
+    /// encodes on store; the stored bytes are then the CPU's within the
+    /// encoder's rounding). Debug views' display colours are decoded to
+    /// linear first, so they look as they do under `Display`.
+    Linear,
+    /// Linear, unclamped above (highlights may exceed 1), for an HDR target
+    /// (`Rgba16Float`) that the host tone-maps.
+    LinearHdr,
 }
 
 /// The views a shader can draw (`None`: shaded).
@@ -279,7 +312,7 @@ impl ShaderVariant {
             Some(DebugView::Hits) => "VIEW_HITS",
             Some(DebugView::Error) => return Err(error_view_on_gpu()),
         });
-        if matches!(self.view, None | Some(DebugView::Normal)) {
+        if self.needs_normal() {
             d.push("NEEDS_NORMAL");
         }
         if self.hit_buffer {
@@ -290,6 +323,17 @@ impl ShaderVariant {
             d.push("DEPTH_OUT");
             if sh.conservative_depth {
                 d.push("CONSERVATIVE_DEPTH");
+                if sh.reverse_z {
+                    d.push("REVERSE_Z");
+                }
+            }
+        }
+        match sh.output {
+            ColorOutput::Display => {}
+            ColorOutput::Linear => d.push("OUTPUT_LINEAR"),
+            ColorOutput::LinearHdr => {
+                d.push("OUTPUT_LINEAR");
+                d.push("OUTPUT_HDR");
             }
         }
         if sh.shadows != Shadows::Off {
@@ -353,11 +397,22 @@ impl ShaderVariant {
         v
     }
 
-    /// The composed WGSL of this variant: the library and the prism host.
+    /// Whether the view needs the shading normal (the shaded and normal
+    /// views; define `NEEDS_NORMAL`).
+    pub fn needs_normal(&self) -> bool {
+        matches!(self.view, None | Some(DebugView::Normal))
+    }
+
+    /// The composed WGSL of this variant: the library, the prism host and the
+    /// variant's binding declarations ([`super::bindings`]).
     pub fn source(&self) -> Result<String, GpuError> {
         let defines = self.defines()?;
         let mut out = compose_library(self.method, &defines)?;
         push_file(&mut out, PRISM_HOST.0, PRISM_HOST.1, &defines)?;
+        out.push_str(&super::bindings::declarations(
+            self,
+            super::bindings::Host::Prism,
+        ));
         Ok(out)
     }
 }
@@ -379,6 +434,19 @@ fn shading_variants(base: ShaderVariant) -> Vec<ShaderVariant> {
         with(ShadingOptions::default()),
         with(ShadingOptions {
             conservative_depth: true,
+            ..d
+        }),
+        with(ShadingOptions {
+            conservative_depth: true,
+            reverse_z: true,
+            ..d
+        }),
+        with(ShadingOptions {
+            output: ColorOutput::Linear,
+            ..d
+        }),
+        with(ShadingOptions {
+            output: ColorOutput::LinearHdr,
             ..d
         }),
     ];

@@ -25,10 +25,41 @@ pub struct SzCamera {
     pub inv_view_proj: [[f32; 4]; 4],
     /// World → prism scaling `(1, −W/H, 1/depth)` ([`world_to_prism`]), w unused.
     pub prism_scale: [f32; 4],
-    /// Image size in pixels.
-    pub viewport: [f32; 2],
-    /// Padding (WGSL struct alignment).
-    pub _pad: [f32; 2],
+    /// The host's viewport rectangle in framebuffer pixels: origin (xy,
+    /// [`crate::camera::Camera::viewport_origin`]) and the image size (zw).
+    pub viewport: [f32; 4],
+    /// The NDC depths the pixel rays are unprojected from (xy,
+    /// [`crate::camera::Camera::ray_ndc`]); zw unused.
+    pub ray_ndc: [f32; 4],
+}
+
+/// Version of the uniform layout ([`Params`] and the structs in it, and the
+/// mesh host's `MeshParams`). Bumped whenever a field is added, moved or
+/// reinterpreted (a padding slot is never reused silently); the composed WGSL
+/// carries it as `SZ_UNIFORM_LAYOUT`, and `tests/view/shaders_naga.rs` checks
+/// both the constant and every struct's offsets against the WGSL.
+///
+/// History: 1 — up to the host-conventions change; 2 — `SzCamera.viewport`
+/// became the viewport rectangle (origin, size) and `SzCamera.ray_ndc` took
+/// the old padding's place and more.
+pub const UNIFORM_LAYOUT: u32 = 2;
+
+impl SzCamera {
+    /// The GPU form of `c` with the world → prism scaling `prism_scale`.
+    pub fn of(c: &crate::camera::Camera, prism_scale: [f32; 3]) -> SzCamera {
+        let k = prism_scale;
+        SzCamera {
+            inv_view_proj: c.inv_view_proj,
+            prism_scale: [k[0], k[1], k[2], 1.0],
+            viewport: [
+                c.viewport_origin[0],
+                c.viewport_origin[1],
+                c.width as f32,
+                c.height as f32,
+            ],
+            ray_ndc: [c.ray_ndc[0], c.ray_ndc[1], 0.0, 0.0],
+        }
+    }
 }
 
 /// The scalars of a surface. Twin of `struct SzSurface` in `shaders/surface.wgsl`.
@@ -150,7 +181,7 @@ impl SzLight {
     /// `depth`, with the shadow rays' direction and penumbra computed by the
     /// CPU's own functions.
     pub fn for_surface(cfg: &RenderConfig, width: usize, height: usize, depth: f32) -> SzLight {
-        let l = &cfg.light;
+        let l = &cfg.local_light();
         let mut out = SzLight::of(l);
         let scale = world_to_prism(width, height, depth);
         let dir = crate::shadow::light_in_prism(scale, l.dir);
@@ -223,12 +254,7 @@ impl Params {
         let k = world_to_prism(w, h, surface.depth);
         Ok(Params {
             view_proj,
-            camera: SzCamera {
-                inv_view_proj: c.inv_view_proj,
-                prism_scale: [k[0], k[1], k[2], 1.0],
-                viewport: [c.width as f32, c.height as f32],
-                _pad: [0.0; 2],
-            },
+            camera: SzCamera::of(c, k),
             surface: *surface,
             march: SzMarchParams::of(&cfg.params),
             light: SzLight::for_surface(cfg, w, h, surface.depth),
@@ -237,15 +263,9 @@ impl Params {
     }
 }
 
-/// Flag of [`GpuHit::counts`]`[3]`: the pixel's ray meets the prism.
-pub const HIT_FLAG_RAY: u32 = 1;
-/// Flag: the method reports a hit.
-pub const HIT_FLAG_HIT: u32 = 2;
-/// Flag: a loop reached its cap.
-pub const HIT_FLAG_CAPPED: u32 = 4;
-/// The marched mip level is stored in the flags from this bit up (with `LOD`;
-/// [`crate::render::HitRecord::level`]).
-pub const HIT_LEVEL_SHIFT: u32 = 8;
+// The flags of `GpuHit::counts[3]` (defined beside the CPU's hit records,
+// shared with the mesh walk's CPU twin, which builds without the GPU layer).
+pub use crate::render::{HIT_FLAG_CAPPED, HIT_FLAG_HIT, HIT_FLAG_RAY, HIT_LEVEL_SHIFT};
 
 /// One pixel of the hit buffer. Twin of `struct GpuHit` in `shaders/prism.wgsl`
 /// (keep in sync). A pixel the prism does not cover stays zero (no flags).
@@ -327,7 +347,8 @@ mod tests {
         assert!(p.camera.prism_scale[1] < 0.0, "the y mirror");
         assert_eq!(p.camera.inv_view_proj, camera.inv_view_proj);
         assert_eq!(p.view_proj, camera.view_proj().unwrap());
-        assert_eq!(p.camera.viewport, [20.0, 10.0]);
+        assert_eq!(p.camera.viewport, [0.0, 0.0, 20.0, 10.0]);
+        assert_eq!(p.camera.ray_ndc, [0.0, 1.0, 0.0, 0.0]);
         assert_eq!(
             (p.surface.size, p.surface.size_i, p.surface.depth),
             ([8.0, 4.0], [8, 4], 0.2)

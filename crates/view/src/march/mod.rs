@@ -122,6 +122,48 @@ impl Method {
         self != Method::Exact
     }
 
+    /// The maps beyond the heights this method reads with `params`: the one
+    /// place that answers "which maps does a method need" (the CLI, the mesh
+    /// path, the report and the GPU layer all ask here). `required`: without
+    /// them the method cannot run (zones with skips: dilation; maxmip: the
+    /// pyramid; cone: the cone map); `optional`: read when the bundle has them
+    /// (zones with skips: erosion, for backward skips below the surface).
+    pub fn needs(self, params: &MarchParams) -> MapNeeds {
+        const NONE: &[RuntimeMap] = &[];
+        let skips = params.skips.budget().0 > 0;
+        match self {
+            Method::Zones if skips => MapNeeds {
+                required: &[RuntimeMap::Dilation],
+                optional: &[RuntimeMap::Erosion],
+            },
+            Method::MaxMip => MapNeeds {
+                required: &[RuntimeMap::MaxMip],
+                optional: NONE,
+            },
+            Method::Cone => MapNeeds {
+                required: &[RuntimeMap::Cone],
+                optional: NONE,
+            },
+            _ => MapNeeds {
+                required: NONE,
+                optional: NONE,
+            },
+        }
+    }
+
+    /// The first map [`Method::needs`] requires that `has` says is missing.
+    pub fn missing_map(
+        self,
+        params: &MarchParams,
+        has: impl Fn(RuntimeMap) -> bool,
+    ) -> Option<RuntimeMap> {
+        self.needs(params)
+            .required
+            .iter()
+            .copied()
+            .find(|&m| !has(m))
+    }
+
     /// The name used on the command line.
     pub fn name(self) -> &'static str {
         match self {
@@ -251,6 +293,41 @@ pub enum ParamError {
     /// More skips than [`MAX_SKIPS`].
     #[error("skips must be at most {MAX_SKIPS} (or `max`), got {0}")]
     Skips(u32),
+}
+
+/// A runtime map besides the heights (and normals) that a marcher reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum RuntimeMap {
+    /// The dilation (max-filtered) zone map.
+    Dilation,
+    /// The erosion (min-filtered) zone map.
+    Erosion,
+    /// The maximum pyramid.
+    MaxMip,
+    /// The cone map.
+    Cone,
+}
+
+impl RuntimeMap {
+    /// The map's name (the manifest's kind).
+    pub fn name(self) -> &'static str {
+        match self {
+            RuntimeMap::Dilation => "dilation",
+            RuntimeMap::Erosion => "erosion",
+            RuntimeMap::MaxMip => "maxmip",
+            RuntimeMap::Cone => "cone",
+        }
+    }
+}
+
+/// What [`Method::needs`] answers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MapNeeds {
+    /// Maps the method cannot run without.
+    pub required: &'static [RuntimeMap],
+    /// Maps it reads when present.
+    pub optional: &'static [RuntimeMap],
 }
 
 /// Parameters shared by the marchers. Build them with [`MarchParams::new`],

@@ -15,6 +15,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod bvh;
+#[cfg(feature = "gltf")]
 pub mod gltf_io;
 pub mod oracle;
 pub mod prism;

@@ -465,7 +465,7 @@ pub fn render_mesh_cpu(surface: &Surface, scene: &MeshScene, cfg: &RenderConfig)
                     } else {
                         let (_, w) = pixel_ray(cam, i);
                         let v = normalized([-w[0], -w[1], -w[2]]).map(|x| x as f32);
-                        let c = shade(wn, v, &cfg.light, h.stu[2]);
+                        let c = shade(wn, v, &cfg.local_light(), h.stu[2]);
                         [to_srgb8(c[0]), to_srgb8(c[1]), to_srgb8(c[2]), 255]
                     }
                 }

@@ -48,11 +48,11 @@ pub const FACE_EPS: f32 = 1.0e-5;
 pub const SAME_POINT: f32 = 1.0e-5;
 
 /// Flag of [`GpuMeshHit::counts`]`[3]`: the ray met the shell (some prism interval).
-pub const HIT_FLAG_RAY: u32 = crate::gpu::uniforms::HIT_FLAG_RAY;
+pub const HIT_FLAG_RAY: u32 = crate::render::HIT_FLAG_RAY;
 /// Flag: a hit.
-pub const HIT_FLAG_HIT: u32 = crate::gpu::uniforms::HIT_FLAG_HIT;
+pub const HIT_FLAG_HIT: u32 = crate::render::HIT_FLAG_HIT;
 /// Flag: a cap was reached (segments, stack or a marcher's).
-pub const HIT_FLAG_CAPPED: u32 = crate::gpu::uniforms::HIT_FLAG_CAPPED;
+pub const HIT_FLAG_CAPPED: u32 = crate::render::HIT_FLAG_CAPPED;
 /// Flag: the hit is a seam wall taken at a walked entry (`trace.rs` step 3).
 pub const HIT_FLAG_WALL: u32 = 8;
 
@@ -988,7 +988,7 @@ pub fn mesh_colour(
         }
         None => {
             let n = mesh_world_normal(surface, normals, scene, h);
-            let c = crate::shade::shade(n, [-d[0], -d[1], -d[2]], &cfg.light, h.stu[2]);
+            let c = crate::shade::shade(n, [-d[0], -d[1], -d[2]], &cfg.local_light(), h.stu[2]);
             [to_srgb8(c[0]), to_srgb8(c[1]), to_srgb8(c[2]), 255]
         }
     })

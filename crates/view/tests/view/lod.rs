@@ -33,6 +33,7 @@ fn lod_opts() -> LoadOptions {
     LoadOptions {
         depth: None,
         lod: true,
+        ..Default::default()
     }
 }
 

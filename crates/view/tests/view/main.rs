@@ -13,6 +13,7 @@ mod exact_oracle;
 mod exact_stiff;
 mod gpu_agreement;
 mod gpu_shading;
+mod host_conventions;
 mod lod;
 mod march_bundle;
 mod march_cone;

@@ -38,7 +38,7 @@ pub(crate) fn camera(angle: f32, azimuth: f32, depth: f32, size: u32) -> Camera 
         distance: 2.2,
         fov_deg: 40.0,
     };
-    Camera::new(&spec, 1, 1, depth, size, size).expect("camera")
+    Camera::about(&spec, view::mesh::shapes::CENTRE, depth, size, size).expect("camera")
 }
 
 /// Independent base-mesh test: does the ray meet any base triangle (plane
@@ -439,4 +439,41 @@ fn plane_mesh_reproduces_the_quad() {
             assert!(far <= 4, "{angle}/{az} {method:?}: {far}");
         }
     }
+}
+
+/// The built-in cube at grazing views (the viewer's mesh: 64 segments, uv
+/// scale 1, depth 0.08, 128²): every ray that meets the base cube meets the
+/// displaced surface. Found by comparing `--depth 0.08` with `--depth 0.0001`
+/// hit buffers: 101 pixels at 70°/35°, 52 at 60°/35°, 43 at 70°/0° lost, all
+/// near a cube edge, with no prism interval found.
+#[test]
+fn the_cube_is_watertight_at_grazing_views() {
+    let depth = 0.08;
+    let s = bumps(Border::Wrap, depth);
+    let params = MarchParams::new(24.0, 2, Skips::Count(2)).unwrap();
+    let scene = MeshScene::new(Shape::Cube.mesh(64), depth as f64, 1.0);
+    let size = 128;
+    let mut lost = Vec::new();
+    let mut checked = 0;
+    for (angle, az) in [(70.0, 35.0), (60.0, 35.0), (70.0, 0.0)] {
+        let cam = camera(angle, az, depth, size);
+        for i in 0..(size * size) as usize {
+            let (o, w) = pixel_ray(&cam, i);
+            if !hits_base(&scene, o, w) {
+                continue;
+            }
+            checked += 1;
+            let h = trace_ray(&s, &scene, Method::Linear, &params, None, o, w);
+            if !h.hit {
+                lost.push((angle, az, i, h.segments));
+            }
+        }
+    }
+    assert!(checked > 10_000, "only {checked} base-mesh rays checked");
+    assert!(
+        lost.is_empty(),
+        "{} of {checked} rays meet the base cube but not the surface, e.g. {:?}",
+        lost.len(),
+        &lost[..lost.len().min(8)]
+    );
 }

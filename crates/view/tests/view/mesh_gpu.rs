@@ -34,7 +34,7 @@ fn validate(v: &MeshVariant) -> naga::Module {
     let src = v.source().unwrap_or_else(|e| panic!("{v:?}: {e}"));
     let module = naga::front::wgsl::parse_str(&src)
         .unwrap_or_else(|e| panic!("{v:?} does not parse:\n{}", e.emit_to_string(&src)));
-    let caps = if v.conservative_depth {
+    let caps = if v.shading.conservative_depth {
         naga::valid::Capabilities::EARLY_DEPTH_TEST
     } else {
         naga::valid::Capabilities::default()
@@ -105,7 +105,7 @@ macro_rules! rust_offsets {
 
 #[test]
 fn mesh_structs_and_constants_match_their_rust_twins() {
-    let v = MeshVariant {
+    let v = MeshVariant::new(view::gpu::ShaderVariant {
         method: Method::Zones,
         dilation: true,
         erosion: true,
@@ -113,9 +113,11 @@ fn mesh_structs_and_constants_match_their_rust_twins() {
         wrap: false,
         view: None,
         hit_buffer: true,
-        depth_out: true,
-        conservative_depth: false,
-    };
+        shading: view::gpu::ShadingOptions {
+            depth_out: true,
+            ..Default::default()
+        },
+    });
     let module = validate(&v);
     let check = |name: &str, rust: Vec<(String, u32)>, size: usize| {
         let (members, span) = wgsl_layout(&module, name);

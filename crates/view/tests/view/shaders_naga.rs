@@ -371,7 +371,7 @@ fn wgsl_structs_match_their_rust_twins() {
     );
     check(
         "SzCamera",
-        rust_offsets!(SzCamera, inv_view_proj, prism_scale, viewport, _pad),
+        rust_offsets!(SzCamera, inv_view_proj, prism_scale, viewport, ray_ndc),
         std::mem::size_of::<SzCamera>(),
     );
     check(

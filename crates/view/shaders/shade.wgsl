@@ -87,7 +87,49 @@ fn sz_normal_at(surf: SzSurface, s: f32, t: f32) -> vec3<f32> {
 }
 //#endif
 
+// The colour attachment's value of a view's colour: the shaded view's is
+// already encoded (sz_shaded_out); a debug view's display colour is decoded to
+// linear under OUTPUT_LINEAR, so it looks the same on an sRGB or HDR target.
+fn sz_view_out(c: vec4<f32>) -> vec4<f32> {
 //#if VIEW_SHADED
+    return c;
+//#else
+//#if OUTPUT_LINEAR
+    return vec4<f32>(sz_display_to_linear(c.x), sz_display_to_linear(c.y), sz_display_to_linear(c.z), c.w);
+//#else
+    return c;
+//#endif
+//#endif
+}
+
+//#if OUTPUT_LINEAR
+//#if !VIEW_SHADED
+// sRGB-encoded value → linear (the inverse of sz_to_srgb).
+fn sz_display_to_linear(v: f32) -> f32 {
+    if v <= 0.04045 {
+        return v / 12.92;
+    }
+    return pow((v + 0.055) / 1.055, 2.4);
+}
+//#endif
+//#endif
+
+//#if VIEW_SHADED
+// The attachment value of a linear shaded colour (ColorOutput): display
+// encoding (sz_to_srgb, clamped), linear clamped to [0, 1] for an sRGB target,
+// or linear clamped at 0 only for an HDR target.
+fn sz_shaded_out(c: vec3<f32>) -> vec4<f32> {
+//#if OUTPUT_LINEAR
+//#if OUTPUT_HDR
+    return vec4<f32>(max(c.x, 0.0), max(c.y, 0.0), max(c.z, 0.0), 1.0);
+//#else
+    return vec4<f32>(clamp(c.x, 0.0, 1.0), clamp(c.y, 0.0, 1.0), clamp(c.z, 0.0, 1.0), 1.0);
+//#endif
+//#else
+    return vec4<f32>(sz_to_srgb(c.x), sz_to_srgb(c.y), sz_to_srgb(c.z), 1.0);
+//#endif
+}
+
 // Linear [0, 1] → sRGB-encoded value (the target is Rgba8Unorm, so the
 // shader encodes, as shade::to_srgb8 does before its 8-bit rounding).
 fn sz_to_srgb(v_in: f32) -> f32 {
@@ -186,6 +228,11 @@ fn sz_ramp(x_in: f32) -> vec4<f32> {
 // `march`: the draw's marcher parameters (the shadow rays' spacing and skips);
 // `depth`: the depth the hit writes (render::hit_depth).
 fn sz_pixel_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam: SzCamera, light: SzLight, scales: SzDebugScales, march: SzMarchParams, depth: f32) -> vec4<f32> {
+    return sz_view_out(sz_pixel_view_colour(res, r, surf, cam, light, scales, march, depth));
+}
+
+// The colour of sz_pixel_colour before the output encoding of debug views.
+fn sz_pixel_view_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam: SzCamera, light: SzLight, scales: SzDebugScales, march: SzMarchParams, depth: f32) -> vec4<f32> {
 //#if VIEW_HITS
     if res.capped {
         return SZ_CAP_COLOUR;
@@ -232,6 +279,6 @@ fn sz_pixel_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam: SzCa
     vis = sz_hit_visibility(surf, light, march, res.point, n);
 //#endif
     let c = sz_shade_lit(n, dw, light, albedo, shininess, vis);
-    return vec4<f32>(sz_to_srgb(c.x), sz_to_srgb(c.y), sz_to_srgb(c.z), 1.0);
+    return sz_shaded_out(c);
 //#endif
 }

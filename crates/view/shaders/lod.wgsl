@@ -14,10 +14,9 @@
 // z = plane_z: (s, t, 1), or (0, 0, 0) when it is parallel to the plane or
 // meets it behind the near plane. Twin of lod::lod_plane_point.
 fn sz_lod_plane_point(cam: SzCamera, centre: vec2<f32>, plane_z: f32) -> vec3<f32> {
-    let nx = (centre.x / cam.viewport.x) * 2.0 - 1.0;
-    let ny = 1.0 - (centre.y / cam.viewport.y) * 2.0;
-    let near = sz_unproject(cam.inv_view_proj, nx, ny, 0.0);
-    let far = sz_unproject(cam.inv_view_proj, nx, ny, 1.0);
+    let wr = sz_pixel_world_ray(cam, centre);
+    let near = wr.near;
+    let far = wr.far;
     let k = cam.prism_scale.xyz;
     let o = vec3<f32>(near.x * k.x, near.y * k.y, near.z * k.z);
     let d = vec3<f32>((far.x - near.x) * k.x, (far.y - near.y) * k.y, (far.z - near.z) * k.z);

@@ -7,11 +7,8 @@
 // centre. Twin of crates/view/src/mesh/walk.rs (keep in sync): the same
 // functions (sz_ prefix), loops, caps and f32 operations in the same order.
 //
-// Bindings (group 0), each present only when the variant uses it:
-// 0 params (uniform), 1 height(-normal) map, 2 dilation map, 3 erosion map,
-// 4 mesh hit buffer (storage, HIT_BUFFER), 5 cone map, 6 maximum pyramid,
-// 8 prisms, 9 hierarchy nodes (storage, read), 10 shading frames (storage,
-// read; NEEDS_NORMAL). Twin of crates/view/src/gpu/mesh.rs (layout_entries).
+// Bindings (group 0): declared by the composer from the binding table,
+// crates/view/src/gpu/bindings.rs (numbers, types, which variants have them).
 //
 // SZ_MAX_WALK_SEGMENTS, SZ_BVH_STACK, SZ_FACE_EPS, SZ_SAME_POINT,
 // SZ_NO_NEIGHBOUR, SZ_HIT_FLAG_WALL and the face codes are walk.rs's
@@ -80,28 +77,6 @@ struct MeshParams {
     box_hi: vec4<f32>,
 }
 
-@group(0) @binding(0) var<uniform> params: MeshParams;
-@group(0) @binding(1) var height_map: texture_2d<f32>;
-//#if DILATION
-@group(0) @binding(2) var dilation_map: texture_2d<f32>;
-//#endif
-//#if EROSION
-@group(0) @binding(3) var erosion_map: texture_2d<f32>;
-//#endif
-//#if METHOD_MAXMIP
-@group(0) @binding(6) var maxmip_map: texture_2d<f32>;
-//#endif
-//#if METHOD_CONE
-@group(0) @binding(5) var cone_map: texture_2d<f32>;
-//#endif
-@group(0) @binding(8) var<storage, read> prisms: array<SzMeshPrism>;
-@group(0) @binding(9) var<storage, read> nodes: array<SzBvhNode>;
-//#if NEEDS_NORMAL
-@group(0) @binding(10) var<storage, read> frames: array<SzMeshFrame>;
-//#endif
-//#if HIT_BUFFER
-@group(0) @binding(4) var<storage, read_write> hits: array<SzMeshHit>;
-//#endif
 
 // The library's texel hooks (surface.wgsl); the same as prism.wgsl's.
 fn sz_height_texel(i: i32, j: i32) -> f32 {
@@ -515,10 +490,9 @@ struct SzMeshRay {
 
 // Twin of walk::walk_pixel_ray (Camera::pixel_ray, then normalized).
 fn sz_mesh_pixel_ray(cam: SzCamera, centre: vec2<f32>) -> SzMeshRay {
-    let nx = (centre.x / cam.viewport.x) * 2.0 - 1.0;
-    let ny = 1.0 - (centre.y / cam.viewport.y) * 2.0;
-    let near = sz_unproject(cam.inv_view_proj, nx, ny, 0.0);
-    let far = sz_unproject(cam.inv_view_proj, nx, ny, 1.0);
+    let wr = sz_pixel_world_ray(cam, centre);
+    let near = wr.near;
+    let far = wr.far;
     let v = vec3<f32>(far.x - near.x, far.y - near.y, far.z - near.z);
     let len = sqrt(sz_dot3(v, v));
     return SzMeshRay(near, vec3<f32>(v.x / len, v.y / len, v.z / len), len);
@@ -678,6 +652,11 @@ fn sz_mesh_world_normal(surf: SzSurface, h: SzMeshHit) -> vec3<f32> {
 // Colour of a pixel whose ray met the shell (misses only for the steps and
 // hits views); twin of walk::mesh_colour.
 fn sz_mesh_colour(surf: SzSurface, h: SzMeshHit, d: vec3<f32>, depth: f32) -> vec4<f32> {
+    return sz_view_out(sz_mesh_view_colour(surf, h, d, depth));
+}
+
+// The colour of sz_mesh_colour before the output encoding of debug views.
+fn sz_mesh_view_colour(surf: SzSurface, h: SzMeshHit, d: vec3<f32>, depth: f32) -> vec4<f32> {
 //#if VIEW_HITS
     if (h.counts.w & SZ_HIT_FLAG_CAPPED) != 0u {
         return SZ_CAP_COLOUR;
@@ -706,7 +685,7 @@ fn sz_mesh_colour(surf: SzSurface, h: SzMeshHit, d: vec3<f32>, depth: f32) -> ve
 //#if VIEW_SHADED
     let n = sz_mesh_world_normal(surf, h);
     let c = sz_shade(n, -d, params.light, h.stu.z);
-    return vec4<f32>(sz_to_srgb(c.x), sz_to_srgb(c.y), sz_to_srgb(c.z), 1.0);
+    return sz_shaded_out(c);
 //#endif
 }
 
@@ -735,11 +714,16 @@ struct FragOut {
 
 @fragment
 //#if CONSERVATIVE_DEPTH
+//#if REVERSE_Z
+@early_depth_test(greater_equal)
+//#else
 @early_depth_test(less_equal)
+//#endif
 //#endif
 fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     let surf = params.surface;
-    let ray = sz_mesh_pixel_ray(params.camera, frag.xy);
+    let centre = sz_viewport_pixel(params.camera, frag.xy);
+    let ray = sz_mesh_pixel_ray(params.camera, centre);
     var h = sz_walk(surf, ray.o, ray.d, ray.len, params.march);
     let is_hit = (h.counts.w & SZ_HIT_FLAG_HIT) != 0u;
     let in_shell = (h.counts.w & SZ_HIT_FLAG_RAY) != 0u;
@@ -749,8 +733,8 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
         h.stu.w = depth;
     }
 //#if HIT_BUFFER
-    let px = vec2<u32>(frag.xy);
-    hits[px.y * u32(params.camera.viewport.x) + px.x] = h;
+    let px = vec2<u32>(centre);
+    hits[px.y * u32(params.camera.viewport.z) + px.x] = h;
 //#endif
     var out: FragOut;
     if !is_hit {

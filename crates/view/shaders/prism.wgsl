@@ -1,15 +1,12 @@
 // The viewer's prism shader: one host of the WGSL library (surface.wgsl,
-// ray.wgsl, march*.wgsl, shade.wgsl). It declares the bindings, defines the
+// ray.wgsl, march*.wgsl, shade.wgsl). It uses the bindings, defines the
 // library's texel hooks and the entry points: the bounding prism is
 // rasterized and every fragment marches the ray of its own pixel centre (not
 // interpolated varyings), computed exactly as Camera::pixel_ray on the CPU, so
 // both backends march the same ray.
 //
-// Bindings (group 0), each present only when the variant uses it:
-// 0 params (uniform, one slot per draw), 1 height(-normal) map, 2 dilation map,
-// 3 erosion map, 4 hit buffer (storage), 5 cone map (cone only), 6 maximum
-// pyramid (maxmip only), 7 material map (albedo RGB, roughness A; with ALBEDO).
-// Twin of crates/view/src/gpu/pipeline.rs.
+// Bindings (group 0): declared by the composer from the binding table,
+// crates/view/src/gpu/bindings.rs (numbers, types, which variants have them).
 
 // Per-draw parameters. Twin of `Params` in crates/view/src/gpu/uniforms.rs
 // (#[repr(C)], bytemuck): keep the field order, types and padding in sync —
@@ -30,28 +27,11 @@ struct Params {
     scales: SzDebugScales,
 }
 
-@group(0) @binding(0) var<uniform> params: Params;
-
-// Heights (and, with NORMAL_MAP, biased normals in RGB, height in A).
-@group(0) @binding(1) var height_map: texture_2d<f32>;
-//#if DILATION
-@group(0) @binding(2) var dilation_map: texture_2d<f32>;
-//#endif
-//#if EROSION
-@group(0) @binding(3) var erosion_map: texture_2d<f32>;
-//#endif
-//#if METHOD_MAXMIP
-// The maximum pyramid: level k in mip level k (base padded to powers of two).
-@group(0) @binding(6) var maxmip_map: texture_2d<f32>;
-//#endif
-//#if METHOD_CONE
-// The cone map: √c in R (docs/design.md §10).
-@group(0) @binding(5) var cone_map: texture_2d<f32>;
-//#endif
+// The bindings (params, height_map, dilation_map, erosion_map, hits, cone_map,
+// maxmip_map, material_map) are declared by the composer from the binding
+// table in crates/view/src/gpu/bindings.rs: only those the variant uses.
 
 //#if ALBEDO
-@group(0) @binding(7) var material_map: texture_2d<f32>;
-
 // The material hooks (shade.wgsl): texel (i, j), resolved, and the map's size.
 fn sz_material_texel(i: i32, j: i32) -> vec4<f32> {
     return textureLoad(material_map, vec2<i32>(i, j), 0);
@@ -158,7 +138,6 @@ struct GpuHit {
     counts: vec4<u32>,
 }
 
-@group(0) @binding(4) var<storage, read_write> hits: array<GpuHit>;
 //#endif
 
 struct FragOut {
@@ -177,24 +156,31 @@ fn hit_depth(p: vec3<f32>) -> f32 {
 
 // With DEPTH_OUT the fragment writes the hit's depth (the rasterized depth is
 // the prism's back face); the hit lies on the pixel's ray in front of that
-// face, so the written depth never exceeds the rasterized one: conservative
-// depth `less_equal` holds (CONSERVATIVE_DEPTH, where the device has
-// SHADER_EARLY_DEPTH_TEST).
+// face, so the written depth is never farther than the rasterized one:
+// conservative depth `less_equal` holds (CONSERVATIVE_DEPTH, where the device
+// has SHADER_EARLY_DEPTH_TEST), `greater_equal` under reverse Z (REVERSE_Z:
+// nearer is larger).
 @fragment
 //#if CONSERVATIVE_DEPTH
+//#if REVERSE_Z
+@early_depth_test(greater_equal)
+//#else
 @early_depth_test(less_equal)
 //#endif
+//#endif
 fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
-    // frag.xy is the pixel centre (px + 0.5, py + 0.5), exactly representable.
+    // frag.xy is the framebuffer pixel centre; relative to the viewport's
+    // origin it is the image pixel centre (px + 0.5, py + 0.5), exactly.
     let cam = params.camera;
+    let centre = sz_viewport_pixel(cam, frag.xy);
     let surf = params.surface;
-    let r = sz_pixel_ray(cam, frag.xy);
+    let r = sz_pixel_ray(cam, centre);
     var res = SzMarchResult(false, 0.0, r.entry, 0u, 0u, 0u, false);
 //#if LOD
     // Twin of the level choice in render::trace_pixels (lod::pixel_level).
     var level = 0u;
     if r.valid {
-        level = sz_lod_level(sz_lod_footprint(cam, frag.xy, r.entry.z, surf.size), params.march.lod_scale, params.march.lod_levels);
+        level = sz_lod_level(sz_lod_footprint(cam, centre, r.entry.z, surf.size), params.march.lod_scale, params.march.lod_levels);
         lod_level = i32(level);
         res = sz_march(sz_lod_surface(surf, level), r, params.march);
         lod_level = 0;
@@ -209,7 +195,7 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
         depth = hit_depth(res.point);
     }
 //#if HIT_BUFFER
-    let px = vec2<u32>(frag.xy);
+    let px = vec2<u32>(centre);
     var flags = 0u;
     if r.valid {
         flags |= SZ_HIT_FLAG_RAY;
@@ -223,7 +209,7 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
 //#if LOD
     flags |= level << SZ_HIT_LEVEL_SHIFT;
 //#endif
-    hits[px.y * u32(cam.viewport.x) + px.x] = GpuHit(
+    hits[px.y * u32(cam.viewport.z) + px.x] = GpuHit(
         vec4<f32>(r.entry, r.alpha_exit),
         vec4<f32>(r.dir, depth),
         vec4<f32>(res.alpha, res.point),

@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use crate::render::Frame;
+use view::render::Frame;
 
 /// Channel names in the order documented above.
 pub const CHANNELS: [&str; 11] = [
@@ -65,7 +65,7 @@ pub const MESH_CHANNELS: [&str; 12] = [
 
 /// Writes the per-pixel results of a mesh frame ([`MESH_CHANNELS`]).
 pub fn write_mesh_hits_exr(
-    frame: &crate::mesh::trace::MeshFrame,
+    frame: &view::mesh::trace::MeshFrame,
     path: &Path,
 ) -> Result<(), HitsError> {
     let mut out = vec![Vec::with_capacity(frame.hits.len()); MESH_CHANNELS.len()];
@@ -112,9 +112,9 @@ fn write_channels_exr(
         AnyChannels::sort(channels),
     );
     let image = Image::from_layer(layer);
-    // Written aside and renamed into place (crate::atomic): a failed write
+    // Written aside and renamed into place (super::atomic): a failed write
     // leaves an earlier file at `path` as it was.
-    crate::atomic::write_atomically(path, |w| {
+    super::atomic::write_atomically(path, |w| {
         image.write().to_buffered(w).map_err(|e| match e {
             exr::error::Error::Io(io) => io,
             other => std::io::Error::other(other),
@@ -129,7 +129,7 @@ fn write_channels_exr(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::HitRecord;
+    use view::render::HitRecord;
 
     #[test]
     fn round_trips_named_channels_with_nan_misses() {

@@ -9,10 +9,35 @@ struct SzCamera {
     inv_view_proj: mat4x4<f32>,
     // World → prism scaling (1, −W/H, 1/depth) (camera::world_to_prism); w unused.
     prism_scale: vec4<f32>,
-    // Image size in pixels.
-    viewport: vec2<f32>,
-    // Padding to the struct's 16-byte alignment.
-    _pad: vec2<f32>,
+    // The host's viewport rectangle in framebuffer pixels: origin (xy), image
+    // size (zw). Hosts pass sz_pixel_ray etc. the pixel position relative to
+    // the origin (sz_viewport_pixel).
+    viewport: vec4<f32>,
+    // NDC depths the pixel rays are unprojected from (xy: Camera::ray_ndc;
+    // [0, 1] standard, [1, ·] reverse Z, a finite stand-in for an infinite far
+    // plane); zw unused.
+    ray_ndc: vec4<f32>,
+}
+
+// A fragment's position relative to the viewport's origin: the image pixel
+// centre (px + 0.5, py + 0.5), exact (integer origin, half-integer centres).
+fn sz_viewport_pixel(cam: SzCamera, frag_xy: vec2<f32>) -> vec2<f32> {
+    return vec2<f32>(frag_xy.x - cam.viewport.x, frag_xy.y - cam.viewport.y);
+}
+
+// The world points (near, far) the ray through image position `centre` is
+// unprojected from; twin of the unprojection in Camera::pixel_ray.
+struct SzWorldRay {
+    near: vec3<f32>,
+    far: vec3<f32>,
+}
+
+fn sz_pixel_world_ray(cam: SzCamera, centre: vec2<f32>) -> SzWorldRay {
+    let nx = (centre.x / cam.viewport.z) * 2.0 - 1.0;
+    let ny = 1.0 - (centre.y / cam.viewport.w) * 2.0;
+    return SzWorldRay(
+        sz_unproject(cam.inv_view_proj, nx, ny, cam.ray_ndc.x),
+        sz_unproject(cam.inv_view_proj, nx, ny, cam.ray_ndc.y));
 }
 
 // A ray clipped to the prism [0,1]³: P(α) = entry + α·dir, α ∈ [0, alpha_exit].
@@ -110,10 +135,9 @@ fn sz_unproject(m: mat4x4<f32>, nx: f32, ny: f32, z: f32) -> vec3<f32> {
 // Camera::pixel_ray + camera::prism_ray: NDC from the centre, near and far
 // points unprojected, world → prism scaling, then the slab clip.
 fn sz_pixel_ray(cam: SzCamera, centre: vec2<f32>) -> SzPrismRay {
-    let nx = (centre.x / cam.viewport.x) * 2.0 - 1.0;
-    let ny = 1.0 - (centre.y / cam.viewport.y) * 2.0;
-    let near = sz_unproject(cam.inv_view_proj, nx, ny, 0.0);
-    let far = sz_unproject(cam.inv_view_proj, nx, ny, 1.0);
+    let wr = sz_pixel_world_ray(cam, centre);
+    let near = wr.near;
+    let far = wr.far;
     let k = cam.prism_scale.xyz;
     let origin = vec3<f32>(near.x * k.x, near.y * k.y, near.z * k.z);
     let d = vec3<f32>(far.x - near.x, far.y - near.y, far.z - near.z);

@@ -1,3 +1,8 @@
+#define_import_path safezone::lod
+#import safezone::constants::{SZ_FAR, SZ_MAX_LOD_LEVELS}
+#import safezone::ray::{SzCamera, sz_pixel_world_ray}
+#import safezone::surface::{SzSurface}
+
 // Level of detail: which mip level a pixel's ray marches. Twin of
 // crates/view/src/lod.rs (keep in sync: same names with the `sz_` prefix,
 // same f32 operations in the same order; docs/design.md §12). Compiled only

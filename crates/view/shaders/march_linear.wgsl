@@ -1,3 +1,12 @@
+#define_import_path safezone::march_linear
+#import safezone::constants::{SZ_MAX_STEPS}
+#import safezone::march_common::{SzMarchParams, SzMarchResult, SzProbe, sz_delta, sz_f, sz_grid_alpha, sz_hit, sz_miss, sz_probe_new}
+#import safezone::ray::{SzPrismRay}
+#import safezone::surface::{SzSurface}
+#ifdef METHOD_CONE
+#import safezone::cone_step::{sz_next_sample}
+#endif
+
 // `linear`: uniform steps on the global grid; the first sample with f ≤ 0 is
 // the hit. Also the search relief and pom start with, and the loop of cone's
 // search (its next sample is the hook sz_next_sample: the grid point here,
@@ -5,7 +14,7 @@
 // (keep in sync). Composed for linear, relief, pom, zones (zones without
 // skips) and cone.
 
-//#if !DILATION
+#ifndef DILATION
 // (Zones with skips, the only variant with DILATION, does not use it.)
 // Search kinds; twin of march::Search.
 const SZ_SEARCH_ENTERED_BELOW: u32 = 0u;
@@ -65,17 +74,15 @@ fn sz_linear_search(probe: ptr<function, SzProbe>, params: SzMarchParams) -> SzS
     return SzSearch(SZ_SEARCH_MISS, 0.0, 0.0, 0.0, 0.0);
 }
 
-//#if !METHOD_CONE
+#ifndef METHOD_CONE
 // The linear search's next sample: grid point k (twin of the closure in
 // march::linear_search). The cone variant defines its own (march_cone.wgsl).
 fn sz_next_sample(probe: ptr<function, SzProbe>, k: u32, lo: f32, f_lo: f32, delta: f32, end: f32) -> f32 {
     return sz_grid_alpha(k, delta, end);
 }
-//#endif
-
-//#endif
-
-//#if METHOD_LINEAR
+#endif
+#endif
+#ifdef METHOD_LINEAR
 // linear: the hit is the first grid sample with f ≤ 0; twin of march_linear.
 fn sz_march_linear(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarchResult {
     var probe = sz_probe_new(surf, r);
@@ -88,4 +95,4 @@ fn sz_march_linear(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzM
     }
     return sz_miss(&probe);
 }
-//#endif
+#endif

@@ -1,3 +1,10 @@
+#define_import_path safezone::march_maxmip
+#import safezone::constants::{SZ_FAR, SZ_MAXMIP_BISECT, SZ_MAXMIP_EPS, SZ_MAX_MAXMIP_STEPS}
+#import safezone::hooks::{sz_maxmip_texel, sz_maxmip_top}
+#import safezone::march_common::{SzMarchParams, SzMarchResult, SzProbe, sz_f, sz_hit, sz_miss, sz_probe_new}
+#import safezone::ray::{SzPrismRay, sz_ray_at}
+#import safezone::surface::{SzSurface, sz_lerp, sz_texel}
+
 // `maxmip`: maximum mipmaps / quadtree displacement mapping (Tevs, Ihrke &
 // Seidel 2008; Drobot 2009): a hierarchical walk over the bundle's maximum
 // pyramid down to the exact bilinear patch. Twin of
@@ -13,11 +20,11 @@
 // composed source from the Rust values.
 
 fn sz_maxmip_wrap() -> bool {
-//#if BORDER_WRAP
+#ifdef BORDER_WRAP
     return true;
-//#else
+#else
     return false;
-//#endif
+#endif
 }
 
 // First cell of the level-k block holding cell i; twin of maxmip_block_lo.

@@ -1,3 +1,9 @@
+#define_import_path safezone::march_pom
+#import safezone::march_common::{SzMarchParams, SzMarchResult, sz_hit, sz_miss, sz_probe_new}
+#import safezone::march_linear::{SZ_SEARCH_AT_ENTRY, SZ_SEARCH_BRACKET, sz_linear_search}
+#import safezone::ray::{SzPrismRay}
+#import safezone::surface::{SzSurface}
+
 // `pom` (parallax occlusion mapping, Tatarchuk 2006): linear search, then one
 // linear interpolation between the last two samples. Twin of
 // crates/view/src/march/pom.rs (keep in sync). Composed for pom and zones
@@ -10,7 +16,7 @@ fn sz_chord_root(lo: f32, f_lo: f32, hi: f32, f_hi: f32) -> f32 {
     return min(lo + (hi - lo) * frac, hi);
 }
 
-//#if METHOD_POM
+#ifdef METHOD_POM
 // pom: linear search, then the chord root (no extra fetch); twin of march_pom.
 fn sz_march_pom(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarchResult {
     var probe = sz_probe_new(surf, r);
@@ -23,4 +29,4 @@ fn sz_march_pom(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarc
     }
     return sz_miss(&probe);
 }
-//#endif
+#endif

@@ -1,3 +1,9 @@
+#define_import_path safezone::march_relief
+#import safezone::march_common::{SzMarchParams, SzMarchResult, SzProbe, sz_f, sz_hit, sz_miss, sz_probe_new, sz_refine_budget}
+#import safezone::march_linear::{SZ_SEARCH_AT_ENTRY, SZ_SEARCH_BRACKET, sz_linear_search}
+#import safezone::ray::{SzPrismRay}
+#import safezone::surface::{SzSurface}
+
 // `relief` (Policarpo et al. 2005): linear search, then bisection of the
 // bracketing grid interval. Twin of crates/view/src/march/relief.rs (keep in
 // sync). Composed for relief and cone (cone's refinement is sz_bisect_refine,
@@ -23,7 +29,7 @@ fn sz_bisect_refine(probe: ptr<function, SzProbe>, lo_in: f32, hi_in: f32, refin
     return hi;
 }
 
-//#if METHOD_RELIEF
+#ifdef METHOD_RELIEF
 // relief: linear search, then sz_bisect_refine; twin of march_relief.
 fn sz_march_relief(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarchResult {
     var probe = sz_probe_new(surf, r);
@@ -39,4 +45,4 @@ fn sz_march_relief(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzM
     }
     return sz_miss(&probe);
 }
-//#endif
+#endif

@@ -1,3 +1,12 @@
+#define_import_path safezone::march_zones
+#import safezone::constants::{SZ_FAR, SZ_MAX_STEPS, SZ_ZONE_EPS}
+#import safezone::hooks::{sz_dilation_texel, sz_erosion_texel}
+#import safezone::march_common::{SzMarchParams, SzMarchResult, SzProbe, sz_delta, sz_f, sz_first_grid_index_after, sz_grid_alpha, sz_hit, sz_miss, sz_probe_new, sz_refine_budget}
+#import safezone::march_linear::{SZ_SEARCH_AT_ENTRY, SZ_SEARCH_BRACKET, sz_linear_search}
+#import safezone::march_pom::{sz_chord_root}
+#import safezone::ray::{SzPrismRay, sz_ray_at}
+#import safezone::surface::{SzSurface, sz_nearest_index}
+
 // `zones`: the paper's safety-zone marcher (§3) re-derived: forward and
 // backward skips through the zone maps, regular sampling of what is left on
 // the global grid, secant refinement. Twin of crates/view/src/march/zones.rs
@@ -6,7 +15,7 @@
 // (surface.wgsl); SZ_ZONE_EPS is march::ZONE_EPS, written into the composed
 // source from the Rust value.
 
-//#if DILATION
+#ifdef DILATION
 // Per-ray constants of the zone steps (reciprocals once per ray: no division
 // in the hot loop), the probe gate between samples and the chain length;
 // twin of march::ZoneRay.
@@ -71,11 +80,11 @@ fn sz_zone_steps(gap: vec4<f32>, deltas: vec4<f32>, off: vec2<f32>, inv_h: vec2<
 fn sz_zone_texel(probe: ptr<function, SzProbe>, kind: u32, p: vec3<f32>) -> vec4<f32> {
     (*probe).zone_fetches += 1u;
     let c = sz_nearest_index((*probe).surface, p.x, p.y);
-//#if EROSION
+#ifdef EROSION
     if kind == 2u {
         return sz_erosion_texel(c.x, c.y);
     }
-//#endif
+#endif
     return sz_dilation_texel(c.x, c.y);
 }
 
@@ -177,11 +186,11 @@ fn sz_backward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSeg
     if fx > 0.0 {
         kind = 1u;
     } else if fx < 0.0 {
-//#if EROSION
+#ifdef EROSION
         kind = 2u;
-//#else
+#else
         return;
-//#endif
+#endif
     } else {
         return;
     }
@@ -237,8 +246,7 @@ fn sz_zones_segment_probe(probe: ptr<function, SzProbe>, zr: SzZoneRay, params: 
     return seg;
 }
 
-//#endif
-
+#endif
 // A bracket [lo, hi] with f(lo) > 0 ≥ f(hi), values fetched lazily; twin of
 // march::Bracket (plus `found`, the CPU's Option).
 struct SzBracket {
@@ -251,7 +259,7 @@ struct SzBracket {
     hi_fetched: bool,
 }
 
-//#if DILATION
+#ifdef DILATION
 // Step 5: the global grid restricted to (α1, α2), then α2 itself, with the
 // zone mode's probes between samples; twin of regular_sampling.
 fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: SzZoneRay, params: SzMarchParams) -> SzBracket {
@@ -368,8 +376,7 @@ fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: Sz
     return b;
 }
 
-//#endif
-
+#endif
 // Step 6: refine regula-falsi steps; twin of secant_refine.
 fn sz_secant_refine(probe: ptr<function, SzProbe>, b: SzBracket, refine: u32) -> f32 {
     if refine == 0u || !(b.hi > b.lo) {
@@ -415,7 +422,7 @@ fn sz_march_zones(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMa
     var probe = sz_probe_new(surf, r);
     let budget = sz_refine_budget(params);
     probe.capped = probe.capped || budget.y != 0u;
-//#if DILATION
+#ifdef DILATION
     let zr = sz_zone_ray(surf, r, params);
     let seg = sz_zones_segment_probe(&probe, zr, params);
     if seg.empty {
@@ -430,7 +437,7 @@ fn sz_march_zones(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMa
     }
     let a = sz_secant_refine(&probe, b, budget.x);
     return sz_hit(&probe, a);
-//#else
+#else
     // No skips: the samples of regular sampling over [0, α_X] are exactly
     // those of linear search, so this is relief's loop, then the secant.
     let s = sz_linear_search(&probe, params);
@@ -442,5 +449,5 @@ fn sz_march_zones(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMa
         return sz_hit(&probe, a);
     }
     return sz_miss(&probe);
-//#endif
+#endif
 }

@@ -1,3 +1,11 @@
+#import safezone::constants::{SZ_BVH_STACK, SZ_FACE_BASE, SZ_FACE_EPS, SZ_FACE_LID, SZ_FACE_SIDE, SZ_HIT_FLAG_CAPPED, SZ_HIT_FLAG_HIT, SZ_HIT_FLAG_RAY, SZ_HIT_FLAG_WALL, SZ_MAX_WALK_SEGMENTS, SZ_NO_NEIGHBOUR, SZ_PRISM_FLOOR, SZ_SAME_POINT}
+#import safezone::light::{SzLight}
+#import safezone::march::{sz_march}
+#import safezone::march_common::{SzMarchParams}
+#import safezone::ray::{SzCamera, SzPrismRay, sz_pixel_world_ray, sz_viewport_pixel}
+#import safezone::shade::{SZ_CAP_COLOUR, SZ_MISS_GREY, SzDebugScales, sz_normal_at, sz_normalize3, sz_ramp, sz_shade, sz_shaded_out, sz_view_out}
+#import safezone::surface::{SzSurface, sz_height_bilinear}
+
 // The mesh host: displaced triangle meshes (docs/meshes.md §6). A second host
 // of the WGSL library (surface.wgsl, ray.wgsl, march*.wgsl, shade.wgsl),
 // composed only for mesh draws (view::gpu::mesh::MeshVariant): the mesh's
@@ -78,50 +86,7 @@ struct MeshParams {
 }
 
 
-// The library's texel hooks (surface.wgsl); the same as prism.wgsl's.
-fn sz_height_texel(i: i32, j: i32) -> f32 {
-//#if NORMAL_MAP
-    return textureLoad(height_map, vec2<i32>(i, j), 0).a;
-//#else
-    return textureLoad(height_map, vec2<i32>(i, j), 0).r;
-//#endif
-}
-
-//#if DILATION
-fn sz_dilation_texel(i: i32, j: i32) -> vec4<f32> {
-    return textureLoad(dilation_map, vec2<i32>(i, j), 0);
-}
-//#endif
-
-//#if EROSION
-fn sz_erosion_texel(i: i32, j: i32) -> vec4<f32> {
-    return textureLoad(erosion_map, vec2<i32>(i, j), 0);
-}
-//#endif
-
-//#if METHOD_MAXMIP
-fn sz_maxmip_texel(level: u32, i: i32, j: i32) -> f32 {
-    return textureLoad(maxmip_map, vec2<i32>(i, j), i32(level)).r;
-}
-
-fn sz_maxmip_top() -> u32 {
-    return textureNumLevels(maxmip_map) - 1u;
-}
-//#endif
-
-//#if METHOD_CONE
-fn sz_cone_texel(i: i32, j: i32) -> f32 {
-    return textureLoad(cone_map, vec2<i32>(i, j), 0).r;
-}
-//#endif
-
-//#if NEEDS_NORMAL
-//#if NORMAL_MAP
-fn sz_normal_texel(i: i32, j: i32) -> vec3<f32> {
-    return textureLoad(height_map, vec2<i32>(i, j), 0).xyz * 2.0 - 1.0;
-}
-//#endif
-//#endif
+// The texel hooks are the library's defaults (safezone::hooks, hooks.wgsl).
 
 // ------------------------------------------------------------ f32 vectors
 fn sz_dot3(a: vec3<f32>, b: vec3<f32>) -> f32 {
@@ -634,7 +599,7 @@ fn sz_walk(surf: SzSurface, o: vec3<f32>, d: vec3<f32>, t_max: f32, mp: SzMarchP
     return out;
 }
 
-//#if NEEDS_NORMAL
+#ifdef NEEDS_NORMAL
 // The world normal at a hit: the map's (s, t, up) normal in the interpolated
 // frame (T, B = w·(N × T), N); twin of walk::mesh_world_normal.
 fn sz_mesh_world_normal(surf: SzSurface, h: SzMeshHit) -> vec3<f32> {
@@ -647,8 +612,7 @@ fn sz_mesh_world_normal(surf: SzSurface, h: SzMeshHit) -> vec3<f32> {
     let bt = sz_cross3(n, t) * select(1.0, -1.0, sgn < 0.0);
     return sz_normalize3(t * ns.x + bt * ns.y + n * ns.z);
 }
-//#endif
-
+#endif
 // Colour of a pixel whose ray met the shell (misses only for the steps and
 // hits views); twin of walk::mesh_colour.
 fn sz_mesh_colour(surf: SzSurface, h: SzMeshHit, d: vec3<f32>, depth: f32) -> vec4<f32> {
@@ -657,7 +621,7 @@ fn sz_mesh_colour(surf: SzSurface, h: SzMeshHit, d: vec3<f32>, depth: f32) -> ve
 
 // The colour of sz_mesh_colour before the output encoding of debug views.
 fn sz_mesh_view_colour(surf: SzSurface, h: SzMeshHit, d: vec3<f32>, depth: f32) -> vec4<f32> {
-//#if VIEW_HITS
+#ifdef VIEW_HITS
     if (h.counts.w & SZ_HIT_FLAG_CAPPED) != 0u {
         return SZ_CAP_COLOUR;
     }
@@ -665,11 +629,11 @@ fn sz_mesh_view_colour(surf: SzSurface, h: SzMeshHit, d: vec3<f32>, depth: f32) 
         return vec4<f32>(1.0, 1.0, 1.0, 1.0);
     }
     return SZ_MISS_GREY;
-//#endif
-//#if VIEW_STEPS
+#endif
+#ifdef VIEW_STEPS
     return sz_ramp(f32(h.counts.z) / params.scales.steps);
-//#endif
-//#if VIEW_DEPTH
+#endif
+#ifdef VIEW_DEPTH
     var x = 0.0;
     let range = params.scales.depth_range;
     if range.y > range.x {
@@ -677,16 +641,16 @@ fn sz_mesh_view_colour(surf: SzSurface, h: SzMeshHit, d: vec3<f32>, depth: f32) 
     }
     let g = 1.0 - x;
     return vec4<f32>(g, g, g, 1.0);
-//#endif
-//#if VIEW_NORMAL
+#endif
+#ifdef VIEW_NORMAL
     let n = sz_mesh_world_normal(surf, h);
     return vec4<f32>(n * 0.5 + 0.5, 1.0);
-//#endif
-//#if VIEW_SHADED
+#endif
+#ifdef VIEW_SHADED
     let n = sz_mesh_world_normal(surf, h);
     let c = sz_shade(n, -d, params.light, h.stu.z);
     return sz_shaded_out(c);
-//#endif
+#endif
 }
 
 // The box's 8 corners (x, y, z) ∈ {0,1}³, index x | y<<1 | z<<2; 12
@@ -707,19 +671,19 @@ fn vs_main(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
 
 struct FragOut {
     @location(0) color: vec4<f32>,
-//#if DEPTH_OUT
+#ifdef DEPTH_OUT
     @builtin(frag_depth) depth: f32,
-//#endif
+#endif
 }
 
 @fragment
-//#if CONSERVATIVE_DEPTH
-//#if REVERSE_Z
+#ifdef CONSERVATIVE_DEPTH
+#ifdef REVERSE_Z
 @early_depth_test(greater_equal)
-//#else
+#else
 @early_depth_test(less_equal)
-//#endif
-//#endif
+#endif
+#endif
 fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     let surf = params.surface;
     let centre = sz_viewport_pixel(params.camera, frag.xy);
@@ -732,35 +696,35 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
         depth = sz_mesh_hit_depth(h.hit.yzw);
         h.stu.w = depth;
     }
-//#if HIT_BUFFER
+#ifdef HIT_BUFFER
     let px = vec2<u32>(centre);
     hits[px.y * u32(params.camera.viewport.z) + px.x] = h;
-//#endif
+#endif
     var out: FragOut;
     if !is_hit {
-//#if VIEW_STEPS
+#ifdef VIEW_STEPS
         if in_shell {
             out.color = sz_mesh_colour(surf, h, ray.d, depth);
-//#if DEPTH_OUT
+#ifdef DEPTH_OUT
             out.depth = frag.z;
-//#endif
+#endif
             return out;
         }
-//#endif
-//#if VIEW_HITS
+#endif
+#ifdef VIEW_HITS
         if in_shell {
             out.color = sz_mesh_colour(surf, h, ray.d, depth);
-//#if DEPTH_OUT
+#ifdef DEPTH_OUT
             out.depth = frag.z;
-//#endif
+#endif
             return out;
         }
-//#endif
+#endif
         discard;
     }
     out.color = sz_mesh_colour(surf, h, ray.d, depth);
-//#if DEPTH_OUT
+#ifdef DEPTH_OUT
     out.depth = depth;
-//#endif
+#endif
     return out;
 }

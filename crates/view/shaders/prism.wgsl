@@ -1,3 +1,15 @@
+#import safezone::constants::{SZ_HIT_FLAG_CAPPED, SZ_HIT_FLAG_HIT, SZ_HIT_FLAG_RAY, SZ_HIT_LEVEL_SHIFT}
+#import safezone::hooks::{sz_set_lod_level}
+#import safezone::light::{SzLight}
+#ifdef LOD
+#import safezone::lod::{sz_lod_footprint, sz_lod_level, sz_lod_surface}
+#endif
+#import safezone::march::{sz_march}
+#import safezone::march_common::{SzMarchParams, SzMarchResult}
+#import safezone::ray::{SzCamera, sz_pixel_ray, sz_viewport_pixel}
+#import safezone::shade::{SzDebugScales, sz_pixel_colour}
+#import safezone::surface::{SzSurface}
+
 // The viewer's prism shader: one host of the WGSL library (surface.wgsl,
 // ray.wgsl, march*.wgsl, shade.wgsl). It uses the bindings, defines the
 // library's texel hooks and the entry points: the bounding prism is
@@ -31,74 +43,8 @@ struct Params {
 // maxmip_map, material_map) are declared by the composer from the binding
 // table in crates/view/src/gpu/bindings.rs: only those the variant uses.
 
-//#if ALBEDO
-// The material hooks (shade.wgsl): texel (i, j), resolved, and the map's size.
-fn sz_material_texel(i: i32, j: i32) -> vec4<f32> {
-    return textureLoad(material_map, vec2<i32>(i, j), 0);
-}
-
-fn sz_material_size() -> vec2<i32> {
-    return vec2<i32>(textureDimensions(material_map));
-}
-//#endif
-
-// The mip level the height and zone hooks read. With LOD (docs/design.md
-// §12) the maps are bound with their mip chains and fs_main sets the level
-// its footprint picks before marching, and 0 again before shading (shading is
-// level 0's); without LOD it is the constant 0.
-//#if LOD
-var<private> lod_level: i32;
-//#else
-const lod_level: i32 = 0;
-//#endif
-
-// The library's texel hooks (surface.wgsl), indices already resolved.
-fn sz_height_texel(i: i32, j: i32) -> f32 {
-//#if NORMAL_MAP
-    return textureLoad(height_map, vec2<i32>(i, j), lod_level).a;
-//#else
-    return textureLoad(height_map, vec2<i32>(i, j), lod_level).r;
-//#endif
-}
-
-//#if DILATION
-fn sz_dilation_texel(i: i32, j: i32) -> vec4<f32> {
-    return textureLoad(dilation_map, vec2<i32>(i, j), lod_level);
-}
-//#endif
-
-//#if EROSION
-fn sz_erosion_texel(i: i32, j: i32) -> vec4<f32> {
-    return textureLoad(erosion_map, vec2<i32>(i, j), lod_level);
-}
-//#endif
-
-//#if METHOD_MAXMIP
-fn sz_maxmip_texel(level: u32, i: i32, j: i32) -> f32 {
-    return textureLoad(maxmip_map, vec2<i32>(i, j), i32(level)).r;
-}
-
-fn sz_maxmip_top() -> u32 {
-    return textureNumLevels(maxmip_map) - 1u;
-}
-//#endif
-
-//#if METHOD_CONE
-fn sz_cone_texel(i: i32, j: i32) -> f32 {
-    return textureLoad(cone_map, vec2<i32>(i, j), 0).r;
-}
-//#endif
-
-//#if NEEDS_NORMAL
-//#if NORMAL_MAP
-// The normal map stores (n + 1)/2 in (s, t, up) axes (the bundle reader undoes
-// its convention, the renderer re-encodes what it got); the CPU holds 2v − 1,
-// not renormalized.
-fn sz_normal_texel(i: i32, j: i32) -> vec3<f32> {
-    return textureLoad(height_map, vec2<i32>(i, j), 0).xyz * 2.0 - 1.0;
-}
-//#endif
-//#endif
+// The texel hooks (safezone::hooks, crates/view/shaders/hooks.wgsl) are the
+// library's defaults over the viewer's bindings.
 
 // The 8 prism corners are (x, y, z) ∈ {0,1}³ with index x | y<<1 | z<<2;
 // 12 triangles, counter-clockwise seen from outside (right-handed axes).
@@ -124,7 +70,7 @@ fn vs_main(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
     return params.view_proj * vec4<f32>(prism_to_world(p), 1.0);
 }
 
-//#if HIT_BUFFER
+#ifdef HIT_BUFFER
 // One pixel of the hit buffer; twin of `GpuHit` in crates/view/src/gpu/uniforms.rs.
 struct GpuHit {
     // Entry point E (xyz) and α_X (w), prism coordinates.
@@ -138,13 +84,12 @@ struct GpuHit {
     counts: vec4<u32>,
 }
 
-//#endif
-
+#endif
 struct FragOut {
     @location(0) color: vec4<f32>,
-//#if DEPTH_OUT
+#ifdef DEPTH_OUT
     @builtin(frag_depth) depth: f32,
-//#endif
+#endif
 }
 
 // The depth a hit at prism point p writes: prism → prism-local world → clip,
@@ -161,13 +106,13 @@ fn hit_depth(p: vec3<f32>) -> f32 {
 // has SHADER_EARLY_DEPTH_TEST), `greater_equal` under reverse Z (REVERSE_Z:
 // nearer is larger).
 @fragment
-//#if CONSERVATIVE_DEPTH
-//#if REVERSE_Z
+#ifdef CONSERVATIVE_DEPTH
+#ifdef REVERSE_Z
 @early_depth_test(greater_equal)
-//#else
+#else
 @early_depth_test(less_equal)
-//#endif
-//#endif
+#endif
+#endif
 fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     // frag.xy is the framebuffer pixel centre; relative to the viewport's
     // origin it is the image pixel centre (px + 0.5, py + 0.5), exactly.
@@ -176,25 +121,25 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     let surf = params.surface;
     let r = sz_pixel_ray(cam, centre);
     var res = SzMarchResult(false, 0.0, r.entry, 0u, 0u, 0u, false);
-//#if LOD
+#ifdef LOD
     // Twin of the level choice in render::trace_pixels (lod::pixel_level).
     var level = 0u;
     if r.valid {
         level = sz_lod_level(sz_lod_footprint(cam, centre, r.entry.z, surf.size), params.march.lod_scale, params.march.lod_levels);
-        lod_level = i32(level);
+        sz_set_lod_level(i32(level));
         res = sz_march(sz_lod_surface(surf, level), r, params.march);
-        lod_level = 0;
+        sz_set_lod_level(0);
     }
-//#else
+#else
     if r.valid {
         res = sz_march(surf, r, params.march);
     }
-//#endif
+#endif
     var depth = 0.0;
     if res.hit {
         depth = hit_depth(res.point);
     }
-//#if HIT_BUFFER
+#ifdef HIT_BUFFER
     let px = vec2<u32>(centre);
     var flags = 0u;
     if r.valid {
@@ -206,40 +151,40 @@ fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
     if res.capped {
         flags |= SZ_HIT_FLAG_CAPPED;
     }
-//#if LOD
+#ifdef LOD
     flags |= level << SZ_HIT_LEVEL_SHIFT;
-//#endif
+#endif
     hits[px.y * u32(cam.viewport.z) + px.x] = GpuHit(
         vec4<f32>(r.entry, r.alpha_exit),
         vec4<f32>(r.dir, depth),
         vec4<f32>(res.alpha, res.point),
         vec4<u32>(res.height_fetches, res.zone_fetches, res.iterations, flags));
-//#endif
+#endif
     var out: FragOut;
     if !res.hit {
-//#if VIEW_STEPS
+#ifdef VIEW_STEPS
         if r.valid {
             out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales, params.march, depth);
-//#if DEPTH_OUT
+#ifdef DEPTH_OUT
             out.depth = frag.z;
-//#endif
+#endif
             return out;
         }
-//#endif
-//#if VIEW_HITS
+#endif
+#ifdef VIEW_HITS
         if r.valid {
             out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales, params.march, depth);
-//#if DEPTH_OUT
+#ifdef DEPTH_OUT
             out.depth = frag.z;
-//#endif
+#endif
             return out;
         }
-//#endif
+#endif
         discard;
     }
     out.color = sz_pixel_colour(res, r, surf, cam, params.light, params.scales, params.march, depth);
-//#if DEPTH_OUT
+#ifdef DEPTH_OUT
     out.depth = depth;
-//#endif
+#endif
     return out;
 }

@@ -1,3 +1,6 @@
+#define_import_path safezone::ray
+#import safezone::constants::{SZ_PRISM_FLOOR}
+
 // Rays in prism coordinates. Twin of crates/view/src/ray.rs (PrismRay::clip)
 // and of Camera::pixel_ray in crates/view/src/camera.rs (keep in sync).
 // Library file: every name starts with `sz_`; the camera comes as an argument.

@@ -1,19 +1,18 @@
+#define_import_path safezone::shade
+#import safezone::constants::{SZ_MIN_ROUGHNESS}
+#import safezone::hooks::{sz_material_size, sz_material_texel, sz_normal_texel}
+#import safezone::light::{SzLight}
+#import safezone::march_common::{SzMarchParams, SzMarchResult}
+#import safezone::ray::{SzCamera, SzPrismRay}
+#ifdef SHADOWS
+#import safezone::shadow::{sz_hit_visibility}
+#endif
+#import safezone::surface::{SzSurface, sz_lerp, sz_resolve_index, sz_texel}
+
 // Shading and debug views. Twin of crates/view/src/shade.rs and of the colour
 // code of render_cpu in crates/view/src/render.rs (keep in sync). Library
 // file: every name starts with `sz_`; light, camera and debug scales come as
 // arguments, normal-map texels through the host's hook sz_normal_texel.
-
-// Light and material; twin of `SzLight` in crates/view/src/gpu/uniforms.rs
-// (#[repr(C)], keep in sync), made from shade::Light.
-struct SzLight {
-    // Unit vector towards the light, world axes (xyz); w unused (Light::dir).
-    dir: vec4<f32>,
-    // Blinn-Phong: ambient, diffuse, specular weights, shininess.
-    material: vec4<f32>,
-    // Shadow rays: the light's prism direction (xyz, shadow::light_in_prism)
-    // and the penumbra in prism units (w, 0 for hard shadows).
-    shadow: vec4<f32>,
-}
 
 // Debug-view scales; twin of `SzDebugScales` in crates/view/src/gpu/uniforms.rs
 // (#[repr(C)], keep in sync), made from render::DebugScales.
@@ -34,15 +33,15 @@ const SZ_MISS_GREY: vec4<f32> = vec4<f32>(96.0 / 255.0, 96.0 / 255.0, 96.0 / 255
 // Hits view: a loop reached its cap.
 const SZ_CAP_COLOUR: vec4<f32> = vec4<f32>(1.0, 0.0, 0.0, 1.0);
 
-//#if NEEDS_NORMAL
-//#if NORMAL_MAP
+#ifdef NEEDS_NORMAL
+#ifdef NORMAL_MAP
 // Normal of texel (i, j) from the normal map (stored biased, (n + 1)/2, in
 // (s, t, up) axes: the bundle reader undoes the convention, the renderer
 // re-encodes what it got), as the CPU holds it (2v − 1, not renormalized).
 fn sz_texel_normal(surf: SzSurface, i: i32, j: i32) -> vec3<f32> {
     return sz_normal_texel(sz_resolve_index(i, surf.size_i.x), sz_resolve_index(j, surf.size_i.y));
 }
-//#else
+#else
 // Normal of texel (i, j) by central differences of the stored heights (design
 // §4); twin of shade::height_normals: k = depth·W/2, n = normalize(−gx, −gy, 1).
 fn sz_texel_normal(surf: SzSurface, i: i32, j: i32) -> vec3<f32> {
@@ -51,8 +50,7 @@ fn sz_texel_normal(surf: SzSurface, i: i32, j: i32) -> vec3<f32> {
     let gy = k * (sz_texel(surf, i, j + 1) - sz_texel(surf, i, j - 1));
     return sz_normalize3(vec3<f32>(-gx, -gy, 1.0));
 }
-//#endif
-
+#endif
 // v / |v| with the CPU's operation order (sqrt of the left-to-right sum).
 fn sz_normalize3(v: vec3<f32>) -> vec3<f32> {
     let l = sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
@@ -85,25 +83,24 @@ fn sz_normal_at(surf: SzSurface, s: f32, t: f32) -> vec3<f32> {
     }
     return vec3<f32>(0.0, 0.0, 1.0);
 }
-//#endif
-
+#endif
 // The colour attachment's value of a view's colour: the shaded view's is
 // already encoded (sz_shaded_out); a debug view's display colour is decoded to
 // linear under OUTPUT_LINEAR, so it looks the same on an sRGB or HDR target.
 fn sz_view_out(c: vec4<f32>) -> vec4<f32> {
-//#if VIEW_SHADED
+#ifdef VIEW_SHADED
     return c;
-//#else
-//#if OUTPUT_LINEAR
+#else
+#ifdef OUTPUT_LINEAR
     return vec4<f32>(sz_display_to_linear(c.x), sz_display_to_linear(c.y), sz_display_to_linear(c.z), c.w);
-//#else
+#else
     return c;
-//#endif
-//#endif
+#endif
+#endif
 }
 
-//#if OUTPUT_LINEAR
-//#if !VIEW_SHADED
+#ifdef OUTPUT_LINEAR
+#ifndef VIEW_SHADED
 // sRGB-encoded value → linear (the inverse of sz_to_srgb).
 fn sz_display_to_linear(v: f32) -> f32 {
     if v <= 0.04045 {
@@ -111,23 +108,22 @@ fn sz_display_to_linear(v: f32) -> f32 {
     }
     return pow((v + 0.055) / 1.055, 2.4);
 }
-//#endif
-//#endif
-
-//#if VIEW_SHADED
+#endif
+#endif
+#ifdef VIEW_SHADED
 // The attachment value of a linear shaded colour (ColorOutput): display
 // encoding (sz_to_srgb, clamped), linear clamped to [0, 1] for an sRGB target,
 // or linear clamped at 0 only for an HDR target.
 fn sz_shaded_out(c: vec3<f32>) -> vec4<f32> {
-//#if OUTPUT_LINEAR
-//#if OUTPUT_HDR
+#ifdef OUTPUT_LINEAR
+#ifdef OUTPUT_HDR
     return vec4<f32>(max(c.x, 0.0), max(c.y, 0.0), max(c.z, 0.0), 1.0);
-//#else
+#else
     return vec4<f32>(clamp(c.x, 0.0, 1.0), clamp(c.y, 0.0, 1.0), clamp(c.z, 0.0, 1.0), 1.0);
-//#endif
-//#else
+#endif
+#else
     return vec4<f32>(sz_to_srgb(c.x), sz_to_srgb(c.y), sz_to_srgb(c.z), 1.0);
-//#endif
+#endif
 }
 
 // Linear [0, 1] → sRGB-encoded value (the target is Rgba8Unorm, so the
@@ -145,11 +141,6 @@ fn sz_to_srgb(v_in: f32) -> f32 {
 fn sz_default_albedo(z: f32) -> vec3<f32> {
     let bright = 0.6 + 0.4 * clamp(z, 0.0, 1.0);
     return vec3<f32>(0.78 * bright, 0.72 * bright, 0.64 * bright);
-}
-
-// (n·l)⁺; twin of shade::facing.
-fn sz_facing(normal: vec3<f32>, light: SzLight) -> f32 {
-    return max(dot(normal, light.dir.xyz), 0.0);
 }
 
 // Blinn-Phong with albedo, exponent and light visibility; twin of
@@ -171,7 +162,7 @@ fn sz_shade(normal: vec3<f32>, view: vec3<f32>, light: SzLight, z: f32) -> vec3<
     return sz_shade_lit(normal, view, light, sz_default_albedo(z), light.material.w, 1.0);
 }
 
-//#if ROUGHNESS_MAP
+#ifdef ROUGHNESS_MAP
 // Blinn-Phong exponent of a roughness; twin of shade::roughness_shininess
 // (SZ_MIN_ROUGHNESS is shade::MIN_ROUGHNESS).
 fn sz_roughness_shininess(r_in: f32) -> f32 {
@@ -180,9 +171,8 @@ fn sz_roughness_shininess(r_in: f32) -> f32 {
     let r4 = r2 * r2;
     return max(2.0 / r4 - 2.0, 1.0);
 }
-//#endif
-
-//#if ALBEDO
+#endif
+#ifdef ALBEDO
 // Material texel (i, j) resolved by the border mode; twin of Material::texel
 // (the host's hooks sz_material_texel and sz_material_size).
 fn sz_material_texel_at(surf: SzSurface, i: i32, j: i32) -> vec4<f32> {
@@ -212,17 +202,15 @@ fn sz_material_at(surf: SzSurface, s: f32, t: f32) -> vec4<f32> {
     }
     return out;
 }
-//#endif
-//#endif
-
-//#if VIEW_STEPS
+#endif
+#endif
+#ifdef VIEW_STEPS
 // Black → red → yellow → white; twin of render.rs `ramp`.
 fn sz_ramp(x_in: f32) -> vec4<f32> {
     let x = clamp(x_in, 0.0, 1.0) * 3.0;
     return vec4<f32>(min(x, 1.0), clamp(x - 1.0, 0.0, 1.0), clamp(x - 2.0, 0.0, 1.0), 1.0);
 }
-//#endif
-
+#endif
 // Colour of an in-prism pixel; misses reach here only for the views that draw
 // them (steps, hits). Twin of the per-pixel colour of render_cpu.
 // `march`: the draw's marcher parameters (the shadow rays' spacing and skips);
@@ -233,7 +221,7 @@ fn sz_pixel_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam: SzCa
 
 // The colour of sz_pixel_colour before the output encoding of debug views.
 fn sz_pixel_view_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam: SzCamera, light: SzLight, scales: SzDebugScales, march: SzMarchParams, depth: f32) -> vec4<f32> {
-//#if VIEW_HITS
+#ifdef VIEW_HITS
     if res.capped {
         return SZ_CAP_COLOUR;
     }
@@ -241,23 +229,23 @@ fn sz_pixel_view_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam:
         return vec4<f32>(1.0, 1.0, 1.0, 1.0);
     }
     return SZ_MISS_GREY;
-//#endif
-//#if VIEW_STEPS
+#endif
+#ifdef VIEW_STEPS
     return sz_ramp(f32(res.iterations) / scales.steps);
-//#endif
-//#if VIEW_DEPTH
+#endif
+#ifdef VIEW_DEPTH
     var x = 0.0;
     if scales.depth_range.y > scales.depth_range.x {
         x = (depth - scales.depth_range.x) / (scales.depth_range.y - scales.depth_range.x);
     }
     let g = 1.0 - x;
     return vec4<f32>(g, g, g, 1.0);
-//#endif
-//#if VIEW_NORMAL
+#endif
+#ifdef VIEW_NORMAL
     let n = sz_normal_at(surf, res.point.x, res.point.y);
     return vec4<f32>(n * 0.5 + 0.5, 1.0);
-//#endif
-//#if VIEW_SHADED
+#endif
+#ifdef VIEW_SHADED
     // (s, t, up) normal → world: the y mirror of world_to_prism negates t
     // (twin of camera::stu_normal_to_world).
     let n_stu = sz_normal_at(surf, res.point.x, res.point.y);
@@ -267,18 +255,18 @@ fn sz_pixel_view_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam:
     let dw = sz_normalize3(vec3<f32>(-r.dir.x / s.x, -r.dir.y / s.y, -r.dir.z / s.z));
     var albedo = sz_default_albedo(res.point.z);
     var shininess = light.material.w;
-//#if ALBEDO
+#ifdef ALBEDO
     let m = sz_material_at(surf, res.point.x, res.point.y);
     albedo = m.xyz;
-//#if ROUGHNESS_MAP
+#ifdef ROUGHNESS_MAP
     shininess = sz_roughness_shininess(m.w);
-//#endif
-//#endif
+#endif
+#endif
     var vis = 1.0;
-//#if SHADOWS
+#ifdef SHADOWS
     vis = sz_hit_visibility(surf, light, march, res.point, n);
-//#endif
+#endif
     let c = sz_shade_lit(n, dw, light, albedo, shininess, vis);
     return sz_shaded_out(c);
-//#endif
+#endif
 }

@@ -1,3 +1,13 @@
+#define_import_path safezone::shadow
+#import safezone::constants::{SZ_FAR, SZ_MAX_STEPS, SZ_PRISM_FLOOR, SZ_ZONE_EPS}
+#import safezone::light::{SzLight, sz_facing}
+#import safezone::march_common::{SzMarchParams, SzProbe, sz_delta, sz_f, sz_horizontal_rate, sz_probe_new}
+#ifdef DILATION
+#import safezone::march_zones::{sz_zone_texel}
+#endif
+#import safezone::ray::{SzPrismRay, sz_ray_at}
+#import safezone::surface::{SzSurface}
+
 // Self-shadowing: a shadow ray from the hit towards the light through the
 // same zone maps as the zones marcher. Twin of crates/view/src/shadow.rs
 // (keep in sync; definitions and derivations there and in docs/design.md §11):
@@ -10,7 +20,7 @@
 // shadow::light_in_prism) and the penumbra in prism units (w,
 // shadow::penumbra_in_prism; 0 for hard shadows), computed on the host.
 
-//#if SHADOWS
+#ifdef SHADOWS
 // What one shadow ray found; twin of shadow::ShadowResult.
 struct SzShadowResult {
     visibility: f32,
@@ -47,7 +57,7 @@ fn sz_shadow_ray(p: vec3<f32>, l: vec3<f32>) -> SzPrismRay {
     return SzPrismRay(p, l, max(exit, 0.0), true);
 }
 
-//#if DILATION
+#ifdef DILATION
 // Safe step of one zone channel; twin of shadow::zone_step. Both limits are
 // compared, never multiplied; SZ_FAR stands for "unbounded".
 fn sz_zone_step(gap: f32, rate: f32, delta: f32, h: f32) -> f32 {
@@ -137,8 +147,7 @@ fn sz_shadow_backward_skips(probe: ptr<function, SzProbe>, b1: f32, b2: ptr<func
     }
     return false;
 }
-//#endif
-
+#endif
 // Twin of shadow::result.
 fn sz_shadow_result(probe: ptr<function, SzProbe>, visibility: f32, occluded: bool) -> SzShadowResult {
     let q = *probe;
@@ -151,22 +160,22 @@ fn sz_march_shadow(surf: SzSurface, r: SzPrismRay, params: SzShadowParams) -> Sz
     let delta = params.delta;
     let pen = params.penumbra;
     var soft = false;
-//#if SHADOWS_SOFT
+#ifdef SHADOWS_SOFT
     soft = pen > 0.0;
-//#endif
+#endif
     var b1 = delta;
     var b2 = r.alpha_exit;
     if !(b1 < b2) {
         return sz_shadow_result(&probe, 1.0, false);
     }
-//#if DILATION
+#ifdef DILATION
     if sz_shadow_forward_skips(&probe, &b1, b2, params) {
         return sz_shadow_result(&probe, 1.0, false);
     }
     if sz_shadow_backward_skips(&probe, b1, &b2, params) {
         return sz_shadow_result(&probe, 1.0, false);
     }
-//#endif
+#endif
     var phi = -SZ_FAR;
     var k = 0u;
     while k < SZ_MAX_STEPS {
@@ -218,4 +227,4 @@ fn sz_hit_visibility(surf: SzSurface, light: SzLight, march: SzMarchParams, poin
     }
     return sz_shadow_visibility(surf, light, march, point).visibility;
 }
-//#endif
+#endif

@@ -1,3 +1,6 @@
+#define_import_path safezone::surface
+#import safezone::hooks::{sz_height_texel}
+
 // The surface as the renderer reconstructs it. Twin of crates/view/src/surface.rs
 // (keep in sync): heights bilinear from the stored texels (texel centres at
 // (i + 0.5)/W), zone maps by nearest texel, indices resolved by the border mode
@@ -47,12 +50,12 @@ struct SzSurface {
 // Resolves texel index i on an axis of n texels by the border mode; twin of
 // Border::resolve. Wrap: i.rem_euclid(n); clamp: clamp(i, 0, n − 1).
 fn sz_resolve_index(i: i32, n: i32) -> i32 {
-//#if BORDER_WRAP
+#ifdef BORDER_WRAP
     let r = i % n;
     return select(r, r + n, r < 0);
-//#else
+#else
     return clamp(i, 0, n - 1);
-//#endif
+#endif
 }
 
 // Stored height of texel (i, j), indices resolved by the border mode; twin of

@@ -126,10 +126,12 @@ const SZ_END_UNKNOWN: u32 = 0u;
 const SZ_END_ABOVE: u32 = 1u;
 const SZ_END_BELOW: u32 = 2u;
 
-// The segment [α1, α2] the skips leave; twin of march::ZoneSegment.
+// The segment [α1, α2] the skips leave; twin of march::ZoneSegment (its
+// alpha1, alpha2 are alpha_start, alpha_end here: naga_oil refuses module
+// identifiers that end in a digit).
 struct SzZoneSegment {
-    alpha1: f32,
-    alpha2: f32,
+    alpha_start: f32,
+    alpha_end: f32,
     empty: bool,
     entered_below: bool,
     f_start: f32,
@@ -146,26 +148,26 @@ fn sz_forward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSegm
     let end = (*probe).ray.alpha_exit;
     var n = 0u;
     while n < budget {
-        if (*seg).alpha1 >= end {
+        if (*seg).alpha_start >= end {
             break;
         }
         (*probe).iterations += 1u;
-        let p = sz_ray_at((*probe).ray, (*seg).alpha1);
+        let p = sz_ray_at((*probe).ray, (*seg).alpha_start);
         let step = sz_union_step(probe, zr, 0u, p);
-        let next = (*seg).alpha1 + step;
-        if !(next > (*seg).alpha1) {
+        let next = (*seg).alpha_start + step;
+        if !(next > (*seg).alpha_start) {
             return;
         }
         n += 1u;
         (*seg).forward += 1u;
         if next >= end {
             // The whole rest of the ray is empty space.
-            (*seg).alpha1 = end;
+            (*seg).alpha_start = end;
             (*seg).empty = true;
             (*seg).start_fetched = false;
             return;
         }
-        (*seg).alpha1 = next;
+        (*seg).alpha_start = next;
         (*seg).start_fetched = false;
     }
     if n == budget && over {
@@ -197,24 +199,24 @@ fn sz_backward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSeg
     var n = 0u;
     while n < budget {
         (*probe).iterations += 1u;
-        let p = sz_ray_at((*probe).ray, (*seg).alpha2);
+        let p = sz_ray_at((*probe).ray, (*seg).alpha_end);
         let step = sz_union_step(probe, zr, kind, p);
-        let next = (*seg).alpha2 - step;
-        if !(next < (*seg).alpha2) {
+        let next = (*seg).alpha_end - step;
+        if !(next < (*seg).alpha_end) {
             return;
         }
         n += 1u;
         (*seg).backward += 1u;
         (*seg).end_fetched = false;
-        if next <= (*seg).alpha1 {
-            (*seg).alpha2 = (*seg).alpha1;
+        if next <= (*seg).alpha_start {
+            (*seg).alpha_end = (*seg).alpha_start;
             if kind == 1u {
                 // Above the surface from α1 to α_X: nothing to hit.
                 (*seg).empty = true;
             }
             return;
         }
-        (*seg).alpha2 = next;
+        (*seg).alpha_end = next;
     }
     if n == budget && over {
         (*probe).capped = true;
@@ -264,14 +266,14 @@ struct SzBracket {
 // zone mode's probes between samples; twin of regular_sampling.
 fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: SzZoneRay, params: SzMarchParams) -> SzBracket {
     let delta = sz_delta(params);
-    var b = SzBracket(false, seg.alpha1, seg.f_start, seg.start_fetched, seg.alpha2, 0.0, false);
+    var b = SzBracket(false, seg.alpha_start, seg.f_start, seg.start_fetched, seg.alpha_end, 0.0, false);
     if !(delta > 0.0) {
         (*probe).capped = true;
         return b;
     }
-    let a2 = seg.alpha2;
+    let a2 = seg.alpha_end;
     var end = seg.end;
-    var k = sz_first_grid_index_after(seg.alpha1, delta);
+    var k = sz_first_grid_index_after(seg.alpha_start, delta);
     // The CPU loop likewise only breaks at the segment's last point and
     // handles it after the loop, so the loop body has a single height fetch
     // (divergent lanes on SIMD rasterizers otherwise run both fetch sites).
@@ -428,7 +430,7 @@ fn sz_march_zones(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMa
     if seg.empty {
         return sz_miss(&probe);
     }
-    if seg.f_start == 0.0 && seg.start_fetched && seg.alpha1 == 0.0 {
+    if seg.f_start == 0.0 && seg.start_fetched && seg.alpha_start == 0.0 {
         return sz_hit(&probe, 0.0);
     }
     let b = sz_regular_sampling(&probe, seg, zr, params);

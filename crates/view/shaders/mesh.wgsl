@@ -3,7 +3,7 @@
 #import safezone::march::{sz_march}
 #import safezone::march_common::{SzMarchParams}
 #import safezone::ray::{SzCamera, SzPrismRay, sz_pixel_world_ray, sz_viewport_pixel}
-#import safezone::shade::{SZ_CAP_COLOUR, SZ_MISS_GREY, SzDebugScales, sz_normal_at, sz_normalize3, sz_ramp, sz_shade, sz_shaded_out, sz_view_out}
+#import safezone::shade::{SZ_CAP_COLOUR, SZ_MISS_GREY, SzDebugScales, sz_normal_at, sz_normalize_vec, sz_ramp, sz_shade, sz_shaded_out, sz_view_out}
 #import safezone::surface::{SzSurface, sz_height_bilinear}
 
 // The mesh host: displaced triangle meshes (docs/meshes.md §6). A second host
@@ -16,7 +16,7 @@
 // functions (sz_ prefix), loops, caps and f32 operations in the same order.
 //
 // Bindings (group 0): declared by the composer from the binding table,
-// crates/view/src/gpu/bindings.rs (numbers, types, which variants have them).
+// crates/view/src/wgsl/bindings.rs (numbers, types, which variants have them).
 //
 // SZ_MAX_WALK_SEGMENTS, SZ_BVH_STACK, SZ_FACE_EPS, SZ_SAME_POINT,
 // SZ_NO_NEIGHBOUR, SZ_HIT_FLAG_WALL and the face codes are walk.rs's
@@ -606,11 +606,11 @@ fn sz_mesh_world_normal(surf: SzSurface, h: SzMeshHit) -> vec3<f32> {
     let ns = sz_normal_at(surf, h.stu.x, h.stu.y);
     let f = frames[h.ids.z];
     let b = h.bary;
-    let n = sz_normalize3(f.n[0].xyz * b.x + f.n[1].xyz * b.y + f.n[2].xyz * b.z);
-    let t = sz_normalize3(f.t[0].xyz * b.x + f.t[1].xyz * b.y + f.t[2].xyz * b.z);
+    let n = sz_normalize_vec(f.n[0].xyz * b.x + f.n[1].xyz * b.y + f.n[2].xyz * b.z);
+    let t = sz_normalize_vec(f.t[0].xyz * b.x + f.t[1].xyz * b.y + f.t[2].xyz * b.z);
     let sgn = f.t[0].w * b.x + f.t[1].w * b.y + f.t[2].w * b.z;
     let bt = sz_cross3(n, t) * select(1.0, -1.0, sgn < 0.0);
-    return sz_normalize3(t * ns.x + bt * ns.y + n * ns.z);
+    return sz_normalize_vec(t * ns.x + bt * ns.y + n * ns.z);
 }
 #endif
 // Colour of a pixel whose ray met the shell (misses only for the steps and

@@ -18,7 +18,7 @@
 // both backends march the same ray.
 //
 // Bindings (group 0): declared by the composer from the binding table,
-// crates/view/src/gpu/bindings.rs (numbers, types, which variants have them).
+// crates/view/src/wgsl/bindings.rs (numbers, types, which variants have them).
 
 // Per-draw parameters. Twin of `Params` in crates/view/src/gpu/uniforms.rs
 // (#[repr(C)], bytemuck): keep the field order, types and padding in sync —
@@ -41,7 +41,7 @@ struct Params {
 
 // The bindings (params, height_map, dilation_map, erosion_map, hits, cone_map,
 // maxmip_map, material_map) are declared by the composer from the binding
-// table in crates/view/src/gpu/bindings.rs: only those the variant uses.
+// table in crates/view/src/wgsl/bindings.rs: only those the variant uses.
 
 // The texel hooks (safezone::hooks, crates/view/shaders/hooks.wgsl) are the
 // library's defaults over the viewer's bindings.

@@ -48,11 +48,11 @@ fn sz_texel_normal(surf: SzSurface, i: i32, j: i32) -> vec3<f32> {
     let k = surf.depth * surf.size.x * 0.5;
     let gx = k * (sz_texel(surf, i + 1, j) - sz_texel(surf, i - 1, j));
     let gy = k * (sz_texel(surf, i, j + 1) - sz_texel(surf, i, j - 1));
-    return sz_normalize3(vec3<f32>(-gx, -gy, 1.0));
+    return sz_normalize_vec(vec3<f32>(-gx, -gy, 1.0));
 }
 #endif
 // v / |v| with the CPU's operation order (sqrt of the left-to-right sum).
-fn sz_normalize3(v: vec3<f32>) -> vec3<f32> {
+fn sz_normalize_vec(v: vec3<f32>) -> vec3<f32> {
     let l = sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
     return vec3<f32>(v.x / l, v.y / l, v.z / l);
 }
@@ -149,7 +149,7 @@ fn sz_shade_lit(normal: vec3<f32>, view: vec3<f32>, light: SzLight, albedo: vec3
     let l = light.dir.xyz;
     let m = light.material;
     let ndl = max(dot(normal, l), 0.0);
-    let h = sz_normalize3(l + view);
+    let h = sz_normalize_vec(l + view);
     var spec = 0.0;
     if ndl > 0.0 {
         spec = pow(max(dot(normal, h), 0.0), shininess);
@@ -252,7 +252,7 @@ fn sz_pixel_view_colour(res: SzMarchResult, r: SzPrismRay, surf: SzSurface, cam:
     let n = vec3<f32>(n_stu.x, -n_stu.y, n_stu.z);
     // View vector: the prism direction back in world units, reversed.
     let s = cam.prism_scale.xyz;
-    let dw = sz_normalize3(vec3<f32>(-r.dir.x / s.x, -r.dir.y / s.y, -r.dir.z / s.z));
+    let dw = sz_normalize_vec(vec3<f32>(-r.dir.x / s.x, -r.dir.y / s.y, -r.dir.z / s.z));
     var albedo = sz_default_albedo(res.point.z);
     var shininess = light.material.w;
 #ifdef ALBEDO

@@ -80,6 +80,7 @@ pub mod render;
 pub mod shade;
 pub mod shadow;
 pub mod surface;
+pub mod wgsl;
 
 pub use ray::PrismRay;
 pub use surface::{Border, ConeMap, MaxMip, Surface, ZoneMap};

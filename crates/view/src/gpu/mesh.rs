@@ -23,163 +23,20 @@ use bytemuck::{Pod, Zeroable};
 
 use super::bindings::{bindings, Binding, Host};
 use super::renderer::{Renderer, Targets};
-use super::shader::{compose_library, f32_literal, push_file, KNOWN_DEFINES};
 use super::textures::MapEncodings;
 use super::uniforms::{SzCamera, SzDebugScales, SzLight, SzMarchParams, SzSurface};
-use super::{GpuError, ShaderVariant, ShadingOptions};
-use crate::march::Method;
-use crate::mesh::walk::{
-    GpuBvhNode, GpuMeshHit, GpuPrism, GpuPrismFrame, WalkScene, BVH_STACK, FACE_BASE, FACE_EPS,
-    FACE_LID, FACE_SIDE, HIT_FLAG_WALL, MAX_WALK_SEGMENTS, NO_NEIGHBOUR, SAME_POINT,
-};
+use super::GpuError;
+use crate::mesh::walk::{GpuBvhNode, GpuMeshHit, GpuPrism, GpuPrismFrame, WalkScene};
 use crate::mesh::MeshScene;
 use crate::render::{DebugScales, RenderConfig};
-use crate::shade::Shadows;
 use crate::Surface;
-
-/// The mesh host shader.
-pub const MESH_HOST: (&str, &str) = ("mesh.wgsl", include_str!("../../shaders/mesh.wgsl"));
 
 /// The rasterized box is the root box grown by this fraction of its largest
 /// side on every side, so that pixels whose centre ray grazes the shell are
 /// not lost to the rasterizer's edge rule; the walk decides.
 pub const BOX_PAD: f32 = 1.0e-3;
 
-/// Everything that selects compiled code and declared bindings of a mesh
-/// draw: the quad's [`ShaderVariant`] (same defines, same meaning) restricted
-/// to what mesh draws support — no shadows, no material map, no level of
-/// detail ([`MeshVariant::new`] clears them).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct MeshVariant(ShaderVariant);
-
-impl std::ops::Deref for MeshVariant {
-    type Target = ShaderVariant;
-    fn deref(&self) -> &ShaderVariant {
-        &self.0
-    }
-}
-
-impl MeshVariant {
-    /// The mesh form of a quad variant: shadows, material map and level of
-    /// detail off (mesh draws have none yet, docs/meshes.md "Status").
-    pub fn new(mut v: ShaderVariant) -> MeshVariant {
-        v.shading = ShadingOptions {
-            shadows: Shadows::Off,
-            albedo: false,
-            roughness_map: false,
-            lod: false,
-            ..v.shading
-        };
-        MeshVariant(v)
-    }
-
-    /// The quad variant with the same defines.
-    fn as_quad(&self) -> ShaderVariant {
-        self.0
-    }
-
-    /// The preprocessor defines (`Err` for `exact` and the `error` view).
-    pub fn defines(&self) -> Result<Vec<&'static str>, GpuError> {
-        self.as_quad().defines()
-    }
-
-    /// Whether the shading frames are bound (views that need the normal).
-    pub fn needs_frames(&self) -> bool {
-        self.0.needs_normal()
-    }
-
-    /// The composed WGSL: the library, the walk's constants, the mesh host.
-    pub fn source(&self) -> Result<String, GpuError> {
-        let defines = self.defines()?;
-        debug_assert!(defines.iter().all(|d| KNOWN_DEFINES.contains(d)));
-        let mut out = compose_library(self.method, &defines)?;
-        out.push_str(&mesh_constants());
-        push_file(&mut out, MESH_HOST.0, MESH_HOST.1, &defines)?;
-        out.push_str(&super::bindings::declarations(&self.0, Host::Mesh));
-        Ok(out)
-    }
-
-    /// The variants the naga test validates: every method and zone-map
-    /// option, every view, with and without the hit buffer, normal map and
-    /// wrap border together or not, depth written; plus, per method, no
-    /// depth output and conservative depth.
-    pub fn all() -> Vec<MeshVariant> {
-        let mut v = Vec::new();
-        for method in Method::MARCHERS {
-            let zone_opts: &[(bool, bool)] = if method == Method::Zones {
-                &[(false, false), (true, false), (true, true)]
-            } else {
-                &[(false, false)]
-            };
-            for &(dilation, erosion) in zone_opts {
-                for nw in [false, true] {
-                    for view in super::shader::GPU_VIEWS {
-                        for hit_buffer in [false, true] {
-                            v.push(MeshVariant::new(ShaderVariant {
-                                method,
-                                dilation,
-                                erosion,
-                                normal_map: nw,
-                                wrap: nw,
-                                view,
-                                hit_buffer,
-                                shading: ShadingOptions {
-                                    depth_out: true,
-                                    ..Default::default()
-                                },
-                            }));
-                        }
-                    }
-                }
-            }
-            let base = ShaderVariant {
-                method,
-                dilation: false,
-                erosion: false,
-                normal_map: false,
-                wrap: false,
-                view: None,
-                hit_buffer: false,
-                shading: ShadingOptions::default(),
-            };
-            v.push(MeshVariant::new(base));
-            for reverse_z in [false, true] {
-                v.push(MeshVariant::new(ShaderVariant {
-                    shading: ShadingOptions {
-                        depth_out: true,
-                        conservative_depth: true,
-                        reverse_z,
-                        ..Default::default()
-                    },
-                    ..base
-                }));
-            }
-        }
-        v
-    }
-}
-
-/// The walk's constants as WGSL declarations (from the Rust values of
-/// [`crate::mesh::walk`]).
-pub fn mesh_constants() -> String {
-    let u = |v: u32| format!("{v}u");
-    let c = [
-        ("SZ_MAX_WALK_SEGMENTS", "u32", u(MAX_WALK_SEGMENTS)),
-        ("SZ_BVH_STACK", "u32", u(BVH_STACK)),
-        ("SZ_FACE_EPS", "f32", f32_literal(FACE_EPS)),
-        ("SZ_SAME_POINT", "f32", f32_literal(SAME_POINT)),
-        ("SZ_NO_NEIGHBOUR", "u32", u(NO_NEIGHBOUR)),
-        ("SZ_HIT_FLAG_WALL", "u32", u(HIT_FLAG_WALL)),
-        ("SZ_FACE_BASE", "u32", u(FACE_BASE)),
-        ("SZ_FACE_LID", "u32", u(FACE_LID)),
-        ("SZ_FACE_SIDE", "u32", u(FACE_SIDE)),
-    ];
-    let mut out = String::from("// file: mesh constants (generated from view::mesh::walk)\n");
-    for (name, ty, lit) in c {
-        out.push_str(&format!("const {name}: {ty} = {lit};\n"));
-    }
-    out
-}
+pub use crate::wgsl::{mesh_constants, MeshVariant, MESH_HOST};
 
 /// Per-draw parameters of a mesh draw. Twin of `struct MeshParams` in
 /// `shaders/mesh.wgsl` (keep in sync; the naga test compares the layouts).

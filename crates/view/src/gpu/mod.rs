@@ -11,10 +11,10 @@
 //! * [`device`]: adapter and device for the hosts here (the adapter's limits,
 //!   optional features).
 //! * [`textures`]: texture formats from the bundle's encodings and the features.
-//! * [`shader`]: WGSL composition (generated constants, the library files a
-//!   variant needs, the prism host) and the `//#if` preprocessor.
-//! * [`bindings`]: the binding table of group 0 (numbers, WGSL declarations,
-//!   layout entries), emitted into the composed WGSL.
+//! * [`shader`]: the variants and WGSL composition of [`crate::wgsl`] (the
+//!   library as naga_oil modules), re-exported, and their GPU errors.
+//! * [`bindings`]: the layout entries of the binding table of group 0
+//!   ([`crate::wgsl::bindings`]: numbers, WGSL declarations).
 //! * [`pipeline`]: bind group layouts and pipelines per variant.
 //! * [`uniforms`]: `#[repr(C)]` twins of the WGSL structs and their
 //!   construction from a [`crate::render::RenderConfig`].
@@ -109,6 +109,15 @@ pub enum GpuError {
     /// Internal: a shader failed to compose or compile (a bug).
     #[error("shader error: {0}")]
     Shader(String),
+}
+
+impl From<crate::wgsl::WgslError> for GpuError {
+    fn from(e: crate::wgsl::WgslError) -> GpuError {
+        match e {
+            crate::wgsl::WgslError::Unsupported(m) => GpuError::Params(m),
+            e => GpuError::Shader(e.to_string()),
+        }
+    }
 }
 
 impl GpuError {

@@ -33,16 +33,7 @@ pub struct SzCamera {
     pub ray_ndc: [f32; 4],
 }
 
-/// Version of the uniform layout ([`Params`] and the structs in it, and the
-/// mesh host's `MeshParams`). Bumped whenever a field is added, moved or
-/// reinterpreted (a padding slot is never reused silently); the composed WGSL
-/// carries it as `SZ_UNIFORM_LAYOUT`, and `tests/view/shaders_naga.rs` checks
-/// both the constant and every struct's offsets against the WGSL.
-///
-/// History: 1 — up to the host-conventions change; 2 — `SzCamera.viewport`
-/// became the viewport rectangle (origin, size) and `SzCamera.ray_ndc` took
-/// the old padding's place and more.
-pub const UNIFORM_LAYOUT: u32 = 2;
+pub use crate::wgsl::UNIFORM_LAYOUT;
 
 impl SzCamera {
     /// The GPU form of `c` with the world → prism scaling `prism_scale`.

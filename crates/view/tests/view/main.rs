@@ -29,3 +29,4 @@ mod shaders_naga;
 mod shadow_oracle;
 mod stiff_maps;
 mod stiff_views;
+mod wgsl_naga_oil;

@@ -7,7 +7,6 @@
 use std::collections::BTreeSet;
 
 use view::gpu::pipeline::layout_entries;
-use view::gpu::shader::shared_constants;
 use view::gpu::uniforms::{
     GpuHit, Params, SzCamera, SzDebugScales, SzLight, SzMarchParams, SzSurface,
 };
@@ -15,6 +14,7 @@ use view::gpu::ShaderVariant;
 use view::gpu::ShadingOptions;
 use view::march::Method;
 use view::render::DebugView;
+use view::wgsl::shared_constants;
 
 fn validate(v: &ShaderVariant) -> (naga::Module, String) {
     let src = v.source().unwrap_or_else(|e| panic!("{v:?}: {e}"));
@@ -152,19 +152,29 @@ fn only_the_chosen_method_is_compiled() {
             matches!(v.method, Method::Relief | Method::Cone),
             "{v:?}"
         );
-        // The cone map, its hook and the cone code only where cone marches.
-        assert_eq!(names.contains("sz_cone_texel"), v.method == Method::Cone);
+        // The cone code only where cone marches (its map's binding: above).
         assert_eq!(names.contains("sz_cone_step"), v.method == Method::Cone);
+        // Every hook is defined in every variant (safezone::hooks: a default
+        // where the map is not bound), so a partial host still composes.
+        for hook in [
+            "sz_height_texel",
+            "sz_dilation_texel",
+            "sz_erosion_texel",
+            "sz_maxmip_texel",
+            "sz_maxmip_top",
+            "sz_cone_texel",
+            "sz_normal_texel",
+            "sz_material_texel",
+            "sz_material_size",
+            "sz_set_lod_level",
+        ] {
+            assert!(names.contains(hook), "{v:?}: hook {hook} missing");
+        }
         assert_eq!(names.contains("sz_backward_skips"), v.dilation, "{v:?}");
         assert_eq!(
             names.contains("sz_normal_at"),
             matches!(v.view, None | Some(DebugView::Normal))
         );
-        assert_eq!(
-            names.contains("sz_normal_texel"),
-            v.normal_map && matches!(v.view, None | Some(DebugView::Normal))
-        );
-        assert_eq!(names.contains("sz_erosion_texel"), v.erosion, "{v:?}");
         // Shadow rays, their skips, the material map: only where asked for.
         let sh = v.shading;
         let shadows = sh.shadows != view::shade::Shadows::Off;

@@ -30,3 +30,4 @@ mod shadow_oracle;
 mod stiff_maps;
 mod stiff_views;
 mod wgsl_naga_oil;
+mod window_example;

@@ -67,6 +67,23 @@ pub fn load_surface_with(dir: &Path, opts: &LoadOptions) -> Result<Surface, Load
     surface_from_maps(b.into_maps(), dir, opts)
 }
 
+/// Reads a bundle from any [`mapgen::BundleSource`] — the files in memory
+/// ([`mapgen::MemorySource`]: an engine's asset system hands over the bytes
+/// of `manifest.json` and the maps it names) or a reader of its own — with
+/// the same checks and budget as [`load_surface_with`]; errors name the
+/// files as `source.base()/NAME`.
+pub fn load_surface_from(
+    source: &dyn mapgen::BundleSource,
+    opts: &LoadOptions,
+) -> Result<Surface, LoadError> {
+    let mut limits = mapgen::ReadLimits::default();
+    if let Some(m) = opts.max_bytes {
+        limits.max_bytes = m;
+    }
+    let b = mapgen::read_bundle_from(source, &limits)?;
+    surface_from_maps(b.into_maps(), &source.base(), opts)
+}
+
 /// The surface of decoded maps (`mapgen::compute_maps`, or a bundle's
 /// [`mapgen::Bundle::into_maps`]); `dir` names the bundle in errors.
 pub fn surface_from_maps(

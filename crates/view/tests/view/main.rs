@@ -14,6 +14,7 @@ mod exact_stiff;
 mod gpu_agreement;
 mod gpu_shading;
 mod host_conventions;
+mod load_memory;
 mod lod;
 mod march_bundle;
 mod march_cone;

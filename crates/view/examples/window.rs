@@ -19,9 +19,10 @@ use std::sync::Arc;
 use anyhow::{anyhow, Context};
 use view::camera::Camera;
 use view::gpu::mesh::MeshRenderer;
-use view::gpu::{ColorOutput, MapEncodings, Renderer, Targets};
+use view::gpu::{ColorOutput, GpuMaps, MapEncodings, Renderer, Targets};
 use view::march::{MarchParams, Method, Skips};
 use view::mesh::shapes::Shape;
+use view::mesh::walk::WalkScene;
 use view::mesh::MeshScene;
 use view::render::{DebugScales, RenderConfig};
 use view::shade::Light;
@@ -449,23 +450,11 @@ impl App {
             .with_samples(SAMPLES)
             .with_output(ColorOutput::Linear);
         let s = &self.scene;
-        let quad = Renderer::new(
-            &device,
-            &queue,
-            targets,
-            &adapter_name,
-            &s.surface,
-            &s.encodings,
-        )?;
-        let sphere = MeshRenderer::new(
-            &device,
-            &queue,
-            targets,
-            &adapter_name,
-            &s.surface,
-            &s.encodings,
-            &s.sphere,
-        )?;
+        // The bundle goes to the GPU once; the quad and the sphere share it.
+        let maps = GpuMaps::upload(&device, &queue, &adapter_name, &s.surface, &s.encodings)?;
+        let quad = Renderer::with_maps(&device, &queue, targets, maps.clone());
+        let sphere =
+            MeshRenderer::with_maps(&device, &queue, targets, maps, &WalkScene::new(&s.sphere))?;
         let host_box = BoxDraw::new(&device, format, s);
         let sized = sized_targets(&device, format, w, h);
         self.opts.size = (w, h);

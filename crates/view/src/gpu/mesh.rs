@@ -22,7 +22,7 @@ use std::collections::HashMap;
 use bytemuck::{Pod, Zeroable};
 
 use super::bindings::{bindings, Binding, Host};
-use super::renderer::{Renderer, Targets};
+use super::renderer::{GpuMaps, Renderer, Targets};
 use super::textures::MapEncodings;
 use super::uniforms::{SzCamera, SzDebugScales, SzLight, SzMarchParams, SzSurface};
 use super::GpuError;
@@ -30,6 +30,7 @@ use crate::mesh::walk::{GpuBvhNode, GpuMeshHit, GpuPrism, GpuPrismFrame, WalkSce
 use crate::mesh::MeshScene;
 use crate::render::{DebugScales, RenderConfig};
 use crate::Surface;
+use std::sync::Arc;
 
 /// The rasterized box is the root box grown by this fraction of its largest
 /// side on every side, so that pixels whose centre ray grazes the shell are
@@ -246,6 +247,22 @@ impl MeshRenderer {
         encodings: &MapEncodings,
         walk: &WalkScene,
     ) -> Result<Self, GpuError> {
+        let maps = GpuMaps::upload(device, queue, adapter_name, surface, encodings)?;
+        Self::with_maps(device, queue, targets, maps, walk)
+    }
+
+    /// A mesh renderer over maps already on `device` (shared with every
+    /// other renderer of the bundle, not uploaded again): only the mesh's
+    /// buffers are created.
+    pub fn with_maps(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        targets: Targets,
+        maps: Arc<GpuMaps>,
+        walk: &WalkScene,
+    ) -> Result<Self, GpuError> {
+        let adapter_name = maps.adapter_name().to_string();
+        let adapter_name = adapter_name.as_str();
         let limits = device.limits();
         let n = walk.prisms.len();
         let bytes = |count: usize, each: usize| (count.max(1) * each) as u64;
@@ -280,7 +297,7 @@ impl MeshRenderer {
         if walk.prisms.is_empty() || walk.nodes.is_empty() {
             return Err(GpuError::Params("the mesh has no prisms".into()));
         }
-        let quad = Renderer::new(device, queue, targets, adapter_name, surface, encodings)?;
+        let quad = Renderer::with_maps(device, queue, targets, maps);
         let storage = |label: &str, data: &[u8]| {
             use wgpu::util::DeviceExt;
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {

@@ -38,7 +38,7 @@ pub mod uniforms;
 
 pub use device::GpuContext;
 pub use offscreen::{GpuFrame, Offscreen};
-pub use renderer::{Renderer, Targets};
+pub use renderer::{GpuMaps, Renderer, Targets};
 pub use shader::{ColorOutput, ShaderVariant, ShadingOptions};
 pub use textures::{Encoding, MapEncodings};
 pub use timing::{Timing, TimingSource};

@@ -22,6 +22,7 @@
 //! of the host's camera and the tile's model transform.
 
 use std::collections::HashMap;
+use std::sync::Arc;
 
 use super::bindings::{bindings, Binding, Host};
 use super::pipeline::Pipeline;
@@ -151,11 +152,13 @@ struct Slot {
     bind_group: wgpu::BindGroup,
 }
 
-/// The GPU layer of one surface (module docs).
-pub struct Renderer {
-    device: wgpu::Device,
-    queue: wgpu::Queue,
-    targets: Targets,
+/// One bundle's maps on one device: every texture a draw of it binds, and
+/// the scalars its shaders get. Uploaded once ([`GpuMaps::upload`]) and
+/// shared, through an [`Arc`], by every renderer that draws the bundle —
+/// quads ([`Renderer::with_maps`]) and meshes
+/// ([`super::mesh::MeshRenderer::with_maps`]), any targets — so a bundle drawn
+/// as a tile and as a mesh, or into two passes, is in GPU memory once.
+pub struct GpuMaps {
     adapter_name: String,
     surface: SzSurface,
     wrap: bool,
@@ -167,9 +170,30 @@ pub struct Renderer {
     cone_tex: Option<MapTexture>,
     material_tex: Option<MapTexture>,
     roughness_map: bool,
-    conservative_depth: bool,
     /// Levels in the uploaded height and zone chains (1: level 0 only).
     levels: u32,
+}
+
+/// Bytes of a 2D texture with its mip chain (block size × texels per level).
+fn texture_bytes(t: &wgpu::Texture) -> u64 {
+    let size = t.size();
+    let block = t.format().block_copy_size(None).unwrap_or(4) as u64;
+    (0..t.mip_level_count())
+        .map(|k| {
+            let w = (size.width >> k).max(1) as u64;
+            let h = (size.height >> k).max(1) as u64;
+            w * h * block
+        })
+        .sum()
+}
+
+/// The GPU layer of one surface (module docs).
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    targets: Targets,
+    maps: Arc<GpuMaps>,
+    conservative_depth: bool,
     pipelines: HashMap<ShaderVariant, Pipeline>,
     slots: Vec<Option<Slot>>,
 }
@@ -177,7 +201,9 @@ pub struct Renderer {
 impl Renderer {
     /// Uploads `surface` (maps in `encodings`, detected where `None`) to
     /// `device` for passes with `targets`. `adapter_name` only names the
-    /// device in errors and reports.
+    /// device in errors and reports. To draw one bundle with several
+    /// renderers, upload it once ([`GpuMaps::upload`]) and use
+    /// [`Renderer::with_maps`].
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
@@ -186,6 +212,69 @@ impl Renderer {
         surface: &Surface,
         encodings: &MapEncodings,
     ) -> Result<Self, GpuError> {
+        let maps = GpuMaps::upload(device, queue, adapter_name, surface, encodings)?;
+        Ok(Self::with_maps(device, queue, targets, maps))
+    }
+
+    /// A renderer for passes with `targets` over maps already on `device`
+    /// (shared, not copied).
+    pub fn with_maps(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        targets: Targets,
+        maps: Arc<GpuMaps>,
+    ) -> Self {
+        Renderer {
+            device: device.clone(),
+            queue: queue.clone(),
+            targets,
+            maps,
+            conservative_depth: device
+                .features()
+                .contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST),
+            pipelines: HashMap::new(),
+            slots: Vec::new(),
+        }
+    }
+
+    /// The maps this renderer draws (to share with other renderers).
+    pub fn maps(&self) -> &Arc<GpuMaps> {
+        &self.maps
+    }
+}
+
+impl GpuMaps {
+    /// The adapter's name (errors and reports).
+    pub fn adapter_name(&self) -> &str {
+        &self.adapter_name
+    }
+
+    /// Bytes of every uploaded texture, every mip level (what the bundle
+    /// costs in GPU memory, once however many renderers draw it).
+    pub fn bytes(&self) -> u64 {
+        [
+            Some(&self.height_tex),
+            self.dilation_tex.as_ref(),
+            self.erosion_tex.as_ref(),
+            self.maxmip_tex.as_ref(),
+            self.cone_tex.as_ref(),
+            self.material_tex.as_ref(),
+        ]
+        .into_iter()
+        .flatten()
+        .map(|t| texture_bytes(&t.texture))
+        .sum()
+    }
+
+    /// Uploads `surface`'s maps (encodings in `encodings`, detected where
+    /// `None`) to `device`; `adapter_name` names the device in errors.
+    pub fn upload(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        adapter_name: &str,
+        surface: &Surface,
+        encodings: &MapEncodings,
+    ) -> Result<Arc<GpuMaps>, GpuError> {
         let (w, h) = (surface.width, surface.height);
         let norm16 = device
             .features()
@@ -336,10 +425,7 @@ impl Renderer {
                 )
             })
             .transpose()?;
-        Ok(Renderer {
-            device: device.clone(),
-            queue: queue.clone(),
-            targets,
+        Ok(Arc::new(GpuMaps {
             adapter_name: adapter_name.to_string(),
             surface: SzSurface::of(surface),
             wrap: surface.border == crate::Border::Wrap,
@@ -351,26 +437,23 @@ impl Renderer {
             cone_tex,
             material_tex,
             roughness_map: surface.material.as_ref().is_some_and(|m| m.roughness_map),
-            conservative_depth: device
-                .features()
-                .contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST),
             levels: surface.level_count(),
-            pipelines: HashMap::new(),
-            slots: Vec::new(),
-        })
+        }))
     }
+}
 
+impl Renderer {
     /// The view of the map behind `binding` ([`super::bindings::Binding`]),
     /// if uploaded: for other hosts of the WGSL library that bind the same
     /// maps (the mesh renderer, [`super::mesh`]). `None` for the buffers.
     pub fn map_view(&self, binding: Binding) -> Option<&wgpu::TextureView> {
         match binding {
-            Binding::Height => Some(&self.height_tex.view),
-            Binding::Dilation => self.dilation_tex.as_ref().map(|t| &t.view),
-            Binding::Erosion => self.erosion_tex.as_ref().map(|t| &t.view),
-            Binding::Cone => self.cone_tex.as_ref().map(|t| &t.view),
-            Binding::MaxMip => self.maxmip_tex.as_ref().map(|t| &t.view),
-            Binding::Material => self.material_tex.as_ref().map(|t| &t.view),
+            Binding::Height => Some(&self.maps.height_tex.view),
+            Binding::Dilation => self.maps.dilation_tex.as_ref().map(|t| &t.view),
+            Binding::Erosion => self.maps.erosion_tex.as_ref().map(|t| &t.view),
+            Binding::Cone => self.maps.cone_tex.as_ref().map(|t| &t.view),
+            Binding::MaxMip => self.maps.maxmip_tex.as_ref().map(|t| &t.view),
+            Binding::Material => self.maps.material_tex.as_ref().map(|t| &t.view),
             _ => None,
         }
     }
@@ -379,10 +462,10 @@ impl Renderer {
     pub fn has_map(&self, map: crate::march::RuntimeMap) -> bool {
         use crate::march::RuntimeMap;
         match map {
-            RuntimeMap::Dilation => self.dilation_tex.is_some(),
-            RuntimeMap::Erosion => self.erosion_tex.is_some(),
-            RuntimeMap::MaxMip => self.maxmip_tex.is_some(),
-            RuntimeMap::Cone => self.cone_tex.is_some(),
+            RuntimeMap::Dilation => self.maps.dilation_tex.is_some(),
+            RuntimeMap::Erosion => self.maps.erosion_tex.is_some(),
+            RuntimeMap::MaxMip => self.maps.maxmip_tex.is_some(),
+            RuntimeMap::Cone => self.maps.cone_tex.is_some(),
         }
     }
 
@@ -393,12 +476,12 @@ impl Renderer {
 
     /// The adapter's name (for reports).
     pub fn adapter_name(&self) -> &str {
-        &self.adapter_name
+        &self.maps.adapter_name
     }
 
     /// Bytes of the uploaded material map (0 without one), for reports.
     pub fn material_bytes(&self) -> u64 {
-        self.material_tex.as_ref().map_or(0, |t| {
+        self.maps.material_tex.as_ref().map_or(0, |t| {
             t.texture.size().width as u64 * t.texture.size().height as u64 * 16
         })
     }
@@ -406,15 +489,15 @@ impl Renderer {
     /// Formats of the uploaded maps (height, dilation, erosion), for reports.
     pub fn formats(&self) -> [Option<wgpu::TextureFormat>; 3] {
         [
-            Some(self.height_tex.format),
-            self.dilation_tex.as_ref().map(|t| t.format),
-            self.erosion_tex.as_ref().map(|t| t.format),
+            Some(self.maps.height_tex.format),
+            self.maps.dilation_tex.as_ref().map(|t| t.format),
+            self.maps.erosion_tex.as_ref().map(|t| t.format),
         ]
     }
 
     /// The surface's scalars as the shaders get them.
     pub fn surface(&self) -> &SzSurface {
-        &self.surface
+        &self.maps.surface
     }
 
     /// Checks that `method` and `view` have a shader: `exact` and the `error`
@@ -446,7 +529,10 @@ impl Renderer {
             });
         }
         let lod = cfg.params.lod.is_some() && cfg.method.uses_lod();
-        if lod && self.levels < 2 && self.surface.size_i[0].max(self.surface.size_i[1]) > 1 {
+        if lod
+            && self.maps.levels < 2
+            && self.maps.surface.size_i[0].max(self.maps.surface.size_i[1]) > 1
+        {
             return Err(GpuError::Params(
                 "level of detail needs the surface's mip levels (load the bundle with LoadOptions::lod from one built with mip chains)".into(),
             ));
@@ -454,9 +540,9 @@ impl Renderer {
         Ok(ShaderVariant {
             method: cfg.method,
             dilation: zones_skip,
-            erosion: zones_skip && self.erosion_tex.is_some(),
-            normal_map: self.normal_map,
-            wrap: self.wrap,
+            erosion: zones_skip && self.maps.erosion_tex.is_some(),
+            normal_map: self.maps.normal_map,
+            wrap: self.maps.wrap,
             view: cfg.debug,
             hit_buffer,
             shading: ShadingOptions {
@@ -471,10 +557,10 @@ impl Renderer {
                 } else {
                     Shadows::Off
                 },
-                albedo: cfg.debug.is_none() && self.material_tex.is_some(),
+                albedo: cfg.debug.is_none() && self.maps.material_tex.is_some(),
                 roughness_map: cfg.debug.is_none()
-                    && self.material_tex.is_some()
-                    && self.roughness_map,
+                    && self.maps.material_tex.is_some()
+                    && self.maps.roughness_map,
                 lod,
             },
         })
@@ -503,9 +589,9 @@ impl Renderer {
         hits: Option<&wgpu::Buffer>,
     ) -> Result<(), GpuError> {
         let variant = self.variant(cfg, hits.is_some())?;
-        let mut params = Params::new(&self.surface, cfg, scales)?;
+        let mut params = Params::new(&self.maps.surface, cfg, scales)?;
         if variant.shading.lod {
-            params.march.lod_levels = self.levels;
+            params.march.lod_levels = self.maps.levels;
         }
         self.pipeline(variant)?;
         if self.slots.len() <= slot {

@@ -599,3 +599,53 @@ fn gpu_mesh_beyond_the_storage_limit_is_a_clear_error() {
     assert!(msg.contains("prism buffer") && !msg.contains('\n'), "{msg}");
     assert!(e.is_environment_or_limit());
 }
+
+/// One bundle on one device is uploaded once: a quad renderer and a mesh
+/// renderer made over the same `GpuMaps` (another target format and sample
+/// count included) hold the same textures, not copies. (Every mesh draw goes
+/// through `MeshRenderer::with_maps` — `from_walk` uploads and calls it — so
+/// the image tests above draw over shared maps; the windowed example draws a
+/// quad and a sphere over one upload against the CPU.)
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
+)]
+fn quad_and_mesh_renderers_share_one_upload_of_the_maps() {
+    use std::sync::Arc;
+    use view::gpu::mesh::MeshRenderer;
+    use view::gpu::{GpuMaps, Renderer, Targets};
+    let ctx = match GpuContext::headless() {
+        Ok(c) => c,
+        Err(e) if !require_gpu() => {
+            eprintln!("skipped: {e}");
+            return;
+        }
+        Err(e) => panic!("{e}"),
+    };
+    let depth = 0.06;
+    let s = bumps(Border::Wrap, depth);
+    let enc = MapEncodings::default();
+    let maps = GpuMaps::upload(&ctx.device, &ctx.queue, &ctx.adapter_name, &s, &enc).unwrap();
+    let bytes = maps.bytes();
+    assert!(bytes >= (s.width * s.height * 4) as u64, "{bytes}");
+    let t1 = Targets::new(
+        wgpu::TextureFormat::Rgba8Unorm,
+        Some(wgpu::TextureFormat::Depth32Float),
+    );
+    let t4 = Targets::new(wgpu::TextureFormat::Rgba16Float, None).with_samples(4);
+    let quad = Renderer::with_maps(&ctx.device, &ctx.queue, t1, maps.clone());
+    let scene = MeshScene::new(Shape::Sphere.mesh(16), depth as f64, 1.0);
+    let walk = WalkScene::new(&scene);
+    let mesh = MeshRenderer::with_maps(&ctx.device, &ctx.queue, t4, maps.clone(), &walk).unwrap();
+    assert!(Arc::ptr_eq(quad.maps(), &maps));
+    assert!(Arc::ptr_eq(mesh.maps().maps(), &maps));
+    assert_eq!(
+        Arc::strong_count(&maps),
+        3,
+        "the local, the quad's, the mesh's"
+    );
+    drop(quad);
+    drop(mesh);
+    assert_eq!(Arc::strong_count(&maps), 1);
+}

@@ -200,7 +200,8 @@ fn main() {
 
     let make_pipeline = || -> (wgpu::RenderPipeline, wgpu::BindGroupLayout) {
         if shader == "ours" && vs_entry == "vs_main" && fs_entry == "fs_main" {
-            let p = Pipeline::new(dev, variant, &targets).expect("pipeline");
+            let p = Pipeline::new(dev, variant, view::gpu::bindings::Host::Prism, &targets)
+                .expect("pipeline");
             return (p.pipeline, p.layout);
         }
         let depth = shader.ends_with("depth");

@@ -22,6 +22,7 @@ use std::collections::HashMap;
 use bytemuck::{Pod, Zeroable};
 
 use super::bindings::{bindings, Binding, Host};
+use super::pipeline::{Pipeline, PipelineCache};
 use super::renderer::{GpuMaps, Renderer, Targets};
 use super::textures::MapEncodings;
 use super::uniforms::{SzCamera, SzDebugScales, SzLight, SzMarchParams, SzSurface};
@@ -97,75 +98,6 @@ pub fn layout_entries(v: &MeshVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
     super::bindings::layout_entries(v, Host::Mesh)
 }
 
-/// A compiled mesh variant.
-struct MeshPipeline {
-    layout: wgpu::BindGroupLayout,
-    pipeline: wgpu::RenderPipeline,
-}
-
-impl MeshPipeline {
-    fn new(
-        device: &wgpu::Device,
-        variant: MeshVariant,
-        targets: Targets,
-    ) -> Result<MeshPipeline, GpuError> {
-        targets.check()?;
-        let source = variant.source()?;
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("safezone mesh"),
-            source: wgpu::ShaderSource::Wgsl(source.into()),
-        });
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("safezone mesh bindings"),
-            entries: &layout_entries(&variant),
-        });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("safezone mesh layout"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("safezone mesh"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                // The box's triangles are counter-clockwise seen from outside
-                // in world axes (no mirror, unlike the quad's prism space).
-                front_face: wgpu::FrontFace::Ccw,
-                // Back faces only: one fragment per covered pixel (the box is
-                // convex), and the eye may be inside it.
-                cull_mode: Some(wgpu::Face::Front),
-                ..Default::default()
-            },
-            depth_stencil: targets.depth_stencil(),
-            multisample: targets.multisample(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: targets.color,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
-        if let Some(err) = pollster::block_on(scope.pop()) {
-            return Err(GpuError::Shader(format!("mesh variant {variant:?}: {err}")));
-        }
-        Ok(MeshPipeline { layout, pipeline })
-    }
-}
-
 struct MeshSlot {
     uniforms: wgpu::Buffer,
     variant: MeshVariant,
@@ -182,7 +114,8 @@ pub struct MeshRenderer {
     nodes: wgpu::Buffer,
     frames: wgpu::Buffer,
     prism_count: usize,
-    pipelines: HashMap<MeshVariant, MeshPipeline>,
+    pipelines: HashMap<MeshVariant, Arc<Pipeline>>,
+    cache: Arc<PipelineCache>,
     slots: Vec<Option<MeshSlot>>,
 }
 
@@ -319,8 +252,18 @@ impl MeshRenderer {
             frames,
             prism_count: n,
             pipelines: HashMap::new(),
+            cache: PipelineCache::new(),
             slots: Vec::new(),
         })
+    }
+
+    /// Takes its pipelines from `cache` (shared with the other renderers on
+    /// this device, quads' included) instead of its own.
+    pub fn with_pipeline_cache(mut self, cache: Arc<PipelineCache>) -> Self {
+        self.cache = cache.clone();
+        self.quad = self.quad.with_pipeline_cache(cache);
+        self.pipelines.clear();
+        self
     }
 
     /// The quad renderer that holds the maps (formats, adapter name).
@@ -352,7 +295,12 @@ impl MeshRenderer {
         let variant = self.variant(cfg, hits.is_some())?;
         let params = MeshParams::new(self.quad.surface(), cfg, scales, self.root)?;
         if !self.pipelines.contains_key(&variant) {
-            let p = MeshPipeline::new(&self.device, variant, self.quad.targets())?;
+            let p = self.cache.get(
+                &self.device,
+                *variant.as_quad(),
+                Host::Mesh,
+                &self.quad.targets(),
+            )?;
             self.pipelines.insert(variant, p);
         }
         if self.slots.len() <= slot {

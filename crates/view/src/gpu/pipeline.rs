@@ -1,8 +1,14 @@
-//! Bind group layouts and render pipelines, one per [`ShaderVariant`] and
-//! target formats.
+//! Bind group layouts and render pipelines, one per host ([`Host`]: the
+//! quad's prism, a mesh), [`ShaderVariant`] and [`super::Targets`], and the
+//! cache that shares them between every renderer on one device
+//! ([`PipelineCache`]).
 //!
 //! Bindings: the table in [`super::bindings`].
 
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+use super::bindings::Host;
 use super::{GpuError, ShaderVariant};
 
 /// Depth format of the targets this crate's hosts create (an embedding host
@@ -13,6 +19,8 @@ pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 pub struct Pipeline {
     /// What was compiled.
     pub variant: ShaderVariant,
+    /// For which host shader.
+    pub host: Host,
     /// Its bind group layout.
     pub layout: wgpu::BindGroupLayout,
     /// The pipeline.
@@ -29,17 +37,18 @@ pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
 }
 
 impl Pipeline {
-    /// Composes, compiles and links `variant` for the host's `targets`
-    /// (formats, depth test, sample count; no depth attachment: the variant
-    /// must not write depth).
+    /// Composes, compiles and links `variant` of `host` for the host's
+    /// `targets` (formats, depth test, sample count; no depth attachment:
+    /// the variant must not write depth).
     pub fn new(
         device: &wgpu::Device,
         variant: ShaderVariant,
+        host: Host,
         targets: &super::Targets,
     ) -> Result<Self, GpuError> {
         targets.check()?;
         let (color_format, depth_format) = (targets.color, targets.depth);
-        let source = variant.source()?;
+        let source = crate::wgsl::compose(&variant, host)?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("safezone prism"),
@@ -47,7 +56,7 @@ impl Pipeline {
         });
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("safezone bindings"),
-            entries: &layout_entries(&variant),
+            entries: &super::bindings::layout_entries(&variant, host),
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("safezone layout"),
@@ -68,9 +77,15 @@ impl Pipeline {
                 // The prism's triangles are counter-clockwise seen from
                 // outside in prism axes; world_to_prism mirrors y (image
                 // row 0 at the top), which makes them clockwise in world.
-                front_face: wgpu::FrontFace::Cw,
+                // The mesh's box is counter-clockwise seen from outside in
+                // world axes (no mirror).
+                front_face: match host {
+                    Host::Prism => wgpu::FrontFace::Cw,
+                    Host::Mesh => wgpu::FrontFace::Ccw,
+                },
                 // Back faces only: exactly one fragment per covered pixel
-                // (the prism is convex), and the camera may be inside it.
+                // (the prism and the box are convex), and the camera may be
+                // inside.
                 cull_mode: Some(wgpu::Face::Front),
                 ..Default::default()
             },
@@ -90,14 +105,73 @@ impl Pipeline {
             cache: None,
         });
         if let Some(err) = pollster::block_on(scope.pop()) {
-            return Err(GpuError::Shader(format!("variant {variant:?}: {err}")));
+            return Err(GpuError::Shader(format!(
+                "{host:?} variant {variant:?}: {err}"
+            )));
         }
         Ok(Pipeline {
             variant,
+            host,
             layout,
             pipeline,
             color_format,
             depth_format,
         })
+    }
+}
+
+/// The pipelines of one device, shared by every renderer on it that is given
+/// the cache ([`super::Renderer::with_pipeline_cache`],
+/// [`super::mesh::MeshRenderer::with_pipeline_cache`]): a variant is compiled
+/// once per device, host and targets, however many bundles, tiles and meshes
+/// draw it. A renderer without one gets its own.
+#[derive(Default)]
+pub struct PipelineCache {
+    pipelines: Mutex<HashMap<(Host, ShaderVariant, super::Targets), Arc<Pipeline>>>,
+}
+
+impl PipelineCache {
+    /// An empty cache.
+    pub fn new() -> Arc<PipelineCache> {
+        Arc::new(PipelineCache::default())
+    }
+
+    /// The pipeline of `variant` for `host` and `targets`, compiled on first
+    /// use (by whichever renderer asks first).
+    pub fn get(
+        &self,
+        device: &wgpu::Device,
+        variant: ShaderVariant,
+        host: Host,
+        targets: &super::Targets,
+    ) -> Result<Arc<Pipeline>, GpuError> {
+        let key = (host, variant, *targets);
+        if let Some(p) = self.lock().get(&key) {
+            return Ok(p.clone());
+        }
+        // Compiled outside the lock (another renderer may compile another
+        // variant meanwhile; a race on the same one compiles it twice and
+        // keeps the first).
+        let p = Arc::new(Pipeline::new(device, variant, host, targets)?);
+        Ok(self.lock().entry(key).or_insert(p).clone())
+    }
+
+    /// Pipelines compiled so far.
+    pub fn len(&self) -> usize {
+        self.lock().len()
+    }
+
+    /// Whether none is compiled yet.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn lock(
+        &self,
+    ) -> std::sync::MutexGuard<'_, HashMap<(Host, ShaderVariant, super::Targets), Arc<Pipeline>>>
+    {
+        // A panic while holding the lock leaves the map consistent (inserts
+        // are single calls): recover it.
+        self.pipelines.lock().unwrap_or_else(|e| e.into_inner())
     }
 }

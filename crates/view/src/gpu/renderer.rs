@@ -25,7 +25,7 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 use super::bindings::{bindings, Binding, Host};
-use super::pipeline::Pipeline;
+use super::pipeline::{Pipeline, PipelineCache};
 use super::shader::{error_view_on_gpu, exact_on_gpu};
 use super::textures::{self, Encoding, MapEncodings, MapTexture};
 use super::uniforms::{Params, SzSurface};
@@ -38,7 +38,7 @@ use crate::Surface;
 /// The host's render targets the pipelines are built for: formats, the depth
 /// test, the sample count and the colour encoding. Make it with
 /// [`Targets::new`] and the `with_*` methods (fields may be added).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub struct Targets {
     /// Colour attachment 0.
@@ -194,7 +194,8 @@ pub struct Renderer {
     targets: Targets,
     maps: Arc<GpuMaps>,
     conservative_depth: bool,
-    pipelines: HashMap<ShaderVariant, Pipeline>,
+    pipelines: HashMap<ShaderVariant, Arc<Pipeline>>,
+    cache: Arc<PipelineCache>,
     slots: Vec<Option<Slot>>,
 }
 
@@ -233,8 +234,22 @@ impl Renderer {
                 .features()
                 .contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST),
             pipelines: HashMap::new(),
+            cache: PipelineCache::new(),
             slots: Vec::new(),
         }
+    }
+
+    /// Takes its pipelines from `cache` (shared with the other renderers on
+    /// this device) instead of its own.
+    pub fn with_pipeline_cache(mut self, cache: Arc<PipelineCache>) -> Self {
+        self.cache = cache;
+        self.pipelines.clear();
+        self
+    }
+
+    /// The pipeline cache it compiles into.
+    pub fn pipeline_cache(&self) -> &Arc<PipelineCache> {
+        &self.cache
     }
 
     /// The maps this renderer draws (to share with other renderers).
@@ -569,7 +584,9 @@ impl Renderer {
     /// The pipeline of `variant`, compiled on first use.
     pub fn pipeline(&mut self, variant: ShaderVariant) -> Result<&Pipeline, GpuError> {
         if !self.pipelines.contains_key(&variant) {
-            let p = Pipeline::new(&self.device, variant, &self.targets)?;
+            let p = self
+                .cache
+                .get(&self.device, variant, Host::Prism, &self.targets)?;
             self.pipelines.insert(variant, p);
         }
         Ok(&self.pipelines[&variant])

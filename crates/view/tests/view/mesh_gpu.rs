@@ -648,4 +648,50 @@ fn quad_and_mesh_renderers_share_one_upload_of_the_maps() {
     drop(quad);
     drop(mesh);
     assert_eq!(Arc::strong_count(&maps), 1);
+
+    // One pipeline cache for the device: a variant is compiled once however
+    // many renderers (bundles) draw it; a mesh of the same variant is
+    // another pipeline (another host), other targets another.
+    let cache = view::gpu::pipeline::PipelineCache::new();
+    let cfg = RenderConfig {
+        camera: camera(35.0, 20.0, depth, 32),
+        method: Method::Relief,
+        params: MarchParams::new(32.0, 3, Skips::Count(0)).unwrap(),
+        light: Light::default(),
+        debug: None,
+    };
+    let other = bumps(Border::Clamp, depth);
+    let mut a = Renderer::new(&ctx.device, &ctx.queue, t1, &ctx.adapter_name, &s, &enc)
+        .unwrap()
+        .with_pipeline_cache(cache.clone());
+    let mut b = Renderer::new(&ctx.device, &ctx.queue, t1, &ctx.adapter_name, &other, &enc)
+        .unwrap()
+        .with_pipeline_cache(cache.clone());
+    let scales = DebugScales::default();
+    a.prepare(0, &cfg, &scales, None).unwrap();
+    assert_eq!(cache.len(), 1);
+    b.prepare(0, &cfg, &scales, None).unwrap();
+    b.prepare(1, &cfg, &scales, None).unwrap();
+    let border_differs = a.variant(&cfg, false).unwrap() != b.variant(&cfg, false).unwrap();
+    assert!(border_differs, "a clamp and a wrap bundle: two variants");
+    assert_eq!(
+        cache.len(),
+        2,
+        "a second bundle of the same variant compiles nothing new"
+    );
+    a.prepare(1, &cfg, &scales, None).unwrap();
+    assert_eq!(cache.len(), 2);
+    let mut m = MeshRenderer::with_maps(&ctx.device, &ctx.queue, t1, maps.clone(), &walk)
+        .unwrap()
+        .with_pipeline_cache(cache.clone());
+    m.prepare(0, &cfg, &scales, None).unwrap();
+    assert_eq!(cache.len(), 3, "the mesh host is another pipeline");
+    let mut c = Renderer::with_maps(&ctx.device, &ctx.queue, t4, maps.clone())
+        .with_pipeline_cache(cache.clone());
+    c.prepare(0, &cfg, &scales, None).unwrap();
+    assert_eq!(cache.len(), 4, "other targets are another pipeline");
+    let mut d = Renderer::with_maps(&ctx.device, &ctx.queue, t4, maps.clone())
+        .with_pipeline_cache(cache.clone());
+    d.prepare(0, &cfg, &scales, None).unwrap();
+    assert_eq!(cache.len(), 4);
 }

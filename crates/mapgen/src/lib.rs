@@ -93,6 +93,16 @@ pub use normals::{gradient, normal_from_gradient, NormalConvention, NormalMethod
 pub use quantize::{requantize, Encoding, Rounding, Samples};
 pub use zones::{parse_deltas, radius, ZoneMap, DEFAULT_DELTAS};
 
+/// Opens `path` for reading if it is a regular file, with the bundle
+/// reader's rules (issue 9 §3, issue 21 §5): a FIFO, device, socket or
+/// directory is refused before it is opened and never blocks (on Linux the
+/// open is `O_NONBLOCK`, re-checked with `fstat`); `follow_symlinks = false`
+/// refuses a symbolic link as well. For other crates' inputs (glTF buffers,
+/// material images). Errors are one line naming the file.
+pub fn open_regular_file(path: &std::path::Path, follow_symlinks: bool) -> Result<std::fs::File> {
+    fsread::open_regular(path, follow_symlinks, "cannot open file")
+}
+
 /// Window maximum and minimum of `w × h` row-major heights over
 /// `[i − rs, i + rs] × [j − rt, j + rt]`, indices beyond the edge resolved by
 /// `border`: the separable filter that builds every zone map, on f32 samples

@@ -280,22 +280,41 @@ pub enum MaterialError {
     },
 }
 
-/// An image decoded to `[0, 1]` channel values: width, height, channels
-/// (1–4, grey/grey-alpha/RGB/RGBA as stored), values row-major.
-fn decode_png(path: &std::path::Path) -> Result<(usize, usize, usize, Vec<f32>), MaterialError> {
+/// Bytes a material keeps per texel (linear RGBA f32).
+pub const MATERIAL_BYTES_PER_TEXEL: u64 = 16;
+
+/// A PNG opened for decoding: the reader after its header, its size and
+/// the bytes of its decoded frame.
+struct PngHeader {
+    reader: png::Reader<std::io::BufReader<std::fs::File>>,
+    w: usize,
+    h: usize,
+    frame_bytes: usize,
+}
+
+/// Opens a material PNG with the heightmap reader's rules: a regular file
+/// (a FIFO or device is refused without blocking, `mapgen::open_regular_file`),
+/// ancillary chunks that inflate (iCCP, zTXt, iTXt) skipped, the decoder's
+/// allocations within `max_bytes`, sides at most [`MAX_MATERIAL_SIDE`].
+fn open_png(path: &std::path::Path, max_bytes: u64) -> Result<PngHeader, MaterialError> {
     let err = |why: String| MaterialError::Decode {
-        path: path.display().to_string(),
+        path: mapgen_shown(path),
         why,
     };
-    let file = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
-    let mut dec = png::Decoder::new_with_limits(
-        std::io::BufReader::new(file),
-        png::Limits { bytes: 1 << 30 },
-    );
+    let file = mapgen::open_regular_file(path, true).map_err(|e| {
+        let e = e.to_string();
+        err(e.rsplit_once(": ").map_or(e.as_str(), |(_, r)| r).to_string())
+    })?;
+    let mut dec = png::Decoder::new(std::io::BufReader::new(file));
+    dec.set_limits(png::Limits {
+        bytes: usize::try_from(max_bytes).unwrap_or(usize::MAX),
+    });
+    dec.set_ignore_iccp_chunk(true);
+    dec.set_ignore_text_chunk(true);
     dec.set_transformations(png::Transformations::EXPAND);
-    let mut reader = dec
+    let reader = dec
         .read_info()
-        .map_err(|e| err(format!("not a readable PNG: {e}")))?;
+        .map_err(|e| err(format!("not a readable PNG: {}", one_line(&e.to_string()))))?;
     let (w, h) = {
         let info = reader.info();
         (info.width, info.height)
@@ -305,66 +324,146 @@ fn decode_png(path: &std::path::Path) -> Result<(usize, usize, usize, Vec<f32>),
             "image is {w}x{h}, sides must be 1 to {MAX_MATERIAL_SIDE}"
         )));
     }
-    let size = reader
+    let frame_bytes = reader
         .output_buffer_size()
         .ok_or_else(|| err("image too large".into()))?;
-    let mut buf = vec![0u8; size];
-    let frame = reader
-        .next_frame(&mut buf)
-        .map_err(|e| err(format!("not a readable PNG: {e}")))?;
-    let channels = frame.color_type.samples();
-    let values: Vec<f32> = match frame.bit_depth {
-        png::BitDepth::Sixteen => buf[..frame.buffer_size()]
-            .chunks_exact(2)
-            .map(|b| u16::from_be_bytes([b[0], b[1]]) as f32 / 65535.0)
-            .collect(),
-        _ => buf[..frame.buffer_size()]
-            .iter()
-            .map(|&b| b as f32 / 255.0)
-            .collect(),
+    Ok(PngHeader {
+        reader,
+        w: w as usize,
+        h: h as usize,
+        frame_bytes,
+    })
+}
+
+fn one_line(s: &str) -> String {
+    s.chars()
+        .map(|c| if c.is_control() { ' ' } else { c })
+        .collect()
+}
+
+fn mapgen_shown(p: &std::path::Path) -> String {
+    one_line(&p.display().to_string())
+}
+
+/// Checks `texels × 16 + frame` against the budget before decoding.
+fn check_material_budget(
+    path: &std::path::Path,
+    hd: &PngHeader,
+    max_bytes: u64,
+) -> Result<(), MaterialError> {
+    let px = (hd.w as u64) * (hd.h as u64);
+    let need = px * MATERIAL_BYTES_PER_TEXEL + hd.frame_bytes as u64;
+    if need > max_bytes {
+        return Err(MaterialError::Decode {
+            path: mapgen_shown(path),
+            why: format!(
+                "a {}x{} material ({MATERIAL_BYTES_PER_TEXEL} bytes per texel kept, {} decoded) needs about {} MiB, over the budget of {} MiB (raise --max-bytes)",
+                hd.w,
+                hd.h,
+                (hd.frame_bytes as u64).div_ceil(px),
+                need.div_ceil(1 << 20),
+                max_bytes.div_ceil(1 << 20)
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Decodes the frame and calls `put(texel, channels)` with each texel's
+/// `[0, 1]` channel values (1–4 as stored).
+fn decode_frame(
+    path: &std::path::Path,
+    mut hd: PngHeader,
+    mut put: impl FnMut(usize, &[f32]),
+) -> Result<(), MaterialError> {
+    let err = |why: String| MaterialError::Decode {
+        path: mapgen_shown(path),
+        why,
     };
-    let (w, h) = (w as usize, h as usize);
-    if values.len() != w * h * channels {
+    let mut buf = Vec::new();
+    buf.try_reserve_exact(hd.frame_bytes)
+        .map_err(|_| err(format!("cannot allocate {} bytes to decode it", hd.frame_bytes)))?;
+    buf.resize(hd.frame_bytes, 0);
+    let frame = hd
+        .reader
+        .next_frame(&mut buf)
+        .map_err(|e| err(format!("not a readable PNG: {}", one_line(&e.to_string()))))?;
+    let c = frame.color_type.samples();
+    let sixteen = frame.bit_depth == png::BitDepth::Sixteen;
+    let per = c * if sixteen { 2 } else { 1 };
+    let data = &buf[..frame.buffer_size()];
+    if data.len() != hd.w * hd.h * per {
         return Err(err("truncated image data".into()));
     }
-    Ok((w, h, channels, values))
+    let mut px = [0.0f32; 4];
+    for (i, t) in data.chunks_exact(per).enumerate() {
+        for k in 0..c {
+            px[k] = if sixteen {
+                u16::from_be_bytes([t[2 * k], t[2 * k + 1]]) as f32 / 65535.0
+            } else {
+                t[k] as f32 / 255.0
+            };
+        }
+        put(i, &px[..c]);
+    }
+    Ok(())
 }
 
 impl Material {
-    /// Reads an sRGB albedo PNG (grey, grey-alpha, RGB or RGBA, 8 or 16 bit;
-    /// alpha ignored) and converts it to linear; with a roughness map, reads
-    /// its first channel as linear roughness (it must have the albedo's size).
+    /// [`Material::from_png_with`] under mapgen's default budget (4 GiB).
     pub fn from_png(
         albedo: &std::path::Path,
         roughness: Option<&std::path::Path>,
     ) -> Result<Material, MaterialError> {
-        let (w, h, c, v) = decode_png(albedo)?;
-        let mut texels: Vec<[f32; 4]> = (0..w * h)
-            .map(|i| {
-                let px = &v[i * c..i * c + c];
-                let rgb = if c >= 3 {
-                    [px[0], px[1], px[2]]
-                } else {
-                    [px[0]; 3]
-                };
-                let l = rgb.map(srgb_to_linear);
-                [l[0], l[1], l[2], 1.0]
-            })
-            .collect();
+        Self::from_png_with(albedo, roughness, mapgen::DEFAULT_MAX_BYTES)
+    }
+
+    /// Reads an sRGB albedo PNG (grey, grey-alpha, RGB or RGBA, 8 or 16 bit;
+    /// alpha ignored) and converts it to linear; with a roughness map, reads
+    /// its first channel as linear roughness (it must have the albedo's size).
+    ///
+    /// The heightmap reader's rules (issue 21 §5): regular files only (a
+    /// FIFO is refused, never waited on), iCCP/zTXt/iTXt skipped, and
+    /// `max_bytes` checked against the texels kept (16 B each) plus the
+    /// decoded frame before anything is decoded.
+    pub fn from_png_with(
+        albedo: &std::path::Path,
+        roughness: Option<&std::path::Path>,
+        max_bytes: u64,
+    ) -> Result<Material, MaterialError> {
+        let hd = open_png(albedo, max_bytes)?;
+        check_material_budget(albedo, &hd, max_bytes)?;
+        let (w, h) = (hd.w, hd.h);
+        let mut texels: Vec<[f32; 4]> = Vec::new();
+        texels
+            .try_reserve_exact(w * h)
+            .map_err(|_| MaterialError::Decode {
+                path: mapgen_shown(albedo),
+                why: "cannot allocate its texels".into(),
+            })?;
+        texels.resize(w * h, [0.0; 4]);
+        decode_frame(albedo, hd, |i, px| {
+            let rgb = if px.len() >= 3 {
+                [px[0], px[1], px[2]]
+            } else {
+                [px[0]; 3]
+            };
+            let l = rgb.map(srgb_to_linear);
+            texels[i] = [l[0], l[1], l[2], 1.0];
+        })?;
         if let Some(rp) = roughness {
-            let (rw, rh, rc, rv) = decode_png(rp)?;
-            if (rw, rh) != (w, h) {
+            let rh = open_png(rp, max_bytes)?;
+            if (rh.w, rh.h) != (w, h) {
                 return Err(MaterialError::Size {
-                    path: rp.display().to_string(),
-                    got_w: rw,
-                    got_h: rh,
+                    path: mapgen_shown(rp),
+                    got_w: rh.w,
+                    got_h: rh.h,
                     want_w: w,
                     want_h: h,
                 });
             }
-            for (i, t) in texels.iter_mut().enumerate() {
-                t[3] = rv[i * rc];
-            }
+            check_material_budget(rp, &rh, max_bytes)?;
+            decode_frame(rp, rh, |i, px| texels[i][3] = px[0])?;
         }
         Ok(Material {
             width: w,

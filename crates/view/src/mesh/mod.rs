@@ -91,6 +91,11 @@ pub struct Mesh {
     /// Kept as they are (`docs/meshes.md` §1, "Inconsistent normals"); counted
     /// so that the CLI can say so.
     pub against_winding: usize,
+    /// Vertices whose given tangent was unusable (zero, shorter than 1e-6, or
+    /// not finite: an all-zero TANGENT would flatten the normal map's shading)
+    /// and was replaced by a generated one ([`tangents`]); counted so that the
+    /// CLI can say so. 0 when the file gives none (all are generated then).
+    pub tangents_regenerated: usize,
 }
 
 impl Mesh {
@@ -103,7 +108,9 @@ impl Mesh {
     ///   mapping can be defined on them); if none remains it is an error.
     /// - Normals that are zero are replaced by the area-weighted face normal
     ///   of the vertex's triangles; every normal is renormalized.
-    /// - Tangents: `None` generates MikkTSpace tangents ([`tangents`]).
+    /// - Tangents: `None` generates MikkTSpace tangents ([`tangents`]); given
+    ///   tangents that are zero or not finite are replaced by generated ones
+    ///   and counted in [`Mesh::tangents_regenerated`].
     /// - Shell normals: [`weld_normals`] of the (repaired) normals.
     /// - Normals against the winding are kept and counted
     ///   ([`Mesh::against_winding`]).
@@ -215,10 +222,24 @@ impl Mesh {
             triangles: kept,
             dropped,
             against_winding,
+            tangents_regenerated: 0,
+        };
+        let usable = |t: &[f64; 4]| {
+            t.iter().all(|x| x.is_finite()) && norm([t[0], t[1], t[2]]) > 1e-6
         };
         mesh.tangents = match tangents {
-            Some(t) if t.iter().flatten().all(|x| x.is_finite()) => t,
-            _ => tangents::generate(&mesh),
+            Some(t) if t.iter().all(usable) => t,
+            Some(mut t) => {
+                let generated = tangents::generate(&mesh);
+                for (k, g) in t.iter_mut().zip(generated) {
+                    if !usable(k) {
+                        *k = g;
+                        mesh.tangents_regenerated += 1;
+                    }
+                }
+                t
+            }
+            None => tangents::generate(&mesh),
         };
         Ok(mesh)
     }
@@ -266,13 +287,13 @@ pub fn weld_normals(positions: &[[f64; 3]], normals: &[[f64; 3]]) -> Vec<[f64; 3
     }
     let mut out = normals.to_vec();
     for members in groups.values() {
+        // Distinct normals in the order of their first vertex (a set, so a
+        // position shared by thousands of vertices stays linear).
         let mut distinct: Vec<[f64; 3]> = Vec::new();
+        let mut seen = std::collections::HashSet::new();
         for &i in members {
             let n = normals[i];
-            if !distinct
-                .iter()
-                .any(|d| d.map(f64::to_bits) == n.map(f64::to_bits))
-            {
+            if seen.insert(n.map(f64::to_bits)) {
                 distinct.push(n);
             }
         }

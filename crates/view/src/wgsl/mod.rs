@@ -471,11 +471,7 @@ impl ShaderVariant {
     pub fn all() -> Vec<ShaderVariant> {
         let mut v = Vec::new();
         for method in Method::MARCHERS {
-            let zone_opts: &[(bool, bool)] = if method == Method::Zones {
-                &[(false, false), (true, false), (true, true)]
-            } else {
-                &[(false, false)]
-            };
+            let zone_opts = zone_options(method);
             for &(dilation, erosion) in zone_opts {
                 for normal_map in [false, true] {
                     for wrap in [false, true] {
@@ -514,6 +510,16 @@ impl ShaderVariant {
     /// The composed WGSL of this variant for the quad's prism host.
     pub fn source(&self) -> Result<String, WgslError> {
         compose(self, Host::Prism)
+    }
+}
+
+/// The (dilation, erosion) bindings a method's variants can have: zones
+/// without skips, with the dilation map, with both; the others none.
+fn zone_options(method: Method) -> &'static [(bool, bool)] {
+    if method == Method::Zones {
+        &[(false, false), (true, false), (true, true)]
+    } else {
+        &[(false, false)]
     }
 }
 
@@ -634,11 +640,7 @@ impl MeshVariant {
     pub fn all() -> Vec<MeshVariant> {
         let mut v = Vec::new();
         for method in Method::MARCHERS {
-            let zone_opts: &[(bool, bool)] = if method == Method::Zones {
-                &[(false, false), (true, false), (true, true)]
-            } else {
-                &[(false, false)]
-            };
+            let zone_opts = zone_options(method);
             for &(dilation, erosion) in zone_opts {
                 for nw in [false, true] {
                     for view in GPU_VIEWS {

@@ -158,15 +158,38 @@ pub fn maxmip_patch_f(h: [f32; 4], u0: f32, v0: f32, z0: f32, d: [f32; 3], tau: 
     z0 + tau * d[2] - crate::surface::lerp(top, bottom, v)
 }
 
+/// What [`maxmip_patch_solve`] finds on one patch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PatchSolve {
+    /// First `α ∈ [a0, a1]` with `f ≤ 0`, or −1 when there is none.
+    pub alpha: f32,
+    /// When there is none (`alpha < 0`): `f` at the end `a1` as the patch
+    /// test evaluated it ([`maxmip_patch_f`] at `τ = a1 − a0`; at `τ = 0`
+    /// when the segment is empty), `> 0`; `u_end`, `v_end` the clamped patch
+    /// coordinates of that point. The combined traversal starts a cone step
+    /// there without another height fetch (`docs/design.md` §13).
+    pub f_end: f32,
+    /// `u ∈ [0, 1]` of the end point in the cell.
+    pub u_end: f32,
+    /// `v ∈ [0, 1]` of the end point in the cell.
+    pub v_end: f32,
+}
+
 /// First `α ∈ [a0, a1]` with `f ≤ 0` on the patch of cell `(i, j)`, or −1
-/// (one height fetch: the four corners). With `B = h10 − h00`, `C = h01 −
+/// (one height fetch: the four corners): [`maxmip_patch_solve`]'s `alpha`.
+/// Twin of `sz_maxmip_patch_hit`.
+pub fn maxmip_patch_hit(probe: &mut Probe, i: i32, j: i32, a0: f32, a1: f32) -> f32 {
+    maxmip_patch_solve(probe, i, j, a0, a1).alpha
+}
+
+/// The exact patch solve (one height fetch: the four corners). With `B = h10 − h00`, `C = h01 −
 /// h00`, `D = h11 − h10 − h01 + h00` and `τ = α − a0`, `f(τ) = c0 + c1·τ +
 /// c2·τ²`, `c1 = dz − (B·du + C·dv + D·(u0·dv + v0·du))`, `c2 = −D·du·dv`;
 /// roots from the cancellation-free pair `q = −(c1 + sign(c1)·√disc)/2`,
 /// `q/c2`, `c0/q`; the roots, the vertex and the cell exit are checked in
 /// increasing order by evaluating `f` itself, and a first non-positive point
-/// that is not a root is bracketed and bisected. Twin of `sz_maxmip_patch_hit`.
-pub fn maxmip_patch_hit(probe: &mut Probe, i: i32, j: i32, a0: f32, a1: f32) -> f32 {
+/// that is not a root is bracketed and bisected.
+pub fn maxmip_patch_solve(probe: &mut Probe, i: i32, j: i32, a0: f32, a1: f32) -> PatchSolve {
     let s = probe.surface;
     let (i, j) = (i as i64, j as i64);
     let h = [
@@ -182,13 +205,25 @@ pub fn maxmip_patch_hit(probe: &mut Probe, i: i32, j: i32, a0: f32, a1: f32) -> 
     let u0 = (r.entry[0] * w - 0.5 + a0 * d[0]) - i as f32;
     let v0 = (r.entry[1] * hh - 0.5 + a0 * d[1]) - j as f32;
     let z0 = r.entry[2] + a0 * d[2];
+    let found = |alpha: f32| PatchSolve {
+        alpha,
+        f_end: 0.0,
+        u_end: 0.0,
+        v_end: 0.0,
+    };
+    let none = |tau: f32, f_end: f32| PatchSolve {
+        alpha: -1.0,
+        f_end,
+        u_end: (u0 + tau * d[0]).clamp(0.0, 1.0),
+        v_end: (v0 + tau * d[1]).clamp(0.0, 1.0),
+    };
     let c0 = maxmip_patch_f(h, u0, v0, z0, d, 0.0);
     if c0 <= 0.0 {
-        return a0;
+        return found(a0);
     }
     let len = a1 - a0;
     if !(len > 0.0) {
-        return -1.0;
+        return none(0.0, c0);
     }
     let b = h[1] - h[0];
     let c = h[2] - h[0];
@@ -232,11 +267,13 @@ pub fn maxmip_patch_hit(probe: &mut Probe, i: i32, j: i32, a0: f32, a1: f32) -> 
         }
     }
     let mut lo = 0.0f32;
+    let mut f_end = c0;
     for m in 0..=n {
         let (tau, root) = if m < n { (ct[m], cr[m]) } else { (len, false) };
-        if maxmip_patch_f(h, u0, v0, z0, d, tau) <= 0.0 {
+        let f_tau = maxmip_patch_f(h, u0, v0, z0, d, tau);
+        if f_tau <= 0.0 {
             if root {
-                return a0 + tau;
+                return found(a0 + tau);
             }
             // Bisect (lo, tau]: f(lo) > 0 ≥ f(tau), f monotone between.
             let mut hi = tau;
@@ -252,11 +289,159 @@ pub fn maxmip_patch_hit(probe: &mut Probe, i: i32, j: i32, a0: f32, a1: f32) -> 
                     lo = mid;
                 }
             }
-            return if hi == len { a1 } else { a0 + hi };
+            return found(if hi == len { a1 } else { a0 + hi });
         }
         lo = tau;
+        f_end = f_tau;
     }
-    -1.0
+    none(len, f_end)
+}
+
+/// The walk's per-ray constants and state (module docs): texel-space entry
+/// `e = (x_E, y_E)` and rate `d = (d_s·W, d_t·H)`, the grid size, the top
+/// level, and the current cell, level and `α` (`f > 0` on `[0, α)`).
+/// [`march_maxmip`] and the combined traversal share it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MaxMipWalk {
+    /// Whether the border wraps.
+    pub wrap: bool,
+    /// `[W, H]`.
+    pub n: [i32; 2],
+    /// `[x_E, y_E]`, texel coordinates of the entry.
+    pub e: [f32; 2],
+    /// `[d_s·W, d_t·H]`.
+    pub d: [f32; 2],
+    /// `α_X`.
+    pub alpha_x: f32,
+    /// The pyramid's top level.
+    pub top: u32,
+    /// The current cell `(i, j)`.
+    pub cell: [i32; 2],
+    /// The current level.
+    pub k: u32,
+    /// The current `α`.
+    pub a: f32,
+}
+
+/// The current block of a [`MaxMipWalk`] and where the ray leaves it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MaxMipBlock {
+    /// First cells of the block, `[x_lo, y_lo]`.
+    pub lo: [i32; 2],
+    /// Last cells of the block, `[x_hi, y_hi]`.
+    pub hi: [i32; 2],
+    /// `α` at which the ray leaves the block's column, `[α_x, α_y]`.
+    pub exits: [f32; 2],
+    /// `min(α_x, α_y, α_X)`, never below the walk's `α`.
+    pub a_exit: f32,
+}
+
+impl MaxMipWalk {
+    /// The walk of `ray` over `surface` (pyramid top level `top`) at `α = 0`,
+    /// on the top level.
+    pub fn new(surface: &Surface, ray: &PrismRay, top: u32) -> Self {
+        let (w, h) = (surface.width as f32, surface.height as f32);
+        let mut walk = MaxMipWalk {
+            wrap: surface.border == Border::Wrap,
+            n: [surface.width as i32, surface.height as i32],
+            e: [ray.entry[0] * w - 0.5, ray.entry[1] * h - 0.5],
+            d: [ray.dir[0] * w, ray.dir[1] * h],
+            alpha_x: ray.alpha_exit,
+            top,
+            cell: [0, 0],
+            k: top,
+            a: 0.0,
+        };
+        walk.relocate(0.0, top);
+        walk
+    }
+
+    /// Moves the walk to `α = a` on level `k` (clamped to the top): the cell
+    /// the ray occupies there ([`maxmip_cell_of`]). The caller guarantees
+    /// `f > 0` on `[0, a)`.
+    pub fn relocate(&mut self, a: f32, k: u32) {
+        self.a = a;
+        self.k = k.min(self.top);
+        for ax in 0..2 {
+            let x = self.e[ax] + a * self.d[ax];
+            self.cell[ax] = maxmip_cell_of(x, self.d[ax], self.n[ax], self.wrap);
+        }
+    }
+
+    /// The level-`k` block of cell `c` on axis `ax`, as its first cell:
+    /// period + canonical block.
+    fn block_of(&self, c: i32, k: u32, ax: usize) -> i32 {
+        let p = maxmip_period(c, self.n[ax], self.wrap);
+        p + maxmip_block_lo(c - p, k, self.wrap)
+    }
+
+    /// The current block and its exit (walk step 1).
+    pub fn block(&self) -> MaxMipBlock {
+        let mut lo = [0i32; 2];
+        let mut hi = [0i32; 2];
+        let mut exits = [0.0f32; 2];
+        for ax in 0..2 {
+            let c = self.cell[ax];
+            let p = maxmip_period(c, self.n[ax], self.wrap);
+            lo[ax] = p + maxmip_block_lo(c - p, self.k, self.wrap);
+            hi[ax] = p + maxmip_block_hi(c - p, self.k, self.n[ax], self.wrap);
+            exits[ax] = maxmip_exit(self.e[ax], self.d[ax], lo[ax] as f32, (hi[ax] + 1) as f32);
+        }
+        let a_exit = exits[0].min(exits[1]).min(self.alpha_x).max(self.a);
+        MaxMipBlock {
+            lo,
+            hi,
+            exits,
+            a_exit,
+        }
+    }
+
+    /// The current block's bound (one pyramid read, one zone fetch).
+    pub fn bound(&self, probe: &mut Probe, mm: &crate::MaxMip) -> f32 {
+        let px = maxmip_period(self.cell[0], self.n[0], self.wrap);
+        let py = maxmip_period(self.cell[1], self.n[1], self.wrap);
+        maxmip_read(probe, mm, self.k, self.cell[0] - px, self.cell[1] - py)
+    }
+
+    /// Whether the ray may meet the box `block × [0, bound]` on `[α, α_e]`
+    /// (walk step 2: its lowest point there is within `MAXMIP_EPS` of the bound).
+    pub fn may_meet(&self, ray: &PrismRay, b: &MaxMipBlock, bound: f32) -> bool {
+        let z_lo = ray.at(self.a)[2].min(ray.at(b.a_exit)[2]);
+        z_lo <= bound + MAXMIP_EPS
+    }
+
+    /// Walk step 3 after `b` was passed: `α = α_e`, the neighbour cell on
+    /// each crossed axis, ascend while the parent changed. `false` when the
+    /// ray left the clamp domain (a miss).
+    pub fn advance(&mut self, b: &MaxMipBlock) -> bool {
+        let old = self.cell;
+        self.a = b.a_exit;
+        // Step into the neighbour on each crossed axis; the other axis keeps
+        // its cell, moved to where the ray is but never backwards.
+        for ax in 0..2 {
+            let d = self.d[ax];
+            if b.exits[ax] <= b.a_exit {
+                self.cell[ax] = if d > 0.0 { b.hi[ax] + 1 } else { b.lo[ax] - 1 };
+            } else if d != 0.0 {
+                let c = maxmip_cell_of(self.e[ax] + self.a * d, d, self.n[ax], self.wrap)
+                    .clamp(b.lo[ax], b.hi[ax]);
+                let cur = self.cell[ax];
+                self.cell[ax] = if d > 0.0 { c.max(cur) } else { c.min(cur) };
+            }
+        }
+        if !self.wrap && (0..2).any(|ax| self.cell[ax] < -1 || self.cell[ax] > self.n[ax] - 1) {
+            return false;
+        }
+        // Ascend while the new cell's parent is not the old cell's.
+        while self.k < self.top
+            && (0..2).any(|ax| {
+                self.block_of(self.cell[ax], self.k + 1, ax) != self.block_of(old[ax], self.k + 1, ax)
+            })
+        {
+            self.k += 1;
+        }
+        true
+    }
 }
 
 /// `maxmip`: the hierarchical walk of the module docs. `f(0) < 0` is a miss
@@ -277,77 +462,23 @@ pub fn march_maxmip(surface: &Surface, ray: &PrismRay, _params: &MarchParams) ->
     if f0 == 0.0 {
         return probe.hit(0.0);
     }
-    let wrap = surface.border == Border::Wrap;
-    let (nx, ny) = (surface.width as i32, surface.height as i32);
-    let (w, h) = (surface.width as f32, surface.height as f32);
-    let xe = ray.entry[0] * w - 0.5;
-    let ye = ray.entry[1] * h - 0.5;
-    let (dx, dy) = (ray.dir[0] * w, ray.dir[1] * h);
-    let alpha_x = ray.alpha_exit;
-    let top = mm.top() as u32;
-    let mut ci = maxmip_cell_of(xe, dx, nx, wrap);
-    let mut cj = maxmip_cell_of(ye, dy, ny, wrap);
-    let mut k = top;
-    let mut a = 0.0f32;
-    // The level-`k` block of a cell, as its first cell: period + canonical block.
-    let block = |c: i32, k: u32, n: i32| {
-        let p = maxmip_period(c, n, wrap);
-        p + maxmip_block_lo(c - p, k, wrap)
-    };
+    let mut walk = MaxMipWalk::new(surface, ray, mm.top() as u32);
     for _ in 0..MAX_MAXMIP_STEPS {
         probe.iterations += 1;
-        let (px, py) = (maxmip_period(ci, nx, wrap), maxmip_period(cj, ny, wrap));
-        let (xlo, xhi) = (
-            px + maxmip_block_lo(ci - px, k, wrap),
-            px + maxmip_block_hi(ci - px, k, nx, wrap),
-        );
-        let (ylo, yhi) = (
-            py + maxmip_block_lo(cj - py, k, wrap),
-            py + maxmip_block_hi(cj - py, k, ny, wrap),
-        );
-        let ax = maxmip_exit(xe, dx, xlo as f32, (xhi + 1) as f32);
-        let ay = maxmip_exit(ye, dy, ylo as f32, (yhi + 1) as f32);
-        let a_exit = ax.min(ay).min(alpha_x).max(a);
-        let bound = maxmip_read(&mut probe, mm, k, ci - px, cj - py);
-        let z_lo = ray.at(a)[2].min(ray.at(a_exit)[2]);
-        if z_lo <= bound + MAXMIP_EPS {
-            if k > 0 {
-                k -= 1;
+        let b = walk.block();
+        let bound = walk.bound(&mut probe, mm);
+        if walk.may_meet(ray, &b, bound) {
+            if walk.k > 0 {
+                walk.k -= 1;
                 continue;
             }
-            let hit = maxmip_patch_hit(&mut probe, ci, cj, a, a_exit);
+            let hit = maxmip_patch_hit(&mut probe, walk.cell[0], walk.cell[1], walk.a, b.a_exit);
             if hit >= 0.0 {
                 return probe.hit(hit);
             }
         }
-        if a_exit >= alpha_x {
+        if b.a_exit >= walk.alpha_x || !walk.advance(&b) {
             return probe.miss();
-        }
-        let (oi, oj) = (ci, cj);
-        a = a_exit;
-        // Step into the neighbour on each crossed axis; the other axis keeps
-        // its cell, moved to where the ray is but never backwards.
-        if ax <= a_exit {
-            ci = if dx > 0.0 { xhi + 1 } else { xlo - 1 };
-        } else if dx != 0.0 {
-            let c = maxmip_cell_of(xe + a * dx, dx, nx, wrap).clamp(xlo, xhi);
-            ci = if dx > 0.0 { c.max(ci) } else { c.min(ci) };
-        }
-        if ay <= a_exit {
-            cj = if dy > 0.0 { yhi + 1 } else { ylo - 1 };
-        } else if dy != 0.0 {
-            let c = maxmip_cell_of(ye + a * dy, dy, ny, wrap).clamp(ylo, yhi);
-            cj = if dy > 0.0 { c.max(cj) } else { c.min(cj) };
-        }
-        if !wrap && (ci < -1 || ci > nx - 1 || cj < -1 || cj > ny - 1) {
-            return probe.miss();
-        }
-        // Ascend while the new cell's parent is not the old cell's.
-        while k < top
-            && (block(ci, k + 1, nx) != block(oi, k + 1, nx)
-                || block(cj, k + 1, ny) != block(oj, k + 1, ny))
-        {
-            k += 1;
         }
     }
     probe.capped = true;

@@ -25,6 +25,7 @@
 // so a NaN can never pass a guard.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod combined;
 mod cone;
 mod linear;
 mod maxmip;
@@ -32,12 +33,13 @@ mod pom;
 mod relief;
 mod zones;
 
+pub use combined::{combined_level, combined_patch_cone, march_combined, march_combined_logged};
 pub use cone::{cone_next, cone_search, cone_step, march_cone, CONE_EPS};
 pub use linear::{linear_search, linear_search_with, march_linear, Search};
 pub use maxmip::{
     march_maxmip, maxmip_block_hi, maxmip_block_lo, maxmip_cell_of, maxmip_exit, maxmip_patch_f,
-    maxmip_patch_hit, maxmip_period, maxmip_read, maxmip_texel_index, MAXMIP_BISECT, MAXMIP_EPS,
-    MAX_MAXMIP_STEPS,
+    maxmip_patch_hit, maxmip_patch_solve, maxmip_period, maxmip_read, maxmip_texel_index,
+    MaxMipBlock, MaxMipWalk, PatchSolve, MAXMIP_BISECT, MAXMIP_EPS, MAX_MAXMIP_STEPS,
 };
 pub use pom::{chord_root, march_pom};
 pub use relief::{bisect_refine, march_relief};

@@ -266,7 +266,7 @@ pub fn texel_cell(surface: &Surface, p: [f32; 3]) -> [f32; 2] {
 
 /// Appends a skip to the probe's log when it has one.
 #[inline]
-fn log_skip(probe: &mut Probe, from: f32, to: f32, kind: u32) {
+pub(super) fn log_skip(probe: &mut Probe, from: f32, to: f32, kind: u32) {
     if let Some(log) = probe.skip_log.as_mut() {
         log.push(SkipRecord { from, to, kind });
     }

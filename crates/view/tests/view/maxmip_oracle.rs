@@ -32,12 +32,12 @@ fn params() -> MarchParams {
     MarchParams::new(100.0, 0, Skips::Count(0)).unwrap()
 }
 
-fn eps_f(s: &Surface) -> f64 {
+pub(crate) fn eps_f(s: &Surface) -> f64 {
     (3.0 * (s.width + s.height) as f64 + 16.0) / 16_777_216.0
 }
 
 /// Smallest `f` over `[a, b]` (2000 samples) minus the Lipschitz slack.
-fn min_f(s: &Surface, r: &PrismRay, a: f64, b: f64) -> f64 {
+pub(crate) fn min_f(s: &Surface, r: &PrismRay, a: f64, b: f64) -> f64 {
     let (_, d, _) = ray64(r);
     let l = d[2].abs() + s.width as f64 * d[0].abs() + s.height as f64 * d[1].abs();
     let n = 2000;
@@ -49,12 +49,17 @@ fn min_f(s: &Surface, r: &PrismRay, a: f64, b: f64) -> f64 {
 }
 
 /// Whether `got` is acceptable against the oracle (module docs); `Err` names why.
-fn judge(s: &Surface, tracer: &ExactTracer, r: &PrismRay, got: &MarchResult) -> Result<(), String> {
+pub(crate) fn judge(
+    s: &Surface,
+    tracer: &ExactTracer,
+    r: &PrismRay,
+    got: &MarchResult,
+) -> Result<(), String> {
     let want = tracer.trace(r);
     let eps = eps_f(s);
     let ctx = || {
         format!(
-            "{}x{} {:?} ray {r:?}: maxmip {got:?}, exact hit {} α {}",
+            "{}x{} {:?} ray {r:?}: got {got:?}, exact hit {} α {}",
             s.width, s.height, s.border, want.hit, want.alpha
         )
     };
@@ -101,11 +106,11 @@ fn judge(s: &Surface, tracer: &ExactTracer, r: &PrismRay, got: &MarchResult) -> 
 }
 
 /// Plain agreement (hit/miss equal, `|Δα| ≤ 1e-4`): what the counts report.
-fn agrees(got: &MarchResult, want: &view::exact::ExactHit) -> bool {
+pub(crate) fn agrees(got: &MarchResult, want: &view::exact::ExactHit) -> bool {
     got.hit == want.hit && (!got.hit || (f64::from(got.alpha) - want.alpha).abs() <= 1e-4)
 }
 
-fn size_strategy() -> impl Strategy<Value = (usize, usize)> {
+pub(crate) fn size_strategy() -> impl Strategy<Value = (usize, usize)> {
     prop_oneof![
         Just((1, 1)),
         (1usize..=9).prop_map(|n| (1, n)),
@@ -174,7 +179,7 @@ proptest! {
 }
 
 /// Surfaces of the sample images as `mapgen` stores them (16-bit PNG).
-fn sample(name: &str, invert: bool) -> Surface {
+pub(crate) fn sample(name: &str, invert: bool) -> Surface {
     let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../testdata")
         .join(name);
@@ -229,7 +234,18 @@ fn brick_and_cube_against_the_oracle() {
 /// steps of 30°), judged against the oracle.
 fn fan(name: &str, s: &Surface, targets: &[[f64; 2]], angles: &[f64]) -> usize {
     let s = s.clone().with_maxmip();
-    let tracer = ExactTracer::new(&s);
+    fan_with(name, &s, targets, angles, &|s, r| march_maxmip(s, r, &params()))
+}
+
+/// [`fan`] with any marcher (`s` as given, maps included).
+pub(crate) fn fan_with(
+    name: &str,
+    s: &Surface,
+    targets: &[[f64; 2]],
+    angles: &[f64],
+    march: &dyn Fn(&Surface, &PrismRay) -> MarchResult,
+) -> usize {
+    let tracer = ExactTracer::new(s);
     let mut n = 0;
     for &t in targets {
         for &ang in angles {
@@ -237,8 +253,8 @@ fn fan(name: &str, s: &Surface, targets: &[[f64; 2]], angles: &[f64]) -> usize {
                 let Some(ray) = PrismRay::aimed(s.width, s.height, s.depth, t, ang, az) else {
                     continue;
                 };
-                let got = march_maxmip(&s, &ray, &params());
-                judge(&s, &tracer, &ray, &got).unwrap_or_else(|e| panic!("{name}: {e}"));
+                let got = march(s, &ray);
+                judge(s, &tracer, &ray, &got).unwrap_or_else(|e| panic!("{name}: {e}"));
                 n += 1;
             }
         }
@@ -246,7 +262,7 @@ fn fan(name: &str, s: &Surface, targets: &[[f64; 2]], angles: &[f64]) -> usize {
     n
 }
 
-fn grid_targets(k: usize) -> Vec<[f64; 2]> {
+pub(crate) fn grid_targets(k: usize) -> Vec<[f64; 2]> {
     (0..k * k)
         .map(|n| {
             [
@@ -262,64 +278,74 @@ fn grid_targets(k: usize) -> Vec<[f64; 2]> {
 /// down to grazing (89.9°): the judge of the module docs on every ray.
 #[test]
 fn stiff_maps_and_grazing_rays() {
-    let angles = [0.0, 20.0, 45.0, 70.0, 85.0, 89.0, 89.9];
     for border in [Border::Wrap, Border::Clamp] {
-        let needle = |w: usize, h: usize, at: (usize, usize)| {
-            let mut v = vec![0.0f32; w * h];
-            v[at.1 * w + at.0] = 1.0;
-            Surface::from_heights(w, h, border, v, 0.1)
-        };
-        let mut cases = vec![
-            (
-                "needle 16",
-                needle(16, 16, (7, 9)),
-                vec![[7.5 / 16.0, 9.5 / 16.0]],
-            ),
-            (
-                "needle at the edge",
-                needle(9, 7, (0, 6)),
-                vec![[0.5 / 9.0, 6.5 / 7.0], [0.01, 0.99]],
-            ),
-            (
-                "1x1 at 0.5",
-                Surface::from_heights(1, 1, border, vec![0.5], 0.1),
-                vec![[0.5, 0.5], [0.0, 0.0], [1.0, 1.0]],
-            ),
-            (
-                "1x1 at 1",
-                Surface::from_heights(1, 1, border, vec![1.0], 0.1),
-                vec![[0.5, 0.5], [0.0, 1.0]],
-            ),
-            (
-                "1x1 at 0",
-                Surface::from_heights(1, 1, border, vec![0.0], 0.1),
-                vec![[0.5, 0.5]],
-            ),
-            ("1x7", make_map(0, 1, 7, border, 3), grid_targets(3)),
-            ("7x1", make_map(0, 7, 1, border, 4), grid_targets(3)),
-            (
-                "plateau at 1",
-                make_map(7, 8, 8, border, 0),
-                grid_targets(3),
-            ),
-            (
-                "checkerboard 5x3",
-                make_map(5, 5, 3, border, 0),
-                grid_targets(4),
-            ),
-            (
-                "spikes 17x13",
-                make_map(1, 17, 13, border, 9),
-                grid_targets(5),
-            ),
-        ];
-        cases.push(("cliff 33x5", make_map(3, 33, 5, border, 2), grid_targets(4)));
-        for (name, s, targets) in cases {
-            let n = fan(name, &s, &targets, &angles);
+        for (name, s, targets) in stiff_cases(border) {
+            let n = fan(name, &s, &targets, &STIFF_ANGLES);
             assert!(n > 0, "{name}: no ray");
         }
     }
 }
+
+/// The stiff maps of [`stiff_maps_and_grazing_rays`] for `border`: needles
+/// (one texel at 1 on a 0 floor), 1×1 maps, 1×N and N×1 strips, a
+/// full-height plateau, a checkerboard, spikes and a cliff, each with the
+/// targets its fans aim at.
+pub(crate) fn stiff_cases(border: Border) -> Vec<(&'static str, Surface, Vec<[f64; 2]>)> {
+    let needle = |w: usize, h: usize, at: (usize, usize)| {
+        let mut v = vec![0.0f32; w * h];
+        v[at.1 * w + at.0] = 1.0;
+        Surface::from_heights(w, h, border, v, 0.1)
+    };
+    let mut cases = vec![
+        (
+            "needle 16",
+            needle(16, 16, (7, 9)),
+            vec![[7.5 / 16.0, 9.5 / 16.0]],
+        ),
+        (
+            "needle at the edge",
+            needle(9, 7, (0, 6)),
+            vec![[0.5 / 9.0, 6.5 / 7.0], [0.01, 0.99]],
+        ),
+        (
+            "1x1 at 0.5",
+            Surface::from_heights(1, 1, border, vec![0.5], 0.1),
+            vec![[0.5, 0.5], [0.0, 0.0], [1.0, 1.0]],
+        ),
+        (
+            "1x1 at 1",
+            Surface::from_heights(1, 1, border, vec![1.0], 0.1),
+            vec![[0.5, 0.5], [0.0, 1.0]],
+        ),
+        (
+            "1x1 at 0",
+            Surface::from_heights(1, 1, border, vec![0.0], 0.1),
+            vec![[0.5, 0.5]],
+        ),
+        ("1x7", make_map(0, 1, 7, border, 3), grid_targets(3)),
+        ("7x1", make_map(0, 7, 1, border, 4), grid_targets(3)),
+        (
+            "plateau at 1",
+            make_map(7, 8, 8, border, 0),
+            grid_targets(3),
+        ),
+        (
+            "checkerboard 5x3",
+            make_map(5, 5, 3, border, 0),
+            grid_targets(4),
+        ),
+        (
+            "spikes 17x13",
+            make_map(1, 17, 13, border, 9),
+            grid_targets(5),
+        ),
+    ];
+    cases.push(("cliff 33x5", make_map(3, 33, 5, border, 2), grid_targets(4)));
+    cases
+}
+
+/// The angles of the stiff fans: straight down to grazing (89.9°).
+pub(crate) const STIFF_ANGLES: [f64; 7] = [0.0, 20.0, 45.0, 70.0, 85.0, 89.0, 89.9];
 
 /// A ray from the lid onto a full-height texel hits at α = 0 (design §6's
 /// entry rule); one entering through a side wall below the surface misses.

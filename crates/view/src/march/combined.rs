@@ -1,0 +1,199 @@
+//! `combined`: one exact traversal that takes, at every point of the ray,
+//! the largest step a certificate it can read there allows — a safety-zone
+//! box (the dilation map's four δ, [`union_step`]), a cone (the cone map,
+//! [`cone_step`]), a max-mip block (the pyramid, [`MaxMipWalk`]) — and where
+//! none certifies empty space solves the bilinear patch exactly as `maxmip`
+//! does ([`maxmip_patch_solve`]). Derivation and measurements:
+//! `docs/design.md` §13. WGSL twin (after the module conversion):
+//! `shaders/march_combined.wgsl`.
+//!
+//! The traversal (every loop capped; `capped` reports a cap):
+//!
+//! 1. §6's entry rule on `f(0)`.
+//! 2. **Entry step** at `α = 0`: the cone step from `P(0)` (its apex is the
+//!    surface below the entry, `f(0)` is already fetched: one cone fetch)
+//!    and the forward zone step (one dilation fetch); the longer one wins.
+//! 3. **Zone chain**: forward zone steps from there while each makes
+//!    progress (at most [`MAX_SKIPS`], one dilation fetch each). A cone step
+//!    would need `f` at the new point (a height fetch), a zone step does not.
+//! 4. **The max-mip walk** from the landing point, on the level whose blocks
+//!    are about as wide as the last certified step was long horizontally
+//!    ([`combined_level`]: the free space just proven predicts the free
+//!    space ahead); `maxmip`'s descend / advance / ascend rules from there.
+//! 5. At a level-0 cell whose patch has no root on the ray's segment, the
+//!    patch test has evaluated `f` at the cell exit from the four corners
+//!    already: a cone step from that point costs one cone fetch and no
+//!    height fetch. When it passes the cell exit the walk is moved there
+//!    (on [`combined_level`] of the cone step).
+//!
+//! Maps: the pyramid is required (without it: a capped miss, which the
+//! callers refuse first); the dilation map and the cone map are used when
+//! present (steps 2, 3, 5 drop out without them). The result is the first
+//! intersection with the bilinear surface up to f32, as `maxmip`'s: every
+//! step taken is certified empty with the certificates' own ε margins, and
+//! the only place a hit is found is the exact patch solve.
+
+use super::maxmip::{maxmip_patch_solve, MaxMipWalk};
+use super::zones::{log_skip, union_step, zone_ray};
+use super::{
+    cone_step, horizontal_rate, MarchParams, MarchResult, Probe, FAR, MAX_MAXMIP_STEPS, MAX_SKIPS,
+};
+use crate::{PrismRay, Surface};
+
+/// The walk level for a certified step of `len` prism units along a ray
+/// leaving boxes at horizontal rate `rate` (`max(|d_s|, |d_t|)`) on a
+/// `W × H` map: `floor(log2(len·rate·max(W, H)))`, the level whose blocks
+/// are at most as wide (in texels) as the step was long, 0 below one texel,
+/// at most `top`. Twin of `sz_combined_level`.
+#[inline]
+pub fn combined_level(len: f32, rate: f32, size: f32, top: u32) -> u32 {
+    let texels = len * rate * size;
+    if !(texels >= 2.0) {
+        return 0;
+    }
+    (texels.log2().floor() as u32).min(top)
+}
+
+/// The cone step from the end point of a patch test that found no root in
+/// cell `(i, j)` (`f_end > 0` at the clamped patch coordinates `u, v`): the
+/// cone ratio of the texel whose nearest-lookup footprint holds the point
+/// `(i + u, j + v)` (texel `i + [u ≥ ½]`, `j + [v ≥ ½]`: one cone fetch).
+/// Twin of `sz_combined_patch_cone`.
+pub fn combined_patch_cone(
+    probe: &mut Probe,
+    cone: &crate::ConeMap,
+    cell: [i32; 2],
+    u: f32,
+    v: f32,
+    f_end: f32,
+) -> f32 {
+    let s = probe.surface;
+    let ti = i64::from(cell[0]) + i64::from(u >= 0.5);
+    let tj = i64::from(cell[1]) + i64::from(v >= 0.5);
+    let idx = s.border.resolve(tj, s.height) * s.width + s.border.resolve(ti, s.width);
+    probe.zone_fetches += 1;
+    cone_step(cone.ratio(idx), f_end, probe.ray.dir)
+}
+
+/// `combined` (module docs). `params` are unused: the traversal is exact up
+/// to f32 and has no sampling rate. Twin of `sz_march_combined`.
+pub fn march_combined(surface: &Surface, ray: &PrismRay, params: &MarchParams) -> MarchResult {
+    let mut probe = Probe::new(surface, ray);
+    march_combined_probe(&mut probe, params)
+}
+
+/// [`march_combined`] that also returns every certified step that made
+/// progress (zone and cone steps, `kind` 0: `[from, to]` above the surface),
+/// in order, for the safety tests.
+pub fn march_combined_logged(
+    surface: &Surface,
+    ray: &PrismRay,
+    params: &MarchParams,
+) -> (MarchResult, Vec<super::SkipRecord>) {
+    let mut probe = Probe::new(surface, ray);
+    probe.skip_log = Some(Vec::new());
+    let r = march_combined_probe(&mut probe, params);
+    (r, probe.skip_log.take().unwrap_or_default())
+}
+
+fn march_combined_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult {
+    let surface = probe.surface;
+    let ray = probe.ray;
+    let Some(mm) = surface.maxmip.as_ref() else {
+        probe.capped = true;
+        return probe.miss();
+    };
+    // 1. The entry rule.
+    probe.iterations += 1;
+    let f0 = probe.f(0.0);
+    if !(f0 >= 0.0) {
+        return probe.miss();
+    }
+    if f0 == 0.0 {
+        return probe.hit(0.0);
+    }
+    let end = ray.alpha_exit;
+    let rate = horizontal_rate(ray.dir);
+    let size = surface.width.max(surface.height) as f32;
+    let top = mm.top() as u32;
+    // 2. The entry step: the longer of the cone's and the zone's.
+    let zr = zone_ray(surface, ray, params);
+    let mut a = 0.0f32;
+    let mut last = FAR;
+    let mut best = 0.0f32;
+    if let Some(cone) = surface.cone.as_ref() {
+        let ratio = probe.cone_ratio(cone, ray.at(0.0));
+        best = cone_step(ratio, f0, ray.dir);
+    }
+    if let Some(dil) = surface.dilation.as_ref() {
+        // 3. The zone chain (its first step is the entry's zone step).
+        let mut n = 0u32;
+        while n < MAX_SKIPS {
+            probe.iterations += 1;
+            let step = union_step(probe, &zr, dil, ray.at(a), 0);
+            n += 1;
+            let step = if a == 0.0 { step.max(best) } else { step };
+            let next = a + step;
+            if !(next > a) {
+                break;
+            }
+            log_skip(probe, a, next, 0);
+            if next >= end {
+                return probe.miss();
+            }
+            a = next;
+            last = step;
+        }
+        if n == MAX_SKIPS {
+            probe.capped = true;
+        }
+    } else if best > 0.0 {
+        if best >= end {
+            log_skip(probe, 0.0, best, 0);
+            return probe.miss();
+        }
+        log_skip(probe, 0.0, best, 0);
+        a = best;
+        last = best;
+    }
+    // 4. The walk, on the level of the last certified step.
+    let mut walk = MaxMipWalk::new(surface, ray, top);
+    if a > 0.0 {
+        walk.relocate(a, combined_level(last, rate, size, top));
+    }
+    for _ in 0..MAX_MAXMIP_STEPS {
+        probe.iterations += 1;
+        let b = walk.block();
+        let bound = walk.bound(probe, mm);
+        if walk.may_meet(ray, &b, bound) {
+            if walk.k > 0 {
+                walk.k -= 1;
+                continue;
+            }
+            let ps = maxmip_patch_solve(probe, walk.cell[0], walk.cell[1], walk.a, b.a_exit);
+            if ps.alpha >= 0.0 {
+                return probe.hit(ps.alpha);
+            }
+            // 5. A cone step from the cell exit, on the patch test's own f.
+            if let Some(cone) = surface.cone.as_ref() {
+                if b.a_exit < end {
+                    let step = combined_patch_cone(probe, cone, walk.cell, ps.u_end, ps.v_end, ps.f_end);
+                    let next = b.a_exit + step;
+                    if next > b.a_exit {
+                        log_skip(probe, b.a_exit, next, 0);
+                        if next >= end {
+                            return probe.miss();
+                        }
+                        walk.relocate(next, combined_level(step, rate, size, top));
+                        continue;
+                    }
+                }
+            }
+        }
+        if b.a_exit >= walk.alpha_x || !walk.advance(&b) {
+            return probe.miss();
+        }
+    }
+    probe.capped = true;
+    probe.miss()
+}

@@ -33,10 +33,10 @@
 //! step taken is certified empty with the certificates' own ε margins, and
 //! the only place a hit is found is the exact patch solve.
 
-use super::maxmip::{maxmip_patch_solve, MaxMipWalk};
+use super::maxmip::{maxmip_patch_solve, MaxMipBlock, MaxMipWalk};
 use super::zones::{log_skip, union_step, zone_ray};
 use super::{
-    cone_step, horizontal_rate, MarchParams, MarchResult, Probe, FAR, MAX_MAXMIP_STEPS, MAX_SKIPS,
+    cone_step, horizontal_rate, MarchParams, MarchResult, Probe, MAX_MAXMIP_STEPS, MAX_SKIPS,
 };
 use crate::{PrismRay, Surface};
 
@@ -119,20 +119,19 @@ fn march_combined_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult 
     // 2. The entry step: the longer of the cone's and the zone's.
     let zr = zone_ray(surface, ray, params);
     let mut a = 0.0f32;
-    let mut last = FAR;
+    let mut last = 0.0f32;
     let mut best = 0.0f32;
     if let Some(cone) = surface.cone.as_ref() {
         let ratio = probe.cone_ratio(cone, ray.at(0.0));
         best = cone_step(ratio, f0, ray.dir);
     }
     if let Some(dil) = surface.dilation.as_ref() {
-        // 3. The zone chain (its first step is the entry's zone step).
-        let mut n = 0u32;
-        while n < MAX_SKIPS {
+        // 3. The zone chain (its first step is the entry's zone step); a
+        // rule, not a cap: after MAX_SKIPS steps the walk takes over.
+        for n in 0..MAX_SKIPS {
             probe.iterations += 1;
             let step = union_step(probe, &zr, dil, ray.at(a), 0);
-            n += 1;
-            let step = if a == 0.0 { step.max(best) } else { step };
+            let step = if n == 0 { step.max(best) } else { step };
             let next = a + step;
             if !(next > a) {
                 break;
@@ -144,40 +143,70 @@ fn march_combined_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult 
             a = next;
             last = step;
         }
-        if n == MAX_SKIPS {
-            probe.capped = true;
-        }
     } else if best > 0.0 {
+        log_skip(probe, 0.0, best, 0);
         if best >= end {
-            log_skip(probe, 0.0, best, 0);
             return probe.miss();
         }
-        log_skip(probe, 0.0, best, 0);
         a = best;
         last = best;
     }
-    // 4. The walk, on the level of the last certified step.
+    // 4. The walk, on the level of the last certified step (the top level
+    // when none was taken).
     let mut walk = MaxMipWalk::new(surface, ray, top);
-    if a > 0.0 {
+    // A surface point the ray has evaluated (its cell, its patch coordinates
+    // and its height): every block whose closure holds it is bounded above
+    // by at least that height (design §13, "known heights").
+    let mut known = if a > 0.0 {
         walk.relocate(a, combined_level(last, rate, size, top));
-    }
+        None
+    } else {
+        let x = walk.e;
+        Some(KnownHeight::at(x, walk.cell, ray.entry[2] - f0))
+    };
     for _ in 0..MAX_MAXMIP_STEPS {
         probe.iterations += 1;
         let b = walk.block();
-        let bound = walk.bound(probe, mm);
-        if walk.may_meet(ray, &b, bound) {
-            if walk.k > 0 {
+        if walk.k > 0 {
+            // 4a. A block the ray leaves at or below height 0 is met for
+            // sure (every bound is a stored height, ≥ 0): descend unread.
+            let z_lo = ray.at(walk.a)[2].min(ray.at(b.a_exit)[2]);
+            let below_known = known.is_some_and(|kh| kh.in_block(&b) && z_lo <= kh.height);
+            if z_lo <= 0.0 || below_known {
                 walk.k -= 1;
                 continue;
             }
+            let bound = walk.bound(probe, mm);
+            if walk.may_meet(ray, &b, bound) {
+                walk.k -= 1;
+                continue;
+            }
+        } else {
+            // 4b. Level 0: the patch itself, unread (reading the cell's
+            // bound first would cost the fetch it could save).
             let ps = maxmip_patch_solve(probe, walk.cell[0], walk.cell[1], walk.a, b.a_exit);
             if ps.alpha >= 0.0 {
                 return probe.hit(ps.alpha);
             }
-            // 5. A cone step from the cell exit, on the patch test's own f.
+            // The exit point lies on the cell's edge on every axis the ray
+            // leaves it by (snapped there: `u_end` may round short of it).
+            let mut uv = [ps.u_end, ps.v_end];
+            for ax in 0..2 {
+                if b.exits[ax] <= b.a_exit && walk.d[ax] != 0.0 {
+                    uv[ax] = if walk.d[ax] > 0.0 { 1.0 } else { 0.0 };
+                }
+            }
+            known = Some(KnownHeight {
+                cell: walk.cell,
+                uv,
+                height: ray.at(b.a_exit)[2] - ps.f_end,
+            });
+            // 5. A cone step from the cell exit, on the patch test's own f,
+            // when even the widest cone (ratio 1) could pass the next cell.
             if let Some(cone) = surface.cone.as_ref() {
-                if b.a_exit < end {
-                    let step = combined_patch_cone(probe, cone, walk.cell, ps.u_end, ps.v_end, ps.f_end);
+                if b.a_exit < end && combined_cone_may_pay(&walk, &b, ps.f_end, ray.dir) {
+                    let step =
+                        combined_patch_cone(probe, cone, walk.cell, ps.u_end, ps.v_end, ps.f_end);
                     let next = b.a_exit + step;
                     if next > b.a_exit {
                         log_skip(probe, b.a_exit, next, 0);
@@ -185,6 +214,7 @@ fn march_combined_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult 
                             return probe.miss();
                         }
                         walk.relocate(next, combined_level(step, rate, size, top));
+                        known = None;
                         continue;
                     }
                 }
@@ -196,4 +226,64 @@ fn march_combined_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult 
     }
     probe.capped = true;
     probe.miss()
+}
+
+/// A point of the surface whose height the traversal has evaluated: in
+/// cell `cell` at patch coordinates `uv ∈ [0, 1]²`, height `height` (the f32
+/// bilinear there). A block whose closure holds the point has a bound of at
+/// least about `height` (the bound is the largest corner of every patch in
+/// the block, `M` is continuous), so a block the ray leaves at or below
+/// `height` is met and the walk descends without reading it — which is what
+/// reading it would decide (up to the f32 rounding of `height`; descending
+/// is safe either way, it never skips anything). Twin of `SzKnownHeight`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KnownHeight {
+    /// The cell (patch) holding the point.
+    pub cell: [i32; 2],
+    /// Patch coordinates of the point in the cell, in `[0, 1]`.
+    pub uv: [f32; 2],
+    /// The surface height there.
+    pub height: f32,
+}
+
+impl KnownHeight {
+    /// The point at texel coordinates `x` in cell `cell` (coordinates
+    /// clamped into the cell), of height `height`.
+    pub fn at(x: [f32; 2], cell: [i32; 2], height: f32) -> Self {
+        KnownHeight {
+            cell,
+            uv: [
+                (x[0] - cell[0] as f32).clamp(0.0, 1.0),
+                (x[1] - cell[1] as f32).clamp(0.0, 1.0),
+            ],
+            height,
+        }
+    }
+
+    /// Whether the closure of block `b` holds the point: on each axis the
+    /// cell is inside `[lo, hi]`, or the point lies on the block's edge
+    /// from the neighbouring cell (`u = 1` left of it, `u = 0` right of
+    /// it). Integer comparisons, no rounding.
+    pub fn in_block(&self, b: &MaxMipBlock) -> bool {
+        (0..2).all(|ax| {
+            let c = self.cell[ax];
+            let u = self.uv[ax];
+            (c >= b.lo[ax] || (c == b.lo[ax] - 1 && u == 1.0))
+                && (c <= b.hi[ax] || (c == b.hi[ax] + 1 && u == 0.0))
+        })
+    }
+}
+
+/// Whether a cone step from the exit of the level-0 block `b` (where
+/// `f = f_end`) can pass the exit of the next cell at all: the widest cone
+/// the map stores has ratio 1 (`C_MAX`, design §10), whose step
+/// `(f − ε) − ε)/(r − d_z)` bounds every cone step from there; when that
+/// does not reach past the next cell (whose exit is at most
+/// `1/max(|d_x|, |d_y|)` beyond, `d` in texels per unit α), the cone read
+/// cannot save a patch test and is not made. Twin of `sz_combined_cone_may_pay`.
+pub fn combined_cone_may_pay(walk: &MaxMipWalk, b: &MaxMipBlock, f_end: f32, dir: [f32; 3]) -> bool {
+    let widest = cone_step(1.0, f_end, dir);
+    let cross = walk.d[0].abs().max(walk.d[1].abs());
+    // The next cell's exit lies within 1/cross of this one's.
+    !(cross > 0.0) || widest * cross > 1.0 || b.a_exit + widest >= walk.alpha_x
 }

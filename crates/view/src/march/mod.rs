@@ -129,7 +129,8 @@ impl Method {
     /// path, the report and the GPU layer all ask here). `required`: without
     /// them the method cannot run (zones with skips: dilation; maxmip: the
     /// pyramid; cone: the cone map); `optional`: read when the bundle has them
-    /// (zones with skips: erosion, for backward skips below the surface).
+    /// (zones with skips: erosion, for backward skips below the surface;
+    /// `combined`, i.e. maxmip with [`Certificates::All`]: dilation and cone).
     pub fn needs(self, params: &MarchParams) -> MapNeeds {
         const NONE: &[RuntimeMap] = &[];
         let skips = params.skips.budget().0 > 0;
@@ -137,6 +138,10 @@ impl Method {
             Method::Zones if skips => MapNeeds {
                 required: &[RuntimeMap::Dilation],
                 optional: &[RuntimeMap::Erosion],
+            },
+            Method::MaxMip if params.certificates == Certificates::All => MapNeeds {
+                required: &[RuntimeMap::MaxMip],
+                optional: &[RuntimeMap::Dilation, RuntimeMap::Cone],
             },
             Method::MaxMip => MapNeeds {
                 required: &[RuntimeMap::MaxMip],
@@ -283,6 +288,93 @@ impl std::str::FromStr for ZoneMode {
     }
 }
 
+/// Which certificates of empty space the exact max-mip traversal takes
+/// (`Method::MaxMip` only; the other methods ignore it).
+///
+/// `All` is the `combined` traversal (`docs/design.md` §13): zone boxes and
+/// cones besides the pyramid's blocks, where the surface has those maps; the
+/// same exact first hits, fewer fetches. It exists on the CPU only: the GPU
+/// layer has no WGSL twin of it yet and marches the pyramid alone (the same
+/// hits up to f32), so `mapview` refuses `--method combined` with
+/// `--backend gpu` and picks the CPU for it under `auto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Certificates {
+    /// The pyramid's blocks only: plain `maxmip` (§7a).
+    #[default]
+    Pyramid,
+    /// Every certificate the surface's maps give: `combined` (§13).
+    All,
+}
+
+/// A method as the command line and the report name it: a [`Method`] and,
+/// for `maxmip`, its [`Certificates`]. `combined` is
+/// `(Method::MaxMip, Certificates::All)`; every other name is its method
+/// with the default certificates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct MethodSpec {
+    /// The marcher.
+    pub method: Method,
+    /// Its certificates (`maxmip` only).
+    pub certificates: Certificates,
+}
+
+impl MethodSpec {
+    /// The `combined` traversal.
+    pub const COMBINED: MethodSpec = MethodSpec {
+        method: Method::MaxMip,
+        certificates: Certificates::All,
+    };
+
+    /// Whether this is `combined`.
+    pub fn is_combined(self) -> bool {
+        self.method == Method::MaxMip && self.certificates == Certificates::All
+    }
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        if self.is_combined() {
+            "combined"
+        } else {
+            self.method.name()
+        }
+    }
+
+    /// Whether it runs on the CPU only: `exact` (the oracle) and
+    /// `combined` (no WGSL twin yet).
+    pub fn cpu_only(self) -> bool {
+        self.method == Method::Exact || self.is_combined()
+    }
+}
+
+impl From<Method> for MethodSpec {
+    fn from(method: Method) -> Self {
+        MethodSpec {
+            method,
+            certificates: Certificates::default(),
+        }
+    }
+}
+
+impl std::fmt::Display for MethodSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for MethodSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "combined" {
+            return Ok(MethodSpec::COMBINED);
+        }
+        s.parse::<Method>().map(MethodSpec::from).map_err(|_| {
+            format!(
+                "unknown method `{s}` (expected linear, relief, pom, zones, maxmip, cone, combined or exact)"
+            )
+        })
+    }
+}
+
 /// Bad marcher parameters (the caller's fault).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParamError {
@@ -355,6 +447,10 @@ pub struct MarchParams {
     /// the mip level its footprint picks (linear, relief, pom, zones; the
     /// others ignore it, [`Method::uses_lod`]). `None` (the default): level 0.
     pub lod: Option<crate::lod::Lod>,
+    /// `maxmip` only: which certificates of empty space the exact walk takes
+    /// ([`Certificates`]; default the pyramid alone). `All` is the `combined`
+    /// traversal ([`march_combined`]), CPU only for now.
+    pub certificates: Certificates,
 }
 
 impl MarchParams {
@@ -377,7 +473,16 @@ impl MarchParams {
             skips,
             zone_mode: ZoneMode::default(),
             lod: None,
+            certificates: Certificates::default(),
         })
+    }
+
+    /// These parameters with certificates `c` (`maxmip` only).
+    pub fn with_certificates(self, c: Certificates) -> Self {
+        MarchParams {
+            certificates: c,
+            ..self
+        }
     }
 
     /// These parameters with level of detail `lod` (`None`: off).
@@ -557,6 +662,9 @@ pub fn march(
         Method::Relief => march_relief(surface, ray, params),
         Method::Pom => march_pom(surface, ray, params),
         Method::Zones => march_zones(surface, ray, params),
+        Method::MaxMip if params.certificates == Certificates::All => {
+            march_combined(surface, ray, params)
+        }
         Method::MaxMip => march_maxmip(surface, ray, params),
         Method::Cone => march_cone(surface, ray, params),
         Method::Exact => {

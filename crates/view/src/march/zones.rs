@@ -472,6 +472,7 @@ pub fn zones_segment(surface: &Surface, ray: &PrismRay, skips: Skips) -> ZoneSeg
         skips,
         zone_mode: ZoneMode::Ends,
         lod: None,
+        certificates: super::Certificates::Pyramid,
     };
     let zr = zone_ray(surface, ray, &params);
     zones_segment_probe(&mut probe, &zr, skips)

@@ -7,6 +7,7 @@ mod common;
 mod exact_support;
 mod stiff_support;
 
+mod combined_oracle;
 mod depth_compose;
 mod embed_example;
 mod exact_oracle;

@@ -25,7 +25,7 @@ use crate::output::hits_exr::{write_hits_exr, HitsError};
 use crate::output::write_png;
 use view::camera::{Camera, CameraError, CameraSpec};
 use view::load::{load_surface_with, LoadError, LoadOptions};
-use view::march::{MarchParams, Method, ParamError, Skips, ZoneMode};
+use view::march::{MarchParams, Method, MethodSpec, ParamError, Skips, ZoneMode};
 use view::render::{render_cpu, DebugView, Frame, RenderConfig};
 use view::shade::{roughness_shininess, Light, Material, MaterialError, Shadows, MIN_ROUGHNESS};
 use view::Surface;
@@ -69,10 +69,12 @@ pub struct Args {
     /// Output PNG (8-bit sRGB RGBA, `.png`, not inside the bundle); not needed with `--window`.
     #[arg(short = 'o', long, required_unless_present = "window")]
     pub output: Option<PathBuf>,
-    /// linear | relief | pom | zones | maxmip | cone | exact (maxmip and cone need a
-    /// bundle built with `--maps …,maxmip` / `--maps …,cone`).
+    /// linear | relief | pom | zones | maxmip | cone | combined | exact (maxmip and
+    /// cone need a bundle built with `--maps …,maxmip` / `--maps …,cone`;
+    /// combined, the exact traversal that also takes zone and cone steps, needs
+    /// the pyramid and uses dilation and cone maps when present; CPU only for now).
     #[arg(long, default_value = "zones")]
-    pub method: Method,
+    pub method: MethodSpec,
     /// Samples per unit ray length in prism coordinates (cone: the shortest
     /// step, 1/samples, taken where the cones are narrower).
     #[arg(long, default_value_t = 75.0, allow_negative_numbers = true)]
@@ -374,7 +376,7 @@ impl Args {
         if !self.lod {
             return Ok(None);
         }
-        if !self.method.uses_lod() {
+        if !self.method.method.uses_lod() {
             return Err(CliError::Lod(format!(
                 "--lod: method {} has no mip levels to march (use linear, relief, pom or zones)",
                 self.method.name()
@@ -395,7 +397,8 @@ impl Args {
     pub fn validate(&self) -> Result<ViewConfig, CliError> {
         let params = MarchParams::new(self.samples, self.refine, parse_skips(&self.skips)?)?
             .with_zone_mode(self.zone_mode)
-            .with_lod(self.lod_option()?);
+            .with_lod(self.lod_option()?)
+            .with_certificates(self.method.certificates);
         let size = parse_size(&self.size)?;
         if let Some(n) = self.frames {
             if !(1..=MAX_FRAMES).contains(&n) {
@@ -470,7 +473,7 @@ impl Args {
             bundle: self.bundle.clone(),
             backend: self.backend,
             output: self.output.clone(),
-            method: self.method,
+            method: self.method.method,
             params,
             size,
             camera,
@@ -486,6 +489,17 @@ impl Args {
             albedo: self.albedo.clone(),
             roughness_map,
         })
+    }
+}
+
+impl ViewConfig {
+    /// The method as the command line named it (`combined` is `maxmip`
+    /// with every certificate, [`view::march::Certificates::All`]).
+    pub fn spec(&self) -> MethodSpec {
+        MethodSpec {
+            method: self.method,
+            certificates: self.params.certificates,
+        }
     }
 }
 
@@ -509,6 +523,9 @@ pub enum RunError {
         "bundle {0}: --method {2} needs the {1} map (rebuild it with `mapgen build --maps …,{1}`)"
     )]
     NoMap(PathBuf, &'static str, &'static str),
+    /// A method without a WGSL twin asked of the GPU (`combined`).
+    #[error("--backend gpu: method {0} is not yet on the GPU (use --backend cpu, or auto)")]
+    NotOnGpu(&'static str),
     /// `--method maxmip` on a bundle without the maximum pyramid.
     #[error("bundle {0}: --method maxmip needs the maximum pyramid (rebuild it with `mapgen build … --maps height-normal,dilation,erosion,maxmip`)")]
     NoMaxMip(PathBuf),
@@ -613,6 +630,9 @@ pub(crate) fn check_maps(cfg: &ViewConfig, surface: &Surface) -> Result<(), RunE
     use view::march::RuntimeMap;
     match cfg.method.missing_map(&cfg.params, |m| surface.has_map(m)) {
         None => Ok(()),
+        Some(m) if cfg.spec().is_combined() => {
+            Err(RunError::NoMap(cfg.bundle.clone(), m.name(), "combined"))
+        }
         Some(RuntimeMap::Cone) => Err(RunError::NoCone(cfg.bundle.clone())),
         Some(RuntimeMap::MaxMip) => Err(RunError::NoMaxMip(cfg.bundle.clone())),
         Some(RuntimeMap::Dilation) => Err(RunError::NoDilation(cfg.bundle.clone())),
@@ -683,6 +703,9 @@ fn render_on_gpu(
 #[cfg(feature = "window")]
 fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     use crate::window::{run_window, Orbit, WindowOptions};
+    if cfg.spec().is_combined() {
+        return Err(RunError::NotOnGpu(cfg.spec().name()));
+    }
     use view::gpu::{MapEncodings, Renderer};
     use view::render::DebugScales;
     let surface = load(cfg)?;
@@ -781,7 +804,10 @@ pub fn run(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     }
     // `exact` and the `error` view need the exact tracer: CPU only (auto
     // picks the CPU for them; --backend gpu reports it).
-    let cpu_only = cfg.method == Method::Exact || cfg.debug == Some(DebugView::Error);
+    let cpu_only = cfg.spec().cpu_only() || cfg.debug == Some(DebugView::Error);
+    if cfg.backend == Backend::Gpu && cfg.spec().is_combined() {
+        return Err(RunError::NotOnGpu(cfg.spec().name()));
+    }
     let (frame, summary) = match cfg.backend {
         Backend::Cpu => render_on_cpu(cfg, false)?,
         Backend::Auto if cpu_only => render_on_cpu(cfg, false)?,

@@ -121,10 +121,16 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
         light: cfg.light,
         debug: cfg.debug,
     };
+    if cfg.window && cfg.spec().is_combined() {
+        return Err(RunError::NotOnGpu(cfg.spec().name()));
+    }
     if cfg.window {
         return mesh_window(cfg, &surface, &scene, &rc);
     }
-    let cpu_only = cfg.method == Method::Exact || cfg.debug == Some(DebugView::Error);
+    let cpu_only = cfg.spec().cpu_only() || cfg.debug == Some(DebugView::Error);
+    if cfg.backend == Backend::Gpu && cfg.spec().is_combined() {
+        return Err(RunError::NotOnGpu(cfg.spec().name()));
+    }
     let rendered = match cfg.backend {
         Backend::Cpu => None,
         Backend::Auto if cpu_only => None,

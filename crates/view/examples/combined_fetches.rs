@@ -78,7 +78,10 @@ fn main() -> anyhow::Result<()> {
             full.height,
             full.border,
             full.depth,
-            full.dilation.as_ref().map(|d| d.deltas.clone()).unwrap_or_default()
+            full.dilation
+                .as_ref()
+                .map(|d| d.deltas.clone())
+                .unwrap_or_default()
         );
         println!(
             "\n| view | method | height | zone | total | × maxmip | lane 4×2 | lane 8×4 | ≠ exact |"
@@ -121,8 +124,16 @@ fn main() -> anyhow::Result<()> {
                 let hits = trace_pixels(s, &cam, method, &params);
                 let inside: Vec<_> = hits.iter().filter(|h| h.in_prism).collect();
                 let n = inside.len().max(1) as f64;
-                let hf = inside.iter().map(|h| f64::from(h.height_fetches)).sum::<f64>() / n;
-                let zf = inside.iter().map(|h| f64::from(h.zone_fetches)).sum::<f64>() / n;
+                let hf = inside
+                    .iter()
+                    .map(|h| f64::from(h.height_fetches))
+                    .sum::<f64>()
+                    / n;
+                let zf = inside
+                    .iter()
+                    .map(|h| f64::from(h.zone_fetches))
+                    .sum::<f64>()
+                    / n;
                 let total = hf + zf;
                 if name == "maxmip" {
                     base = total;
@@ -133,7 +144,8 @@ fn main() -> anyhow::Result<()> {
                     .filter(|(a, b)| {
                         a.in_prism
                             && (a.hit != b.hit
-                                || (a.hit && (f64::from(a.alpha) - f64::from(b.alpha)).abs() > 1e-4))
+                                || (a.hit
+                                    && (f64::from(a.alpha) - f64::from(b.alpha)).abs() > 1e-4))
                     })
                     .count();
                 let capped = inside.iter().filter(|h| h.capped).count();

@@ -3,41 +3,46 @@
 //! box (the dilation map's four δ, [`union_step`]), a cone (the cone map,
 //! [`cone_step`]), a max-mip block (the pyramid, [`MaxMipWalk`]) — and where
 //! none certifies empty space solves the bilinear patch exactly as `maxmip`
-//! does ([`maxmip_patch_solve`]). Derivation and measurements:
-//! `docs/design.md` §13. WGSL twin (after the module conversion):
-//! `shaders/march_combined.wgsl`.
+//! does ([`maxmip_patch_solve`]). Selected as `Method::MaxMip` with
+//! [`super::Certificates::All`] (`mapview --method combined`). Derivation:
+//! `docs/design.md` §13; measurements: `docs/combined.md`. CPU only: no
+//! WGSL twin yet (the names below say what the twin's would be).
 //!
 //! The traversal (every loop capped; `capped` reports a cap):
 //!
-//! 1. §6's entry rule on `f(0)`.
+//! 1. §6's entry rule on `f(0)` (one height fetch).
 //! 2. **Entry step** at `α = 0`: the cone step from `P(0)` (its apex is the
-//!    surface below the entry, `f(0)` is already fetched: one cone fetch)
-//!    and the forward zone step (one dilation fetch); the longer one wins.
-//! 3. **Zone chain**: forward zone steps from there while each makes
-//!    progress (at most [`MAX_SKIPS`], one dilation fetch each). A cone step
-//!    would need `f` at the new point (a height fetch), a zone step does not.
-//! 4. **The max-mip walk** from the landing point, on the level whose blocks
-//!    are about as wide as the last certified step was long horizontally
-//!    ([`combined_level`]: the free space just proven predicts the free
-//!    space ahead); `maxmip`'s descend / advance / ascend rules from there.
-//! 5. At a level-0 cell whose patch has no root on the ray's segment, the
+//!    surface below the entry, whose `f(0)` is already fetched: one cone
+//!    fetch) and the forward zone step (one dilation fetch); the longer wins.
+//! 3. **The max-mip walk** from there, on the level whose blocks are about as
+//!    wide as the entry step was long horizontally ([`combined_level`]; the
+//!    top level without a step), with `maxmip`'s descend / advance / ascend
+//!    rules and three savings that change no decision of maxmip's rule:
+//!    * a block the ray leaves at or below height 0 is met (every bound is
+//!      a stored height, ≥ 0): descend without reading it;
+//!    * a block whose closure holds a surface point the ray has evaluated
+//!      ([`KnownHeight`]: the entry's, or the last patch exit's) and that the
+//!      ray leaves at or below that point's height is met: descend unread;
+//!    * at level 0 the patch is solved without reading its bound first (the
+//!      read would cost the fetch it could save).
+//! 4. At a level-0 cell whose patch has no root on the ray's segment, the
 //!    patch test has evaluated `f` at the cell exit from the four corners
 //!    already: a cone step from that point costs one cone fetch and no
-//!    height fetch. When it passes the cell exit the walk is moved there
-//!    (on [`combined_level`] of the cone step).
+//!    height fetch, and is taken when even the widest cone could pass the
+//!    next cell ([`combined_cone_may_pay`]). When it makes progress the walk
+//!    is moved there (on [`combined_level`] of the cone step).
 //!
 //! Maps: the pyramid is required (without it: a capped miss, which the
-//! callers refuse first); the dilation map and the cone map are used when
-//! present (steps 2, 3, 5 drop out without them). The result is the first
-//! intersection with the bilinear surface up to f32, as `maxmip`'s: every
-//! step taken is certified empty with the certificates' own ε margins, and
-//! the only place a hit is found is the exact patch solve.
+//! callers refuse first, `Method::needs`); the dilation map and the cone map
+//! are used when present (2 and 4 drop out without them). The result is the
+//! first intersection with the bilinear surface up to f32, as `maxmip`'s:
+//! every step taken is certified empty with the certificates' own ε margins,
+//! every descent is safe, and the only place a hit is found is the exact
+//! patch solve.
 
 use super::maxmip::{maxmip_patch_solve, MaxMipBlock, MaxMipWalk};
 use super::zones::{log_skip, union_step, zone_ray};
-use super::{
-    cone_step, horizontal_rate, MarchParams, MarchResult, Probe, MAX_MAXMIP_STEPS, MAX_SKIPS,
-};
+use super::{cone_step, horizontal_rate, MarchParams, MarchResult, Probe, MAX_MAXMIP_STEPS};
 use crate::{PrismRay, Surface};
 
 /// The walk level for a certified step of `len` prism units along a ray
@@ -126,24 +131,13 @@ fn march_combined_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult 
         best = cone_step(ratio, f0, ray.dir);
     }
     if let Some(dil) = surface.dilation.as_ref() {
-        // 3. The zone chain (its first step is the entry's zone step); a
-        // rule, not a cap: after MAX_SKIPS steps the walk takes over.
-        for n in 0..MAX_SKIPS {
-            probe.iterations += 1;
-            let step = union_step(probe, &zr, dil, ray.at(a), 0);
-            let step = if n == 0 { step.max(best) } else { step };
-            let next = a + step;
-            if !(next > a) {
-                break;
-            }
-            log_skip(probe, a, next, 0);
-            if next >= end {
-                return probe.miss();
-            }
-            a = next;
-            last = step;
-        }
-    } else if best > 0.0 {
+        // 3. The entry's zone step (one dilation fetch). One, not a chain:
+        // the walk with its free descents is cheaper than the next box
+        // (docs/combined.md measures both).
+        probe.iterations += 1;
+        best = best.max(union_step(probe, &zr, dil, ray.at(0.0), 0));
+    }
+    if best > 0.0 {
         log_skip(probe, 0.0, best, 0);
         if best >= end {
             return probe.miss();
@@ -281,7 +275,12 @@ impl KnownHeight {
 /// does not reach past the next cell (whose exit is at most
 /// `1/max(|d_x|, |d_y|)` beyond, `d` in texels per unit α), the cone read
 /// cannot save a patch test and is not made. Twin of `sz_combined_cone_may_pay`.
-pub fn combined_cone_may_pay(walk: &MaxMipWalk, b: &MaxMipBlock, f_end: f32, dir: [f32; 3]) -> bool {
+pub fn combined_cone_may_pay(
+    walk: &MaxMipWalk,
+    b: &MaxMipBlock,
+    f_end: f32,
+    dir: [f32; 3],
+) -> bool {
     let widest = cone_step(1.0, f_end, dir);
     let cross = walk.d[0].abs().max(walk.d[1].abs());
     // The next cell's exit lies within 1/cross of this one's.

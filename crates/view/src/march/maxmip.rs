@@ -435,7 +435,8 @@ impl MaxMipWalk {
         // Ascend while the new cell's parent is not the old cell's.
         while self.k < self.top
             && (0..2).any(|ax| {
-                self.block_of(self.cell[ax], self.k + 1, ax) != self.block_of(old[ax], self.k + 1, ax)
+                self.block_of(self.cell[ax], self.k + 1, ax)
+                    != self.block_of(old[ax], self.k + 1, ax)
             })
         {
             self.k += 1;

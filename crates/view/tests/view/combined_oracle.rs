@@ -26,7 +26,7 @@
 use crate::common::{f64_at, f_range, map_strategy, ray_strategy, with_zones};
 use crate::exact_support::{make_map, make_ray, Rng, MAP_KINDS, RAY_KINDS};
 use crate::maxmip_oracle::{
-    agrees, fan_with, grid_targets, judge, sample, size_strategy, stiff_cases, STIFF_ANGLES,
+    agrees, fan_with, grid_targets, judge, size_strategy, stiff_cases, STIFF_ANGLES,
 };
 use proptest::prelude::*;
 use view::exact::ExactTracer;
@@ -135,10 +135,35 @@ proptest! {
 
 /// The sample images as mapgen stores them, with every map `combined` reads:
 /// 16-bit heights, the pyramid, the cone map, dilation and erosion at the
-/// default four δ.
+/// default four δ (mapgen's van Herk filters, checked against brute force by
+/// mapgen's own tests; brute force here would take minutes at 512²).
 fn sample_all(name: &str, invert: bool) -> Surface {
-    let s = sample(name, invert);
-    with_zones(s, DELTAS[0]).with_cone()
+    static BRICK: std::sync::OnceLock<Surface> = std::sync::OnceLock::new();
+    if name == "brick.png" && !invert {
+        return BRICK.get_or_init(|| build_sample(name, invert)).clone();
+    }
+    build_sample(name, invert)
+}
+
+fn build_sample(name: &str, invert: bool) -> Surface {
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../testdata")
+        .join(name);
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("b");
+    let mut opts = mapgen::BuildOptions::default();
+    opts.maps = vec![
+        mapgen::MapKind::HeightNormal,
+        mapgen::MapKind::Dilation,
+        mapgen::MapKind::Erosion,
+        mapgen::MapKind::MaxMip,
+        mapgen::MapKind::Cone,
+    ];
+    opts.decode.invert = invert;
+    mapgen::build(&src, &out, &opts, &|_| {}).unwrap();
+    let s = view::load::load_surface(&out, None).unwrap();
+    assert!(s.maxmip.is_some() && s.dilation.is_some() && s.cone.is_some());
+    s
 }
 
 /// Counts over many rays of one marcher.
@@ -185,7 +210,12 @@ fn brick_and_cube_against_the_oracle() {
             m.bad,
             m.fetches as f64 / m.n as f64
         );
-        assert!(c.bad <= m.bad.max(c.n / 100), "{name}: {} of {} disagree", c.bad, c.n);
+        assert!(
+            c.bad <= m.bad.max(c.n / 100),
+            "{name}: {} of {} disagree",
+            c.bad,
+            c.n
+        );
         assert!(c.fetches < m.fetches, "{name}: the certificates do not pay");
     }
 }
@@ -277,11 +307,17 @@ fn lying_maps_are_caught() {
         }
     }
     low.cone = None;
-    assert!(rejected(&low, &truth) > 0, "a dilation map 0.05 too low went unnoticed");
+    assert!(
+        rejected(&low, &truth) > 0,
+        "a dilation map 0.05 too low went unnoticed"
+    );
     let mut wide = truth.clone();
     wide.dilation = None;
     for r in &mut wide.cone.as_mut().unwrap().roots {
         *r *= 2.0; // ratio ×4
     }
-    assert!(rejected(&wide, &truth) > 0, "cones ×4 too wide went unnoticed");
+    assert!(
+        rejected(&wide, &truth) > 0,
+        "cones ×4 too wide went unnoticed"
+    );
 }

@@ -234,7 +234,9 @@ fn brick_and_cube_against_the_oracle() {
 /// steps of 30°), judged against the oracle.
 fn fan(name: &str, s: &Surface, targets: &[[f64; 2]], angles: &[f64]) -> usize {
     let s = s.clone().with_maxmip();
-    fan_with(name, &s, targets, angles, &|s, r| march_maxmip(s, r, &params()))
+    fan_with(name, &s, targets, angles, &|s, r| {
+        march_maxmip(s, r, &params())
+    })
 }
 
 /// [`fan`] with any marcher (`s` as given, maps included).

@@ -11,7 +11,6 @@ use std::time::Instant;
 use crate::output::write_png;
 use view::camera::{Camera, CameraError};
 use view::load::LoadError;
-use view::march::Method;
 use view::mesh::shapes::CENTRE;
 use view::mesh::trace::{MeshFrame, MeshHit};
 use view::mesh::walk::{walk_pixel_ray, GpuMeshHit, WalkScene};

@@ -8,8 +8,8 @@
 //! the pixels whose ray meets the prism, the slowest lane of 4×2 and 8×4
 //! pixel groups relative to the mean (divergence), and the pixels that
 //! disagree with `exact` (hit/miss, or |Δα| > 1e-4). `combined` is also run
-//! with only some of its optional maps (the pyramid alone is `maxmip`'s walk
-//! plus nothing). Counts are exact and machine-independent; no time is
+//! without the zone maps (its entry step is then the cone's) and with the
+//! pyramid alone (the walk's savings only). Counts are exact and machine-independent; no time is
 //! measured.
 
 use view::camera::{Camera, CameraSpec};
@@ -67,11 +67,11 @@ fn main() -> anyhow::Result<()> {
             full.maxmip.is_some() && full.dilation.is_some() && full.cone.is_some(),
             "{bundle}: build it with --maps height-normal,dilation,erosion,maxmip,cone"
         );
-        let mut no_cone = full.clone();
-        no_cone.cone = None;
         let mut no_zones = full.clone();
         no_zones.dilation = None;
         no_zones.erosion = None;
+        let mut pyramid = no_zones.clone();
+        pyramid.cone = None;
         println!(
             "\n## {bundle}: {}x{} {:?} depth {} deltas {:?}; {size}x{size} pixels",
             full.width,
@@ -104,8 +104,13 @@ fn main() -> anyhow::Result<()> {
                     MarchParams::new(75.0, 0, Skips::Count(0))?,
                 ),
                 ("combined", &full, Method::MaxMip, combined),
-                ("combined (no cone)", &no_cone, Method::MaxMip, combined),
-                ("combined (no zones)", &no_zones, Method::MaxMip, combined),
+                (
+                    "combined, cone, no zones",
+                    &no_zones,
+                    Method::MaxMip,
+                    combined,
+                ),
+                ("combined, pyramid only", &pyramid, Method::MaxMip, combined),
                 (
                     "zones s75 r2 k1",
                     &full,

@@ -11,30 +11,32 @@
 //! The traversal (every loop capped; `capped` reports a cap):
 //!
 //! 1. §6's entry rule on `f(0)` (one height fetch).
-//! 2. **Entry step** at `α = 0`: the cone step from `P(0)` (its apex is the
-//!    surface below the entry, whose `f(0)` is already fetched: one cone
-//!    fetch) and the forward zone step (one dilation fetch); the longer wins.
+//! 2. **Entry step** at `α = 0`, one read: the cone step from `P(0)` (its
+//!    apex is the surface below the entry, whose `f(0)` is already fetched:
+//!    one cone fetch) for rays steeper than [`COMBINED_CONE_SLOPE`] or
+//!    without a dilation map, else the forward zone step (one dilation
+//!    fetch). Measured, reading both, a second zone step, and cone steps
+//!    from patch exits all cost more fetches than they saved
+//!    (`docs/combined.md`).
 //! 3. **The max-mip walk** from there, on the level whose blocks are about as
 //!    wide as the entry step was long horizontally ([`combined_level`]; the
 //!    top level without a step), with `maxmip`'s descend / advance / ascend
-//!    rules and three savings that change no decision of maxmip's rule:
+//!    rules, and descents taken without reading the block (descending is
+//!    always safe: it never passes anything):
 //!    * a block the ray leaves at or below height 0 is met (every bound is
 //!      a stored height, ≥ 0): descend without reading it;
 //!    * a block whose closure holds a surface point the ray has evaluated
-//!      ([`KnownHeight`]: the entry's, or the last patch exit's) and that the
+//!      ([`KnownHeight`]: the entry's, or the largest corner on the edge the
+//!      ray left the last solved patch by) and that the
 //!      ray leaves at or below that point's height is met: descend unread;
-//!    * at level 0 the patch is solved without reading its bound first (the
-//!      read would cost the fetch it could save).
-//! 4. At a level-0 cell whose patch has no root on the ray's segment, the
-//!    patch test has evaluated `f` at the cell exit from the four corners
-//!    already: a cone step from that point costs one cone fetch and no
-//!    height fetch, and is taken when even the widest cone could pass the
-//!    next cell ([`combined_cone_may_pay`]). When it makes progress the walk
-//!    is moved there (on [`combined_level`] of the cone step).
+//!    * level 1 is always descended unread, and at level 0 the patch is
+//!      solved without reading its bound (a level-0 read would cost the
+//!      fetch it could save; a level-1 read passes about half the time and
+//!      saves about as many patch tests as it costs, `docs/combined.md`).
 //!
 //! Maps: the pyramid is required (without it: a capped miss, which the
 //! callers refuse first, `Method::needs`); the dilation map and the cone map
-//! are used when present (2 and 4 drop out without them). The result is the
+//! are used when present (for the entry step). The result is the
 //! first intersection with the bilinear surface up to f32, as `maxmip`'s:
 //! every step taken is certified empty with the certificates' own ε margins,
 //! every descent is safe, and the only place a hit is found is the exact
@@ -44,6 +46,14 @@ use super::maxmip::{maxmip_patch_solve, MaxMipBlock, MaxMipWalk};
 use super::zones::{log_skip, union_step, zone_ray};
 use super::{cone_step, horizontal_rate, MarchParams, MarchResult, Probe, MAX_MAXMIP_STEPS};
 use crate::{PrismRay, Surface};
+
+/// The entry step reads the cone map instead of the dilation map when the
+/// ray is steeper than this in prism units (`max(|d_s|, |d_t|) < 0.03·(−d_z)`;
+/// at depth 0.05 a world angle below about 31° from the normal): measured
+/// on the four shipped maps, the cone's step is then the longer one per
+/// fetch, the zone box's on flatter rays (docs/combined.md). A heuristic:
+/// either choice is exact.
+pub const COMBINED_CONE_SLOPE: f32 = 0.03;
 
 /// The walk level for a certified step of `len` prism units along a ray
 /// leaving boxes at horizontal rate `rate` (`max(|d_s|, |d_t|)`) on a
@@ -57,27 +67,6 @@ pub fn combined_level(len: f32, rate: f32, size: f32, top: u32) -> u32 {
         return 0;
     }
     (texels.log2().floor() as u32).min(top)
-}
-
-/// The cone step from the end point of a patch test that found no root in
-/// cell `(i, j)` (`f_end > 0` at the clamped patch coordinates `u, v`): the
-/// cone ratio of the texel whose nearest-lookup footprint holds the point
-/// `(i + u, j + v)` (texel `i + [u ≥ ½]`, `j + [v ≥ ½]`: one cone fetch).
-/// Twin of `sz_combined_patch_cone`.
-pub fn combined_patch_cone(
-    probe: &mut Probe,
-    cone: &crate::ConeMap,
-    cell: [i32; 2],
-    u: f32,
-    v: f32,
-    f_end: f32,
-) -> f32 {
-    let s = probe.surface;
-    let ti = i64::from(cell[0]) + i64::from(u >= 0.5);
-    let tj = i64::from(cell[1]) + i64::from(v >= 0.5);
-    let idx = s.border.resolve(tj, s.height) * s.width + s.border.resolve(ti, s.width);
-    probe.zone_fetches += 1;
-    cone_step(cone.ratio(idx), f_end, probe.ray.dir)
 }
 
 /// `combined` (module docs). `params` are unused: the traversal is exact up
@@ -121,21 +110,25 @@ fn march_combined_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult 
     let rate = horizontal_rate(ray.dir);
     let size = surface.width.max(surface.height) as f32;
     let top = mm.top() as u32;
-    // 2. The entry step: the longer of the cone's and the zone's.
+    // 2. The entry step: the zone's, or the cone's without a dilation map.
     let zr = zone_ray(surface, ray, params);
     let mut a = 0.0f32;
     let mut last = 0.0f32;
     let mut best = 0.0f32;
-    if let Some(cone) = surface.cone.as_ref() {
+    // One read, not both: a cone read beside the zone step never paid for
+    // itself (docs/combined.md). The cone where there is no dilation map or
+    // the ray is steep, the zone box otherwise.
+    let use_cone = surface.cone.is_some()
+        && (surface.dilation.is_none() || rate < COMBINED_CONE_SLOPE * (-ray.dir[2]));
+    if let (Some(cone), true) = (surface.cone.as_ref(), use_cone) {
         let ratio = probe.cone_ratio(cone, ray.at(0.0));
         best = cone_step(ratio, f0, ray.dir);
     }
-    if let Some(dil) = surface.dilation.as_ref() {
-        // 3. The entry's zone step (one dilation fetch). One, not a chain:
-        // the walk with its free descents is cheaper than the next box
-        // (docs/combined.md measures both).
+    if let (Some(dil), false) = (surface.dilation.as_ref(), use_cone) {
+        // One zone step, not a chain: the walk with its free descents is
+        // cheaper than the next box (docs/combined.md measures both).
         probe.iterations += 1;
-        best = best.max(union_step(probe, &zr, dil, ray.at(0.0), 0));
+        best = union_step(probe, &zr, dil, ray.at(0.0), 0);
     }
     if best > 0.0 {
         log_skip(probe, 0.0, best, 0);
@@ -145,28 +138,28 @@ fn march_combined_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult 
         a = best;
         last = best;
     }
-    // 4. The walk, on the level of the last certified step (the top level
+    // 3. The walk, on the level of the last certified step (the top level
     // when none was taken).
     let mut walk = MaxMipWalk::new(surface, ray, top);
     // A surface point the ray has evaluated (its cell, its patch coordinates
     // and its height): every block whose closure holds it is bounded above
     // by at least that height (design §13, "known heights").
-    let mut known = if a > 0.0 {
+    let mut known = Some(KnownHeight::at(walk.e, walk.cell, ray.entry[2] - f0));
+    if a > 0.0 {
         walk.relocate(a, combined_level(last, rate, size, top));
-        None
-    } else {
-        let x = walk.e;
-        Some(KnownHeight::at(x, walk.cell, ray.entry[2] - f0))
-    };
+    }
     for _ in 0..MAX_MAXMIP_STEPS {
         probe.iterations += 1;
         let b = walk.block();
         if walk.k > 0 {
-            // 4a. A block the ray leaves at or below height 0 is met for
-            // sure (every bound is a stored height, ≥ 0): descend unread.
+            // 4. Descents without a read: a block the ray leaves at or
+            // below height 0 (every bound is a stored height, ≥ 0) or below
+            // a known height in its closure is met for sure; level 1 is
+            // descended unread as a rule (its read saves about what it
+            // costs, docs/combined.md).
             let z_lo = ray.at(walk.a)[2].min(ray.at(b.a_exit)[2]);
             let below_known = known.is_some_and(|kh| kh.in_block(&b) && z_lo <= kh.height);
-            if z_lo <= 0.0 || below_known {
+            if z_lo <= 0.0 || below_known || walk.k == 1 {
                 walk.k -= 1;
                 continue;
             }
@@ -176,43 +169,22 @@ fn march_combined_probe(probe: &mut Probe, params: &MarchParams) -> MarchResult 
                 continue;
             }
         } else {
-            // 4b. Level 0: the patch itself, unread (reading the cell's
+            // Level 0: the patch itself, unread (reading the cell's
             // bound first would cost the fetch it could save).
             let ps = maxmip_patch_solve(probe, walk.cell[0], walk.cell[1], walk.a, b.a_exit);
             if ps.alpha >= 0.0 {
                 return probe.hit(ps.alpha);
             }
-            // The exit point lies on the cell's edge on every axis the ray
-            // leaves it by (snapped there: `u_end` may round short of it).
-            let mut uv = [ps.u_end, ps.v_end];
-            for ax in 0..2 {
-                if b.exits[ax] <= b.a_exit && walk.d[ax] != 0.0 {
-                    uv[ax] = if walk.d[ax] > 0.0 { 1.0 } else { 0.0 };
-                }
-            }
-            known = Some(KnownHeight {
-                cell: walk.cell,
-                uv,
-                height: ray.at(b.a_exit)[2] - ps.f_end,
-            });
-            // 5. A cone step from the cell exit, on the patch test's own f,
-            // when even the widest cone (ratio 1) could pass the next cell.
-            if let Some(cone) = surface.cone.as_ref() {
-                if b.a_exit < end && combined_cone_may_pay(&walk, &b, ps.f_end, ray.dir) {
-                    let step =
-                        combined_patch_cone(probe, cone, walk.cell, ps.u_end, ps.v_end, ps.f_end);
-                    let next = b.a_exit + step;
-                    if next > b.a_exit {
-                        log_skip(probe, b.a_exit, next, 0);
-                        if next >= end {
-                            return probe.miss();
-                        }
-                        walk.relocate(next, combined_level(step, rate, size, top));
-                        known = None;
-                        continue;
-                    }
-                }
-            }
+            // The largest stored corner on the edge(s) the ray leaves the
+            // cell by: a corner of the next cell's patch too, so a lower
+            // bound of every block holding that cell (design §13, 4.).
+            known = Some(
+                KnownHeight::exit_corner(&walk, &b, ps.corners).unwrap_or(KnownHeight {
+                    cell: walk.cell,
+                    uv: [ps.u_end, ps.v_end],
+                    height: ray.at(b.a_exit)[2] - ps.f_end,
+                }),
+            );
         }
         if b.a_exit >= walk.alpha_x || !walk.advance(&b) {
             return probe.miss();
@@ -254,6 +226,41 @@ impl KnownHeight {
         }
     }
 
+    /// The largest stored corner of `corners` (`[h00, h10, h01, h11]` of
+    /// the walk's current cell) on the edges the ray leaves the cell by at
+    /// the exit of block `b` (level 0): on one edge its larger end, at a
+    /// corner crossing the corner. `None` when no axis is crossed (the ray
+    /// leaves the prism inside the cell).
+    pub fn exit_corner(walk: &MaxMipWalk, b: &MaxMipBlock, corners: [f32; 4]) -> Option<Self> {
+        let mut best: Option<KnownHeight> = None;
+        // Corner (a, c) of the cell, a, c ∈ {0, 1}: index a + 2c.
+        let side = |ax: usize| -> Option<u8> {
+            (b.exits[ax] <= b.a_exit && walk.d[ax] != 0.0).then_some(u8::from(walk.d[ax] > 0.0))
+        };
+        let (sx, sy) = (side(0), side(1));
+        for a in 0..2u8 {
+            for c in 0..2u8 {
+                let on_x = sx.is_some_and(|v| v == a);
+                let on_y = sy.is_some_and(|v| v == c);
+                // On every crossed edge.
+                if !((sx.is_none() || on_x) && (sy.is_none() || on_y))
+                    || (sx.is_none() && sy.is_none())
+                {
+                    continue;
+                }
+                let h = corners[usize::from(a + 2 * c)];
+                if best.is_none_or(|k| h > k.height) {
+                    best = Some(KnownHeight {
+                        cell: walk.cell,
+                        uv: [f32::from(a), f32::from(c)],
+                        height: h,
+                    });
+                }
+            }
+        }
+        best
+    }
+
     /// Whether the closure of block `b` holds the point: on each axis the
     /// cell is inside `[lo, hi]`, or the point lies on the block's edge
     /// from the neighbouring cell (`u = 1` left of it, `u = 0` right of
@@ -266,23 +273,4 @@ impl KnownHeight {
                 && (c <= b.hi[ax] || (c == b.hi[ax] + 1 && u == 0.0))
         })
     }
-}
-
-/// Whether a cone step from the exit of the level-0 block `b` (where
-/// `f = f_end`) can pass the exit of the next cell at all: the widest cone
-/// the map stores has ratio 1 (`C_MAX`, design §10), whose step
-/// `(f − ε) − ε)/(r − d_z)` bounds every cone step from there; when that
-/// does not reach past the next cell (whose exit is at most
-/// `1/max(|d_x|, |d_y|)` beyond, `d` in texels per unit α), the cone read
-/// cannot save a patch test and is not made. Twin of `sz_combined_cone_may_pay`.
-pub fn combined_cone_may_pay(
-    walk: &MaxMipWalk,
-    b: &MaxMipBlock,
-    f_end: f32,
-    dir: [f32; 3],
-) -> bool {
-    let widest = cone_step(1.0, f_end, dir);
-    let cross = walk.d[0].abs().max(walk.d[1].abs());
-    // The next cell's exit lies within 1/cross of this one's.
-    !(cross > 0.0) || widest * cross > 1.0 || b.a_exit + widest >= walk.alpha_x
 }

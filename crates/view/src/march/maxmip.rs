@@ -173,6 +173,8 @@ pub struct PatchSolve {
     pub u_end: f32,
     /// `v ∈ [0, 1]` of the end point in the cell.
     pub v_end: f32,
+    /// The patch's stored corners `[h00, h10, h01, h11]` (the one fetch).
+    pub corners: [f32; 4],
 }
 
 /// First `α ∈ [a0, a1]` with `f ≤ 0` on the patch of cell `(i, j)`, or −1
@@ -210,12 +212,14 @@ pub fn maxmip_patch_solve(probe: &mut Probe, i: i32, j: i32, a0: f32, a1: f32) -
         f_end: 0.0,
         u_end: 0.0,
         v_end: 0.0,
+        corners: h,
     };
     let none = |tau: f32, f_end: f32| PatchSolve {
         alpha: -1.0,
         f_end,
         u_end: (u0 + tau * d[0]).clamp(0.0, 1.0),
         v_end: (v0 + tau * d[1]).clamp(0.0, 1.0),
+        corners: h,
     };
     let c0 = maxmip_patch_f(h, u0, v0, z0, d, 0.0);
     if c0 <= 0.0 {

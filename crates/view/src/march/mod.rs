@@ -33,7 +33,9 @@ mod pom;
 mod relief;
 mod zones;
 
-pub use combined::{combined_level, combined_patch_cone, march_combined, march_combined_logged};
+pub use combined::{
+    combined_level, march_combined, march_combined_logged, KnownHeight, COMBINED_CONE_SLOPE,
+};
 pub use cone::{cone_next, cone_search, cone_step, march_cone, CONE_EPS};
 pub use linear::{linear_search, linear_search_with, march_linear, Search};
 pub use maxmip::{

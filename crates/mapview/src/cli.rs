@@ -379,7 +379,7 @@ impl Args {
         if !self.method.method.uses_lod() {
             return Err(CliError::Lod(format!(
                 "--lod: method {} has no mip levels to march (use linear, relief, pom or zones)",
-                self.method.name()
+                self.method
             )));
         }
         if self.mesh.is_some() {
@@ -836,6 +836,30 @@ mod tests {
         let mut v = vec!["mapview", "b", "-o", "x.png"];
         v.extend_from_slice(extra);
         Args::try_parse_from(v)
+    }
+
+    /// `--method combined` is maxmip with every certificate; every other
+    /// name keeps the default certificates; an unknown name lists combined.
+    #[test]
+    fn combined_is_maxmip_with_every_certificate() {
+        use view::march::Certificates;
+        let c = args(&["--method", "combined"]).unwrap().validate().unwrap();
+        assert_eq!(c.method, Method::MaxMip);
+        assert_eq!(c.params.certificates, Certificates::All);
+        assert_eq!(c.spec().name(), "combined");
+        assert!(c.spec().cpu_only());
+        let m = args(&["--method", "maxmip"]).unwrap().validate().unwrap();
+        assert_eq!(m.params.certificates, Certificates::Pyramid);
+        assert_eq!(m.spec().name(), "maxmip");
+        assert!(!m.spec().cpu_only());
+        let e = args(&["--method", "nope"]).unwrap_err().to_string();
+        assert!(e.contains("combined"), "{e}");
+        let e = args(&["--method", "combined", "--lod"])
+            .unwrap()
+            .validate()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("combined"), "{e}");
     }
 
     #[test]

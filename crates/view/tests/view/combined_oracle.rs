@@ -23,6 +23,9 @@
 //! controls show the judges can fail: a dilation map lowered by 0.05 and a
 //! cone map widened ×4 are caught.
 
+// `!(a > b)` is deliberate: it is true when either side is NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::common::{f64_at, f_range, map_strategy, ray_strategy, with_zones};
 use crate::exact_support::{make_map, make_ray, Rng, MAP_KINDS, RAY_KINDS};
 use crate::maxmip_oracle::{

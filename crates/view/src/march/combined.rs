@@ -77,7 +77,7 @@ pub fn march_combined(surface: &Surface, ray: &PrismRay, params: &MarchParams) -
 }
 
 /// [`march_combined`] that also returns every certified step that made
-/// progress (zone and cone steps, `kind` 0: `[from, to]` above the surface),
+/// progress (the entry's zone or cone step, `kind` 0: `[from, to]` above the surface),
 /// in order, for the safety tests.
 pub fn march_combined_logged(
     surface: &Surface,

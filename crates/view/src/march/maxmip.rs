@@ -166,8 +166,9 @@ pub struct PatchSolve {
     /// When there is none (`alpha < 0`): `f` at the end `a1` as the patch
     /// test evaluated it ([`maxmip_patch_f`] at `τ = a1 − a0`; at `τ = 0`
     /// when the segment is empty), `> 0`; `u_end`, `v_end` the clamped patch
-    /// coordinates of that point. The combined traversal starts a cone step
-    /// there without another height fetch (`docs/design.md` §13).
+    /// coordinates of that point. The combined traversal takes the known
+    /// height of the exit from these and `corners` without another fetch
+    /// (`docs/design.md` §13).
     pub f_end: f32,
     /// `u ∈ [0, 1]` of the end point in the cell.
     pub u_end: f32,

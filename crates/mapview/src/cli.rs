@@ -146,7 +146,7 @@ pub struct Args {
     pub albedo: Option<PathBuf>,
     /// Roughness: a value in [0.02, 1] (Blinn-Phong exponent 2/r⁴ − 2), or a
     /// grey PNG of the albedo's size (needs --albedo).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub roughness: Option<String>,
     /// Self-shadowing: off | hard | soft. Default: soft in the previews (the
     /// window, and renders with --albedo), off otherwise; debug views never shadow.
@@ -167,6 +167,10 @@ pub struct Args {
     #[arg(long, default_value = "4G", value_parser = mapgen::parse_byte_count, allow_negative_numbers = true)]
     pub max_bytes: u64,
 }
+
+/// Largest `--samples`: [`view::march::MAX_STEPS`], the most samples one ray
+/// takes (above it even a ray straight down is capped before the base).
+pub const MAX_SAMPLES: f32 = view::march::MAX_STEPS as f32;
 
 /// Bad command-line values (the user's fault).
 #[derive(Debug, thiserror::Error)]
@@ -234,6 +238,12 @@ pub enum CliError {
     /// `--lod` with a method or scene that has no levels, or a bad `--lod-bias`.
     #[error("{0}")]
     Lod(String),
+    /// `--samples` above [`MAX_SAMPLES`].
+    #[error("--samples {0}: must lie in (0, {MAX_SAMPLES}] (a ray takes at most {MAX_SAMPLES} samples; more would leave every pixel a capped miss)")]
+    Samples(f32),
+    /// A flag the mesh path does not support.
+    #[error("{0} is not supported with --mesh yet (the quad only)")]
+    MeshUnsupported(&'static str),
     /// A roughness map without an albedo.
     #[error("--roughness {0}: a roughness map needs --albedo (or give a value in [0.02, 1])")]
     RoughnessNeedsAlbedo(String),
@@ -393,6 +403,22 @@ impl Args {
     /// Checks every value and builds the [`ViewConfig`] (camera values are
     /// checked against the map when the bundle is loaded).
     pub fn validate(&self) -> Result<ViewConfig, CliError> {
+        if self.samples > MAX_SAMPLES {
+            return Err(CliError::Samples(self.samples));
+        }
+        if self.mesh.is_some() {
+            if self.albedo.is_some() {
+                return Err(CliError::MeshUnsupported("--albedo"));
+            }
+            if self.roughness.is_some() {
+                return Err(CliError::MeshUnsupported("--roughness"));
+            }
+            match self.shadows {
+                Some(Shadows::Hard) => return Err(CliError::MeshUnsupported("--shadows hard")),
+                Some(Shadows::Soft) => return Err(CliError::MeshUnsupported("--shadows soft")),
+                _ => {}
+            }
+        }
         let params = MarchParams::new(self.samples, self.refine, parse_skips(&self.skips)?)?
             .with_zone_mode(self.zone_mode)
             .with_lod(self.lod_option()?);
@@ -553,7 +579,11 @@ fn load(cfg: &ViewConfig) -> Result<Surface, RunError> {
         },
     )?;
     if let Some(a) = &cfg.albedo {
-        surface.material = Some(Material::from_png(a, cfg.roughness_map.as_deref())?);
+        surface.material = Some(Material::from_png_with(
+            a,
+            cfg.roughness_map.as_deref(),
+            cfg.max_bytes,
+        )?);
     }
     Ok(surface)
 }

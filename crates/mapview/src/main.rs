@@ -45,6 +45,16 @@ fn usage(e: &dyn std::error::Error) -> ExitCode {
     ExitCode::from(2)
 }
 
+/// A rendered clap error as one line.
+fn clap_one_line(rendered: &str) -> String {
+    let parts: Vec<&str> = rendered
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with("Usage:"))
+        .collect();
+    parts.join(" ")
+}
+
 fn main() -> ExitCode {
     // The report's GPU timing child (report::worker): a JSON job on stdin.
     if std::env::args_os()
@@ -62,7 +72,20 @@ fn main() -> ExitCode {
             Err(e) => failure(&e),
         };
     }
-    let args = cli::Args::parse();
+    let args = match cli::Args::try_parse() {
+        Ok(a) => a,
+        // A usage error of clap's: one line (its lines joined, the usage
+        // synopsis left to --help), exit 2, as mapgen's.
+        Err(e) if e.use_stderr() => {
+            eprintln!("{}", clap_one_line(&e.render().to_string()));
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            // --help, --version
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+    };
     let cfg = match args.validate() {
         Ok(c) => c,
         Err(e) => return usage(&e),

@@ -67,7 +67,7 @@ impl MeshChoice {
 #[derive(Debug, thiserror::Error)]
 pub enum MeshRunError {
     /// A flag the mesh path does not support yet (a usage error).
-    #[error("--mesh: {0} is not supported with meshes yet (use --backend cpu or auto)")]
+    #[error("{0} is not supported with --mesh yet (the quad only)")]
     Unsupported(&'static str),
     /// The mesh could not be read.
     #[error(transparent)]
@@ -91,12 +91,25 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
     crate::cli::check_maps(cfg, &surface)?;
     let mesh = match &choice.source {
         MeshSource::Shape(s) => s.mesh(SEGMENTS),
-        MeshSource::File(p) => gltf_io::load(p, CENTRE).map_err(MeshRunError::from)?,
+        MeshSource::File(p) => gltf_io::load_with(
+            p,
+            CENTRE,
+            &gltf_io::LoadLimits {
+                max_bytes: cfg.max_bytes,
+            },
+        )
+        .map_err(MeshRunError::from)?,
     };
     if mesh.dropped > 0 {
         eprintln!(
             "mapview: {}: {} triangles without area in space or in texture coordinates left out",
             mesh.name, mesh.dropped
+        );
+    }
+    if mesh.tangents_regenerated > 0 {
+        eprintln!(
+            "mapview: {}: {} vertices have a zero or non-finite TANGENT; their tangents were regenerated (MikkTSpace)",
+            mesh.name, mesh.tangents_regenerated
         );
     }
     if mesh.against_winding > 0 {

@@ -19,6 +19,7 @@ pub mod lod;
 pub mod mapgen_section;
 pub mod mesh_scene;
 pub mod metrics;
+pub mod outdir;
 pub mod plot;
 pub mod record;
 #[cfg(test)]
@@ -406,7 +407,9 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
     }
     // The plots come last: a missing font fails before the sweep.
     plot::ensure_font()?;
-    std::fs::create_dir_all(&config.out_dir).map_err(|e| ReportError::io(&config.out_dir, e))?;
+    // A new or empty directory, or an earlier report of ours (refused
+    // otherwise, before any work); written aside and put in place at the end.
+    let staging = outdir::Staging::new(&config.out_dir)?;
     let ppd = flip::default_pixels_per_degree();
     let views = scene::views(config.quick);
     let settings = sweep::settings(config.quick);
@@ -631,7 +634,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         Vec::new()
     };
     let mapgen_figs = if config.mapgen_section {
-        let dir = config.out_dir.join(".mapgen-work");
+        let dir = staging.dir().join(".mapgen-work");
         let r = mapgen_section::run(if config.quick { 256 } else { 512 }, &dir);
         let _ = std::fs::remove_dir_all(&dir);
         Some(r?)
@@ -661,7 +664,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
     };
 
     let mut files = Vec::new();
-    let out = &config.out_dir;
+    let out = staging.dir();
     write(
         &out.join("results.csv"),
         tables::csv(&records).as_bytes(),
@@ -798,6 +801,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
         String::new()
     };
     write(&out.join("summary.md"), md.as_bytes(), &mut files)?;
+    let files = staging.commit(&files)?;
     Ok(ReportSummary {
         records,
         timing_label,

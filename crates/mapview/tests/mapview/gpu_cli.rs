@@ -263,3 +263,41 @@ fn backends_agree_at_the_camera_range_bounds() {
         assert_eq!(c, g, "{extra:?}");
     }
 }
+
+/// Issue 21 §4: `--frames` up to the promised 10000 on the GPU (more than
+/// the 4096 queries one wgpu query set holds), the quad and a mesh.
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/mapview/build.rs)"
+)]
+fn frames_beyond_one_query_set_are_timed_in_chunks() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = bundle(dir.path());
+    let png = dir.path().join("f.png");
+    // Small images (and the two-triangle plane): the draws, not the pixels, are counted.
+    for (frames, size, mesh) in [
+        ("4096", "16x16", None),
+        ("10000", "16x16", None),
+        ("4096", "8x8", Some("plane")),
+    ] {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_mapview"));
+        c.arg(&b)
+            .args(["--backend", "gpu", "--size", size, "--frames", frames, "-o"])
+            .arg(&png);
+        if let Some(m) = mesh {
+            c.args(["--mesh", m]);
+        }
+        let out = c.output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        if !out.status.success() && err.contains("no GPU adapter") && !require_gpu() {
+            eprintln!("skipped: no adapter");
+            return;
+        }
+        assert!(out.status.success(), "--frames {frames} {mesh:?}: {err}");
+        assert!(
+            err.contains(&format!("over {frames} frames")),
+            "--frames {frames} {mesh:?}: {err}"
+        );
+    }
+}

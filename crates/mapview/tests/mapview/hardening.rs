@@ -267,3 +267,50 @@ fn the_read_budget_refuses_before_decoding() {
         assert_eq!(out.status.code(), Some(2), "--max-bytes {bad}");
     }
 }
+
+/// Issue 21, smaller items: `--samples` above the per-ray cap, a negative
+/// `--roughness`, `--shadows hard|soft` and `--albedo`/`--roughness` with
+/// `--mesh` (silently ignored or with a wrong hint before): one-line usage
+/// errors, exit 2; clap's own errors are one line too.
+#[test]
+fn mesh_only_flags_samples_cap_and_negative_roughness_are_one_line_usage_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let b = brick_bundle(tmp.path());
+    let png = tmp.path().join("x.png");
+    let png = png.to_str().unwrap();
+    let a = tmp.path().join("a.png");
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/brick.png"),
+        &a,
+    )
+    .unwrap();
+    let a = a.to_str().unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["--samples", "1e9"], "--samples 1000000000: must lie in (0, 4096]"),
+        (&["--samples", "4097"], "--samples"),
+        (&["--roughness", "-1"], "--roughness -1"),
+        (&["--roughness", "-0.5", "--albedo", a], "--roughness -0.5"),
+        (&["--mesh", "sphere", "--shadows", "hard"], "--shadows hard is not supported with --mesh"),
+        (&["--mesh", "sphere", "--shadows", "soft"], "--shadows soft is not supported with --mesh"),
+        (&["--mesh", "sphere", "--albedo", a], "--albedo is not supported with --mesh"),
+        (&["--mesh", "sphere", "--roughness", "0.5"], "--roughness is not supported with --mesh"),
+        (&["--bogus-flag"], "--bogus-flag"),
+    ];
+    for (extra, needle) in cases {
+        let args: Vec<&str> = ["--backend", "cpu", "--size", "8x8", "-o", png]
+            .into_iter()
+            .chain(extra.iter().copied())
+            .collect();
+        let err = one_line(&mapview(&b, &args), 2, needle, &format!("{extra:?}"));
+        assert!(!err.contains("use --backend cpu"), "{extra:?}: {err}");
+    }
+    // At the cap and `--shadows off` with a mesh still render.
+    for extra in [&["--samples", "4096"][..], &["--mesh", "cube", "--shadows", "off"]] {
+        let args: Vec<&str> = ["--backend", "cpu", "--size", "8x8", "-o", png]
+            .into_iter()
+            .chain(extra.iter().copied())
+            .collect();
+        let out = mapview(&b, &args);
+        assert!(out.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+}

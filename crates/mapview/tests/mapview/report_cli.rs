@@ -262,3 +262,85 @@ fn shadow_and_mesh_sections_from_the_command_line() {
     assert!(!o.status.success());
     assert!(err.contains("bogus"), "{err}");
 }
+
+/// Issue 21 §11: `mapview report -o DIR` follows a bundle's output rules — a
+/// new or empty directory, or an earlier report of ours (replaced whole);
+/// a directory with a user's file, or a bundle, is refused naming the files
+/// and left as it was.
+#[test]
+fn report_output_is_new_empty_or_an_earlier_report_and_nothing_else() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../testdata/plateau.png"
+    ));
+    let b = dir.path().join("plateau");
+    let mut opts = mapgen::BuildOptions::default();
+    opts.validate().unwrap();
+    mapgen::build(src, &b, &opts, &|_| {}).unwrap();
+    let report = |out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_mapview"))
+            .arg("report")
+            .arg(&b)
+            .arg("-o")
+            .arg(out)
+            .args([
+                "--quick", "--timing", "off", "--size", "8x8", "--no-stiff", "--no-mapgen",
+                "--no-shadows", "--no-mesh", "--no-lod", "-q",
+            ])
+            .output()
+            .expect("mapview runs")
+    };
+    let listing = |d: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    // A user's directory with a results.csv of their own.
+    let user = dir.path().join("mine");
+    std::fs::create_dir(&user).unwrap();
+    std::fs::write(user.join("results.csv"), "my data\n").unwrap();
+    let o = report(&user);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("results.csv") && err.trim_end().lines().count() == 1, "{err}");
+    assert_eq!(std::fs::read_to_string(user.join("results.csv")).unwrap(), "my data\n");
+    assert_eq!(listing(&user), ["results.csv"]);
+    // A bundle: refused, untouched.
+    let before = listing(&b);
+    let o = report(&b);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("bundle") && err.contains("manifest.json"), "{err}");
+    assert_eq!(listing(&b), before);
+    mapgen::verify_bundle(&b).unwrap();
+    // New, then again over the earlier report, then an empty directory.
+    let out = dir.path().join("r");
+    let o = report(&out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let first = listing(&out);
+    assert!(first.contains(&"results.csv".to_string()) && first.contains(&".mapview-report".to_string()), "{first:?}");
+    let o = report(&out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(listing(&out), first);
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let o = report(&empty);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // An earlier report a user added notes to: refused, notes kept.
+    std::fs::write(out.join("notes.txt"), "keep").unwrap();
+    let o = report(&out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("notes.txt"), "{err}");
+    assert_eq!(std::fs::read_to_string(out.join("notes.txt")).unwrap(), "keep");
+    // No temporaries left beside the outputs.
+    assert!(
+        listing(dir.path()).iter().all(|n| !n.contains("mapview-report-")),
+        "{:?}",
+        listing(dir.path())
+    );
+}

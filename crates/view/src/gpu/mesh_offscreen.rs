@@ -218,31 +218,37 @@ impl MeshOffscreen {
         cfg: &RenderConfig,
         frames: usize,
     ) -> Result<Timing, GpuError> {
-        let n = frames.clamp(1, 4096) as u32;
+        let n = frames.max(1);
         self.renderer
             .prepare(0, cfg, &DebugScales::default(), None)?;
         let inside = self.ctx.features.contains(
             wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES,
         );
-        if inside && self.draw_timer.as_ref().is_none_or(|t| t.draws() < n) {
-            self.draw_timer = DrawTimer::new(&self.ctx.device, &self.ctx.queue, n);
+        // Passes of at most MAX_DRAWS_PER_TIMER draws (one query set each).
+        let chunks = super::timing::draw_chunks(n);
+        if inside && self.draw_timer.as_ref().is_none_or(|t| t.draws() < chunks[0]) {
+            self.draw_timer = DrawTimer::new(&self.ctx.device, &self.ctx.queue, chunks[0]);
         }
         if let (true, Some(timer)) = (inside, self.draw_timer.as_ref()) {
-            let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
-            {
-                let mut pass = begin_cleared_pass(&mut encoder, f, "safezone mesh timed", None);
-                // Warm-up draw (lavapipe compiles the shader here).
-                self.renderer.draw(&mut pass, 0)?;
-                for i in 0..n {
-                    pass.write_timestamp(&timer.query_set, i);
+            let mut times = Vec::with_capacity(n);
+            for c in chunks {
+                let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
+                {
+                    let mut pass =
+                        begin_cleared_pass(&mut encoder, f, "safezone mesh timed", None);
+                    // Warm-up draw (lavapipe compiles the shader here).
                     self.renderer.draw(&mut pass, 0)?;
+                    for i in 0..c {
+                        pass.write_timestamp(&timer.query_set, i);
+                        self.renderer.draw(&mut pass, 0)?;
+                    }
+                    pass.write_timestamp(&timer.query_set, c);
                 }
-                pass.write_timestamp(&timer.query_set, n);
+                timer.resolve(&mut encoder, c);
+                self.ctx.queue.submit([encoder.finish()]);
+                self.ctx.wait_idle()?;
+                times.extend(timer.times_ms(&self.ctx.device, c)?);
             }
-            timer.resolve(&mut encoder, n);
-            self.ctx.queue.submit([encoder.finish()]);
-            self.ctx.wait_idle()?;
-            let times = timer.times_ms(&self.ctx.device, n)?;
             return Ok(Timing {
                 median_ms: median(&times).unwrap_or(0.0),
                 frames_ms: times,
@@ -250,7 +256,7 @@ impl MeshOffscreen {
                 adapter_name: self.ctx.adapter_name.clone(),
             });
         }
-        let mut times = Vec::with_capacity(n as usize);
+        let mut times = Vec::with_capacity(n);
         for k in 0..=n {
             let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
             let timer = self.timer.as_ref();

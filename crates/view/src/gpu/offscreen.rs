@@ -374,9 +374,11 @@ impl Offscreen {
         cfg: &RenderConfig,
         frames: usize,
     ) -> Result<Timing, GpuError> {
-        let n = frames.clamp(1, 4096) as u32;
-        if self.draw_timer.as_ref().is_none_or(|t| t.draws() < n) {
-            self.draw_timer = DrawTimer::new(&self.ctx.device, &self.ctx.queue, n);
+        // Passes of at most MAX_DRAWS_PER_TIMER draws (one query set each).
+        let chunks = super::timing::draw_chunks(frames);
+        let most = chunks[0];
+        if self.draw_timer.as_ref().is_none_or(|t| t.draws() < most) {
+            self.draw_timer = DrawTimer::new(&self.ctx.device, &self.ctx.queue, most);
         }
         let timer = self
             .draw_timer
@@ -384,24 +386,27 @@ impl Offscreen {
             .ok_or_else(|| GpuError::Device("timestamp queries inside passes".into()))?;
         self.renderer
             .prepare(0, cfg, &DebugScales::default(), None)?;
-        let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
-        {
-            let mut pass = begin_cleared_pass(&mut encoder, f, "safezone timed draws", None);
-            // Warm-up draw: on lavapipe the shader is compiled here.
-            self.renderer.draw(&mut pass, 0)?;
-            for i in 0..n {
-                pass.write_timestamp(&timer.query_set, i);
-                // The same pipeline and bind group: wgpu elides the rebinds,
-                // and the prism shader writes frag_depth, so every draw runs
-                // the fragment shader on every covered pixel (late depth test).
+        let mut times = Vec::with_capacity(frames.max(1));
+        for n in chunks {
+            let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = begin_cleared_pass(&mut encoder, f, "safezone timed draws", None);
+                // Warm-up draw: on lavapipe the shader is compiled here.
                 self.renderer.draw(&mut pass, 0)?;
+                for i in 0..n {
+                    pass.write_timestamp(&timer.query_set, i);
+                    // The same pipeline and bind group: wgpu elides the rebinds,
+                    // and the prism shader writes frag_depth, so every draw runs
+                    // the fragment shader on every covered pixel (late depth test).
+                    self.renderer.draw(&mut pass, 0)?;
+                }
+                pass.write_timestamp(&timer.query_set, n);
             }
-            pass.write_timestamp(&timer.query_set, n);
+            timer.resolve(&mut encoder, n);
+            self.ctx.queue.submit([encoder.finish()]);
+            self.ctx.wait_idle()?;
+            times.extend(timer.times_ms(&self.ctx.device, n)?);
         }
-        timer.resolve(&mut encoder, n);
-        self.ctx.queue.submit([encoder.finish()]);
-        self.ctx.wait_idle()?;
-        let times = timer.times_ms(&self.ctx.device, n)?;
         Ok(Timing {
             median_ms: median(&times).unwrap_or(0.0),
             frames_ms: times,

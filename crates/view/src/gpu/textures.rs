@@ -240,6 +240,9 @@ pub fn upload_chain(
         height: height as u32,
         depth_or_array_layers: 1,
     };
+    // An allocation the device cannot make is an error (a limit: `auto`
+    // falls back to the CPU), not wgpu's uncaptured-error panic (issue 21 §5).
+    let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
     let texture = device.create_texture(&wgpu::TextureDescriptor {
         label: Some(label),
         size,
@@ -271,6 +274,12 @@ pub fn upload_chain(
                 depth_or_array_layers: 1,
             },
         );
+    }
+    if let Some(e) = pollster::block_on(oom.pop()) {
+        return Err(GpuError::Device(format!(
+            "{label}: the GPU could not allocate a {width}×{height} {format:?} texture ({} bytes): {e}",
+            levels.iter().map(|b| b.len() as u64).sum::<u64>()
+        )));
     }
     let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
     Ok(MapTexture {

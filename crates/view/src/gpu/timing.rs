@@ -146,6 +146,25 @@ impl PassTimer {
     }
 }
 
+/// Most draws one [`DrawTimer`] times: a query set holds at most
+/// `wgpu::QUERY_SET_MAX_QUERIES` (4096) queries and `draws` draws need
+/// `draws + 1`. Longer timings run in passes of at most this many draws
+/// (issue 21 §4: `--frames` 4096 to 10000 panicked in wgpu).
+pub const MAX_DRAWS_PER_TIMER: u32 = wgpu::QUERY_SET_MAX_QUERIES - 1;
+
+/// The chunks of `frames` timed draws: passes of at most
+/// [`MAX_DRAWS_PER_TIMER`] draws each (at least one draw in all).
+pub fn draw_chunks(frames: usize) -> Vec<u32> {
+    let mut left = frames.max(1);
+    let mut out = Vec::new();
+    while left > 0 {
+        let n = left.min(MAX_DRAWS_PER_TIMER as usize);
+        out.push(n as u32);
+        left -= n;
+    }
+    out
+}
+
 /// Timestamps written inside one render pass, one before each timed draw and
 /// one after the last ([`DrawTimer::times_ms`] gives the differences).
 pub struct DrawTimer {
@@ -158,13 +177,15 @@ pub struct DrawTimer {
 }
 
 impl DrawTimer {
-    /// A timer of up to `draws` draws, or `None` when the device has no
-    /// timestamp queries inside passes.
+    /// A timer of up to `draws` draws (at most [`MAX_DRAWS_PER_TIMER`]:
+    /// more are clamped to it), or `None` when the device has no timestamp
+    /// queries inside passes.
     pub fn new(device: &wgpu::Device, queue: &wgpu::Queue, draws: u32) -> Option<DrawTimer> {
         let need = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES;
         if !device.features().contains(need) || draws == 0 {
             return None;
         }
+        let draws = draws.min(MAX_DRAWS_PER_TIMER);
         let count = draws + 1;
         let query_set = device.create_query_set(&wgpu::QuerySetDescriptor {
             label: Some("draw timestamps"),
@@ -229,6 +250,22 @@ impl DrawTimer {
 #[cfg(test)]
 mod tests {
     use super::median;
+
+    #[test]
+    fn long_timings_are_cut_into_query_sets_of_at_most_4096() {
+        use super::{draw_chunks, MAX_DRAWS_PER_TIMER};
+        assert_eq!(MAX_DRAWS_PER_TIMER + 1, wgpu::QUERY_SET_MAX_QUERIES);
+        assert_eq!(draw_chunks(0), vec![1]);
+        assert_eq!(draw_chunks(5), vec![5]);
+        assert_eq!(draw_chunks(4095), vec![4095]);
+        assert_eq!(draw_chunks(4096), vec![4095, 1]);
+        assert_eq!(draw_chunks(10000), vec![4095, 4095, 1810]);
+        for f in [1, 4095, 4096, 8190, 8191, 10000] {
+            let c = draw_chunks(f);
+            assert_eq!(c.iter().map(|&n| n as usize).sum::<usize>(), f);
+            assert!(c.iter().all(|&n| (1..=MAX_DRAWS_PER_TIMER).contains(&n)));
+        }
+    }
 
     #[test]
     fn median_of_odd_and_even_counts() {

@@ -91,7 +91,7 @@ fn bad_mesh_flags_are_one_line_errors() {
         (
             vec!["--mesh", "sphere", "--albedo", "a.png"],
             2,
-            "not supported with meshes yet",
+            "--albedo is not supported with --mesh yet",
         ),
         (vec!["--uv-scale", "2"], 2, "--mesh"),
         (vec!["--mesh", "missing.glb"], 1, "missing.glb"),

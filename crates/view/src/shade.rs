@@ -303,7 +303,10 @@ fn open_png(path: &std::path::Path, max_bytes: u64) -> Result<PngHeader, Materia
     };
     let file = mapgen::open_regular_file(path, true).map_err(|e| {
         let e = e.to_string();
-        err(e.rsplit_once(": ").map_or(e.as_str(), |(_, r)| r).to_string())
+        err(e
+            .rsplit_once(": ")
+            .map_or(e.as_str(), |(_, r)| r)
+            .to_string())
     })?;
     let mut dec = png::Decoder::new(std::io::BufReader::new(file));
     dec.set_limits(png::Limits {
@@ -381,8 +384,12 @@ fn decode_frame(
         why,
     };
     let mut buf = Vec::new();
-    buf.try_reserve_exact(hd.frame_bytes)
-        .map_err(|_| err(format!("cannot allocate {} bytes to decode it", hd.frame_bytes)))?;
+    buf.try_reserve_exact(hd.frame_bytes).map_err(|_| {
+        err(format!(
+            "cannot allocate {} bytes to decode it",
+            hd.frame_bytes
+        ))
+    })?;
     buf.resize(hd.frame_bytes, 0);
     let frame = hd
         .reader

@@ -104,7 +104,10 @@ pub fn check_target(out: &Path) -> Result<Option<Vec<String>>, ReportError> {
         .iter()
         .any(|n| n.contains('/') || n == ".." || n == "." || n.is_empty())
     {
-        return Err(refuse(out, format!("its {MARKER} lists names that are not plain file names")));
+        return Err(refuse(
+            out,
+            format!("its {MARKER} lists names that are not plain file names"),
+        ));
     }
     Ok(Some(listed))
 }
@@ -178,7 +181,12 @@ impl Staging {
                 let _ = std::fs::rename(&old, &self.out);
                 return Err(io(&self.out, e));
             }
-            for n in previous.iter().flatten().map(String::as_str).chain([MARKER]) {
+            for n in previous
+                .iter()
+                .flatten()
+                .map(String::as_str)
+                .chain([MARKER])
+            {
                 let _ = std::fs::remove_file(old.join(n));
             }
             if std::fs::remove_dir(&old).is_err() {

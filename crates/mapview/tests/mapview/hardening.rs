@@ -286,14 +286,29 @@ fn mesh_only_flags_samples_cap_and_negative_roughness_are_one_line_usage_errors(
     .unwrap();
     let a = a.to_str().unwrap();
     let cases: &[(&[&str], &str)] = &[
-        (&["--samples", "1e9"], "--samples 1000000000: must lie in (0, 4096]"),
+        (
+            &["--samples", "1e9"],
+            "--samples 1000000000: must lie in (0, 4096]",
+        ),
         (&["--samples", "4097"], "--samples"),
         (&["--roughness", "-1"], "--roughness -1"),
         (&["--roughness", "-0.5", "--albedo", a], "--roughness -0.5"),
-        (&["--mesh", "sphere", "--shadows", "hard"], "--shadows hard is not supported with --mesh"),
-        (&["--mesh", "sphere", "--shadows", "soft"], "--shadows soft is not supported with --mesh"),
-        (&["--mesh", "sphere", "--albedo", a], "--albedo is not supported with --mesh"),
-        (&["--mesh", "sphere", "--roughness", "0.5"], "--roughness is not supported with --mesh"),
+        (
+            &["--mesh", "sphere", "--shadows", "hard"],
+            "--shadows hard is not supported with --mesh",
+        ),
+        (
+            &["--mesh", "sphere", "--shadows", "soft"],
+            "--shadows soft is not supported with --mesh",
+        ),
+        (
+            &["--mesh", "sphere", "--albedo", a],
+            "--albedo is not supported with --mesh",
+        ),
+        (
+            &["--mesh", "sphere", "--roughness", "0.5"],
+            "--roughness is not supported with --mesh",
+        ),
         (&["--bogus-flag"], "--bogus-flag"),
     ];
     for (extra, needle) in cases {
@@ -305,12 +320,19 @@ fn mesh_only_flags_samples_cap_and_negative_roughness_are_one_line_usage_errors(
         assert!(!err.contains("use --backend cpu"), "{extra:?}: {err}");
     }
     // At the cap and `--shadows off` with a mesh still render.
-    for extra in [&["--samples", "4096"][..], &["--mesh", "cube", "--shadows", "off"]] {
+    for extra in [
+        &["--samples", "4096"][..],
+        &["--mesh", "cube", "--shadows", "off"],
+    ] {
         let args: Vec<&str> = ["--backend", "cpu", "--size", "8x8", "-o", png]
             .into_iter()
             .chain(extra.iter().copied())
             .collect();
         let out = mapview(&b, &args);
-        assert!(out.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{extra:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
 }

@@ -285,8 +285,17 @@ fn report_output_is_new_empty_or_an_earlier_report_and_nothing_else() {
             .arg("-o")
             .arg(out)
             .args([
-                "--quick", "--timing", "off", "--size", "8x8", "--no-stiff", "--no-mapgen",
-                "--no-shadows", "--no-mesh", "--no-lod", "-q",
+                "--quick",
+                "--timing",
+                "off",
+                "--size",
+                "8x8",
+                "--no-stiff",
+                "--no-mapgen",
+                "--no-shadows",
+                "--no-mesh",
+                "--no-lod",
+                "-q",
             ])
             .output()
             .expect("mapview runs")
@@ -306,15 +315,24 @@ fn report_output_is_new_empty_or_an_earlier_report_and_nothing_else() {
     let o = report(&user);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("results.csv") && err.trim_end().lines().count() == 1, "{err}");
-    assert_eq!(std::fs::read_to_string(user.join("results.csv")).unwrap(), "my data\n");
+    assert!(
+        err.contains("results.csv") && err.trim_end().lines().count() == 1,
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(user.join("results.csv")).unwrap(),
+        "my data\n"
+    );
     assert_eq!(listing(&user), ["results.csv"]);
     // A bundle: refused, untouched.
     let before = listing(&b);
     let o = report(&b);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("bundle") && err.contains("manifest.json"), "{err}");
+    assert!(
+        err.contains("bundle") && err.contains("manifest.json"),
+        "{err}"
+    );
     assert_eq!(listing(&b), before);
     mapgen::verify_bundle(&b).unwrap();
     // New, then again over the earlier report, then an empty directory.
@@ -322,7 +340,11 @@ fn report_output_is_new_empty_or_an_earlier_report_and_nothing_else() {
     let o = report(&out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let first = listing(&out);
-    assert!(first.contains(&"results.csv".to_string()) && first.contains(&".mapview-report".to_string()), "{first:?}");
+    assert!(
+        first.contains(&"results.csv".to_string())
+            && first.contains(&".mapview-report".to_string()),
+        "{first:?}"
+    );
     let o = report(&out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(listing(&out), first);
@@ -336,10 +358,15 @@ fn report_output_is_new_empty_or_an_earlier_report_and_nothing_else() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("notes.txt"), "{err}");
-    assert_eq!(std::fs::read_to_string(out.join("notes.txt")).unwrap(), "keep");
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "keep"
+    );
     // No temporaries left beside the outputs.
     assert!(
-        listing(dir.path()).iter().all(|n| !n.contains("mapview-report-")),
+        listing(dir.path())
+            .iter()
+            .all(|n| !n.contains("mapview-report-")),
         "{:?}",
         listing(dir.path())
     );

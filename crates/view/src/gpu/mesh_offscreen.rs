@@ -226,7 +226,12 @@ impl MeshOffscreen {
         );
         // Passes of at most MAX_DRAWS_PER_TIMER draws (one query set each).
         let chunks = super::timing::draw_chunks(n);
-        if inside && self.draw_timer.as_ref().is_none_or(|t| t.draws() < chunks[0]) {
+        if inside
+            && self
+                .draw_timer
+                .as_ref()
+                .is_none_or(|t| t.draws() < chunks[0])
+        {
             self.draw_timer = DrawTimer::new(&self.ctx.device, &self.ctx.queue, chunks[0]);
         }
         if let (true, Some(timer)) = (inside, self.draw_timer.as_ref()) {
@@ -234,8 +239,7 @@ impl MeshOffscreen {
             for c in chunks {
                 let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
                 {
-                    let mut pass =
-                        begin_cleared_pass(&mut encoder, f, "safezone mesh timed", None);
+                    let mut pass = begin_cleared_pass(&mut encoder, f, "safezone mesh timed", None);
                     // Warm-up draw (lavapipe compiles the shader here).
                     self.renderer.draw(&mut pass, 0)?;
                     for i in 0..c {

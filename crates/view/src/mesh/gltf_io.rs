@@ -33,7 +33,10 @@ fn err(path: &Path, reason: impl Into<String>) -> MeshError {
 fn read_bounded(path: &Path, max_bytes: u64) -> Result<Vec<u8>, MeshError> {
     let f = mapgen::open_regular_file(path, true).map_err(|e| {
         let e = e.to_string();
-        let reason = e.rsplit_once(": ").map_or(e.as_str(), |(_, r)| r).to_string();
+        let reason = e
+            .rsplit_once(": ")
+            .map_or(e.as_str(), |(_, r)| r)
+            .to_string();
         err(path, reason)
     })?;
     let len = f.metadata().map(|m| m.len()).unwrap_or(0);
@@ -162,7 +165,13 @@ pub const JSON_BYTES_PER_BYTE: u64 = 8;
 /// The memory a mesh read needs: the file and its parsed JSON, every distinct
 /// buffer once (`buffer_bytes`), and `vertices`/`triangles` counted over
 /// every instance (a mesh referenced by several nodes is read once per node).
-pub fn mesh_bytes_needed(file: u64, json: u64, buffer_bytes: u64, vertices: u64, triangles: u64) -> u64 {
+pub fn mesh_bytes_needed(
+    file: u64,
+    json: u64,
+    buffer_bytes: u64,
+    vertices: u64,
+    triangles: u64,
+) -> u64 {
     file.saturating_add(json.saturating_mul(JSON_BYTES_PER_BYTE))
         .saturating_add(buffer_bytes)
         .saturating_add(vertices.saturating_mul(MESH_BYTES_PER_VERTEX))
@@ -230,18 +239,27 @@ fn buffer_file(dir: &Path, uri: &str) -> Result<PathBuf, String> {
             return Err(format!("URI {shown} has a scheme ({scheme}:); {only}"));
         }
     }
-    let rel = percent_decode(uri).ok_or_else(|| format!("URI {shown} is not a valid URI reference"))?;
+    let rel =
+        percent_decode(uri).ok_or_else(|| format!("URI {shown} is not a valid URI reference"))?;
     if rel.is_empty() || rel.chars().any(|c| c.is_control()) {
         return Err(format!("URI {shown} is empty or holds control characters"));
     }
-    if rel.starts_with('/') || rel.starts_with('\\') || rel.contains('\\') || Path::new(&rel).is_absolute() {
+    if rel.starts_with('/')
+        || rel.starts_with('\\')
+        || rel.contains('\\')
+        || Path::new(&rel).is_absolute()
+    {
         return Err(format!("URI {shown} is an absolute path; {only}"));
     }
-    if Path::new(&rel)
-        .components()
-        .any(|c| !matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir))
-    {
-        return Err(format!("URI {shown} leads outside the glTF's directory (`..`); {only}"));
+    if Path::new(&rel).components().any(|c| {
+        !matches!(
+            c,
+            std::path::Component::Normal(_) | std::path::Component::CurDir
+        )
+    }) {
+        return Err(format!(
+            "URI {shown} leads outside the glTF's directory (`..`); {only}"
+        ));
     }
     let cdir = dir
         .canonicalize()
@@ -277,7 +295,10 @@ fn read_buffer_file(p: &Path, shown: &str, len: u64) -> Result<Vec<u8>, String> 
     let f = mapgen::open_regular_file(p, false).map_err(|e| {
         let e = e.to_string();
         // mapgen's message is `PATH: REASON`; keep the reason.
-        let reason = e.rsplit_once(": ").map_or(e.as_str(), |(_, r)| r).to_string();
+        let reason = e
+            .rsplit_once(": ")
+            .map_or(e.as_str(), |(_, r)| r)
+            .to_string();
         format!("URI {shown}: {reason}")
     })?;
     let mut out = Vec::new();
@@ -316,7 +337,16 @@ fn dim_name(d: gltf::accessor::Dimensions) -> &'static str {
 
 /// The spec's rules for an attribute or index accessor (glTF 2.0 §3.7.2.1,
 /// §3.7.2.2; no KHR_mesh_quantization): allowed `(type, component, normalized)`.
-fn semantic_rule(sem: &gltf::Semantic) -> (&'static str, &'static [(gltf::accessor::Dimensions, gltf::accessor::DataType, Option<bool>)]) {
+fn semantic_rule(
+    sem: &gltf::Semantic,
+) -> (
+    &'static str,
+    &'static [(
+        gltf::accessor::Dimensions,
+        gltf::accessor::DataType,
+        Option<bool>,
+    )],
+) {
     use gltf::accessor::DataType::*;
     use gltf::accessor::Dimensions::*;
     const F: Option<bool> = Some(false);
@@ -326,13 +356,26 @@ fn semantic_rule(sem: &gltf::Semantic) -> (&'static str, &'static [(gltf::access
         gltf::Semantic::Positions => ("POSITION", &[(Vec3, F32, F)]),
         gltf::Semantic::Normals => ("NORMAL", &[(Vec3, F32, F)]),
         gltf::Semantic::Tangents => ("TANGENT", &[(Vec4, F32, F)]),
-        gltf::Semantic::TexCoords(_) => ("TEXCOORD_n", &[(Vec2, F32, F), (Vec2, U8, N), (Vec2, U16, N)]),
+        gltf::Semantic::TexCoords(_) => (
+            "TEXCOORD_n",
+            &[(Vec2, F32, F), (Vec2, U8, N), (Vec2, U16, N)],
+        ),
         gltf::Semantic::Colors(_) => (
             "COLOR_n",
-            &[(Vec3, F32, F), (Vec3, U8, N), (Vec3, U16, N), (Vec4, F32, F), (Vec4, U8, N), (Vec4, U16, N)],
+            &[
+                (Vec3, F32, F),
+                (Vec3, U8, N),
+                (Vec3, U16, N),
+                (Vec4, F32, F),
+                (Vec4, U8, N),
+                (Vec4, U16, N),
+            ],
         ),
         gltf::Semantic::Joints(_) => ("JOINTS_n", &[(Vec4, U8, F), (Vec4, U16, F)]),
-        gltf::Semantic::Weights(_) => ("WEIGHTS_n", &[(Vec4, F32, F), (Vec4, U8, N), (Vec4, U16, N)]),
+        gltf::Semantic::Weights(_) => (
+            "WEIGHTS_n",
+            &[(Vec4, F32, F), (Vec4, U8, N), (Vec4, U16, N)],
+        ),
         _ => ("an application-specific attribute", &[]),
     }
 }
@@ -444,9 +487,16 @@ fn check_views_and_accessors(doc: &gltf::Document) -> Result<(), String> {
         let size = a.size() as u64;
         let count = a.count() as u64;
         if count == 0 {
-            return Err(format!("accessor {k}: count is 0 (the spec requires at least 1)"));
+            return Err(format!(
+                "accessor {k}: count is 0 (the spec requires at least 1)"
+            ));
         }
-        if a.normalized() && matches!(comp, gltf::accessor::DataType::F32 | gltf::accessor::DataType::U32) {
+        if a.normalized()
+            && matches!(
+                comp,
+                gltf::accessor::DataType::F32 | gltf::accessor::DataType::U32
+            )
+        {
             return Err(format!(
                 "accessor {k}: normalized {} (only 8- and 16-bit components may be normalized)",
                 comp_name(comp)
@@ -501,9 +551,9 @@ fn check_primitives(doc: &gltf::Document) -> Result<(), String> {
                 let label = semantic_label(&sem);
                 let got = (a.dimensions(), a.data_type(), a.normalized());
                 if !allowed.is_empty()
-                    && !allowed.iter().any(|&(d, c, n)| {
-                        d == got.0 && c == got.1 && n.is_none_or(|n| n == got.2)
-                    })
+                    && !allowed
+                        .iter()
+                        .any(|&(d, c, n)| d == got.0 && c == got.1 && n.is_none_or(|n| n == got.2))
                 {
                     let allowed: Vec<String> = allowed
                         .iter()
@@ -641,7 +691,9 @@ fn parse_container(bytes: &[u8]) -> Result<gltf::Gltf, String> {
             return Ok(None);
         }
         let (Some(len), Some(kind)) = (u32_at(at), u32_at(at + 4)) else {
-            return Err(bad(format!("a chunk header at byte {at} runs past the end")));
+            return Err(bad(format!(
+                "a chunk header at byte {at} runs past the end"
+            )));
         };
         if at + 8 > end || len > (end - at - 8) as u64 {
             return Err(bad(format!(
@@ -726,7 +778,13 @@ fn load_checked(path: &Path, centre: [f64; 3], limits: &LoadLimits) -> Result<Me
         ));
     }
     if vertices > u32::MAX as u64 {
-        return Err(err(path, format!("{vertices} vertices over {} mesh instances, more than 2^32 − 1", inst.len())));
+        return Err(err(
+            path,
+            format!(
+                "{vertices} vertices over {} mesh instances, more than 2^32 − 1",
+                inst.len()
+            ),
+        ));
     }
 
     // Buffers: each distinct source once.
@@ -738,13 +796,22 @@ fn load_checked(path: &Path, centre: [f64; 3], limits: &LoadLimits) -> Result<Me
         let (key, label) = match b.source() {
             gltf::buffer::Source::Bin => {
                 if gltf.blob.is_none() {
-                    return Err(err(path, format!("buffer {} refers to a GLB BIN chunk the file lacks", b.index())));
+                    return Err(err(
+                        path,
+                        format!(
+                            "buffer {} refers to a GLB BIN chunk the file lacks",
+                            b.index()
+                        ),
+                    ));
                 }
                 (Source::Bin, "the BIN chunk".to_string())
             }
-            gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => (Source::Data(b.index()), "a data URI".into()),
+            gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => {
+                (Source::Data(b.index()), "a data URI".into())
+            }
             gltf::buffer::Source::Uri(uri) => {
-                let p = buffer_file(&dir, uri).map_err(|e| err(path, format!("buffer {}: {e}", b.index())))?;
+                let p = buffer_file(&dir, uri)
+                    .map_err(|e| err(path, format!("buffer {}: {e}", b.index())))?;
                 (Source::File(p), format!("{uri:?}"))
             }
         };
@@ -787,16 +854,20 @@ fn load_checked(path: &Path, centre: [f64; 3], limits: &LoadLimits) -> Result<Me
         let d = match key {
             Source::Bin => Vec::new(),
             Source::Data(bi) => {
-                let Some(gltf::buffer::Source::Uri(uri)) = gltf.buffers().nth(*bi).map(|b| b.source()) else {
+                let Some(gltf::buffer::Source::Uri(uri)) =
+                    gltf.buffers().nth(*bi).map(|b| b.source())
+                else {
                     unreachable!("a data source is a URI")
                 };
                 let rest = &uri["data:".len()..];
                 let (_, b64) = rest
                     .split_once(";base64,")
                     .ok_or_else(|| err(path, format!("buffer {bi}: data URI is not base64")))?;
-                decode_base64(b64).ok_or_else(|| err(path, format!("buffer {bi}: data URI: bad base64")))?
+                decode_base64(b64)
+                    .ok_or_else(|| err(path, format!("buffer {bi}: data URI: bad base64")))?
             }
-            Source::File(p) => read_buffer_file(p, &shown[k], want[k]).map_err(|e| err(path, format!("buffer: {e}")))?,
+            Source::File(p) => read_buffer_file(p, &shown[k], want[k])
+                .map_err(|e| err(path, format!("buffer: {e}")))?,
         };
         data.push(d);
     }
@@ -821,7 +892,10 @@ fn load_checked(path: &Path, centre: [f64; 3], limits: &LoadLimits) -> Result<Me
             ));
         }
     }
-    let buffers: Vec<&[u8]> = gltf.buffers().map(|b| slice_of(of_buffer[b.index()])).collect();
+    let buffers: Vec<&[u8]> = gltf
+        .buffers()
+        .map(|b| slice_of(of_buffer[b.index()]))
+        .collect();
 
     let mut positions = Vec::new();
     let mut normals: Vec<[f64; 3]> = Vec::new();

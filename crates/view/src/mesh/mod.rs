@@ -224,9 +224,8 @@ impl Mesh {
             against_winding,
             tangents_regenerated: 0,
         };
-        let usable = |t: &[f64; 4]| {
-            t.iter().all(|x| x.is_finite()) && norm([t[0], t[1], t[2]]) > 1e-6
-        };
+        let usable =
+            |t: &[f64; 4]| t.iter().all(|x| x.is_finite()) && norm([t[0], t[1], t[2]]) > 1e-6;
         mesh.tangents = match tangents {
             Some(t) if t.iter().all(usable) => t,
             Some(mut t) => {

@@ -141,10 +141,7 @@ impl Doc {
     /// child node 1 (mesh 0 again).
     pub(crate) fn quad() -> Doc {
         let mut bin = Vec::new();
-        le_f32s(
-            &mut bin,
-            &[0., 0., 0., 1., 0., 0., 1., 1., 0., 0., 1., 0.],
-        ); // 0..48
+        le_f32s(&mut bin, &[0., 0., 0., 1., 0., 0., 1., 1., 0., 0., 1., 0.]); // 0..48
         le_f32s(&mut bin, &[0., 0., 1., 0., 0., 1., 0., 0., 1., 0., 0., 1.]); // 48..96
         le_f32s(&mut bin, &[0., 1., 1., 1., 1., 0., 0., 0.]); // 96..128
         for i in [0u16, 1, 2, 0, 2, 3] {
@@ -678,7 +675,10 @@ fn fuzz_body() {
 
 #[test]
 fn gltf_and_glb_mutations_never_panic() {
-    in_child("gltf_hostile::gltf_and_glb_mutations_never_panic", fuzz_body);
+    in_child(
+        "gltf_hostile::gltf_and_glb_mutations_never_panic",
+        fuzz_body,
+    );
 }
 
 /// Issue 21 §10: buffer URIs resolve inside the glTF's directory only.
@@ -737,7 +737,10 @@ fn buffer_uris_outside_the_gltf_directory_are_refused_without_leaking() {
         assert_clean_error(&e, "m.gltf");
         assert!(e.contains(why), "{uri}: {e}");
         // Neither its size nor its bytes.
-        assert!(!e.contains("140") && !e.contains("out of range"), "{uri}: {e}");
+        assert!(
+            !e.contains("140") && !e.contains("out of range"),
+            "{uri}: {e}"
+        );
     }
     // Inside the directory: plain, `./`, percent-encoded, a symlink to a sibling.
     std::fs::write(sub.join("a b.bin"), &d.bin).unwrap();
@@ -758,10 +761,30 @@ fn quad_with_vertices(n: usize) -> Doc {
     bin[n * 24..n * 24 + 32].copy_from_slice(&q[96..128]);
     bin[n * 32..].copy_from_slice(&q[128..140]);
     let n64 = n as i64;
-    d.views[0] = View { buffer: 0, offset: 0, length: 12 * n64, stride: None };
-    d.views[1] = View { buffer: 0, offset: 12 * n64, length: 12 * n64, stride: None };
-    d.views[2] = View { buffer: 0, offset: 24 * n64, length: 8 * n64, stride: None };
-    d.views[3] = View { buffer: 0, offset: 32 * n64, length: 12, stride: None };
+    d.views[0] = View {
+        buffer: 0,
+        offset: 0,
+        length: 12 * n64,
+        stride: None,
+    };
+    d.views[1] = View {
+        buffer: 0,
+        offset: 12 * n64,
+        length: 12 * n64,
+        stride: None,
+    };
+    d.views[2] = View {
+        buffer: 0,
+        offset: 24 * n64,
+        length: 8 * n64,
+        stride: None,
+    };
+    d.views[3] = View {
+        buffer: 0,
+        offset: 32 * n64,
+        length: 12,
+        stride: None,
+    };
     for a in 0..3 {
         d.accessors[a].count = n64;
     }
@@ -772,16 +795,26 @@ fn quad_with_vertices(n: usize) -> Doc {
 
 fn budget_body() {
     let tmp = tempfile::tempdir().unwrap();
-    let lim = |mb: u64| LoadLimits { max_bytes: mb << 20 };
+    let lim = |mb: u64| LoadLimits {
+        max_bytes: mb << 20,
+    };
     let centre = [0.5, -0.5, 0.0];
 
     // Ten buffers naming one 400 MiB (sparse) file: counted and read once.
     let mut d = Doc::quad();
     let big = tmp.path().join("big.bin");
     std::fs::write(&big, &d.bin).unwrap();
-    std::fs::OpenOptions::new().write(true).open(&big).unwrap().set_len(400 << 20).unwrap();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&big)
+        .unwrap()
+        .set_len(400 << 20)
+        .unwrap();
     d.buffers = (0..10)
-        .map(|_| Buf { length: 400 << 20, uri: Some("big.bin".into()) })
+        .map(|_| Buf {
+            length: 400 << 20,
+            uri: Some("big.bin".into()),
+        })
         .collect();
     for (k, v) in d.views.iter_mut().enumerate() {
         v.buffer = k as i64 % 10;
@@ -790,13 +823,20 @@ fn budget_body() {
     std::fs::write(&p, d.json(false)).unwrap();
     let m = gltf_io::load_with(&p, centre, &lim(1024)).unwrap();
     assert_eq!(m.triangles.len(), 8);
-    let e = gltf_io::load_with(&p, centre, &lim(300)).unwrap_err().to_string();
+    let e = gltf_io::load_with(&p, centre, &lim(300))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("ten.gltf") && e.contains("budget"), "{e}");
 
     // Forty buffers sharing one GLB's 96 MiB BIN chunk: not cloned per buffer.
     let mut d = Doc::quad();
     d.bin.resize(96 << 20, 0);
-    d.buffers = (0..40).map(|_| Buf { length: 96 << 20, uri: None }).collect();
+    d.buffers = (0..40)
+        .map(|_| Buf {
+            length: 96 << 20,
+            uri: None,
+        })
+        .collect();
     for (k, v) in d.views.iter_mut().enumerate() {
         v.buffer = k as i64 * 13 % 40;
     }
@@ -811,7 +851,9 @@ fn budget_body() {
     d.nodes.extend((0..100).map(|_| (Some(0), vec![])));
     d.meshes[0].truncate(1);
     let p = d.write(tmp.path(), "hundred", false);
-    let e = gltf_io::load_with(&p, centre, &lim(1024)).unwrap_err().to_string();
+    let e = gltf_io::load_with(&p, centre, &lim(1024))
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("hundred.gltf") && e.contains("budget") && e.contains("100 instances"),
         "{e}"
@@ -827,7 +869,9 @@ fn budget_body() {
     d.nodes = (0..40).map(|k| (Some(0), vec![k + 1, k + 1])).collect();
     d.nodes.push((Some(0), vec![]));
     let p = d.write(tmp.path(), "dag", true);
-    let e = gltf_io::load_with(&p, centre, &lim(1024)).unwrap_err().to_string();
+    let e = gltf_io::load_with(&p, centre, &lim(1024))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("dag.glb") && !e.contains('\n'), "{e}");
     println!("budget: ok");
 }
@@ -835,10 +879,17 @@ fn budget_body() {
 /// Issue 21 §3: one budget for the whole mesh, checked before reading.
 #[test]
 fn the_whole_mesh_is_budgeted_before_reading() {
-    in_child("gltf_hostile::the_whole_mesh_is_budgeted_before_reading", budget_body);
+    in_child(
+        "gltf_hostile::the_whole_mesh_is_budgeted_before_reading",
+        budget_body,
+    );
 }
 
-fn in_thread<T: Send + 'static>(what: &str, secs: u64, f: impl FnOnce() -> T + Send + 'static) -> T {
+fn in_thread<T: Send + 'static>(
+    what: &str,
+    secs: u64,
+    f: impl FnOnce() -> T + Send + 'static,
+) -> T {
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
         let _ = tx.send(f());
@@ -890,7 +941,10 @@ fn tangent_generation_is_linear_on_repeated_triangles() {
     for (k, tan) in many.0.tangents.iter().enumerate() {
         let want = one.tangents[k % 25];
         for c in 0..4 {
-            assert!((tan[c] - want[c]).abs() < 1e-9, "vertex {k}: {tan:?} vs {want:?}");
+            assert!(
+                (tan[c] - want[c]).abs() < 1e-9,
+                "vertex {k}: {tan:?} vs {want:?}"
+            );
         }
     }
     // 20000 triangles fanned around one position, each corner its own uv.
@@ -929,7 +983,12 @@ fn an_all_zero_tangent_is_regenerated_and_counted() {
     let off = d.bin.len() as i64;
     d.bin.extend(std::iter::repeat_n(0u8, 64));
     d.buffers[0].length = d.bin.len() as i64;
-    d.views.push(View { buffer: 0, offset: off, length: 64, stride: None });
+    d.views.push(View {
+        buffer: 0,
+        offset: off,
+        length: 64,
+        stride: None,
+    });
     d.accessors.push(Acc {
         view: Some(4),
         offset: None,

@@ -14,7 +14,11 @@ fn crc32(data: &[u8]) -> u32 {
     for &x in data {
         c ^= x as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+            c = if c & 1 != 0 {
+                0xedb8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
         }
     }
     !c
@@ -51,11 +55,12 @@ fn zlib_zeros(n_runs: usize) -> Vec<u8> {
             n -= 8;
         }
     };
-    let code = |out: &mut Vec<u8>, put: &mut dyn FnMut(&mut Vec<u8>, u64, u32), c: u64, bits: u32| {
-        for i in (0..bits).rev() {
-            put(out, (c >> i) & 1, 1);
-        }
-    };
+    let code =
+        |out: &mut Vec<u8>, put: &mut dyn FnMut(&mut Vec<u8>, u64, u32), c: u64, bits: u32| {
+            for i in (0..bits).rev() {
+                put(out, (c >> i) & 1, 1);
+            }
+        };
     put(&mut out, 1, 1);
     put(&mut out, 1, 2);
     code(&mut out, &mut put, 0b0011_0000, 8);
@@ -96,19 +101,28 @@ fn in_thread<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'stat
 fn a_fifo_albedo_or_roughness_is_refused_not_waited_on() {
     let tmp = tempfile::tempdir().unwrap();
     let fifo = tmp.path().join("fifo.png");
-    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
     let good = tmp.path().join("a.png");
     write_rgb8(&good, 8, 8);
     let (f1, f2, g2) = (fifo.clone(), fifo.clone(), good.clone());
     let e = in_thread("FIFO albedo", move || Material::from_png(&f1, None))
         .unwrap_err()
         .to_string();
-    assert!(e.contains("fifo.png") && e.contains("FIFO") && !e.contains('\n'), "{e}");
+    assert!(
+        e.contains("fifo.png") && e.contains("FIFO") && !e.contains('\n'),
+        "{e}"
+    );
     let e = in_thread("FIFO roughness", move || Material::from_png(&g2, Some(&f2)))
         .unwrap_err()
         .to_string();
     assert!(e.contains("fifo.png") && e.contains("FIFO"), "{e}");
-    let e = Material::from_png(tmp.path(), None).unwrap_err().to_string();
+    let e = Material::from_png(tmp.path(), None)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("directory"), "{e}");
 }
 
@@ -118,7 +132,10 @@ fn budget_body() {
     let big = tmp.path().join("big.png");
     header_only(&big, 16384, 16384);
     let e = Material::from_png(&big, None).unwrap_err().to_string();
-    assert!(e.contains("big.png") && e.contains("budget") && e.contains("16384x16384"), "{e}");
+    assert!(
+        e.contains("big.png") && e.contains("budget") && e.contains("16384x16384"),
+        "{e}"
+    );
     // The same as a roughness map of a small albedo: refused by size first.
     let a = tmp.path().join("a.png");
     write_rgb8(&a, 64, 64);
@@ -127,7 +144,9 @@ fn budget_body() {
     // Exactly at the budget / one byte below (64² RGB8: 16 B kept + 3 decoded per texel).
     let need = 64 * 64 * (MATERIAL_BYTES_PER_TEXEL + 3);
     Material::from_png_with(&a, None, need).unwrap();
-    let e = Material::from_png_with(&a, None, need - 1).unwrap_err().to_string();
+    let e = Material::from_png_with(&a, None, need - 1)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("a.png") && e.contains("budget"), "{e}");
     // An iCCP inflating to 1.5 GB is skipped (the child runs under 1 GiB of address space).
     let png = std::fs::read(&a).unwrap();
@@ -153,7 +172,9 @@ fn material_images_are_budgeted_before_decoding() {
     let name = "material_inputs::material_images_are_budgeted_before_decoding";
     let out = Command::new("sh")
         .arg("-c")
-        .arg(format!("ulimit -v 1048576 && exec \"$0\" --exact {name} --nocapture --test-threads 1"))
+        .arg(format!(
+            "ulimit -v 1048576 && exec \"$0\" --exact {name} --nocapture --test-threads 1"
+        ))
         .arg(std::env::current_exe().unwrap())
         .env("SAFEZONE_FUZZ_CHILD", "1")
         .env("MALLOC_ARENA_MAX", "1")

@@ -337,16 +337,14 @@ fn dim_name(d: gltf::accessor::Dimensions) -> &'static str {
 
 /// The spec's rules for an attribute or index accessor (glTF 2.0 §3.7.2.1,
 /// §3.7.2.2; no KHR_mesh_quantization): allowed `(type, component, normalized)`.
-fn semantic_rule(
-    sem: &gltf::Semantic,
-) -> (
-    &'static str,
-    &'static [(
-        gltf::accessor::Dimensions,
-        gltf::accessor::DataType,
-        Option<bool>,
-    )],
-) {
+/// An allowed `(type, component type, normalized)` of an accessor.
+type Allowed = (
+    gltf::accessor::Dimensions,
+    gltf::accessor::DataType,
+    Option<bool>,
+);
+
+fn semantic_rule(sem: &gltf::Semantic) -> (&'static str, &'static [Allowed]) {
     use gltf::accessor::DataType::*;
     use gltf::accessor::Dimensions::*;
     const F: Option<bool> = Some(false);
@@ -503,7 +501,7 @@ fn check_views_and_accessors(doc: &gltf::Document) -> Result<(), String> {
             ));
         }
         let off = a.offset() as u64;
-        if off % csize != 0 || (v.offset() as u64 + off) % csize != 0 {
+        if !off.is_multiple_of(csize) || !(v.offset() as u64 + off).is_multiple_of(csize) {
             return Err(format!(
                 "accessor {k}: byte offset {off} in buffer view {} (at {}) is not a multiple of its component size {csize}",
                 v.index(),
@@ -620,7 +618,10 @@ const MAX_NODE_VISITS: usize = 1 << 20;
 
 /// The (mesh, transform) instances of the default scene (or every mesh once
 /// if the file has no scene), bounded by [`MAX_NODE_VISITS`].
-fn instances(doc: &gltf::Document) -> Result<Vec<(usize, [[f64; 4]; 4])>, String> {
+/// A mesh index with the transform of one node that instances it.
+type Instance = (usize, [[f64; 4]; 4]);
+
+fn instances(doc: &gltf::Document) -> Result<Vec<Instance>, String> {
     let mut out = Vec::new();
     let scene = doc.default_scene().or_else(|| doc.scenes().next());
     match scene {

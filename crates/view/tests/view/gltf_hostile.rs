@@ -295,11 +295,11 @@ impl Doc {
 
     pub(crate) fn glb_bytes(&self) -> Vec<u8> {
         let mut j = self.json(true).into_bytes();
-        while j.len() % 4 != 0 {
+        while !j.len().is_multiple_of(4) {
             j.push(b' ');
         }
         let mut b = self.bin.clone();
-        while b.len() % 4 != 0 {
+        while !b.len().is_multiple_of(4) {
             b.push(0);
         }
         let len = 12 + 8 + j.len() + 8 + b.len();
@@ -900,7 +900,9 @@ fn in_thread<T: Send + 'static>(
 
 /// A 4×4 grid of quads (32 triangles, 25 vertices), repeated `copies` times
 /// with separate but bit-identical vertices.
-fn repeated_grid(copies: usize) -> (Vec<[f64; 3]>, Vec<[f64; 2]>, Vec<[u32; 3]>) {
+type Grid = (Vec<[f64; 3]>, Vec<[f64; 2]>, Vec<[u32; 3]>);
+
+fn repeated_grid(copies: usize) -> Grid {
     let (mut p, mut uv, mut t) = (Vec::new(), Vec::new(), Vec::new());
     for c in 0..copies {
         let base = (c * 25) as u32;

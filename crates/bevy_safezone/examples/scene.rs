@@ -1,0 +1,2 @@
+//! Scene example.
+fn main() {}

@@ -1,0 +1,2 @@
+//! Bevy 0.19 integration of safezone.
+pub use bevy;

@@ -1,3 +1,12 @@
+#define_import_path safezone::march_zones
+#import safezone::constants::{SZ_FAR, SZ_MAX_STEPS, SZ_ZONE_EPS}
+#import safezone::hooks::{sz_dilation_texel, sz_erosion_texel}
+#import safezone::march_common::{SzMarchParams, SzMarchResult, SzProbe, sz_delta, sz_f, sz_first_grid_index_after, sz_grid_alpha, sz_hit, sz_miss, sz_probe_new, sz_refine_budget}
+#import safezone::march_linear::{SZ_SEARCH_AT_ENTRY, SZ_SEARCH_BRACKET, sz_linear_search}
+#import safezone::march_pom::{sz_chord_root}
+#import safezone::ray::{SzPrismRay, sz_ray_at}
+#import safezone::surface::{SzSurface, sz_nearest_index}
+
 // `zones`: the paper's safety-zone marcher (§3) re-derived: forward and
 // backward skips through the zone maps, regular sampling of what is left on
 // the global grid, secant refinement. Twin of crates/view/src/march/zones.rs
@@ -6,7 +15,7 @@
 // (surface.wgsl); SZ_ZONE_EPS is march::ZONE_EPS, written into the composed
 // source from the Rust value.
 
-//#if DILATION
+#ifdef DILATION
 // Per-ray constants of the zone steps (reciprocals once per ray: no division
 // in the hot loop), the probe gate between samples and the chain length;
 // twin of march::ZoneRay.
@@ -71,11 +80,11 @@ fn sz_zone_steps(gap: vec4<f32>, deltas: vec4<f32>, off: vec2<f32>, inv_h: vec2<
 fn sz_zone_texel(probe: ptr<function, SzProbe>, kind: u32, p: vec3<f32>) -> vec4<f32> {
     (*probe).zone_fetches += 1u;
     let c = sz_nearest_index((*probe).surface, p.x, p.y);
-//#if EROSION
+#ifdef EROSION
     if kind == 2u {
         return sz_erosion_texel(c.x, c.y);
     }
-//#endif
+#endif
     return sz_dilation_texel(c.x, c.y);
 }
 
@@ -117,10 +126,12 @@ const SZ_END_UNKNOWN: u32 = 0u;
 const SZ_END_ABOVE: u32 = 1u;
 const SZ_END_BELOW: u32 = 2u;
 
-// The segment [α1, α2] the skips leave; twin of march::ZoneSegment.
+// The segment [α1, α2] the skips leave; twin of march::ZoneSegment (its
+// alpha1, alpha2 are alpha_start, alpha_end here: naga_oil refuses module
+// identifiers that end in a digit).
 struct SzZoneSegment {
-    alpha1: f32,
-    alpha2: f32,
+    alpha_start: f32,
+    alpha_end: f32,
     empty: bool,
     entered_below: bool,
     f_start: f32,
@@ -137,26 +148,26 @@ fn sz_forward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSegm
     let end = (*probe).ray.alpha_exit;
     var n = 0u;
     while n < budget {
-        if (*seg).alpha1 >= end {
+        if (*seg).alpha_start >= end {
             break;
         }
         (*probe).iterations += 1u;
-        let p = sz_ray_at((*probe).ray, (*seg).alpha1);
+        let p = sz_ray_at((*probe).ray, (*seg).alpha_start);
         let step = sz_union_step(probe, zr, 0u, p);
-        let next = (*seg).alpha1 + step;
-        if !(next > (*seg).alpha1) {
+        let next = (*seg).alpha_start + step;
+        if !(next > (*seg).alpha_start) {
             return;
         }
         n += 1u;
         (*seg).forward += 1u;
         if next >= end {
             // The whole rest of the ray is empty space.
-            (*seg).alpha1 = end;
+            (*seg).alpha_start = end;
             (*seg).empty = true;
             (*seg).start_fetched = false;
             return;
         }
-        (*seg).alpha1 = next;
+        (*seg).alpha_start = next;
         (*seg).start_fetched = false;
     }
     if n == budget && over {
@@ -177,35 +188,35 @@ fn sz_backward_skips(probe: ptr<function, SzProbe>, seg: ptr<function, SzZoneSeg
     if fx > 0.0 {
         kind = 1u;
     } else if fx < 0.0 {
-//#if EROSION
+#ifdef EROSION
         kind = 2u;
-//#else
+#else
         return;
-//#endif
+#endif
     } else {
         return;
     }
     var n = 0u;
     while n < budget {
         (*probe).iterations += 1u;
-        let p = sz_ray_at((*probe).ray, (*seg).alpha2);
+        let p = sz_ray_at((*probe).ray, (*seg).alpha_end);
         let step = sz_union_step(probe, zr, kind, p);
-        let next = (*seg).alpha2 - step;
-        if !(next < (*seg).alpha2) {
+        let next = (*seg).alpha_end - step;
+        if !(next < (*seg).alpha_end) {
             return;
         }
         n += 1u;
         (*seg).backward += 1u;
         (*seg).end_fetched = false;
-        if next <= (*seg).alpha1 {
-            (*seg).alpha2 = (*seg).alpha1;
+        if next <= (*seg).alpha_start {
+            (*seg).alpha_end = (*seg).alpha_start;
             if kind == 1u {
                 // Above the surface from α1 to α_X: nothing to hit.
                 (*seg).empty = true;
             }
             return;
         }
-        (*seg).alpha2 = next;
+        (*seg).alpha_end = next;
     }
     if n == budget && over {
         (*probe).capped = true;
@@ -237,8 +248,7 @@ fn sz_zones_segment_probe(probe: ptr<function, SzProbe>, zr: SzZoneRay, params: 
     return seg;
 }
 
-//#endif
-
+#endif
 // A bracket [lo, hi] with f(lo) > 0 ≥ f(hi), values fetched lazily; twin of
 // march::Bracket (plus `found`, the CPU's Option).
 struct SzBracket {
@@ -251,19 +261,19 @@ struct SzBracket {
     hi_fetched: bool,
 }
 
-//#if DILATION
+#ifdef DILATION
 // Step 5: the global grid restricted to (α1, α2), then α2 itself, with the
 // zone mode's probes between samples; twin of regular_sampling.
 fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: SzZoneRay, params: SzMarchParams) -> SzBracket {
     let delta = sz_delta(params);
-    var b = SzBracket(false, seg.alpha1, seg.f_start, seg.start_fetched, seg.alpha2, 0.0, false);
+    var b = SzBracket(false, seg.alpha_start, seg.f_start, seg.start_fetched, seg.alpha_end, 0.0, false);
     if !(delta > 0.0) {
         (*probe).capped = true;
         return b;
     }
-    let a2 = seg.alpha2;
+    let a2 = seg.alpha_end;
     var end = seg.end;
-    var k = sz_first_grid_index_after(seg.alpha1, delta);
+    var k = sz_first_grid_index_after(seg.alpha_start, delta);
     // The CPU loop likewise only breaks at the segment's last point and
     // handles it after the loop, so the loop body has a single height fetch
     // (divergent lanes on SIMD rasterizers otherwise run both fetch sites).
@@ -368,8 +378,7 @@ fn sz_regular_sampling(probe: ptr<function, SzProbe>, seg: SzZoneSegment, zr: Sz
     return b;
 }
 
-//#endif
-
+#endif
 // Step 6: refine regula-falsi steps; twin of secant_refine.
 fn sz_secant_refine(probe: ptr<function, SzProbe>, b: SzBracket, refine: u32) -> f32 {
     if refine == 0u || !(b.hi > b.lo) {
@@ -415,13 +424,13 @@ fn sz_march_zones(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMa
     var probe = sz_probe_new(surf, r);
     let budget = sz_refine_budget(params);
     probe.capped = probe.capped || budget.y != 0u;
-//#if DILATION
+#ifdef DILATION
     let zr = sz_zone_ray(surf, r, params);
     let seg = sz_zones_segment_probe(&probe, zr, params);
     if seg.empty {
         return sz_miss(&probe);
     }
-    if seg.f_start == 0.0 && seg.start_fetched && seg.alpha1 == 0.0 {
+    if seg.f_start == 0.0 && seg.start_fetched && seg.alpha_start == 0.0 {
         return sz_hit(&probe, 0.0);
     }
     let b = sz_regular_sampling(&probe, seg, zr, params);
@@ -430,7 +439,7 @@ fn sz_march_zones(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMa
     }
     let a = sz_secant_refine(&probe, b, budget.x);
     return sz_hit(&probe, a);
-//#else
+#else
     // No skips: the samples of regular sampling over [0, α_X] are exactly
     // those of linear search, so this is relief's loop, then the secant.
     let s = sz_linear_search(&probe, params);
@@ -442,5 +451,5 @@ fn sz_march_zones(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMa
         return sz_hit(&probe, a);
     }
     return sz_miss(&probe);
-//#endif
+#endif
 }

@@ -1,2 +1,367 @@
-//! Scene example.
-fn main() {}
+//! A displaced floor with an ordinary cube half-sunk into it, a directional
+//! light with shadows.
+//!
+//! ```text
+//! cargo run --release --example scene -- [BUNDLE] [--method NAME] [--screenshot FILE --frames N]
+//! ```
+//!
+//! `BUNDLE` is a bundle directory (default: one built from
+//! `testdata/brick.png` into a temporary directory with every map). With
+//! `--screenshot` it renders headless into an image (no window: works on
+//! lavapipe, `xvfb-run` not needed) and writes it as PNG after `--frames`
+//! frames (default 8). Without it, the `window` feature opens a window (M:
+//! next method, arrows: orbit).
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use bevy::app::{AppExit, ScheduleRunnerPlugin};
+use bevy::asset::{AssetMetaCheck, RenderAssetUsages};
+use bevy::camera::RenderTarget;
+use bevy::core_pipeline::tonemapping::Tonemapping;
+use bevy::prelude::*;
+use bevy::render::gpu_readback::{Readback, ReadbackComplete};
+use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat, TextureUsages};
+use bevy::window::ExitCondition;
+use bevy_safezone::{
+    MarchMethod, MarchSettings, SafezoneBundle, SafezoneExtension, SafezoneMaterial,
+    SafezonePlugin,
+};
+
+/// Command line.
+#[derive(Resource, Debug, Clone)]
+struct Args {
+    bundle: PathBuf,
+    method: MarchMethod,
+    screenshot: Option<PathBuf>,
+    frames: u32,
+}
+
+const SIZE: u32 = 512;
+
+fn usage(msg: &str) -> ! {
+    eprintln!("scene: {msg}\nusage: scene [BUNDLE] [--method NAME] [--screenshot FILE --frames N]");
+    std::process::exit(2);
+}
+
+fn parse() -> (Args, Option<tempfile::TempDir>) {
+    let mut bundle = None;
+    let mut method = MarchMethod::Relief;
+    let mut screenshot = None;
+    let mut frames = 8;
+    let mut it = std::env::args().skip(1);
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--method" => {
+                let n = it.next().unwrap_or_else(|| usage("--method needs a name"));
+                method = MarchMethod::ALL
+                    .into_iter()
+                    .find(|m| m.name() == n)
+                    .unwrap_or_else(|| usage(&format!("unknown method `{n}`")));
+            }
+            "--screenshot" => {
+                screenshot = Some(PathBuf::from(
+                    it.next().unwrap_or_else(|| usage("--screenshot needs a file")),
+                ))
+            }
+            "--frames" => {
+                frames = it
+                    .next()
+                    .and_then(|n| n.parse().ok())
+                    .filter(|&n| n > 0)
+                    .unwrap_or_else(|| usage("--frames needs a positive number"))
+            }
+            s if s.starts_with("--") => usage(&format!("unknown option {s}")),
+            s => bundle = Some(PathBuf::from(s)),
+        }
+    }
+    let (bundle, tmp) = match bundle {
+        Some(b) => (b, None),
+        None => {
+            let tmp = tempfile::tempdir().unwrap_or_else(|e| usage(&format!("temp dir: {e}")));
+            let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/brick.png");
+            let out = tmp.path().join("brick.safezone");
+            let mut opts = mapgen::BuildOptions::default();
+            opts.maps = vec![
+                mapgen::MapKind::HeightNormal,
+                mapgen::MapKind::Dilation,
+                mapgen::MapKind::Erosion,
+                mapgen::MapKind::MaxMip,
+                mapgen::MapKind::Cone,
+            ];
+            opts.depth = 0.06;
+            if let Err(e) = mapgen::build(&src, &out, &opts, &|_| {}) {
+                usage(&format!("building the default bundle: {e}"));
+            }
+            (out, Some(tmp))
+        }
+    };
+    (
+        Args {
+            bundle,
+            method,
+            screenshot,
+            frames,
+        },
+        tmp,
+    )
+}
+
+fn main() -> AppExit {
+    let (args, _tmp) = parse();
+    let bundle = std::fs::canonicalize(&args.bundle)
+        .unwrap_or_else(|e| usage(&format!("{}: {e}", args.bundle.display())));
+    let root = bundle.parent().unwrap_or(Path::new("/")).to_path_buf();
+    let asset_plugin = AssetPlugin {
+        file_path: root.to_string_lossy().into_owned(),
+        meta_check: AssetMetaCheck::Never,
+        ..Default::default()
+    };
+    let mut app = App::new();
+    if args.screenshot.is_some() || cfg!(not(feature = "window")) {
+        app.add_plugins((
+            DefaultPlugins
+                .set(asset_plugin)
+                .set(WindowPlugin {
+                    primary_window: None,
+                    exit_condition: ExitCondition::DontExit,
+                    ..Default::default()
+                })
+                .disable::<bevy::log::LogPlugin>(),
+            ScheduleRunnerPlugin::run_loop(Duration::ZERO),
+        ));
+    } else {
+        app.add_plugins(DefaultPlugins.set(asset_plugin));
+    }
+    let name = bundle
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    app.add_plugins(SafezonePlugin)
+        .insert_resource(BundlePath(name))
+        .insert_resource(args)
+        .insert_resource(Frames(0))
+        .add_systems(Startup, setup)
+        .add_systems(Update, (make_material, frames, controls))
+        .run()
+}
+
+#[derive(Resource)]
+struct BundlePath(String);
+
+#[derive(Resource)]
+struct Frames(u32);
+
+#[derive(Resource)]
+struct Loading(Handle<SafezoneBundle>);
+
+/// The displaced floor.
+#[derive(Component)]
+struct Floor;
+
+/// The camera's orbit (azimuth, elevation in radians, distance).
+#[derive(Component)]
+struct Orbit(f32, f32, f32);
+
+fn orbit_transform(o: &Orbit) -> Transform {
+    let eye = Vec3::new(
+        o.2 * o.1.cos() * o.0.sin(),
+        o.2 * o.1.sin(),
+        o.2 * o.1.cos() * o.0.cos(),
+    );
+    Transform::from_translation(eye).looking_at(Vec3::ZERO, Vec3::Y)
+}
+
+fn setup(
+    mut commands: Commands,
+    server: Res<AssetServer>,
+    path: Res<BundlePath>,
+    args: Res<Args>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut std_materials: ResMut<Assets<StandardMaterial>>,
+    mut images: ResMut<Assets<Image>>,
+) {
+    commands.insert_resource(Loading(server.load(path.0.clone())));
+    commands.spawn((
+        Floor,
+        Mesh3d(meshes.add(Plane3d::default().mesh().size(2.0, 2.0))),
+        Transform::IDENTITY,
+    ));
+    // An ordinary cube half-sunk into the floor.
+    commands.spawn((
+        Mesh3d(meshes.add(Cuboid::new(0.4, 0.4, 0.4))),
+        MeshMaterial3d(std_materials.add(StandardMaterial {
+            base_color: Color::srgb(0.8, 0.3, 0.2),
+            ..Default::default()
+        })),
+        Transform::from_xyz(0.3, 0.0, 0.2),
+    ));
+    commands.spawn((
+        DirectionalLight {
+            illuminance: 8000.0,
+            shadows_enabled: true,
+            ..Default::default()
+        },
+        Transform::from_xyz(-2.0, 3.0, 1.5).looking_at(Vec3::ZERO, Vec3::Y),
+    ));
+    commands.insert_resource(GlobalAmbientLight {
+        brightness: 300.0,
+        ..Default::default()
+    });
+    let orbit = Orbit(0.6, 0.6, 2.6);
+    let transform = orbit_transform(&orbit);
+    let mut camera = commands.spawn((Camera3d::default(), Tonemapping::None, transform, orbit));
+    if args.screenshot.is_some() {
+        let mut image = Image::new_fill(
+            Extent3d {
+                width: SIZE,
+                height: SIZE,
+                depth_or_array_layers: 1,
+            },
+            TextureDimension::D2,
+            &[0, 0, 0, 255],
+            TextureFormat::Rgba8UnormSrgb,
+            RenderAssetUsages::default(),
+        );
+        image.texture_descriptor.usage |= TextureUsages::RENDER_ATTACHMENT
+            | TextureUsages::COPY_SRC
+            | TextureUsages::TEXTURE_BINDING;
+        let handle = images.add(image);
+        camera.insert(RenderTarget::from(handle.clone()));
+        commands.insert_resource(Target(handle));
+    }
+}
+
+#[derive(Resource)]
+struct Target(Handle<Image>);
+
+fn make_material(
+    mut commands: Commands,
+    loading: Option<Res<Loading>>,
+    bundles: Res<Assets<SafezoneBundle>>,
+    server: Res<AssetServer>,
+    args: Res<Args>,
+    floor: Query<Entity, With<Floor>>,
+    mut materials: ResMut<Assets<SafezoneMaterial>>,
+    mut exit: MessageWriter<AppExit>,
+) {
+    let Some(loading) = loading else { return };
+    if let bevy::asset::LoadState::Failed(e) = server.load_state(&loading.0) {
+        eprintln!("scene: {e}");
+        exit.write(AppExit::error());
+        commands.remove_resource::<Loading>();
+        return;
+    }
+    let Some(bundle) = bundles.get(&loading.0) else {
+        return;
+    };
+    let settings = MarchSettings {
+        method: args.method,
+        ..Default::default()
+    };
+    let base = StandardMaterial {
+        base_color: Color::srgb(0.75, 0.7, 0.65),
+        perceptual_roughness: 0.8,
+        ..Default::default()
+    };
+    match SafezoneExtension::material(base, bundle, &settings) {
+        Ok(m) => {
+            let h = materials.add(m);
+            for e in &floor {
+                commands.entity(e).insert(MeshMaterial3d(h.clone()));
+            }
+            println!("scene: {} with method {}", bundle.label, args.method.name());
+        }
+        Err(e) => {
+            eprintln!("scene: {e}");
+            exit.write(AppExit::error());
+        }
+    }
+    commands.remove_resource::<Loading>();
+}
+
+/// Counts frames after the material exists; with `--screenshot`, reads the
+/// target back after `--frames` and writes it.
+fn frames(
+    mut commands: Commands,
+    mut n: ResMut<Frames>,
+    args: Res<Args>,
+    target: Option<Res<Target>>,
+    loading: Option<Res<Loading>>,
+) {
+    if loading.is_some() {
+        return;
+    }
+    n.0 += 1;
+    let (Some(path), Some(target)) = (args.screenshot.clone(), target) else {
+        return;
+    };
+    if n.0 == args.frames {
+        commands
+            .spawn(Readback::texture(target.0.clone()))
+            .observe(move |ev: On<ReadbackComplete>, mut exit: MessageWriter<AppExit>| {
+                match write_png(&path, &ev.data) {
+                    Ok(()) => {
+                        println!("scene: wrote {}", path.display());
+                        exit.write(AppExit::Success);
+                    }
+                    Err(e) => {
+                        eprintln!("scene: {}: {e}", path.display());
+                        exit.write(AppExit::error());
+                    }
+                }
+            });
+    }
+}
+
+fn write_png(path: &Path, rgba: &[u8]) -> Result<(), String> {
+    let row = (SIZE * 4) as usize;
+    if rgba.len() < row * SIZE as usize {
+        return Err(format!("readback has {} bytes, expected {}", rgba.len(), row * SIZE as usize));
+    }
+    let f = std::fs::File::create(path).map_err(|e| e.to_string())?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(f), SIZE, SIZE);
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    let mut w = enc.write_header().map_err(|e| e.to_string())?;
+    w.write_image_data(&rgba[..row * SIZE as usize])
+        .map_err(|e| e.to_string())
+}
+
+/// M: next method; arrows: orbit (window mode).
+fn controls(
+    keys: Option<Res<ButtonInput<KeyCode>>>,
+    mut args: ResMut<Args>,
+    mut commands: Commands,
+    server: Res<AssetServer>,
+    path: Res<BundlePath>,
+    mut cams: Query<(&mut Orbit, &mut Transform)>,
+    time: Res<Time>,
+) {
+    let Some(keys) = keys else { return };
+    if keys.just_pressed(KeyCode::KeyM) {
+        let k = MarchMethod::ALL
+            .iter()
+            .position(|&m| m == args.method)
+            .unwrap_or(0);
+        args.method = MarchMethod::ALL[(k + 1) % MarchMethod::ALL.len()];
+        commands.insert_resource(Loading(server.load(path.0.clone())));
+    }
+    let dt = time.delta_secs();
+    for (mut o, mut t) in &mut cams {
+        if keys.pressed(KeyCode::ArrowLeft) {
+            o.0 -= dt;
+        }
+        if keys.pressed(KeyCode::ArrowRight) {
+            o.0 += dt;
+        }
+        if keys.pressed(KeyCode::ArrowUp) {
+            o.1 = (o.1 + dt).min(1.5);
+        }
+        if keys.pressed(KeyCode::ArrowDown) {
+            o.1 = (o.1 - dt).max(0.05);
+        }
+        *t = orbit_transform(&o);
+    }
+}

@@ -1,0 +1,267 @@
+//! Headless rendering on the machine's Vulkan driver (lavapipe in CI): a
+//! displaced unit plane drawn by the material, unlit, with a base colour
+//! texture that encodes uv, seen obliquely; every pixel's hit/miss and hit uv
+//! against the library's CPU marcher (`view::march::march`) run on the same
+//! camera rays in prism coordinates. Ignored without a Vulkan driver
+//! (`safezone_gpu`, as the other crates' GPU tests).
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use bevy::asset::{AssetMetaCheck, RenderAssetUsages};
+use bevy::camera::RenderTarget;
+use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
+use bevy::image::ImageSampler;
+use bevy::prelude::*;
+use bevy::render::gpu_readback::{Readback, ReadbackComplete};
+use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat, TextureUsages};
+use bevy::window::ExitCondition;
+use bevy_safezone::{MarchMethod, MarchSettings, SafezoneBundle, SafezoneExtension, SafezoneMaterial, SafezonePlugin};
+use mapgen::{BuildOptions, Format, MapKind};
+use view::march::{march, MarchParams, Skips};
+
+const N: u32 = 128;
+const DEPTH: f64 = 0.12;
+
+fn write_heightmap(path: &Path) {
+    let s = 64u32;
+    let mut data = Vec::new();
+    for j in 0..s {
+        for i in 0..s {
+            let x = (i as f32 + 0.5) / s as f32;
+            let y = (j as f32 + 0.5) / s as f32;
+            let r2 = (x - 0.5).powi(2) + (y - 0.5).powi(2);
+            let h = 0.5 + 0.35 * (1.0 - 6.0 * r2).max(0.0) + 0.15 * (x * 18.0).sin() * (y * 11.0).cos();
+            data.extend_from_slice(&((h.clamp(0.0, 1.0) * 65535.0).round() as u16).to_be_bytes());
+        }
+    }
+    let f = std::fs::File::create(path).unwrap();
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(f), s, s);
+    enc.set_color(png::ColorType::Grayscale);
+    enc.set_depth(png::BitDepth::Sixteen);
+    enc.write_header().unwrap().write_image_data(&data).unwrap();
+}
+
+#[derive(Resource)]
+struct Scene {
+    bundle: Handle<SafezoneBundle>,
+    uv_texture: Handle<Image>,
+    target: Handle<Image>,
+    method: MarchMethod,
+    done: bool,
+}
+
+#[derive(Component)]
+struct Floor;
+
+fn eye() -> Transform {
+    Transform::from_xyz(0.15, 0.75, 0.95).looking_at(Vec3::new(0.0, -0.05, 0.0), Vec3::Y)
+}
+
+fn uv_image() -> Image {
+    let n = 256u32;
+    let mut data = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            for v in [(i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32, 0.0, 1.0] {
+                data.extend_from_slice(&half::f16::from_f32(v).to_le_bytes());
+            }
+        }
+    }
+    let mut img = Image::new(
+        Extent3d { width: n, height: n, depth_or_array_layers: 1 },
+        TextureDimension::D2,
+        data,
+        TextureFormat::Rgba16Float,
+        RenderAssetUsages::default(),
+    );
+    img.sampler = ImageSampler::linear();
+    img
+}
+
+/// Renders the scene with `method` and `msaa`; the target's sRGB bytes.
+fn render(root: &Path, method: MarchMethod, msaa: Msaa) -> Vec<u8> {
+    let mut app = App::new();
+    app.add_plugins(
+        DefaultPlugins
+            .set(AssetPlugin {
+                file_path: root.to_string_lossy().into_owned(),
+                meta_check: AssetMetaCheck::Never,
+                ..Default::default()
+            })
+            .set(WindowPlugin {
+                primary_window: None,
+                exit_condition: ExitCondition::DontExit,
+                ..Default::default()
+            })
+            .disable::<bevy::log::LogPlugin>(),
+    )
+    .add_plugins(SafezonePlugin)
+    .insert_resource(ClearColor(Color::srgb(0.0, 0.0, 1.0)));
+    let world = app.world_mut();
+    let bundle = world.resource::<AssetServer>().load("b.safezone");
+    let uv_texture = world.resource_mut::<Assets<Image>>().add(uv_image());
+    let mut target = Image::new_fill(
+        Extent3d { width: N, height: N, depth_or_array_layers: 1 },
+        TextureDimension::D2,
+        &[0, 0, 0, 255],
+        TextureFormat::Rgba8UnormSrgb,
+        RenderAssetUsages::default(),
+    );
+    target.texture_descriptor.usage |=
+        TextureUsages::RENDER_ATTACHMENT | TextureUsages::COPY_SRC | TextureUsages::TEXTURE_BINDING;
+    let target = world.resource_mut::<Assets<Image>>().add(target);
+    let mesh = world
+        .resource_mut::<Assets<Mesh>>()
+        .add(Plane3d::default().mesh().size(1.0, 1.0));
+    world.spawn((Floor, Mesh3d(mesh), Transform::IDENTITY));
+    world.spawn((
+        Camera3d::default(),
+        Tonemapping::None,
+        DebandDither::Disabled,
+        msaa,
+        eye(),
+        RenderTarget::from(target.clone()),
+    ));
+    world.insert_resource(Scene { bundle, uv_texture, target: target.clone(), method, done: false });
+
+    let out: Arc<Mutex<Option<Vec<u8>>>> = Arc::default();
+    let mut frames_since_material = 0;
+    for frame in 0..2000 {
+        app.update();
+        let world = app.world_mut();
+        let mut scene = world.remove_resource::<Scene>().unwrap();
+        if !scene.done {
+            if let bevy::asset::LoadState::Failed(e) =
+                world.resource::<AssetServer>().load_state(&scene.bundle)
+            {
+                panic!("bundle: {e}");
+            }
+            if let Some(b) = world.resource::<Assets<SafezoneBundle>>().get(&scene.bundle) {
+                let settings = MarchSettings { method: scene.method, ..Default::default() };
+                let base = StandardMaterial {
+                    unlit: true,
+                    base_color: Color::WHITE,
+                    base_color_texture: Some(scene.uv_texture.clone()),
+                    ..Default::default()
+                };
+                let m = SafezoneExtension::material(base, b, &settings).unwrap();
+                let h = world.resource_mut::<Assets<SafezoneMaterial>>().add(m);
+                let floor = world.query_filtered::<Entity, With<Floor>>().single(world).unwrap();
+                world.entity_mut(floor).insert(MeshMaterial3d(h));
+                scene.done = true;
+            }
+        } else {
+            frames_since_material += 1;
+            // Pipelines compile asynchronously: read back every 20 frames
+            // until the floor shows.
+            if frames_since_material % 20 == 0 {
+                let o = out.clone();
+                world.spawn(Readback::texture(scene.target.clone())).observe(
+                    move |ev: On<ReadbackComplete>, mut commands: Commands| {
+                        *o.lock().unwrap() = Some(ev.data.clone());
+                        commands.entity(ev.entity).despawn();
+                    },
+                );
+            }
+        }
+        world.insert_resource(scene);
+        if let Some(d) = out.lock().unwrap().take() {
+            let blue = d.chunks_exact(4).filter(|p| p[2] > 200 && p[0] < 50).count();
+            if blue < (N * N) as usize {
+                return d;
+            }
+        }
+        assert!(frame < 1999, "the floor never appeared");
+    }
+    unreachable!()
+}
+
+fn srgb_to_linear(v: u8) -> f32 {
+    let c = v as f32 / 255.0;
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// The CPU reference of every pixel: Some(uv) for a hit.
+fn reference(dir: &Path, method: MarchMethod) -> Vec<Option<[f32; 2]>> {
+    let surface = view::load::load_surface(dir, None).unwrap();
+    let s = MarchSettings::default();
+    let params = MarchParams::new(s.samples, s.refine, Skips::Count(s.skips)).unwrap();
+    let proj = PerspectiveProjection { aspect_ratio: 1.0, ..Default::default() };
+    let clip_from_world = proj.get_clip_from_view() * eye().to_matrix().inverse();
+    let inv = clip_from_world.inverse();
+    let depth = surface.depth;
+    let mut out = Vec::new();
+    for py in 0..N {
+        for px in 0..N {
+            let x = (px as f32 + 0.5) / N as f32 * 2.0 - 1.0;
+            let y = 1.0 - (py as f32 + 0.5) / N as f32 * 2.0;
+            let near = inv.project_point3(Vec3::new(x, y, 1.0));
+            let far = inv.project_point3(Vec3::new(x, y, 0.01));
+            let d = far - near;
+            let o = [near.x + 0.5, near.z + 0.5, 1.0 + near.y / depth];
+            let dp = [d.x, d.z, d.y / depth];
+            let hit = view::PrismRay::clip(o, dp).and_then(|r| {
+                let res = march(&surface, &r, method.method(), &params);
+                res.hit.then_some([res.point[0], res.point[1]])
+            });
+            out.push(hit);
+        }
+    }
+    out
+}
+
+fn check(method: MarchMethod, msaa: Msaa) {
+    let tmp = tempfile::tempdir().unwrap();
+    let src = tmp.path().join("h.png");
+    write_heightmap(&src);
+    let dir = tmp.path().join("b.safezone");
+    let mut opts = BuildOptions::default();
+    opts.maps = vec![MapKind::HeightNormal, MapKind::Dilation, MapKind::Erosion, MapKind::MaxMip, MapKind::Cone];
+    opts.format = Format::Png16;
+    opts.depth = DEPTH;
+    mapgen::build(&src, &dir, &opts, &|_| {}).unwrap();
+    let want = reference(&dir, method);
+    let got = render(tmp.path(), method, msaa);
+    let (mut agree, mut mask_bad, mut uv_bad, mut hits) = (0usize, 0usize, 0usize, 0usize);
+    for (k, w) in want.iter().enumerate() {
+        let p = &got[4 * k..4 * k + 4];
+        let gpu_hit = !(p[2] > 128 && p[0] < 60 && p[1] < 60);
+        match (w, gpu_hit) {
+            (Some(uv), true) => {
+                hits += 1;
+                let g = [srgb_to_linear(p[0]), srgb_to_linear(p[1])];
+                if (g[0] - uv[0]).abs() < 0.02 && (g[1] - uv[1]).abs() < 0.02 {
+                    agree += 1;
+                } else {
+                    uv_bad += 1;
+                }
+            }
+            (None, false) => agree += 1,
+            _ => mask_bad += 1,
+        }
+    }
+    let total = want.len();
+    eprintln!(
+        "{} {msaa:?}: {agree}/{total} agree ({hits} hits on both; {mask_bad} hit/miss differ, {uv_bad} uv differ)",
+        method.name()
+    );
+    assert!(hits > total / 4, "the floor covers the view: {hits} hits");
+    assert!(agree as f64 >= 0.99 * total as f64, "{agree}/{total}");
+}
+
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "needs a Vulkan driver (safezone_gpu)")]
+fn gpu_displaced_plane_agrees_with_the_cpu_marcher_relief_msaa1() {
+    check(MarchMethod::Relief, Msaa::Off);
+}
+
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "needs a Vulkan driver (safezone_gpu)")]
+fn gpu_displaced_plane_agrees_with_the_cpu_marcher_zones_msaa4() {
+    check(MarchMethod::Zones, Msaa::Sample4);
+}

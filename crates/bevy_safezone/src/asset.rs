@@ -30,7 +30,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use bevy::asset::io::Reader;
-use bevy::asset::{Asset, AssetLoader, Handle, LoadContext, RenderAssetUsages};
+use bevy::asset::{Asset, AssetLoader, AssetPath, Handle, LoadContext, RenderAssetUsages};
 use bevy::image::Image;
 use bevy::reflect::TypePath;
 use bevy::render::render_resource::{
@@ -185,10 +185,8 @@ impl AssetLoader for SafezoneBundleLoader {
                 })?;
             b
         } else {
-            let p = asset_path
-                .clone()
-                .with_path(dir.join(MANIFEST_FILE))
-                .into_owned();
+            let p = AssetPath::from_path_buf(dir.join(MANIFEST_FILE))
+                .with_source(asset_path.source().clone_owned());
             load_context
                 .read_asset_bytes(p)
                 .await
@@ -230,10 +228,8 @@ impl AssetLoader for SafezoneBundleLoader {
         for name in names {
             // mapgen refuses names that are not plain file names when it
             // parses the manifest, so this stays inside the bundle.
-            let p = asset_path
-                .clone()
-                .with_path(dir.join(name))
-                .into_owned();
+            let p = AssetPath::from_path_buf(dir.join(name))
+                .with_source(asset_path.source().clone_owned());
             let bytes =
                 load_context
                     .read_asset_bytes(p)

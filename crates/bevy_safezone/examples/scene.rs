@@ -109,6 +109,9 @@ fn parse() -> (Args, Option<tempfile::TempDir>) {
 
 fn main() -> AppExit {
     let (args, _tmp) = parse();
+    if args.screenshot.is_none() && cfg!(not(feature = "window")) {
+        usage("built without the `window` feature: pass --screenshot FILE (or build with --features window)");
+    }
     let bundle = std::fs::canonicalize(&args.bundle)
         .unwrap_or_else(|e| usage(&format!("{}: {e}", args.bundle.display())));
     let root = bundle.parent().unwrap_or(Path::new("/")).to_path_buf();
@@ -118,7 +121,7 @@ fn main() -> AppExit {
         ..Default::default()
     };
     let mut app = App::new();
-    if args.screenshot.is_some() || cfg!(not(feature = "window")) {
+    if args.screenshot.is_some() {
         app.add_plugins((
             DefaultPlugins
                 .set(asset_plugin)

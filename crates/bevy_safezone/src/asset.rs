@@ -6,7 +6,7 @@
 //! the manifest and every map through Bevy's asset reader (bytes, never file
 //! paths: any asset source works, and each file becomes a load dependency, so
 //! a bundle rebuilt in place reloads with Bevy's file watcher), then hands them
-//! to mapgen's reader ([`mapgen::bundle::read_bundle_from`] over a
+//! to mapgen's reader ([`mapgen::read_bundle_from`] over a
 //! [`MemorySource`]) — the same checks as `mapgen info` (sizes, SHA-256,
 //! decoded sizes and channels, zone ordering, cone map sample), errors naming
 //! the file.
@@ -36,7 +36,7 @@ use bevy::reflect::TypePath;
 use bevy::render::render_resource::{
     Extent3d, TextureDataOrder, TextureDimension, TextureFormat, TextureUsages,
 };
-use mapgen::bundle::{read_bundle_from, read_bytes_needed, MemorySource, ReadLimits};
+use mapgen::{read_bundle_from, read_bytes_needed, read_manifest_from, MemorySource, ReadLimits};
 use mapgen::manifest::{Manifest, MANIFEST_FILE};
 use mapgen::{Border, Encoding, MapKind};
 use serde::{Deserialize, Serialize};
@@ -201,7 +201,7 @@ impl AssetLoader for SafezoneBundleLoader {
             label,
             files: BTreeMap::from([(MANIFEST_FILE.to_string(), manifest_bytes)]),
         };
-        let manifest = mapgen::bundle::read_manifest_from(&src)?;
+        let manifest = read_manifest_from(&src)?;
         let mut limits = ReadLimits::default();
         limits.max_bytes = settings.max_bytes;
         limits.full = settings.full;

@@ -101,7 +101,7 @@ impl MarchMethod {
 
 /// Everything that selects the compiled shader: the bind group data of
 /// [`SafezoneExtension`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Reflect)]
 pub struct SafezoneKey {
     /// The marcher.
     pub method: MarchMethod,

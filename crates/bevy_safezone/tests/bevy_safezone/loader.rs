@@ -255,6 +255,7 @@ fn a_missing_map_and_a_bad_manifest_are_named() {
     let msg = failure(tmp.path(), "j.safezone");
     assert!(msg.contains("j.safezone/manifest.json"), "{msg}");
 
+    // Bevy's reader refuses a missing entry itself (its message names it).
     let msg = failure(tmp.path(), "absent.safezone");
-    assert!(msg.contains("absent.safezone/manifest.json"), "{msg}");
+    assert!(msg.contains("absent.safezone"), "{msg}");
 }

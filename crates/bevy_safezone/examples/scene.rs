@@ -44,7 +44,7 @@ fn usage(msg: &str) -> ! {
     std::process::exit(2);
 }
 
-fn parse() -> (Args, Option<tempfile::TempDir>) {
+fn parse() -> (Args, Option<PathBuf>) {
     let mut bundle = None;
     let mut method = MarchMethod::Relief;
     let mut screenshot = None;
@@ -78,9 +78,10 @@ fn parse() -> (Args, Option<tempfile::TempDir>) {
     let (bundle, tmp) = match bundle {
         Some(b) => (b, None),
         None => {
-            let tmp = tempfile::tempdir().unwrap_or_else(|e| usage(&format!("temp dir: {e}")));
+            let tmp = std::env::temp_dir().join(format!("bevy_safezone-scene-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&tmp);
             let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/brick.png");
-            let out = tmp.path().join("brick.safezone");
+            let out = tmp.join("brick.safezone");
             let mut opts = mapgen::BuildOptions::default();
             opts.maps = vec![
                 mapgen::MapKind::HeightNormal,
@@ -108,7 +109,7 @@ fn parse() -> (Args, Option<tempfile::TempDir>) {
 }
 
 fn main() -> AppExit {
-    let (args, _tmp) = parse();
+    let (args, tmp) = parse();
     if args.screenshot.is_none() && cfg!(not(feature = "window")) {
         usage("built without the `window` feature: pass --screenshot FILE (or build with --features window)");
     }
@@ -145,8 +146,12 @@ fn main() -> AppExit {
         .insert_resource(args)
         .insert_resource(Frames(0))
         .add_systems(Startup, setup)
-        .add_systems(Update, (make_material, frames, controls))
-        .run()
+        .add_systems(Update, (make_material, frames, controls));
+    let exit = app.run();
+    if let Some(tmp) = tmp {
+        let _ = std::fs::remove_dir_all(tmp);
+    }
+    exit
 }
 
 #[derive(Resource)]
@@ -202,7 +207,7 @@ fn setup(
     commands.spawn((
         DirectionalLight {
             illuminance: 8000.0,
-            shadows_enabled: true,
+            shadow_maps_enabled: true,
             ..Default::default()
         },
         Transform::from_xyz(-2.0, 3.0, 1.5).looking_at(Vec3::ZERO, Vec3::Y),

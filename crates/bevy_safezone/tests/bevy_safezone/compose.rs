@@ -101,14 +101,16 @@ fn add(
             add(c, mods, &dep.to_string(), defs);
         }
     }
-    c.add_composable_module(ComposableModuleDescriptor {
+    let r = c.add_composable_module(ComposableModuleDescriptor {
         source: src,
         file_path: file,
         language: ShaderLanguage::Wgsl,
         shader_defs: defs.clone(),
         ..Default::default()
-    })
-    .unwrap_or_else(|e| panic!("{file}: {}", e.emit_to_string(c)));
+    });
+    if let Err(e) = r {
+        panic!("{file}: {}", e.emit_to_string(c));
+    }
 }
 
 /// The defs Bevy 0.19's mesh pipeline gives a plane (positions, normals,

@@ -115,7 +115,7 @@ fn level_bytes(w: u32, h: u32, n: u32, bpt: u32) -> Vec<(u32, u32, usize, usize)
 
 #[test]
 fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
-    let tmp = tempfile::tempdir().unwrap();
+    let tmp = crate::tmp::TempDir::new();
     let dir = build(tmp.path(), "b.safezone", Format::Png16, true, false);
     let reference = mapgen::read_bundle(&dir).unwrap();
     let (app, r) = load(tmp.path(), "b.safezone");
@@ -192,7 +192,7 @@ fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
 
 #[test]
 fn the_manifest_is_an_entry_too_and_unorm8_maps_stay_8_bit() {
-    let tmp = tempfile::tempdir().unwrap();
+    let tmp = crate::tmp::TempDir::new();
     build(tmp.path(), "b8", Format::Png8, false, false);
     let (app, r) = load(tmp.path(), "b8/manifest.json");
     let h = r.unwrap();
@@ -211,7 +211,7 @@ fn the_manifest_is_an_entry_too_and_unorm8_maps_stay_8_bit() {
 
 #[test]
 fn a_ktx2_zstd_bundle_loads_with_its_levels() {
-    let tmp = tempfile::tempdir().unwrap();
+    let tmp = crate::tmp::TempDir::new();
     build(tmp.path(), "k.safezone", Format::Ktx2, true, true);
     let (app, r) = load(tmp.path(), "k.safezone");
     let h = r.unwrap();
@@ -231,7 +231,7 @@ fn failure(root: &Path, path: &str) -> String {
 
 #[test]
 fn a_tampered_bundle_is_refused_with_an_error_naming_the_file() {
-    let tmp = tempfile::tempdir().unwrap();
+    let tmp = crate::tmp::TempDir::new();
     let dir = build(tmp.path(), "t.safezone", Format::Png16, false, false);
     let file = dir.join("dilation.png");
     let mut bytes = std::fs::read(&file).unwrap();
@@ -244,7 +244,7 @@ fn a_tampered_bundle_is_refused_with_an_error_naming_the_file() {
 
 #[test]
 fn a_missing_map_and_a_bad_manifest_are_named() {
-    let tmp = tempfile::tempdir().unwrap();
+    let tmp = crate::tmp::TempDir::new();
     let dir = build(tmp.path(), "m.safezone", Format::Png16, false, false);
     std::fs::remove_file(dir.join("cone.png")).unwrap();
     let msg = failure(tmp.path(), "m.safezone");

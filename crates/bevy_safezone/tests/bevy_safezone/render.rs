@@ -9,7 +9,7 @@ use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 use bevy::asset::{AssetMetaCheck, RenderAssetUsages};
-use bevy::camera::RenderTarget;
+use bevy::camera::{CameraProjection, RenderTarget};
 use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
 use bevy::image::ImageSampler;
 use bevy::prelude::*;
@@ -63,16 +63,15 @@ fn uv_image() -> Image {
     let mut data = Vec::new();
     for j in 0..n {
         for i in 0..n {
-            for v in [(i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32, 0.0, 1.0] {
-                data.extend_from_slice(&half::f16::from_f32(v).to_le_bytes());
-            }
+            // Linear 8-bit: texel i holds i/255 ≈ its centre's uv.
+            data.extend_from_slice(&[i as u8, j as u8, 0, 255]);
         }
     }
     let mut img = Image::new(
         Extent3d { width: n, height: n, depth_or_array_layers: 1 },
         TextureDimension::D2,
         data,
-        TextureFormat::Rgba16Float,
+        TextureFormat::Rgba8Unorm,
         RenderAssetUsages::default(),
     );
     img.sampler = ImageSampler::linear();
@@ -216,7 +215,7 @@ fn reference(dir: &Path, method: MarchMethod) -> Vec<Option<[f32; 2]>> {
 }
 
 fn check(method: MarchMethod, msaa: Msaa) {
-    let tmp = tempfile::tempdir().unwrap();
+    let tmp = crate::tmp::TempDir::new();
     let src = tmp.path().join("h.png");
     write_heightmap(&src);
     let dir = tmp.path().join("b.safezone");

@@ -24,8 +24,42 @@
 #import bevy_pbr::mesh_view_bindings::view
 
 #ifdef PREPASS_PIPELINE
-#import bevy_pbr::prepass_io::VertexOutput
+// Not `bevy_pbr::prepass_io::VertexOutput`: importing prepass_io composes its
+// `FragmentOutput`, an empty struct in a depth-only prepass, which a
+// validating composer (Bevy's in debug builds) refuses. This is its twin
+// (Bevy 0.19.1 prepass_io.wgsl, same locations).
 #import bevy_pbr::prepass_bindings::previous_view_uniforms
+struct VertexOutput {
+    @builtin(position) position: vec4<f32>,
+#ifdef VERTEX_UVS_A
+    @location(0) uv: vec2<f32>,
+#endif
+#ifdef VERTEX_UVS_B
+    @location(1) uv_b: vec2<f32>,
+#endif
+#ifdef NORMAL_PREPASS_OR_DEFERRED_PREPASS
+    @location(2) world_normal: vec3<f32>,
+#ifdef VERTEX_TANGENTS
+    @location(3) world_tangent: vec4<f32>,
+#endif
+#endif
+    @location(4) world_position: vec4<f32>,
+#ifdef MOTION_VECTOR_PREPASS
+    @location(5) previous_world_position: vec4<f32>,
+#endif
+#ifdef UNCLIPPED_DEPTH_ORTHO_EMULATION
+    @location(6) unclipped_depth: f32,
+#endif
+#ifdef VERTEX_OUTPUT_INSTANCE_INDEX
+    @location(7) instance_index: u32,
+#endif
+#ifdef VERTEX_COLORS
+    @location(8) color: vec4<f32>,
+#endif
+#ifdef VISIBILITY_RANGE_DITHER
+    @location(9) @interpolate(flat) visibility_range_dither: i32,
+#endif
+}
 #else
 #import bevy_pbr::forward_io::VertexOutput
 #import bevy_pbr::pbr_fragment::pbr_input_from_standard_material

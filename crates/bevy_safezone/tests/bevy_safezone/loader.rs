@@ -225,6 +225,8 @@ fn a_ktx2_zstd_bundle_loads_with_its_levels() {
 fn failure(root: &Path, path: &str) -> String {
     let (_app, r) = load(root, path);
     let msg = r.expect_err("the load must fail");
+    // Bevy's error display ends the loader's message with a line break.
+    let msg = msg.trim_end().to_string();
     assert!(!msg.contains('\n'), "one line: {msg}");
     msg
 }

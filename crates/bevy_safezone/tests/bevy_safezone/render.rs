@@ -81,6 +81,9 @@ fn uv_image() -> Image {
 /// Renders the scene with `method` and `msaa`; the target's sRGB bytes.
 fn render(root: &Path, method: MarchMethod, msaa: Msaa) -> Vec<u8> {
     let mut app = App::new();
+    // Report, do not panic on, a system whose resource is missing (the
+    // minimal feature set leaves some out); the first such is printed.
+    app.set_error_handler(bevy::ecs::error::warn);
     app.add_plugins(
         DefaultPlugins
             .set(AssetPlugin {
@@ -97,6 +100,14 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa) -> Vec<u8> {
     )
     .add_plugins(SafezonePlugin)
     .insert_resource(ClearColor(Color::srgb(0.0, 0.0, 1.0)));
+    // What `App::run` does before the first update: wait for the renderer
+    // (created asynchronously), then finish the plugins.
+    while app.plugins_state() == bevy::app::PluginsState::Adding {
+        bevy::tasks::tick_global_task_pools_on_main_thread();
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    app.finish();
+    app.cleanup();
     let world = app.world_mut();
     let bundle = world.resource::<AssetServer>().load("b.safezone");
     let uv_texture = world.resource_mut::<Assets<Image>>().add(uv_image());

@@ -64,6 +64,7 @@ struct VertexOutput {
 #import bevy_pbr::forward_io::VertexOutput
 #import bevy_pbr::pbr_fragment::pbr_input_from_standard_material
 #import bevy_pbr::pbr_functions::{alpha_discard, apply_pbr_lighting, main_pass_post_lighting_processing}
+#import bevy_pbr::pbr_types::STANDARD_MATERIAL_FLAGS_UNLIT_BIT
 #endif
 
 // Twin of `SafezoneUniform` in src/material.rs.
@@ -267,7 +268,11 @@ fn fragment(in: VertexOutput, @builtin(front_facing) is_front: bool) -> SzFragme
         pbr_input.N = d.world_normal;
     }
     pbr_input.material.base_color = alpha_discard(pbr_input.material, pbr_input.material.base_color);
-    var color = apply_pbr_lighting(pbr_input);
+    // As Bevy's pbr.wgsl: unlit materials show their base colour.
+    var color = pbr_input.material.base_color;
+    if (pbr_input.material.flags & STANDARD_MATERIAL_FLAGS_UNLIT_BIT) == 0u {
+        color = apply_pbr_lighting(pbr_input);
+    }
     color = main_pass_post_lighting_processing(pbr_input, color);
     if !d.hit {
         discard;

@@ -215,7 +215,10 @@ fn reference(dir: &Path, method: MarchMethod) -> Vec<Option<[f32; 2]>> {
             let d = far - near;
             let o = [near.x + 0.5, near.z + 0.5, 1.0 + near.y / depth];
             let dp = [d.x, d.z, d.y / depth];
-            let hit = view::PrismRay::clip(o, dp).and_then(|r| {
+            // The mesh is the prism's top face only: a ray that enters
+            // through a side wall has no fragment (no silhouette, module
+            // docs of the material).
+            let hit = view::PrismRay::clip(o, dp).filter(|r| r.entry[2] >= 1.0).and_then(|r| {
                 let res = march(&surface, &r, method.method(), &params);
                 res.hit.then_some([res.point[0], res.point[1]])
             });
@@ -238,6 +241,7 @@ fn check(method: MarchMethod, msaa: Msaa) {
     let want = reference(&dir, method);
     let got = render(tmp.path(), method, msaa);
     let (mut agree, mut mask_bad, mut uv_bad, mut hits) = (0usize, 0usize, 0usize, 0usize);
+    let mut cpu_only = 0usize;
     for (k, w) in want.iter().enumerate() {
         let p = &got[4 * k..4 * k + 4];
         let gpu_hit = !(p[2] > 128 && p[0] < 60 && p[1] < 60);
@@ -252,12 +256,16 @@ fn check(method: MarchMethod, msaa: Msaa) {
                 }
             }
             (None, false) => agree += 1,
-            _ => mask_bad += 1,
+            (Some(_), false) => {
+                mask_bad += 1;
+                cpu_only += 1;
+            }
+            (None, true) => mask_bad += 1,
         }
     }
     let total = want.len();
     eprintln!(
-        "{} {msaa:?}: {agree}/{total} agree ({hits} hits on both; {mask_bad} hit/miss differ, {uv_bad} uv differ)",
+        "{} {msaa:?}: {agree}/{total} agree ({hits} hits on both; {mask_bad} hit/miss differ, {cpu_only} of them CPU hits, {uv_bad} uv differ)",
         method.name()
     );
     assert!(hits > total / 4, "the floor covers the view: {hits} hits");

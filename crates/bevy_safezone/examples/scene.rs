@@ -24,8 +24,7 @@ use bevy::render::gpu_readback::{Readback, ReadbackComplete};
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat, TextureUsages};
 use bevy::window::ExitCondition;
 use bevy_safezone::{
-    MarchMethod, MarchSettings, SafezoneBundle, SafezoneExtension, SafezoneMaterial,
-    SafezonePlugin,
+    MarchMethod, MarchSettings, SafezoneBundle, SafezoneExtension, SafezoneMaterial, SafezonePlugin,
 };
 
 /// Command line.
@@ -61,7 +60,8 @@ fn parse() -> (Args, Option<PathBuf>) {
             }
             "--screenshot" => {
                 screenshot = Some(PathBuf::from(
-                    it.next().unwrap_or_else(|| usage("--screenshot needs a file")),
+                    it.next()
+                        .unwrap_or_else(|| usage("--screenshot needs a file")),
                 ))
             }
             "--frames" => {
@@ -78,7 +78,8 @@ fn parse() -> (Args, Option<PathBuf>) {
     let (bundle, tmp) = match bundle {
         Some(b) => (b, None),
         None => {
-            let tmp = std::env::temp_dir().join(format!("bevy_safezone-scene-{}", std::process::id()));
+            let tmp =
+                std::env::temp_dir().join(format!("bevy_safezone-scene-{}", std::process::id()));
             let _ = std::fs::remove_dir_all(&tmp);
             let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/brick.png");
             let out = tmp.join("brick.safezone");
@@ -305,27 +306,31 @@ fn frames(
         return;
     };
     if n.0 == args.frames {
-        commands
-            .spawn(Readback::texture(target.0.clone()))
-            .observe(move |ev: On<ReadbackComplete>, mut exit: MessageWriter<AppExit>| {
-                match write_png(&path, &ev.data) {
-                    Ok(()) => {
-                        println!("scene: wrote {}", path.display());
-                        exit.write(AppExit::Success);
-                    }
-                    Err(e) => {
-                        eprintln!("scene: {}: {e}", path.display());
-                        exit.write(AppExit::error());
-                    }
+        commands.spawn(Readback::texture(target.0.clone())).observe(
+            move |ev: On<ReadbackComplete>, mut exit: MessageWriter<AppExit>| match write_png(
+                &path, &ev.data,
+            ) {
+                Ok(()) => {
+                    println!("scene: wrote {}", path.display());
+                    exit.write(AppExit::Success);
                 }
-            });
+                Err(e) => {
+                    eprintln!("scene: {}: {e}", path.display());
+                    exit.write(AppExit::error());
+                }
+            },
+        );
     }
 }
 
 fn write_png(path: &Path, rgba: &[u8]) -> Result<(), String> {
     let row = (SIZE * 4) as usize;
     if rgba.len() < row * SIZE as usize {
-        return Err(format!("readback has {} bytes, expected {}", rgba.len(), row * SIZE as usize));
+        return Err(format!(
+            "readback has {} bytes, expected {}",
+            rgba.len(),
+            row * SIZE as usize
+        ));
     }
     let f = std::fs::File::create(path).map_err(|e| e.to_string())?;
     let mut enc = png::Encoder::new(std::io::BufWriter::new(f), SIZE, SIZE);

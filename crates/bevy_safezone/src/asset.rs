@@ -36,8 +36,8 @@ use bevy::reflect::TypePath;
 use bevy::render::render_resource::{
     Extent3d, TextureDataOrder, TextureDimension, TextureFormat, TextureUsages,
 };
-use mapgen::{read_bundle_from, read_bytes_needed, read_manifest_from, MemorySource, ReadLimits};
 use mapgen::manifest::{Manifest, MANIFEST_FILE};
+use mapgen::{read_bundle_from, read_bytes_needed, read_manifest_from, MemorySource, ReadLimits};
 use mapgen::{Border, Encoding, MapKind};
 use serde::{Deserialize, Serialize};
 
@@ -148,7 +148,10 @@ pub const BUNDLE_EXTENSION: &str = "safezone";
 /// itself is the manifest.
 fn bundle_dir(path: &Path) -> (PathBuf, bool) {
     if path.file_name().and_then(|n| n.to_str()) == Some(MANIFEST_FILE) {
-        (path.parent().map(Path::to_path_buf).unwrap_or_default(), true)
+        (
+            path.parent().map(Path::to_path_buf).unwrap_or_default(),
+            true,
+        )
     } else {
         (path.to_path_buf(), false)
     }
@@ -230,14 +233,12 @@ impl AssetLoader for SafezoneBundleLoader {
             // parses the manifest, so this stays inside the bundle.
             let p = AssetPath::from_path_buf(dir.join(name))
                 .with_source(asset_path.source().clone_owned());
-            let bytes =
-                load_context
-                    .read_asset_bytes(p)
-                    .await
-                    .map_err(|source| SafezoneLoadError::Read {
-                        path: shown(name),
-                        source,
-                    })?;
+            let bytes = load_context.read_asset_bytes(p).await.map_err(|source| {
+                SafezoneLoadError::Read {
+                    path: shown(name),
+                    source,
+                }
+            })?;
             src.files.insert(name.to_string(), bytes);
         }
         let bundle = read_bundle_from(&src, &limits)?;
@@ -360,22 +361,23 @@ fn make_asset(
     }
     let height_map = cx.add_labeled_asset("height".to_string(), image(fmt, hl, "safezone height"));
 
-    let mut zone = |kind: MapKind, label: &'static str, get: fn(&mapgen::Maps) -> Option<&mapgen::ZoneMap>| {
-        let z0 = get(all[0])?;
-        let fmt = map_format(encoding_of(m, kind), 4);
-        let mut ls = Vec::new();
-        for l in &all {
-            let z = get(l)?;
-            let mut d = Vec::new();
-            push_texels(&mut d, z.texels.iter().flatten().copied(), fmt);
-            ls.push((z.width as u32, z.height as u32, d));
-        }
-        let image = cx.add_labeled_asset(label.to_string(), image(fmt, ls, label));
-        Some(ZoneImage {
-            image,
-            deltas: z0.deltas.clone(),
-        })
-    };
+    let mut zone =
+        |kind: MapKind, label: &'static str, get: fn(&mapgen::Maps) -> Option<&mapgen::ZoneMap>| {
+            let z0 = get(all[0])?;
+            let fmt = map_format(encoding_of(m, kind), 4);
+            let mut ls = Vec::new();
+            for l in &all {
+                let z = get(l)?;
+                let mut d = Vec::new();
+                push_texels(&mut d, z.texels.iter().flatten().copied(), fmt);
+                ls.push((z.width as u32, z.height as u32, d));
+            }
+            let image = cx.add_labeled_asset(label.to_string(), image(fmt, ls, label));
+            Some(ZoneImage {
+                image,
+                deltas: z0.deltas.clone(),
+            })
+        };
     let dilation = zone(MapKind::Dilation, "dilation", |l| l.dilation.as_ref());
     let erosion = zone(MapKind::Erosion, "erosion", |l| l.erosion.as_ref());
 
@@ -410,7 +412,11 @@ fn make_asset(
         push_texels(&mut d, c.roots.iter().copied(), fmt);
         cx.add_labeled_asset(
             "cone".to_string(),
-            image(fmt, vec![(c.width as u32, c.height as u32, d)], "safezone cone"),
+            image(
+                fmt,
+                vec![(c.width as u32, c.height as u32, d)],
+                "safezone cone",
+            ),
         )
     });
     Ok(SafezoneBundle {

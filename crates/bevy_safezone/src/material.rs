@@ -325,7 +325,11 @@ impl SafezoneExtension {
             }
             (Vec4::from_array(a), d.len().min(4) as u32)
         };
-        let dil = if zones { bundle.dilation.as_ref() } else { None };
+        let dil = if zones {
+            bundle.dilation.as_ref()
+        } else {
+            None
+        };
         let ero = if zones { bundle.erosion.as_ref() } else { None };
         let (dil_deltas, dil_channels) = deltas(dil);
         let (ero_deltas, ero_channels) = deltas(ero);
@@ -365,7 +369,9 @@ impl SafezoneExtension {
             maxmip_map: (m == MarchMethod::MaxMip)
                 .then(|| bundle.maxmip.clone())
                 .flatten(),
-            cone_map: (m == MarchMethod::Cone).then(|| bundle.cone.clone()).flatten(),
+            cone_map: (m == MarchMethod::Cone)
+                .then(|| bundle.cone.clone())
+                .flatten(),
             key: SafezoneKey {
                 method: m,
                 dilation: dil.is_some(),

@@ -211,7 +211,10 @@ fn the_material_composes_with_bevys_pbr_modules_for_every_method() {
             .filter_map(|(_, g)| g.binding.as_ref().map(|b| (b.group, b.binding)))
             .filter(|b| b.0 == 3 && b.1 >= 100)
             .collect();
-        assert!(groups.contains(&(3, 100)) && groups.contains(&(3, 101)), "{groups:?}");
+        assert!(
+            groups.contains(&(3, 100)) && groups.contains(&(3, 101)),
+            "{groups:?}"
+        );
         assert_eq!(f.stage, naga::ShaderStage::Fragment);
     }
 }

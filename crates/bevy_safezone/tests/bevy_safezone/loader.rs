@@ -84,10 +84,7 @@ fn wait(app: &mut App, h: &Handle<SafezoneBundle>) -> Result<(), String> {
 
 fn load(root: &Path, path: &str) -> (App, Result<Handle<SafezoneBundle>, String>) {
     let mut app = app(root);
-    let h: Handle<SafezoneBundle> = app
-        .world()
-        .resource::<AssetServer>()
-        .load(path.to_string());
+    let h: Handle<SafezoneBundle> = app.world().resource::<AssetServer>().load(path.to_string());
     let r = wait(&mut app, &h).map(|_| h);
     (app, r)
 }
@@ -140,7 +137,10 @@ fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
     assert_eq!(data.len() * 4, levels.iter().map(|l| l.3).sum::<usize>());
     for (k, &(lw, lh, off, _)) in levels.iter().enumerate() {
         let maps = if k == 0 {
-            (reference.heights.as_ref().unwrap(), reference.normals.as_ref().unwrap())
+            (
+                reference.heights.as_ref().unwrap(),
+                reference.normals.as_ref().unwrap(),
+            )
         } else {
             let m = &reference.mips[k - 1];
             (m.heights.as_ref().unwrap(), m.normals.as_ref().unwrap())
@@ -156,8 +156,14 @@ fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
 
     // Zone maps: their texels, their δ.
     for (z, r) in [
-        (b.dilation.as_ref().unwrap(), reference.dilation.as_ref().unwrap()),
-        (b.erosion.as_ref().unwrap(), reference.erosion.as_ref().unwrap()),
+        (
+            b.dilation.as_ref().unwrap(),
+            reference.dilation.as_ref().unwrap(),
+        ),
+        (
+            b.erosion.as_ref().unwrap(),
+            reference.erosion.as_ref().unwrap(),
+        ),
     ] {
         assert_eq!(z.deltas, r.deltas);
         let img = images.get(&z.image).unwrap();
@@ -173,13 +179,19 @@ fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
     let mm = reference.maxmip.as_ref().unwrap();
     let img = images.get(b.maxmip.as_ref().unwrap()).unwrap();
     assert_eq!(img.texture_descriptor.format, TextureFormat::R32Float);
-    assert_eq!(img.texture_descriptor.mip_level_count, mm.levels.len() as u32);
+    assert_eq!(
+        img.texture_descriptor.mip_level_count,
+        mm.levels.len() as u32
+    );
     let data = f32s(img.data.as_ref().unwrap());
     for (k, &(lw, _lh, off, _)) in level_bytes(W, H, 6, 4).iter().enumerate() {
         let l = &mm.levels[k];
         for b in 0..l.height {
             for a in 0..l.width {
-                assert_eq!(data[off / 4 + b * lw as usize + a], l.values[b * l.width + a]);
+                assert_eq!(
+                    data[off / 4 + b * lw as usize + a],
+                    l.values[b * l.width + a]
+                );
             }
         }
     }
@@ -187,7 +199,10 @@ fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
     // Cone: R32Float, the stored roots.
     let img = images.get(b.cone.as_ref().unwrap()).unwrap();
     assert_eq!(img.texture_descriptor.format, TextureFormat::R32Float);
-    assert_eq!(f32s(img.data.as_ref().unwrap()), reference.cone.as_ref().unwrap().roots);
+    assert_eq!(
+        f32s(img.data.as_ref().unwrap()),
+        reference.cone.as_ref().unwrap().roots
+    );
 }
 
 #[test]
@@ -196,7 +211,11 @@ fn the_manifest_is_an_entry_too_and_unorm8_maps_stay_8_bit() {
     build(tmp.path(), "b8", Format::Png8, false, false);
     let (app, r) = load(tmp.path(), "b8/manifest.json");
     let h = r.unwrap();
-    let b = app.world().resource::<Assets<SafezoneBundle>>().get(&h).unwrap();
+    let b = app
+        .world()
+        .resource::<Assets<SafezoneBundle>>()
+        .get(&h)
+        .unwrap();
     let images = app.world().resource::<Assets<Image>>();
     let img = images.get(&b.height_map).unwrap();
     assert_eq!(img.texture_descriptor.format, TextureFormat::Rgba8Unorm);
@@ -215,8 +234,16 @@ fn a_ktx2_zstd_bundle_loads_with_its_levels() {
     build(tmp.path(), "k.safezone", Format::Ktx2, true, true);
     let (app, r) = load(tmp.path(), "k.safezone");
     let h = r.unwrap();
-    let b = app.world().resource::<Assets<SafezoneBundle>>().get(&h).unwrap();
-    let img = app.world().resource::<Assets<Image>>().get(&b.height_map).unwrap();
+    let b = app
+        .world()
+        .resource::<Assets<SafezoneBundle>>()
+        .get(&h)
+        .unwrap();
+    let img = app
+        .world()
+        .resource::<Assets<Image>>()
+        .get(&b.height_map)
+        .unwrap();
     assert_eq!(img.texture_descriptor.mip_level_count, 6);
     assert_eq!(img.texture_descriptor.format, TextureFormat::Rgba32Float);
 }

@@ -16,7 +16,9 @@ use bevy::prelude::*;
 use bevy::render::gpu_readback::{Readback, ReadbackComplete};
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat, TextureUsages};
 use bevy::window::ExitCondition;
-use bevy_safezone::{MarchMethod, MarchSettings, SafezoneBundle, SafezoneExtension, SafezoneMaterial, SafezonePlugin};
+use bevy_safezone::{
+    MarchMethod, MarchSettings, SafezoneBundle, SafezoneExtension, SafezoneMaterial, SafezonePlugin,
+};
 use mapgen::{BuildOptions, Format, MapKind};
 use view::march::{march, MarchParams, Skips};
 
@@ -31,7 +33,8 @@ fn write_heightmap(path: &Path) {
             let x = (i as f32 + 0.5) / s as f32;
             let y = (j as f32 + 0.5) / s as f32;
             let r2 = (x - 0.5).powi(2) + (y - 0.5).powi(2);
-            let h = 0.5 + 0.35 * (1.0 - 6.0 * r2).max(0.0) + 0.15 * (x * 18.0).sin() * (y * 11.0).cos();
+            let h =
+                0.5 + 0.35 * (1.0 - 6.0 * r2).max(0.0) + 0.15 * (x * 18.0).sin() * (y * 11.0).cos();
             data.extend_from_slice(&((h.clamp(0.0, 1.0) * 65535.0).round() as u16).to_be_bytes());
         }
     }
@@ -68,7 +71,11 @@ fn uv_image() -> Image {
         }
     }
     let mut img = Image::new(
-        Extent3d { width: n, height: n, depth_or_array_layers: 1 },
+        Extent3d {
+            width: n,
+            height: n,
+            depth_or_array_layers: 1,
+        },
         TextureDimension::D2,
         data,
         TextureFormat::Rgba8Unorm,
@@ -112,7 +119,11 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa) -> Vec<u8> {
     let bundle = world.resource::<AssetServer>().load("b.safezone");
     let uv_texture = world.resource_mut::<Assets<Image>>().add(uv_image());
     let mut target = Image::new_fill(
-        Extent3d { width: N, height: N, depth_or_array_layers: 1 },
+        Extent3d {
+            width: N,
+            height: N,
+            depth_or_array_layers: 1,
+        },
         TextureDimension::D2,
         &[0, 0, 0, 255],
         TextureFormat::Rgba8UnormSrgb,
@@ -133,7 +144,13 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa) -> Vec<u8> {
         eye(),
         RenderTarget::from(target.clone()),
     ));
-    world.insert_resource(Scene { bundle, uv_texture, target: target.clone(), method, done: false });
+    world.insert_resource(Scene {
+        bundle,
+        uv_texture,
+        target: target.clone(),
+        method,
+        done: false,
+    });
 
     let out: Arc<Mutex<Option<Vec<u8>>>> = Arc::default();
     let mut frames_since_material = 0;
@@ -147,8 +164,14 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa) -> Vec<u8> {
             {
                 panic!("bundle: {e}");
             }
-            if let Some(b) = world.resource::<Assets<SafezoneBundle>>().get(&scene.bundle) {
-                let settings = MarchSettings { method: scene.method, ..Default::default() };
+            if let Some(b) = world
+                .resource::<Assets<SafezoneBundle>>()
+                .get(&scene.bundle)
+            {
+                let settings = MarchSettings {
+                    method: scene.method,
+                    ..Default::default()
+                };
                 let base = StandardMaterial {
                     unlit: true,
                     base_color: Color::WHITE,
@@ -157,7 +180,10 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa) -> Vec<u8> {
                 };
                 let m = SafezoneExtension::material(base, b, &settings).unwrap();
                 let h = world.resource_mut::<Assets<SafezoneMaterial>>().add(m);
-                let floor = world.query_filtered::<Entity, With<Floor>>().single(world).unwrap();
+                let floor = world
+                    .query_filtered::<Entity, With<Floor>>()
+                    .single(world)
+                    .unwrap();
                 world.entity_mut(floor).insert(MeshMaterial3d(h));
                 scene.done = true;
             }
@@ -167,17 +193,20 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa) -> Vec<u8> {
             // until the floor shows.
             if frames_since_material % 20 == 0 {
                 let o = out.clone();
-                world.spawn(Readback::texture(scene.target.clone())).observe(
-                    move |ev: On<ReadbackComplete>, mut commands: Commands| {
+                world
+                    .spawn(Readback::texture(scene.target.clone()))
+                    .observe(move |ev: On<ReadbackComplete>, mut commands: Commands| {
                         *o.lock().unwrap() = Some(ev.data.clone());
                         commands.entity(ev.entity).despawn();
-                    },
-                );
+                    });
             }
         }
         world.insert_resource(scene);
         if let Some(d) = out.lock().unwrap().take() {
-            let blue = d.chunks_exact(4).filter(|p| p[2] > 200 && p[0] < 50).count();
+            let blue = d
+                .chunks_exact(4)
+                .filter(|p| p[2] > 200 && p[0] < 50)
+                .count();
             if blue < (N * N) as usize {
                 return d;
             }
@@ -201,7 +230,10 @@ fn reference(dir: &Path, method: MarchMethod) -> Vec<Option<[f32; 2]>> {
     let surface = view::load::load_surface(dir, None).unwrap();
     let s = MarchSettings::default();
     let params = MarchParams::new(s.samples, s.refine, Skips::Count(s.skips)).unwrap();
-    let proj = PerspectiveProjection { aspect_ratio: 1.0, ..Default::default() };
+    let proj = PerspectiveProjection {
+        aspect_ratio: 1.0,
+        ..Default::default()
+    };
     let clip_from_world = proj.get_clip_from_view() * eye().to_matrix().inverse();
     let inv = clip_from_world.inverse();
     let depth = surface.depth;
@@ -218,10 +250,12 @@ fn reference(dir: &Path, method: MarchMethod) -> Vec<Option<[f32; 2]>> {
             // The mesh is the prism's top face only: a ray that enters
             // through a side wall has no fragment (no silhouette, module
             // docs of the material).
-            let hit = view::PrismRay::clip(o, dp).filter(|r| r.entry[2] >= 1.0).and_then(|r| {
-                let res = march(&surface, &r, method.method(), &params);
-                res.hit.then_some([res.point[0], res.point[1]])
-            });
+            let hit = view::PrismRay::clip(o, dp)
+                .filter(|r| r.entry[2] >= 1.0)
+                .and_then(|r| {
+                    let res = march(&surface, &r, method.method(), &params);
+                    res.hit.then_some([res.point[0], res.point[1]])
+                });
             out.push(hit);
         }
     }
@@ -234,7 +268,13 @@ fn check(method: MarchMethod, msaa: Msaa) {
     write_heightmap(&src);
     let dir = tmp.path().join("b.safezone");
     let mut opts = BuildOptions::default();
-    opts.maps = vec![MapKind::HeightNormal, MapKind::Dilation, MapKind::Erosion, MapKind::MaxMip, MapKind::Cone];
+    opts.maps = vec![
+        MapKind::HeightNormal,
+        MapKind::Dilation,
+        MapKind::Erosion,
+        MapKind::MaxMip,
+        MapKind::Cone,
+    ];
     opts.format = Format::Png16;
     opts.depth = DEPTH;
     mapgen::build(&src, &dir, &opts, &|_| {}).unwrap();

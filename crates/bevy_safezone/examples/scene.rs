@@ -244,6 +244,8 @@ fn setup(
 #[derive(Resource)]
 struct Target(Handle<Image>);
 
+// A Bevy system: its parameters are what it reads.
+#[allow(clippy::too_many_arguments)]
 fn make_material(
     mut commands: Commands,
     loading: Option<Res<Loading>>,

@@ -111,9 +111,9 @@ pub enum SafezoneLoadError {
     Read {
         /// The file, as the asset source names it.
         path: String,
-        /// Bevy's reader error.
+        /// Bevy's reader error (boxed: it is large).
         #[source]
-        source: bevy::asset::ReadAssetBytesError,
+        source: Box<bevy::asset::ReadAssetBytesError>,
     },
     /// The entry could not be read.
     #[error("{path}: cannot read: {source}")]
@@ -195,7 +195,7 @@ impl AssetLoader for SafezoneBundleLoader {
                 .await
                 .map_err(|source| SafezoneLoadError::Read {
                     path: shown(MANIFEST_FILE),
-                    source,
+                    source: Box::new(source),
                 })?
         };
         let label = PathBuf::from(shown(""));
@@ -236,7 +236,7 @@ impl AssetLoader for SafezoneBundleLoader {
             let bytes = load_context.read_asset_bytes(p).await.map_err(|source| {
                 SafezoneLoadError::Read {
                     path: shown(name),
-                    source,
+                    source: Box::new(source),
                 }
             })?;
             src.files.insert(name.to_string(), bytes);

@@ -57,9 +57,15 @@ pub struct SafezoneShaders {
     pub modules: Vec<Handle<Shader>>,
 }
 
-/// Adds every module and the material shader to `Assets<Shader>`.
+/// Adds every module and the material shader to `Assets<Shader>` (a warning
+/// and nothing else when there is none: Bevy's render plugin is missing).
 pub fn register_shaders(world: &mut World) {
-    let mut shaders = world.resource_mut::<Assets<Shader>>();
+    let Some(mut shaders) = world.get_resource_mut::<Assets<Shader>>() else {
+        bevy::log::warn!(
+            "bevy_safezone: no Assets<Shader> (add DefaultPlugins before SafezonePlugin)"
+        );
+        return;
+    };
     let modules = library_modules()
         .into_iter()
         .map(|(path, src)| shaders.add(Shader::from_wgsl(src, path)))

@@ -98,7 +98,7 @@ fn add(
     let (_, imports, _) = get_preprocessor_data(src);
     for i in imports {
         if let Some(dep) = resolve(mods, &i.import) {
-            add(c, mods, &dep.to_string(), defs);
+            add(c, mods, dep, defs);
         }
     }
     let r = c.add_composable_module(ComposableModuleDescriptor {
@@ -160,7 +160,7 @@ fn compose(key: SafezoneKey, prepass: bool) -> naga::Module {
     for i in imports {
         let dep = resolve(&mods, &i.import)
             .unwrap_or_else(|| panic!("material.wgsl imports unknown `{}`", i.import));
-        add(&mut c, &mods, &dep.to_string(), &defs);
+        add(&mut c, &mods, dep, &defs);
     }
     let m = c
         .make_naga_module(NagaModuleDescriptor {

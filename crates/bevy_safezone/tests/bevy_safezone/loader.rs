@@ -148,8 +148,8 @@ fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
         for t in 0..(lw * lh) as usize {
             let px = &data[off / 4 + 4 * t..off / 4 + 4 * t + 4];
             assert_eq!(px[3], maps.0[t], "level {k} texel {t}: height");
-            for c in 0..3 {
-                assert!((px[c] - (maps.1[t][c] + 1.0) * 0.5).abs() < 1e-6);
+            for (c, v) in px.iter().take(3).enumerate() {
+                assert!((v - (maps.1[t][c] + 1.0) * 0.5).abs() < 1e-6);
             }
         }
     }

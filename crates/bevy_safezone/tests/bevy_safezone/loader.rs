@@ -252,10 +252,9 @@ fn a_ktx2_zstd_bundle_loads_with_its_levels() {
 fn failure(root: &Path, path: &str) -> String {
     let (_app, r) = load(root, path);
     let msg = r.expect_err("the load must fail");
-    // Bevy's error display ends the loader's message with a line break.
-    let msg = msg.trim_end().to_string();
-    assert!(!msg.contains('\n'), "one line: {msg}");
-    msg
+    // The loader's message is Bevy's first line (BevyError's display adds a
+    // line break, and a backtrace below it when RUST_BACKTRACE is set).
+    msg.lines().next().unwrap_or_default().to_string()
 }
 
 #[test]

@@ -1,4 +1,4 @@
-#import safezone::constants::{SZ_BVH_STACK, SZ_FACE_BASE, SZ_FACE_EPS, SZ_FACE_LID, SZ_FACE_SIDE, SZ_HIT_FLAG_CAPPED, SZ_HIT_FLAG_HIT, SZ_HIT_FLAG_RAY, SZ_HIT_FLAG_WALL, SZ_MAX_WALK_SEGMENTS, SZ_NO_NEIGHBOUR, SZ_PRISM_FLOOR, SZ_SAME_POINT}
+#import safezone::constants::{SZ_BVH_STACK, SZ_FACE_BASE, SZ_FACE_EPS, SZ_FACE_LID, SZ_FACE_SIDE, SZ_HIT_FLAG_CAPPED, SZ_HIT_FLAG_HIT, SZ_HIT_FLAG_RAY, SZ_HIT_FLAG_WALL, SZ_MAX_WALK_SEGMENTS, SZ_NO_NEIGHBOUR, SZ_NO_START, SZ_PRISM_FLOOR, SZ_SAME_POINT}
 #import safezone::light::{SzLight}
 #import safezone::march::{sz_march}
 #import safezone::march_common::{SzMarchParams}
@@ -83,6 +83,9 @@ struct MeshParams {
     // The rasterized box (the root box, padded; xyz).
     box_lo: vec4<f32>,
     box_hi: vec4<f32>,
+    // Shell draws: x = 1 when the bases are rasterized too (a shell with a
+    // border); yzw unused.
+    shell: vec4<u32>,
 }
 
 
@@ -471,8 +474,33 @@ fn sz_mesh_hit_depth(p: vec3<f32>) -> f32 {
     return clamp(z / w, 0.0, 1.0);
 }
 
-// Follows the ray through the prisms; twin of walk::walk_ray.
-fn sz_walk(surf: SzSurface, o: vec3<f32>, d: vec3<f32>, t_max: f32, mp: SzMarchParams) -> SzMeshHit {
+// The first interval of the ray in prism p, else in a neighbour; twin of
+// walk::shell_start (found: false when none).
+fn sz_shell_start(o: vec3<f32>, d: vec3<f32>, p: u32) -> SzMeshSearch {
+    let pr = prisms[p];
+    let iv = sz_prism_interval(pr, o, d, 0.0);
+    if iv.ok {
+        return SzMeshSearch(true, p, iv.enter, iv.exit, false);
+    }
+    for (var k = 0u; k < 3u; k++) {
+        let nb = pr.neighbour[k];
+        if nb != SZ_NO_NEIGHBOUR {
+            let q = nb & 0x00FFFFFFu;
+            let iq = sz_prism_interval(prisms[q], o, d, 0.0);
+            if iq.ok {
+                return SzMeshSearch(true, q, iq.enter, iq.exit, false);
+            }
+        }
+    }
+    return SzMeshSearch(false, 0u, sz_no_crossing(), sz_no_crossing(), false);
+}
+
+// Follows the ray through the prisms, from a search (start = SZ_NO_START) or
+// from the rasterized shell face of prism `start` (ends where the ray leaves
+// the shell); twin of walk::walk_ray_from.
+fn sz_walk(surf: SzSurface, o: vec3<f32>, d: vec3<f32>, t_max: f32, mp: SzMarchParams, start: u32) -> SzMeshHit {
+    var shell = start != SZ_NO_START;
+    var first = shell;
     var out = SzMeshHit(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<u32>(0u), vec4<u32>(0xFFFFFFFFu, 0u, 0u, 0u));
     var flags = 0u;
     var t_min = 0.0;
@@ -502,17 +530,32 @@ fn sz_walk(surf: SzSurface, o: vec3<f32>, d: vec3<f32>, t_max: f32, mp: SzMarchP
                 continue;
             }
         } else {
-            let s = sz_search(o, d, t_min, t_max);
-            if s.capped {
-                flags |= SZ_HIT_FLAG_CAPPED;
+            var started = false;
+            if first {
+                first = false;
+                let st = sz_shell_start(o, d, start);
+                if st.found {
+                    started = true;
+                    prism = st.prism;
+                    enter = st.enter;
+                    exit = st.exit;
+                } else {
+                    shell = false;
+                }
             }
-            if !s.found {
-                done = true;
-                break;
+            if !started {
+                let s = sz_search(o, d, t_min, t_max);
+                if s.capped {
+                    flags |= SZ_HIT_FLAG_CAPPED;
+                }
+                if !s.found {
+                    done = true;
+                    break;
+                }
+                prism = s.prism;
+                enter = s.enter;
+                exit = s.exit;
             }
-            prism = s.prism;
-            enter = s.enter;
-            exit = s.exit;
             walked = false;
         }
         flags |= SZ_HIT_FLAG_RAY;
@@ -584,6 +627,9 @@ fn sz_walk(surf: SzSurface, o: vec3<f32>, d: vec3<f32>, t_max: f32, mp: SzMarchP
             walking = true;
             cur = w.prism;
             cur_enter = w.enter;
+        } else if shell {
+            done = true;
+            break;
         } else {
             t_min = exit.t;
         }
@@ -659,14 +705,65 @@ const SZ_BOX_INDEX = array<u32, 36>(
     4u, 6u, 2u, 4u, 2u, 0u, 1u, 3u, 7u, 1u, 7u, 5u, 1u, 5u, 4u, 1u, 4u, 0u,
     2u, 6u, 7u, 2u, 7u, 3u, 2u, 3u, 1u, 2u, 1u, 0u, 4u, 5u, 7u, 4u, 7u, 6u);
 
+struct SzVertexOut {
+    @builtin(position) clip: vec4<f32>,
+    // The prism whose face this is (shell draws), or SZ_NO_START (the box).
+    @location(0) @interpolate(flat) prism: u32,
+}
+
+// The box draw: the padded root box, back faces (docs/meshes.md §6).
 @vertex
-fn vs_main(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
+fn vs_main(@builtin(vertex_index) vi: u32) -> SzVertexOut {
     let i = SZ_BOX_INDEX[vi];
     let c = vec3<f32>(f32(i & 1u), f32((i >> 1u) & 1u), f32((i >> 2u) & 1u));
     let lo = params.box_lo.xyz;
     let hi = params.box_hi.xyz;
     let p = lo + (hi - lo) * c;
-    return params.view_proj * vec4<f32>(p, 1.0);
+    return SzVertexOut(params.view_proj * vec4<f32>(p, 1.0), SZ_NO_START);
+}
+
+// The shell draw (docs/meshes.md §6, "Shell draws"): instance = prism,
+// 8 triangles of it, counter-clockwise seen from outside the prism, front
+// faces drawn: 0 the lid; 1 the base (only when params.shell.x = 1); 2..7
+// two per side k = (t − 2) / 2, only for a side without a neighbour, split
+// along the diagonal that keeps both triangles outside the bilinear patch.
+// A face not drawn is a zero-area triangle (no fragment).
+@vertex
+fn vs_shell(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> SzVertexOut {
+    let pr = prisms[ii];
+    let tri = vi / 3u;
+    let corner = vi % 3u;
+    var p = vec3<f32>(0.0);
+    var drawn = true;
+    if tri == 0u {
+        p = pr.v[corner].xyz + pr.a[corner].xyz;
+    } else if tri == 1u {
+        let k = (3u - corner) % 3u;
+        p = pr.v[k].xyz;
+        drawn = params.shell.x == 1u;
+    } else {
+        let k = (tri - 2u) / 2u;
+        let j = (k + 1u) % 3u;
+        drawn = pr.neighbour[k] == SZ_NO_NEIGHBOUR;
+        // The side quad, counter-clockwise seen from outside.
+        let p00 = pr.v[k].xyz;
+        let p10 = pr.v[j].xyz;
+        let p11 = pr.v[j].xyz + pr.a[j].xyz;
+        let p01 = pr.v[k].xyz + pr.a[k].xyz;
+        // Diagonal p00–p11 keeps both triangles outside the patch iff p01
+        // lies on the inner side of the plane of (p00, p10, p11).
+        let n1 = sz_cross3(p10 - p00, p11 - p00);
+        let first_diagonal = sz_dot3(p01 - p00, n1) <= 0.0;
+        var quad = array<vec3<f32>, 6>(p00, p10, p11, p00, p11, p01);
+        if !first_diagonal {
+            quad = array<vec3<f32>, 6>(p00, p10, p01, p10, p11, p01);
+        }
+        p = quad[(tri - 2u - 2u * k) * 3u + corner];
+    }
+    if !drawn {
+        return SzVertexOut(vec4<f32>(0.0, 0.0, 0.0, 1.0), ii);
+    }
+    return SzVertexOut(params.view_proj * vec4<f32>(p, 1.0), ii);
 }
 
 struct FragOut {
@@ -684,11 +781,11 @@ struct FragOut {
 @early_depth_test(less_equal)
 #endif
 #endif
-fn fs_main(@builtin(position) frag: vec4<f32>) -> FragOut {
+fn fs_main(@builtin(position) frag: vec4<f32>, @location(0) @interpolate(flat) start: u32) -> FragOut {
     let surf = params.surface;
     let centre = sz_viewport_pixel(params.camera, frag.xy);
     let ray = sz_mesh_pixel_ray(params.camera, centre);
-    var h = sz_walk(surf, ray.o, ray.d, ray.len, params.march);
+    var h = sz_walk(surf, ray.o, ray.d, ray.len, params.march, start);
     let is_hit = (h.counts.w & SZ_HIT_FLAG_HIT) != 0u;
     let in_shell = (h.counts.w & SZ_HIT_FLAG_RAY) != 0u;
     var depth = 0.0;

@@ -37,6 +37,11 @@ pub fn layout_entry(b: Binding, host: Host) -> wgpu::BindGroupLayoutEntry {
             )
         }
         Binding::Hits => (wgpu::ShaderStages::FRAGMENT, storage(false)),
+        // Read by the shell draw's vertex stage too (the prisms' faces).
+        Binding::Prisms => (
+            wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+            storage(true),
+        ),
         b if b.is_texture() => (wgpu::ShaderStages::FRAGMENT, texture),
         _ => (wgpu::ShaderStages::FRAGMENT, storage(true)),
     };

@@ -22,14 +22,15 @@ use std::collections::HashMap;
 use bytemuck::{Pod, Zeroable};
 
 use super::bindings::{bindings, Binding, Host};
-use super::pipeline::{Pipeline, PipelineCache};
+use super::pipeline::{Geometry, Pipeline, PipelineCache};
 use super::renderer::{GpuMaps, Renderer, Targets};
 use super::textures::MapEncodings;
 use super::uniforms::{SzCamera, SzDebugScales, SzLight, SzMarchParams, SzSurface};
 use super::GpuError;
 use crate::mesh::walk::{GpuBvhNode, GpuMeshHit, GpuPrism, GpuPrismFrame, WalkScene};
 use crate::mesh::MeshScene;
-use crate::render::{DebugScales, RenderConfig};
+use crate::render::{DebugScales, DebugView, RenderConfig};
+use crate::wgsl::{ShaderVariant, ShadingOptions};
 use crate::Surface;
 use std::sync::Arc;
 
@@ -61,6 +62,9 @@ pub struct MeshParams {
     pub box_lo: [f32; 4],
     /// The rasterized box, maximum (xyz).
     pub box_hi: [f32; 4],
+    /// Shell draws: `[1, 0, 0, 0]` when the bases are rasterized too (a
+    /// shell with a border, [`WalkScene::has_border`]), else zeros.
+    pub shell: [u32; 4],
 }
 
 impl MeshParams {
@@ -88,6 +92,7 @@ impl MeshParams {
             scales: SzDebugScales::of(scales),
             box_lo: [lo[0] - pad, lo[1] - pad, lo[2] - pad, 1.0],
             box_hi: [hi[0] + pad, hi[1] + pad, hi[2] + pad, 1.0],
+            shell: [0; 4],
         })
     }
 }
@@ -101,7 +106,23 @@ pub fn layout_entries(v: &MeshVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
 struct MeshSlot {
     uniforms: wgpu::Buffer,
     variant: MeshVariant,
+    geometry: Geometry,
     bind_group: wgpu::BindGroup,
+}
+
+/// How a [`MeshRenderer`] rasterizes its draws (`docs/meshes.md` §6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum MeshDraw {
+    /// The prism shell ([`Geometry::Shell`]) wherever its fragments can be
+    /// resolved by the depth test — [`MeshRenderer::shell_allowed`] — else
+    /// the root box.
+    #[default]
+    Auto,
+    /// Always the root box ([`Geometry::Hull`]): one fragment per pixel that
+    /// searches the hierarchy (the first round's path; the referee of the
+    /// shell draws in tests).
+    Hull,
 }
 
 /// The GPU layer of one displaced mesh (module docs).
@@ -114,7 +135,9 @@ pub struct MeshRenderer {
     nodes: wgpu::Buffer,
     frames: wgpu::Buffer,
     prism_count: usize,
-    pipelines: HashMap<MeshVariant, Arc<Pipeline>>,
+    has_border: bool,
+    draw_mode: MeshDraw,
+    pipelines: HashMap<(MeshVariant, Geometry), Arc<Pipeline>>,
     cache: Arc<PipelineCache>,
     slots: Vec<Option<MeshSlot>>,
 }
@@ -251,6 +274,8 @@ impl MeshRenderer {
             nodes,
             frames,
             prism_count: n,
+            has_border: walk.has_border(),
+            draw_mode: MeshDraw::Auto,
             pipelines: HashMap::new(),
             cache: PipelineCache::new(),
             slots: Vec::new(),
@@ -264,6 +289,64 @@ impl MeshRenderer {
         self.quad = self.quad.with_pipeline_cache(cache);
         self.pipelines.clear();
         self
+    }
+
+    /// Rasterizes the following draws as `mode` says.
+    pub fn with_draw(mut self, mode: MeshDraw) -> Self {
+        self.draw_mode = mode;
+        self
+    }
+
+    /// As [`MeshRenderer::with_draw`], in place (takes effect at the next
+    /// [`MeshRenderer::prepare`]).
+    pub fn set_draw(&mut self, mode: MeshDraw) {
+        self.draw_mode = mode;
+    }
+
+    /// Whether a draw of `variant` with `cfg`'s camera can rasterize the
+    /// prism shell: its fragments are then resolved by the depth test, so
+    /// the draw must write the hit's depth into a depth attachment with an
+    /// ordering test (its pipelines make no conservative-depth promise: a
+    /// shell fragment's hit may lie in front of its face), have no hit
+    /// buffer and no view
+    /// that colours the misses inside the shell (both are per pixel, not per
+    /// fragment), and see the whole padded root box in front of the near
+    /// plane and before the far plane (the eye outside the shell, no face
+    /// clipped away). Otherwise the draw rasterizes the root box.
+    pub fn shell_allowed(&self, variant: &MeshVariant, cfg: &RenderConfig) -> bool {
+        use wgpu::CompareFunction as C;
+        let t = self.quad.targets();
+        let ordered = matches!(
+            t.depth_compare,
+            C::Less | C::LessEqual | C::Greater | C::GreaterEqual
+        );
+        if self.draw_mode == MeshDraw::Hull
+            || variant.hit_buffer
+            || matches!(variant.view, Some(DebugView::Steps | DebugView::Hits))
+            || !variant.shading.depth_out
+            || t.depth.is_none()
+            || !ordered
+        {
+            return false;
+        }
+        let Ok(m) = cfg.camera.view_proj() else {
+            return false;
+        };
+        let (lo, hi) = self.root;
+        let side = (0..3).map(|k| hi[k] - lo[k]).fold(0.0f32, f32::max);
+        let pad = BOX_PAD * side.max(1e-3);
+        (0..8).all(|i| {
+            let p = [0, 1, 2].map(|k| {
+                if (i >> k) & 1 == 1 {
+                    hi[k] + pad
+                } else {
+                    lo[k] - pad
+                }
+            });
+            let row = |r: usize| m[0][r] * p[0] + m[1][r] * p[1] + m[2][r] * p[2] + m[3][r];
+            let (z, w) = (row(2), row(3));
+            w > 0.0 && z >= 0.0 && z <= w
+        })
     }
 
     /// The quad renderer that holds the maps (formats, adapter name).
@@ -293,15 +376,34 @@ impl MeshRenderer {
         hits: Option<&wgpu::Buffer>,
     ) -> Result<(), GpuError> {
         let variant = self.variant(cfg, hits.is_some())?;
-        let params = MeshParams::new(self.quad.surface(), cfg, scales, self.root)?;
-        if !self.pipelines.contains_key(&variant) {
-            let p = self.cache.get(
+        let mut params = MeshParams::new(self.quad.surface(), cfg, scales, self.root)?;
+        params.shell[0] = self.has_border as u32;
+        let geometry = if self.shell_allowed(&variant, cfg) {
+            Geometry::Shell
+        } else {
+            Geometry::Hull
+        };
+        let variant = match geometry {
+            Geometry::Shell => MeshVariant::new(ShaderVariant {
+                shading: ShadingOptions {
+                    conservative_depth: false,
+                    ..variant.shading
+                },
+                ..*variant.as_quad()
+            }),
+            _ => variant,
+        };
+        if let std::collections::hash_map::Entry::Vacant(e) =
+            self.pipelines.entry((variant, geometry))
+        {
+            let p = self.cache.get_geometry(
                 &self.device,
                 *variant.as_quad(),
                 Host::Mesh,
+                geometry,
                 &self.quad.targets(),
             )?;
-            self.pipelines.insert(variant, p);
+            e.insert(p);
         }
         if self.slots.len() <= slot {
             self.slots.resize_with(slot + 1, || None);
@@ -317,10 +419,11 @@ impl MeshRenderer {
         };
         self.queue
             .write_buffer(&uniforms, 0, bytemuck::bytes_of(&params));
-        let bind_group = self.bind_group(variant, &uniforms, hits);
+        let bind_group = self.bind_group(variant, geometry, &uniforms, hits);
         self.slots[slot] = Some(MeshSlot {
             uniforms,
             variant,
+            geometry,
             bind_group,
         });
         Ok(())
@@ -333,15 +436,28 @@ impl MeshRenderer {
             .get(slot)
             .and_then(Option::as_ref)
             .ok_or_else(|| GpuError::Params(format!("mesh draw slot {slot} was never prepared")))?;
-        pass.set_pipeline(&self.pipelines[&s.variant].pipeline);
+        pass.set_pipeline(&self.pipelines[&(s.variant, s.geometry)].pipeline);
         pass.set_bind_group(0, &s.bind_group, &[]);
-        pass.draw(0..36, 0..1);
+        match s.geometry {
+            Geometry::Hull => pass.draw(0..36, 0..1),
+            // 8 triangles per prism (vs_shell); prisms are below 2²⁴.
+            Geometry::Shell => pass.draw(0..24, 0..self.prism_count as u32),
+        }
         Ok(())
+    }
+
+    /// What prepared slot `slot` rasterizes (`None`: never prepared).
+    pub fn slot_geometry(&self, slot: usize) -> Option<Geometry> {
+        self.slots
+            .get(slot)
+            .and_then(Option::as_ref)
+            .map(|s| s.geometry)
     }
 
     fn bind_group(
         &self,
         v: MeshVariant,
+        geometry: Geometry,
         uniforms: &wgpu::Buffer,
         hits: Option<&wgpu::Buffer>,
     ) -> wgpu::BindGroup {
@@ -369,7 +485,7 @@ impl MeshRenderer {
         }
         self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("safezone mesh bind group"),
-            layout: &self.pipelines[&v].layout,
+            layout: &self.pipelines[&(v, geometry)].layout,
             entries: &entries,
         })
     }

@@ -5,7 +5,7 @@
 //! `mapview --mesh … --backend gpu`, the mesh agreement tests, and open to
 //! the report (`render`, `time_frames`).
 
-use super::mesh::{MeshRenderer, MESH_HIT_BYTES};
+use super::mesh::{MeshDraw, MeshRenderer, MESH_HIT_BYTES};
 use super::offscreen::{Frames, COLOR_FORMAT};
 use super::pipeline::DEPTH_FORMAT;
 use super::readback::read_buffer;
@@ -81,6 +81,11 @@ impl MeshOffscreen {
     /// The embeddable layer this host drives.
     pub fn renderer(&self) -> &MeshRenderer {
         &self.renderer
+    }
+
+    /// How the following frames rasterize the mesh ([`MeshDraw`]).
+    pub fn set_draw(&mut self, mode: MeshDraw) {
+        self.renderer.set_draw(mode);
     }
 
     /// The adapter's name.

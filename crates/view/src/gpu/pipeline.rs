@@ -15,12 +15,29 @@ use super::{GpuError, ShaderVariant};
 /// passes its own to [`super::Renderer::new`]).
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
+/// What a pipeline rasterizes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[non_exhaustive]
+pub enum Geometry {
+    /// A convex hull around everything the draw may hit — the quad's prism,
+    /// a mesh's padded root box — back faces only (`vs_main`): one fragment
+    /// per covered pixel, the eye may be inside.
+    #[default]
+    Hull,
+    /// A mesh's prism faces (`vs_shell`, instanced per prism), front faces
+    /// only: every fragment starts its walk in the prism whose face it is
+    /// (`docs/meshes.md` §6, "Shell draws").
+    Shell,
+}
+
 /// A compiled variant.
 pub struct Pipeline {
     /// What was compiled.
     pub variant: ShaderVariant,
     /// For which host shader.
     pub host: Host,
+    /// What it rasterizes.
+    pub geometry: Geometry,
     /// Its bind group layout.
     pub layout: wgpu::BindGroupLayout,
     /// The pipeline.
@@ -46,7 +63,24 @@ impl Pipeline {
         host: Host,
         targets: &super::Targets,
     ) -> Result<Self, GpuError> {
+        Self::with_geometry(device, variant, host, Geometry::Hull, targets)
+    }
+
+    /// As [`Pipeline::new`], rasterizing `geometry` (a [`Geometry::Shell`]
+    /// needs the mesh host).
+    pub fn with_geometry(
+        device: &wgpu::Device,
+        variant: ShaderVariant,
+        host: Host,
+        geometry: Geometry,
+        targets: &super::Targets,
+    ) -> Result<Self, GpuError> {
         targets.check()?;
+        if geometry == Geometry::Shell && host != Host::Mesh {
+            return Err(GpuError::Params(
+                "shell draws rasterize a mesh's prisms; the quad's host has none".into(),
+            ));
+        }
         let (color_format, depth_format) = (targets.color, targets.depth);
         let source = crate::wgsl::compose(&variant, host)?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -68,7 +102,10 @@ impl Pipeline {
             layout: Some(&pipeline_layout),
             vertex: wgpu::VertexState {
                 module: &module,
-                entry_point: Some("vs_main"),
+                entry_point: Some(match geometry {
+                    Geometry::Hull => "vs_main",
+                    Geometry::Shell => "vs_shell",
+                }),
                 compilation_options: Default::default(),
                 buffers: &[],
             },
@@ -83,10 +120,15 @@ impl Pipeline {
                     Host::Prism => wgpu::FrontFace::Cw,
                     Host::Mesh => wgpu::FrontFace::Ccw,
                 },
-                // Back faces only: exactly one fragment per covered pixel
-                // (the prism and the box are convex), and the camera may be
-                // inside.
-                cull_mode: Some(wgpu::Face::Front),
+                // Hull: back faces only, exactly one fragment per covered
+                // pixel (the prism and the box are convex), and the camera
+                // may be inside. Shell: front faces, the entries into the
+                // shell (the prisms' faces are wound counter-clockwise seen
+                // from outside).
+                cull_mode: Some(match geometry {
+                    Geometry::Hull => wgpu::Face::Front,
+                    Geometry::Shell => wgpu::Face::Back,
+                }),
                 ..Default::default()
             },
             depth_stencil: targets.depth_stencil(),
@@ -112,6 +154,7 @@ impl Pipeline {
         Ok(Pipeline {
             variant,
             host,
+            geometry,
             layout,
             pipeline,
             color_format,
@@ -127,7 +170,7 @@ impl Pipeline {
 /// draw it. A renderer without one gets its own.
 #[derive(Default)]
 pub struct PipelineCache {
-    pipelines: Mutex<HashMap<(Host, ShaderVariant, super::Targets), Arc<Pipeline>>>,
+    pipelines: Mutex<HashMap<(Host, Geometry, ShaderVariant, super::Targets), Arc<Pipeline>>>,
 }
 
 impl PipelineCache {
@@ -145,14 +188,28 @@ impl PipelineCache {
         host: Host,
         targets: &super::Targets,
     ) -> Result<Arc<Pipeline>, GpuError> {
-        let key = (host, variant, *targets);
+        self.get_geometry(device, variant, host, Geometry::Hull, targets)
+    }
+
+    /// As [`PipelineCache::get`], rasterizing `geometry`.
+    pub fn get_geometry(
+        &self,
+        device: &wgpu::Device,
+        variant: ShaderVariant,
+        host: Host,
+        geometry: Geometry,
+        targets: &super::Targets,
+    ) -> Result<Arc<Pipeline>, GpuError> {
+        let key = (host, geometry, variant, *targets);
         if let Some(p) = self.lock().get(&key) {
             return Ok(p.clone());
         }
         // Compiled outside the lock (another renderer may compile another
         // variant meanwhile; a race on the same one compiles it twice and
         // keeps the first).
-        let p = Arc::new(Pipeline::new(device, variant, host, targets)?);
+        let p = Arc::new(Pipeline::with_geometry(
+            device, variant, host, geometry, targets,
+        )?);
         Ok(self.lock().entry(key).or_insert(p).clone())
     }
 
@@ -168,8 +225,10 @@ impl PipelineCache {
 
     fn lock(
         &self,
-    ) -> std::sync::MutexGuard<'_, HashMap<(Host, ShaderVariant, super::Targets), Arc<Pipeline>>>
-    {
+    ) -> std::sync::MutexGuard<
+        '_,
+        HashMap<(Host, Geometry, ShaderVariant, super::Targets), Arc<Pipeline>>,
+    > {
         // A panic while holding the lock leaves the map consistent (inserts
         // are single calls): recover it.
         self.pipelines.lock().unwrap_or_else(|e| e.into_inner())

@@ -737,6 +737,60 @@ pub fn walk_ray(
     d: [f32; 3],
     t_max: f32,
 ) -> GpuMeshHit {
+    walk_ray_from(surface, scene, method, params, o, d, t_max, NO_START)
+}
+
+/// `start` of [`walk_ray_from`] for a walk that begins with a search (the
+/// box draw, [`walk_ray`]). Twin of `SZ_NO_START`.
+pub const NO_START: u32 = u32::MAX;
+
+/// The first interval of the ray in prism `p`, else in one of its three
+/// neighbours (the start of a shell fragment whose pixel-centre ray passes
+/// just outside the rasterized face: an edge of it, a sample of an MSAA
+/// pixel). Twin of `sz_shell_start`.
+pub fn shell_start(
+    scene: &WalkScene,
+    p: u32,
+    o: [f32; 3],
+    d: [f32; 3],
+) -> Option<(u32, Crossing, Crossing)> {
+    let pr = &scene.prisms[p as usize];
+    if let Some((e, x)) = prism_interval(pr, o, d, 0.0) {
+        return Some((p, e, x));
+    }
+    for k in 0..3 {
+        let nb = pr.neighbour[k];
+        if nb != NO_NEIGHBOUR {
+            let q = nb & 0x00FF_FFFF;
+            if let Some((e, x)) = prism_interval(&scene.prisms[q as usize], o, d, 0.0) {
+                return Some((q, e, x));
+            }
+        }
+    }
+    None
+}
+
+/// The walk of [`walk_ray`] from a rasterized shell face of prism `start`
+/// (`docs/meshes.md` §6, "Shell draws"), or from a search ([`NO_START`]).
+/// A shell walk begins in the ray's first interval of `start` (or of a
+/// neighbour, [`shell_start`]; else it searches as [`walk_ray`] does) and
+/// ends where the ray leaves the shell — through a lid, a base or a border
+/// side — instead of searching again: a later entry into the shell is a
+/// rasterized face of its own, a fragment of its own, and the depth test
+/// keeps the nearest hit. Twin of `sz_walk`.
+#[allow(clippy::too_many_arguments)]
+pub fn walk_ray_from(
+    surface: &Surface,
+    scene: &WalkScene,
+    method: Method,
+    params: &MarchParams,
+    o: [f32; 3],
+    d: [f32; 3],
+    t_max: f32,
+    start: u32,
+) -> GpuMeshHit {
+    let mut shell = start != NO_START;
+    let mut first = shell;
     let mut out = miss_record();
     let mut flags = 0u32;
     let mut t_min = 0.0f32;
@@ -768,17 +822,35 @@ pub fn walk_ray(
                 }
             }
         } else {
-            let s = search(scene, o, d, t_min, t_max);
-            if s.capped {
-                flags |= HIT_FLAG_CAPPED;
+            let mut started = None;
+            if first {
+                first = false;
+                started = shell_start(scene, start, o, d);
+                if started.is_none() {
+                    // Not even a neighbour: the whole walk of a box draw.
+                    shell = false;
+                }
             }
-            if !s.found {
-                done = true;
-                break;
+            match started {
+                Some((p, e, x)) => {
+                    prism = p;
+                    enter = e;
+                    exit = x;
+                }
+                None => {
+                    let s = search(scene, o, d, t_min, t_max);
+                    if s.capped {
+                        flags |= HIT_FLAG_CAPPED;
+                    }
+                    if !s.found {
+                        done = true;
+                        break;
+                    }
+                    prism = s.prism;
+                    enter = s.enter;
+                    exit = s.exit;
+                }
             }
-            prism = s.prism;
-            enter = s.enter;
-            exit = s.exit;
             walked = false;
         }
         flags |= HIT_FLAG_RAY;
@@ -858,6 +930,10 @@ pub fn walk_ray(
             walking = true;
             cur = p2;
             cur_enter = e2;
+        } else if shell {
+            // Out of the shell: the rest of the ray is other fragments'.
+            done = true;
+            break;
         } else {
             t_min = exit.t;
         }
@@ -871,6 +947,90 @@ pub fn walk_ray(
     }
     out.counts[3] = flags;
     out
+}
+
+impl WalkScene {
+    /// Whether some prism side has no neighbour (an open border, or an edge
+    /// of more than two triangles): then the shell draw rasterizes the bases
+    /// too (a ray may enter the shell from below). A closed shell's bases are
+    /// reached only through the shell, whose walk has already hit at
+    /// `h = PRISM_FLOOR` (docs/meshes.md §3, step 4).
+    pub fn has_border(&self) -> bool {
+        self.prisms
+            .iter()
+            .any(|p| p.neighbour[..3].contains(&NO_NEIGHBOUR))
+    }
+}
+
+/// Whether the shell draw rasterizes `face` of `pr` (`docs/meshes.md` §6,
+/// "Shell draws"): the lid always, the base when the shell has a border
+/// (`bases`), a side when it has no neighbour. Twin of the face choice of
+/// `vs_shell`.
+pub fn shell_face(pr: &GpuPrism, face: u32, bases: bool) -> bool {
+    match face {
+        FACE_LID => true,
+        FACE_BASE => bases,
+        f => pr.neighbour[(f - FACE_SIDE) as usize] == NO_NEIGHBOUR,
+    }
+}
+
+/// The shell draw of one pixel on the CPU: every prism whose rasterized face
+/// the ray enters (exact crossings standing in for the rasterizer's
+/// coverage) starts a walk of its own ([`walk_ray_from`]), and the nearest
+/// hit wins, as the depth test resolves the fragments on the GPU. The
+/// referee of the rule "a fragment's walk ends where the ray leaves the
+/// shell" against [`walk_ray`] (tests/view/mesh_shell.rs).
+#[allow(clippy::too_many_arguments)]
+pub fn shell_ray(
+    surface: &Surface,
+    scene: &WalkScene,
+    bases: bool,
+    method: Method,
+    params: &MarchParams,
+    o: [f32; 3],
+    d: [f32; 3],
+    t_max: f32,
+) -> GpuMeshHit {
+    let mut best: Option<GpuMeshHit> = None;
+    let mut met = false;
+    let mut stack = Vec::new();
+    if !scene.nodes.is_empty() && box_entry(&scene.nodes[0], o, d, t_max).is_some() {
+        stack.push(0u32);
+    }
+    while let Some(i) = stack.pop() {
+        let node = scene.nodes[i as usize];
+        if node.count == 0 {
+            for c in [node.first, node.first + 1] {
+                if box_entry(&scene.nodes[c as usize], o, d, t_max).is_some() {
+                    stack.push(c);
+                }
+            }
+            continue;
+        }
+        for p in node.first..node.first + node.count {
+            let pr = &scene.prisms[p as usize];
+            let (n, xs) = prism_crossings(pr, o, d);
+            let covered = xs
+                .iter()
+                .take(n as usize)
+                .any(|x| x.enter && x.t > 0.0 && x.t <= t_max && shell_face(pr, x.face, bases));
+            if !covered {
+                continue;
+            }
+            let h = walk_ray_from(surface, scene, method, params, o, d, t_max, p);
+            met |= h.in_shell();
+            if h.is_hit() && best.is_none_or(|b| h.hit[0] < b.hit[0]) {
+                best = Some(h);
+            }
+        }
+    }
+    best.unwrap_or_else(|| {
+        let mut m = miss_record();
+        if met {
+            m.counts[3] = HIT_FLAG_RAY;
+        }
+        m
+    })
 }
 
 /// Walks every pixel of `camera` (row-major), rayon-parallel, deterministic;

@@ -52,7 +52,7 @@ use crate::march::{
 };
 use crate::mesh::walk::{
     BVH_STACK, FACE_BASE, FACE_EPS, FACE_LID, FACE_SIDE, HIT_FLAG_WALL, MAX_WALK_SEGMENTS,
-    NO_NEIGHBOUR, SAME_POINT,
+    NO_NEIGHBOUR, NO_START, SAME_POINT,
 };
 use crate::ray::PRISM_FLOOR;
 use crate::render::{DebugView, HIT_FLAG_CAPPED, HIT_FLAG_HIT, HIT_FLAG_RAY, HIT_LEVEL_SHIFT};
@@ -250,6 +250,7 @@ pub fn mesh_constants() -> Vec<(&'static str, &'static str, String)> {
         ("SZ_FACE_EPS", "f32", f32_literal(FACE_EPS)),
         ("SZ_SAME_POINT", "f32", f32_literal(SAME_POINT)),
         ("SZ_NO_NEIGHBOUR", "u32", u(NO_NEIGHBOUR)),
+        ("SZ_NO_START", "u32", u(NO_START)),
         ("SZ_HIT_FLAG_WALL", "u32", u(HIT_FLAG_WALL)),
         ("SZ_FACE_BASE", "u32", u(FACE_BASE)),
         ("SZ_FACE_LID", "u32", u(FACE_LID)),

@@ -28,6 +28,7 @@ mod maxmip_oracle;
 mod mesh;
 mod mesh_gpu;
 mod mesh_sample;
+mod mesh_shell;
 mod plateau;
 mod shaders_naga;
 mod shadow_oracle;

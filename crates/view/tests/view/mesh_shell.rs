@@ -1,0 +1,340 @@
+//! Shell draws (`docs/meshes.md` §6, "Shell draws"): the GPU rasterizes the
+//! prisms' faces and every fragment walks from the prism whose face it is,
+//! ending where the ray leaves the shell; the depth test keeps the nearest
+//! hit. On the CPU (`walk::shell_ray`, every prism whose rasterized face the
+//! ray enters starts a walk, the nearest hit wins) against the box draw's
+//! walk (`walk::walk_ray`: one search-led walk in world order) — a different
+//! rule, so the referee does not share what it judges; watertightness on
+//! closed meshes including the grazing cube; and on an adapter the GPU's
+//! shell draw against the GPU's box draw and the f32 twin's images, and GPU
+//! watertightness of the shell draw.
+
+use view::camera::Camera;
+use view::gpu::mesh::MeshDraw;
+use view::gpu::mesh_offscreen::MeshOffscreen;
+use view::gpu::pipeline::Geometry;
+use view::gpu::{GpuError, MapEncodings};
+use view::march::{MarchParams, Method, Skips};
+use view::mesh::trace::pixel_ray;
+use view::mesh::walk::{shell_ray, walk_pixel_ray, walk_ray, walk_render, GpuMeshHit, WalkScene};
+use view::mesh::{gltf_io, MeshScene, Shape};
+use view::render::{DebugScales, DebugView, RenderConfig};
+use view::shade::Light;
+use view::{Border, Surface};
+
+use crate::mesh::{bumps, camera, hits_base, write_gltf};
+
+fn seam_quad(depth: f64) -> MeshScene {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = write_gltf(tmp.path(), true, true);
+    let mesh = gltf_io::load(&path, view::mesh::shapes::CENTRE).expect("loads");
+    MeshScene::new(mesh, depth, 1.0)
+}
+
+fn scenes(depth: f64) -> Vec<(&'static str, MeshScene)> {
+    vec![
+        ("sphere", MeshScene::new(Shape::Sphere.mesh(16), depth, 1.0)),
+        ("torus", MeshScene::new(Shape::Torus.mesh(16), depth, 2.0)),
+        ("cube", MeshScene::new(Shape::Cube.mesh(6), depth, 1.0)),
+        (
+            "cylinder",
+            MeshScene::new(Shape::Cylinder.mesh(12), depth, 1.0),
+        ),
+        ("plane", MeshScene::new(Shape::Plane.mesh(4), depth, 1.0)),
+        ("seam-quad", seam_quad(depth)),
+    ]
+}
+
+fn shell_pixel(
+    s: &Surface,
+    walk: &WalkScene,
+    cam: &Camera,
+    method: Method,
+    params: &MarchParams,
+    i: usize,
+) -> GpuMeshHit {
+    let (o, d, len) = walk_pixel_ray(cam, i);
+    shell_ray(s, walk, walk.has_border(), method, params, o, d, len)
+}
+
+/// The shell rule against the box draw's walk on CPU: hit/miss equal and the
+/// same hit distance (to 10⁻⁵ of it) on every pixel but rounding ties —
+/// allowed 0.1% of the pixels. Six meshes (closed and open, a uv seam),
+/// views from above, grazing and below, four marchers.
+#[test]
+fn shell_walks_find_the_box_walks_hits() {
+    let depth = 0.07f32;
+    let s = bumps(Border::Wrap, depth).with_maxmip().with_cone();
+    let methods = [
+        (
+            Method::Linear,
+            MarchParams::new(32.0, 0, Skips::Count(0)).unwrap(),
+        ),
+        (
+            Method::Relief,
+            MarchParams::new(32.0, 3, Skips::Count(0)).unwrap(),
+        ),
+        (
+            Method::Zones,
+            MarchParams::new(32.0, 3, Skips::Count(2)).unwrap(),
+        ),
+        (
+            Method::MaxMip,
+            MarchParams::new(32.0, 0, Skips::Count(0)).unwrap(),
+        ),
+    ];
+    let n = 40u32;
+    for (name, scene) in scenes(depth as f64) {
+        let walk = WalkScene::new(&scene);
+        let (mut total, mut hm, mut far, mut hits) = (0usize, 0usize, 0usize, 0usize);
+        for (k, (angle, az)) in [(0.0, -90.0), (55.0, 30.0), (84.0, 200.0), (140.0, 300.0)]
+            .into_iter()
+            .enumerate()
+        {
+            let (method, params) = methods[k];
+            let cam = camera(angle, az, depth, n);
+            for i in 0..(n * n) as usize {
+                let (o, d, len) = walk_pixel_ray(&cam, i);
+                let b = walk_ray(&s, &walk, method, &params, o, d, len);
+                let h = shell_pixel(&s, &walk, &cam, method, &params, i);
+                assert!(
+                    h.hit.iter().chain(&h.stu).all(|x| x.is_finite()),
+                    "{name}: NaN {h:?}"
+                );
+                total += 1;
+                hits += b.is_hit() as usize;
+                if b.is_hit() != h.is_hit() {
+                    hm += 1;
+                    eprintln!("{name} {angle}/{az} pixel {i}: box {b:?}\n  shell {h:?}");
+                } else if b.is_hit() && (b.hit[0] - h.hit[0]).abs() > 1e-5 * b.hit[0].max(1.0) {
+                    far += 1;
+                }
+            }
+        }
+        eprintln!("{name}: {hits} hits of {total}; hit/miss differences {hm}, farther {far}");
+        assert!(hits > total / 10, "{name}: too few hits to judge ({hits})");
+        assert!(
+            (hm + far) * 1000 <= total,
+            "{name}: {hm} hit/miss and {far} distance differences"
+        );
+    }
+}
+
+/// Every ray that meets the base mesh hits under the shell rule: closed
+/// shapes from five views, and the built-in cube at the grazing views of the
+/// engine-library issue (64 segments, depth 0.08, 96²).
+#[test]
+fn shell_walks_are_watertight() {
+    let depth = 0.08f32;
+    let s = bumps(Border::Wrap, depth);
+    let params = MarchParams::new(24.0, 2, Skips::Count(2)).unwrap();
+    let mut checked = 0;
+    let mut cases: Vec<(MeshScene, Vec<(f32, f32)>, u32)> =
+        [Shape::Sphere, Shape::Cube, Shape::Torus, Shape::Cylinder]
+            .into_iter()
+            .map(|shape| {
+                (
+                    MeshScene::new(shape.mesh(12), depth as f64, 2.0),
+                    vec![
+                        (0.0, -90.0),
+                        (35.0, 10.0),
+                        (70.0, 200.0),
+                        (89.0, 45.0),
+                        (150.0, 300.0),
+                    ],
+                    32,
+                )
+            })
+            .collect();
+    cases.push((
+        MeshScene::new(Shape::Cube.mesh(64), depth as f64, 1.0),
+        vec![(70.0, 35.0), (60.0, 35.0), (70.0, 0.0)],
+        96,
+    ));
+    for (scene, views, n) in &cases {
+        let walk = WalkScene::new(scene);
+        assert!(!walk.has_border(), "closed shapes have no border");
+        for &(angle, az) in views {
+            let cam = camera(angle, az, depth, *n);
+            for method in [Method::Linear, Method::Zones] {
+                for i in 0..(n * n) as usize {
+                    let (o, w) = pixel_ray(&cam, i);
+                    if !hits_base(scene, o, w) {
+                        continue;
+                    }
+                    checked += 1;
+                    let h = shell_pixel(&s, &walk, &cam, method, &params, i);
+                    assert!(
+                        h.is_hit() && !h.capped(),
+                        "{angle}/{az} {method:?} pixel {i}: the ray meets the base mesh, the shell walks do not hit ({h:?})"
+                    );
+                }
+            }
+        }
+    }
+    assert!(checked > 10_000, "{checked}");
+}
+
+// -------------------------------------------------------------- GPU side ---
+
+fn require_gpu() -> bool {
+    std::env::var("SAFEZONE_REQUIRE_GPU").is_ok_and(|v| v == "1")
+}
+
+fn offscreen(s: &Surface, walk: &WalkScene) -> Option<MeshOffscreen> {
+    match MeshOffscreen::new(s, &MapEncodings::default(), walk) {
+        Ok(r) => Some(r),
+        Err(GpuError::NoAdapter(e)) if !require_gpu() => {
+            eprintln!("skipped: no adapter ({e})");
+            None
+        }
+        Err(e) => panic!("GPU mesh renderer: {e}"),
+    }
+}
+
+fn cfg(
+    camera: Camera,
+    method: Method,
+    params: MarchParams,
+    debug: Option<DebugView>,
+) -> RenderConfig {
+    RenderConfig {
+        camera,
+        method,
+        params,
+        light: Light::default(),
+        debug,
+    }
+}
+
+fn covered(rgba: &[u8]) -> Vec<bool> {
+    rgba.chunks(4).map(|p| p[..3] != [0, 0, 0]).collect()
+}
+
+/// The GPU's shell draw against its box draw and the twin's images (normal
+/// and shaded views, no hit buffer: the shell draws' case): coverage equal
+/// on all but 0.3% of the pixels, colours within 2 levels on 99% (the box
+/// draw's agreement with the twin, `mesh_gpu::gpu_mesh_images_agree_with_the_twin`).
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
+)]
+fn gpu_shell_draws_agree_with_the_box_draw_and_the_twin() {
+    let depth = 0.06f32;
+    let s = bumps(Border::Wrap, depth);
+    let params = MarchParams::new(48.0, 3, Skips::Count(2)).unwrap();
+    for (name, scene) in [
+        (
+            "sphere",
+            MeshScene::new(Shape::Sphere.mesh(24), depth as f64, 2.0),
+        ),
+        (
+            "torus",
+            MeshScene::new(Shape::Torus.mesh(24), depth as f64, 2.0),
+        ),
+        ("seam-quad", seam_quad(depth as f64)),
+    ] {
+        let walk = WalkScene::new(&scene);
+        let Some(mut gpu) = offscreen(&s, &walk) else {
+            return;
+        };
+        for (angle, az) in [(35.0, 30.0), (75.0, 200.0)] {
+            let cam = camera(angle, az, depth, 64);
+            for debug in [Some(DebugView::Normal), None] {
+                let c = cfg(cam, Method::Zones, params, debug);
+                gpu.set_draw(MeshDraw::Auto);
+                let shell = gpu
+                    .render(&c, &DebugScales::default(), false)
+                    .expect("render");
+                assert_eq!(
+                    gpu.renderer().slot_geometry(0),
+                    Some(Geometry::Shell),
+                    "{name}: the shell draw was not taken"
+                );
+                gpu.set_draw(MeshDraw::Hull);
+                let hull = gpu
+                    .render(&c, &DebugScales::default(), false)
+                    .expect("render");
+                assert_eq!(gpu.renderer().slot_geometry(0), Some(Geometry::Hull));
+                let (_, twin) = walk_render(&s, &walk, &c, &DebugScales::default());
+                let n = 64 * 64;
+                let (cs, ch, ct) = (covered(&shell.rgba), covered(&hull.rgba), covered(&twin));
+                let cov_hull = cs.iter().zip(&ch).filter(|(a, b)| a != b).count();
+                let cov_twin = cs.iter().zip(&ct).filter(|(a, b)| a != b).count();
+                let far = |other: &[u8]| {
+                    shell
+                        .rgba
+                        .chunks(4)
+                        .zip(other.chunks(4))
+                        .filter(|(a, b)| a.iter().zip(b.iter()).any(|(x, y)| x.abs_diff(*y) > 2))
+                        .count()
+                };
+                let (far_hull, far_twin) = (far(&hull.rgba), far(&twin));
+                let hits = cs.iter().filter(|&&c| c).count();
+                eprintln!("{name} {angle}/{az} {debug:?}: {hits} covered; coverage vs box {cov_hull}, vs twin {cov_twin}; beyond 2 levels vs box {far_hull}, vs twin {far_twin}");
+                assert!(hits > 400, "{name}: too few hits ({hits})");
+                assert!(
+                    cov_hull * 1000 <= 3 * n && cov_twin * 1000 <= 3 * n,
+                    "{name}"
+                );
+                assert!(
+                    far_hull * 100 <= n && far_twin * 100 <= n,
+                    "{name} {debug:?}"
+                );
+            }
+        }
+    }
+}
+
+/// On the GPU the shell draw is watertight: every pixel whose ray meets the
+/// base mesh is drawn (normal view, never black), sphere, torus and cube,
+/// and the cube of the engine-library issue at grazing views.
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
+)]
+fn gpu_shell_draws_are_watertight() {
+    let depth = 0.08f32;
+    let s = bumps(Border::Wrap, depth);
+    let params = MarchParams::new(24.0, 2, Skips::Count(2)).unwrap();
+    let mut checked = 0;
+    let cases = [
+        (
+            Shape::Sphere.mesh(16),
+            vec![(0.0, -90.0), (89.0, 45.0), (150.0, 300.0)],
+            64u32,
+        ),
+        (Shape::Torus.mesh(16), vec![(35.0, 10.0), (89.0, 45.0)], 64),
+        (
+            Shape::Cube.mesh(64),
+            vec![(70.0, 35.0), (60.0, 35.0), (70.0, 0.0)],
+            128,
+        ),
+    ];
+    for (mesh, views, n) in cases {
+        let scene = MeshScene::new(mesh, depth as f64, 1.0);
+        let walk = WalkScene::new(&scene);
+        let Some(mut gpu) = offscreen(&s, &walk) else {
+            return;
+        };
+        for (angle, az) in views {
+            let cam = camera(angle, az, depth, n);
+            let c = cfg(cam, Method::Zones, params, Some(DebugView::Normal));
+            let g = gpu
+                .render(&c, &DebugScales::default(), false)
+                .expect("render");
+            assert_eq!(gpu.renderer().slot_geometry(0), Some(Geometry::Shell));
+            for (i, drawn) in covered(&g.rgba).into_iter().enumerate() {
+                let (o, w) = pixel_ray(&cam, i);
+                if !hits_base(&scene, o, w) {
+                    continue;
+                }
+                checked += 1;
+                assert!(drawn, "{angle}/{az} pixel {i}: a hole in the shell draw");
+            }
+        }
+    }
+    assert!(checked > 5000, "{checked}");
+}

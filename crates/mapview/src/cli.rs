@@ -30,6 +30,15 @@ use view::render::{render_cpu, DebugView, Frame, RenderConfig};
 use view::shade::{roughness_shininess, Light, Material, MaterialError, Shadows, MIN_ROUGHNESS};
 use view::Surface;
 
+/// `--mesh-draw`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MeshDrawArg {
+    /// The prisms' faces where the depth test can resolve them.
+    Shell,
+    /// The root box (one hierarchy search per pixel).
+    Box,
+}
+
 /// Which renderer draws the frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
@@ -142,6 +151,12 @@ pub struct Args {
     /// positive, at most 1024).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub uv_scale: f64,
+    /// With `--mesh` on the GPU: how the mesh is rasterized — `shell` (the
+    /// prisms' faces, where the depth test can resolve them; the box
+    /// otherwise) or `box` (the root box, one hierarchy search per pixel:
+    /// the earlier path, for comparisons). docs/meshes.md §6.
+    #[arg(long, value_enum, default_value_t = MeshDrawArg::Shell)]
+    pub mesh_draw: MeshDrawArg,
     /// Material preview: an sRGB albedo PNG sampled at the hit's (s, t)
     /// (bilinear, the bundle's border mode; any size up to 16384 per side).
     #[arg(long)]
@@ -490,11 +505,18 @@ impl Args {
         if self.mesh.is_none() && self.uv_scale != 1.0 {
             return Err(CliError::Mesh("--uv-scale needs --mesh".into()));
         }
+        if self.mesh.is_none() && self.mesh_draw != MeshDrawArg::Shell {
+            return Err(CliError::Mesh("--mesh-draw needs --mesh".into()));
+        }
         let mesh = self
             .mesh
             .as_deref()
             .map(|m| crate::mesh_run::MeshChoice::parse(m, self.uv_scale))
-            .transpose()?;
+            .transpose()?
+            .map(|c| crate::mesh_run::MeshChoice {
+                box_draw: self.mesh_draw == MeshDrawArg::Box,
+                ..c
+            });
         Ok(ViewConfig {
             bundle: self.bundle.clone(),
             backend: self.backend,

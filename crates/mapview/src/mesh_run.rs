@@ -40,6 +40,8 @@ pub struct MeshChoice {
     pub source: MeshSource,
     /// Texture-coordinate multiplier.
     pub uv_scale: f64,
+    /// GPU: rasterize the root box, not the prism shell (`--mesh-draw box`).
+    pub box_draw: bool,
 }
 
 impl MeshChoice {
@@ -58,7 +60,11 @@ impl MeshChoice {
                 Shape::from_name(mesh).map_err(|e| CliError::Mesh(format!("--mesh: {e}")))?,
             )
         };
-        Ok(MeshChoice { source, uv_scale })
+        Ok(MeshChoice {
+            source,
+            uv_scale,
+            box_draw: false,
+        })
     }
 }
 
@@ -146,8 +152,8 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
     let rendered = match cfg.backend {
         Backend::Cpu => None,
         Backend::Auto if cpu_only => None,
-        Backend::Auto => render_mesh_gpu(cfg, &surface, &scene, &rc, true)?,
-        Backend::Gpu => render_mesh_gpu(cfg, &surface, &scene, &rc, false)?,
+        Backend::Auto => render_mesh_gpu(cfg, &surface, &scene, &rc, true, choice.box_draw)?,
+        Backend::Gpu => render_mesh_gpu(cfg, &surface, &scene, &rc, false, choice.box_draw)?,
     };
     let (frame, summary) = match rendered {
         Some(r) => r,
@@ -239,6 +245,7 @@ fn render_mesh_gpu(
     scene: &MeshScene,
     rc: &RenderConfig,
     fallback: bool,
+    box_draw: bool,
 ) -> Result<Option<(MeshFrame, RunSummary)>, RunError> {
     use view::gpu::mesh_offscreen::MeshOffscreen;
     use view::gpu::MapEncodings;
@@ -248,6 +255,9 @@ fn render_mesh_gpu(
     let walk = WalkScene::new(scene);
     let gpu = || -> Result<(MeshFrame, RunSummary), view::gpu::GpuError> {
         let mut r = MeshOffscreen::new(surface, &encodings, &walk)?;
+        if box_draw {
+            r.set_draw(view::gpu::mesh::MeshDraw::Hull);
+        }
         let t = Instant::now();
         let g = r.render_config(rc)?;
         let seconds = t.elapsed().as_secs_f64();
@@ -268,6 +278,11 @@ fn render_mesh_gpu(
         let mut summary = summarize(Backend::Gpu, seconds, &frame);
         if let Some(n) = cfg.frames {
             summary.timing = Some(r.time_frames(rc, n.max(1))?);
+            let drawn = match r.renderer().slot_geometry(0) {
+                Some(view::gpu::pipeline::Geometry::Shell) => "the prism shell",
+                _ => "the root box",
+            };
+            eprintln!("mapview: timed frames rasterized {drawn}");
         }
         Ok((frame, summary))
     };

@@ -255,11 +255,16 @@ struct SzCrossings {
     xs: array<SzCrossing, 8>,
 }
 
-// Every crossing with the prism, sorted by (t, face); twin of walk::prism_crossings.
-fn sz_prism_crossings(pr: SzMeshPrism, o: vec3<f32>, d: vec3<f32>) -> SzCrossings {
-    var out: SzCrossings;
-    out.n = 0u;
-    for (var face = SZ_FACE_BASE; face <= SZ_FACE_LID; face++) {
+struct SzFaceCrossings {
+    n: u32,
+    x0: SzCrossing,
+    x1: SzCrossing,
+}
+
+// The crossings (at most two) with one face; twin of walk::face_crossings.
+fn sz_face_crossings(pr: SzMeshPrism, o: vec3<f32>, d: vec3<f32>, face: u32) -> SzFaceCrossings {
+    var out = SzFaceCrossings(0u, sz_no_crossing(), sz_no_crossing());
+    if face == SZ_FACE_BASE || face == SZ_FACE_LID {
         let hf = select(0.0, 1.0, face == SZ_FACE_LID);
         let p0 = pr.v[0].xyz + pr.a[0].xyz * hf;
         let p1 = pr.v[1].xyz + pr.a[1].xyz * hf;
@@ -270,18 +275,41 @@ fn sz_prism_crossings(pr: SzMeshPrism, o: vec3<f32>, d: vec3<f32>) -> SzCrossing
             if face == SZ_FACE_LID {
                 enter = tri.det > 0.0;
             }
-            out.xs[out.n] = SzCrossing(tri.t, face, vec3<f32>(1.0 - tri.b1 - tri.b2, tri.b1, tri.b2), hf, enter);
+            out.x0 = SzCrossing(tri.t, face, vec3<f32>(1.0 - tri.b1 - tri.b2, tri.b1, tri.b2), hf, enter);
+            out.n = 1u;
+        }
+        return out;
+    }
+    let k = face - SZ_FACE_SIDE;
+    let j = (k + 1u) % 3u;
+    let side = sz_ray_side(o, d, pr.v[k].xyz, pr.v[j].xyz, pr.a[k].xyz, pr.a[j].xyz);
+    out.n = side.n;
+    var bary = vec3<f32>(0.0);
+    if side.n > 0u {
+        bary[k] = 1.0 - side.u[0];
+        bary[j] = side.u[0];
+        out.x0 = SzCrossing(side.t[0], face, bary, side.h[0], side.enter[0] == 1u);
+    }
+    if side.n > 1u {
+        bary[k] = 1.0 - side.u[1];
+        bary[j] = side.u[1];
+        out.x1 = SzCrossing(side.t[1], face, bary, side.h[1], side.enter[1] == 1u);
+    }
+    return out;
+}
+
+// Every crossing with the prism, sorted by (t, face); twin of walk::prism_crossings.
+fn sz_prism_crossings(pr: SzMeshPrism, o: vec3<f32>, d: vec3<f32>) -> SzCrossings {
+    var out: SzCrossings;
+    out.n = 0u;
+    for (var face = SZ_FACE_BASE; face < SZ_FACE_SIDE + 3u; face++) {
+        let fx = sz_face_crossings(pr, o, d, face);
+        if fx.n > 0u {
+            out.xs[out.n] = fx.x0;
             out.n += 1u;
         }
-    }
-    for (var k = 0u; k < 3u; k++) {
-        let j = (k + 1u) % 3u;
-        let side = sz_ray_side(o, d, pr.v[k].xyz, pr.v[j].xyz, pr.a[k].xyz, pr.a[j].xyz);
-        for (var r = 0u; r < side.n; r++) {
-            var bary = vec3<f32>(0.0);
-            bary[k] = 1.0 - side.u[r];
-            bary[j] = side.u[r];
-            out.xs[out.n] = SzCrossing(side.t[r], SZ_FACE_SIDE + k, bary, side.h[r], side.enter[r] == 1u);
+        if fx.n > 1u {
+            out.xs[out.n] = fx.x1;
             out.n += 1u;
         }
     }
@@ -325,21 +353,36 @@ fn sz_prism_interval(pr: SzMeshPrism, o: vec3<f32>, d: vec3<f32>, t_min: f32) ->
     return SzInterval(false, enter, enter);
 }
 
-// Twin of walk::prism_exit (ok: false when none).
-fn sz_prism_exit(pr: SzMeshPrism, o: vec3<f32>, d: vec3<f32>, enter: SzCrossing) -> SzInterval {
-    let c = sz_prism_crossings(pr, o, d);
-    let tol = SZ_SAME_POINT * max(enter.t, 1.0);
-    for (var i = 0u; i < c.n; i++) {
-        let x = c.xs[i];
-        if x.enter || !(x.t > enter.t) {
-            continue;
-        }
-        if x.face == enter.face && x.t - enter.t <= tol {
-            continue;
-        }
-        return SzInterval(true, enter, x);
+// Whether exit candidate x beats best (found: there is one); twin of the
+// choice in walk::prism_exit.
+fn sz_exit_better(x: SzCrossing, enter: SzCrossing, tol: f32, found: bool, best: SzCrossing) -> bool {
+    if x.enter || !(x.t > enter.t) {
+        return false;
     }
-    return SzInterval(false, enter, enter);
+    if x.face == enter.face && x.t - enter.t <= tol {
+        return false;
+    }
+    return !found || x.t < best.t;
+}
+
+// Twin of walk::prism_exit (ok: false when none): the first leaving
+// crossing in (t, face) order, kept while the crossings are made.
+fn sz_prism_exit(pr: SzMeshPrism, o: vec3<f32>, d: vec3<f32>, enter: SzCrossing) -> SzInterval {
+    let tol = SZ_SAME_POINT * max(enter.t, 1.0);
+    var found = false;
+    var best = sz_no_crossing();
+    for (var face = SZ_FACE_BASE; face < SZ_FACE_SIDE + 3u; face++) {
+        let fx = sz_face_crossings(pr, o, d, face);
+        if fx.n > 0u && sz_exit_better(fx.x0, enter, tol, found, best) {
+            found = true;
+            best = fx.x0;
+        }
+        if fx.n > 1u && sz_exit_better(fx.x1, enter, tol, found, best) {
+            found = true;
+            best = fx.x1;
+        }
+    }
+    return SzInterval(found, enter, best);
 }
 
 // Slab test; twin of walk::box_entry (a negative result: no crossing).
@@ -474,10 +517,27 @@ fn sz_mesh_hit_depth(p: vec3<f32>) -> f32 {
     return clamp(z / w, 0.0, 1.0);
 }
 
-// The first interval of the ray in prism p, else in a neighbour; twin of
+// Where the shell walk of a fragment of `start` (prism << 3 | face)
+// begins: the entering crossing of its face and the prism's exit after it,
+// else the first interval of the prism, else of a neighbour; twin of
 // walk::shell_start (found: false when none).
-fn sz_shell_start(o: vec3<f32>, d: vec3<f32>, p: u32) -> SzMeshSearch {
+fn sz_shell_start(o: vec3<f32>, d: vec3<f32>, start: u32) -> SzMeshSearch {
+    let p = start >> 3u;
+    let face = start & 7u;
     let pr = prisms[p];
+    let fx = sz_face_crossings(pr, o, d, face);
+    var e = fx.x0;
+    var entered = fx.n > 0u && fx.x0.enter;
+    if !entered && fx.n > 1u && fx.x1.enter {
+        e = fx.x1;
+        entered = true;
+    }
+    if entered {
+        let x = sz_prism_exit(pr, o, d, e);
+        if x.ok {
+            return SzMeshSearch(true, p, e, x.exit, false);
+        }
+    }
     let iv = sz_prism_interval(pr, o, d, 0.0);
     if iv.ok {
         return SzMeshSearch(true, p, iv.enter, iv.exit, false);
@@ -707,7 +767,7 @@ const SZ_BOX_INDEX = array<u32, 36>(
 
 struct SzVertexOut {
     @builtin(position) clip: vec4<f32>,
-    // The prism whose face this is (shell draws), or SZ_NO_START (the box).
+    // The face this is, prism << 3 | face (shell draws), or SZ_NO_START (the box).
     @location(0) @interpolate(flat) prism: u32,
 }
 
@@ -735,14 +795,17 @@ fn vs_shell(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) ->
     let corner = vi % 3u;
     var p = vec3<f32>(0.0);
     var drawn = true;
+    var face = SZ_FACE_LID;
     if tri == 0u {
         p = pr.v[corner].xyz + pr.a[corner].xyz;
     } else if tri == 1u {
         let k = (3u - corner) % 3u;
         p = pr.v[k].xyz;
         drawn = params.shell.x == 1u;
+        face = SZ_FACE_BASE;
     } else {
         let k = (tri - 2u) / 2u;
+        face = SZ_FACE_SIDE + k;
         let j = (k + 1u) % 3u;
         drawn = pr.neighbour[k] == SZ_NO_NEIGHBOUR;
         // The side quad, counter-clockwise seen from outside.
@@ -761,9 +824,9 @@ fn vs_shell(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) ->
         p = quad[(tri - 2u - 2u * k) * 3u + corner];
     }
     if !drawn {
-        return SzVertexOut(vec4<f32>(0.0, 0.0, 0.0, 1.0), ii);
+        return SzVertexOut(vec4<f32>(0.0, 0.0, 0.0, 1.0), SZ_NO_START);
     }
-    return SzVertexOut(params.view_proj * vec4<f32>(p, 1.0), ii);
+    return SzVertexOut(params.view_proj * vec4<f32>(p, 1.0), (ii << 3u) | face);
 }
 
 struct FragOut {

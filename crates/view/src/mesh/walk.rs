@@ -462,12 +462,12 @@ pub fn ray_side(
     (n, out)
 }
 
-/// Every crossing of the unit ray `o + t·d` with prism `pr`, sorted by `t`
-/// (ties by face code; insertion sort). Twin of `sz_prism_crossings`.
-pub fn prism_crossings(pr: &GpuPrism, o: [f32; 3], d: [f32; 3]) -> (u32, [Crossing; 8]) {
-    let mut xs = [NO_CROSSING; 8];
-    let mut n = 0usize;
-    for face in [FACE_BASE, FACE_LID] {
+/// The crossings (at most two) of the unit ray `o + t·d` with face `face`
+/// of prism `pr` (base, lid: Möller–Trumbore; a side: the bilinear patch),
+/// roots in the side solver's order. Twin of `sz_face_crossings`.
+pub fn face_crossings(pr: &GpuPrism, o: [f32; 3], d: [f32; 3], face: u32) -> (u32, [Crossing; 2]) {
+    let mut xs = [NO_CROSSING; 2];
+    if face == FACE_BASE || face == FACE_LID {
         let hf = if face == FACE_LID { 1.0 } else { 0.0 };
         let p = |i: usize| add3(xyz(pr.v[i]), scale3(xyz(pr.a[i]), hf));
         if let Some((t, b1, b2, det)) = ray_triangle(o, d, p(0), p(1), p(2)) {
@@ -478,30 +478,44 @@ pub fn prism_crossings(pr: &GpuPrism, o: [f32; 3], d: [f32; 3]) -> (u32, [Crossi
             } else {
                 det < 0.0
             };
-            xs[n] = Crossing {
+            xs[0] = Crossing {
                 t,
                 face,
                 bary: [1.0 - b1 - b2, b1, b2],
                 h: hf,
                 enter,
             };
-            n += 1;
+            return (1, xs);
         }
+        return (0, xs);
     }
-    for k in 0..3usize {
-        let j = (k + 1) % 3;
-        let (count, sides) = ray_side(o, d, xyz(pr.v[k]), xyz(pr.v[j]), xyz(pr.a[k]), xyz(pr.a[j]));
-        for &(t, u, h, enter) in sides.iter().take(count as usize) {
-            let mut bary = [0.0f32; 3];
-            bary[k] = 1.0 - u;
-            bary[j] = u;
-            xs[n] = Crossing {
-                t,
-                face: FACE_SIDE + k as u32,
-                bary,
-                h,
-                enter,
-            };
+    let k = (face - FACE_SIDE) as usize;
+    let j = (k + 1) % 3;
+    let (count, sides) = ray_side(o, d, xyz(pr.v[k]), xyz(pr.v[j]), xyz(pr.a[k]), xyz(pr.a[j]));
+    for (r, &(t, u, h, enter)) in sides.iter().take(count as usize).enumerate() {
+        let mut bary = [0.0f32; 3];
+        bary[k] = 1.0 - u;
+        bary[j] = u;
+        xs[r] = Crossing {
+            t,
+            face,
+            bary,
+            h,
+            enter,
+        };
+    }
+    (count, xs)
+}
+
+/// Every crossing of the unit ray `o + t·d` with prism `pr`, sorted by `t`
+/// (ties by face code; insertion sort). Twin of `sz_prism_crossings`.
+pub fn prism_crossings(pr: &GpuPrism, o: [f32; 3], d: [f32; 3]) -> (u32, [Crossing; 8]) {
+    let mut xs = [NO_CROSSING; 8];
+    let mut n = 0usize;
+    for face in FACE_BASE..FACE_SIDE + 3 {
+        let (c, fx) = face_crossings(pr, o, d, face);
+        for x in fx.iter().take(c as usize) {
+            xs[n] = *x;
             n += 1;
         }
     }
@@ -552,19 +566,29 @@ pub fn prism_interval(
 /// The exit of the ray from prism `pr` entered at `enter` (a walked entry):
 /// the first leaving crossing after it, not the entry itself (a crossing of
 /// the entry face within [`SAME_POINT`]). Twin of `sz_prism_exit`.
+///
+/// The first in `(t, face)` order, as a scan of [`prism_crossings`] would
+/// find it, kept while the crossings are made (no sorted list: the walk
+/// calls this once per prism it crosses).
 pub fn prism_exit(pr: &GpuPrism, o: [f32; 3], d: [f32; 3], enter: &Crossing) -> Option<Crossing> {
-    let (n, xs) = prism_crossings(pr, o, d);
     let tol = SAME_POINT * enter.t.max(1.0);
-    for x in xs.iter().take(n as usize) {
-        if x.enter || !(x.t > enter.t) {
-            continue;
+    let mut best: Option<Crossing> = None;
+    for face in FACE_BASE..FACE_SIDE + 3 {
+        let (c, fx) = face_crossings(pr, o, d, face);
+        for x in fx.iter().take(c as usize) {
+            if x.enter || !(x.t > enter.t) {
+                continue;
+            }
+            if x.face == enter.face && x.t - enter.t <= tol {
+                continue;
+            }
+            // Faces come in increasing code, so a tie in t keeps the earlier.
+            if best.is_none_or(|b| x.t < b.t) {
+                best = Some(*x);
+            }
         }
-        if x.face == enter.face && x.t - enter.t <= tol {
-            continue;
-        }
-        return Some(*x);
     }
-    None
+    best
 }
 
 /// Slab test of the unit ray against a node's box over `t ∈ [0, t_max]`:
@@ -744,17 +768,32 @@ pub fn walk_ray(
 /// box draw, [`walk_ray`]). Twin of `SZ_NO_START`.
 pub const NO_START: u32 = u32::MAX;
 
-/// The first interval of the ray in prism `p`, else in one of its three
-/// neighbours (the start of a shell fragment whose pixel-centre ray passes
-/// just outside the rasterized face: an edge of it, a sample of an MSAA
-/// pixel). Twin of `sz_shell_start`.
+/// `start` of a shell walk: prism `p` (its position in
+/// [`WalkScene::prisms`], below 2²⁴) entered through its rasterized `face`.
+/// Twin of the packing in `vs_shell`.
+pub fn pack_start(p: u32, face: u32) -> u32 {
+    (p << 3) | face
+}
+
+/// Where the shell walk of a fragment of `start` ([`pack_start`]) begins:
+/// the ray's entering crossing of that face and the prism's exit after it;
+/// where the pixel-centre ray misses the face (an edge's rounding, a sample
+/// of an MSAA pixel), the ray's first interval in the prism, else in one of
+/// its three neighbours. Twin of `sz_shell_start`.
 pub fn shell_start(
     scene: &WalkScene,
-    p: u32,
+    start: u32,
     o: [f32; 3],
     d: [f32; 3],
 ) -> Option<(u32, Crossing, Crossing)> {
+    let (p, face) = (start >> 3, start & 7);
     let pr = &scene.prisms[p as usize];
+    let (c, fx) = face_crossings(pr, o, d, face);
+    if let Some(e) = fx.iter().take(c as usize).find(|x| x.enter) {
+        if let Some(x) = prism_exit(pr, o, d, e) {
+            return Some((p, *e, x));
+        }
+    }
     if let Some((e, x)) = prism_interval(pr, o, d, 0.0) {
         return Some((p, e, x));
     }
@@ -770,10 +809,10 @@ pub fn shell_start(
     None
 }
 
-/// The walk of [`walk_ray`] from a rasterized shell face of prism `start`
-/// (`docs/meshes.md` §6, "Shell draws"), or from a search ([`NO_START`]).
-/// A shell walk begins in the ray's first interval of `start` (or of a
-/// neighbour, [`shell_start`]; else it searches as [`walk_ray`] does) and
+/// The walk of [`walk_ray`] from a rasterized shell face (`start`,
+/// [`pack_start`]; `docs/meshes.md` §6, "Shell draws"), or from a search
+/// ([`NO_START`]). A shell walk begins where the ray enters through that
+/// face ([`shell_start`]; if nowhere, it searches as [`walk_ray`] does) and
 /// ends where the ray leaves the shell — through a lid, a base or a border
 /// side — instead of searching again: a later entry into the shell is a
 /// rasterized face of its own, a fragment of its own, and the depth test
@@ -974,9 +1013,9 @@ pub fn shell_face(pr: &GpuPrism, face: u32, bases: bool) -> bool {
     }
 }
 
-/// The shell draw of one pixel on the CPU: every prism whose rasterized face
-/// the ray enters (exact crossings standing in for the rasterizer's
-/// coverage) starts a walk of its own ([`walk_ray_from`]), and the nearest
+/// The shell draw of one pixel on the CPU: every rasterized face the ray
+/// enters (exact crossings standing in for the rasterizer's coverage)
+/// starts a walk of its own ([`walk_ray_from`]), and the nearest
 /// hit wins, as the depth test resolves the fragments on the GPU. The
 /// referee of the rule "a fragment's walk ends where the ray leaves the
 /// shell" against [`walk_ray`] (tests/view/mesh_shell.rs).
@@ -1009,18 +1048,24 @@ pub fn shell_ray(
         }
         for p in node.first..node.first + node.count {
             let pr = &scene.prisms[p as usize];
-            let (n, xs) = prism_crossings(pr, o, d);
-            let covered = xs
-                .iter()
-                .take(n as usize)
-                .any(|x| x.enter && x.t > 0.0 && x.t <= t_max && shell_face(pr, x.face, bases));
-            if !covered {
-                continue;
-            }
-            let h = walk_ray_from(surface, scene, method, params, o, d, t_max, p);
-            met |= h.in_shell();
-            if h.is_hit() && best.is_none_or(|b| h.hit[0] < b.hit[0]) {
-                best = Some(h);
+            for face in FACE_BASE..FACE_SIDE + 3 {
+                if !shell_face(pr, face, bases) {
+                    continue;
+                }
+                let (c, fx) = face_crossings(pr, o, d, face);
+                let covered = fx
+                    .iter()
+                    .take(c as usize)
+                    .any(|x| x.enter && x.t > 0.0 && x.t <= t_max);
+                if !covered {
+                    continue;
+                }
+                let start = pack_start(p, face);
+                let h = walk_ray_from(surface, scene, method, params, o, d, t_max, start);
+                met |= h.in_shell();
+                if h.is_hit() && best.is_none_or(|b| h.hit[0] < b.hit[0]) {
+                    best = Some(h);
+                }
             }
         }
     }

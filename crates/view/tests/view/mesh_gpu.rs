@@ -126,7 +126,9 @@ fn mesh_structs_and_constants_match_their_rust_twins() {
     };
     check(
         "MeshParams",
-        rust_offsets!(MeshParams, view_proj, camera, surface, march, light, scales, box_lo, box_hi),
+        rust_offsets!(
+            MeshParams, view_proj, camera, surface, march, light, scales, box_lo, box_hi, shell
+        ),
         std::mem::size_of::<MeshParams>(),
     );
     check(
@@ -154,6 +156,7 @@ fn mesh_structs_and_constants_match_their_rust_twins() {
         ("SZ_MAX_WALK_SEGMENTS", view::mesh::walk::MAX_WALK_SEGMENTS),
         ("SZ_BVH_STACK", view::mesh::walk::BVH_STACK),
         ("SZ_NO_NEIGHBOUR", view::mesh::walk::NO_NEIGHBOUR),
+        ("SZ_NO_START", view::mesh::walk::NO_START),
     ] {
         assert!(
             src.contains(&format!("const {name}: u32 = {value}u;")),

@@ -180,7 +180,7 @@ const TARGET: [f32; 3] = [0.5, -0.5, 0.05];
 const NEAR: f32 = 0.02;
 
 /// The four depth conventions of a host camera.
-fn host_cameras(w: u32, h: u32) -> Vec<(&'static str, Camera, bool, Option<f32>)> {
+pub(crate) fn host_cameras(w: u32, h: u32) -> Vec<(&'static str, Camera, bool, Option<f32>)> {
     let (view, _) = look_at(EYE, TARGET);
     let aspect = w as f32 / h as f32;
     [
@@ -280,7 +280,7 @@ fn require_gpu() -> bool {
     std::env::var("SAFEZONE_REQUIRE_GPU").is_ok_and(|v| v == "1")
 }
 
-fn context() -> Option<GpuContext> {
+pub(crate) fn context() -> Option<GpuContext> {
     match GpuContext::headless() {
         Ok(c) => Some(c),
         Err(e) if !require_gpu() => {
@@ -292,12 +292,12 @@ fn context() -> Option<GpuContext> {
 }
 
 /// What a host's pass looks like.
-struct Host {
-    targets: Targets,
+pub(crate) struct Host {
+    pub(crate) targets: Targets,
     /// The target's size (the viewport may be smaller).
-    size: (u32, u32),
+    pub(crate) size: (u32, u32),
     /// The viewport rectangle `(x, y)`; its size is the camera's.
-    origin: (u32, u32),
+    pub(crate) origin: (u32, u32),
 }
 
 /// One draw of `cfg` into a host pass; returns the (resolved) colour texels
@@ -329,6 +329,27 @@ fn draw(
     renderer
         .prepare(0, &cfg, &DebugScales::default(), None)
         .unwrap();
+    draw_pass(
+        ctx,
+        host,
+        (cfg.camera.width, cfg.camera.height),
+        &mut |pass| renderer.draw(pass, 0).unwrap(),
+    )
+}
+
+/// One host pass over `host`'s targets (cleared to blue, depth to the far
+/// value), the viewport of `size` at the host's origin, recorded by
+/// `record`; returns the resolved colour and (single-sample) depth as
+/// [`draw`] does. Shared with the mesh host tests (`mesh_shell.rs`).
+pub(crate) fn draw_pass(
+    ctx: &GpuContext,
+    host: &Host,
+    size: (u32, u32),
+    record: &mut dyn FnMut(&mut wgpu::RenderPass<'_>),
+) -> (Vec<[f32; 4]>, Option<Vec<f32>>) {
+    let dev = &ctx.device;
+    let t = &host.targets;
+    let (vw, vh) = size;
     let (w, h) = host.size;
     let size = wgpu::Extent3d {
         width: w,
@@ -396,16 +417,15 @@ fn draw(
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        let c = &cfg.camera;
         pass.set_viewport(
             host.origin.0 as f32,
             host.origin.1 as f32,
-            c.width as f32,
-            c.height as f32,
+            vw as f32,
+            vh as f32,
             0.0,
             1.0,
         );
-        renderer.draw(&mut pass, 0).unwrap();
+        record(&mut pass);
     }
     let texel = t.color.block_copy_size(None).unwrap();
     let row = (w * texel).div_ceil(256) * 256;

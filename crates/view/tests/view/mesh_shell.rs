@@ -338,3 +338,133 @@ fn gpu_shell_draws_are_watertight() {
     }
     assert!(checked > 5000, "{checked}");
 }
+
+/// The shell draw in a host's pass under the host's conventions: MSAA 4,
+/// reverse Z with an infinite far plane (depth test `Greater`), both
+/// together, and a viewport rectangle inside a larger target — each against
+/// the f32 twin's image (`walk_render`) of the same camera. Thresholds: as
+/// `gpu_shell_draws_agree_with_the_box_draw_and_the_twin` (colours within 2
+/// levels on 99% of the pixels, coverage on all but 0.3%), over the pixels
+/// whose 3×3 neighbourhood the twin covers alike (MSAA blends silhouette
+/// pixels with the background on purpose).
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
+)]
+fn gpu_shell_draws_follow_the_hosts_conventions() {
+    use crate::host_conventions::{context, draw_pass, host_cameras, Host};
+    use view::gpu::mesh::MeshRenderer;
+    use view::gpu::Targets;
+    let Some(ctx) = context() else { return };
+    let depth = 0.06f32;
+    let s = bumps(Border::Wrap, depth);
+    let scene = MeshScene::new(Shape::Sphere.mesh(24), depth as f64, 2.0);
+    let walk = WalkScene::new(&scene);
+    let params = MarchParams::new(48.0, 3, Skips::Count(2)).unwrap();
+    let (w, h) = (96u32, 72u32);
+    let cams = host_cameras(w, h);
+    let rgba8 = wgpu::TextureFormat::Rgba8Unorm;
+    let depth_fmt = Some(wgpu::TextureFormat::Depth32Float);
+    let standard = cams[0].1;
+    let reverse = cams[3].1;
+    assert!(cams[3].2 && cams[3].3.is_none(), "reverse-Z, infinite");
+    let cases = [
+        (
+            "MSAA 4",
+            standard,
+            Targets::new(rgba8, depth_fmt).with_samples(4),
+            (w, h),
+            (0, 0),
+        ),
+        (
+            "reverse-Z, infinite far",
+            reverse,
+            Targets::new(rgba8, depth_fmt).with_depth_compare(wgpu::CompareFunction::Greater),
+            (w, h),
+            (0, 0),
+        ),
+        (
+            "reverse-Z, infinite far, MSAA 4",
+            reverse,
+            Targets::new(rgba8, depth_fmt)
+                .with_depth_compare(wgpu::CompareFunction::Greater)
+                .with_samples(4),
+            (w, h),
+            (0, 0),
+        ),
+        (
+            "viewport rectangle",
+            standard,
+            Targets::new(rgba8, depth_fmt),
+            (w + 61, h + 40),
+            (37, 21),
+        ),
+    ];
+    for (name, camera, targets, size, origin) in cases {
+        let c = cfg(
+            camera.with_viewport_origin(origin.0, origin.1),
+            Method::Zones,
+            params,
+            None,
+        );
+        let mut r = MeshRenderer::new(
+            &ctx.device,
+            &ctx.queue,
+            targets,
+            &ctx.adapter_name,
+            &s,
+            &MapEncodings::default(),
+            &scene,
+        )
+        .expect("mesh renderer");
+        r.prepare(0, &c, &DebugScales::default(), None)
+            .expect("prepare");
+        assert_eq!(r.slot_geometry(0), Some(Geometry::Shell), "{name}");
+        let host = Host {
+            targets,
+            size,
+            origin,
+        };
+        let (gpu, _) = draw_pass(&ctx, &host, (w, h), &mut |pass| r.draw(pass, 0).unwrap());
+        let twin_cfg = cfg(camera, Method::Zones, params, None);
+        let (hits, twin) = walk_render(&s, &walk, &twin_cfg, &DebugScales::default());
+        let at = |x: u32, y: u32| gpu[((y + origin.1) * size.0 + x + origin.0) as usize];
+        let hit = |x: i64, y: i64| {
+            x >= 0
+                && y >= 0
+                && x < w as i64
+                && y < h as i64
+                && hits[(y * w as i64 + x) as usize].is_hit()
+        };
+        let (mut interior, mut cov, mut far, mut covered) = (0usize, 0usize, 0usize, 0usize);
+        for y in 0..h {
+            for x in 0..w {
+                let me = hit(x as i64, y as i64);
+                let alike =
+                    (-1..=1).all(|dy| (-1..=1).all(|dx| hit(x as i64 + dx, y as i64 + dy) == me));
+                if !alike {
+                    continue;
+                }
+                interior += 1;
+                let g = at(x, y);
+                let drawn = !(g[0] == 0.0 && g[1] == 0.0 && g[2] == 1.0);
+                if drawn != me {
+                    cov += 1;
+                    continue;
+                }
+                if me {
+                    covered += 1;
+                    let i = (y * w + x) as usize * 4;
+                    let bad = (0..3)
+                        .any(|k| ((g[k] * 255.0).round() as i32 - twin[i + k] as i32).abs() > 2);
+                    far += bad as usize;
+                }
+            }
+        }
+        eprintln!("{name}: {covered} covered of {interior} interior pixels; coverage differences {cov}, beyond 2 levels {far}");
+        assert!(covered > 1000, "{name}: too few hits ({covered})");
+        assert!(cov * 1000 <= 3 * interior, "{name}: coverage {cov}");
+        assert!(far * 100 <= covered, "{name}: colours {far}");
+    }
+}

@@ -9,10 +9,12 @@
 // The mesh host: displaced triangle meshes (docs/meshes.md §6). A second host
 // of the WGSL library (surface.wgsl, ray.wgsl, march*.wgsl, shade.wgsl),
 // composed only for mesh draws (view::gpu::mesh::MeshVariant): the mesh's
-// buffers are declared here and nowhere else. The padded root box of the
-// prism hierarchy is rasterized (back faces: one fragment per covered pixel,
-// the eye may be inside); every fragment walks the ray of its own pixel
-// centre. Twin of crates/view/src/mesh/walk.rs (keep in sync): the same
+// buffers are declared here and nowhere else. Two draws: vs_shell rasterizes
+// the prisms' faces (front faces; a fragment walks from its own face and
+// ends where the ray leaves the shell, the depth test resolves), vs_main the
+// padded root box of the prism hierarchy (back faces: one fragment per
+// covered pixel that searches, the eye may be inside); every fragment walks
+// the ray of its own pixel centre. Twin of crates/view/src/mesh/walk.rs (keep in sync): the same
 // functions (sz_ prefix), loops, caps and f32 operations in the same order.
 //
 // Bindings (group 0): declared by the composer from the binding table,

@@ -2,9 +2,12 @@
 //! (`docs/meshes.md` §6), in the style of [`Renderer`]: made from the host's
 //! device, queue and target formats; [`MeshRenderer::prepare`] writes one
 //! draw's parameters into a slot, [`MeshRenderer::draw`] records it into the
-//! host's pass (36 vertices: the padded root box of the prism hierarchy,
-//! back faces; every fragment walks its pixel's ray, `shaders/mesh.wgsl`,
-//! whose CPU twin is [`crate::mesh::walk`]).
+//! host's pass: the prisms' faces (the shell draw: each fragment walks its
+//! pixel's ray from the prism whose face it is, the depth test keeps the
+//! nearest hit) where [`MeshRenderer::shell_allowed`], else the padded root
+//! box of the prism hierarchy (the box draw: one fragment per pixel that
+//! searches the hierarchy) — `shaders/mesh.wgsl`, whose CPU twin is
+//! [`crate::mesh::walk`]; `docs/meshes.md` §6.
 //!
 //! The maps are uploaded by a [`Renderer`] of the same surface (the same
 //! encodings and textures as the quad); the mesh adds three read-only

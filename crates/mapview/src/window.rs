@@ -33,7 +33,6 @@ use winit::keyboard::{Key, NamedKey};
 use winit::window::{Window, WindowId};
 
 use view::camera::Camera;
-use view::gpu::mesh::MeshRenderer;
 use view::gpu::mesh_offscreen::MeshOffscreen;
 use view::gpu::pipeline::DEPTH_FORMAT;
 use view::gpu::readback::TextureReadback;
@@ -115,7 +114,7 @@ pub fn run_window(
 }
 
 /// [`run_window`] for a displaced mesh (`mapview --mesh … --window`): the
-/// mesh layer (`view::gpu::mesh::MeshRenderer`) draws instead of the quad's;
+/// renderer is a mesh renderer (`view::gpu::Renderer::mesh_from_walk`);
 /// the title's fetch count comes from the mesh's CPU twin
 /// (`view::mesh::walk`); shadows are not drawn on meshes (the `S` key has
 /// no effect).
@@ -167,9 +166,8 @@ struct State {
     wsurface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
     ctx: GpuContext,
+    /// The quad's or, in mesh windows, the mesh's renderer.
     renderer: Renderer,
-    /// The mesh layer, drawing instead of `renderer` (mesh windows).
-    mesh_renderer: Option<MeshRenderer>,
     timer: Option<PassTimer>,
     depth_view: wgpu::TextureView,
     can_copy: bool,
@@ -280,16 +278,8 @@ impl App {
         wsurface.configure(&ctx.device, &config);
         let depth_view = depth_view(&ctx, w, h);
         let targets = Targets::new(format, Some(DEPTH_FORMAT));
-        let renderer = Renderer::new(
-            &ctx.device,
-            &ctx.queue,
-            targets,
-            &ctx.adapter_name,
-            &self.surface,
-            &self.encodings,
-        )?;
-        let mesh_renderer = match &self.mesh {
-            Some(m) => Some(MeshRenderer::from_walk(
+        let renderer = match &self.mesh {
+            Some(m) => Renderer::mesh_from_walk(
                 &ctx.device,
                 &ctx.queue,
                 targets,
@@ -297,8 +287,15 @@ impl App {
                 &self.surface,
                 &self.encodings,
                 m,
-            )?),
-            None => None,
+            )?,
+            None => Renderer::new(
+                &ctx.device,
+                &ctx.queue,
+                targets,
+                &ctx.adapter_name,
+                &self.surface,
+                &self.encodings,
+            )?,
         };
         let timer = PassTimer::new(&ctx.device, &ctx.queue);
         self.opts.size = (w, h);
@@ -309,7 +306,6 @@ impl App {
             config,
             ctx,
             renderer,
-            mesh_renderer,
             timer,
             depth_view,
             can_copy,
@@ -422,10 +418,7 @@ impl App {
             }
         };
         let view = frame.texture.create_view(&Default::default());
-        match st.mesh_renderer.as_mut() {
-            Some(m) => m.prepare(0, &cfg, &scales, None)?,
-            None => st.renderer.prepare(0, &cfg, &scales, None)?,
-        }
+        st.renderer.prepare(0, &cfg, &scales, None)?;
         let mut encoder = st.ctx.device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -451,10 +444,7 @@ impl App {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            match &st.mesh_renderer {
-                Some(m) => m.draw(&mut pass, 0)?,
-                None => st.renderer.draw(&mut pass, 0)?,
-            }
+            st.renderer.draw(&mut pass, 0)?;
         }
         if let Some(t) = &st.timer {
             t.resolve(&mut encoder);

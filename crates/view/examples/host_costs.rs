@@ -2,7 +2,9 @@
 //! pipeline compile a first frame would stall on (`Renderer::prewarm`), the
 //! first frame after prewarming, and the CPU time of `prepare` + `draw` for
 //! 100 draws of one pass (slots prepared once, then re-prepared as a host
-//! does every frame: uniforms written, bind groups kept).
+//! does every frame: uniforms written, bind groups kept) — for the quad and
+//! for the built-in sphere drawn by the same renderer type over the same
+//! uploaded maps and pipeline cache.
 //!
 //! `cargo run --release -p safezone-view --example host_costs -- BUNDLE`
 
@@ -118,23 +120,44 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ctx.wait_idle()?;
         Ok((cpu, t.elapsed().as_secs_f64()))
     };
-    let (_, first) = frame(&mut r, 1)?;
-    let (cpu_new, _) = frame(&mut r, DRAWS)?; // slots created
-    let (cpu_kept, _) = frame(&mut r, DRAWS)?; // slots re-prepared, bind groups kept
     println!("adapter: {}", ctx.adapter_name);
-    println!(
-        "prewarm: {compiled} pipeline(s) in {:.1} ms (the stall a first prepare would have)",
-        prewarm.as_secs_f64() * 1e3
+    let report = |name: &str,
+                  r: &mut Renderer,
+                  compiled: usize,
+                  prewarm: std::time::Duration|
+     -> Result<(), Box<dyn std::error::Error>> {
+        let (_, first) = frame(r, 1)?;
+        let (cpu_new, _) = frame(r, DRAWS)?; // slots created
+        let (cpu_kept, _) = frame(r, DRAWS)?; // slots re-prepared, bind groups kept
+        println!(
+            "{name}: prewarm {compiled} pipeline(s) in {:.1} ms (the stall a first prepare would have)",
+            prewarm.as_secs_f64() * 1e3
+        );
+        println!(
+            "{name}: first frame after prewarm (1 draw, {W}x{H}, to idle): {:.1} ms",
+            first * 1e3
+        );
+        println!(
+            "{name}: CPU time of prepare + draw, {DRAWS} draws: {:.2} ms creating the slots, {:.2} ms per frame after ({:.1} µs per draw)",
+            cpu_new * 1e3,
+            cpu_kept * 1e3,
+            cpu_kept * 1e6 / DRAWS as f64
+        );
+        Ok(())
+    };
+    report("quad", &mut r, compiled, prewarm)?;
+    // The built-in sphere over the same uploaded maps (shell draws).
+    let scene = view::mesh::MeshScene::new(
+        view::mesh::Shape::Sphere.mesh(64),
+        surface.depth as f64,
+        1.0,
     );
-    println!(
-        "first frame after prewarm (1 draw, {W}x{H}, to idle): {:.1} ms",
-        first * 1e3
-    );
-    println!(
-        "CPU time of prepare + draw, {DRAWS} draws: {:.2} ms creating the slots, {:.2} ms per frame after ({:.1} µs per draw)",
-        cpu_new * 1e3,
-        cpu_kept * 1e3,
-        cpu_kept * 1e6 / DRAWS as f64
-    );
+    let walk = view::mesh::walk::WalkScene::new(&scene);
+    let mut m = Renderer::with_mesh(&ctx.device, &ctx.queue, targets, r.maps().clone(), &walk)?
+        .with_pipeline_cache(r.pipeline_cache().clone());
+    let t = Instant::now();
+    let compiled = m.prewarm(&cfgs[..1], false)?;
+    let prewarm = t.elapsed();
+    report("sphere", &mut m, compiled, prewarm)?;
     Ok(())
 }

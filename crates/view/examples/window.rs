@@ -18,7 +18,6 @@ use std::sync::Arc;
 
 use anyhow::{anyhow, Context};
 use view::camera::Camera;
-use view::gpu::mesh::MeshRenderer;
 use view::gpu::{ColorOutput, GpuMaps, MapEncodings, Renderer, Targets};
 use view::march::{MarchParams, Method, Skips};
 use view::mesh::shapes::Shape;
@@ -377,7 +376,7 @@ struct Gpu {
     device: wgpu::Device,
     queue: wgpu::Queue,
     quad: Renderer,
-    sphere: MeshRenderer,
+    sphere: Renderer,
     host_box: BoxDraw,
     sized: SizedTargets,
 }
@@ -454,7 +453,7 @@ impl App {
         let maps = GpuMaps::upload(&device, &queue, &adapter_name, &s.surface, &s.encodings)?;
         let quad = Renderer::with_maps(&device, &queue, targets, maps.clone());
         let sphere =
-            MeshRenderer::with_maps(&device, &queue, targets, maps, &WalkScene::new(&s.sphere))?;
+            Renderer::with_mesh(&device, &queue, targets, maps, &WalkScene::new(&s.sphere))?;
         let host_box = BoxDraw::new(&device, format, s);
         let sized = sized_targets(&device, format, w, h);
         self.opts.size = (w, h);

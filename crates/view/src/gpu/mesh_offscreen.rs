@@ -1,11 +1,11 @@
-//! [`MeshOffscreen`]: a host of the [`MeshRenderer`] that owns its device,
+//! [`MeshOffscreen`]: a host of a mesh [`Renderer`] that owns its device,
 //! an `Rgba8Unorm` colour target, a depth target and the mesh hit buffer,
 //! and reads frames back — the mesh counterpart of [`super::Offscreen`]
 //! (same targets, clear values and timing rules, `super::timing`). Used by
 //! `mapview --mesh … --backend gpu`, the mesh agreement tests, and open to
 //! the report (`render`, `time_frames`).
 
-use super::mesh::{MeshDraw, MeshRenderer, MESH_HIT_BYTES};
+use super::mesh::{MeshDraw, MESH_HIT_BYTES};
 use super::offscreen::{Frames, COLOR_FORMAT};
 use super::pipeline::DEPTH_FORMAT;
 use super::readback::read_buffer;
@@ -35,7 +35,7 @@ pub struct MeshGpuFrame {
 pub struct MeshOffscreen {
     /// The device.
     pub ctx: GpuContext,
-    renderer: MeshRenderer,
+    renderer: Renderer,
     frames: Option<Frames>,
     timer: Option<PassTimer>,
     draw_timer: Option<DrawTimer>,
@@ -59,7 +59,7 @@ impl MeshOffscreen {
         scene: &WalkScene,
     ) -> Result<Self, GpuError> {
         let targets = Targets::new(COLOR_FORMAT, Some(DEPTH_FORMAT));
-        let renderer = MeshRenderer::from_walk(
+        let renderer = Renderer::mesh_from_walk(
             &ctx.device,
             &ctx.queue,
             targets,
@@ -79,7 +79,7 @@ impl MeshOffscreen {
     }
 
     /// The embeddable layer this host drives.
-    pub fn renderer(&self) -> &MeshRenderer {
+    pub fn renderer(&self) -> &Renderer {
         &self.renderer
     }
 

@@ -163,14 +163,17 @@ impl Pipeline {
     }
 }
 
+/// What a pipeline is compiled for: host, geometry, variant, targets.
+type PipelineKey = (Host, Geometry, ShaderVariant, super::Targets);
+
 /// The pipelines of one device, shared by every renderer on it that is given
 /// the cache ([`super::Renderer::with_pipeline_cache`],
-/// [`super::mesh::MeshRenderer::with_pipeline_cache`]): a variant is compiled
+/// [`super::Renderer::with_mesh`]): a variant is compiled
 /// once per device, host and targets, however many bundles, tiles and meshes
 /// draw it. A renderer without one gets its own.
 #[derive(Default)]
 pub struct PipelineCache {
-    pipelines: Mutex<HashMap<(Host, Geometry, ShaderVariant, super::Targets), Arc<Pipeline>>>,
+    pipelines: Mutex<HashMap<PipelineKey, Arc<Pipeline>>>,
 }
 
 impl PipelineCache {
@@ -223,12 +226,7 @@ impl PipelineCache {
         self.len() == 0
     }
 
-    fn lock(
-        &self,
-    ) -> std::sync::MutexGuard<
-        '_,
-        HashMap<(Host, Geometry, ShaderVariant, super::Targets), Arc<Pipeline>>,
-    > {
+    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<PipelineKey, Arc<Pipeline>>> {
         // A panic while holding the lock leaves the map consistent (inserts
         // are single calls): recover it.
         self.pipelines.lock().unwrap_or_else(|e| e.into_inner())

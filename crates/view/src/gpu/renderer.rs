@@ -25,7 +25,8 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 use super::bindings::{bindings, Binding, Host};
-use super::pipeline::{Pipeline, PipelineCache};
+use super::mesh::{MeshBuffers, MeshDraw, MeshParams};
+use super::pipeline::{Geometry, Pipeline, PipelineCache};
 use super::shader::{error_view_on_gpu, exact_on_gpu};
 use super::textures::{self, Encoding, MapEncodings, MapTexture};
 use super::uniforms::{Params, SzSurface};
@@ -146,6 +147,7 @@ impl Targets {
 struct Slot {
     uniforms: wgpu::Buffer,
     variant: ShaderVariant,
+    geometry: Geometry,
     /// The hit buffer the bind group binds (bind groups are kept while the
     /// variant and this buffer stay the same).
     hits: Option<wgpu::Buffer>,
@@ -156,7 +158,7 @@ struct Slot {
 /// the scalars its shaders get. Uploaded once ([`GpuMaps::upload`]) and
 /// shared, through an [`Arc`], by every renderer that draws the bundle —
 /// quads ([`Renderer::with_maps`]) and meshes
-/// ([`super::mesh::MeshRenderer::with_maps`]), any targets — so a bundle drawn
+/// ([`Renderer::with_mesh`]), any targets — so a bundle drawn
 /// as a tile and as a mesh, or into two passes, is in GPU memory once.
 pub struct GpuMaps {
     adapter_name: String,
@@ -187,16 +189,20 @@ fn texture_bytes(t: &wgpu::Texture) -> u64 {
         .sum()
 }
 
-/// The GPU layer of one surface (module docs).
+/// The GPU layer of one surface over the quad or over a base mesh (module
+/// docs; meshes: [`Renderer::mesh`], [`super::mesh`]).
 pub struct Renderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     targets: Targets,
     maps: Arc<GpuMaps>,
     conservative_depth: bool,
-    pipelines: HashMap<ShaderVariant, Arc<Pipeline>>,
+    pipelines: HashMap<(ShaderVariant, Geometry), Arc<Pipeline>>,
     cache: Arc<PipelineCache>,
     slots: Vec<Option<Slot>>,
+    /// The base mesh's buffers; `None`: the quad (its one prism).
+    pub(super) mesh: Option<MeshBuffers>,
+    pub(super) draw_mode: MeshDraw,
 }
 
 impl Renderer {
@@ -236,6 +242,16 @@ impl Renderer {
             pipelines: HashMap::new(),
             cache: PipelineCache::new(),
             slots: Vec::new(),
+            mesh: None,
+            draw_mode: MeshDraw::Auto,
+        }
+    }
+
+    /// The host shader its draws compose: the quad's prism or the mesh.
+    pub fn host(&self) -> Host {
+        match self.mesh {
+            Some(_) => Host::Mesh,
+            None => Host::Prism,
         }
     }
 
@@ -552,7 +568,7 @@ impl Renderer {
                 "level of detail needs the surface's mip levels (load the bundle with LoadOptions::lod from one built with mip chains)".into(),
             ));
         }
-        Ok(ShaderVariant {
+        let v = ShaderVariant {
             method: cfg.method,
             dilation: zones_skip,
             erosion: zones_skip && self.maps.erosion_tex.is_some(),
@@ -578,26 +594,67 @@ impl Renderer {
                     && self.maps.roughness_map,
                 lod,
             },
+        };
+        Ok(match self.mesh {
+            // Mesh draws have no shadows, material map or level of detail
+            // yet (docs/meshes.md "Status").
+            Some(_) => v.for_mesh(),
+            None => v,
         })
     }
 
-    /// The pipeline of `variant`, compiled on first use.
-    pub fn pipeline(&mut self, variant: ShaderVariant) -> Result<&Pipeline, GpuError> {
-        if !self.pipelines.contains_key(&variant) {
-            let p = self
-                .cache
-                .get(&self.device, variant, Host::Prism, &self.targets)?;
-            self.pipelines.insert(variant, p);
+    /// The pipeline of `variant` rasterizing `geometry`, compiled on first
+    /// use (from the pipeline cache).
+    pub fn pipeline(
+        &mut self,
+        variant: ShaderVariant,
+        geometry: Geometry,
+    ) -> Result<&Pipeline, GpuError> {
+        let key = (variant, geometry);
+        if !self.pipelines.contains_key(&key) {
+            let p = self.cache.get_geometry(
+                &self.device,
+                variant,
+                self.host(),
+                geometry,
+                &self.targets,
+            )?;
+            self.pipelines.insert(key, p);
         }
-        Ok(&self.pipelines[&variant])
+        Ok(&self.pipelines[&key])
+    }
+
+    /// What a draw of `cfg` compiles and rasterizes: its variant and
+    /// geometry (a mesh's shell where [`Renderer::shell_allowed`], whose
+    /// pipelines make no conservative-depth promise; the quad's prism or the
+    /// mesh's root box otherwise).
+    pub fn plan(
+        &self,
+        cfg: &RenderConfig,
+        hit_buffer: bool,
+    ) -> Result<(ShaderVariant, Geometry), GpuError> {
+        let variant = self.variant(cfg, hit_buffer)?;
+        if self.shell_allowed(&variant, cfg) {
+            let v = ShaderVariant {
+                shading: ShadingOptions {
+                    conservative_depth: false,
+                    ..variant.shading
+                },
+                ..variant
+            };
+            return Ok((v, Geometry::Shell));
+        }
+        Ok((variant, Geometry::Hull))
     }
 
     /// Writes the parameters of one draw into uniform slot `slot` (slots are
     /// created as needed): `cfg`'s camera (the tile's, with its model
     /// transform folded in), method, marcher parameters, light and debug view,
     /// the debug `scales`, and `hits`, a storage buffer of at least
-    /// `width·height` [`super::uniforms::GpuHit`]s the fragments write (`None`:
-    /// no hit buffer). Compiles the variant's pipeline on first use.
+    /// `width·height` hit records the fragments write
+    /// ([`super::uniforms::GpuHit`] for the quad,
+    /// [`crate::mesh::walk::GpuMeshHit`] for a mesh; `None`: no hit buffer).
+    /// Compiles the variant's pipeline on first use.
     pub fn prepare(
         &mut self,
         slot: usize,
@@ -605,21 +662,31 @@ impl Renderer {
         scales: &DebugScales,
         hits: Option<&wgpu::Buffer>,
     ) -> Result<(), GpuError> {
-        let variant = self.variant(cfg, hits.is_some())?;
-        let mut params = Params::new(&self.maps.surface, cfg, scales)?;
-        if variant.shading.lod {
-            params.march.lod_levels = self.maps.levels;
-        }
-        self.pipeline(variant)?;
+        let (variant, geometry) = self.plan(cfg, hits.is_some())?;
+        let bytes: Vec<u8> = match &self.mesh {
+            None => {
+                let mut params = Params::new(&self.maps.surface, cfg, scales)?;
+                if variant.shading.lod {
+                    params.march.lod_levels = self.maps.levels;
+                }
+                bytemuck::bytes_of(&params).to_vec()
+            }
+            Some(m) => {
+                let mut params = MeshParams::new(&self.maps.surface, cfg, scales, m.root)?;
+                params.shell[0] = m.has_border as u32;
+                bytemuck::bytes_of(&params).to_vec()
+            }
+        };
+        self.pipeline(variant, geometry)?;
         if self.slots.len() <= slot {
             self.slots.resize_with(slot + 1, || None);
         }
-        // The slot's bind group stays valid while the variant and the hit
-        // buffer do: only the uniforms are written (no bind group per frame).
+        // The slot's bind group stays valid while the variant, the geometry
+        // and the hit buffer do: only the uniforms are written (no bind
+        // group per frame).
         if let Some(s) = &self.slots[slot] {
-            if s.variant == variant && s.hits.as_ref() == hits {
-                self.queue
-                    .write_buffer(&s.uniforms, 0, bytemuck::bytes_of(&params));
+            if s.variant == variant && s.geometry == geometry && s.hits.as_ref() == hits {
+                self.queue.write_buffer(&s.uniforms, 0, &bytes);
                 return Ok(());
             }
         }
@@ -627,17 +694,17 @@ impl Renderer {
             Some(s) => s.uniforms,
             None => self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("safezone params slot"),
-                size: std::mem::size_of::<Params>() as u64,
+                size: bytes.len() as u64,
                 usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             }),
         };
-        self.queue
-            .write_buffer(&uniforms, 0, bytemuck::bytes_of(&params));
-        let bind_group = self.bind_group(&self.pipelines[&variant], &uniforms, hits);
+        self.queue.write_buffer(&uniforms, 0, &bytes);
+        let bind_group = self.bind_group(&self.pipelines[&(variant, geometry)], &uniforms, hits);
         self.slots[slot] = Some(Slot {
             uniforms,
             variant,
+            geometry,
             hits: hits.cloned(),
             bind_group,
         });
@@ -652,9 +719,9 @@ impl Renderer {
     pub fn prewarm(&mut self, cfgs: &[RenderConfig], hit_buffer: bool) -> Result<usize, GpuError> {
         let mut new = 0;
         for cfg in cfgs {
-            let v = self.variant(cfg, hit_buffer)?;
-            if !self.pipelines.contains_key(&v) {
-                self.pipeline(v)?;
+            let key = self.plan(cfg, hit_buffer)?;
+            if !self.pipelines.contains_key(&key) {
+                self.pipeline(key.0, key.1)?;
                 new += 1;
             }
         }
@@ -669,10 +736,23 @@ impl Renderer {
             .get(slot)
             .and_then(Option::as_ref)
             .ok_or_else(|| GpuError::Params(format!("draw slot {slot} was never prepared")))?;
-        pass.set_pipeline(&self.pipelines[&s.variant].pipeline);
+        pass.set_pipeline(&self.pipelines[&(s.variant, s.geometry)].pipeline);
         pass.set_bind_group(0, &s.bind_group, &[]);
-        pass.draw(0..36, 0..1);
+        match (&self.mesh, s.geometry) {
+            // 8 triangles per prism (vs_shell); prisms are below 2²⁴.
+            (Some(m), Geometry::Shell) => pass.draw(0..24, 0..m.prism_count as u32),
+            // The quad's prism, or the mesh's padded root box.
+            _ => pass.draw(0..36, 0..1),
+        }
         Ok(())
+    }
+
+    /// What prepared slot `slot` rasterizes (`None`: never prepared).
+    pub fn slot_geometry(&self, slot: usize) -> Option<Geometry> {
+        self.slots
+            .get(slot)
+            .and_then(Option::as_ref)
+            .map(|s| s.geometry)
     }
 
     fn bind_group(
@@ -682,16 +762,19 @@ impl Renderer {
         hits: Option<&wgpu::Buffer>,
     ) -> wgpu::BindGroup {
         let mut entries = Vec::new();
-        for b in bindings(&pipeline.variant, Host::Prism) {
-            let resource = match b {
-                Binding::Params => uniforms.as_entire_binding(),
-                Binding::Hits => match hits {
+        for b in bindings(&pipeline.variant, self.host()) {
+            let resource = match (b, &self.mesh) {
+                (Binding::Params, _) => uniforms.as_entire_binding(),
+                (Binding::Hits, _) => match hits {
                     Some(h) => h.as_entire_binding(),
                     None => continue,
                 },
-                map => wgpu::BindingResource::TextureView(
+                (Binding::Prisms, Some(m)) => m.prisms.as_entire_binding(),
+                (Binding::Nodes, Some(m)) => m.nodes.as_entire_binding(),
+                (Binding::Frames, Some(m)) => m.frames.as_entire_binding(),
+                (map, _) => wgpu::BindingResource::TextureView(
                     self.map_view(map)
-                        .expect("variant checked against the maps"),
+                        .expect("variant checked against the maps and the host"),
                 ),
             };
             entries.push(wgpu::BindGroupEntry {

@@ -591,54 +591,32 @@ fn shading_variants(base: ShaderVariant) -> Vec<ShaderVariant> {
     v
 }
 
-/// Everything that selects compiled code and declared bindings of a mesh
-/// draw: the quad's [`ShaderVariant`] (same defines, same meaning) restricted
-/// to what mesh draws support — no shadows, no material map, no level of
-/// detail ([`MeshVariant::new`] clears them).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct MeshVariant(ShaderVariant);
-
-impl std::ops::Deref for MeshVariant {
-    type Target = ShaderVariant;
-    fn deref(&self) -> &ShaderVariant {
-        &self.0
-    }
-}
-
-impl MeshVariant {
-    /// The mesh form of a quad variant: shadows, material map and level of
+/// Mesh draws: the quad's variants (same defines, same meaning) restricted
+/// to what mesh draws support, composed with the mesh host.
+impl ShaderVariant {
+    /// The mesh form of this variant: shadows, material map and level of
     /// detail off (mesh draws have none yet, docs/meshes.md "Status").
-    pub fn new(mut v: ShaderVariant) -> MeshVariant {
-        v.shading = ShadingOptions {
+    pub fn for_mesh(mut self) -> ShaderVariant {
+        self.shading = ShadingOptions {
             shadows: Shadows::Off,
             albedo: false,
             roughness_map: false,
             lod: false,
-            ..v.shading
+            ..self.shading
         };
-        MeshVariant(v)
+        self
     }
 
-    /// The quad variant with the same defines.
-    pub fn as_quad(&self) -> &ShaderVariant {
-        &self.0
+    /// The composed WGSL of its mesh draws: the library and the mesh host.
+    pub fn mesh_source(&self) -> Result<String, WgslError> {
+        compose(self, Host::Mesh)
     }
 
-    /// Whether the shading frames are bound (views that need the normal).
-    pub fn needs_frames(&self) -> bool {
-        self.0.needs_normal()
-    }
-
-    /// The composed WGSL: the library and the mesh host.
-    pub fn source(&self) -> Result<String, WgslError> {
-        compose(&self.0, Host::Mesh)
-    }
-
-    /// The variants the naga test validates: every method and zone-map
+    /// The mesh variants the naga test validates: every method and zone-map
     /// option, every view, with and without the hit buffer, normal map and
     /// wrap border together or not, depth written; plus, per method, no
     /// depth output and conservative depth.
-    pub fn all() -> Vec<MeshVariant> {
+    pub fn all_mesh() -> Vec<ShaderVariant> {
         let mut v = Vec::new();
         for method in Method::MARCHERS {
             let zone_opts = zone_options(method);
@@ -646,7 +624,7 @@ impl MeshVariant {
                 for nw in [false, true] {
                     for view in GPU_VIEWS {
                         for hit_buffer in [false, true] {
-                            v.push(MeshVariant::new(ShaderVariant {
+                            v.push(ShaderVariant::for_mesh(ShaderVariant {
                                 method,
                                 dilation,
                                 erosion,
@@ -673,9 +651,9 @@ impl MeshVariant {
                 hit_buffer: false,
                 shading: ShadingOptions::default(),
             };
-            v.push(MeshVariant::new(base));
+            v.push(base.for_mesh());
             for reverse_z in [false, true] {
-                v.push(MeshVariant::new(ShaderVariant {
+                v.push(ShaderVariant::for_mesh(ShaderVariant {
                     shading: ShadingOptions {
                         depth_out: true,
                         conservative_depth: true,

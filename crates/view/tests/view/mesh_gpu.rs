@@ -7,8 +7,9 @@
 use std::collections::BTreeSet;
 
 use view::camera::Camera;
-use view::gpu::mesh::{layout_entries, MeshParams, MeshVariant};
+use view::gpu::mesh::{layout_entries, MeshParams};
 use view::gpu::mesh_offscreen::MeshOffscreen;
+use view::gpu::ShaderVariant;
 use view::gpu::{GpuContext, GpuError, MapEncodings};
 use view::march::{MarchParams, Method, Skips};
 use view::mesh::oracle::trace_exact;
@@ -30,8 +31,8 @@ fn require_gpu() -> bool {
 
 // ------------------------------------------------------------------ naga ---
 
-fn validate(v: &MeshVariant) -> naga::Module {
-    let src = v.source().unwrap_or_else(|e| panic!("{v:?}: {e}"));
+fn validate(v: &ShaderVariant) -> naga::Module {
+    let src = v.mesh_source().unwrap_or_else(|e| panic!("{v:?}: {e}"));
     let module = naga::front::wgsl::parse_str(&src)
         .unwrap_or_else(|e| panic!("{v:?} does not parse:\n{}", e.emit_to_string(&src)));
     let caps = if v.shading.conservative_depth {
@@ -47,7 +48,7 @@ fn validate(v: &MeshVariant) -> naga::Module {
 
 #[test]
 fn mesh_variants_validate_and_declare_exactly_their_layout() {
-    let all = MeshVariant::all();
+    let all = ShaderVariant::all_mesh();
     assert!(all.len() >= 6 * 5 * 2, "{}", all.len());
     for v in &all {
         let module = validate(v);
@@ -105,7 +106,7 @@ macro_rules! rust_offsets {
 
 #[test]
 fn mesh_structs_and_constants_match_their_rust_twins() {
-    let v = MeshVariant::new(view::gpu::ShaderVariant {
+    let v = ShaderVariant::for_mesh(view::gpu::ShaderVariant {
         method: Method::Zones,
         dilation: true,
         erosion: true,
@@ -151,7 +152,7 @@ fn mesh_structs_and_constants_match_their_rust_twins() {
         rust_offsets!(GpuMeshHit, hit, stu, bary, counts, ids),
         std::mem::size_of::<GpuMeshHit>(),
     );
-    let src = v.source().unwrap();
+    let src = v.mesh_source().unwrap();
     for (name, value) in [
         ("SZ_MAX_WALK_SEGMENTS", view::mesh::walk::MAX_WALK_SEGMENTS),
         ("SZ_BVH_STACK", view::mesh::walk::BVH_STACK),
@@ -606,7 +607,7 @@ fn gpu_mesh_beyond_the_storage_limit_is_a_clear_error() {
 /// One bundle on one device is uploaded once: a quad renderer and a mesh
 /// renderer made over the same `GpuMaps` (another target format and sample
 /// count included) hold the same textures, not copies. (Every mesh draw goes
-/// through `MeshRenderer::with_maps` — `from_walk` uploads and calls it — so
+/// through `Renderer::with_mesh` — `mesh_from_walk` uploads and calls it — so
 /// the image tests above draw over shared maps; the windowed example draws a
 /// quad and a sphere over one upload against the CPU.)
 #[test]
@@ -616,7 +617,6 @@ fn gpu_mesh_beyond_the_storage_limit_is_a_clear_error() {
 )]
 fn quad_and_mesh_renderers_share_one_upload_of_the_maps() {
     use std::sync::Arc;
-    use view::gpu::mesh::MeshRenderer;
     use view::gpu::{GpuMaps, Renderer, Targets};
     let ctx = match GpuContext::headless() {
         Ok(c) => c,
@@ -640,9 +640,9 @@ fn quad_and_mesh_renderers_share_one_upload_of_the_maps() {
     let quad = Renderer::with_maps(&ctx.device, &ctx.queue, t1, maps.clone());
     let scene = MeshScene::new(Shape::Sphere.mesh(16), depth as f64, 1.0);
     let walk = WalkScene::new(&scene);
-    let mesh = MeshRenderer::with_maps(&ctx.device, &ctx.queue, t4, maps.clone(), &walk).unwrap();
+    let mesh = Renderer::with_mesh(&ctx.device, &ctx.queue, t4, maps.clone(), &walk).unwrap();
     assert!(Arc::ptr_eq(quad.maps(), &maps));
-    assert!(Arc::ptr_eq(mesh.maps().maps(), &maps));
+    assert!(Arc::ptr_eq(mesh.maps(), &maps));
     assert_eq!(
         Arc::strong_count(&maps),
         3,
@@ -684,7 +684,7 @@ fn quad_and_mesh_renderers_share_one_upload_of_the_maps() {
     );
     a.prepare(1, &cfg, &scales, None).unwrap();
     assert_eq!(cache.len(), 2);
-    let mut m = MeshRenderer::with_maps(&ctx.device, &ctx.queue, t1, maps.clone(), &walk)
+    let mut m = Renderer::with_mesh(&ctx.device, &ctx.queue, t1, maps.clone(), &walk)
         .unwrap()
         .with_pipeline_cache(cache.clone());
     m.prepare(0, &cfg, &scales, None).unwrap();

@@ -129,23 +129,23 @@ fn shell_walks_are_watertight() {
     let s = bumps(Border::Wrap, depth);
     let params = MarchParams::new(24.0, 2, Skips::Count(2)).unwrap();
     let mut checked = 0;
-    let mut cases: Vec<(MeshScene, Vec<(f32, f32)>, u32)> =
-        [Shape::Sphere, Shape::Cube, Shape::Torus, Shape::Cylinder]
-            .into_iter()
-            .map(|shape| {
-                (
-                    MeshScene::new(shape.mesh(12), depth as f64, 2.0),
-                    vec![
-                        (0.0, -90.0),
-                        (35.0, 10.0),
-                        (70.0, 200.0),
-                        (89.0, 45.0),
-                        (150.0, 300.0),
-                    ],
-                    32,
-                )
-            })
-            .collect();
+    type Case = (MeshScene, Vec<(f32, f32)>, u32);
+    let mut cases: Vec<Case> = [Shape::Sphere, Shape::Cube, Shape::Torus, Shape::Cylinder]
+        .into_iter()
+        .map(|shape| {
+            (
+                MeshScene::new(shape.mesh(12), depth as f64, 2.0),
+                vec![
+                    (0.0, -90.0),
+                    (35.0, 10.0),
+                    (70.0, 200.0),
+                    (89.0, 45.0),
+                    (150.0, 300.0),
+                ],
+                32,
+            )
+        })
+        .collect();
     cases.push((
         MeshScene::new(Shape::Cube.mesh(64), depth as f64, 1.0),
         vec![(70.0, 35.0), (60.0, 35.0), (70.0, 0.0)],
@@ -354,8 +354,7 @@ fn gpu_shell_draws_are_watertight() {
 )]
 fn gpu_shell_draws_follow_the_hosts_conventions() {
     use crate::host_conventions::{context, draw_pass, host_cameras, Host};
-    use view::gpu::mesh::MeshRenderer;
-    use view::gpu::Targets;
+    use view::gpu::{Renderer, Targets};
     let Some(ctx) = context() else { return };
     let depth = 0.06f32;
     let s = bumps(Border::Wrap, depth);
@@ -408,7 +407,7 @@ fn gpu_shell_draws_follow_the_hosts_conventions() {
             params,
             None,
         );
-        let mut r = MeshRenderer::new(
+        let mut r = Renderer::mesh(
             &ctx.device,
             &ctx.queue,
             targets,

@@ -19,8 +19,8 @@ use view::render::DebugView;
 use view::shade::Shadows;
 use view::wgsl::bindings::{declarations, Host, Part};
 use view::wgsl::{
-    constants_module, hooks_module, ColorOutput, MeshVariant, ShaderVariant, ShadingOptions, HOOKS,
-    MESH_HOST, MODULES, PRISM_HOST,
+    constants_module, hooks_module, ColorOutput, ShaderVariant, ShadingOptions, HOOKS, MESH_HOST,
+    MODULES, PRISM_HOST,
 };
 
 fn defs(v: &ShaderVariant) -> HashMap<String, ShaderDefValue> {
@@ -217,9 +217,9 @@ fn naga_oil_composes_the_prism_host_as_the_project_does() {
 #[test]
 fn naga_oil_composes_the_mesh_host_as_the_project_does() {
     for v in representative() {
-        let v = MeshVariant::new(v);
-        let oil = naga_oil_module(v.as_quad(), Host::Mesh);
-        let own = v.source().unwrap();
+        let v = v.for_mesh();
+        let oil = naga_oil_module(&v, Host::Mesh);
+        let own = v.mesh_source().unwrap();
         assert_eq!(summary_oil(&oil), summary_own(&own), "{v:?}");
     }
 }

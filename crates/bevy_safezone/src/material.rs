@@ -120,6 +120,8 @@ impl SafezoneKey {
             method: self.method.method(),
             dilation: self.dilation,
             erosion: self.erosion,
+            certificates: view::march::Certificates::Pyramid,
+            cone: false,
             normal_map: true,
             wrap: self.wrap,
             view: None,

@@ -571,7 +571,8 @@ pub enum RunError {
         "bundle {0}: --method {2} needs the {1} map (rebuild it with `mapgen build --maps …,{1}`)"
     )]
     NoMap(PathBuf, &'static str, &'static str),
-    /// A method without a WGSL twin asked of the GPU (`combined`).
+    /// A method asked of a GPU path that does not have it (`combined` in
+    /// the window and in mesh draws).
     #[error("--backend gpu: method {0} is not yet on the GPU (use --backend cpu, or auto)")]
     NotOnGpu(&'static str),
     /// `--method maxmip` on a bundle without the maximum pyramid.
@@ -857,9 +858,6 @@ pub fn run(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     // `exact` and the `error` view need the exact tracer: CPU only (auto
     // picks the CPU for them; --backend gpu reports it).
     let cpu_only = cfg.spec().cpu_only() || cfg.debug == Some(DebugView::Error);
-    if cfg.backend == Backend::Gpu && cfg.spec().is_combined() {
-        return Err(RunError::NotOnGpu(cfg.spec().name()));
-    }
     let (frame, summary) = match cfg.backend {
         Backend::Cpu => render_on_cpu(cfg, false)?,
         Backend::Auto if cpu_only => render_on_cpu(cfg, false)?,
@@ -899,7 +897,7 @@ mod tests {
         assert_eq!(c.method, Method::MaxMip);
         assert_eq!(c.params.certificates, Certificates::All);
         assert_eq!(c.spec().name(), "combined");
-        assert!(c.spec().cpu_only());
+        assert!(!c.spec().cpu_only(), "combined has its WGSL twin");
         let m = args(&["--method", "maxmip"]).unwrap().validate().unwrap();
         assert_eq!(m.params.certificates, Certificates::Pyramid);
         assert_eq!(m.spec().name(), "maxmip");

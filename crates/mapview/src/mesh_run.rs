@@ -145,7 +145,11 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
     if cfg.window {
         return mesh_window(cfg, &surface, &scene, &rc);
     }
-    let cpu_only = cfg.spec().cpu_only() || cfg.debug == Some(DebugView::Error);
+    // combined has no mesh draw on the GPU yet (its WGSL twin runs in the
+    // quad's host only): auto picks the CPU, --backend gpu refuses below.
+    let cpu_only = cfg.spec().cpu_only()
+        || cfg.spec().is_combined()
+        || cfg.debug == Some(DebugView::Error);
     if cfg.backend == Backend::Gpu && cfg.spec().is_combined() {
         return Err(RunError::NotOnGpu(cfg.spec().name()));
     }

@@ -162,6 +162,8 @@ fn main() {
         method,
         dilation: false,
         erosion: false,
+        certificates: view::march::Certificates::Pyramid,
+        cone: false,
         normal_map: surface.normals.is_some(),
         wrap: surface.border == view::Border::Wrap,
         view: None,

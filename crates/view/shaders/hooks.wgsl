@@ -16,7 +16,7 @@
 //   sz_erosion_texel(i, j) -> vec4<f32>     the erosion map's texel (EROSION)
 //   sz_maxmip_texel(level, i, j) -> f32     max of the level-`level` cell (METHOD_MAXMIP)
 //   sz_maxmip_top() -> u32                  the pyramid's top level (METHOD_MAXMIP)
-//   sz_cone_texel(i, j) -> f32              the stored √c of the cone map (METHOD_CONE)
+//   sz_cone_texel(i, j) -> f32              the stored √c of the cone map (CONE_MAP)
 //   sz_normal_texel(i, j) -> vec3<f32>      the (s, t, up) normal, 2v − 1, not
 //                                           renormalized (NORMAL_MAP and NEEDS_NORMAL)
 //   sz_material_texel(i, j) -> vec4<f32>    albedo (rgb, linear) and roughness (a) (ALBEDO)
@@ -95,7 +95,7 @@ fn sz_maxmip_top() -> u32 {
 }
 
 fn sz_cone_texel(i: i32, j: i32) -> f32 {
-#ifdef METHOD_CONE
+#ifdef CONE_MAP
     return textureLoad(cone_map, vec2<i32>(i, j), 0).r;
 #else
     return 0.0;

@@ -9,6 +9,9 @@
 #ifdef METHOD_MAXMIP
 #import safezone::march_maxmip::{sz_march_maxmip}
 #endif
+#ifdef CERTIFICATES_ALL
+#import safezone::march_maxmip::{sz_march_combined}
+#endif
 #ifdef METHOD_POM
 #import safezone::march_pom::{sz_march_pom}
 #endif
@@ -40,7 +43,11 @@ fn sz_march(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarchRes
     return sz_march_zones(surf, r, params);
 #endif
 #ifdef METHOD_MAXMIP
+#ifdef CERTIFICATES_ALL
+    return sz_march_combined(surf, r, params);
+#else
     return sz_march_maxmip(surf, r, params);
+#endif
 #endif
 #ifdef METHOD_CONE
     return sz_march_cone(surf, r, params);

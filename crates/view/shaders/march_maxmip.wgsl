@@ -4,12 +4,22 @@
 #import safezone::march_common::{SzMarchParams, SzMarchResult, SzProbe, sz_f, sz_hit, sz_miss, sz_probe_new}
 #import safezone::ray::{SzPrismRay, sz_ray_at}
 #import safezone::surface::{SzSurface, sz_lerp, sz_texel}
+#ifdef CERTIFICATES_ALL
+#import safezone::constants::{SZ_COMBINED_CONE_SLOPE}
+#import safezone::cone_step::{sz_cone_ratio, sz_cone_step}
+#import safezone::march_common::{sz_horizontal_rate}
+#import safezone::zone_step::{sz_union_step, sz_zone_ray}
+#endif
 
 // `maxmip`: maximum mipmaps / quadtree displacement mapping (Tevs, Ihrke &
 // Seidel 2008; Drobot 2009): a hierarchical walk over the bundle's maximum
 // pyramid down to the exact bilinear patch. Twin of
 // crates/view/src/march/maxmip.rs (keep in sync; derivations there and in
-// docs/design.md, "Maximum mipmaps"). Composed for maxmip only. Pyramid texels
+// docs/design.md, "Maximum mipmaps"). Composed for maxmip only; with
+// CERTIFICATES_ALL also `combined` (sz_march_combined, twin of
+// crates/view/src/march/combined.rs, design §13), whose entry step reads the
+// dilation map (DILATION) or the cone map (CONE_MAP) where the variant binds
+// them (zone_step.wgsl, cone_step.wgsl). Pyramid texels
 // come through the host's hooks (prism.wgsl):
 //
 //   fn sz_maxmip_texel(level: u32, i: i32, j: i32) -> f32   level-k texel (i, j)
@@ -123,9 +133,25 @@ fn sz_maxmip_patch_f(h: vec4<f32>, u0: f32, v0: f32, z0: f32, d: vec3<f32>, tau:
     return z0 + tau * d.z - sz_lerp(top, bottom, v);
 }
 
+// What sz_maxmip_patch_solve finds on one patch; twin of march::PatchSolve
+// (alpha: first α with f ≤ 0 or -1; without one, f at the end as the solve
+// evaluated it, the clamped (u, v) of that point, and the corners fetched).
+struct SzPatchSolve {
+    alpha: f32,
+    f_end: f32,
+    u_end: f32,
+    v_end: f32,
+    corners: vec4<f32>,
+}
+
 // First α in [a0, a1] with f ≤ 0 on the patch of cell (i, j), or -1 (one
 // height fetch: the four corners); twin of maxmip_patch_hit.
 fn sz_maxmip_patch_hit(probe: ptr<function, SzProbe>, i: i32, j: i32, a0: f32, a1: f32) -> f32 {
+    return sz_maxmip_patch_solve(probe, i, j, a0, a1).alpha;
+}
+
+// The exact patch solve (one height fetch); twin of maxmip_patch_solve.
+fn sz_maxmip_patch_solve(probe: ptr<function, SzProbe>, i: i32, j: i32, a0: f32, a1: f32) -> SzPatchSolve {
     let surf = (*probe).surface;
     let h = vec4<f32>(sz_texel(surf, i, j), sz_texel(surf, i + 1, j), sz_texel(surf, i, j + 1), sz_texel(surf, i + 1, j + 1));
     (*probe).height_fetches += 1u;
@@ -138,11 +164,11 @@ fn sz_maxmip_patch_hit(probe: ptr<function, SzProbe>, i: i32, j: i32, a0: f32, a
     let z0 = r.entry.z + a0 * d.z;
     let c0 = sz_maxmip_patch_f(h, u0, v0, z0, d, 0.0);
     if c0 <= 0.0 {
-        return a0;
+        return SzPatchSolve(a0, 0.0, 0.0, 0.0, h);
     }
     let len = a1 - a0;
     if !(len > 0.0) {
-        return -1.0;
+        return sz_patch_none(h, u0, v0, d, 0.0, c0);
     }
     let b = h.y - h.x;
     let c = h.z - h.x;
@@ -202,6 +228,7 @@ fn sz_maxmip_patch_hit(probe: ptr<function, SzProbe>, i: i32, j: i32, a0: f32, a
         }
     }
     var lo = 0.0;
+    var f_end = c0;
     for (var m = 0u; m <= n; m++) {
         var tau = len;
         var root = false;
@@ -209,9 +236,10 @@ fn sz_maxmip_patch_hit(probe: ptr<function, SzProbe>, i: i32, j: i32, a0: f32, a
             tau = ct[m];
             root = cr[m];
         }
-        if sz_maxmip_patch_f(h, u0, v0, z0, d, tau) <= 0.0 {
+        let f_tau = sz_maxmip_patch_f(h, u0, v0, z0, d, tau);
+        if f_tau <= 0.0 {
             if root {
-                return a0 + tau;
+                return SzPatchSolve(a0 + tau, 0.0, 0.0, 0.0, h);
             }
             var hi = tau;
             for (var s = 0u; s < SZ_MAXMIP_BISECT; s++) {
@@ -227,13 +255,20 @@ fn sz_maxmip_patch_hit(probe: ptr<function, SzProbe>, i: i32, j: i32, a0: f32, a
                 }
             }
             if hi == len {
-                return a1;
+                return SzPatchSolve(a1, 0.0, 0.0, 0.0, h);
             }
-            return a0 + hi;
+            return SzPatchSolve(a0 + hi, 0.0, 0.0, 0.0, h);
         }
         lo = tau;
+        f_end = f_tau;
     }
-    return -1.0;
+    return sz_patch_none(h, u0, v0, d, len, f_end);
+}
+
+// No f ≤ 0 on the patch: the end point at τ; twin of the closure `none` in
+// maxmip_patch_solve.
+fn sz_patch_none(h: vec4<f32>, u0: f32, v0: f32, d: vec3<f32>, tau: f32, f_end: f32) -> SzPatchSolve {
+    return SzPatchSolve(-1.0, f_end, clamp(u0 + tau * d.x, 0.0, 1.0), clamp(v0 + tau * d.y, 0.0, 1.0), h);
 }
 
 // maxmip: the hierarchical walk; twin of march_maxmip.
@@ -315,3 +350,209 @@ fn sz_march_maxmip(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzM
     probe.capped = true;
     return sz_miss(&probe);
 }
+
+#ifdef CERTIFICATES_ALL
+// The walk level for a certified step of len prism units at horizontal rate
+// rate on a map of size texels: floor(log2(len·rate·size)) from the exponent
+// bits (exact; 0 below two texels, at most top); twin of combined_level.
+fn sz_combined_level(len: f32, rate: f32, size: f32, top: u32) -> u32 {
+    let texels = len * rate * size;
+    if !(texels >= 2.0) {
+        return 0u;
+    }
+    return min((bitcast<u32>(texels) >> 23u) - 127u, top);
+}
+
+// A surface point the traversal has evaluated: cell, patch coordinates in
+// [0, 1] and height; twin of march::KnownHeight.
+struct SzKnownHeight {
+    cell: vec2<i32>,
+    uv: vec2<f32>,
+    height: f32,
+}
+
+// KnownHeight::at: the point at texel coordinates x in cell c.
+fn sz_known_at(x: vec2<f32>, c: vec2<i32>, height: f32) -> SzKnownHeight {
+    return SzKnownHeight(c, vec2<f32>(clamp(x.x - f32(c.x), 0.0, 1.0), clamp(x.y - f32(c.y), 0.0, 1.0)), height);
+}
+
+// KnownHeight::in_block on one axis: cell c at coordinate u against [lo, hi].
+fn sz_known_in_axis(c: i32, u: f32, lo: i32, hi: i32) -> bool {
+    return (c >= lo || (c == lo - 1 && u == 1.0)) && (c <= hi || (c == hi + 1 && u == 0.0));
+}
+
+// Corner (a, c) of the patch, index a + 2c of (h00, h10, h01, h11).
+fn sz_corner(h: vec4<f32>, k: u32) -> f32 {
+    var v = h.x;
+    if k == 1u {
+        v = h.y;
+    } else if k == 2u {
+        v = h.z;
+    } else if k == 3u {
+        v = h.w;
+    }
+    return v;
+}
+
+// combined: the entry step (a cone or a zone box), then the max-mip walk with
+// descents taken unread where the block is met for sure; twin of
+// march_combined (same steps, caps and fetch counting).
+fn sz_march_combined(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarchResult {
+    var probe = sz_probe_new(surf, r);
+    // 1. The entry rule.
+    probe.iterations += 1u;
+    let f0 = sz_f(&probe, 0.0);
+    if !(f0 >= 0.0) {
+        return sz_miss(&probe);
+    }
+    if f0 == 0.0 {
+        return sz_hit(&probe, 0.0);
+    }
+    let end = r.alpha_exit;
+    let rate = sz_horizontal_rate(r.dir);
+    let size = f32(max(surf.size_i.x, surf.size_i.y));
+    let top = sz_maxmip_top();
+    // 2. The entry step: one read, the cone's on steep rays or without a
+    // dilation map, else the zone box's.
+    let zr = sz_zone_ray(surf, r, params);
+    var a = 0.0;
+    var last = 0.0;
+    var best = 0.0;
+    var has_dil = false;
+    var has_cone = false;
+#ifdef DILATION
+    has_dil = true;
+#endif
+#ifdef CONE_MAP
+    has_cone = true;
+#endif
+    let use_cone = has_cone && (!has_dil || rate < SZ_COMBINED_CONE_SLOPE * (-r.dir.z));
+    if has_cone && use_cone {
+        let ratio = sz_cone_ratio(&probe, sz_ray_at(r, 0.0));
+        best = sz_cone_step(ratio, f0, r.dir);
+    }
+    if has_dil && !use_cone {
+        probe.iterations += 1u;
+        best = sz_union_step(&probe, zr, 0u, sz_ray_at(r, 0.0));
+    }
+    if best > 0.0 {
+        if best >= end {
+            return sz_miss(&probe);
+        }
+        a = best;
+        last = best;
+    }
+    // 3. The walk (MaxMipWalk::new: the top level at α = 0).
+    let wrap = sz_maxmip_wrap();
+    let nx = surf.size_i.x;
+    let ny = surf.size_i.y;
+    let w = surf.size.x;
+    let h = surf.size.y;
+    let xe = r.entry.x * w - 0.5;
+    let ye = r.entry.y * h - 0.5;
+    let dx = r.dir.x * w;
+    let dy = r.dir.y * h;
+    let alpha_x = r.alpha_exit;
+    var ci = sz_maxmip_cell_of(xe + 0.0 * dx, dx, nx, wrap);
+    var cj = sz_maxmip_cell_of(ye + 0.0 * dy, dy, ny, wrap);
+    var k = top;
+    var kh = sz_known_at(vec2<f32>(xe, ye), vec2<i32>(ci, cj), r.entry.z - f0);
+    if a > 0.0 {
+        // MaxMipWalk::relocate.
+        k = min(sz_combined_level(last, rate, size, top), top);
+        ci = sz_maxmip_cell_of(xe + a * dx, dx, nx, wrap);
+        cj = sz_maxmip_cell_of(ye + a * dy, dy, ny, wrap);
+    }
+    for (var step = 0u; step < SZ_MAX_MAXMIP_STEPS; step++) {
+        probe.iterations += 1u;
+        let px = sz_maxmip_period(ci, nx, wrap);
+        let py = sz_maxmip_period(cj, ny, wrap);
+        let xlo = px + sz_maxmip_block_lo(ci - px, k, wrap);
+        let xhi = px + sz_maxmip_block_hi(ci - px, k, nx, wrap);
+        let ylo = py + sz_maxmip_block_lo(cj - py, k, wrap);
+        let yhi = py + sz_maxmip_block_hi(cj - py, k, ny, wrap);
+        let ax = sz_maxmip_exit(xe, dx, f32(xlo), f32(xhi + 1));
+        let ay = sz_maxmip_exit(ye, dy, f32(ylo), f32(yhi + 1));
+        let a_exit = max(min(min(ax, ay), alpha_x), a);
+        if k > 0u {
+            // 4. Descents without a read: met for sure (the ray leaves the
+            // block at or below 0, or below a known height in its closure),
+            // and level 1 as a rule.
+            let z_lo = min(sz_ray_at(r, a).z, sz_ray_at(r, a_exit).z);
+            let in_block = sz_known_in_axis(kh.cell.x, kh.uv.x, xlo, xhi) && sz_known_in_axis(kh.cell.y, kh.uv.y, ylo, yhi);
+            let below_known = in_block && z_lo <= kh.height;
+            if z_lo <= 0.0 || below_known || k == 1u {
+                k -= 1u;
+                continue;
+            }
+            let bound = sz_maxmip_read(&probe, k, ci - px, cj - py);
+            if z_lo <= bound + SZ_MAXMIP_EPS {
+                k -= 1u;
+                continue;
+            }
+        } else {
+            // Level 0: the patch itself, unread.
+            let ps = sz_maxmip_patch_solve(&probe, ci, cj, a, a_exit);
+            if ps.alpha >= 0.0 {
+                return sz_hit(&probe, ps.alpha);
+            }
+            // KnownHeight::exit_corner: the largest corner on the edge(s) the
+            // ray leaves the cell by; else the end point of the solve.
+            let cx = ax <= a_exit && dx != 0.0;
+            let cy = ay <= a_exit && dy != 0.0;
+            let sx = u32(dx > 0.0);
+            let sy = u32(dy > 0.0);
+            var found = false;
+            var best_kh = SzKnownHeight(vec2<i32>(ci, cj), vec2<f32>(0.0), 0.0);
+            for (var ca = 0u; ca < 2u; ca++) {
+                for (var cc = 0u; cc < 2u; cc++) {
+                    let on_x = cx && sx == ca;
+                    let on_y = cy && sy == cc;
+                    if !((!cx || on_x) && (!cy || on_y)) || (!cx && !cy) {
+                        continue;
+                    }
+                    let hc = sz_corner(ps.corners, ca + 2u * cc);
+                    if !found || hc > best_kh.height {
+                        found = true;
+                        best_kh = SzKnownHeight(vec2<i32>(ci, cj), vec2<f32>(f32(ca), f32(cc)), hc);
+                    }
+                }
+            }
+            if found {
+                kh = best_kh;
+            } else {
+                kh = SzKnownHeight(vec2<i32>(ci, cj), vec2<f32>(ps.u_end, ps.v_end), sz_ray_at(r, a_exit).z - ps.f_end);
+            }
+        }
+        if a_exit >= alpha_x {
+            return sz_miss(&probe);
+        }
+        // MaxMipWalk::advance.
+        let oi = ci;
+        let oj = cj;
+        a = a_exit;
+        if ax <= a_exit {
+            ci = select(xlo - 1, xhi + 1, dx > 0.0);
+        } else if dx != 0.0 {
+            let c = clamp(sz_maxmip_cell_of(xe + a * dx, dx, nx, wrap), xlo, xhi);
+            ci = select(min(c, ci), max(c, ci), dx > 0.0);
+        }
+        if ay <= a_exit {
+            cj = select(ylo - 1, yhi + 1, dy > 0.0);
+        } else if dy != 0.0 {
+            let c = clamp(sz_maxmip_cell_of(ye + a * dy, dy, ny, wrap), ylo, yhi);
+            cj = select(min(c, cj), max(c, cj), dy > 0.0);
+        }
+        if !wrap && (ci < -1 || ci > nx - 1 || cj < -1 || cj > ny - 1) {
+            return sz_miss(&probe);
+        }
+        while k < top
+            && (sz_maxmip_block(ci, k + 1u, nx, wrap) != sz_maxmip_block(oi, k + 1u, nx, wrap)
+                || sz_maxmip_block(cj, k + 1u, ny, wrap) != sz_maxmip_block(oj, k + 1u, ny, wrap)) {
+            k += 1u;
+        }
+    }
+    probe.capped = true;
+    return sz_miss(&probe);
+}
+#endif

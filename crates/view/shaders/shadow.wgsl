@@ -3,7 +3,7 @@
 #import safezone::light::{SzLight, sz_facing}
 #import safezone::march_common::{SzMarchParams, SzProbe, sz_delta, sz_f, sz_horizontal_rate, sz_probe_new}
 #ifdef DILATION
-#import safezone::march_zones::{sz_zone_texel}
+#import safezone::zone_step::{sz_zone_texel}
 #endif
 #import safezone::ray::{SzPrismRay, sz_ray_at}
 #import safezone::surface::{SzSurface}

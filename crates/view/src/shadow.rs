@@ -312,15 +312,17 @@ pub fn shadow_params(surface: &Surface, light: &Light, params: &MarchParams) -> 
 }
 
 /// The dilation map the shadow rays skip through: the one the method's
-/// marcher reads (zones with a skip budget), so that the shader binds nothing
-/// more for shadows.
+/// marcher reads ([`Method::needs`]: zones with a skip budget, `combined`
+/// where the surface has it), so that the shader binds nothing more for
+/// shadows.
 pub fn shadow_zones<'a>(
     surface: &'a Surface,
     method: Method,
     params: &MarchParams,
 ) -> Option<&'a ZoneMap> {
-    let (budget, _) = params.skips.budget();
-    if method == Method::Zones && budget > 0 {
+    let needs = method.needs(params);
+    let reads = |m: &[crate::march::RuntimeMap]| m.contains(&crate::march::RuntimeMap::Dilation);
+    if reads(needs.required) || reads(needs.optional) {
         surface.dilation.as_ref()
     } else {
         None

@@ -30,7 +30,7 @@ use super::shader::{error_view_on_gpu, exact_on_gpu};
 use super::textures::{self, Encoding, MapEncodings, MapTexture};
 use super::uniforms::{Params, SzSurface};
 use super::{ColorOutput, GpuError, ShaderVariant, ShadingOptions};
-use crate::march::Method;
+use crate::march::{Certificates, Method, RuntimeMap};
 use crate::render::{DebugScales, DebugView, RenderConfig};
 use crate::shade::Shadows;
 use crate::Surface;
@@ -475,7 +475,6 @@ impl Renderer {
 
     /// Whether `map` was uploaded.
     pub fn has_map(&self, map: crate::march::RuntimeMap) -> bool {
-        use crate::march::RuntimeMap;
         match map {
             RuntimeMap::Dilation => self.maps.dilation_tex.is_some(),
             RuntimeMap::Erosion => self.maps.erosion_tex.is_some(),
@@ -552,10 +551,22 @@ impl Renderer {
                 "level of detail needs the surface's mip levels (load the bundle with LoadOptions::lod from one built with mip chains)".into(),
             ));
         }
+        // combined (maxmip with every certificate) binds its optional maps
+        // (Method::needs) where the bundle has them.
+        let combined = cfg.method == Method::MaxMip && cfg.params.certificates == Certificates::All;
+        let optional = |m: RuntimeMap| {
+            cfg.method.needs(&cfg.params).optional.contains(&m) && self.has_map(m)
+        };
         Ok(ShaderVariant {
             method: cfg.method,
-            dilation: zones_skip,
+            dilation: zones_skip || (combined && optional(RuntimeMap::Dilation)),
             erosion: zones_skip && self.maps.erosion_tex.is_some(),
+            certificates: if combined {
+                Certificates::All
+            } else {
+                Certificates::Pyramid
+            },
+            cone: combined && optional(RuntimeMap::Cone),
             normal_map: self.maps.normal_map,
             wrap: self.maps.wrap,
             view: cfg.debug,

@@ -5,8 +5,9 @@
 //! none certifies empty space solves the bilinear patch exactly as `maxmip`
 //! does ([`maxmip_patch_solve`]). Selected as `Method::MaxMip` with
 //! [`super::Certificates::All`] (`mapview --method combined`). Derivation:
-//! `docs/design.md` §13; measurements: `docs/combined.md`. CPU only: no
-//! WGSL twin yet (the names below say what the twin's would be).
+//! `docs/design.md` §13; measurements: `docs/combined.md`. WGSL twin:
+//! `sz_march_combined` in `shaders/march_maxmip.wgsl` (define
+//! `CERTIFICATES_ALL`).
 //!
 //! The traversal (every loop capped; `capped` reports a cap):
 //!
@@ -66,7 +67,10 @@ pub fn combined_level(len: f32, rate: f32, size: f32, top: u32) -> u32 {
     if !(texels >= 2.0) {
         return 0;
     }
-    (texels.log2().floor() as u32).min(top)
+    // floor(log2) from the exponent bits (texels ≥ 2 is normal or +∞):
+    // exact, where `log2` rounds up just below a power of two and GPUs'
+    // `log2` is not exactly rounded — the WGSL twin does the same.
+    ((texels.to_bits() >> 23) - 127).min(top)
 }
 
 /// `combined` (module docs). `params` are unused: the traversal is exact up

@@ -341,10 +341,11 @@ impl MethodSpec {
         }
     }
 
-    /// Whether it runs on the CPU only: `exact` (the oracle) and
-    /// `combined` (no WGSL twin yet).
+    /// Whether it runs on the CPU only: `exact` (the oracle). `combined`
+    /// has its WGSL twin (`sz_march_combined`) for the quad; mesh draws and
+    /// the window refuse it on the GPU for now (`mapview`).
     pub fn cpu_only(self) -> bool {
-        self.method == Method::Exact || self.is_combined()
+        self.method == Method::Exact
     }
 }
 

@@ -137,7 +137,9 @@ impl Binding {
 
 /// The bindings `v` declares in `host`, in number order: params and heights
 /// always; the zone maps with zones' skips; the pyramid or the cone map with
-/// their methods; the material map with albedo (prism host); the mesh's
+/// their methods; `combined`'s dilation and cone maps where the bundle has
+/// them (the renderer sets `dilation` and `cone` from
+/// [`Method::needs`]' optional maps); the material map with albedo (prism host); the mesh's
 /// prisms and nodes, and its frames for views that need normals (mesh host);
 /// the hit buffer when asked for.
 pub fn bindings(v: &ShaderVariant, host: Host) -> Vec<Binding> {
@@ -149,7 +151,7 @@ pub fn bindings(v: &ShaderVariant, host: Host) -> Vec<Binding> {
             Binding::Dilation => v.dilation,
             Binding::Erosion => v.erosion,
             Binding::Hits => v.hit_buffer,
-            Binding::Cone => v.method == Method::Cone,
+            Binding::Cone => v.method == Method::Cone || v.cone,
             Binding::MaxMip => v.method == Method::MaxMip,
             Binding::Material => !mesh && v.shading.albedo,
             Binding::Prisms | Binding::Nodes => mesh,

@@ -47,7 +47,7 @@ pub mod bindings;
 use std::fmt;
 
 use crate::march::{
-    Method, CONE_EPS, FAR, MAXMIP_BISECT, MAXMIP_EPS, MAX_MAXMIP_STEPS, MAX_REFINE, MAX_SKIPS,
+    Certificates, Method, COMBINED_CONE_SLOPE, CONE_EPS, FAR, MAXMIP_BISECT, MAXMIP_EPS, MAX_MAXMIP_STEPS, MAX_REFINE, MAX_SKIPS,
     MAX_STEPS, ZONE_EPS,
 };
 use crate::mesh::walk::{
@@ -140,7 +140,7 @@ pub const MODULES: &[Module] = &[
     module!("ray", Include::Always),
     module!("light", Include::Always),
     module!("march_common", Include::Always),
-    module!("cone_step", Include::Methods(&[Method::Cone])),
+    module!("cone_step", Include::Methods(&[Method::Cone, Method::MaxMip])),
     module!(
         "march_linear",
         Include::Methods(&[
@@ -156,6 +156,7 @@ pub const MODULES: &[Module] = &[
         Include::Methods(&[Method::Relief, Method::Cone])
     ),
     module!("march_pom", Include::Methods(&[Method::Pom, Method::Zones])),
+    module!("zone_step", Include::Methods(&[Method::Zones, Method::MaxMip])),
     module!("march_zones", Include::Methods(&[Method::Zones])),
     module!("march_maxmip", Include::Methods(&[Method::MaxMip])),
     module!("march_cone", Include::Methods(&[Method::Cone])),
@@ -186,6 +187,8 @@ pub const KNOWN_DEFINES: &[&str] = &[
     "NEEDS_GRID_INDEX",
     "DILATION",
     "EROSION",
+    "CONE_MAP",
+    "CERTIFICATES_ALL",
     "NORMAL_MAP",
     "BORDER_WRAP",
     "VIEW_SHADED",
@@ -234,6 +237,11 @@ pub fn shared_constants() -> Vec<(&'static str, &'static str, String)> {
         ("SZ_MAX_MAXMIP_STEPS", "u32", u(MAX_MAXMIP_STEPS)),
         ("SZ_MAXMIP_BISECT", "u32", u(MAXMIP_BISECT)),
         ("SZ_MAXMIP_EPS", "f32", f32_literal(MAXMIP_EPS)),
+        (
+            "SZ_COMBINED_CONE_SLOPE",
+            "f32",
+            f32_literal(COMBINED_CONE_SLOPE),
+        ),
         ("SZ_MIN_ROUGHNESS", "f32", f32_literal(MIN_ROUGHNESS)),
         ("SZ_HIT_LEVEL_SHIFT", "u32", u(HIT_LEVEL_SHIFT)),
         ("SZ_MAX_LOD_LEVELS", "u32", u(crate::lod::MAX_LOD_LEVELS)),
@@ -296,10 +304,18 @@ pub fn hooks_module(v: &ShaderVariant, host: Host) -> String {
 pub struct ShaderVariant {
     /// The marcher (one of [`Method::MARCHERS`]; `exact` has no shader).
     pub method: Method,
-    /// The dilation map is bound (zones only).
+    /// The dilation map is bound (zones with skips; `combined` where the
+    /// bundle has it).
     pub dilation: bool,
     /// The erosion map is bound (zones with backward skips below the surface).
     pub erosion: bool,
+    /// `maxmip` only: which certificates the exact walk takes
+    /// ([`Certificates::All`]: the `combined` traversal, define
+    /// `CERTIFICATES_ALL`, `shaders/march_maxmip.wgsl`).
+    pub certificates: Certificates,
+    /// The cone map is bound beside the method's own maps (`combined` where
+    /// the bundle has it; `cone` binds it anyway). Define `CONE_MAP`.
+    pub cone: bool,
     /// The height texture carries a normal map in RGB (height in A); otherwise
     /// it is single-channel and shading takes normals from the height gradient.
     pub normal_map: bool,
@@ -398,14 +414,23 @@ impl ShaderVariant {
             Method::Cone => "METHOD_CONE",
             Method::Exact => return Err(exact_unsupported()),
         }];
-        if matches!(self.method, Method::Zones | Method::Cone) {
+        let combined = self.is_combined();
+        // cone_step.wgsl (included for maxmip, for combined's entry step)
+        // calls the grid index in its search step.
+        if matches!(self.method, Method::Zones | Method::Cone | Method::MaxMip) {
             d.push("NEEDS_GRID_INDEX");
+        }
+        if combined {
+            d.push("CERTIFICATES_ALL");
         }
         if self.dilation {
             d.push("DILATION");
         }
         if self.erosion {
             d.push("EROSION");
+        }
+        if self.method == Method::Cone || self.cone {
+            d.push("CONE_MAP");
         }
         if self.normal_map {
             d.push("NORMAL_MAP");
@@ -473,7 +498,9 @@ impl ShaderVariant {
         let mut v = Vec::new();
         for method in Method::MARCHERS {
             let zone_opts = zone_options(method);
-            for &(dilation, erosion) in zone_opts {
+            for (dilation, erosion, certificates, cone) in
+                zone_opts.iter().flat_map(|&z| certificate_options(method, z))
+            {
                 for normal_map in [false, true] {
                     for wrap in [false, true] {
                         for view in GPU_VIEWS {
@@ -482,6 +509,8 @@ impl ShaderVariant {
                                     method,
                                     dilation,
                                     erosion,
+                                    certificates,
+                                    cone,
                                     normal_map,
                                     wrap,
                                     view,
@@ -500,6 +529,12 @@ impl ShaderVariant {
             }
         }
         v
+    }
+
+    /// Whether this is the `combined` traversal (`maxmip` with every
+    /// certificate).
+    pub fn is_combined(&self) -> bool {
+        self.method == Method::MaxMip && self.certificates == Certificates::All
     }
 
     /// Whether the view needs the shading normal (the shaded and normal
@@ -522,6 +557,22 @@ fn zone_options(method: Method) -> &'static [(bool, bool)] {
     } else {
         &[(false, false)]
     }
+}
+
+/// The (dilation, erosion, certificates, cone) options of a method's quad
+/// variants for one zone option: `maxmip` plain and `combined` with each
+/// subset of its optional maps (dilation, cone); the others as they are.
+fn certificate_options(
+    method: Method,
+    (dilation, erosion): (bool, bool),
+) -> Vec<(bool, bool, Certificates, bool)> {
+    let mut v = vec![(dilation, erosion, Certificates::Pyramid, false)];
+    if method == Method::MaxMip {
+        for (dil, cone) in [(false, false), (true, false), (false, true), (true, true)] {
+            v.push((dil, false, Certificates::All, cone));
+        }
+    }
+    v
 }
 
 /// The variants beside `base` (which has `depth_out` and nothing else) that
@@ -650,6 +701,8 @@ impl MeshVariant {
                                 method,
                                 dilation,
                                 erosion,
+                                certificates: Certificates::Pyramid,
+                                cone: false,
                                 normal_map: nw,
                                 wrap: nw,
                                 view,
@@ -667,6 +720,8 @@ impl MeshVariant {
                 method,
                 dilation: false,
                 erosion: false,
+                certificates: Certificates::Pyramid,
+                cone: false,
                 normal_map: false,
                 wrap: false,
                 view: None,
@@ -955,6 +1010,8 @@ mod tests {
             method: Method::Exact,
             dilation: false,
             erosion: false,
+            certificates: Certificates::Pyramid,
+            cone: false,
             normal_map: false,
             wrap: false,
             view: None,

@@ -109,6 +109,8 @@ fn mesh_structs_and_constants_match_their_rust_twins() {
         method: Method::Zones,
         dilation: true,
         erosion: true,
+        certificates: view::march::Certificates::Pyramid,
+        cone: false,
         normal_map: true,
         wrap: false,
         view: None,

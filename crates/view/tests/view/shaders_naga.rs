@@ -64,6 +64,8 @@ fn variants_declare_exactly_the_bindings_their_layout_has() {
         method: Method::Relief,
         dilation: false,
         erosion: false,
+        certificates: view::march::Certificates::Pyramid,
+        cone: false,
         normal_map: false,
         wrap: true,
         view: Some(DebugView::Hits),
@@ -111,6 +113,33 @@ fn variants_declare_exactly_the_bindings_their_layout_has() {
         ..base
     };
     assert_eq!(bindings(&validate(&cone).0), BTreeSet::from([0, 1, 5]));
+    // combined binds the pyramid and, where the bundle has them, the
+    // dilation and cone maps its entry step reads (never the erosion map).
+    let combined = ShaderVariant {
+        certificates: view::march::Certificates::All,
+        ..maxmip
+    };
+    assert_eq!(
+        bindings(&validate(&combined).0),
+        BTreeSet::from([0, 1, 4, 6])
+    );
+    let combined_all = ShaderVariant {
+        dilation: true,
+        cone: true,
+        ..combined
+    };
+    assert_eq!(
+        bindings(&validate(&combined_all).0),
+        BTreeSet::from([0, 1, 2, 4, 5, 6])
+    );
+    assert!(ShaderVariant::all().contains(&ShaderVariant {
+        hit_buffer: false,
+        shading: ShadingOptions {
+            depth_out: true,
+            ..Default::default()
+        },
+        ..combined_all
+    }));
 }
 
 #[test]
@@ -152,8 +181,24 @@ fn only_the_chosen_method_is_compiled() {
             matches!(v.method, Method::Relief | Method::Cone),
             "{v:?}"
         );
-        // The cone code only where cone marches (its map's binding: above).
-        assert_eq!(names.contains("sz_cone_step"), v.method == Method::Cone);
+        // The cone step only where cone marches or combined may take it at
+        // its entry (cone_step.wgsl is composed for maxmip; its map's
+        // binding: above), the combined traversal only with its define.
+        assert_eq!(
+            names.contains("sz_cone_step"),
+            matches!(v.method, Method::Cone | Method::MaxMip),
+            "{v:?}"
+        );
+        assert_eq!(
+            names.contains("sz_march_combined"),
+            v.is_combined(),
+            "{v:?}"
+        );
+        assert_eq!(
+            names.contains("sz_union_step"),
+            matches!(v.method, Method::Zones | Method::MaxMip),
+            "{v:?}"
+        );
         // Every hook is defined in every variant (safezone::hooks: a default
         // where the map is not bound), so a partial host still composes.
         for hook in [
@@ -170,7 +215,11 @@ fn only_the_chosen_method_is_compiled() {
         ] {
             assert!(names.contains(hook), "{v:?}: hook {hook} missing");
         }
-        assert_eq!(names.contains("sz_backward_skips"), v.dilation, "{v:?}");
+        assert_eq!(
+            names.contains("sz_backward_skips"),
+            v.method == Method::Zones && v.dilation,
+            "{v:?}"
+        );
         assert_eq!(
             names.contains("sz_normal_at"),
             matches!(v.view, None | Some(DebugView::Normal))
@@ -279,6 +328,8 @@ fn shared_constants_have_the_rust_values() {
         method: Method::Zones,
         dilation: true,
         erosion: true,
+        certificates: view::march::Certificates::Pyramid,
+        cone: false,
         normal_map: false,
         wrap: false,
         view: Some(DebugView::Hits),
@@ -358,6 +409,8 @@ fn wgsl_structs_match_their_rust_twins() {
         method: Method::Zones,
         dilation: true,
         erosion: true,
+        certificates: view::march::Certificates::Pyramid,
+        cone: false,
         normal_map: true,
         wrap: false,
         view: None,

@@ -12,16 +12,16 @@ use view::render::{DebugScales, DebugView, RenderConfig};
 use view::shade::Light;
 use view::{Border, PrismRay, Surface, ZoneMap};
 
-const SIZE: u32 = 128;
+pub(crate) const SIZE: u32 = 128;
 
-fn require_gpu() -> bool {
+pub(crate) fn require_gpu() -> bool {
     std::env::var("SAFEZONE_REQUIRE_GPU").is_ok_and(|v| v == "1")
 }
 
 // ---------------------------------------------------------------- camera ---
 
 /// Orbit camera `theta` degrees from the normal.
-fn orbit(surface: &Surface, theta: f32) -> Camera {
+pub(crate) fn orbit(surface: &Surface, theta: f32) -> Camera {
     let spec = CameraSpec::Orbit {
         angle_deg: theta,
         azimuth_deg: -60.0,
@@ -90,7 +90,7 @@ fn normals(s: &Surface) -> Vec<[f32; 3]> {
     n
 }
 
-fn brick() -> Surface {
+pub(crate) fn brick() -> Surface {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../testdata/brick.png");
     let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
     let mut reader = dec.read_info().unwrap();
@@ -126,7 +126,7 @@ fn spike(base: f32) -> Surface {
 }
 
 /// Smooth value noise, 64×48 (non-square texels per axis), unorm16, wrap.
-fn noise() -> Surface {
+pub(crate) fn noise() -> Surface {
     let (w, h) = (64usize, 48usize);
     let mut state = 0x2545_f491_4f6c_dd1du64;
     let mut rnd = || {
@@ -161,7 +161,7 @@ fn noise() -> Surface {
 // ------------------------------------------------------------ comparison ---
 
 /// The hits view of `method` from `camera` (the GPU renders it with the hit buffer).
-fn settings(camera: Camera, method: Method, params: MarchParams) -> RenderConfig {
+pub(crate) fn settings(camera: Camera, method: Method, params: MarchParams) -> RenderConfig {
     RenderConfig {
         camera,
         method,
@@ -172,33 +172,33 @@ fn settings(camera: Camera, method: Method, params: MarchParams) -> RenderConfig
 }
 
 /// Debug scales of the agreement renders (only the colours depend on them).
-const SCALES: DebugScales = DebugScales {
+pub(crate) const SCALES: DebugScales = DebugScales {
     steps: 100.0,
     depth: [0.0, 2.0],
 };
 
 /// Per-pixel tallies of one render against the CPU.
 #[derive(Default, Debug)]
-struct Stats {
-    pixels: usize,
+pub(crate) struct Stats {
+    pub(crate) pixels: usize,
     /// (A) ray generation: prism coverage differs.
-    coverage_mismatch: usize,
+    pub(crate) coverage_mismatch: usize,
     /// (A) largest |E_gpu − E_cpu|∞ and |d_gpu − d_cpu|∞ where both have a ray.
-    entry_err: f32,
-    dir_err: f32,
+    pub(crate) entry_err: f32,
+    pub(crate) dir_err: f32,
     /// (B) the CPU marcher on the GPU's own ray (entry, dir, α_X read back).
-    same_ray_hit_mismatch: usize,
-    same_ray_both_hit: usize,
-    same_ray_alpha_max: f32,
-    same_ray_alpha_over: usize,
-    same_ray_zone_fetch_mismatch: usize,
-    same_ray_height_fetch_over: usize,
+    pub(crate) same_ray_hit_mismatch: usize,
+    pub(crate) same_ray_both_hit: usize,
+    pub(crate) same_ray_alpha_max: f32,
+    pub(crate) same_ray_alpha_over: usize,
+    pub(crate) same_ray_zone_fetch_mismatch: usize,
+    pub(crate) same_ray_height_fetch_over: usize,
     /// (C) end to end: the CPU's own pixel ray and marcher.
-    hit_mismatch: usize,
-    both_hit: usize,
-    alpha_over: usize,
-    alpha_over_step: usize,
-    capped: usize,
+    pub(crate) hit_mismatch: usize,
+    pub(crate) both_hit: usize,
+    pub(crate) alpha_over: usize,
+    pub(crate) alpha_over_step: usize,
+    pub(crate) capped: usize,
 }
 
 /// Bound on |α_gpu − α_cpu| for the same ray and the same decisions. The
@@ -223,7 +223,7 @@ const TAU_ALPHA: f32 = 1.0 / 65536.0;
 /// pixel, on ≥ 80% of common hits, and within one grid step on ≥ 99.9%.
 const TAU_RAY: f32 = 1.0 / 131072.0;
 
-fn check(name: &str, st: &Stats, end_to_end_hits: bool) -> Vec<String> {
+pub(crate) fn check(name: &str, st: &Stats, end_to_end_hits: bool) -> Vec<String> {
     let mut bad = Vec::new();
     let frac = |n: usize, of: usize| n as f64 / of.max(1) as f64;
     if frac(st.coverage_mismatch, st.pixels) > 1e-3 {
@@ -275,7 +275,7 @@ fn check(name: &str, st: &Stats, end_to_end_hits: bool) -> Vec<String> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn compare(
+pub(crate) fn compare(
     _name: &str,
     surface: &Surface,
     cam: &Camera,
@@ -383,7 +383,7 @@ fn compare(
     (st, diff)
 }
 
-fn write_png(path: &std::path::Path, rgba: &[u8]) {
+pub(crate) fn write_png(path: &std::path::Path, rgba: &[u8]) {
     let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     let mut e = png::Encoder::new(f, SIZE, SIZE);
     e.set_color(png::ColorType::Rgba);
@@ -559,7 +559,7 @@ fn run_surface_with(
 
 /// The brick sample through mapgen (16-bit PNG bundle: heights with normals,
 /// dilation and erosion at mapgen's default δs) and back through read_bundle.
-fn brick_bundle() -> (Surface, MapEncodings) {
+pub(crate) fn brick_bundle() -> (Surface, MapEncodings) {
     let input = std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../testdata/brick.png"
@@ -640,7 +640,7 @@ fn noise_agrees() {
 /// f(α_E) = 0 exactly; the entry point's axis must be snapped to the face on
 /// both backends (`entry_axis` in `PrismRay::clip` and `shaders/ray.wgsl`) or
 /// hit/miss flips with the last ulp of the entry.
-fn plateau() -> Surface {
+pub(crate) fn plateau() -> Surface {
     let n = 48usize;
     let mut h = vec![0.0f32; n * n];
     for j in 0..n {

@@ -14,6 +14,7 @@ mod exact_oracle;
 mod exact_stiff;
 mod gltf_hostile;
 mod gpu_agreement;
+mod gpu_combined;
 mod gpu_shading;
 mod host_conventions;
 mod load_memory;

@@ -147,9 +147,8 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
     }
     // combined has no mesh draw on the GPU yet (its WGSL twin runs in the
     // quad's host only): auto picks the CPU, --backend gpu refuses below.
-    let cpu_only = cfg.spec().cpu_only()
-        || cfg.spec().is_combined()
-        || cfg.debug == Some(DebugView::Error);
+    let cpu_only =
+        cfg.spec().cpu_only() || cfg.spec().is_combined() || cfg.debug == Some(DebugView::Error);
     if cfg.backend == Backend::Gpu && cfg.spec().is_combined() {
         return Err(RunError::NotOnGpu(cfg.spec().name()));
     }

@@ -554,9 +554,8 @@ impl Renderer {
         // combined (maxmip with every certificate) binds its optional maps
         // (Method::needs) where the bundle has them.
         let combined = cfg.method == Method::MaxMip && cfg.params.certificates == Certificates::All;
-        let optional = |m: RuntimeMap| {
-            cfg.method.needs(&cfg.params).optional.contains(&m) && self.has_map(m)
-        };
+        let optional =
+            |m: RuntimeMap| cfg.method.needs(&cfg.params).optional.contains(&m) && self.has_map(m);
         Ok(ShaderVariant {
             method: cfg.method,
             dilation: zones_skip || (combined && optional(RuntimeMap::Dilation)),

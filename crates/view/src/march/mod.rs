@@ -295,10 +295,10 @@ impl std::str::FromStr for ZoneMode {
 ///
 /// `All` is the `combined` traversal (`docs/design.md` §13): zone boxes and
 /// cones besides the pyramid's blocks, where the surface has those maps; the
-/// same exact first hits, fewer fetches. It exists on the CPU only: the GPU
-/// layer has no WGSL twin of it yet and marches the pyramid alone (the same
-/// hits up to f32), so `mapview` refuses `--method combined` with
-/// `--backend gpu` and picks the CPU for it under `auto`.
+/// same exact first hits, fewer fetches. WGSL twin: `sz_march_combined`
+/// (`shaders/march_maxmip.wgsl`, define `CERTIFICATES_ALL`, selected by
+/// `ShaderVariant::certificates`); `mapview` still refuses it on the GPU
+/// for meshes and in the window.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum Certificates {
     /// The pyramid's blocks only: plain `maxmip` (§7a).
@@ -452,7 +452,7 @@ pub struct MarchParams {
     pub lod: Option<crate::lod::Lod>,
     /// `maxmip` only: which certificates of empty space the exact walk takes
     /// ([`Certificates`]; default the pyramid alone). `All` is the `combined`
-    /// traversal ([`march_combined`]), CPU only for now.
+    /// traversal ([`march_combined`]; on the GPU `sz_march_combined`).
     pub certificates: Certificates,
 }
 

@@ -47,8 +47,8 @@ pub mod bindings;
 use std::fmt;
 
 use crate::march::{
-    Certificates, Method, COMBINED_CONE_SLOPE, CONE_EPS, FAR, MAXMIP_BISECT, MAXMIP_EPS, MAX_MAXMIP_STEPS, MAX_REFINE, MAX_SKIPS,
-    MAX_STEPS, ZONE_EPS,
+    Certificates, Method, COMBINED_CONE_SLOPE, CONE_EPS, FAR, MAXMIP_BISECT, MAXMIP_EPS,
+    MAX_MAXMIP_STEPS, MAX_REFINE, MAX_SKIPS, MAX_STEPS, ZONE_EPS,
 };
 use crate::mesh::walk::{
     BVH_STACK, FACE_BASE, FACE_EPS, FACE_LID, FACE_SIDE, HIT_FLAG_WALL, MAX_WALK_SEGMENTS,
@@ -140,7 +140,10 @@ pub const MODULES: &[Module] = &[
     module!("ray", Include::Always),
     module!("light", Include::Always),
     module!("march_common", Include::Always),
-    module!("cone_step", Include::Methods(&[Method::Cone, Method::MaxMip])),
+    module!(
+        "cone_step",
+        Include::Methods(&[Method::Cone, Method::MaxMip])
+    ),
     module!(
         "march_linear",
         Include::Methods(&[
@@ -156,7 +159,10 @@ pub const MODULES: &[Module] = &[
         Include::Methods(&[Method::Relief, Method::Cone])
     ),
     module!("march_pom", Include::Methods(&[Method::Pom, Method::Zones])),
-    module!("zone_step", Include::Methods(&[Method::Zones, Method::MaxMip])),
+    module!(
+        "zone_step",
+        Include::Methods(&[Method::Zones, Method::MaxMip])
+    ),
     module!("march_zones", Include::Methods(&[Method::Zones])),
     module!("march_maxmip", Include::Methods(&[Method::MaxMip])),
     module!("march_cone", Include::Methods(&[Method::Cone])),
@@ -498,8 +504,9 @@ impl ShaderVariant {
         let mut v = Vec::new();
         for method in Method::MARCHERS {
             let zone_opts = zone_options(method);
-            for (dilation, erosion, certificates, cone) in
-                zone_opts.iter().flat_map(|&z| certificate_options(method, z))
+            for (dilation, erosion, certificates, cone) in zone_opts
+                .iter()
+                .flat_map(|&z| certificate_options(method, z))
             {
                 for normal_map in [false, true] {
                     for wrap in [false, true] {

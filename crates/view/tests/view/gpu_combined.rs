@@ -35,8 +35,7 @@
 //! certificates ran on the GPU, not a fallback to maxmip).
 
 use crate::gpu_agreement::{
-    brick_bundle, check, compare, noise, orbit, plateau, require_gpu, settings, write_png,
-    SCALES,
+    brick_bundle, check, compare, noise, orbit, plateau, require_gpu, settings, write_png, SCALES,
 };
 use crate::maxmip_oracle::agrees;
 use view::exact::ExactTracer;
@@ -101,7 +100,10 @@ fn against_exact(surface: &Surface, hits: &[GpuHit]) -> (usize, usize) {
 /// at 0°, 45° and 75° and checks both criteria; skipped without an adapter
 /// (unless `SAFEZONE_REQUIRE_GPU=1`).
 fn run(name: &str, surface: Surface, encodings: MapEncodings) {
-    assert!(surface.maxmip.is_some(), "{name}: combined needs the pyramid");
+    assert!(
+        surface.maxmip.is_some(),
+        "{name}: combined needs the pyramid"
+    );
     let mut r = match Offscreen::new(&surface, &encodings) {
         Ok(r) => r,
         Err(GpuError::NoAdapter(e)) if !require_gpu() => {
@@ -132,18 +134,13 @@ fn run(name: &str, surface: Surface, encodings: MapEncodings) {
         let mm = r
             .render(&settings(cam, Method::MaxMip, plain), &SCALES, true)
             .unwrap();
-        let (fc, fm) = (
-            mean_fetches(hits),
-            mean_fetches(mm.hits.as_ref().unwrap()),
-        );
+        let (fc, fm) = (mean_fetches(hits), mean_fetches(mm.hits.as_ref().unwrap()));
         if !(fc < fm) {
             bad.push(format!(
                 "{tag}: GPU fetches {fc:.2} per pixel not below maxmip's {fm:.2}"
             ));
         }
-        eprintln!(
-            "{tag}: {st:?}; against exact {ex_bad}/{ex_n}; fetches {fc:.2} (maxmip {fm:.2})"
-        );
+        eprintln!("{tag}: {st:?}; against exact {ex_bad}/{ex_n}; fetches {fc:.2} (maxmip {fm:.2})");
         if !bad.is_empty() {
             let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
             write_png(&dir.join(format!("{tag}-difference.png")), &diff);

@@ -301,3 +301,49 @@ fn frames_beyond_one_query_set_are_timed_in_chunks() {
         );
     }
 }
+
+/// `--method combined --backend gpu` renders on the adapter (its WGSL twin,
+/// no refusal, no CPU fallback) and times its frames. The twin's agreement
+/// with the CPU is `view`'s `gpu_combined` test; this checks that the CLI
+/// path reaches it.
+#[test]
+#[cfg_attr(
+    not(safezone_gpu),
+    ignore = "no Vulkan driver found at build time (see crates/mapview/build.rs)"
+)]
+fn combined_renders_on_the_gpu() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("brick.bundle");
+    let input = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../testdata/brick.png"
+    ));
+    let mut opts = mapgen::BuildOptions::default();
+    opts.maps.push(mapgen::MapKind::MaxMip);
+    opts.maps.push(mapgen::MapKind::Cone);
+    opts.validate().unwrap();
+    mapgen::build(input, &out, &opts, &|_| {}).unwrap();
+    let png = dir.path().join("g.png");
+    let run = mapview(
+        &out,
+        &[
+            "--backend",
+            "gpu",
+            "--method",
+            "combined",
+            "--frames",
+            "3",
+            "-o",
+            png.to_str().unwrap(),
+        ],
+        false,
+    );
+    let err = String::from_utf8_lossy(&run.stderr);
+    if !run.status.success() && !require_gpu() && err.contains("no GPU adapter") {
+        eprintln!("skipped: {err}");
+        return;
+    }
+    assert!(run.status.success(), "{err}");
+    assert!(err.contains("combined Gpu"), "{err}");
+    assert!(err.contains("median"), "{err}");
+}

@@ -12,7 +12,7 @@
 
 use view::camera::{Camera, CameraSpec};
 use view::gpu::{GpuError, MapEncodings, Offscreen};
-use view::march::{MarchParams, Method, Skips};
+use view::march::{Certificates, MarchParams, Method, Skips};
 use view::render::{render_cpu, RenderConfig};
 use view::shade::{Light, Material, Shadows};
 use view::Surface;
@@ -137,7 +137,10 @@ fn offscreen(s: &Surface, e: &MapEncodings) -> Option<Offscreen> {
     ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
 )]
 fn shadows_agree_off_hard_and_soft() {
+    // With the pyramid and cones for combined, whose shadow rays skip
+    // through the dilation map it binds (shadow::shadow_zones).
     let (s, e) = brick_bundle();
+    let s = s.with_maxmip().with_cone();
     let Some(mut r) = offscreen(&s, &e) else {
         return;
     };
@@ -152,6 +155,12 @@ fn shadows_agree_off_hard_and_soft() {
                 Method::Zones,
                 MarchParams::new(75.0, 3, Skips::Count(4)).unwrap(),
             ),
+            (
+                Method::MaxMip,
+                MarchParams::new(75.0, 3, Skips::Count(4))
+                    .unwrap()
+                    .with_certificates(Certificates::All),
+            ),
         ] {
             let mut images = Vec::new();
             for shadows in Shadows::ALL {
@@ -162,7 +171,12 @@ fn shadows_agree_off_hard_and_soft() {
                     light: light(shadows),
                     debug: None,
                 };
-                let tag = format!("shadows-{}-{theta}-{}", shadows.name(), method.name());
+                let name = view::march::MethodSpec {
+                    method,
+                    certificates: params.certificates,
+                }
+                .name();
+                let tag = format!("shadows-{}-{theta}-{name}", shadows.name());
                 let (bad, cpu) = compare(&tag, &mut r, &s, &cfg);
                 failures.extend(bad);
                 if shadows == Shadows::Hard {

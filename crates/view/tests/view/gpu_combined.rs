@@ -135,7 +135,7 @@ fn run(name: &str, surface: Surface, encodings: MapEncodings) {
             .render(&settings(cam, Method::MaxMip, plain), &SCALES, true)
             .unwrap();
         let (fc, fm) = (mean_fetches(hits), mean_fetches(mm.hits.as_ref().unwrap()));
-        if !(fc < fm) {
+        if fc >= fm || fc.is_nan() {
             bad.push(format!(
                 "{tag}: GPU fetches {fc:.2} per pixel not below maxmip's {fm:.2}"
             ));

@@ -185,6 +185,89 @@ fn kernel<T: Lane, const B: usize, const MAX: bool, const MIN: bool>(
     }
 }
 
+/// Whether a window of radius `r` covers a whole line of `n` (every output is then
+/// the line's extremum; [`kernel`] handles it, [`kernel_padded`] needs `!full`).
+#[inline(always)]
+fn full_window(n: usize, r: usize, border: Border) -> bool {
+    match border {
+        Border::Wrap => 2 * r + 1 >= n,
+        Border::Clamp => r + 1 >= n,
+    }
+}
+
+/// Fills the `p` padding positions on each side of `buf[p .. p + n]` (the line) as
+/// `border` resolves them: `buf[q]` becomes source position `q − p` resolved.
+/// Needs `p ≤ n` (a window that is not [`full_window`] has `r < n`).
+#[inline(always)]
+fn fill_pads<V: Copy>(buf: &mut [V], p: usize, n: usize, border: Border) {
+    debug_assert!(p <= n && buf.len() >= n + 2 * p);
+    match border {
+        // Source q − p + n for q < p, q − p − n for q ≥ p + n: one period away.
+        Border::Wrap => {
+            buf.copy_within(n..n + p, 0);
+            buf.copy_within(p..2 * p, p + n);
+        }
+        Border::Clamp => {
+            let (first, last) = (buf[p], buf[p + n - 1]);
+            buf[..p].fill(first);
+            buf[p + n..n + 2 * p].fill(last);
+        }
+    }
+}
+
+/// One extremum (`MAX`: max, else min) of the 1-D vHGW on an explicitly padded line:
+/// `x[k]` is source position `k − r` resolved (`x.len() ≥ n + 2r`, see [`fill_pads`]),
+/// `out[i]` (`i < n`) gets the extremum of `x[i ..= i + 2r]`. Same values as
+/// [`kernel`], but the inner loops are plain zips over sub-slices (no index
+/// resolution, no branches, no bounds checks), and the backward pass skips the
+/// blocks that only hold padding (their suffixes are never read).
+#[inline(always)]
+fn kernel_padded<T: Lane, const B: usize, const MAX: bool>(
+    x: &[[T; B]],
+    n: usize,
+    r: usize,
+    out: &mut [[T; B]],
+) {
+    let op = |a: [T; B], b: [T; B]| if MAX { vmax(a, b) } else { vmin(a, b) };
+    let w = 2 * r + 1;
+    let len = n + 2 * r;
+    let x = &x[..len];
+    let out = &mut out[..n];
+    // Backward suffix extrema of each block that starts inside [0, n), stored for k < n.
+    // `acc` starts at the block's last entry; max/min are idempotent, so folding it
+    // in again is harmless.
+    for bs in (0..n).step_by(w) {
+        let be = (bs + w).min(len);
+        let e = be.min(n);
+        let mut acc = x[be - 1];
+        for v in &x[e..be] {
+            acc = op(acc, *v);
+        }
+        for (o, v) in out[bs..e].iter_mut().zip(&x[bs..e]).rev() {
+            acc = op(acc, *v);
+            *o = acc;
+        }
+    }
+    // Forward prefix extrema; the window starting at i ends at k = i + w − 1, so the
+    // first block only completes window 0 and block [bs, be) (bs ≥ w) completes the
+    // windows bs + 1 − w .. be + 1 − w.
+    let mut acc = x[0];
+    for v in &x[..w] {
+        acc = op(acc, *v);
+    }
+    out[0] = op(out[0], acc);
+    let mut bs = w;
+    while bs < len {
+        let be = (bs + w).min(len);
+        let mut acc = x[bs];
+        for (o, v) in out[bs + 1 - w..be + 1 - w].iter_mut().zip(&x[bs..be]) {
+            acc = op(acc, *v);
+            *o = op(*o, acc);
+        }
+        bs = be;
+    }
+}
+
 /// Dispatches the runtime `Which` to the monomorphized kernel.
 #[inline(always)]
 fn kernel_dyn<T: Lane, const B: usize>(
@@ -302,6 +385,80 @@ fn strip_body<T: Lane>(
 }
 
 multiversion!(strip, strip_avx2, strip_body, <T: Lane>, (s: usize, src: &[T], w: usize, h: usize, r: usize, border: Border, which: Which, bmax: &mut [[T; VLANES]], bmin: &mut [[T; VLANES]]));
+
+/// Receives strip results of the multi path: `(radius index, max rows, min rows)`.
+trait StripSink<T>: Fn(usize, &[[T; VLANES]], &[[T; VLANES]]) {}
+impl<T, F: Fn(usize, &[[T; VLANES]], &[[T; VLANES]])> StripSink<T> for F {}
+
+/// Padding a line of `n` needs for radius `r` in [`kernel_padded`] (0 for a window
+/// covering the whole line, which [`kernel`] handles unpadded).
+#[inline(always)]
+fn pad_for(n: usize, r: usize, border: Border) -> usize {
+    if full_window(n, r, border) {
+        0
+    } else {
+        r
+    }
+}
+
+/// Vertical pass of strip `s` for every radius of the multi path, handing each
+/// radius's rows to `sink`. The strip's `VLANES` columns are copied once into `p`
+/// as contiguous rows, padded by `pad` rows on each side (the largest radius that
+/// needs padding), so the two scans per radius and extremum stream contiguous
+/// memory: read from the image itself every row visit is 128 B at an 8 KiB stride
+/// (a new page each, TLB misses), and it happened 2 × radii times per strip.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn mstrip_body<T: Lane, F: StripSink<T>>(
+    s: usize,
+    src: &[T],
+    w: usize,
+    h: usize,
+    radii: &[(usize, usize)],
+    border: Border,
+    which: Which,
+    pad: usize,
+    p: &mut [[T; VLANES]],
+    a: &mut [[T; VLANES]],
+    b: &mut [[T; VLANES]],
+    sink: &F,
+) {
+    let col0 = strip_col0(s, w);
+    let rows = &mut p[pad..pad + h];
+    if w >= VLANES {
+        for (dst, row) in rows.iter_mut().zip(src.chunks_exact(w)) {
+            // A slice-to-array-reference cast (no per-element copy loop).
+            let v: &[T; VLANES] = row[col0..col0 + VLANES].try_into().unwrap();
+            *dst = *v;
+        }
+    } else {
+        // One strip; its extra lanes repeat column w − 1 (as `strip_body`).
+        for (dst, row) in rows.iter_mut().zip(src.chunks_exact(w)) {
+            for (c, v) in dst.iter_mut().enumerate() {
+                *v = row[c.min(w - 1)];
+            }
+        }
+    }
+    fill_pads(p, pad, h, border);
+    for (k, &(_, rt)) in radii.iter().enumerate() {
+        if full_window(h, rt, border) {
+            let line = &p[pad..pad + h];
+            kernel_dyn::<T, VLANES>(which, h, rt, border, |q| line[q], a, b);
+        } else {
+            let x = &p[pad - rt..];
+            if which.max {
+                kernel_padded::<T, VLANES, true>(x, h, rt, a);
+            }
+            if which.min {
+                kernel_padded::<T, VLANES, false>(x, h, rt, b);
+            }
+        }
+        sink(k, a, b);
+    }
+}
+
+multiversion!(mstrip, mstrip_avx2, mstrip_body, <T: Lane, F: StripSink<T>>,
+    (s: usize, src: &[T], w: usize, h: usize, radii: &[(usize, usize)], border: Border, which: Which, pad: usize, p: &mut [[T; VLANES]], a: &mut [[T; VLANES]], b: &mut [[T; VLANES]], sink: &F));
 
 /// Vertical pass: running extrema down every column with radius `r`.
 ///
@@ -611,8 +768,8 @@ unsafe fn transpose16_u16(rows: &[*const u16; 16], out: *mut u16, out_stride: us
 
 /// Where the vertical results live (no scratch planes): in the output buffer itself.
 /// Row block `B` (rows `16B ..`, `rb` of them) owns exactly the `rb·w·c` elements of
-/// its output rows, and holds there its vertical results, for each strip `s` and
-/// radius `k`, as `rb` rows of the strip's `ws(s)` columns (64, or the columns the
+/// its output rows, and holds there its vertical results, for each radius `k` and
+/// strip `s`, as `rb` rows of the strip's `ws(s)` columns (64, or the columns the
 /// last strip adds). Every block reads only its own region, copies it aside and
 /// overwrites it with its horizontal results, so the block tasks stay independent.
 #[derive(Clone, Copy)]
@@ -643,11 +800,14 @@ impl Regions {
         LANES.min(self.h - b * LANES)
     }
 
-    /// Offset, inside a block region of `rb` rows, of strip `s`, radius `k`.
+    /// Offset, inside a block region of `rb` rows, of strip `s`, radius `k`:
+    /// radius-major (radius `k` fills `rb·w` consecutive elements, strip after
+    /// strip), so the horizontal pass reads each radius as one sequential stream
+    /// (with strip-major regions its reads hopped by `c·rb·64` elements every
+    /// 2 KiB and stalled on memory).
     #[inline(always)]
     fn offset(&self, s: usize, k: usize, rb: usize) -> usize {
-        let (ws, _) = self.cols(s);
-        s * self.c * rb * VLANES + k * rb * ws
+        rb * (k * self.w + s * VLANES)
     }
 }
 
@@ -784,7 +944,7 @@ type OutPair<'a, T> = (Option<&'a mut [T]>, Option<&'a mut [T]>);
 
 /// Per-thread buffers of the multi-radius horizontal pass.
 struct MultiBufs<T> {
-    /// Transposed vertical results, one per radius.
+    /// Transposed vertical results, one per radius, padded for [`kernel_padded`].
     t: Vec<Vec<[T; LANES]>>,
     /// Horizontal results, one per radius.
     o: Vec<Vec<[T; LANES]>>,
@@ -809,15 +969,23 @@ fn mblock_body<T: Lane>(
     for (d, max) in [(dmax, true), (dmin, false)] {
         let Some(d) = d else { continue };
         // Read the whole region (every radius) before overwriting it.
-        for (k, tk) in t.iter_mut().enumerate() {
-            gather_region(d, g, k, rb, tk, simd);
+        for (k, (tk, &(rs, _))) in t.iter_mut().zip(radii).enumerate() {
+            // The line sits at tk[pk .. pk + w], padded on both sides for kernel_padded.
+            let pk = pad_for(g.w, rs, border);
+            gather_region(d, g, k, rb, &mut tk[pk..pk + g.w], simd);
+            fill_pads(tk, pk, g.w, border);
         }
         for (k, &(rs, _)) in radii.iter().enumerate() {
             let tk = &t[k][..];
-            if max {
-                kernel::<T, LANES, true, false>(g.w, rs, border, |p| tk[p], &mut o[k], &mut []);
-            } else {
-                kernel::<T, LANES, false, true>(g.w, rs, border, |p| tk[p], &mut [], &mut o[k]);
+            match (full_window(g.w, rs, border), max) {
+                (true, true) => {
+                    kernel::<T, LANES, true, false>(g.w, rs, border, |p| tk[p], &mut o[k], &mut [])
+                }
+                (true, false) => {
+                    kernel::<T, LANES, false, true>(g.w, rs, border, |p| tk[p], &mut [], &mut o[k])
+                }
+                (false, true) => kernel_padded::<T, LANES, true>(tk, g.w, rs, &mut o[k]),
+                (false, false) => kernel_padded::<T, LANES, false>(tk, g.w, rs, &mut o[k]),
             }
         }
         scatter_multi(d, o, g.w, 0, simd);
@@ -887,16 +1055,21 @@ fn filter_2d_multi_impl<T: Lane>(
     let pmax = out_max.as_mut().map(|o| SharedOut(o.as_mut_ptr()));
     let pmin = out_min.as_mut().map(|o| SharedOut(o.as_mut_ptr()));
     let z = [T::default(); VLANES];
+    let pad = radii
+        .iter()
+        .map(|&(_, rt)| pad_for(h, rt, border))
+        .max()
+        .unwrap_or(0);
     (0..g.strips).into_par_iter().for_each_init(
         || {
             (
+                vec![z; h + 2 * pad],
                 vec![z; if which.max { h } else { 0 }],
                 vec![z; if which.min { h } else { 0 }],
             )
         },
-        |(a, b), s| {
-            for (k, &(_, rt)) in radii.iter().enumerate() {
-                strip(s, src, w, h, rt, border, which, a, b);
+        |(p, a, b), s| {
+            let store = |k: usize, a: &[[T; VLANES]], b: &[[T; VLANES]]| {
                 // SAFETY: the buffers hold w·h·c elements (asserted above); (s, k)
                 // indices are disjoint from every other task's; the buffers are not
                 // otherwise accessed until this parallel loop has finished.
@@ -908,7 +1081,8 @@ fn filter_2d_multi_impl<T: Lane>(
                         store_strip(p, g, s, k, b);
                     }
                 }
-            }
+            };
+            mstrip(s, src, w, h, radii, border, which, pad, p, a, b, &store);
         },
     );
     // Horizontal pass, one task per block of LANES rows, in place.
@@ -927,7 +1101,10 @@ fn filter_2d_multi_impl<T: Lane>(
     let zl = [T::default(); LANES];
     tasks.into_par_iter().enumerate().for_each_init(
         || MultiBufs {
-            t: (0..c).map(|_| vec![zl; w]).collect(),
+            t: radii
+                .iter()
+                .map(|&(rs, _)| vec![zl; w + 2 * pad_for(w, rs, border)])
+                .collect(),
             o: (0..c).map(|_| vec![zl; w]).collect(),
         },
         |bufs, (b, (dmax, dmin))| mblock(b, dmax, dmin, bufs, g, radii, border, simd),
@@ -1181,6 +1358,151 @@ mod tests {
     #[ignore]
     fn multi_equals_reference_4096() {
         check_large(4096, 4096);
+    }
+
+    /// Brute-force reference for the multi path on any lane type, interleaved like
+    /// [`filter_2d_multi`]: every window position resolved one by one through
+    /// [`Border::resolve`], rows first, then columns (max and min are separable).
+    fn brute_multi<T: Lane>(
+        src: &[T],
+        w: usize,
+        h: usize,
+        radii: &[(usize, usize)],
+        b: Border,
+    ) -> (Vec<T>, Vec<T>) {
+        let c = radii.len();
+        let mut mx = vec![T::default(); w * h * c];
+        let mut mn = vec![T::default(); w * h * c];
+        let pick = |a: T, v: T, max: bool| if (v > a) == max && v != a { v } else { a };
+        for (k, &(rs, rt)) in radii.iter().enumerate() {
+            for max in [true, false] {
+                let mut rows = vec![T::default(); w * h];
+                for j in 0..h {
+                    for i in 0..w {
+                        let mut a = src[j * w + i];
+                        for di in -(rs as i64)..=rs as i64 {
+                            a = pick(a, src[j * w + b.resolve(i as i64 + di, w)], max);
+                        }
+                        rows[j * w + i] = a;
+                    }
+                }
+                let out = if max { &mut mx } else { &mut mn };
+                for j in 0..h {
+                    for i in 0..w {
+                        let mut a = rows[j * w + i];
+                        for dj in -(rt as i64)..=rt as i64 {
+                            a = pick(a, rows[b.resolve(j as i64 + dj, h) * w + i], max);
+                        }
+                        out[(j * w + i) * c + k] = a;
+                    }
+                }
+            }
+        }
+        (mx, mn)
+    }
+
+    /// Inputs for [`multi_matches_brute_force`]: random with few or many levels,
+    /// constant, one spike up or down on a constant map, extremes at the corners.
+    fn adversarial(kind: u8, w: usize, h: usize, seed: u64) -> Vec<u16> {
+        let n = w * h;
+        let spot = (seed as usize) % n;
+        match kind % 6 {
+            0 => values(n, seed, 65536)
+                .iter()
+                .map(|x| (x * 65535.0) as u16)
+                .collect(),
+            1 => values(n, seed, 3)
+                .iter()
+                .map(|x| (x * 2.0) as u16)
+                .collect(),
+            2 => vec![(seed % 65536) as u16; n],
+            3 => (0..n).map(|p| if p == spot { 65535 } else { 7 }).collect(),
+            4 => (0..n).map(|p| if p == spot { 0 } else { 40000 }).collect(),
+            _ => (0..n)
+                .map(|p| match p {
+                    0 => 65535,
+                    p if p == n - 1 => 0,
+                    p if p == w - 1 => 1,
+                    _ => 30000 + (p % 5) as u16,
+                })
+                .collect(),
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(160))]
+        /// The multi path (padded kernels, radius-major regions; AVX2 and portable
+        /// transposes, each subset of outputs) against the brute-force reference:
+        /// 1×1, 1×N, N×1, odd and multi-strip sizes, radii from 0 to well past the
+        /// image (every radius at once or alone), both borders, adversarial inputs;
+        /// u16 everywhere, u8 and f32 on the same cases.
+        #[test]
+        fn multi_matches_brute_force(
+            shape in prop_oneof![
+                Just((1usize, 1usize)),
+                (1usize..150).prop_map(|n| (1, n)),
+                (1usize..150).prop_map(|n| (n, 1)),
+                (1usize..140, 1usize..40),
+            ],
+            radii in proptest::collection::vec((0usize..160, 0usize..160), 1..=4),
+            kind in 0u8..6, seed in any::<u64>(), wrap in any::<bool>(),
+        ) {
+            let (w, h) = shape;
+            let b = if wrap { Border::Wrap } else { Border::Clamp };
+            let src = adversarial(kind, w, h, seed);
+            let (rmx, rmn) = brute_multi(&src, w, h, &radii, b);
+            let c = radii.len();
+            for simd in [false, true] {
+                for (want_max, want_min) in [(true, true), (true, false), (false, true)] {
+                    let mut mx = vec![0u16; if want_max { w * h * c } else { 0 }];
+                    let mut mn = vec![0u16; if want_min { w * h * c } else { 0 }];
+                    filter_2d_multi_impl(&src, w, h, &radii, b, want_max.then_some(&mut mx[..]), want_min.then_some(&mut mn[..]), simd);
+                    if want_max {
+                        prop_assert_eq!(&mx, &rmx, "max {}x{} {:?} {:?} simd={}", w, h, radii, b, simd);
+                    }
+                    if want_min {
+                        prop_assert_eq!(&mn, &rmn, "min {}x{} {:?} {:?} simd={}", w, h, radii, b, simd);
+                    }
+                }
+            }
+            let u8s: Vec<u8> = src.iter().map(|v| (v >> 8) as u8).collect();
+            let f32s: Vec<f32> = src.iter().map(|&v| v as f32 / 65535.0).collect();
+            let (bx, bn) = brute_multi(&u8s, w, h, &radii, b);
+            let (mut x, mut n) = (vec![0u8; w * h * c], vec![0u8; w * h * c]);
+            filter_2d_multi(&u8s, w, h, &radii, b, Some(&mut x), Some(&mut n));
+            prop_assert!(x == bx && n == bn, "u8 {}x{} {:?} {:?}", w, h, radii, b);
+            let (bx, bn) = brute_multi(&f32s, w, h, &radii, b);
+            let (mut x, mut n) = (vec![0f32; w * h * c], vec![0f32; w * h * c]);
+            filter_2d_multi(&f32s, w, h, &radii, b, Some(&mut x), Some(&mut n));
+            prop_assert_eq!(bits(&x), bits(&bx), "f32 max {}x{} {:?} {:?}", w, h, radii, b);
+            prop_assert_eq!(bits(&n), bits(&bn), "f32 min {}x{} {:?} {:?}", w, h, radii, b);
+        }
+    }
+
+    /// The padded kernel against the fetch kernel (which the brute-force tests
+    /// cover) on single lines, every radius that needs padding, both borders.
+    #[test]
+    fn padded_kernel_matches_fetch_kernel() {
+        for n in 1..70usize {
+            let line = values(n, n as u64 * 3 + 1, 50);
+            for b in [Border::Wrap, Border::Clamp] {
+                for r in (0..n).filter(|&r| !full_window(n, r, b)) {
+                    let mut x = vec![[0f32; 1]; n + 2 * r];
+                    for (d, v) in x[r..r + n].iter_mut().zip(&line) {
+                        *d = [*v];
+                    }
+                    fill_pads(&mut x, r, n, b);
+                    let (mut a, mut m) = (vec![[0f32; 1]; n], vec![[0f32; 1]; n]);
+                    kernel_padded::<f32, 1, true>(&x, n, r, &mut a);
+                    kernel_padded::<f32, 1, false>(&x, n, r, &mut m);
+                    let (rx, rn) = max_min_1d(&line, r, b);
+                    let a: Vec<f32> = a.iter().map(|v| v[0]).collect();
+                    let m: Vec<f32> = m.iter().map(|v| v[0]).collect();
+                    assert_eq!(bits(&a), bits(&rx), "max n={n} r={r} {b:?}");
+                    assert_eq!(bits(&m), bits(&rn), "min n={n} r={r} {b:?}");
+                }
+            }
+        }
     }
 
     /// Larger than the LANES paths' thresholds in both axes, odd sizes, one fixed case

@@ -15,10 +15,15 @@
 //! `[f32; LANES]` per position, so each comparison is a SIMD lane-wise max/min and
 //! the dependency chains of the scans are spread over the lanes. The vertical pass
 //! reads `VLANES` adjacent columns straight from the row-major image; the horizontal
-//! pass transposes blocks of `LANES` rows into that layout first.
+//! pass transposes blocks of `LANES` rows into that layout first. The multi-radius
+//! path ([`filter_2d_multi`], the zone maps of a bundle) copies each line once into
+//! a buffer padded as the border resolves it and scans it with [`kernel_padded`]
+//! (plain slice zips: no index resolution or branches in the inner loops).
 //!
 //! Max and min are exact operations, so the result is bit-identical to a brute-force
 //! window scan (tests below) and independent of the thread count.
+
+use std::sync::Mutex;
 
 use rayon::prelude::*;
 
@@ -88,11 +93,7 @@ fn kernel<T: Lane, const B: usize, const MAX: bool, const MIN: bool>(
     out_max: &mut [[T; B]],
     out_min: &mut [[T; B]],
 ) {
-    let full = match border {
-        Border::Wrap => 2 * r + 1 >= n,
-        Border::Clamp => r + 1 >= n,
-    };
-    if full {
+    if full_window(n, r, border) {
         let mut amax = fetch(0);
         let mut amin = amax;
         for p in 1..n {
@@ -219,8 +220,14 @@ fn fill_pads<V: Copy>(buf: &mut [V], p: usize, n: usize, border: Border) {
 /// `x[k]` is source position `k − r` resolved (`x.len() ≥ n + 2r`, see [`fill_pads`]),
 /// `out[i]` (`i < n`) gets the extremum of `x[i ..= i + 2r]`. Same values as
 /// [`kernel`], but the inner loops are plain zips over sub-slices (no index
-/// resolution, no branches, no bounds checks), and the backward pass skips the
-/// blocks that only hold padding (their suffixes are never read).
+/// resolution, no branches, no bounds checks).
+///
+/// The blocks of `w = 2r + 1` positions start at `2r` (grid `m·w − 1`; the first
+/// block is `[0, 2r)`): any window `[i, i + 2r]` still spans one block end and the
+/// next block's start, `out[i] = op(suffix[i], prefix[i + 2r])`, and now the
+/// forward scan covers exactly the window ends `[2r, n + 2r)` and the backward scan
+/// the window starts `[0, n)` plus the rest of the last block, about `2n + w`
+/// positions instead of `2(n + 2r)` (the wider the window, the more it saves).
 #[inline(always)]
 fn kernel_padded<T: Lane, const B: usize, const MAX: bool>(
     x: &[[T; B]],
@@ -233,11 +240,14 @@ fn kernel_padded<T: Lane, const B: usize, const MAX: bool>(
     let len = n + 2 * r;
     let x = &x[..len];
     let out = &mut out[..n];
-    // Backward suffix extrema of each block that starts inside [0, n), stored for k < n.
+    // Backward suffix extrema of the blocks holding window starts, stored for k < n.
     // `acc` starts at the block's last entry; max/min are idempotent, so folding it
     // in again is harmless.
-    for bs in (0..n).step_by(w) {
-        let be = (bs + w).min(len);
+    // The first block is [0, 2r) (for r = 0 it is empty, so take [0, 1)).
+    let (mut bs, mut next) = (0, if r == 0 { w } else { 2 * r });
+    while bs < n {
+        let be = next.min(len);
+        next = be + w;
         let e = be.min(n);
         let mut acc = x[be - 1];
         for v in &x[e..be] {
@@ -247,20 +257,14 @@ fn kernel_padded<T: Lane, const B: usize, const MAX: bool>(
             acc = op(acc, *v);
             *o = acc;
         }
+        bs = be;
     }
-    // Forward prefix extrema; the window starting at i ends at k = i + w − 1, so the
-    // first block only completes window 0 and block [bs, be) (bs ≥ w) completes the
-    // windows bs + 1 − w .. be + 1 − w.
-    let mut acc = x[0];
-    for v in &x[..w] {
-        acc = op(acc, *v);
-    }
-    out[0] = op(out[0], acc);
-    let mut bs = w;
+    // Forward prefix extrema from each block start; window i ends at k = i + 2r.
+    let mut bs = 2 * r;
     while bs < len {
         let be = (bs + w).min(len);
         let mut acc = x[bs];
-        for (o, v) in out[bs + 1 - w..be + 1 - w].iter_mut().zip(&x[bs..be]) {
+        for (o, v) in out[bs - 2 * r..be - 2 * r].iter_mut().zip(&x[bs..be]) {
             acc = op(acc, *v);
             *o = op(*o, acc);
         }
@@ -939,6 +943,47 @@ fn scatter_multi<T: Lane>(
     }
 }
 
+/// Per-task buffers of a parallel loop, handed back to `pool` when rayon drops
+/// them. `for_each_init` runs its init once per split of the work, which can be
+/// once per item, and each fresh buffer of this size is a new zeroed mapping
+/// (page faults); recycled, a call allocates about one set per thread. A reused
+/// buffer keeps stale contents: every user overwrites what it reads.
+struct Recycled<'a, B> {
+    bufs: Option<B>,
+    pool: &'a Mutex<Vec<B>>,
+}
+
+impl<'a, B> Recycled<'a, B> {
+    fn take(pool: &'a Mutex<Vec<B>>, make: impl FnOnce() -> B) -> Self {
+        let old = pool.lock().unwrap_or_else(|e| e.into_inner()).pop();
+        Recycled {
+            bufs: Some(old.unwrap_or_else(make)),
+            pool,
+        }
+    }
+}
+
+impl<B> std::ops::Deref for Recycled<'_, B> {
+    type Target = B;
+    fn deref(&self) -> &B {
+        self.bufs.as_ref().expect("present until dropped")
+    }
+}
+
+impl<B> std::ops::DerefMut for Recycled<'_, B> {
+    fn deref_mut(&mut self) -> &mut B {
+        self.bufs.as_mut().expect("present until dropped")
+    }
+}
+
+impl<B> Drop for Recycled<'_, B> {
+    fn drop(&mut self) {
+        if let Some(b) = self.bufs.take() {
+            self.pool.lock().unwrap_or_else(|e| e.into_inner()).push(b);
+        }
+    }
+}
+
 /// One row block of the max and of the min output (each optional).
 type OutPair<'a, T> = (Option<&'a mut [T]>, Option<&'a mut [T]>);
 
@@ -1060,15 +1105,19 @@ fn filter_2d_multi_impl<T: Lane>(
         .map(|&(_, rt)| pad_for(h, rt, border))
         .max()
         .unwrap_or(0);
+    let strip_pool = Mutex::new(Vec::new());
     (0..g.strips).into_par_iter().for_each_init(
         || {
-            (
-                vec![z; h + 2 * pad],
-                vec![z; if which.max { h } else { 0 }],
-                vec![z; if which.min { h } else { 0 }],
-            )
+            Recycled::take(&strip_pool, || {
+                (
+                    vec![z; h + 2 * pad],
+                    vec![z; if which.max { h } else { 0 }],
+                    vec![z; if which.min { h } else { 0 }],
+                )
+            })
         },
-        |(p, a, b), s| {
+        |bufs, s| {
+            let (p, a, b) = &mut **bufs;
             let store = |k: usize, a: &[[T; VLANES]], b: &[[T; VLANES]]| {
                 // SAFETY: the buffers hold w·h·c elements (asserted above); (s, k)
                 // indices are disjoint from every other task's; the buffers are not
@@ -1099,15 +1148,18 @@ fn filter_2d_multi_impl<T: Lane>(
         })
         .collect();
     let zl = [T::default(); LANES];
+    let block_pool = Mutex::new(Vec::new());
     tasks.into_par_iter().enumerate().for_each_init(
-        || MultiBufs {
-            t: radii
-                .iter()
-                .map(|&(rs, _)| vec![zl; w + 2 * pad_for(w, rs, border)])
-                .collect(),
-            o: (0..c).map(|_| vec![zl; w]).collect(),
+        || {
+            Recycled::take(&block_pool, || MultiBufs {
+                t: radii
+                    .iter()
+                    .map(|&(rs, _)| vec![zl; w + 2 * pad_for(w, rs, border)])
+                    .collect(),
+                o: (0..c).map(|_| vec![zl; w]).collect(),
+            })
         },
-        |bufs, (b, (dmax, dmin))| mblock(b, dmax, dmin, bufs, g, radii, border, simd),
+        |bufs, (b, (dmax, dmin))| mblock(b, dmax, dmin, &mut **bufs, g, radii, border, simd),
     );
 }
 

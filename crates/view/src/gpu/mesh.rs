@@ -108,12 +108,12 @@ pub fn layout_entries(v: &ShaderVariant) -> Vec<wgpu::BindGroupLayoutEntry> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[non_exhaustive]
 pub enum MeshDraw {
-    /// The prism shell ([`Geometry::Shell`]) wherever its fragments can be
+    /// The prism shell ([`super::pipeline::Geometry::Shell`]) wherever its fragments can be
     /// resolved by the depth test — [`Renderer::shell_allowed`] — else
     /// the root box.
     #[default]
     Auto,
-    /// Always the root box ([`Geometry::Hull`]): one fragment per pixel that
+    /// Always the root box ([`super::pipeline::Geometry::Hull`]): one fragment per pixel that
     /// searches the hierarchy (the first round's path; the referee of the
     /// shell draws in tests).
     Hull,

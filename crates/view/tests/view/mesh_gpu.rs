@@ -312,7 +312,7 @@ fn walk_handles_stiff_cases_without_nan() {
 
 // -------------------------------------------------------------- GPU side ---
 
-fn offscreen(s: &Surface, walk: &WalkScene) -> Option<MeshOffscreen> {
+pub(crate) fn offscreen(s: &Surface, walk: &WalkScene) -> Option<MeshOffscreen> {
     match MeshOffscreen::new(s, &MapEncodings::default(), walk) {
         Ok(r) => Some(r),
         Err(GpuError::NoAdapter(e)) if !require_gpu() => {
@@ -323,7 +323,7 @@ fn offscreen(s: &Surface, walk: &WalkScene) -> Option<MeshOffscreen> {
     }
 }
 
-fn cfg(
+pub(crate) fn cfg(
     camera: Camera,
     method: Method,
     params: MarchParams,
@@ -352,7 +352,7 @@ fn compare(gpu: &[GpuMeshHit], cpu: &[GpuMeshHit], tol_t: f32) -> (usize, usize,
     (gpu.len(), cov, hm, far)
 }
 
-fn seam_quad_scene(depth: f64) -> MeshScene {
+pub(crate) fn seam_quad_scene(depth: f64) -> MeshScene {
     let tmp = tempfile::tempdir().unwrap();
     let path = write_gltf(tmp.path(), true, true);
     let mesh = gltf_io::load(&path, view::mesh::shapes::CENTRE).expect("loads");

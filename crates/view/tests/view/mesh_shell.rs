@@ -11,25 +11,17 @@
 
 use view::camera::Camera;
 use view::gpu::mesh::MeshDraw;
-use view::gpu::mesh_offscreen::MeshOffscreen;
 use view::gpu::pipeline::Geometry;
-use view::gpu::{GpuError, MapEncodings};
+use view::gpu::MapEncodings;
 use view::march::{MarchParams, Method, Skips};
 use view::mesh::trace::pixel_ray;
 use view::mesh::walk::{shell_ray, walk_pixel_ray, walk_ray, walk_render, GpuMeshHit, WalkScene};
-use view::mesh::{gltf_io, MeshScene, Shape};
-use view::render::{DebugScales, DebugView, RenderConfig};
-use view::shade::Light;
+use view::mesh::{MeshScene, Shape};
+use view::render::{DebugScales, DebugView};
 use view::{Border, Surface};
 
-use crate::mesh::{bumps, camera, hits_base, write_gltf};
-
-fn seam_quad(depth: f64) -> MeshScene {
-    let tmp = tempfile::tempdir().unwrap();
-    let path = write_gltf(tmp.path(), true, true);
-    let mesh = gltf_io::load(&path, view::mesh::shapes::CENTRE).expect("loads");
-    MeshScene::new(mesh, depth, 1.0)
-}
+use crate::mesh::{bumps, camera, hits_base};
+use crate::mesh_gpu::{cfg, offscreen, seam_quad_scene};
 
 fn scenes(depth: f64) -> Vec<(&'static str, MeshScene)> {
     vec![
@@ -41,7 +33,7 @@ fn scenes(depth: f64) -> Vec<(&'static str, MeshScene)> {
             MeshScene::new(Shape::Cylinder.mesh(12), depth, 1.0),
         ),
         ("plane", MeshScene::new(Shape::Plane.mesh(4), depth, 1.0)),
-        ("seam-quad", seam_quad(depth)),
+        ("seam-quad", seam_quad_scene(depth)),
     ]
 }
 
@@ -177,36 +169,6 @@ fn shell_walks_are_watertight() {
 
 // -------------------------------------------------------------- GPU side ---
 
-fn require_gpu() -> bool {
-    std::env::var("SAFEZONE_REQUIRE_GPU").is_ok_and(|v| v == "1")
-}
-
-fn offscreen(s: &Surface, walk: &WalkScene) -> Option<MeshOffscreen> {
-    match MeshOffscreen::new(s, &MapEncodings::default(), walk) {
-        Ok(r) => Some(r),
-        Err(GpuError::NoAdapter(e)) if !require_gpu() => {
-            eprintln!("skipped: no adapter ({e})");
-            None
-        }
-        Err(e) => panic!("GPU mesh renderer: {e}"),
-    }
-}
-
-fn cfg(
-    camera: Camera,
-    method: Method,
-    params: MarchParams,
-    debug: Option<DebugView>,
-) -> RenderConfig {
-    RenderConfig {
-        camera,
-        method,
-        params,
-        light: Light::default(),
-        debug,
-    }
-}
-
 fn covered(rgba: &[u8]) -> Vec<bool> {
     rgba.chunks(4).map(|p| p[..3] != [0, 0, 0]).collect()
 }
@@ -233,7 +195,7 @@ fn gpu_shell_draws_agree_with_the_box_draw_and_the_twin() {
             "torus",
             MeshScene::new(Shape::Torus.mesh(24), depth as f64, 2.0),
         ),
-        ("seam-quad", seam_quad(depth as f64)),
+        ("seam-quad", seam_quad_scene(depth as f64)),
     ] {
         let walk = WalkScene::new(&scene);
         let Some(mut gpu) = offscreen(&s, &walk) else {

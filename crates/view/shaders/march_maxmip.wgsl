@@ -271,6 +271,47 @@ fn sz_patch_none(h: vec4<f32>, u0: f32, v0: f32, d: vec3<f32>, tau: f32, f_end: 
     return SzPatchSolve(-1.0, f_end, clamp(u0 + tau * d.x, 0.0, 1.0), clamp(v0 + tau * d.y, 0.0, 1.0), h);
 }
 
+struct SzMaxMipStep {
+    cell: vec2<i32>,
+    level: u32,
+    // The ray left a clamped map.
+    out: bool,
+}
+
+// One step of the pyramid walk past the exit of cell (ci, cj) at level k
+// (x, y: its block [xlo, xhi] × [ylo, yhi], exit distances ax, ay): the next
+// cell, then ascend while its parent is not the old cell's (at most top
+// times). Twin of MaxMipWalk::advance; shared by maxmip and combined.
+fn sz_maxmip_advance(cell: vec2<i32>, k0: u32, top: u32, a_exit: f32, ax_y: vec2<f32>, e: vec2<f32>, d: vec2<f32>, block: vec4<i32>, n: vec2<i32>, wrap: bool) -> SzMaxMipStep {
+    let oi = cell.x;
+    let oj = cell.y;
+    var ci = cell.x;
+    var cj = cell.y;
+    let a = a_exit;
+    if ax_y.x <= a_exit {
+        ci = select(block.x - 1, block.y + 1, d.x > 0.0);
+    } else if d.x != 0.0 {
+        let c = clamp(sz_maxmip_cell_of(e.x + a * d.x, d.x, n.x, wrap), block.x, block.y);
+        ci = select(min(c, ci), max(c, ci), d.x > 0.0);
+    }
+    if ax_y.y <= a_exit {
+        cj = select(block.z - 1, block.w + 1, d.y > 0.0);
+    } else if d.y != 0.0 {
+        let c = clamp(sz_maxmip_cell_of(e.y + a * d.y, d.y, n.y, wrap), block.z, block.w);
+        cj = select(min(c, cj), max(c, cj), d.y > 0.0);
+    }
+    if !wrap && (ci < -1 || ci > n.x - 1 || cj < -1 || cj > n.y - 1) {
+        return SzMaxMipStep(vec2<i32>(ci, cj), k0, true);
+    }
+    var k = k0;
+    while k < top
+        && (sz_maxmip_block(ci, k + 1u, n.x, wrap) != sz_maxmip_block(oi, k + 1u, n.x, wrap)
+            || sz_maxmip_block(cj, k + 1u, n.y, wrap) != sz_maxmip_block(oj, k + 1u, n.y, wrap)) {
+        k += 1u;
+    }
+    return SzMaxMipStep(vec2<i32>(ci, cj), k, false);
+}
+
 // maxmip: the hierarchical walk; twin of march_maxmip.
 fn sz_march_maxmip(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzMarchResult {
     var probe = sz_probe_new(surf, r);
@@ -322,30 +363,14 @@ fn sz_march_maxmip(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> SzM
         if a_exit >= alpha_x {
             return sz_miss(&probe);
         }
-        let oi = ci;
-        let oj = cj;
         a = a_exit;
-        if ax <= a_exit {
-            ci = select(xlo - 1, xhi + 1, dx > 0.0);
-        } else if dx != 0.0 {
-            let c = clamp(sz_maxmip_cell_of(xe + a * dx, dx, nx, wrap), xlo, xhi);
-            ci = select(min(c, ci), max(c, ci), dx > 0.0);
-        }
-        if ay <= a_exit {
-            cj = select(ylo - 1, yhi + 1, dy > 0.0);
-        } else if dy != 0.0 {
-            let c = clamp(sz_maxmip_cell_of(ye + a * dy, dy, ny, wrap), ylo, yhi);
-            cj = select(min(c, cj), max(c, cj), dy > 0.0);
-        }
-        if !wrap && (ci < -1 || ci > nx - 1 || cj < -1 || cj > ny - 1) {
+        let step = sz_maxmip_advance(vec2<i32>(ci, cj), k, top, a_exit, vec2<f32>(ax, ay), vec2<f32>(xe, ye), vec2<f32>(dx, dy), vec4<i32>(xlo, xhi, ylo, yhi), vec2<i32>(nx, ny), wrap);
+        if step.out {
             return sz_miss(&probe);
         }
-        // Ascend while the new cell's parent is not the old cell's (at most top times).
-        while k < top
-            && (sz_maxmip_block(ci, k + 1u, nx, wrap) != sz_maxmip_block(oi, k + 1u, nx, wrap)
-                || sz_maxmip_block(cj, k + 1u, ny, wrap) != sz_maxmip_block(oj, k + 1u, ny, wrap)) {
-            k += 1u;
-        }
+        ci = step.cell.x;
+        cj = step.cell.y;
+        k = step.level;
     }
     probe.capped = true;
     return sz_miss(&probe);
@@ -528,29 +553,14 @@ fn sz_march_combined(surf: SzSurface, r: SzPrismRay, params: SzMarchParams) -> S
             return sz_miss(&probe);
         }
         // MaxMipWalk::advance.
-        let oi = ci;
-        let oj = cj;
         a = a_exit;
-        if ax <= a_exit {
-            ci = select(xlo - 1, xhi + 1, dx > 0.0);
-        } else if dx != 0.0 {
-            let c = clamp(sz_maxmip_cell_of(xe + a * dx, dx, nx, wrap), xlo, xhi);
-            ci = select(min(c, ci), max(c, ci), dx > 0.0);
-        }
-        if ay <= a_exit {
-            cj = select(ylo - 1, yhi + 1, dy > 0.0);
-        } else if dy != 0.0 {
-            let c = clamp(sz_maxmip_cell_of(ye + a * dy, dy, ny, wrap), ylo, yhi);
-            cj = select(min(c, cj), max(c, cj), dy > 0.0);
-        }
-        if !wrap && (ci < -1 || ci > nx - 1 || cj < -1 || cj > ny - 1) {
+        let step = sz_maxmip_advance(vec2<i32>(ci, cj), k, top, a_exit, vec2<f32>(ax, ay), vec2<f32>(xe, ye), vec2<f32>(dx, dy), vec4<i32>(xlo, xhi, ylo, yhi), vec2<i32>(nx, ny), wrap);
+        if step.out {
             return sz_miss(&probe);
         }
-        while k < top
-            && (sz_maxmip_block(ci, k + 1u, nx, wrap) != sz_maxmip_block(oi, k + 1u, nx, wrap)
-                || sz_maxmip_block(cj, k + 1u, ny, wrap) != sz_maxmip_block(oj, k + 1u, ny, wrap)) {
-            k += 1u;
-        }
+        ci = step.cell.x;
+        cj = step.cell.y;
+        k = step.level;
     }
     probe.capped = true;
     return sz_miss(&probe);

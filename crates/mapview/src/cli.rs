@@ -21,12 +21,13 @@ use std::time::Instant;
 
 use clap::{Parser, ValueEnum};
 
-use crate::output::hits_exr::{write_hits_exr, HitsError};
+use crate::output::hits_exr::{write_hits_exr, HitChannels, HitsError};
 use crate::output::write_png;
 use view::camera::{Camera, CameraError, CameraSpec};
+use view::gpu::{FromHitBuffer, GpuError, MapEncodings, Offscreen};
 use view::load::{load_surface_with, LoadError, LoadOptions};
 use view::march::{MarchParams, Method, MethodSpec, ParamError, Skips, ZoneMode};
-use view::render::{render_cpu, DebugView, Frame, RenderConfig};
+use view::render::{render_cpu, DebugView, Frame, PixelHit, RenderConfig};
 use view::shade::{roughness_shininess, Light, Material, MaterialError, Shadows, MIN_ROUGHNESS};
 use view::Surface;
 
@@ -659,20 +660,20 @@ pub struct RunSummary {
     pub timing: Option<view::gpu::Timing>,
 }
 
-fn summarize(backend: Backend, seconds: f64, frame: &Frame) -> RunSummary {
-    let inside: Vec<_> = frame.hits.iter().filter(|h| h.in_prism).collect();
-    let n = inside.len().max(1) as f64;
+/// The summary of a rendered frame of either geometry.
+pub(crate) fn summarize<H: PixelHit>(
+    backend: Backend,
+    seconds: f64,
+    frame: &Frame<H>,
+) -> RunSummary {
+    let c = frame.counts();
     RunSummary {
         backend,
         seconds,
-        in_prism: inside.len(),
-        hits: inside.iter().filter(|h| h.hit).count(),
-        // `+ 0.0`: an empty f64 sum is −0.0, printed "-0.00".
-        mean_fetches: (
-            inside.iter().map(|h| h.height_fetches as f64).sum::<f64>() / n + 0.0,
-            inside.iter().map(|h| h.zone_fetches as f64).sum::<f64>() / n + 0.0,
-        ),
-        capped: inside.iter().filter(|h| h.capped).count(),
+        in_prism: c.in_volume,
+        hits: c.hits,
+        mean_fetches: c.mean_fetches,
+        capped: c.capped,
         timing: None,
     }
 }
@@ -717,28 +718,60 @@ fn render_config(cfg: &ViewConfig, surface: &Surface) -> Result<RenderConfig, Ca
     })
 }
 
-/// The GPU path: `Ok(None)` when `auto` (`fallback`) may fall back to the
-/// CPU, after a one-line notice: the GPU failed for its environment or a limit
-/// ([`view::gpu::GpuError::is_environment_or_limit`]), at any stage.
-fn render_on_gpu(
+/// Renders on the backend `cfg` asks for, quad or mesh alike: the GPU
+/// through `gpu(fallback)` (`Ok(None)`: `auto` falls back to the CPU), the
+/// CPU through `cpu`; with `cpu_only` (the method or view runs on the CPU
+/// only) `auto` picks the CPU and `--backend gpu` is refused by `gpu`.
+pub(crate) fn render_on<H>(
     cfg: &ViewConfig,
+    cpu_only: bool,
+    gpu: impl FnOnce(bool) -> Result<Option<(Frame<H>, RunSummary)>, RunError>,
+    cpu: impl FnOnce() -> (Frame<H>, RunSummary),
+) -> Result<(Frame<H>, RunSummary), RunError> {
+    Ok(match cfg.backend {
+        Backend::Cpu => cpu(),
+        Backend::Auto if cpu_only => cpu(),
+        Backend::Auto => match gpu(true)? {
+            Some(r) => r,
+            None => cpu(),
+        },
+        Backend::Gpu => gpu(false)?.expect("no fallback asked for"),
+    })
+}
+
+/// `render` timed on the CPU, with its summary.
+pub(crate) fn timed_cpu<H: PixelHit>(render: impl FnOnce() -> Frame<H>) -> (Frame<H>, RunSummary) {
+    let t = Instant::now();
+    let frame = render();
+    let summary = summarize(Backend::Cpu, t.elapsed().as_secs_f64(), &frame);
+    (frame, summary)
+}
+
+/// One frame of the offscreen host `make` builds (a quad's or a mesh's
+/// renderer), read back as records `H`, and with `--frames` the timing; a
+/// GPU error becomes `Ok(None)` where `auto` (`fallback`) may fall back to
+/// the CPU after a one-line notice (an environment or limit error,
+/// [`view::gpu::GpuError::is_environment_or_limit`], at any stage).
+pub(crate) fn render_offscreen<H: PixelHit + FromHitBuffer>(
+    cfg: &ViewConfig,
+    rc: &RenderConfig,
     fallback: bool,
-) -> Result<Option<(Frame, RunSummary)>, RunError> {
-    use view::gpu::{MapEncodings, Offscreen};
-    let surface = load(cfg)?;
-    check_maps(cfg, &surface)?;
-    let encodings = mapgen::read_manifest(&cfg.bundle)
-        .map(|m| MapEncodings::from_manifest(&m))
-        .unwrap_or_default();
-    let rc = render_config(cfg, &surface)?;
-    let gpu = || -> Result<(Frame, RunSummary), view::gpu::GpuError> {
-        let mut renderer = Offscreen::new(&surface, &encodings)?;
+    make: impl FnOnce() -> Result<Offscreen, GpuError>,
+) -> Result<Option<(Frame<H>, RunSummary)>, RunError> {
+    let gpu = || -> Result<(Frame<H>, RunSummary), GpuError> {
+        let mut r = make()?;
         let t = Instant::now();
-        let frame = renderer.render_config(&rc)?;
-        let seconds = t.elapsed().as_secs_f64();
-        let mut summary = summarize(Backend::Gpu, seconds, &frame);
+        let frame = r.render_frame::<H>(rc)?;
+        let mut summary = summarize(Backend::Gpu, t.elapsed().as_secs_f64(), &frame);
         if let Some(n) = cfg.frames {
-            summary.timing = Some(renderer.time_frames(&rc, n.max(1))?);
+            summary.timing = Some(r.time_frames(rc, n.max(1))?);
+            if r.renderer().is_mesh() {
+                let drawn = match r.renderer().slot_geometry(0) {
+                    Some(view::gpu::pipeline::Geometry::Shell) => "the prism shell",
+                    _ => "the root box",
+                };
+                eprintln!("mapview: timed frames rasterized {drawn}");
+            }
         }
         Ok((frame, summary))
     };
@@ -753,19 +786,54 @@ fn render_on_gpu(
     }
 }
 
+/// The bundle's map encodings for the GPU upload (detected where the
+/// manifest cannot be read).
+pub(crate) fn encodings(cfg: &ViewConfig) -> MapEncodings {
+    mapgen::read_manifest(&cfg.bundle)
+        .map(|m| MapEncodings::from_manifest(&m))
+        .unwrap_or_default()
+}
+
+/// Writes the frame's PNG at `-o` and, with `--hits`, its records as EXR
+/// (each atomically), quad or mesh alike.
+pub(crate) fn write_outputs<H: HitChannels>(
+    cfg: &ViewConfig,
+    frame: &Frame<H>,
+) -> Result<(), RunError> {
+    let output = cfg.output.clone().expect("-o is required without --window");
+    write_png(frame, &output).map_err(|source| RunError::Png {
+        path: output.clone(),
+        source,
+    })?;
+    if let Some(p) = &cfg.hits {
+        write_hits_exr(frame, p)?;
+    }
+    Ok(())
+}
+
+/// `--window`, quad or mesh alike: the interactive viewer over `surface`
+/// (with `mesh`, the mesh layer), its title `name`; `camera` places the
+/// GPU camera of an orbit for a window size (the quad's prism or the mesh's
+/// centre); `look_at_distance`: the orbit's distance when `--look-at` gave
+/// the camera.
 #[cfg(feature = "window")]
-fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
-    use crate::window::{run_window, Orbit, WindowOptions};
+pub(crate) fn open_window(
+    cfg: &ViewConfig,
+    surface: &Surface,
+    rc: &RenderConfig,
+    name: String,
+    look_at_distance: f32,
+    camera: impl Fn(&CameraSpec, u32, u32) -> Camera + 'static,
+    mesh: Option<view::mesh::walk::WalkScene>,
+) -> Result<RunSummary, RunError> {
+    use crate::window::{run_mesh_window, run_window, Orbit, WindowOptions};
+    use view::gpu::Renderer;
+    use view::render::DebugScales;
     if cfg.spec().is_combined() {
         return Err(RunError::NotOnGpu(cfg.spec().name()));
     }
-    use view::gpu::{MapEncodings, Renderer};
-    use view::render::DebugScales;
-    let surface = load(cfg)?;
-    check_maps(cfg, &surface)?;
-    let encodings = mapgen::read_manifest(&cfg.bundle)
-        .map(|m| MapEncodings::from_manifest(&m))
-        .unwrap_or_default();
+    Renderer::check_gpu(rc.method, rc.debug).map_err(RunError::Gpu)?;
+    let encodings = encodings(cfg);
     let (angle, azimuth, distance, fov) = match cfg.camera {
         CameraSpec::Orbit {
             angle_deg,
@@ -773,18 +841,8 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
             distance,
             fov_deg,
         } => (angle_deg, azimuth_deg, distance, fov_deg),
-        CameraSpec::LookAt { fov_deg, .. } => (0.0, -90.0, 1.6, fov_deg),
+        CameraSpec::LookAt { fov_deg, .. } => (0.0, -90.0, look_at_distance, fov_deg),
     };
-    let rc = render_config(cfg, &surface)?;
-    Renderer::check_gpu(rc.method, rc.debug).map_err(RunError::Gpu)?;
-    // Fixed debug scales in the window (the CPU scales each frame to its own
-    // maximum; a live view keeps them steady): iterations of a full march; the
-    // depth view's range is the prism's, set per frame by the window.
-    let scales = DebugScales {
-        steps: (cfg.params.samples * 1.75).max(1.0),
-        depth: [0.0, 1.0],
-    };
-    let (mw, mh, depth) = (surface.width, surface.height, surface.depth);
     let make = move |o: &Orbit, w: u32, h: u32| -> Camera {
         let spec = CameraSpec::Orbit {
             angle_deg: o.theta_deg,
@@ -792,13 +850,8 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
             distance: o.distance,
             fov_deg: fov,
         };
-        Camera::new(&spec, mw, mh, depth, w.max(1), h.max(1)).expect("orbit values kept in range")
+        camera(&spec, w.max(1), h.max(1))
     };
-    let name = cfg
-        .bundle
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| cfg.bundle.display().to_string());
     let opts = WindowOptions {
         name,
         orbit: Orbit {
@@ -811,12 +864,22 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
         params: rc.params,
         light: rc.light,
         debug: rc.debug,
-        scales,
+        // Fixed debug scales in the window (the CPU scales each frame to its
+        // own maximum; a live view keeps them steady): iterations of a full
+        // march; the depth view's range is the prism's or the shell's box,
+        // set per frame by the window.
+        scales: DebugScales {
+            steps: (cfg.params.samples * 1.75).max(1.0),
+            depth: [0.0, 1.0],
+        },
         screenshot: cfg.screenshot.clone(),
         frames: cfg.frames,
     };
-    run_window(&surface, &encodings, opts, Box::new(make))
-        .map_err(|e| RunError::Window(e.to_string()))?;
+    match mesh {
+        Some(m) => run_mesh_window(surface, &encodings, opts, Box::new(make), m),
+        None => run_window(surface, &encodings, opts, Box::new(make)),
+    }
+    .map_err(|e| RunError::Window(e.to_string()))?;
     Ok(RunSummary {
         backend: Backend::Gpu,
         seconds: 0.0,
@@ -829,22 +892,26 @@ fn run_window(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
 }
 
 #[cfg(not(feature = "window"))]
-fn run_window(_cfg: &ViewConfig) -> Result<RunSummary, RunError> {
+pub(crate) fn open_window(
+    _cfg: &ViewConfig,
+    _surface: &Surface,
+    _rc: &RenderConfig,
+    _name: String,
+    _look_at_distance: f32,
+    _camera: impl Fn(&CameraSpec, u32, u32) -> Camera + 'static,
+    _mesh: Option<view::mesh::walk::WalkScene>,
+) -> Result<RunSummary, RunError> {
     Err(RunError::Window(
         "this mapview was built without the `window` feature".into(),
     ))
 }
 
-fn render_on_cpu(cfg: &ViewConfig, notice: bool) -> Result<(Frame, RunSummary), RunError> {
-    let _ = notice;
-    let surface = load(cfg)?;
-    check_maps(cfg, &surface)?;
-    let rc = render_config(cfg, &surface)?;
-    let t = Instant::now();
-    let frame = render_cpu(&surface, &rc);
-    let seconds = t.elapsed().as_secs_f64();
-    let summary = summarize(Backend::Cpu, seconds, &frame);
-    Ok((frame, summary))
+/// The bundle's name for titles.
+pub(crate) fn bundle_name(cfg: &ViewConfig) -> String {
+    cfg.bundle
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| cfg.bundle.display().to_string())
 }
 
 /// Renders as `cfg` says and writes the outputs.
@@ -852,29 +919,30 @@ pub fn run(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
     if let Some(mesh) = &cfg.mesh {
         return crate::mesh_run::run_mesh(cfg, mesh);
     }
+    let surface = load(cfg)?;
+    check_maps(cfg, &surface)?;
+    let rc = render_config(cfg, &surface)?;
     if cfg.window {
-        return run_window(cfg);
+        let (w, h, depth) = (surface.width, surface.height, surface.depth);
+        let camera = move |spec: &CameraSpec, sw, sh| {
+            Camera::new(spec, w, h, depth, sw, sh).expect("orbit values kept in range")
+        };
+        return open_window(cfg, &surface, &rc, bundle_name(cfg), 1.6, camera, None);
     }
     // `exact` and the `error` view need the exact tracer: CPU only (auto
     // picks the CPU for them; --backend gpu reports it).
     let cpu_only = cfg.spec().cpu_only() || cfg.debug == Some(DebugView::Error);
-    let (frame, summary) = match cfg.backend {
-        Backend::Cpu => render_on_cpu(cfg, false)?,
-        Backend::Auto if cpu_only => render_on_cpu(cfg, false)?,
-        Backend::Auto => match render_on_gpu(cfg, true)? {
-            Some(r) => r,
-            None => render_on_cpu(cfg, true)?,
+    let (frame, summary) = render_on(
+        cfg,
+        cpu_only,
+        |fallback| {
+            render_offscreen(cfg, &rc, fallback, || {
+                Offscreen::new(&surface, &encodings(cfg))
+            })
         },
-        Backend::Gpu => render_on_gpu(cfg, false)?.expect("no fallback asked for"),
-    };
-    let output = cfg.output.clone().expect("-o is required without --window");
-    write_png(&frame, &output).map_err(|source| RunError::Png {
-        path: output.clone(),
-        source,
-    })?;
-    if let Some(p) = &cfg.hits {
-        write_hits_exr(&frame, p)?;
-    }
+        || timed_cpu(|| render_cpu(&surface, &rc)),
+    )?;
+    write_outputs(cfg, &frame)?;
     Ok(summary)
 }
 

@@ -6,18 +6,20 @@
 //! times N GPU frames. `--window` opens the interactive viewer on the mesh.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
-use crate::output::write_png;
-use view::camera::{Camera, CameraError};
+use view::camera::{Camera, CameraError, CameraSpec};
+use view::gpu::Offscreen;
 use view::load::LoadError;
 use view::mesh::shapes::CENTRE;
-use view::mesh::trace::{MeshFrame, MeshHit};
-use view::mesh::walk::{walk_pixel_ray, GpuMeshHit, WalkScene};
+use view::mesh::trace::MeshHit;
+use view::mesh::walk::WalkScene;
 use view::mesh::{gltf_io, render_mesh_cpu, MeshError, MeshScene, Shape};
-use view::render::{DebugView, Frame, RenderConfig};
+use view::render::{DebugView, RenderConfig};
 
-use crate::cli::{Backend, CliError, RunError, RunSummary, ViewConfig};
+use crate::cli::{
+    bundle_name, encodings, open_window, render_offscreen, render_on, timed_cpu, write_outputs,
+    Backend, CliError, RunError, RunSummary, ViewConfig,
+};
 
 /// Largest `--uv-scale`.
 pub const MAX_UV_SCALE: f64 = 1024.0;
@@ -139,11 +141,14 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
         light: cfg.light,
         debug: cfg.debug,
     };
-    if cfg.window && cfg.spec().is_combined() {
-        return Err(RunError::NotOnGpu(cfg.spec().name()));
-    }
     if cfg.window {
-        return mesh_window(cfg, &surface, &scene, &rc);
+        let depth = surface.depth;
+        let camera = move |spec: &CameraSpec, w, h| {
+            Camera::about(spec, CENTRE, depth, w, h).expect("orbit values kept in range")
+        };
+        let name = format!("{} on {}", bundle_name(cfg), scene.mesh.name);
+        let walk = WalkScene::new(&scene);
+        return open_window(cfg, &surface, &rc, name, 2.2, camera, Some(walk));
     }
     // combined has no mesh draw on the GPU yet (its WGSL twin runs in the
     // quad's host only): auto picks the CPU, --backend gpu refuses below.
@@ -152,244 +157,21 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
     if cfg.backend == Backend::Gpu && cfg.spec().is_combined() {
         return Err(RunError::NotOnGpu(cfg.spec().name()));
     }
-    let rendered = match cfg.backend {
-        Backend::Cpu => None,
-        Backend::Auto if cpu_only => None,
-        Backend::Auto => render_mesh_gpu(cfg, &surface, &scene, &rc, true, choice.box_draw)?,
-        Backend::Gpu => render_mesh_gpu(cfg, &surface, &scene, &rc, false, choice.box_draw)?,
-    };
-    let (frame, summary) = match rendered {
-        Some(r) => r,
-        None => {
-            let t = Instant::now();
-            let frame = render_mesh_cpu(&surface, &scene, &rc);
-            let seconds = t.elapsed().as_secs_f64();
-            let summary = summarize(Backend::Cpu, seconds, &frame);
-            (frame, summary)
-        }
-    };
-    let output = cfg.output.clone().expect("-o is required without --window");
-    let png = Frame {
-        width: frame.width,
-        height: frame.height,
-        hits: Vec::new(),
-        rgba: frame.rgba.clone(),
-    };
-    if let Some(p) = &cfg.hits {
-        crate::output::hits_exr::write_mesh_hits_exr(&frame, p)?;
-    }
-    write_png(&png, &output).map_err(|source| RunError::Png {
-        path: output.clone(),
-        source,
-    })?;
+    let walk = WalkScene::new(&scene);
+    let (frame, summary) = render_on(
+        cfg,
+        cpu_only,
+        |fallback| {
+            render_offscreen::<MeshHit>(cfg, &rc, fallback, || {
+                let mut r = Offscreen::mesh(&surface, &encodings(cfg), &walk)?;
+                if choice.box_draw {
+                    r.set_draw(view::gpu::mesh::MeshDraw::Hull);
+                }
+                Ok(r)
+            })
+        },
+        || timed_cpu(|| render_mesh_cpu(&surface, &scene, &rc)),
+    )?;
+    write_outputs(cfg, &frame)?;
     Ok(summary)
-}
-
-fn summarize(backend: Backend, seconds: f64, frame: &MeshFrame) -> RunSummary {
-    let inside: Vec<_> = frame.hits.iter().filter(|h| h.in_shell).collect();
-    let n = inside.len().max(1) as f64;
-    RunSummary {
-        backend,
-        seconds,
-        in_prism: inside.len(),
-        hits: inside.iter().filter(|h| h.hit).count(),
-        mean_fetches: (
-            inside.iter().map(|h| h.height_fetches as f64).sum::<f64>() / n + 0.0,
-            inside.iter().map(|h| h.zone_fetches as f64).sum::<f64>() / n + 0.0,
-        ),
-        capped: inside.iter().filter(|h| h.capped).count(),
-        timing: None,
-    }
-}
-
-/// A GPU mesh hit as the CPU reference's record (for `--hits` and the
-/// summary): `α = t / |far − near|` on the camera's ray `o + α·w`.
-pub fn mesh_hit_of(g: &GpuMeshHit, ray_len: f32) -> MeshHit {
-    let hit = g.is_hit();
-    let n = f64::NAN;
-    MeshHit {
-        in_shell: g.in_shell(),
-        hit,
-        alpha: if hit {
-            g.hit[0] as f64 / ray_len as f64
-        } else {
-            n
-        },
-        point: if hit {
-            [g.hit[1] as f64, g.hit[2] as f64, g.hit[3] as f64]
-        } else {
-            [n; 3]
-        },
-        triangle: if hit { g.ids[0] } else { u32::MAX },
-        bary: if hit {
-            [g.bary[0] as f64, g.bary[1] as f64, g.bary[2] as f64]
-        } else {
-            [n; 3]
-        },
-        stu: if hit {
-            [g.stu[0], g.stu[1], g.stu[2]]
-        } else {
-            [f32::NAN; 3]
-        },
-        height_fetches: g.counts[0],
-        zone_fetches: g.counts[1],
-        iterations: g.counts[2],
-        segments: g.ids[1],
-        capped: g.capped(),
-        wall: g.counts[3] & view::mesh::walk::HIT_FLAG_WALL != 0,
-    }
-}
-
-/// The GPU path: `Ok(None)` when `auto` (`fallback`) may fall back to the
-/// CPU after a one-line notice (an environment or limit error).
-fn render_mesh_gpu(
-    cfg: &ViewConfig,
-    surface: &view::Surface,
-    scene: &MeshScene,
-    rc: &RenderConfig,
-    fallback: bool,
-    box_draw: bool,
-) -> Result<Option<(MeshFrame, RunSummary)>, RunError> {
-    use view::gpu::mesh_offscreen::MeshOffscreen;
-    use view::gpu::MapEncodings;
-    let encodings = mapgen::read_manifest(&cfg.bundle)
-        .map(|m| MapEncodings::from_manifest(&m))
-        .unwrap_or_default();
-    let walk = WalkScene::new(scene);
-    let gpu = || -> Result<(MeshFrame, RunSummary), view::gpu::GpuError> {
-        let mut r = MeshOffscreen::new(surface, &encodings, &walk)?;
-        if box_draw {
-            r.set_draw(view::gpu::mesh::MeshDraw::Hull);
-        }
-        let t = Instant::now();
-        let g = r.render_config(rc)?;
-        let seconds = t.elapsed().as_secs_f64();
-        let hits = g
-            .hits
-            .as_deref()
-            .unwrap_or(&[])
-            .iter()
-            .enumerate()
-            .map(|(i, h)| mesh_hit_of(h, walk_pixel_ray(&rc.camera, i).2))
-            .collect();
-        let frame = MeshFrame {
-            width: g.width,
-            height: g.height,
-            hits,
-            rgba: g.rgba,
-        };
-        let mut summary = summarize(Backend::Gpu, seconds, &frame);
-        if let Some(n) = cfg.frames {
-            summary.timing = Some(r.time_frames(rc, n.max(1))?);
-            let drawn = match r.renderer().slot_geometry(0) {
-                Some(view::gpu::pipeline::Geometry::Shell) => "the prism shell",
-                _ => "the root box",
-            };
-            eprintln!("mapview: timed frames rasterized {drawn}");
-        }
-        Ok((frame, summary))
-    };
-    match gpu() {
-        Ok(r) => Ok(Some(r)),
-        Err(e) if fallback && e.is_environment_or_limit() => {
-            eprintln!("mapview: {e}; rendering on the CPU");
-            Ok(None)
-        }
-        Err(e) if fallback => Err(RunError::AutoGpu(e)),
-        Err(e) => Err(RunError::Gpu(e)),
-    }
-}
-
-/// `--window` with `--mesh`: the interactive viewer drawing the mesh layer.
-#[cfg(feature = "window")]
-fn mesh_window(
-    cfg: &ViewConfig,
-    surface: &view::Surface,
-    scene: &MeshScene,
-    rc: &RenderConfig,
-) -> Result<RunSummary, RunError> {
-    use crate::window::{run_mesh_window, Orbit, WindowOptions};
-    use view::camera::CameraSpec;
-    use view::gpu::{MapEncodings, Renderer};
-    use view::render::DebugScales;
-    Renderer::check_gpu(rc.method, rc.debug).map_err(RunError::Gpu)?;
-    let encodings = mapgen::read_manifest(&cfg.bundle)
-        .map(|m| MapEncodings::from_manifest(&m))
-        .unwrap_or_default();
-    let (angle, azimuth, distance, fov) = match cfg.camera {
-        CameraSpec::Orbit {
-            angle_deg,
-            azimuth_deg,
-            distance,
-            fov_deg,
-        } => (angle_deg, azimuth_deg, distance, fov_deg),
-        CameraSpec::LookAt { fov_deg, .. } => (0.0, -90.0, 2.2, fov_deg),
-    };
-    let depth = surface.depth;
-    let make = move |o: &Orbit, w: u32, h: u32| -> Camera {
-        let spec = CameraSpec::Orbit {
-            angle_deg: o.theta_deg,
-            azimuth_deg: o.phi_deg,
-            distance: o.distance,
-            fov_deg: fov,
-        };
-        Camera::about(&spec, view::mesh::shapes::CENTRE, depth, w.max(1), h.max(1))
-            .expect("orbit values kept in range")
-    };
-    let name = format!(
-        "{} on {}",
-        cfg.bundle
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| cfg.bundle.display().to_string()),
-        scene.mesh.name
-    );
-    let opts = WindowOptions {
-        name,
-        orbit: Orbit {
-            theta_deg: angle,
-            phi_deg: azimuth,
-            distance,
-        },
-        size: (rc.camera.width, rc.camera.height),
-        method: rc.method,
-        params: rc.params,
-        light: rc.light,
-        debug: rc.debug,
-        scales: DebugScales {
-            steps: (cfg.params.samples * 1.75).max(1.0),
-            depth: [0.0, 1.0],
-        },
-        screenshot: cfg.screenshot.clone(),
-        frames: cfg.frames,
-    };
-    run_mesh_window(
-        surface,
-        &encodings,
-        opts,
-        Box::new(make),
-        WalkScene::new(scene),
-    )
-    .map_err(|e| RunError::Window(e.to_string()))?;
-    Ok(RunSummary {
-        backend: Backend::Gpu,
-        seconds: 0.0,
-        in_prism: 0,
-        hits: 0,
-        mean_fetches: (0.0, 0.0),
-        capped: 0,
-        timing: None,
-    })
-}
-
-#[cfg(not(feature = "window"))]
-fn mesh_window(
-    _cfg: &ViewConfig,
-    _surface: &view::Surface,
-    _scene: &MeshScene,
-    _rc: &RenderConfig,
-) -> Result<RunSummary, RunError> {
-    Err(RunError::Window(
-        "this mapview was built without the `window` feature".into(),
-    ))
 }

@@ -33,7 +33,6 @@ use winit::keyboard::{Key, NamedKey};
 use winit::window::{Window, WindowId};
 
 use view::camera::Camera;
-use view::gpu::mesh_offscreen::MeshOffscreen;
 use view::gpu::pipeline::DEPTH_FORMAT;
 use view::gpu::readback::TextureReadback;
 use view::gpu::shader::GPU_VIEWS;
@@ -488,25 +487,14 @@ impl App {
                 None => {
                     // The surface cannot be copied from: render the same frame
                     // with the offscreen host on the same device.
-                    match &self.mesh {
+                    let ctx = st.ctx.clone();
+                    let mut off = match &self.mesh {
                         Some(m) => {
-                            let mut off = MeshOffscreen::with_context(
-                                st.ctx.clone(),
-                                &self.surface,
-                                &self.encodings,
-                                m,
-                            )?;
-                            off.render(&cfg, &scales, false)?.rgba
+                            Offscreen::mesh_with_context(ctx, &self.surface, &self.encodings, m)?
                         }
-                        None => {
-                            let mut off = Offscreen::with_context(
-                                st.ctx.clone(),
-                                &self.surface,
-                                &self.encodings,
-                            )?;
-                            off.render(&cfg, &scales, false)?.rgba
-                        }
-                    }
+                        None => Offscreen::with_context(ctx, &self.surface, &self.encodings)?,
+                    };
+                    off.render(&cfg, &scales, false)?.rgba
                 }
             };
             write_png(&path, w, h, &rgba).map_err(|reason| WindowError::Screenshot {

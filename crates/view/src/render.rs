@@ -243,15 +243,57 @@ pub fn hit_depth(view_proj: &[[f32; 4]; 4], scale: [f32; 3], p: [f32; 3]) -> f32
     (row(2) / row(3)).clamp(0.0, 1.0)
 }
 
-/// A rendered frame.
+/// What every per-pixel record says whatever the geometry it was traced
+/// over — the quad's [`HitRecord`] (prism-space entry, direction and hit),
+/// a mesh's [`crate::mesh::trace::MeshHit`] (world hit, triangle,
+/// barycentrics): summaries, images and counts are written once against it.
+pub trait PixelHit {
+    /// The ray meets the volume marched: the prism (quad) or the shell (mesh).
+    fn in_volume(&self) -> bool;
+    /// The method reports a hit.
+    fn is_hit(&self) -> bool;
+    /// Height fetches.
+    fn height_fetches(&self) -> u32;
+    /// Zone (and other runtime-map) fetches.
+    fn zone_fetches(&self) -> u32;
+    /// Loop iterations.
+    fn iterations(&self) -> u32;
+    /// A loop cap was reached.
+    fn is_capped(&self) -> bool;
+}
+
+impl PixelHit for HitRecord {
+    fn in_volume(&self) -> bool {
+        self.in_prism
+    }
+    fn is_hit(&self) -> bool {
+        self.hit
+    }
+    fn height_fetches(&self) -> u32 {
+        self.height_fetches
+    }
+    fn zone_fetches(&self) -> u32 {
+        self.zone_fetches
+    }
+    fn iterations(&self) -> u32 {
+        self.iterations
+    }
+    fn is_capped(&self) -> bool {
+        self.capped
+    }
+}
+
+/// A rendered frame: the image and one record per pixel, of the quad
+/// ([`HitRecord`], the default) or of a mesh
+/// ([`crate::mesh::trace::MeshFrame`] = `Frame<MeshHit>`).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Frame {
+pub struct Frame<H = HitRecord> {
     /// Width in pixels.
     pub width: u32,
     /// Height in pixels.
     pub height: u32,
     /// Per-pixel results, row-major from the top-left pixel.
-    pub hits: Vec<HitRecord>,
+    pub hits: Vec<H>,
     /// 8-bit sRGB RGBA, row-major from the top-left pixel.
     pub rgba: Vec<u8>,
 }
@@ -277,6 +319,43 @@ pub fn prism_depth_range(camera: &Camera, surface: &Surface) -> [f32; 2] {
     } else {
         [0.0, 1.0]
     }
+}
+
+impl<H: PixelHit> Frame<H> {
+    /// Pixels whose ray met the volume, hits, mean height and zone fetches
+    /// over the former, and capped pixels among them.
+    pub fn counts(&self) -> FrameCounts {
+        let inside: Vec<&H> = self.hits.iter().filter(|h| h.in_volume()).collect();
+        let n = inside.len().max(1) as f64;
+        FrameCounts {
+            in_volume: inside.len(),
+            hits: inside.iter().filter(|h| h.is_hit()).count(),
+            // `+ 0.0`: an empty f64 sum is −0.0, printed "-0.00".
+            mean_fetches: (
+                inside
+                    .iter()
+                    .map(|h| h.height_fetches() as f64)
+                    .sum::<f64>()
+                    / n
+                    + 0.0,
+                inside.iter().map(|h| h.zone_fetches() as f64).sum::<f64>() / n + 0.0,
+            ),
+            capped: inside.iter().filter(|h| h.is_capped()).count(),
+        }
+    }
+}
+
+/// What [`Frame::counts`] counts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameCounts {
+    /// Pixels whose ray met the prism or shell.
+    pub in_volume: usize,
+    /// Pixels with a hit.
+    pub hits: usize,
+    /// Mean height and zone fetches over the pixels in the volume.
+    pub mean_fetches: (f64, f64),
+    /// Pixels in the volume where a loop cap was reached.
+    pub capped: usize,
 }
 
 impl Frame {

@@ -7,7 +7,8 @@
 
 use std::path::Path;
 
-use view::render::Frame;
+use view::mesh::trace::MeshHit;
+use view::render::{Frame, HitRecord, PixelHit};
 
 /// Channel names in the order documented above.
 pub const CHANNELS: [&str; 11] = [
@@ -25,11 +26,20 @@ pub struct HitsError {
     pub source: exr::error::Error,
 }
 
-/// The eleven channel planes of `frame`, in [`CHANNELS`] order.
-pub fn planes(frame: &Frame) -> Vec<Vec<f32>> {
-    let mut out = vec![Vec::with_capacity(frame.hits.len()); CHANNELS.len()];
-    for h in &frame.hits {
-        let v = [
+/// A per-pixel record written as EXR channels: the quad's [`HitRecord`]
+/// ([`CHANNELS`]), a mesh's [`MeshHit`] ([`MESH_CHANNELS`]).
+pub trait HitChannels: PixelHit {
+    /// The channel names, in the order of [`HitChannels::values`].
+    const NAMES: &'static [&'static str];
+    /// This pixel's value of every channel.
+    fn values(&self) -> Vec<f32>;
+}
+
+impl HitChannels for HitRecord {
+    const NAMES: &'static [&'static str] = &CHANNELS;
+    fn values(&self) -> Vec<f32> {
+        let h = self;
+        vec![
             h.entry[0],
             h.entry[1],
             h.entry[2],
@@ -41,37 +51,16 @@ pub fn planes(frame: &Frame) -> Vec<Vec<f32>> {
             h.point[1],
             h.point[2],
             h.fetches() as f32,
-        ];
-        for (plane, x) in out.iter_mut().zip(v) {
-            plane.push(x);
-        }
+        ]
     }
-    out
 }
 
-/// Writes the per-pixel results of `frame` to `path` (atomically: an earlier
-/// file there survives a failed write).
-pub fn write_hits_exr(frame: &Frame, path: &Path) -> Result<(), HitsError> {
-    write_channels_exr((frame.width, frame.height), &CHANNELS, planes(frame), path)
-}
-
-/// Per-pixel results of a mesh frame: channels `alpha` (world ray parameter,
-/// NaN for a miss), `W.x W.y W.z` (world hit point), `P.s P.t P.z` (texture-
-/// space hit), `triangle` (index in the mesh, NaN for a miss; exact up to
-/// 2^24), `B.0 B.1 B.2` (barycentrics in it), `fetches`.
-pub const MESH_CHANNELS: [&str; 12] = [
-    "alpha", "W.x", "W.y", "W.z", "P.s", "P.t", "P.z", "triangle", "B.0", "B.1", "B.2", "fetches",
-];
-
-/// Writes the per-pixel results of a mesh frame ([`MESH_CHANNELS`]).
-pub fn write_mesh_hits_exr(
-    frame: &view::mesh::trace::MeshFrame,
-    path: &Path,
-) -> Result<(), HitsError> {
-    let mut out = vec![Vec::with_capacity(frame.hits.len()); MESH_CHANNELS.len()];
-    for h in &frame.hits {
+impl HitChannels for MeshHit {
+    const NAMES: &'static [&'static str] = &MESH_CHANNELS;
+    fn values(&self) -> Vec<f32> {
+        let h = self;
         let tri = if h.hit { h.triangle as f32 } else { f32::NAN };
-        let v = [
+        vec![
             h.alpha as f32,
             h.point[0] as f32,
             h.point[1] as f32,
@@ -84,13 +73,34 @@ pub fn write_mesh_hits_exr(
             h.bary[1] as f32,
             h.bary[2] as f32,
             (h.height_fetches + h.zone_fetches) as f32,
-        ];
-        for (plane, x) in out.iter_mut().zip(v) {
+        ]
+    }
+}
+
+/// The channel planes of `frame`, in [`HitChannels::NAMES`] order.
+pub fn planes<H: HitChannels>(frame: &Frame<H>) -> Vec<Vec<f32>> {
+    let mut out = vec![Vec::with_capacity(frame.hits.len()); H::NAMES.len()];
+    for h in &frame.hits {
+        for (plane, x) in out.iter_mut().zip(h.values()) {
             plane.push(x);
         }
     }
-    write_channels_exr((frame.width, frame.height), &MESH_CHANNELS, out, path)
+    out
 }
+
+/// Writes the per-pixel results of `frame` to `path` (atomically: an earlier
+/// file there survives a failed write).
+pub fn write_hits_exr<H: HitChannels>(frame: &Frame<H>, path: &Path) -> Result<(), HitsError> {
+    write_channels_exr((frame.width, frame.height), H::NAMES, planes(frame), path)
+}
+
+/// Per-pixel results of a mesh frame: channels `alpha` (world ray parameter,
+/// NaN for a miss), `W.x W.y W.z` (world hit point), `P.s P.t P.z` (texture-
+/// space hit), `triangle` (index in the mesh, NaN for a miss; exact up to
+/// 2^24), `B.0 B.1 B.2` (barycentrics in it), `fetches`.
+pub const MESH_CHANNELS: [&str; 12] = [
+    "alpha", "W.x", "W.y", "W.z", "P.s", "P.t", "P.z", "triangle", "B.0", "B.1", "B.2", "fetches",
+];
 
 fn write_channels_exr(
     (width, height): (u32, u32),
@@ -129,7 +139,6 @@ fn write_channels_exr(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use view::render::HitRecord;
 
     #[test]
     fn round_trips_named_channels_with_nan_misses() {

@@ -91,7 +91,7 @@ impl GpuContext {
             memory_hints: wgpu::MemoryHints::Performance,
             trace: wgpu::Trace::Off,
         }))
-        .map_err(|e| GpuError::Device(e.to_string()))?;
+        .map_err(|e| GpuError::device("creating the device", e))?;
         let adapter_name = format!("{} ({:?}, {})", info.name, info.backend, info.driver_info)
             .replace(" ()", "")
             .replace(", )", ")");

@@ -273,6 +273,11 @@ impl Renderer {
         Ok(r)
     }
 
+    /// Whether this renderer draws a mesh (else the quad).
+    pub fn is_mesh(&self) -> bool {
+        self.mesh.is_some()
+    }
+
     /// Number of prisms uploaded (0: the quad).
     pub fn prism_count(&self) -> usize {
         self.mesh.as_ref().map_or(0, |m| m.prism_count)

@@ -5,7 +5,10 @@
 //!   device, queue and target formats; `prepare` writes one draw's parameters
 //!   into a uniform slot, `draw` records it into the host's render pass.
 //! * [`offscreen`]: [`Offscreen`], a host owning a device, targets and the hit
-//!   buffer: offscreen frames, read back, and frame timing.
+//!   buffer: offscreen frames of a quad or a mesh renderer, read back, and
+//!   frame timing.
+//! * [`mesh`]: mesh draws of the [`Renderer`] (shell and box draws, the
+//!   mesh's storage buffers).
 //! * [`readback`]: padded texture rows and buffer mapping.
 //! * [`timing`]: median frame times (timestamp queries or wall clock).
 //! * [`device`]: adapter and device for the hosts here (the adapter's limits,
@@ -26,7 +29,6 @@
 pub mod bindings;
 pub mod device;
 pub mod mesh;
-pub mod mesh_offscreen;
 pub mod offscreen;
 pub mod pipeline;
 pub mod readback;
@@ -37,14 +39,21 @@ pub mod timing;
 pub mod uniforms;
 
 pub use device::GpuContext;
-pub use offscreen::{GpuFrame, Offscreen};
+pub use offscreen::{FromHitBuffer, GpuFrame, HitBuffer, Offscreen};
 pub use renderer::{GpuMaps, Renderer, Targets};
 pub use shader::{ColorOutput, ShaderVariant, ShadingOptions};
 pub use textures::{Encoding, MapEncodings};
 pub use timing::{Timing, TimingSource};
 
+/// A wgpu error carried as the [`std::error::Error::source`] of a
+/// [`GpuError`].
+pub type WgpuSource = std::sync::Arc<dyn std::error::Error + Send + Sync + 'static>;
+
 /// Why the GPU renderer cannot do what was asked, split by who is at fault.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+/// wgpu's own errors are the source (`std::error::Error::source`), not part
+/// of the message.
+#[derive(Debug, Clone, thiserror::Error)]
+#[non_exhaustive]
 pub enum GpuError {
     /// Environment: no adapter (no Vulkan/Metal/DX12/GL driver, or none usable).
     #[error("no GPU adapter: {0}")]
@@ -57,9 +66,16 @@ pub enum GpuError {
         /// The missing capability.
         what: String,
     },
-    /// Environment: device creation, submission, readback or a lost device.
-    #[error("GPU device error: {0}")]
-    Device(String),
+    /// Environment: device creation, submission, readback, an allocation
+    /// or a lost device.
+    #[error("GPU device error: {what}")]
+    Device {
+        /// What failed.
+        what: String,
+        /// wgpu's error, where it gave one.
+        #[source]
+        source: Option<WgpuSource>,
+    },
     /// Bad data or parameters: the method or view needs a map the bundle lacks.
     #[error("{needed_by} needs the {map} map, which the bundle does not have")]
     MissingMap {
@@ -121,6 +137,25 @@ impl From<crate::wgsl::WgslError> for GpuError {
 }
 
 impl GpuError {
+    /// A device error: `what` failed with wgpu's error `source`.
+    pub fn device(
+        what: impl Into<String>,
+        source: impl std::error::Error + Send + Sync + 'static,
+    ) -> GpuError {
+        GpuError::Device {
+            what: what.into(),
+            source: Some(std::sync::Arc::new(source)),
+        }
+    }
+
+    /// A device error without an error from wgpu.
+    pub fn device_msg(what: impl Into<String>) -> GpuError {
+        GpuError::Device {
+            what: what.into(),
+            source: None,
+        }
+    }
+
     /// Whether the error is the environment's or a limit of the adapter (no
     /// adapter, a missing capability, a device failure, a size over the
     /// adapter's limits): the CPU renderer could still draw the frame, so an
@@ -131,7 +166,7 @@ impl GpuError {
             self,
             GpuError::NoAdapter(_)
                 | GpuError::Unsupported { .. }
-                | GpuError::Device(_)
+                | GpuError::Device { .. }
                 | GpuError::TooLarge { .. }
                 | GpuError::BufferTooLarge { .. }
         )

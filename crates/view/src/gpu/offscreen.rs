@@ -1,7 +1,8 @@
-//! [`Offscreen`]: a host of the [`Renderer`] that owns its device
-//! ([`GpuContext`]), an `Rgba8Unorm` colour target, a depth target and the
-//! per-pixel hit buffer, and reads frames back. Used by the `mapview` CLI, the
-//! report's timings and the agreement tests.
+//! [`Offscreen`]: a host of the [`Renderer`] — a quad's or a mesh's, one
+//! code path — that owns its device ([`GpuContext`]), an `Rgba8Unorm`
+//! colour target, a depth target and the per-pixel hit buffer (in the
+//! layout of the renderer's geometry, [`HitBuffer`]), and reads frames back.
+//! Used by the `mapview` CLI, the report's timings and the agreement tests.
 
 use super::pipeline::DEPTH_FORMAT;
 use super::readback::{read_buffer, TextureReadback};
@@ -10,7 +11,10 @@ use super::textures::{self, MapEncodings};
 use super::timing::{median, DrawTimer, PassTimer, Timing, TimingSource};
 use super::uniforms::{hit_record, GpuHit};
 use super::{GpuContext, GpuError};
-use crate::render::{DebugScales, DebugView, Frame, RenderConfig};
+use crate::camera::Camera;
+use crate::mesh::trace::MeshHit;
+use crate::mesh::walk::{mesh_scales, walk_pixel_ray, GpuMeshHit, WalkScene};
+use crate::render::{DebugScales, DebugView, Frame, HitRecord, RenderConfig};
 use crate::Surface;
 
 /// Format of the offscreen colour target.
@@ -26,32 +30,127 @@ pub struct GpuFrame {
     /// RGBA8, row-major, tightly packed; pixels without a fragment are opaque black.
     pub rgba: Vec<u8>,
     /// Per-pixel hit records (row-major) when asked for.
-    pub hits: Option<Vec<GpuHit>>,
+    pub hits: Option<HitBuffer>,
+}
+
+impl GpuFrame {
+    /// The quad's hit records, when asked for and the renderer is a quad's.
+    pub fn quad_hits(&self) -> Option<&[GpuHit]> {
+        self.hits.as_ref().and_then(HitBuffer::quad)
+    }
+
+    /// The mesh's hit records, when asked for and the renderer is a mesh's.
+    pub fn mesh_hits(&self) -> Option<&[GpuMeshHit]> {
+        self.hits.as_ref().and_then(HitBuffer::mesh)
+    }
+}
+
+/// A frame's hit buffer, read back in the layout of the renderer's geometry
+/// (the WGSL hosts write different records: the quad's prism-space ray and
+/// hit, the mesh's world hit, triangle and barycentrics).
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum HitBuffer {
+    /// A quad renderer's records (the CPU's [`HitRecord`] through
+    /// [`hit_record`]).
+    Quad(Vec<GpuHit>),
+    /// A mesh renderer's records; pixels outside the rasterized box are all
+    /// zero.
+    Mesh(Vec<GpuMeshHit>),
+}
+
+impl HitBuffer {
+    /// The quad's records (`None` for a mesh's).
+    pub fn quad(&self) -> Option<&[GpuHit]> {
+        match self {
+            HitBuffer::Quad(h) => Some(h),
+            HitBuffer::Mesh(_) => None,
+        }
+    }
+
+    /// The mesh's records (`None` for a quad's).
+    pub fn mesh(&self) -> Option<&[GpuMeshHit]> {
+        match self {
+            HitBuffer::Mesh(h) => Some(h),
+            HitBuffer::Quad(_) => None,
+        }
+    }
+
+    /// Pixels held.
+    pub fn len(&self) -> usize {
+        match self {
+            HitBuffer::Quad(h) => h.len(),
+            HitBuffer::Mesh(h) => h.len(),
+        }
+    }
+
+    /// Whether no pixel is held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The debug views' scales of this frame: its maximum iteration count and
+    /// depth range, as the CPU measures them ([`DebugScales::of_hits`] of
+    /// the quad's records, [`mesh_scales`] of the mesh's).
+    pub fn debug_scales(&self) -> DebugScales {
+        match self {
+            HitBuffer::Quad(h) => {
+                DebugScales::of_hits(&h.iter().map(hit_record).collect::<Vec<HitRecord>>())
+            }
+            HitBuffer::Mesh(h) => mesh_scales(h),
+        }
+    }
+}
+
+/// CPU records a frame's [`HitBuffer`] converts into: the quad's
+/// [`HitRecord`] ([`hit_record`]), a mesh's [`MeshHit`]
+/// ([`GpuMeshHit::record`] on the pixel's walk ray).
+pub trait FromHitBuffer: Sized {
+    /// The records of `hits` (rendered with `camera`), `None` when the
+    /// buffer holds the other geometry's.
+    fn from_hits(hits: &HitBuffer, camera: &Camera) -> Option<Vec<Self>>;
+}
+
+impl FromHitBuffer for HitRecord {
+    fn from_hits(hits: &HitBuffer, _: &Camera) -> Option<Vec<Self>> {
+        Some(hits.quad()?.iter().map(hit_record).collect())
+    }
+}
+
+impl FromHitBuffer for MeshHit {
+    fn from_hits(hits: &HitBuffer, camera: &Camera) -> Option<Vec<Self>> {
+        let h = hits.mesh()?;
+        Some(
+            h.iter()
+                .enumerate()
+                .map(|(i, g)| g.record(walk_pixel_ray(camera, i).2))
+                .collect(),
+        )
+    }
 }
 
 /// Render targets of one size.
-pub(super) struct Frames {
-    pub(super) width: u32,
-    pub(super) height: u32,
-    pub(super) color: wgpu::Texture,
-    pub(super) color_view: wgpu::TextureView,
-    pub(super) depth_view: wgpu::TextureView,
-    pub(super) readback: TextureReadback,
-    pub(super) hits: Option<(wgpu::Buffer, wgpu::Buffer)>,
+struct Frames {
+    width: u32,
+    height: u32,
+    color: wgpu::Texture,
+    color_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+    readback: TextureReadback,
+    hits: Option<(wgpu::Buffer, wgpu::Buffer)>,
 }
 
 impl Frames {
     /// Whether these targets serve a `width × height` frame with (`hits`) or
     /// without a hit buffer.
-    pub(super) fn fit(&self, width: u32, height: u32, hits: bool) -> bool {
+    fn fit(&self, width: u32, height: u32, hits: bool) -> bool {
         self.width == width && self.height == height && self.hits.is_some() == hits
     }
 
     /// Colour and depth targets of `width × height`, their readback, and with
     /// `hit_bytes` a storage hit buffer and its readback of that size
-    /// (`label` prefixes the objects' labels). Shared by [`Offscreen`] and the
-    /// mesh host (`super::mesh_offscreen`).
-    pub(super) fn new(
+    /// (`label` prefixes the objects' labels).
+    fn new(
         dev: &wgpu::Device,
         width: u32,
         height: u32,
@@ -125,26 +224,74 @@ pub struct Offscreen {
 }
 
 impl Offscreen {
-    /// Uploads `surface` to a new headless device.
+    /// The targets every offscreen renderer draws into: [`COLOR_FORMAT`]
+    /// and [`DEPTH_FORMAT`], one sample, standard depth (`Less`).
+    pub fn targets() -> Targets {
+        Targets::new(COLOR_FORMAT, Some(DEPTH_FORMAT))
+    }
+
+    /// Uploads `surface` to a new headless device: a quad.
     pub fn new(surface: &Surface, encodings: &MapEncodings) -> Result<Self, GpuError> {
         Self::with_context(GpuContext::headless()?, surface, encodings)
     }
 
-    /// Uploads `surface` to an existing device.
+    /// Uploads `surface` to an existing device: a quad.
     pub fn with_context(
         ctx: GpuContext,
         surface: &Surface,
         encodings: &MapEncodings,
     ) -> Result<Self, GpuError> {
-        let targets = Targets::new(COLOR_FORMAT, Some(DEPTH_FORMAT));
-        let renderer = Renderer::new(
-            &ctx.device,
-            &ctx.queue,
-            targets,
-            &ctx.adapter_name,
-            surface,
-            encodings,
-        )?;
+        Self::with_renderer(ctx, |ctx, targets| {
+            Renderer::new(
+                &ctx.device,
+                &ctx.queue,
+                targets,
+                &ctx.adapter_name,
+                surface,
+                encodings,
+            )
+        })
+    }
+
+    /// Uploads `surface` and the flattened mesh `scene` to a new headless
+    /// device: the displaced mesh.
+    pub fn mesh(
+        surface: &Surface,
+        encodings: &MapEncodings,
+        scene: &WalkScene,
+    ) -> Result<Self, GpuError> {
+        Self::mesh_with_context(GpuContext::headless()?, surface, encodings, scene)
+    }
+
+    /// Uploads `surface` and `scene` to an existing device: the displaced
+    /// mesh.
+    pub fn mesh_with_context(
+        ctx: GpuContext,
+        surface: &Surface,
+        encodings: &MapEncodings,
+        scene: &WalkScene,
+    ) -> Result<Self, GpuError> {
+        Self::with_renderer(ctx, |ctx, targets| {
+            Renderer::mesh_from_walk(
+                &ctx.device,
+                &ctx.queue,
+                targets,
+                &ctx.adapter_name,
+                surface,
+                encodings,
+                scene,
+            )
+        })
+    }
+
+    /// A host of the renderer `make` builds on `ctx` for
+    /// [`Offscreen::targets`] (a quad's, a mesh's, or one over maps shared
+    /// with other renderers).
+    pub fn with_renderer(
+        ctx: GpuContext,
+        make: impl FnOnce(&GpuContext, Targets) -> Result<Renderer, GpuError>,
+    ) -> Result<Self, GpuError> {
+        let renderer = make(&ctx, Self::targets())?;
         let timer = PassTimer::new(&ctx.device, &ctx.queue);
         Ok(Offscreen {
             ctx,
@@ -160,6 +307,12 @@ impl Offscreen {
         &self.renderer
     }
 
+    /// How the following frames rasterize a mesh
+    /// ([`super::mesh::MeshDraw`]; no effect on a quad).
+    pub fn set_draw(&mut self, mode: super::mesh::MeshDraw) {
+        self.renderer.set_draw(mode);
+    }
+
     /// The adapter's name (for reports).
     pub fn adapter_name(&self) -> &str {
         &self.ctx.adapter_name
@@ -168,6 +321,15 @@ impl Offscreen {
     /// Formats of the uploaded maps (height, dilation, erosion), for reports.
     pub fn formats(&self) -> [Option<wgpu::TextureFormat>; 3] {
         self.renderer.formats()
+    }
+
+    /// Bytes of one hit-buffer pixel of this renderer's geometry.
+    fn hit_bytes_per_pixel(&self) -> u64 {
+        if self.renderer.is_mesh() {
+            super::mesh::MESH_HIT_BYTES
+        } else {
+            std::mem::size_of::<GpuHit>() as u64
+        }
     }
 
     fn ensure_frames(&mut self, width: u32, height: u32, hits: bool) -> Result<(), GpuError> {
@@ -184,30 +346,27 @@ impl Offscreen {
             width as usize,
             height as usize,
         )?;
-        let hit_bytes = width as u64 * height as u64 * std::mem::size_of::<GpuHit>() as u64;
+        let per_pixel = self.hit_bytes_per_pixel();
+        let hit_bytes = width as u64 * height as u64 * per_pixel;
         if hits && !self.ctx.fragment_storage {
             return Err(GpuError::Unsupported {
                 adapter: adapter.clone(),
                 what: "storage buffers written from the fragment stage (the hit buffer)".into(),
             });
         }
+        let mesh = self.renderer.is_mesh();
         if hits {
-            let max = self
-                .ctx
-                .limits
-                .max_storage_buffer_binding_size
-                .min(self.ctx.limits.max_buffer_size);
-            if hit_bytes > max {
-                return Err(GpuError::BufferTooLarge {
-                    what: format!(
-                        "the hit buffer of a {width}×{height} image ({} bytes per pixel)",
-                        std::mem::size_of::<GpuHit>()
-                    ),
-                    bytes: hit_bytes,
-                    max,
-                    adapter: adapter.clone(),
-                });
-            }
+            let what = if mesh {
+                "mesh hit buffer"
+            } else {
+                "hit buffer"
+            };
+            super::mesh::check_storage(
+                format!("the {what} of a {width}×{height} image ({per_pixel} bytes per pixel)"),
+                hit_bytes,
+                &self.ctx.limits,
+                adapter,
+            )?;
         }
         if self
             .frames
@@ -221,13 +380,14 @@ impl Offscreen {
             width,
             height,
             hits.then_some(hit_bytes),
-            "",
+            if mesh { "mesh " } else { "" },
         ));
         Ok(())
     }
 
-    /// Records one frame of slot 0: clears the targets (black, depth 1),
-    /// draws, and with `timed` writes and resolves the pass timestamps.
+    /// Records one frame of slot 0: clears the targets (black, depth 1) and
+    /// the hit buffer, draws, and with `timed` writes and resolves the pass
+    /// timestamps.
     fn encode(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -287,10 +447,14 @@ impl Offscreen {
         self.ctx.queue.submit([encoder.finish()]);
         let rgba = f.readback.read(&self.ctx.device)?;
         let hits = match &f.hits {
-            Some((_, rb)) => Some(bytemuck::pod_collect_to_vec::<u8, GpuHit>(&read_buffer(
-                &self.ctx.device,
-                rb,
-            )?)),
+            Some((_, rb)) => {
+                let bytes = read_buffer(&self.ctx.device, rb)?;
+                Some(if self.renderer.is_mesh() {
+                    HitBuffer::Mesh(bytemuck::pod_collect_to_vec(&bytes))
+                } else {
+                    HitBuffer::Quad(bytemuck::pod_collect_to_vec(&bytes))
+                })
+            }
             None => None,
         };
         Ok(GpuFrame {
@@ -301,33 +465,58 @@ impl Offscreen {
         })
     }
 
-    /// Renders a CPU render configuration on the GPU and returns the same
-    /// [`Frame`] the CPU path does (hit records always read back). The steps
-    /// and depth views are scaled to the frame's maximum iteration count and α
-    /// range like the CPU's ([`DebugScales::of_hits`]), measured from the hit
-    /// buffer of a first pass of the same frame.
-    pub fn render_config(&mut self, cfg: &RenderConfig) -> Result<Frame, GpuError> {
-        let mut frame = self.render(cfg, &DebugScales::default(), true)?;
-        let records = |f: &mut GpuFrame| -> Vec<crate::render::HitRecord> {
-            f.hits
-                .take()
-                .expect("hits asked for")
-                .iter()
-                .map(hit_record)
-                .collect()
-        };
-        let mut hits = records(&mut frame);
+    /// Renders `cfg` with the hit buffer, the steps and depth views scaled
+    /// to the frame's own maximum iteration count and depth range like the
+    /// CPU's ([`HitBuffer::debug_scales`]), measured from the hit buffer of
+    /// a first pass of the same frame.
+    pub fn render_hits(&mut self, cfg: &RenderConfig) -> Result<GpuFrame, GpuError> {
+        let frame = self.render(cfg, &DebugScales::default(), true)?;
         if matches!(cfg.debug, Some(DebugView::Steps | DebugView::Depth)) {
-            let scales = DebugScales::of_hits(&hits);
-            frame = self.render(cfg, &scales, true)?;
-            hits = records(&mut frame);
+            let scales = frame
+                .hits
+                .as_ref()
+                .map(HitBuffer::debug_scales)
+                .unwrap_or_default();
+            return self.render(cfg, &scales, true);
         }
+        Ok(frame)
+    }
+
+    /// [`Offscreen::render_hits`] as the CPU path's [`Frame`] of records
+    /// `H` — [`HitRecord`] for a quad renderer, [`MeshHit`] for a mesh's
+    /// ([`FromHitBuffer`]); records of the other geometry are a
+    /// [`GpuError::Params`], not a misreading.
+    pub fn render_frame<H: FromHitBuffer>(
+        &mut self,
+        cfg: &RenderConfig,
+    ) -> Result<Frame<H>, GpuError> {
+        let frame = self.render_hits(cfg)?;
+        let hits = frame
+            .hits
+            .as_ref()
+            .and_then(|b| H::from_hits(b, &cfg.camera))
+            .ok_or_else(|| {
+                GpuError::Params(format!(
+                    "this {} renderer's hit records are not {}",
+                    if self.renderer.is_mesh() {
+                        "mesh"
+                    } else {
+                        "quad"
+                    },
+                    std::any::type_name::<H>()
+                ))
+            })?;
         Ok(Frame {
             width: frame.width,
             height: frame.height,
             hits,
             rgba: frame.rgba,
         })
+    }
+
+    /// A quad's [`Offscreen::render_frame`] (the CPU's [`HitRecord`]s).
+    pub fn render_config(&mut self, cfg: &RenderConfig) -> Result<Frame, GpuError> {
+        self.render_frame(cfg)
     }
 
     /// Renders `frames` frames of `cfg` (after one warm-up frame that also
@@ -342,9 +531,10 @@ impl Offscreen {
         Renderer::check_gpu(cfg.method, cfg.debug)?;
         self.ensure_frames(cfg.camera.width, cfg.camera.height, false)?;
         let f = self.frames.take().expect("frames just ensured");
-        let result = if self.ctx.features.contains(
+        let inside = self.ctx.features.contains(
             wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES,
-        ) {
+        );
+        let result = if inside {
             self.time_between_draws(&f, cfg, frames)
         } else {
             self.time_into(&f, cfg, frames)
@@ -368,6 +558,8 @@ impl Offscreen {
         result
     }
 
+    /// Between-draw timing; per pass when the device cannot make the query
+    /// set.
     fn time_between_draws(
         &mut self,
         f: &Frames,
@@ -380,10 +572,9 @@ impl Offscreen {
         if self.draw_timer.as_ref().is_none_or(|t| t.draws() < most) {
             self.draw_timer = DrawTimer::new(&self.ctx.device, &self.ctx.queue, most);
         }
-        let timer = self
-            .draw_timer
-            .as_ref()
-            .ok_or_else(|| GpuError::Device("timestamp queries inside passes".into()))?;
+        let Some(timer) = self.draw_timer.as_ref() else {
+            return self.time_into(f, cfg, frames);
+        };
         self.renderer
             .prepare(0, cfg, &DebugScales::default(), None)?;
         let mut times = Vec::with_capacity(frames.max(1));

@@ -25,7 +25,7 @@ pub fn wait_idle(device: &wgpu::Device) -> Result<(), GpuError> {
     device
         .poll(wgpu::PollType::wait_indefinitely())
         .map(|_| ())
-        .map_err(|e| GpuError::Device(format!("waiting for the GPU: {e}")))
+        .map_err(|e| GpuError::device("waiting for the GPU", e))
 }
 
 /// Maps `buffer` for reading after the submitted work, copies it out, unmaps.
@@ -37,12 +37,12 @@ pub fn read_buffer(device: &wgpu::Device, buffer: &wgpu::Buffer) -> Result<Vec<u
     wait_idle(device)?;
     match rx.recv() {
         Ok(Ok(())) => {}
-        Ok(Err(e)) => return Err(GpuError::Device(format!("mapping a readback buffer: {e}"))),
-        Err(_) => return Err(GpuError::Device("readback buffer was never mapped".into())),
+        Ok(Err(e)) => return Err(GpuError::device("mapping a readback buffer", e)),
+        Err(_) => return Err(GpuError::device_msg("readback buffer was never mapped")),
     }
     let data = buffer
         .get_mapped_range(..)
-        .map_err(|e| GpuError::Device(format!("reading a mapped buffer: {e:?}")))?
+        .map_err(|e| GpuError::device("reading a mapped buffer", e))?
         .to_vec();
     buffer.unmap();
     Ok(data)

@@ -165,12 +165,10 @@ pub struct GpuMaps {
     surface: SzSurface,
     wrap: bool,
     normal_map: bool,
-    height_tex: MapTexture,
-    dilation_tex: Option<MapTexture>,
-    erosion_tex: Option<MapTexture>,
-    maxmip_tex: Option<MapTexture>,
-    cone_tex: Option<MapTexture>,
-    material_tex: Option<MapTexture>,
+    /// The uploaded maps, keyed by the binding that reads each (the
+    /// binding table, [`Binding`]: a new map kind is a new key, not a new
+    /// field); the height map is always there.
+    textures: HashMap<Binding, MapTexture>,
     roughness_map: bool,
     /// Levels in the uploaded height and zone chains (1: level 0 only).
     levels: u32,
@@ -275,6 +273,11 @@ impl Renderer {
 }
 
 impl GpuMaps {
+    /// The texture behind `binding`, if uploaded (`None` for buffers).
+    fn texture(&self, binding: Binding) -> Option<&MapTexture> {
+        self.textures.get(&binding)
+    }
+
     /// The adapter's name (errors and reports).
     pub fn adapter_name(&self) -> &str {
         &self.adapter_name
@@ -283,18 +286,10 @@ impl GpuMaps {
     /// Bytes of every uploaded texture, every mip level (what the bundle
     /// costs in GPU memory, once however many renderers draw it).
     pub fn bytes(&self) -> u64 {
-        [
-            Some(&self.height_tex),
-            self.dilation_tex.as_ref(),
-            self.erosion_tex.as_ref(),
-            self.maxmip_tex.as_ref(),
-            self.cone_tex.as_ref(),
-            self.material_tex.as_ref(),
-        ]
-        .into_iter()
-        .flatten()
-        .map(|t| texture_bytes(&t.texture))
-        .sum()
+        self.textures
+            .values()
+            .map(|t| texture_bytes(&t.texture))
+            .sum()
     }
 
     /// Uploads `surface`'s maps (encodings in `encodings`, detected where
@@ -456,17 +451,23 @@ impl GpuMaps {
                 )
             })
             .transpose()?;
+        let textures = [
+            (Binding::Height, Some(height_tex)),
+            (Binding::Dilation, dilation_tex),
+            (Binding::Erosion, erosion_tex),
+            (Binding::MaxMip, maxmip_tex),
+            (Binding::Cone, cone_tex),
+            (Binding::Material, material_tex),
+        ]
+        .into_iter()
+        .filter_map(|(b, t)| Some((b, t?)))
+        .collect();
         Ok(Arc::new(GpuMaps {
             adapter_name: adapter_name.to_string(),
             surface: SzSurface::of(surface),
             wrap: surface.border == crate::Border::Wrap,
             normal_map: surface.normals.is_some(),
-            height_tex,
-            dilation_tex,
-            erosion_tex,
-            maxmip_tex,
-            cone_tex,
-            material_tex,
+            textures,
             roughness_map: surface.material.as_ref().is_some_and(|m| m.roughness_map),
             levels: surface.level_count(),
         }))
@@ -478,25 +479,12 @@ impl Renderer {
     /// if uploaded: for other hosts of the WGSL library that bind the same
     /// maps (the mesh renderer, [`super::mesh`]). `None` for the buffers.
     pub fn map_view(&self, binding: Binding) -> Option<&wgpu::TextureView> {
-        match binding {
-            Binding::Height => Some(&self.maps.height_tex.view),
-            Binding::Dilation => self.maps.dilation_tex.as_ref().map(|t| &t.view),
-            Binding::Erosion => self.maps.erosion_tex.as_ref().map(|t| &t.view),
-            Binding::Cone => self.maps.cone_tex.as_ref().map(|t| &t.view),
-            Binding::MaxMip => self.maps.maxmip_tex.as_ref().map(|t| &t.view),
-            Binding::Material => self.maps.material_tex.as_ref().map(|t| &t.view),
-            _ => None,
-        }
+        self.maps.texture(binding).map(|t| &t.view)
     }
 
     /// Whether `map` was uploaded.
     pub fn has_map(&self, map: crate::march::RuntimeMap) -> bool {
-        match map {
-            RuntimeMap::Dilation => self.maps.dilation_tex.is_some(),
-            RuntimeMap::Erosion => self.maps.erosion_tex.is_some(),
-            RuntimeMap::MaxMip => self.maps.maxmip_tex.is_some(),
-            RuntimeMap::Cone => self.maps.cone_tex.is_some(),
-        }
+        self.maps.texture(Binding::of_map(map)).is_some()
     }
 
     /// The target formats the pipelines are built for.
@@ -511,7 +499,7 @@ impl Renderer {
 
     /// Bytes of the uploaded material map (0 without one), for reports.
     pub fn material_bytes(&self) -> u64 {
-        self.maps.material_tex.as_ref().map_or(0, |t| {
+        self.maps.texture(Binding::Material).map_or(0, |t| {
             t.texture.size().width as u64 * t.texture.size().height as u64 * 16
         })
     }
@@ -519,9 +507,9 @@ impl Renderer {
     /// Formats of the uploaded maps (height, dilation, erosion), for reports.
     pub fn formats(&self) -> [Option<wgpu::TextureFormat>; 3] {
         [
-            Some(self.maps.height_tex.format),
-            self.maps.dilation_tex.as_ref().map(|t| t.format),
-            self.maps.erosion_tex.as_ref().map(|t| t.format),
+            self.maps.texture(Binding::Height).map(|t| t.format),
+            self.maps.texture(Binding::Dilation).map(|t| t.format),
+            self.maps.texture(Binding::Erosion).map(|t| t.format),
         ]
     }
 
@@ -575,7 +563,7 @@ impl Renderer {
         let v = ShaderVariant {
             method: cfg.method,
             dilation: zones_skip || (combined && optional(RuntimeMap::Dilation)),
-            erosion: zones_skip && self.maps.erosion_tex.is_some(),
+            erosion: zones_skip && self.maps.texture(Binding::Erosion).is_some(),
             certificates: if combined {
                 Certificates::All
             } else {
@@ -598,9 +586,9 @@ impl Renderer {
                 } else {
                     Shadows::Off
                 },
-                albedo: cfg.debug.is_none() && self.maps.material_tex.is_some(),
+                albedo: cfg.debug.is_none() && self.maps.texture(Binding::Material).is_some(),
                 roughness_map: cfg.debug.is_none()
-                    && self.maps.material_tex.is_some()
+                    && self.maps.texture(Binding::Material).is_some()
                     && self.maps.roughness_map,
                 lod,
             },

@@ -276,10 +276,11 @@ pub fn upload_chain(
         );
     }
     if let Some(e) = pollster::block_on(oom.pop()) {
-        return Err(GpuError::Device(format!(
-            "{label}: the GPU could not allocate a {width}×{height} {format:?} texture ({} bytes): {e}",
+        let what = format!(
+            "{label}: the GPU could not allocate a {width}×{height} {format:?} texture ({} bytes)",
             levels.iter().map(|b| b.len() as u64).sum::<u64>()
-        )));
+        );
+        return Err(GpuError::device(what, e));
     }
     let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
     Ok(MapTexture {

@@ -44,7 +44,7 @@ use crate::camera::Camera;
 use crate::exact::ExactTracer;
 use crate::march::{exact_result, march, MarchParams, Method};
 use crate::ray::PRISM_FLOOR;
-use crate::render::{DebugView, RenderConfig, MISS};
+use crate::render::{DebugView, Frame, PixelHit, RenderConfig, MISS};
 use crate::shade::{height_normals, normal_at, shade, to_srgb8};
 use crate::{PrismRay, Surface};
 
@@ -345,17 +345,29 @@ pub fn trace_ray(
     out
 }
 
-/// A frame of a mesh scene.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MeshFrame {
-    /// Width in pixels.
-    pub width: u32,
-    /// Height in pixels.
-    pub height: u32,
-    /// Per-pixel results, row-major from the top-left pixel.
-    pub hits: Vec<MeshHit>,
-    /// 8-bit sRGB RGBA, row-major from the top-left pixel.
-    pub rgba: Vec<u8>,
+/// A frame of a mesh scene: the renderer's one [`Frame`] type with the
+/// mesh's records.
+pub type MeshFrame = Frame<MeshHit>;
+
+impl PixelHit for MeshHit {
+    fn in_volume(&self) -> bool {
+        self.in_shell
+    }
+    fn is_hit(&self) -> bool {
+        self.hit
+    }
+    fn height_fetches(&self) -> u32 {
+        self.height_fetches
+    }
+    fn zone_fetches(&self) -> u32 {
+        self.zone_fetches
+    }
+    fn iterations(&self) -> u32 {
+        self.iterations
+    }
+    fn is_capped(&self) -> bool {
+        self.capped
+    }
 }
 
 /// The world ray of pixel `i` in f64 (the camera's f32 ray, widened).

@@ -24,7 +24,7 @@
 
 use bytemuck::{Pod, Zeroable};
 
-use super::trace::MeshScene;
+use super::trace::{MeshHit, MeshScene};
 use crate::camera::Camera;
 use crate::march::{march, MarchParams, Method};
 use crate::ray::PRISM_FLOOR;
@@ -127,6 +127,47 @@ pub struct GpuMeshHit {
 }
 
 impl GpuMeshHit {
+    /// This GPU mesh hit as the CPU reference's record (the twin of the
+    /// quad's [`crate::gpu::uniforms::hit_record`]): `α = t / ray_len` on
+    /// the camera's ray `o + α·w` (`ray_len` = `|far − near|` of the pixel,
+    /// [`walk_pixel_ray`]).
+    pub fn record(&self, ray_len: f32) -> MeshHit {
+        let g = self;
+        let hit = g.is_hit();
+        let n = f64::NAN;
+        MeshHit {
+            in_shell: g.in_shell(),
+            hit,
+            alpha: if hit {
+                g.hit[0] as f64 / ray_len as f64
+            } else {
+                n
+            },
+            point: if hit {
+                [g.hit[1] as f64, g.hit[2] as f64, g.hit[3] as f64]
+            } else {
+                [n; 3]
+            },
+            triangle: if hit { g.ids[0] } else { u32::MAX },
+            bary: if hit {
+                [g.bary[0] as f64, g.bary[1] as f64, g.bary[2] as f64]
+            } else {
+                [n; 3]
+            },
+            stu: if hit {
+                [g.stu[0], g.stu[1], g.stu[2]]
+            } else {
+                [f32::NAN; 3]
+            },
+            height_fetches: g.counts[0],
+            zone_fetches: g.counts[1],
+            iterations: g.counts[2],
+            segments: g.ids[1],
+            capped: g.capped(),
+            wall: g.counts[3] & HIT_FLAG_WALL != 0,
+        }
+    }
+
     /// The ray met the shell.
     pub fn in_shell(&self) -> bool {
         self.counts[3] & HIT_FLAG_RAY != 0

@@ -10,7 +10,7 @@
 //! checks it).
 
 use super::ShaderVariant;
-use crate::march::Method;
+use crate::march::{Method, RuntimeMap};
 
 /// Which host shader a variant composes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -89,6 +89,17 @@ impl Binding {
             Binding::Prisms => 8,
             Binding::Nodes => 9,
             Binding::Frames => 10,
+        }
+    }
+
+    /// The texture binding that reads a runtime map (the one place a map
+    /// kind meets its binding).
+    pub const fn of_map(map: RuntimeMap) -> Binding {
+        match map {
+            RuntimeMap::Dilation => Binding::Dilation,
+            RuntimeMap::Erosion => Binding::Erosion,
+            RuntimeMap::MaxMip => Binding::MaxMip,
+            RuntimeMap::Cone => Binding::Cone,
         }
     }
 

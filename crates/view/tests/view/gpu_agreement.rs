@@ -518,7 +518,7 @@ fn run_surface_with(
         for (m, p, label) in &methods {
             let frame = r.render(&settings(cam, *m, *p), &SCALES, true).unwrap();
             let tag = format!("{name}-{theta}-{label}");
-            let hits = frame.hits.as_ref().unwrap();
+            let hits = frame.quad_hits().unwrap();
             let (st, diff) = compare(&tag, &surface, &cam, *m, *p, hits);
             eprintln!("{tag}: {st:?}");
             let mut bad = check(&tag, &st, end_to_end_hits);

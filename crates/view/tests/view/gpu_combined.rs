@@ -121,7 +121,7 @@ fn run(name: &str, surface: Surface, encodings: MapEncodings) {
         let frame = r
             .render(&settings(cam, Method::MaxMip, p), &SCALES, true)
             .unwrap();
-        let hits = frame.hits.as_ref().unwrap();
+        let hits = frame.quad_hits().unwrap();
         let (st, diff) = compare(&tag, &surface, &cam, Method::MaxMip, p, hits);
         let mut bad = check(&tag, &st, true);
         // Against the oracle on the GPU's own ray (module docs).
@@ -134,7 +134,7 @@ fn run(name: &str, surface: Surface, encodings: MapEncodings) {
         let mm = r
             .render(&settings(cam, Method::MaxMip, plain), &SCALES, true)
             .unwrap();
-        let (fc, fm) = (mean_fetches(hits), mean_fetches(mm.hits.as_ref().unwrap()));
+        let (fc, fm) = (mean_fetches(hits), mean_fetches(mm.quad_hits().unwrap()));
         if fc >= fm || fc.is_nan() {
             bad.push(format!(
                 "{tag}: GPU fetches {fc:.2} per pixel not below maxmip's {fm:.2}"

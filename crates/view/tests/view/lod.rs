@@ -467,7 +467,7 @@ fn gpu_lod_agrees_with_the_cpu_twin() {
                 ..cfg(cam, m, p.with_lod(lod))
             };
             let frame = r.render(&c, &DebugScales::default(), true).unwrap();
-            let gpu = frame.hits.expect("hit buffer asked for");
+            let gpu = frame.quad_hits().expect("hit buffer asked for");
             let cpu = trace_pixels(&s, &cam, m, &c.params);
             let (mut inside, mut coarse, mut level_diff) = (0usize, 0usize, 0usize);
             let (mut same_ray_hit, mut same_ray_alpha, mut both) = (0usize, 0usize, 0usize);

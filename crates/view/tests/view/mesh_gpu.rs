@@ -8,9 +8,8 @@ use std::collections::BTreeSet;
 
 use view::camera::Camera;
 use view::gpu::mesh::{layout_entries, MeshParams};
-use view::gpu::mesh_offscreen::MeshOffscreen;
 use view::gpu::ShaderVariant;
-use view::gpu::{GpuContext, GpuError, MapEncodings};
+use view::gpu::{GpuContext, GpuError, MapEncodings, Offscreen};
 use view::march::{MarchParams, Method, Skips};
 use view::mesh::oracle::trace_exact;
 use view::mesh::trace::{pixel_ray, trace_ray};
@@ -312,8 +311,8 @@ fn walk_handles_stiff_cases_without_nan() {
 
 // -------------------------------------------------------------- GPU side ---
 
-pub(crate) fn offscreen(s: &Surface, walk: &WalkScene) -> Option<MeshOffscreen> {
-    match MeshOffscreen::new(s, &MapEncodings::default(), walk) {
+pub(crate) fn offscreen(s: &Surface, walk: &WalkScene) -> Option<Offscreen> {
+    match Offscreen::mesh(s, &MapEncodings::default(), walk) {
         Ok(r) => Some(r),
         Err(GpuError::NoAdapter(e)) if !require_gpu() => {
             eprintln!("skipped: no adapter ({e})");
@@ -436,9 +435,9 @@ fn gpu_mesh_agrees_with_the_f32_twin() {
                 let g = gpu
                     .render(&c, &DebugScales::default(), true)
                     .expect("render");
-                let gh = g.hits.expect("hits");
+                let gh = g.mesh_hits().expect("hits");
                 let ch = walk_frame(&s, &walk, &cam, method, &params);
-                let (n, cov, hm, far) = compare(&gh, &ch, depth / 64.0);
+                let (n, cov, hm, far) = compare(gh, &ch, depth / 64.0);
                 let hits = ch.iter().filter(|h| h.is_hit()).count();
                 eprintln!("{name} {angle}/{az} {method:?}: {hits} hits of {n}; coverage diff {cov}, hit/miss diff {hm}, far {far}");
                 assert!(hits > 500, "{name}: too few hits to judge ({hits})");
@@ -498,8 +497,8 @@ fn gpu_mesh_images_agree_with_the_twin() {
     let params = MarchParams::new(64.0, 4, Skips::Count(0)).unwrap();
     for debug in [None, Some(DebugView::Normal), Some(DebugView::Depth)] {
         let c = cfg(cam, Method::Relief, params, debug);
-        let g = gpu.render_config(&c).expect("render");
-        let scales = view::mesh::walk::mesh_scales(g.hits.as_deref().unwrap());
+        let g = gpu.render_hits(&c).expect("render");
+        let scales = view::mesh::walk::mesh_scales(g.mesh_hits().unwrap());
         let (_, rgba) = walk_render(&s, &walk, &c, &scales);
         let bad = g
             .rgba
@@ -509,7 +508,15 @@ fn gpu_mesh_images_agree_with_the_twin() {
             .count();
         eprintln!("{debug:?}: {bad} of {} pixels beyond 2 levels", 64 * 64);
         assert!(bad * 100 <= 64 * 64, "{debug:?}: {bad}");
+        assert!(
+            g.quad_hits().is_none(),
+            "a mesh's hits are the mesh's layout"
+        );
     }
+    // The one offscreen host: the quad's CPU-frame conversion is refused for
+    // a mesh renderer (its records have another layout), not misread.
+    let c = cfg(cam, Method::Relief, params, None);
+    assert!(matches!(gpu.render_config(&c), Err(GpuError::Params(_))));
 }
 
 /// On the GPU every pixel whose ray meets the base mesh hits: sphere, cube,
@@ -536,7 +543,7 @@ fn gpu_mesh_is_watertight() {
             let g = gpu
                 .render(&c, &DebugScales::default(), true)
                 .expect("render");
-            let gh = g.hits.expect("hits");
+            let gh = g.mesh_hits().expect("hits");
             for (i, h) in gh.iter().enumerate() {
                 let (o, w) = pixel_ray(&cam, i);
                 if !hits_base(&scene, o, w) {
@@ -596,7 +603,7 @@ fn gpu_mesh_beyond_the_storage_limit_is_a_clear_error() {
     // 64 × 32 × 2 = 4096 triangles × 144 bytes > 64 KiB.
     let scene = MeshScene::new(Shape::Sphere.mesh(64), depth as f64, 1.0);
     let walk = WalkScene::new(&scene);
-    let e = match MeshOffscreen::with_context(small, &s, &MapEncodings::default(), &walk) {
+    let e = match Offscreen::mesh_with_context(small, &s, &MapEncodings::default(), &walk) {
         Ok(_) => panic!("a prism buffer over the limit was accepted"),
         Err(e) => e,
     };

@@ -85,3 +85,114 @@ fn window_renders_frames_and_saves_a_screenshot() {
         "screenshot mostly dark: {lit} of {n} pixels lit"
     );
 }
+
+/// Runs `mapview ARGS` as a fresh child (no shell between) and reaps it
+/// with `wait4`: (success, peak RSS in bytes of that child alone, stderr).
+fn run_peak_rss(args: &[std::ffi::OsString], dir: &std::path::Path) -> (bool, u64, String) {
+    let err_path = dir.join("stderr.txt");
+    let child = Command::new(env!("CARGO_BIN_EXE_mapview"))
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&err_path).unwrap())
+        .spawn()
+        .unwrap();
+    let pid = child.id() as libc::pid_t;
+    let mut status = 0;
+    // SAFETY: a zeroed rusage is valid for wait4 to fill.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: `pid` is our child and nothing else waits for it.
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
+    assert_eq!(r, pid, "wait4: {}", std::io::Error::last_os_error());
+    std::mem::forget(child);
+    let ok = libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0;
+    let err = std::fs::read_to_string(&err_path).unwrap_or_default();
+    (ok, ru.ru_maxrss as u64 * 1024, err)
+}
+
+/// Issue 21 §6: a long `--window --screenshot --frames N` run's memory. The
+/// peak RSS of 60 frames minus that of 10 (256×192, `--method linear`),
+/// per frame, stays under a bound: 2 MiB on llvmpipe, whose Mesa 22.3
+/// compiles the fragment shader anew, with its uniforms inlined, at every
+/// pipeline bind and never frees it (≈ 1.6 MB per frame for linear, 4.1 MB
+/// for zones, the same at 64×48 and 320×240; heaptrack attributes 131 MB of
+/// the 40-frame zones run's leaks to lavapipe's queue thread and 0.1 MB to
+/// mapview, docs/hardening.md), 256 KiB on any other adapter. A texture,
+/// readback or bind group leaked per frame (196 KB at this size and more)
+/// on top of lavapipe's own growth fails it on llvmpipe too.
+#[test]
+#[cfg_attr(
+    not(safezone_display),
+    ignore = "no Vulkan driver or no display at build time (see crates/mapview/build.rs)"
+)]
+fn a_long_screenshot_run_grows_by_a_bounded_amount_per_frame() {
+    let has_display =
+        std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
+    if !has_display {
+        assert!(
+            !require_gpu(),
+            "SAFEZONE_REQUIRE_GPU=1 but no DISPLAY is set (run under xvfb-run)"
+        );
+        eprintln!("skipped: no display");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let bundle = dir.path().join("brick.bundle");
+    let input = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../testdata/brick.png"
+    ));
+    let mut opts = mapgen::BuildOptions::default();
+    opts.validate().unwrap();
+    mapgen::build(input, &bundle, &opts, &|_| {}).unwrap();
+    // Which adapter: the offscreen path names it.
+    let probe = Command::new(env!("CARGO_BIN_EXE_mapview"))
+        .arg(&bundle)
+        .args(["--backend", "gpu", "--frames", "1", "--size", "8x8", "-o"])
+        .arg(dir.path().join("probe.png"))
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&probe.stderr).to_string()
+        + &String::from_utf8_lossy(&probe.stdout);
+    if !probe.status.success() && said.contains("no GPU adapter") && !require_gpu() {
+        eprintln!("skipped: no adapter ({said})");
+        return;
+    }
+    assert!(probe.status.success(), "{said}");
+    let llvmpipe = said.contains("llvmpipe");
+    let peak = |frames: u32| {
+        let mut a: Vec<std::ffi::OsString> = vec![bundle.clone().into()];
+        for s in [
+            "--window",
+            "--size",
+            "256x192",
+            "--method",
+            "linear",
+            "--frames",
+            &frames.to_string(),
+            "--screenshot",
+        ] {
+            a.push(s.into());
+        }
+        a.push(dir.path().join(format!("shot{frames}.png")).into());
+        let (ok, rss, err) = run_peak_rss(&a, dir.path());
+        assert!(ok, "mapview --window --frames {frames} failed: {err}");
+        rss
+    };
+    let (n0, n1) = (10u32, 60u32);
+    let (p0, p1) = (peak(n0), peak(n1));
+    let per_frame = p1.saturating_sub(p0) / u64::from(n1 - n0);
+    let bound: u64 = if llvmpipe { 2 << 20 } else { 256 << 10 };
+    eprintln!(
+        "peak RSS {} MiB at {n0} frames, {} MiB at {n1}: {} KiB per frame (bound {} KiB, llvmpipe: {llvmpipe})",
+        p0 >> 20,
+        p1 >> 20,
+        per_frame >> 10,
+        bound >> 10
+    );
+    assert!(
+        per_frame <= bound,
+        "the window grows {} KiB per frame, over {} KiB",
+        per_frame >> 10,
+        bound >> 10
+    );
+}

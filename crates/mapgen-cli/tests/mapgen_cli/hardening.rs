@@ -711,6 +711,137 @@ fn max_bytes_bounds_the_peak_of_a_build() {
     }
 }
 
+/// Runs `mapgen ARGS` as a fresh child, its output to files in `dir`, and
+/// reaps it with `wait4`, whose `rusage` is that child's alone: (exit code,
+/// peak RSS in bytes, stderr).
+fn child_peak_rss(args: &[std::ffi::OsString], dir: &Path) -> (i32, u64, String) {
+    let err_path = dir.join(format!("stderr-{}", std::process::id()));
+    let child = mapgen()
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&err_path).unwrap())
+        .spawn()
+        .unwrap();
+    let pid = child.id() as libc::pid_t;
+    let mut status = 0;
+    // SAFETY: a zeroed rusage is a valid value for wait4 to fill.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: pid is our child, not yet waited for (`child` is never waited).
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
+    assert_eq!(r, pid, "wait4: {}", std::io::Error::last_os_error());
+    std::mem::forget(child);
+    let code = if libc::WIFEXITED(status) {
+        libc::WEXITSTATUS(status)
+    } else {
+        -libc::WTERMSIG(status)
+    };
+    let err = std::fs::read_to_string(&err_path).unwrap_or_default();
+    // ru_maxrss is in KiB on Linux.
+    (code, ru.ru_maxrss as u64 * 1024, err)
+}
+
+/// Issue 21 §12, "a test measures peak RSS against the estimate over the
+/// option matrix": on a 1024² RGBA16 PNG (where the estimate, tens to
+/// hundreds of MiB, dominates the process's few MiB of fixed overhead),
+/// every case's whole-process peak RSS (`wait4`, one fresh child per case)
+/// is at most the estimate `mapgen build --max-bytes` checks (read from its
+/// refusal at `--max-bytes 4M`, above the input file's size). Prints the table docs/hardening.md quotes.
+#[test]
+fn peak_rss_stays_within_the_build_estimate_over_the_option_matrix() {
+    let d = tempfile::tempdir().unwrap();
+    let n = 1024u32;
+    let input = d.path().join("in1024.png");
+    write_png_rgba16(&input, n, n);
+    let all = "height-normal,dilation,erosion,maxmip,cone";
+    // Cone maps cost about 9 s each at this size on two contended cores:
+    // two cases carry them (the issue's exr32 set, and the one that found
+    // the missing fixed overhead); the others cover formats and levels.
+    let matrix: &[(&str, &[&str])] = &[
+        ("png16 (default maps)", &[]),
+        ("png16 --mips", &["--mips"]),
+        (
+            "exr16 dilation,erosion",
+            &["--format", "exr16", "--maps", "dilation,erosion"],
+        ),
+        ("tiff32 --mips", &["--format", "tiff32", "--mips"]),
+        ("ktx2 --mips", &["--format", "ktx2", "--mips"]),
+        (
+            "ktx2-f32 zstd --mips hn,dil,ero,maxmip",
+            &[
+                "--format",
+                "ktx2-f32",
+                "--ktx2-zstd",
+                "--mips",
+                "--maps",
+                "height-normal,dilation,erosion,maxmip",
+            ],
+        ),
+        (
+            "exr32 --mips all five",
+            &["--format", "exr32", "--mips", "--maps", all],
+        ),
+        (
+            "ktx2-f16 --mips hn,cone",
+            &[
+                "--format",
+                "ktx2-f16",
+                "--mips",
+                "--maps",
+                "height-normal,cone",
+            ],
+        ),
+    ];
+    let mut table = Vec::new();
+    let mut over = Vec::new();
+    for (k, (name, args)) in matrix.iter().enumerate() {
+        let run = |max: Option<&str>, out: &str| {
+            let mut a: Vec<std::ffi::OsString> = ["build", "-q", "--threads", "2"]
+                .iter()
+                .chain(args.iter())
+                .map(|s| s.into())
+                .collect();
+            if let Some(m) = max {
+                a.push("--max-bytes".into());
+                a.push(m.into());
+            }
+            a.push("-o".into());
+            a.push(d.path().join(out).into());
+            a.push(input.clone().into());
+            child_peak_rss(&a, d.path())
+        };
+        let (code, _, err) = run(Some("4M"), &format!("probe{k}"));
+        assert_eq!(code, 1, "{name}: {err}");
+        let mib: u64 = err
+            .split(" needs ")
+            .nth(1)
+            .and_then(|s| s.split(' ').next())
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("{name}: no estimate in {err}"));
+        let started = std::time::Instant::now();
+        let (code, peak, err) = run(None, &format!("b{k}"));
+        assert_eq!(code, 0, "{name}: {err}");
+        let secs = started.elapsed().as_secs_f64();
+        let _ = std::fs::remove_dir_all(d.path().join(format!("b{k}")));
+        let peak_mib = peak as f64 / (1u64 << 20) as f64;
+        let line = format!(
+            "| {name} | {mib} | {peak_mib:.1} | {:.2} | {secs:.1} s |",
+            peak_mib / mib as f64
+        );
+        eprintln!("{line}");
+        table.push(line);
+        if peak > mib << 20 {
+            over.push(format!(
+                "{name}: peak {peak_mib:.1} MiB > estimate {mib} MiB"
+            ));
+        }
+    }
+    eprintln!("| case (1024² RGBA16 PNG, --threads 2) | estimate MiB | peak RSS MiB | peak/estimate | time |");
+    for l in &table {
+        eprintln!("{l}");
+    }
+    assert!(over.is_empty(), "peak RSS above the estimate: {over:?}");
+}
+
 /// A failed build: exit 1, `error: …` with `want` on the first line, then
 /// the count of failed inputs.
 fn build_fails_with(o: &Output, want: &str) {

@@ -134,8 +134,16 @@ impl BuildCost {
         let work = px.saturating_mul(self.level0_work);
         let written = per(self.level0_written, self.per_level_written);
         kept.saturating_add(work.max(written))
+            .saturating_add(BUILD_FIXED_BYTES)
     }
 }
+
+/// The build process's own memory whatever the input's size (the binary,
+/// its libraries, thread stacks, the allocator's arenas): a 1×1 `mapgen
+/// build --threads 2` peaks at 7.1 to 8.9 MiB; without it a small build
+/// (1024², `--format ktx2-f16 --mips --maps height-normal,cone`: 46.0 MiB
+/// for 42) peaked above its estimate (issue 21 §12).
+pub(crate) const BUILD_FIXED_BYTES: u64 = 16 << 20;
 
 impl Budget {
     /// The budget of a build input under `opts`.

@@ -604,8 +604,66 @@ fn exr_layout(b: &[u8]) -> Layout {
     l
 }
 
+/// KTX2 (the shape mapgen writes, `mapgen::ktx2`'s module docs): every
+/// header word (vkFormat … levelCount, supercompressionScheme, the section
+/// index), every level index entry's byteOffset, byteLength and
+/// uncompressedByteLength (u64), every word of the DFD and each KVD entry's
+/// length word; chunks are the DFD, each KVD entry and each level's data.
+fn ktx2_layout(b: &[u8]) -> Layout {
+    let mut l = Layout::default();
+    let le = |at: usize, len: usize| Field { at, len, be: false };
+    for at in (12..64).step_by(4) {
+        l.fields.push(le(at, 4));
+    }
+    l.fields.push(le(64, 8));
+    l.fields.push(le(72, 8));
+    let levels = u32_at(b, 40, false).unwrap_or(0).max(1) as usize;
+    for k in 0..levels {
+        let at = 80 + 24 * k;
+        if at + 24 > b.len() {
+            break;
+        }
+        for f in 0..3 {
+            l.fields.push(le(at + 8 * f, 8));
+        }
+        let off = u64::from_le_bytes(b[at..at + 8].try_into().unwrap()) as usize;
+        let len = u64::from_le_bytes(b[at + 8..at + 16].try_into().unwrap()) as usize;
+        if off < b.len() && len > 0 {
+            l.chunks.push((off, off.saturating_add(len).min(b.len())));
+        }
+    }
+    let (dfd, dfd_len) = (
+        u32_at(b, 48, false).unwrap_or(0) as usize,
+        u32_at(b, 52, false).unwrap_or(0) as usize,
+    );
+    if dfd.saturating_add(dfd_len) <= b.len() {
+        for at in (dfd..dfd + dfd_len).step_by(4) {
+            l.fields.push(le(at, 4));
+        }
+        l.chunks.push((dfd, dfd + dfd_len));
+    }
+    let (kvd, kvd_len) = (
+        u32_at(b, 56, false).unwrap_or(0) as usize,
+        u32_at(b, 60, false).unwrap_or(0) as usize,
+    );
+    let mut at = kvd;
+    while at + 4 <= kvd.saturating_add(kvd_len).min(b.len()) {
+        let n = u32_at(b, at, false).unwrap() as usize;
+        l.fields.push(le(at, 4));
+        let end = (at + 4 + n).next_multiple_of(4).min(b.len());
+        l.chunks.push((at, end));
+        if n == 0 {
+            break;
+        }
+        at = end;
+    }
+    l
+}
+
 fn layout(b: &[u8]) -> Layout {
-    if b.starts_with(b"\x89PNG") {
+    if b.starts_with(&mapgen::ktx2::IDENTIFIER) {
+        ktx2_layout(b)
+    } else if b.starts_with(b"\x89PNG") {
         png_layout(b)
     } else if b.starts_with(b"II") || b.starts_with(b"MM") {
         tiff_layout(b)
@@ -1014,6 +1072,83 @@ enum BundleMutation {
         fix: bool,
         rehash: bool,
     },
+    /// A structural edit of a KTX2 map file's level index (`Ktx2Edit`), its
+    /// `bytes` and `sha256` updated.
+    Ktx2 { map: usize, edit: Ktx2Edit },
+}
+
+/// Level-index edits a field overwrite rarely makes: entries copied over or
+/// swapped with others (overlapping, out-of-order or shared level ranges), a
+/// level's byteLength and uncompressedByteLength exchanged or set equal, the
+/// levelCount moved by one, a level's bytes replaced by another's.
+#[derive(Debug, Clone)]
+enum Ktx2Edit {
+    CopyEntry { from: usize, to: usize },
+    SwapEntries { a: usize, b: usize },
+    LengthIsUncompressed { level: usize },
+    UncompressedIsLength { level: usize },
+    LevelCount { up: bool },
+    CopyData { from: usize, to: usize },
+}
+
+fn ktx2_edit() -> impl Strategy<Value = Ktx2Edit> {
+    prop_oneof![
+        (any::<usize>(), any::<usize>()).prop_map(|(from, to)| Ktx2Edit::CopyEntry { from, to }),
+        (any::<usize>(), any::<usize>()).prop_map(|(a, b)| Ktx2Edit::SwapEntries { a, b }),
+        any::<usize>().prop_map(|level| Ktx2Edit::LengthIsUncompressed { level }),
+        any::<usize>().prop_map(|level| Ktx2Edit::UncompressedIsLength { level }),
+        any::<bool>().prop_map(|up| Ktx2Edit::LevelCount { up }),
+        (any::<usize>(), any::<usize>()).prop_map(|(from, to)| Ktx2Edit::CopyData { from, to }),
+    ]
+}
+
+/// Applies `e` to KTX2 bytes `b` (nothing where the index is unreadable).
+fn apply_ktx2(b: &mut [u8], e: &Ktx2Edit) {
+    let Some(levels) = u32_at(b, 40, false).map(|n| n.clamp(1, 16) as usize) else {
+        return;
+    };
+    if b.len() < 80 + 24 * levels {
+        return;
+    }
+    let entry = |k: usize| 80 + 24 * (k % levels);
+    let get = |b: &[u8], at: usize| u64::from_le_bytes(b[at..at + 8].try_into().unwrap());
+    let set = |b: &mut [u8], at: usize, v: u64| b[at..at + 8].copy_from_slice(&v.to_le_bytes());
+    match *e {
+        Ktx2Edit::CopyEntry { from, to } => {
+            let (f, t) = (entry(from), entry(to));
+            b.copy_within(f..f + 24, t);
+        }
+        Ktx2Edit::SwapEntries { a, b: c } => {
+            let (x, y) = (entry(a), entry(c));
+            let tmp: Vec<u8> = b[x..x + 24].to_vec();
+            b.copy_within(y..y + 24, x);
+            b[y..y + 24].copy_from_slice(&tmp);
+        }
+        Ktx2Edit::LengthIsUncompressed { level } => {
+            let at = entry(level);
+            let u = get(b, at + 16);
+            set(b, at + 8, u);
+        }
+        Ktx2Edit::UncompressedIsLength { level } => {
+            let at = entry(level);
+            let l = get(b, at + 8);
+            set(b, at + 16, l);
+        }
+        Ktx2Edit::LevelCount { up } => {
+            let n = levels as u32;
+            let n = if up { n + 1 } else { n.saturating_sub(1) };
+            b[40..44].copy_from_slice(&n.to_le_bytes());
+        }
+        Ktx2Edit::CopyData { from, to } => {
+            let (f, t) = (entry(from), entry(to));
+            let (fo, fl) = (get(b, f) as usize, get(b, f + 8) as usize);
+            let (to_, tl) = (get(b, t) as usize, get(b, t + 8) as usize);
+            let n = fl.min(tl);
+            if fo.saturating_add(n) <= b.len() && to_.saturating_add(n) <= b.len() {
+                b.copy_within(fo..fo + n, to_);
+            }
+        }
+    }
 }
 
 fn bundle_mutation() -> impl Strategy<Value = BundleMutation> {
@@ -1137,6 +1272,28 @@ fn apply_bundle(dir: &Path, text: &mut Vec<u8>, m: &BundleMutation) {
                 e["sha256"] = json!(sha256_hex(&b));
             }
         }
+        BundleMutation::Ktx2 { map, edit } => {
+            let Some(Value::Array(maps)) = v.get_mut("maps") else {
+                return;
+            };
+            if maps.is_empty() {
+                return;
+            }
+            let n = maps.len();
+            let e = &mut maps[map % n];
+            let Some(file) = e.get("file").and_then(|f| f.as_str()).map(str::to_owned) else {
+                return;
+            };
+            if file.contains('/') || file.is_empty() || file.starts_with('.') {
+                return;
+            }
+            let p = dir.join(&file);
+            let Ok(mut b) = std::fs::read(&p) else { return };
+            apply_ktx2(&mut b, edit);
+            std::fs::write(&p, &b).unwrap();
+            e["bytes"] = json!(b.len());
+            e["sha256"] = json!(sha256_hex(&b));
+        }
     }
     *text = serde_json::to_vec_pretty(&v).unwrap();
 }
@@ -1231,6 +1388,143 @@ fn bundle_cases() {
 #[test]
 fn bundle_reader() {
     in_child("fuzz::bundle_reader", bundle_cases);
+}
+
+/// Multi-level KTX2 bundles (`--mips`): unorm8 with Zstandard and all three
+/// zone/height maps, f32 uncompressed with maxmip and cone, unorm16 with
+/// Zstandard and maxmip, f16 uncompressed with wrap borders.
+fn ktx2_bundle_seeds(root: &Path) -> Vec<PathBuf> {
+    use MapKind::*;
+    let variants: [(Format, &[MapKind], bool, mapgen::Border); 4] = [
+        (
+            Format::Ktx2Unorm8,
+            &[HeightNormal, Dilation, Erosion],
+            true,
+            mapgen::Border::Clamp,
+        ),
+        (
+            Format::Ktx2F32,
+            &[HeightNormal, Dilation, MaxMip, Cone],
+            false,
+            mapgen::Border::Clamp,
+        ),
+        (
+            Format::Ktx2,
+            &[HeightNormal, Erosion, MaxMip],
+            true,
+            mapgen::Border::Wrap,
+        ),
+        (
+            Format::Ktx2F16,
+            &[HeightNormal, Dilation, Erosion, Cone],
+            false,
+            mapgen::Border::Wrap,
+        ),
+    ];
+    let mut out = Vec::new();
+    for (k, (format, maps, zstd, border)) in variants.into_iter().enumerate() {
+        let (w, h) = (9 + k, 7);
+        let hf = Heightfield::from_samples(w, h, noise(w, h, 1, k as u32 + 11)).unwrap();
+        let mut o = BuildOptions::default();
+        o.format = format;
+        o.maps = maps.to_vec();
+        o.deltas = vec![0.125, 0.5];
+        o.border = border;
+        o.mips = true;
+        o.ktx2_zstd = zstd;
+        let dir = root.join(format!("kseed{k}"));
+        write_bundle(hf, &dir, &o, &|_| {}).unwrap();
+        let b = read_bundle(&dir).expect("a valid KTX2 seed bundle reads");
+        assert!(!b.mips.is_empty(), "a KTX2 seed has mip levels");
+        out.push(dir);
+    }
+    out
+}
+
+/// Mutations of a KTX2 bundle: mostly of its map files (header, level index,
+/// DFD and KVD fields, level data; rehashed so the KTX2 reader is reached),
+/// level-index edits, and manifest values (its `levels` included).
+fn ktx2_bundle_mutation() -> impl Strategy<Value = BundleMutation> {
+    prop_oneof![
+        6 => (
+            any::<usize>(),
+            proptest::collection::vec(mutation(), 1..3),
+            proptest::bool::weighted(0.9)
+        )
+            .prop_map(|(map, ms, rehash)| BundleMutation::Map { map, ms, fix: false, rehash }),
+        3 => (any::<usize>(), ktx2_edit()).prop_map(|(map, edit)| BundleMutation::Ktx2 { map, edit }),
+        2 => (any::<usize>(), any::<usize>(), proptest::bool::weighted(0.8))
+            .prop_map(|(node, value, same_type)| BundleMutation::Set { node, value, same_type }),
+    ]
+}
+
+/// Cases of [`ktx2_bundle_reader`]: at least 2000 (`SAFEZONE_FUZZ_CASES`
+/// raises it).
+fn ktx2_bundle_cases() {
+    // In memory where there is a tmpfs: each case copies a bundle.
+    let shm = Path::new("/dev/shm");
+    let root = if shm.is_dir() {
+        tempfile::tempdir_in(shm).unwrap()
+    } else {
+        tempfile::tempdir().unwrap()
+    };
+    let seeds = ktx2_bundle_seeds(root.path());
+    let work = root.path().join("case");
+    let work_s = work.display().to_string();
+    let tally = Tally::default();
+    let mut config = runner().config().clone();
+    config.cases = cases().max(2000);
+    let mut runner = TestRunner::new_with_rng(
+        config,
+        proptest::test_runner::TestRng::from_seed(
+            proptest::test_runner::RngAlgorithm::ChaCha,
+            &[21; 32],
+        ),
+    );
+    runner
+        .run(
+            &(
+                any::<usize>(),
+                proptest::collection::vec(ktx2_bundle_mutation(), 1..4),
+            ),
+            |(pick, ms)| {
+                copy_dir(&seeds[pick % seeds.len()], &work);
+                let mp = work.join("manifest.json");
+                let mut text = std::fs::read(&mp).unwrap();
+                for m in &ms {
+                    apply_bundle(&work, &mut text, m);
+                }
+                std::fs::write(&mp, &text).unwrap();
+                let r = no_panic("read_bundle", || read_bundle(&work))?;
+                let v = no_panic("verify_bundle", || verify_bundle(&work))?;
+                match r {
+                    Ok(b) => {
+                        tally.add("accepted", "");
+                        prop_assert!(v.is_ok(), "verify_bundle refused what read_bundle read");
+                        bundle_ok(&b)
+                    }
+                    Err(e) => {
+                        let s = e.to_string();
+                        tally.add(&s, &format!("{work_s}/"));
+                        prop_assert!(!s.contains('\n'), "multi-line error: {s:?}");
+                        prop_assert!(s.starts_with(&work_s), "error names no bundle file: {s}");
+                        let vs = v.err().map(|e| e.to_string());
+                        prop_assert_eq!(vs.as_deref(), Some(s.as_str()));
+                        Ok(())
+                    }
+                }
+            },
+        )
+        .unwrap();
+    tally.report("ktx2 bundle");
+}
+
+/// Issue 21: seeded, deterministic mutations of multi-level KTX2 bundles
+/// read through the bundle reader (2000 cases by default, in a child under
+/// the address-space limit).
+#[test]
+fn ktx2_bundle_reader() {
+    in_child("fuzz::ktx2_bundle_reader", ktx2_bundle_cases);
 }
 
 // ---------------------------------------------------------------------------

@@ -331,8 +331,14 @@ mod tests {
 
     #[test]
     fn stale_names_are_recognised_exactly() {
-        assert_eq!(stale_pid(".r.mapview-report-tmp-12-0", "r"), Some((12, "tmp")));
-        assert_eq!(stale_pid(".r.mapview-report-old-7-30", "r"), Some((7, "old")));
+        assert_eq!(
+            stale_pid(".r.mapview-report-tmp-12-0", "r"),
+            Some((12, "tmp"))
+        );
+        assert_eq!(
+            stale_pid(".r.mapview-report-old-7-30", "r"),
+            Some((7, "old"))
+        );
         for n in [
             ".r.mapview-report-tmp-12",
             ".r.mapview-report-tmp--0",

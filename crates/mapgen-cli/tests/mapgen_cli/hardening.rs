@@ -711,40 +711,15 @@ fn max_bytes_bounds_the_peak_of_a_build() {
     }
 }
 
-/// Runs `mapgen ARGS` as a fresh child, its output to files in `dir`, and
-/// reaps it with `wait4`, whose `rusage` is that child's alone: (exit code,
-/// peak RSS in bytes, stderr).
-fn child_peak_rss(args: &[std::ffi::OsString], dir: &Path) -> (i32, u64, String) {
-    let err_path = dir.join(format!("stderr-{}", std::process::id()));
-    let child = mapgen()
-        .args(args)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::fs::File::create(&err_path).unwrap())
-        .spawn()
-        .unwrap();
-    let pid = child.id() as libc::pid_t;
-    let mut status = 0;
-    // SAFETY: a zeroed rusage is a valid value for wait4 to fill.
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: pid is our child, not yet waited for (`child` is never waited).
-    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
-    assert_eq!(r, pid, "wait4: {}", std::io::Error::last_os_error());
-    std::mem::forget(child);
-    let code = if libc::WIFEXITED(status) {
-        libc::WEXITSTATUS(status)
-    } else {
-        -libc::WTERMSIG(status)
-    };
-    let err = std::fs::read_to_string(&err_path).unwrap_or_default();
-    // ru_maxrss is in KiB on Linux.
-    (code, ru.ru_maxrss as u64 * 1024, err)
-}
-
 /// Issue 21 §12, "a test measures peak RSS against the estimate over the
 /// option matrix": on a 1024² RGBA16 PNG (where the estimate, tens to
 /// hundreds of MiB, dominates the process's few MiB of fixed overhead),
-/// every case's whole-process peak RSS (`wait4`, one fresh child per case)
-/// is at most the estimate `mapgen build --max-bytes` checks (read from its
+/// every case's whole-process peak RSS (one fresh child per case, measured
+/// by GNU time: a `wait4` of a child spawned from this test process reports
+/// at least this process's own peak, since Linux carries the spawning
+/// process's high-water mark into the child's `ru_maxrss` across `exec`, so
+/// cases would mix with whatever the tests beside it hold) is at most the
+/// estimate `mapgen build --max-bytes` checks (read from its
 /// refusal at `--max-bytes 4M`, above the input file's size). Prints the table docs/hardening.md quotes.
 #[test]
 fn peak_rss_stays_within_the_build_estimate_over_the_option_matrix() {
@@ -807,7 +782,7 @@ fn peak_rss_stays_within_the_build_estimate_over_the_option_matrix() {
             a.push("-o".into());
             a.push(d.path().join(out).into());
             a.push(input.clone().into());
-            child_peak_rss(&a, d.path())
+            peak_rss(&a, d.path())
         };
         let (code, _, err) = run(Some("4M"), &format!("probe{k}"));
         assert_eq!(code, 1, "{name}: {err}");

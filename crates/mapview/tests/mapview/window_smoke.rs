@@ -86,27 +86,28 @@ fn window_renders_frames_and_saves_a_screenshot() {
     );
 }
 
-/// Runs `mapview ARGS` as a fresh child (no shell between) and reaps it
-/// with `wait4`: (success, peak RSS in bytes of that child alone, stderr).
+/// Runs `mapview ARGS` under GNU time (`/usr/bin/time -f %M`): (success,
+/// peak RSS in bytes of that run alone, stderr). Not a `wait4` of a child of
+/// this test process: Linux carries the spawning process's high-water mark
+/// into the child's `ru_maxrss` across `exec`, so the figure would be at
+/// least this test binary's own peak.
 fn run_peak_rss(args: &[std::ffi::OsString], dir: &std::path::Path) -> (bool, u64, String) {
-    let err_path = dir.join("stderr.txt");
-    let child = Command::new(env!("CARGO_BIN_EXE_mapview"))
+    let rss = dir.join("rss.txt");
+    let out = Command::new("/usr/bin/time")
+        .args(["-f", "%M", "-o"])
+        .arg(&rss)
+        .arg(env!("CARGO_BIN_EXE_mapview"))
         .args(args)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::fs::File::create(&err_path).unwrap())
-        .spawn()
+        .output()
         .unwrap();
-    let pid = child.id() as libc::pid_t;
-    let mut status = 0;
-    // SAFETY: a zeroed rusage is valid for wait4 to fill.
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: `pid` is our child and nothing else waits for it.
-    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
-    assert_eq!(r, pid, "wait4: {}", std::io::Error::last_os_error());
-    std::mem::forget(child);
-    let ok = libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0;
-    let err = std::fs::read_to_string(&err_path).unwrap_or_default();
-    (ok, ru.ru_maxrss as u64 * 1024, err)
+    let kib: u64 = std::fs::read_to_string(&rss)
+        .unwrap()
+        .lines()
+        .last()
+        .and_then(|l| l.trim().parse().ok())
+        .expect("GNU time's %M");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    (out.status.success(), kib * 1024, err)
 }
 
 /// Issue 21 §6: a long `--window --screenshot --frames N` run's memory. The
@@ -158,6 +159,14 @@ fn a_long_screenshot_run_grows_by_a_bounded_amount_per_frame() {
         return;
     }
     assert!(probe.status.success(), "{said}");
+    if !std::path::Path::new("/usr/bin/time").is_file() {
+        assert!(
+            !require_gpu(),
+            "this test measures peak RSS with GNU time at /usr/bin/time"
+        );
+        eprintln!("skipped: no GNU time at /usr/bin/time");
+        return;
+    }
     let llvmpipe = said.contains("llvmpipe");
     let peak = |frames: u32| {
         let mut a: Vec<std::ffi::OsString> = vec![bundle.clone().into()];

@@ -136,6 +136,13 @@ struct BuildArgs {
     /// Worker threads (default: all cores).
     #[arg(long, allow_negative_numbers = true)]
     threads: Option<usize>,
+    /// Write a tiled bundle (docs/manifest.md, "Tiled bundles"): tiles of N x N
+    /// texels (the last column and row smaller), each an ordinary bundle
+    /// holding exactly its window of the whole map's maps, computed one
+    /// after another from its window plus a halo. Only height-normal,
+    /// dilation and erosion; no mip chains (KTX2 defaults to --no-mips here).
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    tile_size: Option<i64>,
 }
 
 #[derive(Args)]
@@ -242,8 +249,26 @@ fn threads(n: Option<usize>) -> Result<(), Fail> {
     Ok(())
 }
 
+/// `--tile-size`: a positive size, with options a tiled build can honour
+/// (checked before any work). KTX2's default mip chain is off for tiles.
+fn tile_size(a: &BuildArgs, opts: &mut BuildOptions) -> Result<Option<usize>, Fail> {
+    let Some(n) = a.tile_size else {
+        return Ok(None);
+    };
+    if n <= 0 {
+        return Err(Fail::Usage(format!("--tile-size {n} must be at least 1")));
+    }
+    let n = usize::try_from(n).map_err(|_| Fail::Usage(format!("--tile-size {n} is too large")))?;
+    if opts.format.is_ktx2() && !a.map.mips {
+        opts.mips = false;
+    }
+    mapgen::tiled::check_tiled_options(opts, n).map_err(|e| Fail::Usage(e.to_string()))?;
+    Ok(Some(n))
+}
+
 fn cmd_build(a: BuildArgs) -> Result<(), Fail> {
-    let opts = options(&a.map).map_err(Fail::Usage)?;
+    let mut opts = options(&a.map).map_err(Fail::Usage)?;
+    let tiles = tile_size(&a, &mut opts)?;
     threads(a.threads)?;
     let jobs: Vec<(PathBuf, PathBuf)> = if a.inputs.len() == 1 {
         vec![(a.inputs[0].clone(), a.out.clone())]
@@ -280,6 +305,9 @@ fn cmd_build(a: BuildArgs) -> Result<(), Fail> {
         }
         jobs
     };
+    if let Some(n) = tiles {
+        return build_tiled_jobs(jobs, &opts, n, a.quiet);
+    }
     let show = !a.quiet && std::io::stderr().is_terminal();
     let bar = if show {
         let total: u64 = jobs.len() as u64 * Stage::total(&opts);
@@ -332,11 +360,130 @@ fn cmd_build(a: BuildArgs) -> Result<(), Fail> {
     Ok(())
 }
 
+/// `build --tile-size`: one tiled bundle per input, inputs one after
+/// another (each tile is computed in parallel inside).
+fn build_tiled_jobs(
+    jobs: Vec<(PathBuf, PathBuf)>,
+    opts: &BuildOptions,
+    n: usize,
+    quiet: bool,
+) -> Result<(), Fail> {
+    let t0 = Instant::now();
+    let show = !quiet && std::io::stderr().is_terminal();
+    let mut failed = 0;
+    for (input, out) in &jobs {
+        let bar = if show {
+            let b = ProgressBar::new(0);
+            b.set_style(
+                ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} tiles")
+                    .unwrap()
+                    .progress_chars("=> "),
+            );
+            b
+        } else {
+            ProgressBar::hidden()
+        };
+        let r = mapgen::tiled::build_tiled(input, out, opts, n, &|done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        });
+        bar.finish_and_clear();
+        match r {
+            Ok(m) if !quiet => {
+                let maps: Vec<&str> = m.maps.iter().map(|k| k.name()).collect();
+                println!(
+                    "wrote {} ({}x{} in {}x{} tiles of {}, halo {}x{}, {})",
+                    out.display(),
+                    m.width,
+                    m.height,
+                    m.tiles_x,
+                    m.tiles_y,
+                    m.tile_size,
+                    m.halo[0],
+                    m.halo[1],
+                    maps.join(", ")
+                );
+            }
+            Ok(_) => {}
+            Err(e) => {
+                failed += 1;
+                eprintln!("error: {e}");
+            }
+        }
+    }
+    if failed > 0 {
+        eprintln!("{failed} of {} inputs failed", jobs.len());
+        return Err(Fail::Failed);
+    }
+    if !quiet {
+        eprintln!("done in {:.2} s", t0.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+/// `mapgen info` of a tiled bundle: the top manifest and every tile verified.
+fn info_tiled(dir: &Path, limits: &ReadLimits) -> Result<(), Fail> {
+    let m = match mapgen::tiled::verify_tiled(dir, limits) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Err(Fail::Failed);
+        }
+    };
+    println!("tiled      {}", dir.display());
+    println!(
+        "schema     {} v{} (by {} {})",
+        m.schema, m.schema_version, m.tool.name, m.tool.version
+    );
+    match &m.source {
+        Some(s) => println!("source     {} ({}x{})", s.file, s.width, s.height),
+        None => println!("source     none recorded (written from an in-memory heightfield)"),
+    }
+    println!(
+        "size       {}x{}, border {}, depth {}",
+        m.width,
+        m.height,
+        m.border.name(),
+        m.depth
+    );
+    println!(
+        "tiles      {}x{} of {} (halo {}x{}), e.g. {}",
+        m.tiles_x,
+        m.tiles_y,
+        m.tile_size,
+        m.halo[0],
+        m.halo[1],
+        m.tiles.first().map_or("", |t| t.dir.as_str())
+    );
+    let maps: Vec<&str> = m.maps.iter().map(|k| k.name()).collect();
+    let ch: Vec<String> = m
+        .deltas
+        .iter()
+        .zip(&m.radii)
+        .map(|(d, r)| format!("δ={d} R={}x{}", r[0], r[1]))
+        .collect();
+    println!(
+        "maps       {} ({}, {})  [{}]",
+        maps.join(", "),
+        m.format.name(),
+        m.encoding.name(),
+        ch.join(", ")
+    );
+    println!(
+        "verified   {} tiles: tile manifests' SHA-256 match; every tile verified as a bundle and agrees with the tiled manifest",
+        m.tiles.len()
+    );
+    Ok(())
+}
+
 fn cmd_info(a: &InfoArgs) -> Result<(), Fail> {
     let dir: &Path = &a.bundle;
     let mut limits = ReadLimits::default();
     limits.max_bytes = a.max_bytes;
     limits.full = a.full;
+    if mapgen::tiled::is_tiled(dir) {
+        return info_tiled(dir, &limits);
+    }
     let m = match verify_bundle_with(dir, &limits) {
         Ok(m) => m,
         Err(e) => {
@@ -366,6 +513,18 @@ fn cmd_info(a: &InfoArgs) -> Result<(), Fail> {
                 .unwrap_or_default()
         ),
         None => println!("source     none recorded (written from an in-memory heightfield)"),
+    }
+    if let Some(t) = &m.tile {
+        println!(
+            "tile       ({}, {}) of a tiled bundle: texels ({}, {}) of the {}x{} map (its border {}; radii and normals the whole map's)",
+            t.grid[0],
+            t.grid[1],
+            t.origin[0],
+            t.origin[1],
+            t.of[0],
+            t.of[1],
+            t.border.name()
+        );
     }
     println!(
         "size       {}x{}, border {}, depth {}",

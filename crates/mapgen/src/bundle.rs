@@ -329,14 +329,14 @@ pub fn build_bytes_needed(opts: &BuildOptions, w: usize, h: usize) -> u64 {
     build_cost(opts).bytes(w as u64, h as u64)
 }
 
-fn validated(opts: &BuildOptions) -> Result<BuildOptions> {
+pub(crate) fn validated(opts: &BuildOptions) -> Result<BuildOptions> {
     let mut o = opts.clone();
     o.validate()?;
     Ok(o)
 }
 
 /// What is at the output path, and may be replaced.
-enum Target {
+pub(crate) enum Target {
     /// Nothing.
     Absent,
     /// A directory; these file names in it are ours to delete once replaced
@@ -345,7 +345,7 @@ enum Target {
 }
 
 /// The target must be absent, an empty directory, or exactly a bundle of ours.
-fn inspect_target(out: &Path) -> Result<Target> {
+pub(crate) fn inspect_target(out: &Path) -> Result<Target> {
     match fs::symlink_metadata(out) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Target::Absent),
         Err(e) => Err(MapgenError::io(out, "cannot inspect output", e)),
@@ -402,7 +402,12 @@ fn inspect_target(out: &Path) -> Result<Target> {
 
 /// Before any work: the target may be replaced, its parent exists (made like
 /// `mkdir -p`), and stale temporary directories of killed runs are removed.
-fn check_target(out: &Path) -> Result<()> {
+pub(crate) fn check_target(out: &Path) -> Result<()> {
+    check_target_with(out, inspect_target)
+}
+
+/// [`check_target`] with another rule for what may be replaced.
+pub(crate) fn check_target_with(out: &Path, inspect_target: fn(&Path) -> Result<Target>) -> Result<()> {
     inspect_target(out)?;
     let parent = parent_of(out);
     if !parent.is_dir() {
@@ -458,7 +463,7 @@ fn pid_alive(pid: u32) -> bool {
 
 /// Removes `.NAME.mapgen-tmp-*` / `.NAME.mapgen-old-*` directories beside `out`
 /// whose PID is not alive (left by killed runs). Best effort.
-fn remove_stale_siblings(out: &Path) {
+pub(crate) fn remove_stale_siblings(out: &Path) {
     let Some(name) = out.file_name().map(|n| n.to_string_lossy().into_owned()) else {
         return;
     };
@@ -478,7 +483,7 @@ fn remove_stale_siblings(out: &Path) {
     }
 }
 
-fn parent_of(out: &Path) -> PathBuf {
+pub(crate) fn parent_of(out: &Path) -> PathBuf {
     match out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -487,10 +492,15 @@ fn parent_of(out: &Path) -> PathBuf {
 
 static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
+/// A fresh number for a temporary name (with the PID: unique in the process).
+pub(crate) fn next_tmp_id() -> u64 {
+    TMP_COUNTER.fetch_add(1, Ordering::Relaxed)
+}
+
 /// Removes the temporary directory unless the build committed it.
-struct TempDir {
-    path: PathBuf,
-    keep: bool,
+pub(crate) struct TempDir {
+    pub(crate) path: PathBuf,
+    pub(crate) keep: bool,
 }
 
 impl Drop for TempDir {
@@ -501,7 +511,7 @@ impl Drop for TempDir {
     }
 }
 
-fn sibling(out: &Path, tag: &str) -> PathBuf {
+pub(crate) fn sibling(out: &Path, tag: &str) -> PathBuf {
     let name = out
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -510,14 +520,14 @@ fn sibling(out: &Path, tag: &str) -> PathBuf {
     parent_of(out).join(format!(".{name}.mapgen-{tag}-{}-{n}", std::process::id()))
 }
 
-fn fsync_dir(dir: &Path) -> Result<()> {
+pub(crate) fn fsync_dir(dir: &Path) -> Result<()> {
     fs::File::open(dir)
         .and_then(|f| f.sync_all())
         .map_err(|e| MapgenError::io(dir, "cannot sync directory", e))
 }
 
 /// One computed map: its kind, samples and manifest channel list.
-type Image = (MapKind, MapImage, Vec<ChannelInfo>);
+pub(crate) type Image = (MapKind, MapImage, Vec<ChannelInfo>);
 
 /// Quantizes the heights to the output encoding and computes the asked maps:
 /// one list per mip level (level 0 first; only level 0 without `opts.mips`).
@@ -666,7 +676,7 @@ fn compute_images(
 
 /// File name of level `k` of a map (`STEM.EXT`; PNG/TIFF/EXR levels `k ≥ 1`
 /// `STEM.mipK.EXT`; a KTX2 file holds every level).
-fn level_file(kind: MapKind, format: Format, k: usize) -> String {
+pub(crate) fn level_file(kind: MapKind, format: Format, k: usize) -> String {
     if k == 0 || format.is_ktx2() {
         format!("{}.{}", kind.file_stem(), format.extension())
     } else {
@@ -675,7 +685,7 @@ fn level_file(kind: MapKind, format: Format, k: usize) -> String {
 }
 
 /// Writes every level of one map into `dir`: its manifest entry.
-fn write_map_levels(
+pub(crate) fn write_map_levels(
     dir: &Path,
     kind: MapKind,
     levels: Vec<MapImage>,
@@ -842,6 +852,7 @@ fn write_validated(
             method: opts.normal_method,
         },
         maps: entries,
+        tile: None,
     };
     let mpath = tmp.path.join(MANIFEST_FILE);
     let json = serde_json::to_vec_pretty(&manifest).expect("manifest serializes");
@@ -958,7 +969,7 @@ fn stage<S: Sample + Default, T: Lane>(
         .collect()
 }
 
-fn write_synced(path: &Path, data: &[u8]) -> Result<()> {
+pub(crate) fn write_synced(path: &Path, data: &[u8]) -> Result<()> {
     use std::io::Write;
     let mut f =
         fs::File::create(path).map_err(|e| MapgenError::io(path, "cannot create file", e))?;
@@ -969,7 +980,7 @@ fn write_synced(path: &Path, data: &[u8]) -> Result<()> {
 
 /// `renameat2(from, to, flags)` on Linux; `None` where it is unsupported
 /// (other systems, or a file system that refuses it), so the caller falls back.
-fn renameat2(from: &Path, to: &Path, exchange: bool) -> Option<std::io::Result<()>> {
+pub(crate) fn renameat2(from: &Path, to: &Path, exchange: bool) -> Option<std::io::Result<()>> {
     #[cfg(target_os = "linux")]
     {
         use std::ffi::CString;
@@ -1010,14 +1021,18 @@ fn renameat2(from: &Path, to: &Path, exchange: bool) -> Option<std::io::Result<(
 /// Deletes the files `ours` from the replaced directory `old`, then the
 /// directory. Anything else found there is kept (the directory is renamed to
 /// `.NAME.mapgen-kept-PID-N`) and reported.
-fn remove_replaced(old: &Path, ours: &[String], out: &Path) -> Result<()> {
+pub(crate) fn remove_replaced(old: &Path, ours: &[String], out: &Path) -> Result<()> {
     for f in ours {
         let p = old.join(f);
-        if fs::symlink_metadata(&p)
-            .map(|m| m.is_file())
-            .unwrap_or(false)
-        {
-            let _ = fs::remove_file(&p);
+        match fs::symlink_metadata(&p) {
+            Ok(m) if m.is_file() => {
+                let _ = fs::remove_file(&p);
+            }
+            // A tiled bundle's tile directories, listed after their files.
+            Ok(m) if m.is_dir() => {
+                let _ = fs::remove_dir(&p);
+            }
+            _ => {}
         }
     }
     if fs::remove_dir(old).is_ok() {
@@ -1032,7 +1047,17 @@ fn remove_replaced(old: &Path, ours: &[String], out: &Path) -> Result<()> {
     ))
 }
 
-fn swap_into_place(mut tmp: TempDir, out: &Path) -> Result<()> {
+pub(crate) fn swap_into_place(tmp: TempDir, out: &Path) -> Result<()> {
+    swap_into_place_with(tmp, out, inspect_target)
+}
+
+/// [`swap_into_place`] with another rule for what may be replaced (a tiled
+/// bundle's, `crate::tiled`).
+pub(crate) fn swap_into_place_with(
+    mut tmp: TempDir,
+    out: &Path,
+    inspect_target: fn(&Path) -> Result<Target>,
+) -> Result<()> {
     let parent = parent_of(out);
     let moved = |e| MapgenError::io(out, "cannot move the new bundle into place", e);
     let ours = match inspect_target(out)? {
@@ -1490,7 +1515,9 @@ pub fn read_manifest_from(src: &dyn BundleSource) -> Result<Manifest> {
             ));
         }
         if matches!(e.kind, MapKind::Dilation | MapKind::Erosion) {
-            check_zone_channels(&path, e, m.width as usize, m.height as usize)?;
+            // A tile's radii are the whole map's (crate::tiled).
+            let (rw, rh) = crate::tiled::radius_size(&path, &m)?;
+            check_zone_channels(&path, e, rw, rh)?;
         }
     }
     check_levels(&path, &m)?;
@@ -2277,6 +2304,7 @@ pub fn read_bundle_from(src: &dyn BundleSource, limits: &ReadLimits) -> Result<B
             all[k].insert(e.kind, &e.channels, |t, c| planes[c][t]);
         }
     }
+    crate::tiled::tile_radii(&m, &mut all[0]);
     for (k, maps) in all.iter().enumerate() {
         check_ordering(dir, &m, maps, k)?;
         check_windows(dir, &m, maps, k)?;

@@ -15,6 +15,10 @@
 //!   [`read_bundle`] read one back. [`manifest`] is the manifest's schema.
 //! * From arrays: [`heightfield_from_array`] maps u8/u16/f16/f32/f64 samples
 //!   exactly as a file of them (the Python package `safezone`).
+//! * Tiled bundles ([`mod@tiled`], docs/manifest.md "Tiled bundles"): one
+//!   ordinary bundle per tile, each exactly the window of the whole map's
+//!   maps, computed from the tile's window plus a halo ([`tiled::build_tiled`],
+//!   `mapgen build --tile-size`; [`tiled::write_tile`] on a cluster's workers).
 //! * [`mod@bench`]: timing helpers of `mapgen bench`.
 //! * Mip chains ([`BuildOptions`]`.mips`, [`Maps::mips`], [`mip_size`],
 //!   docs/design.md §9): every level's zone maps bound the surface of that
@@ -71,6 +75,7 @@ mod zones;
 pub mod bench;
 pub mod ktx2;
 pub mod manifest;
+pub mod tiled;
 
 pub use array::{heightfield_from_array, ArraySamples, ARRAY_NAME};
 pub use border::Border;
@@ -86,7 +91,7 @@ pub use decode::{
 };
 pub use encode::{write_map, Format, MapImage};
 pub use error::{MapgenError, Result};
-pub use manifest::{Manifest, MapKind};
+pub use manifest::{Manifest, MapKind, TileOf};
 pub use maxmip::{atlas_rows, level_sizes, MaxLevel, MaxMip};
 pub use mips::{children, downsample_heights, downsample_normals, mip_levels, mip_size};
 pub use normals::{gradient, normal_from_gradient, NormalConvention, NormalMethod};

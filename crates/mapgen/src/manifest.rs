@@ -40,6 +40,26 @@ pub struct Manifest {
     pub normal: NormalInfo,
     /// The maps present, in the order height-normal, dilation, erosion, maxmip, cone.
     pub maps: Vec<MapEntry>,
+    /// Present only in a tile of a tiled bundle ([`crate::tiled`]): where this
+    /// bundle's maps lie in the whole map. Zone radii are then those of the
+    /// whole map's size (`radius(δ, of[0])`, `radius(δ, of[1])`), and `border`
+    /// is `clamp` (the tile's own edges; the whole map's border is `tile.border`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tile: Option<TileOf>,
+}
+
+/// A tile's place in the whole map (the `tile` object of a tile's manifest).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TileOf {
+    /// Size of the whole map `[W, H]`.
+    pub of: [u32; 2],
+    /// Texel of the whole map at this tile's texel (0, 0): `[x, y]`.
+    pub origin: [u32; 2],
+    /// Grid position `[column, row]` in the tiled bundle.
+    pub grid: [u32; 2],
+    /// The whole map's border mode (what its filters and normals used).
+    pub border: Border,
 }
 
 /// The writing program.

@@ -153,12 +153,27 @@ pub fn normals_rows<T: Send>(
     out: &mut [T],
     sink: impl Fn(usize, &[[f32; 3]], &mut [T]) + Sync,
 ) {
+    normals_rows_k(h, w, ht, border, depth * w as f64, method, out, sink)
+}
+
+/// [`normals_rows`] with the gradient scale `k` (`depth · W`) given: a tile
+/// of a tiled bundle scales by the whole map's width, not its own.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn normals_rows_k<T: Send>(
+    h: &[f32],
+    w: usize,
+    ht: usize,
+    border: Border,
+    k: f64,
+    method: NormalMethod,
+    out: &mut [T],
+    sink: impl Fn(usize, &[[f32; 3]], &mut [T]) + Sync,
+) {
     assert_eq!(h.len(), w * ht);
     assert!(out.len().is_multiple_of(ht));
     let per_row = out.len() / ht;
     let left: Vec<usize> = (0..w).map(|i| border.resolve(i as i64 - 1, w)).collect();
     let right: Vec<usize> = (0..w).map(|i| border.resolve(i as i64 + 1, w)).collect();
-    let k = depth * w as f64;
     out.par_chunks_mut(per_row.max(1))
         .enumerate()
         .for_each(|(j, out_row)| {

@@ -450,6 +450,162 @@ fn parse_deltas(text: &str) -> PyResult<Vec<f64>> {
     mapgen::parse_deltas(text).map_err(py_err)
 }
 
+/// The options of a tiled build: as `parse_opts`, but no mip chain unless
+/// `mips` is given (as `mapgen build --tile-size`), checked for tiling.
+fn tiled_opts(options: &Bound<'_, PyDict>, tile_size: usize) -> PyResult<Opts> {
+    let explicit_mips = options
+        .get_item("mips")?
+        .is_some_and(|v| !v.is_none());
+    let mut o = parse_opts(options)?;
+    if !explicit_mips {
+        o.build.mips = false;
+    }
+    mapgen::tiled::check_tiled_options(&o.build, tile_size).map_err(py_err)?;
+    Ok(o)
+}
+
+/// tiled_plan(options, width, height, tile_size) -> (hx, hy, tiles_x,
+/// tiles_y): the halo and grid of a tiled build (options checked).
+#[pyfunction]
+fn tiled_plan(
+    options: &Bound<'_, PyDict>,
+    width: usize,
+    height: usize,
+    tile_size: usize,
+) -> PyResult<(usize, usize, usize, usize)> {
+    let o = tiled_opts(options, tile_size)?;
+    if width == 0 || height == 0 {
+        return Err(value_err(format!("image is empty ({width}x{height})")));
+    }
+    let [hx, hy] = mapgen::tiled::tile_halo(&o.build, width, height);
+    let (nx, ny) = mapgen::tiled::tile_grid(width, height, tile_size);
+    if nx as u64 * ny as u64 > mapgen::tiled::MAX_TILES {
+        return Err(value_err(format!(
+            "tile_size {tile_size} gives {nx}x{ny} tiles, more than {}",
+            mapgen::tiled::MAX_TILES
+        )));
+    }
+    Ok((hx, hy, nx, ny))
+}
+
+/// tiled_begin(out) -> str: the temporary directory beside `out` the tiles
+/// are written into (`out` checked: absent, empty or a tiled bundle of ours).
+#[pyfunction]
+fn tiled_begin(out: PathBuf) -> PyResult<String> {
+    let tmp = mapgen::tiled::begin_tiled(&out).map_err(py_err)?;
+    Ok(tmp.to_string_lossy().into_owned())
+}
+
+/// tiled_tile(window, options, width, height, tile_size, col, row, root) ->
+/// entry JSON: one tile of a tiled build from the float32 heights in [0, 1]
+/// of its haloed window (`mapgen::tiled::write_tile`).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn tiled_tile(
+    py: Python<'_>,
+    window: &Bound<'_, PyAny>,
+    options: &Bound<'_, PyDict>,
+    width: usize,
+    height: usize,
+    tile_size: usize,
+    col: usize,
+    row: usize,
+    root: PathBuf,
+) -> PyResult<String> {
+    let o = tiled_opts(options, tile_size)?;
+    let (_, _, s) = samples_of(window)?;
+    let ArraySamples::F32(v) = s else {
+        return Err(value_err("tiled_tile takes a float32 window"));
+    };
+    let build = o.build;
+    let e = run(py, o.threads, move || {
+        mapgen::tiled::write_tile(&v, &build, width, height, tile_size, col, row, &root)
+    })?;
+    serde_json::to_string(&e)
+        .map_err(|e| PyRuntimeError::new_err(format!("internal error: tile entry: {e}")))
+}
+
+/// tiled_finish(tmp, out, options, width, height, tile_size, entries,
+/// source) -> manifest JSON: writes the top manifest last and renames the
+/// tiled bundle into place (`mapgen::tiled::finish_tiled`).
+#[pyfunction]
+#[pyo3(signature = (tmp, out, options, width, height, tile_size, entries, source=None))]
+#[allow(clippy::too_many_arguments)]
+fn tiled_finish(
+    py: Python<'_>,
+    tmp: PathBuf,
+    out: PathBuf,
+    options: &Bound<'_, PyDict>,
+    width: usize,
+    height: usize,
+    tile_size: usize,
+    entries: Vec<String>,
+    source: Option<String>,
+) -> PyResult<String> {
+    let o = match tiled_opts(options, tile_size) {
+        Ok(o) => o,
+        Err(e) => {
+            mapgen::tiled::abort_tiled(&tmp);
+            return Err(e);
+        }
+    };
+    let parsed: Result<Vec<mapgen::tiled::TileEntry>, _> =
+        entries.iter().map(|e| serde_json::from_str(e)).collect();
+    let src: Result<Option<mapgen::manifest::Source>, _> =
+        source.as_deref().map(serde_json::from_str).transpose();
+    let (entries, src) = match (parsed, src) {
+        (Ok(e), Ok(s)) => (e, s),
+        (Err(e), _) | (_, Err(e)) => {
+            mapgen::tiled::abort_tiled(&tmp);
+            return Err(value_err(format!("tiled_finish: bad entry or source: {e}")));
+        }
+    };
+    let build = o.build;
+    let m = run(py, o.threads, move || {
+        mapgen::tiled::finish_tiled(&tmp, &out, &build, width, height, tile_size, src, entries)
+    })?;
+    serde_json::to_string(&m)
+        .map_err(|e| PyRuntimeError::new_err(format!("internal error: manifest: {e}")))
+}
+
+/// tiled_abort(tmp): removes a failed tiled build's temporary directory.
+#[pyfunction]
+fn tiled_abort(tmp: PathBuf) {
+    mapgen::tiled::abort_tiled(&tmp)
+}
+
+/// verify_tiled(dir) -> manifest JSON: checks a tiled bundle as `mapgen info` does.
+#[pyfunction]
+fn verify_tiled(py: Python<'_>, dir: PathBuf) -> PyResult<String> {
+    let m = run(py, None, move || {
+        mapgen::tiled::verify_tiled(&dir, &mapgen::ReadLimits::default())
+    })?;
+    serde_json::to_string(&m)
+        .map_err(|e| PyRuntimeError::new_err(format!("internal error: manifest: {e}")))
+}
+
+/// decode_file(path, options) -> (heights, source JSON): the heights in
+/// [0, 1] (float32, rows × columns, before quantization) of an image file
+/// as `mapgen build` maps it, and its manifest `source` record.
+#[pyfunction]
+fn decode_file(
+    py: Python<'_>,
+    path: PathBuf,
+    options: &Bound<'_, PyDict>,
+) -> PyResult<(Py<PyAny>, String)> {
+    let o = parse_opts(options)?;
+    let decode = o.build.decode.clone();
+    let (item, source) = run(py, o.threads, move || {
+        let hf = Heightfield::from_file(&path, &decode)?;
+        let source = serde_json::to_string(&hf.source()).map_err(|e| {
+            MapgenError::bad_data(&path, format!("source does not serialise: {e}"))
+        })?;
+        let (w, h) = (hf.width(), hf.height());
+        Ok((Item::Array(hf.into_heights(), vec![h, w]), source))
+    })?;
+    Ok((item.into_py(py)?, source))
+}
+
 /// The native module `safezone._native`.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -459,6 +615,13 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(radius, m)?)?;
     m.add_function(wrap_pyfunction!(max_min, m)?)?;
     m.add_function(wrap_pyfunction!(parse_deltas, m)?)?;
+    m.add_function(wrap_pyfunction!(tiled_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(tiled_begin, m)?)?;
+    m.add_function(wrap_pyfunction!(tiled_tile, m)?)?;
+    m.add_function(wrap_pyfunction!(tiled_finish, m)?)?;
+    m.add_function(wrap_pyfunction!(tiled_abort, m)?)?;
+    m.add_function(wrap_pyfunction!(verify_tiled, m)?)?;
+    m.add_function(wrap_pyfunction!(decode_file, m)?)?;
     m.add("MAPGEN_VERSION", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -4,3 +4,4 @@ mod cli;
 mod hardening;
 mod ktx2_cli;
 mod stiff_inputs;
+mod tiled_cli;

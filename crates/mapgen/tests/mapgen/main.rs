@@ -14,3 +14,4 @@ mod limits;
 mod maxmip;
 mod mips;
 mod roundtrip;
+mod tiled;

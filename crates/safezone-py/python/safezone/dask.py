@@ -22,11 +22,21 @@ bytes, across tile borders and under ``border="wrap"``):
 Works on any scheduler (threads, processes, ``dask.distributed``); every task
 holds one tile plus its halo. The whole-map limits ``max_pixels`` and
 ``max_bytes`` are not applied (they apply per tile, at their defaults).
+
+:func:`build_tiled` writes a **tiled bundle** (docs/manifest.md, "Tiled
+bundles") from the cluster: every tile is computed by a worker from its
+window plus halo through the Rust library (``mapgen::tiled::write_tile``),
+byte-identical to ``mapgen build --tile-size`` of the same input; the top
+manifest is written last and the directory renamed into place.
+:func:`build_many` builds one bundle per file across the cluster.
 """
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence, Tuple, Union
+import builtins
+import json
+import os
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -38,7 +48,7 @@ try:
 except ImportError as e:  # pragma: no cover - exercised only without dask
     raise ImportError("safezone.dask needs dask[array]: pip install 'dask[array]'") from e
 
-__all__ = ["zone_maps", "stored_heights"]
+__all__ = ["zone_maps", "stored_heights", "build_tiled", "build_many", "BuildManyError"]
 
 _FLOATS = (np.float16, np.float32, np.float64)
 
@@ -172,3 +182,180 @@ def zone_maps(
             out[which].append(a.rechunk(hs.chunks))
     # One chunk along the channels: a tile of the result is a tile of the map.
     return tuple(da.stack(o, axis=-1).rechunk({2: -1}) for o in out)
+
+
+def _tile_task(window: Any, options: Dict[str, Any], width: int, height: int, tile_size: int,
+               col: int, row: int, root: str) -> str:
+    """One tile on a worker: its haloed window (computed by dask as this
+    task's input) to a tile bundle under ``root``; its entry JSON."""
+    w = np.ascontiguousarray(np.asarray(window), dtype=np.float32)
+    return _native.tiled_tile(w, options, width, height, tile_size, col, row, root)
+
+
+def _resolve(idx: "np.ndarray", n: int, border: str) -> "np.ndarray":
+    return np.mod(idx, n) if border == "wrap" else np.clip(idx, 0, n - 1)
+
+
+def build_tiled(
+    source: Any,
+    out: Union[str, "os.PathLike[str]"],
+    tile_size: int,
+    *,
+    client: Any = None,
+    maps: Union[str, Sequence[str], None] = None,
+    deltas: Union[str, float, Sequence[float], None] = None,
+    format: Optional[str] = None,
+    border: Optional[str] = None,
+    depth: Optional[float] = None,
+    normal_method: Optional[str] = None,
+    normal_convention: Optional[str] = None,
+    channel: Optional[str] = None,
+    range: Optional[Tuple[float, float]] = None,
+    fill_nonfinite: Union[str, float, None] = None,
+    invert: bool = False,
+    threads: Optional[int] = None,
+) -> Dict[str, Any]:
+    """Writes the tiled bundle of ``source`` into ``out`` from a dask cluster
+    and returns its top manifest (a dict).
+
+    ``source``: an image file path (decoded on this process, as ``mapgen
+    build`` decodes it; the manifest records it) or a 2-D numpy/dask array
+    (mapped tile by tile as :func:`stored_heights`; no ``source`` record).
+    Every tile ``tile_size × tile_size`` (smaller in the last column and row)
+    is one task: a worker computes it from its window plus halo (the whole
+    map's largest zone radius per axis, 1 texel for normals; resolved by
+    ``border``) and writes it as an ordinary bundle into a temporary
+    directory beside ``out``; a retried task replaces its earlier attempt.
+    Then the top manifest is written and the directory renamed into place:
+    nothing appears at ``out`` before every tile is done, and a failure
+    removes the temporary directory. The tiles are byte-identical to those of
+    ``mapgen build --tile-size`` with the same options. ``client``: a
+    ``dask.distributed.Client`` (default: the current one, or dask's default
+    scheduler). Other options as ``mapgen build``; only height-normal,
+    dilation and erosion; no mip chains.
+    """
+    import dask
+
+    o = {k: v for k, v in dict(maps=maps, deltas=deltas, format=format, border=border,
+                                depth=depth, normal_method=normal_method,
+                                normal_convention=normal_convention, channel=channel, range=range,
+                                fill_nonfinite=fill_nonfinite, invert=invert,
+                                threads=threads).items() if v is not None}
+    if isinstance(tile_size, bool) or not isinstance(tile_size, (int, np.integer)) or tile_size < 1:
+        raise ValueError(f"tile_size {tile_size!r} must be an integer of at least 1")
+    tile_size = int(tile_size)
+    bmode = border or "wrap"
+    src_json = None
+    if isinstance(source, (str, os.PathLike)):
+        hs_np, src_json = _native.decode_file(os.fspath(source), o)
+        hs = da.from_array(hs_np, chunks=(max(tile_size, 256), max(tile_size, 256)))
+        if src_json == "null":
+            src_json = None
+    else:
+        if channel is not None:
+            raise ValueError("channel applies to image files only")
+        hs = stored_heights(source, format=format or "png16", range=range,
+                            fill_nonfinite=fill_nonfinite, invert=invert)
+    rows, cols = hs.shape
+    # Only the tiles read these (the heights are already mapped).
+    to = {k: v for k, v in o.items() if k not in ("channel", "range", "fill_nonfinite", "invert")}
+    hx, hy, nx, ny = _native.tiled_plan(to, cols, rows, tile_size)
+    out = os.fspath(out)
+    tmp = _native.tiled_begin(out)
+    try:
+        tasks = []
+        for row in builtins.range(ny):
+            for col in builtins.range(nx):
+                x, y = col * tile_size, row * tile_size
+                tw, th = min(tile_size, cols - x), min(tile_size, rows - y)
+                ri = _resolve(np.arange(y - hy, y + th + hy), rows, bmode)
+                ci = _resolve(np.arange(x - hx, x + tw + hx), cols, bmode)
+                win = hs[ri][:, ci]
+                tasks.append(dask.delayed(_tile_task, pure=False)(
+                    win, to, cols, rows, tile_size, col, row, tmp))
+        if client is not None:
+            entries = client.gather(client.compute(tasks))
+        else:
+            entries = list(dask.compute(*tasks))
+        manifest = _native.tiled_finish(tmp, out, to, cols, rows, tile_size, list(entries), src_json)
+    except BaseException:
+        _native.tiled_abort(tmp)
+        raise
+    return json.loads(manifest)
+
+
+class BuildManyError(RuntimeError):
+    """Some inputs of :func:`build_many` failed: ``errors`` maps each failed
+    input path to its one-line message, ``built`` lists the bundles written."""
+
+    def __init__(self, errors: Dict[str, str], built: List[str]):
+        self.errors = errors
+        self.built = built
+        lines = [f"{p}: {m}" for p, m in errors.items()]
+        super().__init__(f"{len(errors)} of {len(errors) + len(built)} inputs failed:\n" + "\n".join(lines))
+
+
+def _bundle_task(path: str, out: str, options: Dict[str, Any]) -> Tuple[str, str, Optional[str]]:
+    from . import build_bundle
+
+    try:
+        build_bundle(path, out, **options)
+        return path, out, None
+    except (ValueError, OSError) as e:
+        return path, out, str(e)
+
+
+def build_many(
+    paths: Sequence[Union[str, "os.PathLike[str]"]],
+    out_dir: Union[str, "os.PathLike[str]"],
+    *,
+    client: Any = None,
+    progress: Optional[Callable[[int, int, str, Optional[str]], None]] = None,
+    raise_on_error: bool = True,
+    **options: Any,
+) -> Dict[str, Any]:
+    """Builds one bundle per heightmap file, ``out_dir/STEM`` (as ``mapgen
+    build`` with several inputs), one task per file across the cluster.
+    Failures do not stop the others: every input is attempted, then
+    ``{"built": [...], "errors": {path: message}}`` is returned, or with
+    ``raise_on_error`` (default) a :class:`BuildManyError` listing every
+    failure is raised at the end. ``progress(done, total, path, error)`` is
+    called on this process as each input finishes (completion order).
+    ``options``: those of :func:`safezone.build_bundle`."""
+    import dask
+
+    out_dir = os.fspath(out_dir)
+    jobs: List[Tuple[str, str]] = []
+    seen: Dict[str, str] = {}
+    for p in paths:
+        p = os.fspath(p)
+        stem = os.path.splitext(os.path.basename(p))[0]
+        if not stem:
+            raise ValueError(f"{p}: input has no file name")
+        if stem in seen:
+            raise ValueError(f"{seen[stem]} and {p} would both write bundle {os.path.join(out_dir, stem)}")
+        seen[stem] = p
+        jobs.append((p, os.path.join(out_dir, stem)))
+    os.makedirs(out_dir, exist_ok=True)
+    results: List[Tuple[str, str, Optional[str]]] = []
+    if client is not None:
+        from distributed import as_completed
+
+        futs = [client.submit(_bundle_task, p, o, options, pure=False) for p, o in jobs]
+        for f in as_completed(futs):
+            r = f.result()
+            results.append(r)
+            if progress is not None:
+                progress(len(results), len(jobs), r[0], r[2])
+    else:
+        for r in dask.compute(*[dask.delayed(_bundle_task, pure=False)(p, o, options) for p, o in jobs]):
+            results.append(r)
+            if progress is not None:
+                progress(len(results), len(jobs), r[0], r[2])
+    order = {p: k for k, (p, _) in enumerate(jobs)}
+    results.sort(key=lambda r: order[r[0]])
+    built = [o for _, o, e in results if e is None]
+    errors = {p: e for p, _, e in results if e is not None}
+    if errors and raise_on_error:
+        raise BuildManyError(errors, built)
+    return {"built": built, "errors": errors}

@@ -1,0 +1,150 @@
+//! `mapgen build --tile-size N`: every tile equals the window of the plain
+//! build of the same input (decoded maps), bytes independent of `--threads`,
+//! `mapgen info` of the tiled bundle and of one tile, bad options as
+//! one-line usage errors (exit 2).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use mapgen::tiled::read_tiled_manifest;
+use mapgen::read_bundle;
+
+fn mapgen() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mapgen"))
+}
+
+fn write_png16(path: &Path, w: u32, h: u32, seed: u32) {
+    let mut s = seed | 1;
+    let data: Vec<u8> = (0..w * h)
+        .flat_map(|k| {
+            s ^= s << 13;
+            s ^= s >> 17;
+            s ^= s << 5;
+            // Smooth plus noise, with a spike near the right edge (wrap carries it).
+            let (x, y) = ((k % w) as f32 / w as f32, (k / w) as f32 / h as f32);
+            let v = if k % w == w - 2 && k / w == h / 3 {
+                1.0
+            } else {
+                0.4 + 0.3 * (x * 7.0).sin() * (y * 5.0).cos() + (s >> 26) as f32 / 640.0
+            };
+            ((v.clamp(0.0, 1.0) * 65535.0) as u16).to_be_bytes()
+        })
+        .collect();
+    let f = std::fs::File::create(path).unwrap();
+    let mut e = png::Encoder::new(f, w, h);
+    e.set_color(png::ColorType::Grayscale);
+    e.set_depth(png::BitDepth::Sixteen);
+    e.write_header().unwrap().write_image_data(&data).unwrap();
+}
+
+fn run(args: &[&str], extra: &[&Path]) -> Output {
+    mapgen().args(args).args(extra).output().unwrap()
+}
+
+fn ok(o: &Output) {
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((p.strip_prefix(dir).unwrap().to_path_buf(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn tiles_are_windows_of_the_plain_build() {
+    let d = tempfile::tempdir().unwrap();
+    let input = d.path().join("in.png");
+    let (w, h) = (45u32, 37u32);
+    write_png16(&input, w, h, 7);
+    for (border, n, deltas) in [("wrap", "16", "1/32,1/16,1/8,1/4"), ("clamp", "5", "1/4,1/2")] {
+        let plain = d.path().join(format!("plain-{border}"));
+        let base = ["build", "-q", "--border", border, "--deltas", deltas, "--normal-method", "sobel"];
+        ok(&run(&[&base[..], &["-o"]].concat(), &[&plain, &input]));
+        let whole = read_bundle(&plain).unwrap();
+        let mut trees = Vec::new();
+        for threads in ["1", "2"] {
+            let out = d.path().join(format!("tiled-{border}-{threads}"));
+            let args = [&base[..], &["--tile-size", n, "--threads", threads, "-o"]].concat();
+            ok(&run(&args, &[&out, &input]));
+            trees.push(files(&out));
+            let top = read_tiled_manifest(&out).unwrap();
+            assert_eq!(top.source.as_ref().unwrap().file, "in.png");
+            for t in &top.tiles {
+                let b = read_bundle(&out.join(&t.dir)).unwrap();
+                let (tw, x0, y0) = (t.width as usize, t.x as usize, t.y as usize);
+                for j in 0..t.height as usize {
+                    for i in 0..tw {
+                        let (k, g) = (j * tw + i, (y0 + j) * w as usize + x0 + i);
+                        let what = format!("{border} {} ({i}, {j})", t.dir);
+                        assert_eq!(b.heights.as_ref().unwrap()[k], whole.heights.as_ref().unwrap()[g], "{what}");
+                        assert_eq!(b.normals.as_ref().unwrap()[k], whole.normals.as_ref().unwrap()[g], "{what}");
+                        assert_eq!(b.dilation.as_ref().unwrap().texels[k], whole.dilation.as_ref().unwrap().texels[g], "{what}");
+                        assert_eq!(b.erosion.as_ref().unwrap().texels[k], whole.erosion.as_ref().unwrap().texels[g], "{what}");
+                    }
+                }
+            }
+            // `mapgen info` of the tiled bundle and of one tile.
+            let o = run(&["info"], &[&out]);
+            ok(&o);
+            let text = String::from_utf8_lossy(&o.stdout);
+            assert!(text.contains("tiled") && text.contains(&format!("{} tiles", top.tiles.len())), "{text}");
+            let o = run(&["info"], &[&out.join(&top.tiles[1].dir)]);
+            ok(&o);
+            let text = String::from_utf8_lossy(&o.stdout);
+            assert!(text.contains("of a tiled bundle") && text.contains("verified"), "{text}");
+        }
+        assert_eq!(trees[0], trees[1], "{border}: bytes depend on --threads");
+    }
+}
+
+fn usage_error(args: &[&str], input: &Path, out: &Path, want: &str) {
+    let o = run(&[args, &["-o"]].concat(), &[out, input]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+    assert!(err.contains(want), "{args:?}: {err}");
+    assert!(!out.exists(), "{args:?}");
+}
+
+#[test]
+fn bad_tiled_options_are_usage_errors() {
+    let d = tempfile::tempdir().unwrap();
+    let input = d.path().join("in.png");
+    write_png16(&input, 20, 12, 3);
+    let out = d.path().join("t");
+    usage_error(&["build", "--tile-size", "0"], &input, &out, "--tile-size 0 must be at least 1");
+    usage_error(&["build", "--tile-size", "-4"], &input, &out, "--tile-size -4 must be at least 1");
+    usage_error(&["build", "--tile-size", "x"], &input, &out, "--tile-size");
+    usage_error(&["build", "--tile-size", "8", "--maps", "cone"], &input, &out, "not local");
+    usage_error(&["build", "--tile-size", "8", "--maps", "dilation,maxmip"], &input, &out, "not local");
+    usage_error(&["build", "--tile-size", "8", "--mips"], &input, &out, "mip");
+    usage_error(&["build", "--tile-size", "8", "--format", "ktx2", "--mips"], &input, &out, "mip");
+    // KTX2 without --mips: no mip chain in a tiled build; the tile reads back.
+    ok(&run(&["build", "-q", "--tile-size", "8", "--format", "ktx2", "-o"], &[&out, &input]));
+    ok(&run(&["info"], &[&out]));
+    let top = read_tiled_manifest(&out).unwrap();
+    assert_eq!((top.tiles_x, top.tiles_y), (3, 2));
+    // The working set counts against --max-bytes (a failure, exit 1, one line).
+    let o = run(&["build", "-q", "--tile-size", "8", "--max-bytes", "2K", "-o"], &[&d.path().join("u"), &input]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--max-bytes"), "{err}");
+    // Over a file of the user's: refused, untouched.
+    let f = d.path().join("file");
+    std::fs::write(&f, b"mine").unwrap();
+    let o = run(&["build", "-q", "--tile-size", "8", "-o"], &[&f, &input]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(std::fs::read(&f).unwrap(), b"mine");
+}

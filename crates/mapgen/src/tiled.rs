@@ -284,6 +284,7 @@ pub fn haloed_window<T: Copy + Send + Sync>(
     out
 }
 
+#[allow(clippy::too_many_arguments)]
 fn window_of(src: &Samples, w: usize, h: usize, b: Border, x0: i64, y0: i64, ww: usize, wh: usize) -> Samples {
     match src {
         Samples::U8(v) => Samples::U8(haloed_window(v, w, h, b, x0, y0, ww, wh)),
@@ -433,7 +434,7 @@ fn tile_images_typed<S: Sample + Default, T: Lane>(
             let mut ei = ero.as_mut().map(|v| v.chunks_mut(tw * c));
             let mut rows: Vec<ZoneRow<'_, S>> = (0..sh)
                 .map(|j| {
-                    (j >= rt && j < rt + th).then(|| {
+                    (rt..rt + th).contains(&j).then(|| {
                         (
                             di.as_mut().map(|it| it.next().unwrap()),
                             ei.as_mut().map(|it| it.next().unwrap()),
@@ -534,6 +535,7 @@ fn tool() -> Tool {
 /// Computes and writes tile `(col, row)` from its haloed window's stored
 /// samples into `root/<tile dir>` (replacing what an earlier attempt of the
 /// same tile left there: written aside first, then renamed).
+#[allow(clippy::too_many_arguments)]
 fn tile_into(
     root: &Path,
     ext: &Samples,
@@ -755,7 +757,7 @@ pub fn write_tile(
             th + 2 * hy
         )));
     }
-    if let Some(v) = window.iter().find(|v| !(**v >= 0.0 && **v <= 1.0)) {
+    if let Some(v) = window.iter().find(|v| !(0.0..=1.0).contains(*v)) {
         return Err(MapgenError::bad_params(format!(
             "tile ({col}, {row}): window height {v} is not in [0, 1]"
         )));

@@ -158,9 +158,10 @@ fn halo_is_the_largest_radius() {
     assert_eq!(tile_halo(&o, 64, 32), [mapgen::radius(0.25, 64), mapgen::radius(0.25, 32)]);
     o.maps = vec![MapKind::HeightNormal];
     assert_eq!(tile_halo(&o, 64, 32), [1, 1]);
-    // Tile 2 with halo 17: many tiles, each needing texels far beyond its neighbours.
+    // Tile 3 with halo 13: each tile needs texels far beyond its neighbours.
     let o = opts(Format::Png16, Border::Wrap, &[1.0 / 4.0], NormalMethod::Sobel);
-    tiled_equals_whole(field(0, 64, 13, 3), 64, 13, 2, &o, "tiny tiles");
+    assert_eq!(tile_halo(&o, 48, 7), [13, 3]);
+    tiled_equals_whole(field(0, 48, 7, 3), 48, 7, 3, &o, "tiny tiles");
 }
 
 #[test]

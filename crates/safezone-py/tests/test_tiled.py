@@ -55,12 +55,12 @@ def field(rows, cols, seed):
     return a.astype(np.uint16)
 
 
-@pytest.mark.parametrize("border,tile,deltas", [
-    ("wrap", 128, "1/32,1/16,1/8,1/4"),
-    ("clamp", 48, "1/64,1/2"),  # tiles smaller than the halo, sizes not divisible
+@pytest.mark.parametrize("rows,cols,border,tile,deltas", [
+    (300, 420, "wrap", 128, "1/32,1/16,1/8,1/4"),
+    # Tiles (40) smaller than the halo (R = [51, 38]), sizes not divisible.
+    (150, 203, "clamp", 40, "1/64,1/4"),
 ])
-def test_tiles_byte_identical_to_cli(client, tmp_path, run_cli, border, tile, deltas):
-    rows, cols = 300, 420
+def test_tiles_byte_identical_to_cli(client, tmp_path, run_cli, rows, cols, border, tile, deltas):
     a = field(rows, cols, 1)
     png = tmp_path / "in.png"
     write_png(png, a)
@@ -79,7 +79,7 @@ def test_tiles_byte_identical_to_cli(client, tmp_path, run_cli, border, tile, de
         assert got[k] == want[k], k
     assert m["source"]["file"] == "in.png" and m["tiles_x"] == -(-cols // tile)
     # From an array (mapped tile by tile on the workers): the same tiles.
-    dm = da.from_array(a, chunks=(100, 140))
+    dm = da.from_array(a, chunks=(rows // 3 + 1, cols // 3 + 1))
     sd.build_tiled(dm, tmp_path / "from-array", tile, client=client, **opts)
     got = tree(tmp_path / "from-array")
     assert {k: v for k, v in got.items() if os.sep in k} == want_tiles

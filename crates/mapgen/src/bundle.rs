@@ -407,7 +407,10 @@ pub(crate) fn check_target(out: &Path) -> Result<()> {
 }
 
 /// [`check_target`] with another rule for what may be replaced.
-pub(crate) fn check_target_with(out: &Path, inspect_target: fn(&Path) -> Result<Target>) -> Result<()> {
+pub(crate) fn check_target_with(
+    out: &Path,
+    inspect_target: fn(&Path) -> Result<Target>,
+) -> Result<()> {
     inspect_target(out)?;
     let parent = parent_of(out);
     if !parent.is_dir() {

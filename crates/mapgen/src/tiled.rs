@@ -285,7 +285,16 @@ pub fn haloed_window<T: Copy + Send + Sync>(
 }
 
 #[allow(clippy::too_many_arguments)]
-fn window_of(src: &Samples, w: usize, h: usize, b: Border, x0: i64, y0: i64, ww: usize, wh: usize) -> Samples {
+fn window_of(
+    src: &Samples,
+    w: usize,
+    h: usize,
+    b: Border,
+    x0: i64,
+    y0: i64,
+    ww: usize,
+    wh: usize,
+) -> Samples {
     match src {
         Samples::U8(v) => Samples::U8(haloed_window(v, w, h, b, x0, y0, ww, wh)),
         Samples::U16(v) => Samples::U16(haloed_window(v, w, h, b, x0, y0, ww, wh)),
@@ -313,14 +322,9 @@ fn tile_images(ext: &Samples, g: TileGeom, opts: &BuildOptions) -> Vec<Image> {
     match ext {
         Samples::U8(v) => tile_images_typed::<u8, u8>(v, g, opts, |v| v, |v| v, Samples::U8),
         Samples::U16(v) => tile_images_typed::<u16, u16>(v, g, opts, |v| v, |v| v, Samples::U16),
-        Samples::F16(v) => tile_images_typed::<f16, u16>(
-            v,
-            g,
-            opts,
-            f16::to_bits,
-            f16::from_bits,
-            Samples::F16,
-        ),
+        Samples::F16(v) => {
+            tile_images_typed::<f16, u16>(v, g, opts, f16::to_bits, f16::from_bits, Samples::F16)
+        }
         Samples::F32(v) => tile_images_typed::<f32, f32>(v, g, opts, |v| v, |v| v, Samples::F32),
     }
 }
@@ -498,7 +502,14 @@ fn tile_images_typed<S: Sample + Default, T: Lane>(
 
 /// Writes one tile's bundle into the new directory `dir` (files and the
 /// directory synced): its maps, then its manifest.
-fn write_tile_dir(dir: &Path, images: Vec<Image>, opts: &BuildOptions, tile: TileOf, tw: usize, th: usize) -> Result<()> {
+fn write_tile_dir(
+    dir: &Path,
+    images: Vec<Image>,
+    opts: &BuildOptions,
+    tile: TileOf,
+    tw: usize,
+    th: usize,
+) -> Result<()> {
     fs::create_dir(dir).map_err(|e| MapgenError::io(dir, "cannot create tile directory", e))?;
     let entries = images
         .into_par_iter()
@@ -580,9 +591,12 @@ fn tile_into(
     if dest.exists() {
         // An earlier attempt of this tile (a retried task): ours, inside the
         // tiled build's own temporary directory.
-        fs::remove_dir_all(&dest).map_err(|e| MapgenError::io(&dest, "cannot replace an earlier attempt of this tile", e))?;
+        fs::remove_dir_all(&dest).map_err(|e| {
+            MapgenError::io(&dest, "cannot replace an earlier attempt of this tile", e)
+        })?;
     }
-    fs::rename(&aside.path, &dest).map_err(|e| MapgenError::io(&dest, "cannot move the tile into place", e))?;
+    fs::rename(&aside.path, &dest)
+        .map_err(|e| MapgenError::io(&dest, "cannot move the tile into place", e))?;
     let mut aside = aside;
     aside.keep = true;
     fsync_dir(root)?;
@@ -855,7 +869,11 @@ fn finish_tiled_inner(
         format: opts.format,
         encoding: opts.format.encoding(),
         maps: opts.maps.clone(),
-        deltas: if zones { opts.deltas.clone() } else { Vec::new() },
+        deltas: if zones {
+            opts.deltas.clone()
+        } else {
+            Vec::new()
+        },
         radii: specs.iter().map(|s| [s.rs as u32, s.rt as u32]).collect(),
         tiles: entries,
     };
@@ -912,7 +930,9 @@ fn inspect_tiled_target(out: &Path) -> Result<Target> {
             Ok(m) => m
                 .maps
                 .iter()
-                .flat_map(|e| std::iter::once(e.file.clone()).chain(e.levels.iter().map(|l| l.file.clone())))
+                .flat_map(|e| {
+                    std::iter::once(e.file.clone()).chain(e.levels.iter().map(|l| l.file.clone()))
+                })
                 .chain([MANIFEST_FILE.to_string()])
                 .collect(),
             Err(_) => vec![MANIFEST_FILE.to_string()],
@@ -961,9 +981,13 @@ pub fn is_tiled(dir: &Path) -> bool {
     let Ok(f) = crate::fsread::open_regular(&dir.join(MANIFEST_FILE), true, "cannot read") else {
         return false;
     };
-    let Ok(bytes) = crate::fsread::read_at_most(&dir.join(MANIFEST_FILE), f, MAX_TOP_MANIFEST_BYTES, "", |p, why| {
-        MapgenError::limits(p, why)
-    }) else {
+    let Ok(bytes) = crate::fsread::read_at_most(
+        &dir.join(MANIFEST_FILE),
+        f,
+        MAX_TOP_MANIFEST_BYTES,
+        "",
+        |p, why| MapgenError::limits(p, why),
+    ) else {
         return false;
     };
     serde_json::from_slice::<Probe>(&bytes).is_ok_and(|p| p.schema == TILED_SCHEMA)
@@ -975,14 +999,21 @@ pub fn is_tiled(dir: &Path) -> bool {
 pub fn read_tiled_manifest(dir: &Path) -> Result<TiledManifest> {
     let path = dir.join(MANIFEST_FILE);
     let f = crate::fsread::open_regular(&path, true, "cannot read manifest")?;
-    let bytes = crate::fsread::read_at_most(&path, f, MAX_TOP_MANIFEST_BYTES, "the manifest size limit", |p, why| {
-        MapgenError::limits(p, why)
-    })?;
+    let bytes = crate::fsread::read_at_most(
+        &path,
+        f,
+        MAX_TOP_MANIFEST_BYTES,
+        "the manifest size limit",
+        |p, why| MapgenError::limits(p, why),
+    )?;
     let m: TiledManifest = serde_json::from_slice(&bytes)
         .map_err(|e| MapgenError::bad_data(&path, format!("invalid tiled manifest: {e}")))?;
     let bad = |why: String| MapgenError::bad_data(&path, why);
     if m.schema != TILED_SCHEMA {
-        return Err(bad(format!("schema is `{}`, expected `{TILED_SCHEMA}`", m.schema)));
+        return Err(bad(format!(
+            "schema is `{}`, expected `{TILED_SCHEMA}`",
+            m.schema
+        )));
     }
     if m.schema_version != TILED_SCHEMA_VERSION {
         return Err(bad(format!(
@@ -1002,11 +1033,19 @@ pub fn read_tiled_manifest(dir: &Path) -> Result<TiledManifest> {
         )));
     }
     if m.tiles.len() != nx * ny {
-        return Err(bad(format!("{} tiles listed, the grid has {}", m.tiles.len(), nx * ny)));
+        return Err(bad(format!(
+            "{} tiles listed, the grid has {}",
+            m.tiles.len(),
+            nx * ny
+        )));
     }
     let mut opts = BuildOptions::default();
     opts.maps = m.maps.clone();
-    opts.deltas = if m.deltas.is_empty() { vec![0.5] } else { m.deltas.clone() };
+    opts.deltas = if m.deltas.is_empty() {
+        vec![0.5]
+    } else {
+        m.deltas.clone()
+    };
     opts.format = m.format;
     opts.border = m.border;
     opts.depth = m.depth;
@@ -1017,12 +1056,18 @@ pub fn read_tiled_manifest(dir: &Path) -> Result<TiledManifest> {
     }
     let zones = m.maps.contains(&MapKind::Dilation) || m.maps.contains(&MapKind::Erosion);
     let radii: Vec<[u32; 2]> = if zones {
-        zone_specs(&m.deltas, w, h).iter().map(|s| [s.rs as u32, s.rt as u32]).collect()
+        zone_specs(&m.deltas, w, h)
+            .iter()
+            .map(|s| [s.rs as u32, s.rt as u32])
+            .collect()
     } else {
         Vec::new()
     };
     if m.radii != radii || (zones && m.deltas.is_empty()) {
-        return Err(bad(format!("radii {:?} do not match δ {:?} on {w}x{h}", m.radii, m.deltas)));
+        return Err(bad(format!(
+            "radii {:?} do not match δ {:?} on {w}x{h}",
+            m.radii, m.deltas
+        )));
     }
     let halo = tile_halo(&opts, w, h);
     if m.halo != [halo[0] as u32, halo[1] as u32] {
@@ -1031,8 +1076,14 @@ pub fn read_tiled_manifest(dir: &Path) -> Result<TiledManifest> {
     for (k, t) in m.tiles.iter().enumerate() {
         let (col, row) = (k % nx, k / nx);
         let [x, y, tw, th] = tile_window(w, h, n, col, row);
-        if (t.col as usize, t.row as usize, t.x as usize, t.y as usize, t.width as usize, t.height as usize)
-            != (col, row, x, y, tw, th)
+        if (
+            t.col as usize,
+            t.row as usize,
+            t.x as usize,
+            t.y as usize,
+            t.width as usize,
+            t.height as usize,
+        ) != (col, row, x, y, tw, th)
         {
             return Err(bad(format!(
                 "tile {k} ({}, {}) is not the grid's tile ({col}, {row}) at ({x}, {y}) {tw}x{th}",
@@ -1040,7 +1091,11 @@ pub fn read_tiled_manifest(dir: &Path) -> Result<TiledManifest> {
             )));
         }
         if t.dir != tile_dir_name(nx, ny, col, row) {
-            return Err(bad(format!("tile ({col}, {row}) directory `{}` is not `{}`", t.dir, tile_dir_name(nx, ny, col, row))));
+            return Err(bad(format!(
+                "tile ({col}, {row}) directory `{}` is not `{}`",
+                t.dir,
+                tile_dir_name(nx, ny, col, row)
+            )));
         }
     }
     Ok(m)
@@ -1077,14 +1132,21 @@ pub fn verify_tiled(dir: &Path, limits: &ReadLimits) -> Result<TiledManifest> {
             .maps
             .iter()
             .filter(|e| matches!(e.kind, MapKind::Dilation | MapKind::Erosion))
-            .all(|e| e.channels.iter().map(|c| c.delta.unwrap_or(f64::NAN)).eq(top.deltas.iter().copied()));
+            .all(|e| {
+                e.channels
+                    .iter()
+                    .map(|c| c.delta.unwrap_or(f64::NAN))
+                    .eq(top.deltas.iter().copied())
+            });
         let agree = m.tile.as_ref() == Some(&want)
             && (m.width, m.height) == (t.width, t.height)
             && m.border == Border::Clamp
             && m.depth == top.depth
             && m.normal == top.normal
             && kinds == top.maps
-            && m.maps.iter().all(|e| e.format == top.format && e.levels.len() <= 1)
+            && m.maps
+                .iter()
+                .all(|e| e.format == top.format && e.levels.len() <= 1)
             && deltas_ok;
         if !agree {
             return Err(MapgenError::bad_data(
@@ -1103,7 +1165,9 @@ pub(crate) fn radius_size(path: &Path, m: &Manifest) -> Result<(usize, usize)> {
         return Ok((m.width as usize, m.height as usize));
     };
     let fits = |o: u32, n: u32, of: u32| (o as u64 + n as u64) <= of as u64;
-    if !(fits(t.origin[0], m.width, t.of[0]) && fits(t.origin[1], m.height, t.of[1])) || m.border != Border::Clamp {
+    if !(fits(t.origin[0], m.width, t.of[0]) && fits(t.origin[1], m.height, t.of[1]))
+        || m.border != Border::Clamp
+    {
         return Err(MapgenError::bad_data(
             path,
             format!(

@@ -453,9 +453,7 @@ fn parse_deltas(text: &str) -> PyResult<Vec<f64>> {
 /// The options of a tiled build: as `parse_opts`, but no mip chain unless
 /// `mips` is given (as `mapgen build --tile-size`), checked for tiling.
 fn tiled_opts(options: &Bound<'_, PyDict>, tile_size: usize) -> PyResult<Opts> {
-    let explicit_mips = options
-        .get_item("mips")?
-        .is_some_and(|v| !v.is_none());
+    let explicit_mips = options.get_item("mips")?.is_some_and(|v| !v.is_none());
     let mut o = parse_opts(options)?;
     if !explicit_mips {
         o.build.mips = false;
@@ -597,9 +595,8 @@ fn decode_file(
     let decode = o.build.decode.clone();
     let (item, source) = run(py, o.threads, move || {
         let hf = Heightfield::from_file(&path, &decode)?;
-        let source = serde_json::to_string(&hf.source()).map_err(|e| {
-            MapgenError::bad_data(&path, format!("source does not serialise: {e}"))
-        })?;
+        let source = serde_json::to_string(&hf.source())
+            .map_err(|e| MapgenError::bad_data(&path, format!("source does not serialise: {e}")))?;
         let (w, h) = (hf.width(), hf.height());
         Ok((Item::Array(hf.into_heights(), vec![h, w]), source))
     })?;

@@ -6,8 +6,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use mapgen::tiled::read_tiled_manifest;
 use mapgen::read_bundle;
+use mapgen::tiled::read_tiled_manifest;
 
 fn mapgen() -> Command {
     Command::new(env!("CARGO_BIN_EXE_mapgen"))
@@ -42,7 +42,12 @@ fn run(args: &[&str], extra: &[&Path]) -> Output {
 }
 
 fn ok(o: &Output) {
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
@@ -54,7 +59,10 @@ fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
             if p.is_dir() {
                 stack.push(p);
             } else {
-                out.push((p.strip_prefix(dir).unwrap().to_path_buf(), std::fs::read(&p).unwrap()));
+                out.push((
+                    p.strip_prefix(dir).unwrap().to_path_buf(),
+                    std::fs::read(&p).unwrap(),
+                ));
             }
         }
     }
@@ -68,9 +76,21 @@ fn tiles_are_windows_of_the_plain_build() {
     let input = d.path().join("in.png");
     let (w, h) = (45u32, 37u32);
     write_png16(&input, w, h, 7);
-    for (border, n, deltas) in [("wrap", "16", "1/32,1/16,1/8,1/4"), ("clamp", "5", "1/4,1/2")] {
+    for (border, n, deltas) in [
+        ("wrap", "16", "1/32,1/16,1/8,1/4"),
+        ("clamp", "5", "1/4,1/2"),
+    ] {
         let plain = d.path().join(format!("plain-{border}"));
-        let base = ["build", "-q", "--border", border, "--deltas", deltas, "--normal-method", "sobel"];
+        let base = [
+            "build",
+            "-q",
+            "--border",
+            border,
+            "--deltas",
+            deltas,
+            "--normal-method",
+            "sobel",
+        ];
         ok(&run(&[&base[..], &["-o"]].concat(), &[&plain, &input]));
         let whole = read_bundle(&plain).unwrap();
         let mut trees = Vec::new();
@@ -88,10 +108,26 @@ fn tiles_are_windows_of_the_plain_build() {
                     for i in 0..tw {
                         let (k, g) = (j * tw + i, (y0 + j) * w as usize + x0 + i);
                         let what = format!("{border} {} ({i}, {j})", t.dir);
-                        assert_eq!(b.heights.as_ref().unwrap()[k], whole.heights.as_ref().unwrap()[g], "{what}");
-                        assert_eq!(b.normals.as_ref().unwrap()[k], whole.normals.as_ref().unwrap()[g], "{what}");
-                        assert_eq!(b.dilation.as_ref().unwrap().texels[k], whole.dilation.as_ref().unwrap().texels[g], "{what}");
-                        assert_eq!(b.erosion.as_ref().unwrap().texels[k], whole.erosion.as_ref().unwrap().texels[g], "{what}");
+                        assert_eq!(
+                            b.heights.as_ref().unwrap()[k],
+                            whole.heights.as_ref().unwrap()[g],
+                            "{what}"
+                        );
+                        assert_eq!(
+                            b.normals.as_ref().unwrap()[k],
+                            whole.normals.as_ref().unwrap()[g],
+                            "{what}"
+                        );
+                        assert_eq!(
+                            b.dilation.as_ref().unwrap().texels[k],
+                            whole.dilation.as_ref().unwrap().texels[g],
+                            "{what}"
+                        );
+                        assert_eq!(
+                            b.erosion.as_ref().unwrap().texels[k],
+                            whole.erosion.as_ref().unwrap().texels[g],
+                            "{what}"
+                        );
                     }
                 }
             }
@@ -99,11 +135,17 @@ fn tiles_are_windows_of_the_plain_build() {
             let o = run(&["info"], &[&out]);
             ok(&o);
             let text = String::from_utf8_lossy(&o.stdout);
-            assert!(text.contains("tiled") && text.contains(&format!("{} tiles", top.tiles.len())), "{text}");
+            assert!(
+                text.contains("tiled") && text.contains(&format!("{} tiles", top.tiles.len())),
+                "{text}"
+            );
             let o = run(&["info"], &[&out.join(&top.tiles[1].dir)]);
             ok(&o);
             let text = String::from_utf8_lossy(&o.stdout);
-            assert!(text.contains("of a tiled bundle") && text.contains("verified"), "{text}");
+            assert!(
+                text.contains("of a tiled bundle") && text.contains("verified"),
+                "{text}"
+            );
         }
         assert_eq!(trees[0], trees[1], "{border}: bytes depend on --threads");
     }
@@ -124,20 +166,56 @@ fn bad_tiled_options_are_usage_errors() {
     let input = d.path().join("in.png");
     write_png16(&input, 20, 12, 3);
     let out = d.path().join("t");
-    usage_error(&["build", "--tile-size", "0"], &input, &out, "--tile-size 0 must be at least 1");
-    usage_error(&["build", "--tile-size", "-4"], &input, &out, "--tile-size -4 must be at least 1");
+    usage_error(
+        &["build", "--tile-size", "0"],
+        &input,
+        &out,
+        "--tile-size 0 must be at least 1",
+    );
+    usage_error(
+        &["build", "--tile-size", "-4"],
+        &input,
+        &out,
+        "--tile-size -4 must be at least 1",
+    );
     usage_error(&["build", "--tile-size", "x"], &input, &out, "--tile-size");
-    usage_error(&["build", "--tile-size", "8", "--maps", "cone"], &input, &out, "not local");
-    usage_error(&["build", "--tile-size", "8", "--maps", "dilation,maxmip"], &input, &out, "not local");
-    usage_error(&["build", "--tile-size", "8", "--mips"], &input, &out, "mip");
-    usage_error(&["build", "--tile-size", "8", "--format", "ktx2", "--mips"], &input, &out, "mip");
+    usage_error(
+        &["build", "--tile-size", "8", "--maps", "cone"],
+        &input,
+        &out,
+        "not local",
+    );
+    usage_error(
+        &["build", "--tile-size", "8", "--maps", "dilation,maxmip"],
+        &input,
+        &out,
+        "not local",
+    );
+    usage_error(
+        &["build", "--tile-size", "8", "--mips"],
+        &input,
+        &out,
+        "mip",
+    );
+    usage_error(
+        &["build", "--tile-size", "8", "--format", "ktx2", "--mips"],
+        &input,
+        &out,
+        "mip",
+    );
     // KTX2 without --mips: no mip chain in a tiled build; the tile reads back.
-    ok(&run(&["build", "-q", "--tile-size", "8", "--format", "ktx2", "-o"], &[&out, &input]));
+    ok(&run(
+        &["build", "-q", "--tile-size", "8", "--format", "ktx2", "-o"],
+        &[&out, &input],
+    ));
     ok(&run(&["info"], &[&out]));
     let top = read_tiled_manifest(&out).unwrap();
     assert_eq!((top.tiles_x, top.tiles_y), (3, 2));
     // The working set counts against --max-bytes (a failure, exit 1, one line).
-    let o = run(&["build", "-q", "--tile-size", "8", "--max-bytes", "2K", "-o"], &[&d.path().join("u"), &input]);
+    let o = run(
+        &["build", "-q", "--tile-size", "8", "--max-bytes", "2K", "-o"],
+        &[&d.path().join("u"), &input],
+    );
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("--max-bytes"), "{err}");

@@ -6,9 +6,7 @@
 
 use std::path::Path;
 
-use mapgen::tiled::{
-    read_tiled_manifest, tile_halo, verify_tiled, write_tiled, TILED_SCHEMA,
-};
+use mapgen::tiled::{read_tiled_manifest, tile_halo, verify_tiled, write_tiled, TILED_SCHEMA};
 use mapgen::{
     compute_maps, read_bundle, verify_bundle, Border, BuildOptions, Format, Heightfield, MapKind,
     Maps, NormalMethod, ReadLimits,
@@ -64,7 +62,10 @@ fn opts(format: Format, border: Border, deltas: &[f64], method: NormalMethod) ->
 fn check_tiles(out: &Path, whole: &Maps, what: &str) {
     let top = verify_tiled(out, &ReadLimits::default()).unwrap_or_else(|e| panic!("{what}: {e}"));
     assert_eq!(top.schema, TILED_SCHEMA);
-    assert_eq!((top.width as usize, top.height as usize), (whole.width, whole.height));
+    assert_eq!(
+        (top.width as usize, top.height as usize),
+        (whole.width, whole.height)
+    );
     let w = whole.width;
     for t in &top.tiles {
         let dir = out.join(&t.dir);
@@ -77,9 +78,22 @@ fn check_tiles(out: &Path, whole: &Maps, what: &str) {
             for i in 0..tw {
                 let (k, g) = (j * tw + i, at(i, j));
                 if let Some(hs) = &whole.heights {
-                    assert_eq!(b.heights.as_ref().unwrap()[k].to_bits(), hs[g].to_bits(), "{what} {} height ({i}, {j})", t.dir);
-                    let (a, e) = (b.normals.as_ref().unwrap()[k], whole.normals.as_ref().unwrap()[g]);
-                    assert_eq!(a.map(f32::to_bits), e.map(f32::to_bits), "{what} {} normal ({i}, {j})", t.dir);
+                    assert_eq!(
+                        b.heights.as_ref().unwrap()[k].to_bits(),
+                        hs[g].to_bits(),
+                        "{what} {} height ({i}, {j})",
+                        t.dir
+                    );
+                    let (a, e) = (
+                        b.normals.as_ref().unwrap()[k],
+                        whole.normals.as_ref().unwrap()[g],
+                    );
+                    assert_eq!(
+                        a.map(f32::to_bits),
+                        e.map(f32::to_bits),
+                        "{what} {} normal ({i}, {j})",
+                        t.dir
+                    );
                 }
                 for (name, tz, wz) in [
                     ("dilation", &b.dilation, &whole.dilation),
@@ -116,12 +130,24 @@ fn tiled_equals_whole(hs: Vec<f32>, w: usize, h: usize, n: usize, o: &BuildOptio
 fn every_tile_is_the_window_of_the_whole_build() {
     let all = [1.0 / 32.0, 1.0 / 16.0, 1.0 / 8.0, 1.0 / 4.0];
     let mut case = 0u64;
-    for (w, h, n) in [(37, 23, 8), (16, 16, 16), (29, 31, 5), (20, 9, 3), (7, 5, 1), (33, 17, 40)] {
+    for (w, h, n) in [
+        (37, 23, 8),
+        (16, 16, 16),
+        (29, 31, 5),
+        (20, 9, 3),
+        (7, 5, 1),
+        (33, 17, 40),
+    ] {
         for border in [Border::Clamp, Border::Wrap] {
             for kind in 0..4 {
                 case += 1;
-                let format = [Format::Png16, Format::Png8, Format::Exr16, Format::Exr32][case as usize % 4];
-                let method = if case % 3 == 0 { NormalMethod::Sobel } else { NormalMethod::Central };
+                let format =
+                    [Format::Png16, Format::Png8, Format::Exr16, Format::Exr32][case as usize % 4];
+                let method = if case % 3 == 0 {
+                    NormalMethod::Sobel
+                } else {
+                    NormalMethod::Central
+                };
                 // Every δ, including δ = 1 (radius beyond the map) and one tiny δ.
                 let deltas: &[f64] = match case % 3 {
                     0 => &all,
@@ -129,7 +155,8 @@ fn every_tile_is_the_window_of_the_whole_build() {
                     _ => &[0.3],
                 };
                 let o = opts(format, border, deltas, method);
-                let what = format!("{w}x{h} tiles {n} {border:?} kind {kind} {format:?} δ {deltas:?}");
+                let what =
+                    format!("{w}x{h} tiles {n} {border:?} kind {kind} {format:?} δ {deltas:?}");
                 tiled_equals_whole(field(kind, w, h, case), w, h, n, &o, &what);
             }
         }
@@ -141,10 +168,18 @@ fn subsets_of_maps_and_ktx2_tiles() {
     let (w, h) = (26, 19);
     for (maps, format) in [
         (vec![MapKind::Dilation], Format::Ktx2),
-        (vec![MapKind::Erosion, MapKind::HeightNormal], Format::Tiff16),
+        (
+            vec![MapKind::Erosion, MapKind::HeightNormal],
+            Format::Tiff16,
+        ),
         (vec![MapKind::HeightNormal], Format::Ktx2F16),
     ] {
-        let mut o = opts(format, Border::Wrap, &[1.0 / 8.0, 0.5], NormalMethod::Central);
+        let mut o = opts(
+            format,
+            Border::Wrap,
+            &[1.0 / 8.0, 0.5],
+            NormalMethod::Central,
+        );
         o.maps = maps.clone();
         let what = format!("{maps:?} {format:?}");
         tiled_equals_whole(field(0, w, h, 9), w, h, 7, &o, &what);
@@ -154,12 +189,25 @@ fn subsets_of_maps_and_ktx2_tiles() {
 /// The halo is the largest radius (1 for normals alone), tiles smaller than it work.
 #[test]
 fn halo_is_the_largest_radius() {
-    let mut o = opts(Format::Png16, Border::Wrap, &[1.0 / 32.0, 1.0 / 4.0], NormalMethod::Central);
-    assert_eq!(tile_halo(&o, 64, 32), [mapgen::radius(0.25, 64), mapgen::radius(0.25, 32)]);
+    let mut o = opts(
+        Format::Png16,
+        Border::Wrap,
+        &[1.0 / 32.0, 1.0 / 4.0],
+        NormalMethod::Central,
+    );
+    assert_eq!(
+        tile_halo(&o, 64, 32),
+        [mapgen::radius(0.25, 64), mapgen::radius(0.25, 32)]
+    );
     o.maps = vec![MapKind::HeightNormal];
     assert_eq!(tile_halo(&o, 64, 32), [1, 1]);
     // Tile 3 with halo 13: each tile needs texels far beyond its neighbours.
-    let o = opts(Format::Png16, Border::Wrap, &[1.0 / 4.0], NormalMethod::Sobel);
+    let o = opts(
+        Format::Png16,
+        Border::Wrap,
+        &[1.0 / 4.0],
+        NormalMethod::Sobel,
+    );
     assert_eq!(tile_halo(&o, 48, 7), [13, 3]);
     tiled_equals_whole(field(0, 48, 7, 3), 48, 7, 3, &o, "tiny tiles");
 }
@@ -167,17 +215,29 @@ fn halo_is_the_largest_radius() {
 #[test]
 fn bytes_do_not_depend_on_threads_and_tiles_are_bundles() {
     let (w, h) = (40, 28);
-    let o = opts(Format::Png16, Border::Wrap, &[1.0 / 16.0, 1.0 / 4.0], NormalMethod::Central);
+    let o = opts(
+        Format::Png16,
+        Border::Wrap,
+        &[1.0 / 16.0, 1.0 / 4.0],
+        NormalMethod::Central,
+    );
     let d = tempfile::tempdir().unwrap();
     let mut trees = Vec::new();
     for threads in [1, 3] {
         let out = d.path().join(format!("t{threads}"));
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         let hf = Heightfield::from_samples(w, h, field(0, w, h, 5)).unwrap();
-        pool.install(|| write_tiled(hf, &out, &o, 16, &noop)).unwrap();
+        pool.install(|| write_tiled(hf, &out, &o, 16, &noop))
+            .unwrap();
         let mut files = Vec::new();
         for e in walk(&out) {
-            files.push((e.strip_prefix(&out).unwrap().to_path_buf(), std::fs::read(&e).unwrap()));
+            files.push((
+                e.strip_prefix(&out).unwrap().to_path_buf(),
+                std::fs::read(&e).unwrap(),
+            ));
         }
         files.sort();
         trees.push(files);
@@ -192,7 +252,10 @@ fn bytes_do_not_depend_on_threads_and_tiles_are_bundles() {
     // A tile is not mistaken for the whole: its manifest says where it lies.
     let m = mapgen::read_manifest(&out.join(&top.tiles[5].dir)).unwrap();
     let t = m.tile.unwrap();
-    assert_eq!((t.of, t.origin, t.grid, t.border), ([40, 28], [32, 16], [2, 1], Border::Wrap));
+    assert_eq!(
+        (t.of, t.origin, t.grid, t.border),
+        ([40, 28], [32, 16], [2, 1], Border::Wrap)
+    );
     assert_eq!(m.border, Border::Clamp);
     // A plain bundle reader refuses the top directory; rebuilding over a tiled bundle works.
     assert!(mapgen::read_manifest(&out).is_err());
@@ -205,30 +268,62 @@ fn bytes_do_not_depend_on_threads_and_tiles_are_bundles() {
 #[test]
 fn tampering_and_foreign_targets_are_refused() {
     let (w, h) = (20, 20);
-    let o = opts(Format::Png16, Border::Clamp, &[1.0 / 8.0], NormalMethod::Central);
+    let o = opts(
+        Format::Png16,
+        Border::Clamp,
+        &[1.0 / 8.0],
+        NormalMethod::Central,
+    );
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("t");
-    write_tiled(Heightfield::from_samples(w, h, field(0, w, h, 1)).unwrap(), &out, &o, 8, &noop).unwrap();
+    write_tiled(
+        Heightfield::from_samples(w, h, field(0, w, h, 1)).unwrap(),
+        &out,
+        &o,
+        8,
+        &noop,
+    )
+    .unwrap();
     let top = read_tiled_manifest(&out).unwrap();
     let tm = out.join(&top.tiles[4].dir).join("manifest.json");
     let text = std::fs::read_to_string(&tm).unwrap();
     std::fs::write(&tm, text.replace("\"depth\": 0.05", "\"depth\": 0.5")).unwrap();
-    let e = verify_tiled(&out, &ReadLimits::default()).unwrap_err().to_string();
+    let e = verify_tiled(&out, &ReadLimits::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("tile_001_001") && e.contains("SHA-256"), "{e}");
     std::fs::write(&tm, text).unwrap();
     verify_tiled(&out, &ReadLimits::default()).unwrap();
     // A user's file inside: a rebuild refuses to replace the directory.
     std::fs::write(out.join(&top.tiles[0].dir).join("notes.txt"), b"mine").unwrap();
-    let e = write_tiled(Heightfield::from_samples(w, h, field(0, w, h, 1)).unwrap(), &out, &o, 8, &noop)
-        .unwrap_err()
-        .to_string();
+    let e = write_tiled(
+        Heightfield::from_samples(w, h, field(0, w, h, 1)).unwrap(),
+        &out,
+        &o,
+        8,
+        &noop,
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("notes.txt"), "{e}");
     // A plain bundle is not replaced by a tiled one.
     let plain = d.path().join("plain");
-    mapgen::write_bundle(Heightfield::from_samples(w, h, field(0, w, h, 1)).unwrap(), &plain, &o, &|_| {}).unwrap();
-    let e = write_tiled(Heightfield::from_samples(w, h, field(0, w, h, 1)).unwrap(), &plain, &o, 8, &noop)
-        .unwrap_err()
-        .to_string();
+    mapgen::write_bundle(
+        Heightfield::from_samples(w, h, field(0, w, h, 1)).unwrap(),
+        &plain,
+        &o,
+        &|_| {},
+    )
+    .unwrap();
+    let e = write_tiled(
+        Heightfield::from_samples(w, h, field(0, w, h, 1)).unwrap(),
+        &plain,
+        &o,
+        8,
+        &noop,
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("not a tiled bundle"), "{e}");
     // Non-local maps and mips are refused before any work.
     for (maps, mips, want) in [
@@ -239,10 +334,14 @@ fn tampering_and_foreign_targets_are_refused() {
         let mut o = o.clone();
         o.maps = maps;
         o.mips = mips;
-        let e = mapgen::tiled::check_tiled_options(&o, 8).unwrap_err().to_string();
+        let e = mapgen::tiled::check_tiled_options(&o, 8)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains(want), "{e}");
     }
-    let e = mapgen::tiled::check_tiled_options(&o, 0).unwrap_err().to_string();
+    let e = mapgen::tiled::check_tiled_options(&o, 0)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("--tile-size"), "{e}");
 }
 
@@ -251,11 +350,23 @@ fn cluster_entry_points_give_the_same_bytes() {
     // begin / write_tile from haloed windows (in any order, one tile twice,
     // as a retried task) / finish: the same tree as write_tiled.
     let (w, h, n) = (30, 22, 8);
-    let o = opts(Format::Png16, Border::Wrap, &[1.0 / 16.0, 1.0 / 4.0], NormalMethod::Central);
+    let o = opts(
+        Format::Png16,
+        Border::Wrap,
+        &[1.0 / 16.0, 1.0 / 4.0],
+        NormalMethod::Central,
+    );
     let hs = field(0, w, h, 77);
     let d = tempfile::tempdir().unwrap();
     let a = d.path().join("a");
-    write_tiled(Heightfield::from_samples(w, h, hs.clone()).unwrap(), &a, &o, n, &noop).unwrap();
+    write_tiled(
+        Heightfield::from_samples(w, h, hs.clone()).unwrap(),
+        &a,
+        &o,
+        n,
+        &noop,
+    )
+    .unwrap();
     let b = d.path().join("b");
     let tmp = mapgen::tiled::begin_tiled(&b).unwrap();
     assert!(!b.exists());
@@ -265,9 +376,22 @@ fn cluster_entry_points_give_the_same_bytes() {
     for k in (0..nx * ny).rev().chain([0]) {
         let (col, row) = (k % nx, k / nx);
         let [x, y, tw, th] = mapgen::tiled::tile_window(w, h, n, col, row);
-        let win = mapgen::tiled::haloed_window(&hs, w, h, Border::Wrap, x as i64 - hx as i64, y as i64 - hy as i64, tw + 2 * hx, th + 2 * hy);
+        let win = mapgen::tiled::haloed_window(
+            &hs,
+            w,
+            h,
+            Border::Wrap,
+            x as i64 - hx as i64,
+            y as i64 - hy as i64,
+            tw + 2 * hx,
+            th + 2 * hy,
+        );
         let e = mapgen::tiled::write_tile(&win, &o, w, h, n, col, row, &tmp).unwrap();
-        if k != 0 || entries.iter().all(|x: &mapgen::tiled::TileEntry| x.dir != e.dir) {
+        if k != 0
+            || entries
+                .iter()
+                .all(|x: &mapgen::tiled::TileEntry| x.dir != e.dir)
+        {
             entries.push(e);
         }
     }
@@ -277,12 +401,19 @@ fn cluster_entry_points_give_the_same_bytes() {
     assert_eq!(ta.len(), tb.len());
     for (x, y) in ta.iter().zip(&tb) {
         assert_eq!(x.strip_prefix(&a).unwrap(), y.strip_prefix(&b).unwrap());
-        assert_eq!(std::fs::read(x).unwrap(), std::fs::read(y).unwrap(), "{}", x.display());
+        assert_eq!(
+            std::fs::read(x).unwrap(),
+            std::fs::read(y).unwrap(),
+            "{}",
+            x.display()
+        );
     }
     // A missing tile is refused at the end and nothing appears.
     let c = d.path().join("c");
     let tmp = mapgen::tiled::begin_tiled(&c).unwrap();
-    let e = mapgen::tiled::finish_tiled(&tmp, &c, &o, w, h, n, None, Vec::new()).unwrap_err().to_string();
+    let e = mapgen::tiled::finish_tiled(&tmp, &c, &o, w, h, n, None, Vec::new())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("grid"), "{e}");
     assert!(!c.exists() && !tmp.exists());
 }

@@ -986,7 +986,7 @@ pub fn is_tiled(dir: &Path) -> bool {
         f,
         MAX_TOP_MANIFEST_BYTES,
         "",
-        |p, why| MapgenError::limits(p, why),
+        MapgenError::limits,
     ) else {
         return false;
     };
@@ -1004,7 +1004,7 @@ pub fn read_tiled_manifest(dir: &Path) -> Result<TiledManifest> {
         f,
         MAX_TOP_MANIFEST_BYTES,
         "the manifest size limit",
-        |p, why| MapgenError::limits(p, why),
+        MapgenError::limits,
     )?;
     let m: TiledManifest = serde_json::from_slice(&bytes)
         .map_err(|e| MapgenError::bad_data(&path, format!("invalid tiled manifest: {e}")))?;
@@ -1039,17 +1039,19 @@ pub fn read_tiled_manifest(dir: &Path) -> Result<TiledManifest> {
             nx * ny
         )));
     }
-    let mut opts = BuildOptions::default();
-    opts.maps = m.maps.clone();
-    opts.deltas = if m.deltas.is_empty() {
-        vec![0.5]
-    } else {
-        m.deltas.clone()
+    let opts = BuildOptions {
+        maps: m.maps.clone(),
+        deltas: if m.deltas.is_empty() {
+            vec![0.5]
+        } else {
+            m.deltas.clone()
+        },
+        format: m.format,
+        border: m.border,
+        depth: m.depth,
+        mips: false,
+        ..BuildOptions::default()
     };
-    opts.format = m.format;
-    opts.border = m.border;
-    opts.depth = m.depth;
-    opts.mips = false;
     check_tiled_options(&opts, n).map_err(|e| bad(format!("options: {e}")))?;
     if m.encoding != m.format.encoding() {
         return Err(bad("encoding does not match format".into()));

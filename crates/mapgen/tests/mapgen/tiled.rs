@@ -143,7 +143,7 @@ fn every_tile_is_the_window_of_the_whole_build() {
                 case += 1;
                 let format =
                     [Format::Png16, Format::Png8, Format::Exr16, Format::Exr32][case as usize % 4];
-                let method = if case % 3 == 0 {
+                let method = if case.is_multiple_of(3) {
                     NormalMethod::Sobel
                 } else {
                     NormalMethod::Central

@@ -72,7 +72,7 @@ fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
 
 #[test]
 fn tiles_are_windows_of_the_plain_build() {
-    let d = tempfile::tempdir().unwrap();
+    let d = scratch();
     let input = d.path().join("in.png");
     let (w, h) = (45u32, 37u32);
     write_png16(&input, w, h, 7);
@@ -162,7 +162,7 @@ fn usage_error(args: &[&str], input: &Path, out: &Path, want: &str) {
 
 #[test]
 fn bad_tiled_options_are_usage_errors() {
-    let d = tempfile::tempdir().unwrap();
+    let d = scratch();
     let input = d.path().join("in.png");
     write_png16(&input, 20, 12, 3);
     let out = d.path().join("t");
@@ -225,4 +225,16 @@ fn bad_tiled_options_are_usage_errors() {
     let o = run(&["build", "-q", "--tile-size", "8", "-o"], &[&f, &input]);
     assert_eq!(o.status.code(), Some(1));
     assert_eq!(std::fs::read(&f).unwrap(), b"mine");
+}
+
+/// A scratch directory on tmpfs where there is one: the tiles' many fsyncs
+/// cost nothing there (on a busy disk they dominate the wall time).
+fn scratch() -> tempfile::TempDir {
+    let shm = std::path::Path::new("/dev/shm");
+    if shm.is_dir() {
+        if let Ok(d) = tempfile::tempdir_in(shm) {
+            return d;
+        }
+    }
+    tempfile::tempdir().unwrap()
 }

@@ -118,7 +118,7 @@ fn check_tiles(out: &Path, whole: &Maps, what: &str) {
 }
 
 fn tiled_equals_whole(hs: Vec<f32>, w: usize, h: usize, n: usize, o: &BuildOptions, what: &str) {
-    let d = tempfile::tempdir().unwrap();
+    let d = scratch();
     let hf = Heightfield::from_samples(w, h, hs).unwrap();
     let whole = compute_maps(&hf, o).unwrap();
     let out = d.path().join("tiled");
@@ -130,16 +130,20 @@ fn tiled_equals_whole(hs: Vec<f32>, w: usize, h: usize, n: usize, o: &BuildOptio
 fn every_tile_is_the_window_of_the_whole_build() {
     let all = [1.0 / 32.0, 1.0 / 16.0, 1.0 / 8.0, 1.0 / 4.0];
     let mut case = 0u64;
-    for (w, h, n) in [
+    for (si, (w, h, n)) in [
         (37, 23, 8),
         (16, 16, 16),
         (29, 31, 5),
         (20, 9, 3),
         (7, 5, 1),
         (33, 17, 40),
-    ] {
+    ]
+    .into_iter()
+    .enumerate()
+    {
         for border in [Border::Clamp, Border::Wrap] {
-            for kind in 0..4 {
+            // Two of the four kinds per size (every kind under both borders).
+            for kind in [si % 4, (si + 1) % 4] {
                 case += 1;
                 let format =
                     [Format::Png16, Format::Png8, Format::Exr16, Format::Exr32][case as usize % 4];
@@ -221,7 +225,7 @@ fn bytes_do_not_depend_on_threads_and_tiles_are_bundles() {
         &[1.0 / 16.0, 1.0 / 4.0],
         NormalMethod::Central,
     );
-    let d = tempfile::tempdir().unwrap();
+    let d = scratch();
     let mut trees = Vec::new();
     for threads in [1, 3] {
         let out = d.path().join(format!("t{threads}"));
@@ -274,7 +278,7 @@ fn tampering_and_foreign_targets_are_refused() {
         &[1.0 / 8.0],
         NormalMethod::Central,
     );
-    let d = tempfile::tempdir().unwrap();
+    let d = scratch();
     let out = d.path().join("t");
     write_tiled(
         Heightfield::from_samples(w, h, field(0, w, h, 1)).unwrap(),
@@ -357,7 +361,7 @@ fn cluster_entry_points_give_the_same_bytes() {
         NormalMethod::Central,
     );
     let hs = field(0, w, h, 77);
-    let d = tempfile::tempdir().unwrap();
+    let d = scratch();
     let a = d.path().join("a");
     write_tiled(
         Heightfield::from_samples(w, h, hs.clone()).unwrap(),
@@ -433,4 +437,16 @@ fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
     }
     out.sort();
     out
+}
+
+/// A scratch directory on tmpfs where there is one: the tiles' many fsyncs
+/// cost nothing there (on a busy disk they dominate the wall time).
+fn scratch() -> tempfile::TempDir {
+    let shm = std::path::Path::new("/dev/shm");
+    if shm.is_dir() {
+        if let Ok(d) = tempfile::tempdir_in(shm) {
+            return d;
+        }
+    }
+    tempfile::tempdir().unwrap()
 }

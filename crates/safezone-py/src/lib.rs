@@ -175,6 +175,28 @@ fn samples_of(obj: &Bound<'_, PyAny>) -> PyResult<(usize, usize, ArraySamples)> 
             let r = a
                 .try_readonly()
                 .map_err(|e| value_err(format!("heights: {e}")))?;
+            // numpy arrays need not be aligned (a view at an odd byte offset,
+            // an array unpickled from a buffer as dask's workers do); ndarray's
+            // views require it (a panic in a debug build, undefined
+            // behaviour in a release one): read those element by element.
+            let ptr = a.data() as *const u8;
+            if !(ptr as usize).is_multiple_of(std::mem::align_of::<T>()) {
+                let (h, w) = (a.shape()[0], a.shape()[1]);
+                let st = a.strides();
+                let mut samples = Vec::with_capacity(h * w);
+                for i in 0..h {
+                    for j in 0..w {
+                        let off = i as isize * st[0] + j as isize * st[1];
+                        // SAFETY: (i, j) is inside the array's shape, so the
+                        // byte offset from its strides is inside its buffer,
+                        // which the read-only borrow `r` keeps alive.
+                        samples
+                            .push(unsafe { std::ptr::read_unaligned(ptr.offset(off) as *const T) });
+                    }
+                }
+                drop(r);
+                return Ok((w, h, samples));
+            }
             let v = r.as_array();
             let (h, w) = v.dim();
             let samples = match v.as_slice() {

@@ -155,6 +155,28 @@ def test_non_contiguous_arrays_are_copied():
         assert_same_maps(safezone.compute(v, "height-normal,dilation,erosion"), want)
 
 
+@pytest.mark.parametrize("dtype", [np.uint16, np.float16, np.float32, np.float64])
+def test_unaligned_arrays_are_read(dtype):
+    """numpy arrays need not be aligned (dask's workers unpickle chunks into
+    such buffers): read element by element, the same maps as an aligned copy.
+    Before the fix a debug build panicked in ndarray ("The pointer must be
+    aligned"), which hung test_dask on its LocalCluster."""
+    a = sample(dtype, H, W)
+    item = np.dtype(dtype).itemsize
+    raw = np.zeros(a.nbytes + item + 1, np.uint8)
+    buf = raw[1 : 1 + a.nbytes]
+    un = np.frombuffer(buf, dtype=dtype).reshape(H, W)
+    un[...] = a
+    assert not un.flags.aligned
+    want = safezone.compute(np.ascontiguousarray(a), "height-normal,dilation,erosion")
+    assert_same_maps(safezone.compute(un, "height-normal,dilation,erosion"), want)
+    # strided and unaligned
+    assert_same_maps(
+        safezone.compute(un[::2, ::3], "height-normal,dilation,erosion"),
+        safezone.compute(np.ascontiguousarray(a[::2, ::3]), "height-normal,dilation,erosion"),
+    )
+
+
 def test_threads_do_not_change_results(tmp_path):
     a = sample(np.uint16, 130, 70)
     one = safezone.compute(a, threads=1)

@@ -723,6 +723,17 @@ fn max_bytes_bounds_the_peak_of_a_build() {
 /// refusal at `--max-bytes 4M`, above the input file's size). Prints the table docs/hardening.md quotes.
 #[test]
 fn peak_rss_stays_within_the_build_estimate_over_the_option_matrix() {
+    // GNU time measures the peak; scripts/test-full installs it (package
+    // `time`) and, with SAFEZONE_REQUIRE_GPU=1 (the full suite), its absence
+    // fails instead of skipping.
+    if !Path::new("/usr/bin/time").is_file() {
+        assert!(
+            std::env::var("SAFEZONE_REQUIRE_GPU").as_deref() != Ok("1"),
+            "the full suite measures peak RSS with GNU time at /usr/bin/time (package `time`)"
+        );
+        eprintln!("skipped: no GNU time at /usr/bin/time (package `time`)");
+        return;
+    }
     let d = tempfile::tempdir().unwrap();
     let n = 1024u32;
     let input = d.path().join("in1024.png");

@@ -443,8 +443,10 @@ fn stale_pid(file: &str, name: &str) -> Option<u32> {
     (digits(pid) && digits(n)).then(|| pid.parse().ok())?
 }
 
-/// Whether process `pid` may still be running (when unsure: yes).
-fn pid_alive(pid: u32) -> bool {
+/// Whether process `pid` may still be running (when unsure: yes): Linux's
+/// `kill(pid, 0)` failing with `ESRCH` is the only "no". Used to remove the
+/// temporaries of killed runs (bundles here, `mapview report`'s outputs).
+pub fn pid_alive(pid: u32) -> bool {
     #[cfg(target_os = "linux")]
     {
         let Ok(p) = i32::try_from(pid) else {

@@ -175,27 +175,6 @@ fn stale_pid(file: &str, name: &str) -> Option<(u32, &'static str)> {
     Some((pid.parse().ok()?, kind))
 }
 
-/// Whether process `pid` may still be running (when unsure: yes).
-fn pid_alive(pid: u32) -> bool {
-    #[cfg(target_os = "linux")]
-    {
-        let Ok(p) = i32::try_from(pid) else {
-            return true;
-        };
-        if p <= 0 {
-            return true;
-        }
-        // SAFETY: signal 0 only checks that the process exists.
-        let r = unsafe { libc::kill(p, 0) };
-        r == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
-    }
-    #[cfg(not(target_os = "linux"))]
-    {
-        let _ = pid;
-        true
-    }
-}
-
 /// Removes the temporaries of dead runs beside `out` (module docs). Best
 /// effort; returns the paths removed.
 pub fn remove_stale_siblings(out: &Path) -> Vec<PathBuf> {
@@ -216,7 +195,7 @@ pub fn remove_stale_siblings(out: &Path) -> Vec<PathBuf> {
             continue;
         };
         let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
-        if !is_dir || pid == std::process::id() || pid_alive(pid) {
+        if !is_dir || pid == std::process::id() || mapgen::pid_alive(pid) {
             continue;
         }
         let dir = e.path();
@@ -357,7 +336,7 @@ mod tests {
         let mut c = std::process::Command::new("true").spawn().unwrap();
         let pid = c.id();
         c.wait().unwrap();
-        assert!(!pid_alive(pid));
+        assert!(!mapgen::pid_alive(pid));
         pid
     }
 

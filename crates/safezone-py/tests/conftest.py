@@ -1,3 +1,4 @@
+import contextlib
 import os
 import shutil
 import subprocess
@@ -67,3 +68,26 @@ def run_cli(mapgen_bin):
         return out
 
     return run
+
+
+@contextlib.contextmanager
+def local_client(tmp_path_factory, memory_limit):
+    """A dask.distributed LocalCluster of 2 single-threaded worker processes
+    on loopback, each limited to `memory_limit` bytes, and its Client. No
+    pausing (a paused worker would stall a test rather than fail it);
+    spilling to disk and termination at 95 % stay on."""
+    import dask
+    import distributed
+
+    with dask.config.set({"distributed.worker.memory.pause": False}):
+        cluster = distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+            dashboard_address=None, memory_limit=memory_limit,
+            local_directory=str(tmp_path_factory.mktemp("dask-workers")),
+        )
+        c = distributed.Client(cluster)
+        try:
+            yield c
+        finally:
+            c.close()
+            cluster.close()

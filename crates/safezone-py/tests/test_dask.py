@@ -8,30 +8,18 @@ import pytest
 da = pytest.importorskip("dask.array")
 distributed = pytest.importorskip("distributed")
 
-import dask  # noqa: E402
 
 import safezone  # noqa: E402
 import safezone.dask as sd  # noqa: E402
+from conftest import local_client  # noqa: E402
 
 MEMORY_LIMIT = 160 << 20  # per worker
 
 
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
-    # No pausing (a paused worker would stall the test rather than fail it);
-    # spilling to disk and termination at 95 % stay on.
-    with dask.config.set({"distributed.worker.memory.pause": False}):
-        cluster = distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-            dashboard_address=None, memory_limit=MEMORY_LIMIT,
-            local_directory=str(tmp_path_factory.mktemp("dask-workers")),
-        )
-        c = distributed.Client(cluster)
-        try:
-            yield c
-        finally:
-            c.close()
-            cluster.close()
+    with local_client(tmp_path_factory, MEMORY_LIMIT) as c:
+        yield c
 
 
 def check_tiles(client, tiled, whole):

@@ -12,10 +12,10 @@ import pytest
 da = pytest.importorskip("dask.array")
 distributed = pytest.importorskip("distributed")
 
-import dask  # noqa: E402
 
 import safezone  # noqa: E402
 import safezone.dask as sd  # noqa: E402
+from conftest import local_client  # noqa: E402
 from imagefiles import write_png  # noqa: E402
 
 MEMORY_LIMIT = 300 << 20  # per worker
@@ -23,18 +23,8 @@ MEMORY_LIMIT = 300 << 20  # per worker
 
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
-    with dask.config.set({"distributed.worker.memory.pause": False}):
-        cluster = distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-            dashboard_address=None, memory_limit=MEMORY_LIMIT,
-            local_directory=str(tmp_path_factory.mktemp("dask-workers")),
-        )
-        c = distributed.Client(cluster)
-        try:
-            yield c
-        finally:
-            c.close()
-            cluster.close()
+    with local_client(tmp_path_factory, MEMORY_LIMIT) as c:
+        yield c
 
 
 def tree(d):

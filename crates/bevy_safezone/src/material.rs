@@ -40,7 +40,8 @@ use bevy::render::render_resource::{
     AsBindGroup, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
 };
 use bevy::shader::{ShaderDefVal, ShaderRef};
-use view::march::{MarchParams, Method, Skips, ZoneMode};
+use view::{MarchParams, Method, Skips};
+use view::low_level::march::ZoneMode;
 use view::wgsl::{ShaderVariant, ShadingOptions};
 
 use crate::asset::SafezoneBundle;
@@ -120,7 +121,7 @@ impl SafezoneKey {
             method: self.method.method(),
             dilation: self.dilation,
             erosion: self.erosion,
-            certificates: view::march::Certificates::Pyramid,
+            certificates: view::Certificates::Pyramid,
             cone: false,
             normal_map: true,
             wrap: self.wrap,

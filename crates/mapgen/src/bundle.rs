@@ -1344,7 +1344,7 @@ fn check_depth(d: f64) -> std::result::Result<(), String> {
 }
 
 /// Smallest displacement depth (quad widths) a bundle may have: the viewer's
-/// camera works in f32 and refuses less (`view::camera::MIN_DEPTH` should be
+/// camera works in f32 and refuses less (`view::low_level::camera::MIN_DEPTH` should be
 /// this constant).
 pub const MIN_DEPTH: f32 = 1e-6;
 

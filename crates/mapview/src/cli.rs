@@ -1,7 +1,7 @@
 //! The `mapview` command line: clap arguments → a validated [`ViewConfig`] →
 //! library calls. The binary (`src/bin/mapview.rs`) only parses and reports.
 //!
-//! Backends: `cpu` renders with [`view::render`]; `gpu` with
+//! Backends: `cpu` renders with [`view::low_level::render`]; `gpu` with
 //! [`view::gpu::Offscreen`] (an error without an adapter); `auto` uses the
 //! GPU when it is available and otherwise falls back to the CPU with a
 //! one-line notice when the GPU path fails for its environment or a limit
@@ -13,7 +13,7 @@
 //! [`MAX_PIXELS`] pixels (2^26: every backend holds the frame's per-pixel
 //! records on the host) and [`MAX_SIDE`] per side, and on the GPU within the
 //! adapter's limits; `--frames` in `1..=`[`MAX_FRAMES`]; the camera within
-//! [`view::camera`]'s ranges; `-o`/`--screenshot` end in `.png`, `--hits` in
+//! [`view::low_level::camera`]'s ranges; `-o`/`--screenshot` end in `.png`, `--hits` in
 //! `.exr`, and none of them lies inside the bundle directory.
 
 use std::path::{Path, PathBuf};
@@ -23,13 +23,16 @@ use clap::{Parser, ValueEnum};
 
 use crate::output::hits_exr::{write_hits_exr, HitChannels, HitsError};
 use crate::output::write_png;
-use view::camera::{Camera, CameraError, CameraSpec};
+use view::cpu::render_cpu;
 use view::gpu::{FromHitBuffer, GpuError, MapEncodings, Offscreen};
-use view::load::{load_surface_with, LoadError, LoadOptions};
-use view::march::{MarchParams, Method, MethodSpec, ParamError, Skips, ZoneMode};
-use view::render::{render_cpu, DebugView, Frame, PixelHit, RenderConfig};
-use view::shade::{roughness_shininess, Light, Material, MaterialError, Shadows, MIN_ROUGHNESS};
+use view::low_level::march::ZoneMode;
+use view::low_level::shade::{roughness_shininess, MIN_ROUGHNESS};
 use view::Surface;
+use view::{load_surface_with, LoadError, LoadOptions};
+use view::{Camera, CameraError, CameraSpec};
+use view::{DebugView, Frame, PixelHit, RenderConfig};
+use view::{Light, Material, MaterialError, Shadows};
+use view::{MarchParams, Method, MethodSpec, ParamError, Skips};
 
 /// `--mesh-draw`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -186,9 +189,9 @@ pub struct Args {
     pub max_bytes: u64,
 }
 
-/// Largest `--samples`: [`view::march::MAX_STEPS`], the most samples one ray
+/// Largest `--samples`: [`view::low_level::march::MAX_STEPS`], the most samples one ray
 /// takes (above it even a ray straight down is capped before the base).
-pub const MAX_SAMPLES: f32 = view::march::MAX_STEPS as f32;
+pub const MAX_SAMPLES: f32 = view::low_level::march::MAX_STEPS as f32;
 
 /// Bad command-line values (the user's fault).
 #[derive(Debug, thiserror::Error)]
@@ -398,7 +401,7 @@ pub fn check_output(
 
 impl Args {
     /// `--lod [--lod-bias B]` checked against the method and the scene.
-    fn lod_option(&self) -> Result<Option<view::lod::Lod>, CliError> {
+    fn lod_option(&self) -> Result<Option<view::Lod>, CliError> {
         if !self.lod {
             return Ok(None);
         }
@@ -413,7 +416,7 @@ impl Args {
                 "--lod with --mesh is not supported yet (the quad only)".into(),
             ));
         }
-        let lod = view::lod::Lod::new(self.lod_bias.unwrap_or(0.0))
+        let lod = view::Lod::new(self.lod_bias.unwrap_or(0.0))
             .map_err(|e| CliError::Lod(format!("--lod-bias: {e}")))?;
         Ok(Some(lod))
     }
@@ -543,7 +546,7 @@ impl Args {
 
 impl ViewConfig {
     /// The method as the command line named it (`combined` is `maxmip`
-    /// with every certificate, [`view::march::Certificates::All`]).
+    /// with every certificate, [`view::Certificates::All`]).
     pub fn spec(&self) -> MethodSpec {
         MethodSpec {
             method: self.method,
@@ -681,7 +684,7 @@ pub(crate) fn summarize<H: PixelHit>(
 /// The maps the method needs ([`Method::needs`], the one place that says
 /// which), every backend: a missing one is the error naming its rebuild flags.
 pub(crate) fn check_maps(cfg: &ViewConfig, surface: &Surface) -> Result<(), RunError> {
-    use view::march::RuntimeMap;
+    use view::RuntimeMap;
     match cfg.method.missing_map(&cfg.params, |m| surface.has_map(m)) {
         None => Ok(()),
         Some(m) if cfg.spec().is_combined() => {
@@ -828,7 +831,7 @@ pub(crate) fn open_window(
 ) -> Result<RunSummary, RunError> {
     use crate::window::{run_mesh_window, run_window, Orbit, WindowOptions};
     use view::gpu::Renderer;
-    use view::render::DebugScales;
+    use view::DebugScales;
     if cfg.spec().is_combined() {
         return Err(RunError::NotOnGpu(cfg.spec().name()));
     }
@@ -960,7 +963,7 @@ mod tests {
     /// name keeps the default certificates; an unknown name lists combined.
     #[test]
     fn combined_is_maxmip_with_every_certificate() {
-        use view::march::Certificates;
+        use view::Certificates;
         let c = args(&["--method", "combined"]).unwrap().validate().unwrap();
         assert_eq!(c.method, Method::MaxMip);
         assert_eq!(c.params.certificates, Certificates::All);
@@ -1099,14 +1102,14 @@ mod tests {
         assert_eq!(v(&[]).unwrap().params.lod, None);
         assert_eq!(
             v(&["--lod"]).unwrap().params.lod,
-            Some(view::lod::Lod { bias: 0.0 })
+            Some(view::Lod { bias: 0.0 })
         );
         assert_eq!(
             v(&["--lod", "--lod-bias", "-1.5", "--method", "relief"])
                 .unwrap()
                 .params
                 .lod,
-            Some(view::lod::Lod { bias: -1.5 })
+            Some(view::Lod { bias: -1.5 })
         );
         assert!(
             args(&["--lod-bias", "1"]).is_err(),

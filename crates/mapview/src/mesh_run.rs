@@ -7,14 +7,14 @@
 
 use std::path::PathBuf;
 
-use view::camera::{Camera, CameraError, CameraSpec};
 use view::gpu::Offscreen;
-use view::load::LoadError;
 use view::mesh::shapes::CENTRE;
 use view::mesh::trace::MeshHit;
 use view::mesh::walk::WalkScene;
 use view::mesh::{gltf_io, render_mesh_cpu, MeshError, MeshScene, Shape};
-use view::render::{DebugView, RenderConfig};
+use view::LoadError;
+use view::{Camera, CameraError, CameraSpec};
+use view::{DebugView, RenderConfig};
 
 use crate::cli::{
     bundle_name, encodings, open_window, render_offscreen, render_on, timed_cpu, write_outputs,
@@ -86,9 +86,9 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
     if cfg.albedo.is_some() {
         return Err(MeshRunError::Unsupported("--albedo").into());
     }
-    let surface = view::load::load_surface_with(
+    let surface = view::load_surface_with(
         &cfg.bundle,
-        &view::load::LoadOptions {
+        &view::LoadOptions {
             depth: cfg.depth,
             max_bytes: Some(cfg.max_bytes),
             ..Default::default()

@@ -32,17 +32,18 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::keyboard::{Key, NamedKey};
 use winit::window::{Window, WindowId};
 
-use view::camera::Camera;
 use view::gpu::pipeline::DEPTH_FORMAT;
 use view::gpu::readback::TextureReadback;
 use view::gpu::shader::GPU_VIEWS;
 use view::gpu::timing::{median, PassTimer};
 use view::gpu::{GpuContext, GpuError, MapEncodings, Offscreen, Renderer, Targets};
-use view::march::{MarchParams, Method, Skips, MAX_REFINE};
+use view::low_level::march::MAX_REFINE;
 use view::mesh::walk::{walk_frame, WalkScene};
-use view::render::{DebugScales, DebugView, RenderConfig};
-use view::shade::{Light, Shadows};
+use view::Camera;
 use view::Surface;
+use view::{DebugScales, DebugView, RenderConfig};
+use view::{Light, Shadows};
+use view::{MarchParams, Method, Skips};
 
 /// Orbit camera state the window edits.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -188,7 +189,7 @@ struct App {
     /// Mean primary-ray fetches from the CPU twin, and the view they were measured for.
     fetches: Option<(FetchKey, f64)>,
     /// The LOD setting `L` switched off (restored by the next `L`).
-    lod_off: Option<view::lod::Lod>,
+    lod_off: Option<view::Lod>,
     /// The displaced mesh (mesh windows).
     mesh: Option<WalkScene>,
 }
@@ -342,7 +343,7 @@ impl App {
             self.fetches = Some((key, v));
             return v;
         }
-        let hits = view::render::trace_pixels(&self.surface, &camera, o.method, &o.params);
+        let hits = view::cpu::trace_pixels(&self.surface, &camera, o.method, &o.params);
         let inside: Vec<_> = hits.iter().filter(|h| h.in_prism).collect();
         let v = inside.iter().map(|h| h.fetches() as f64).sum::<f64>() / inside.len().max(1) as f64;
         self.fetches = Some((key, v));
@@ -397,7 +398,7 @@ impl App {
         let mut scales = self.opts.scales;
         scales.depth = match &self.mesh {
             Some(m) => box_depth_range(&cfg.camera, m.root_box()),
-            None => view::render::prism_depth_range(&cfg.camera, &self.surface),
+            None => view::low_level::render::prism_depth_range(&cfg.camera, &self.surface),
         };
         let fetches = self.cpu_fetches();
         let last =
@@ -579,7 +580,7 @@ impl App {
                         self.lod_off = Some(l);
                         None
                     }
-                    None => Some(self.lod_off.unwrap_or(view::lod::Lod { bias: 0.0 })),
+                    None => Some(self.lod_off.unwrap_or(view::Lod { bias: 0.0 })),
                 }
             }
             Key::Character("v") | Key::Character("V") => {

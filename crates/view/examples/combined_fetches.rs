@@ -12,10 +12,11 @@
 //! pyramid alone (the walk's savings only). Counts are exact and machine-independent; no time is
 //! measured.
 
-use view::camera::{Camera, CameraSpec};
-use view::load::load_surface;
-use view::march::{Certificates, MarchParams, Method, Skips};
-use view::render::{trace_pixels, HitRecord};
+use view::cpu::trace_pixels;
+use view::load_surface;
+use view::HitRecord;
+use view::{Camera, CameraSpec};
+use view::{Certificates, MarchParams, Method, Skips};
 
 /// Mean over groups of `gw × gh` pixels of the group's largest fetch count
 /// (pixels outside the prism count 0), divided by the mean over the pixels

@@ -15,7 +15,7 @@
 //!
 //! The core ([`scene`], [`open_device`], [`render`]) is also the test
 //! `tests/view/embed_example.rs`, which compares each tile with the CPU
-//! reference (`view::render::render_cpu`) of that tile.
+//! reference (`view::cpu::render_cpu`) of that tile.
 //!
 //! Placement: a tile's model transform maps its own world space (the quad
 //! `x ∈ [0, 1]`, `y ∈ [−H/W, 0]`, heights `z·depth`) into the program's world.
@@ -26,12 +26,10 @@
 use std::path::Path;
 
 use anyhow::Context;
-use view::camera::{Camera, CameraSpec};
 use view::gpu::{MapEncodings, Renderer, Targets};
-use view::march::{MarchParams, Method, Skips};
-use view::render::{DebugScales, RenderConfig};
-use view::shade::Light;
-use view::Surface;
+use view::{
+    Camera, CameraSpec, DebugScales, Light, MarchParams, Method, RenderConfig, Skips, Surface,
+};
 
 /// Colour target format of the program.
 pub const COLOR: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
@@ -140,7 +138,7 @@ fn build(
         .with_context(|| format!("building {}", out.display()))?;
     let m = mapgen::read_manifest(out)?;
     Ok((
-        view::load::load_surface(out, None)?,
+        view::load_surface(out, None)?,
         MapEncodings::from_manifest(&m),
     ))
 }

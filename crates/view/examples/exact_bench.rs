@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 use std::time::Instant;
-use view::exact::ExactTracer;
+use view::cpu::ExactTracer;
 use view::{Border, PrismRay, Surface};
 
 /// Smooth multi-octave bumps plus a little per-texel noise, in [0, 1].

@@ -10,10 +10,10 @@
 //! timed between draws) once per call and without the compilation in the
 //! times. Not seen on a real GPU (none was available).
 
-use view::camera::{Camera, CameraSpec};
 use view::gpu::{MapEncodings, Offscreen};
-use view::march::{MarchParams, Method, Skips};
-use view::render::{DebugScales, RenderConfig};
+use view::{Camera, CameraSpec};
+use view::{DebugScales, RenderConfig};
+use view::{MarchParams, Method, Skips};
 fn rss() -> String {
     std::fs::read_to_string("/proc/self/status")
         .unwrap()
@@ -29,7 +29,7 @@ fn main() {
         .map(|v| v.parse().expect("size"))
         .unwrap_or(32);
     let dir = std::path::Path::new("out/brick");
-    let s = view::load::load_surface(dir, None).unwrap();
+    let s = view::load_surface(dir, None).unwrap();
     let m = mapgen::read_manifest(dir).unwrap();
     let mut r = Offscreen::new(&s, &MapEncodings::from_manifest(&m)).unwrap();
     let cam = Camera::new(

@@ -10,11 +10,8 @@
 
 use std::time::Instant;
 
-use view::camera::{Camera, CameraSpec};
 use view::gpu::{GpuContext, MapEncodings, Renderer, Targets};
-use view::march::{MarchParams, Method, Skips};
-use view::render::{DebugScales, RenderConfig};
-use view::shade::Light;
+use view::{Camera, CameraSpec, DebugScales, Light, MarchParams, Method, RenderConfig, Skips};
 
 const W: u32 = 256;
 const H: u32 = 256;
@@ -22,7 +19,7 @@ const DRAWS: usize = 100;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let bundle = std::env::args().nth(1).ok_or("usage: host_costs BUNDLE")?;
-    let surface = view::load::load_surface(bundle.as_ref(), None)?;
+    let surface = view::load_surface(bundle.as_ref(), None)?;
     let ctx = GpuContext::headless()?;
     let targets = Targets::new(
         wgpu::TextureFormat::Rgba8Unorm,

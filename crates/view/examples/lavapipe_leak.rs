@@ -31,12 +31,12 @@
 
 use std::collections::HashMap;
 
-use view::camera::{Camera, CameraSpec};
 use view::gpu::pipeline::{layout_entries, Pipeline, DEPTH_FORMAT};
 use view::gpu::uniforms::{Params, SzSurface};
 use view::gpu::{GpuContext, ShaderVariant};
-use view::march::{MarchParams, Method, Skips};
-use view::render::{DebugScales, RenderConfig};
+use view::{Camera, CameraSpec};
+use view::{DebugScales, RenderConfig};
+use view::{MarchParams, Method, Skips};
 
 fn rss_kb() -> u64 {
     std::fs::read_to_string("/proc/self/status")
@@ -129,7 +129,7 @@ fn main() {
     let fs_entry = get("fs", "fs_main");
 
     let dir = std::path::Path::new(&bundle);
-    let surface = view::load::load_surface(dir, None).expect("bundle loads");
+    let surface = view::load_surface(dir, None).expect("bundle loads");
     let manifest = mapgen::read_manifest(dir).expect("manifest reads");
     let ctx = GpuContext::headless().expect("a GPU adapter");
     let (dev, queue) = (&ctx.device, &ctx.queue);
@@ -162,7 +162,7 @@ fn main() {
         method,
         dilation: false,
         erosion: false,
-        certificates: view::march::Certificates::Pyramid,
+        certificates: view::Certificates::Pyramid,
         cone: false,
         normal_map: surface.normals.is_some(),
         wrap: surface.border == view::Border::Wrap,

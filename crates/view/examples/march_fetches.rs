@@ -9,11 +9,12 @@
 
 use std::time::Instant;
 
-use view::camera::{Camera, CameraSpec};
-use view::load::load_surface;
-use view::march::{MarchParams, Method, Skips};
-use view::render::{render_cpu, RenderConfig};
-use view::shade::Light;
+use view::cpu::render_cpu;
+use view::load_surface;
+use view::Light;
+use view::RenderConfig;
+use view::{Camera, CameraSpec};
+use view::{MarchParams, Method, Skips};
 
 fn p99(mut v: Vec<u32>) -> u32 {
     if v.is_empty() {

@@ -17,15 +17,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{anyhow, Context};
-use view::camera::Camera;
 use view::gpu::{ColorOutput, GpuMaps, MapEncodings, Renderer, Targets};
-use view::march::{MarchParams, Method, Skips};
 use view::mesh::shapes::Shape;
 use view::mesh::walk::WalkScene;
 use view::mesh::MeshScene;
-use view::render::{DebugScales, RenderConfig};
-use view::shade::Light;
-use view::Surface;
+use view::{Camera, DebugScales, Light, MarchParams, Method, RenderConfig, Skips, Surface};
 use winit::application::ApplicationHandler;
 use winit::event::WindowEvent;
 use winit::event_loop::{ActiveEventLoop, EventLoop};
@@ -98,7 +94,7 @@ pub fn scene(dir: &Path) -> anyhow::Result<Scene> {
     mapgen::build(brick, &out, &opts, &|_| {})
         .with_context(|| format!("building {}", out.display()))?;
     let m = mapgen::read_manifest(&out)?;
-    let surface = view::load::load_surface(&out, None)?;
+    let surface = view::load_surface(&out, None)?;
     let sphere = MeshScene::new(Shape::Sphere.mesh(24), surface.depth as f64, 1.0);
     Ok(Scene {
         encodings: MapEncodings::from_manifest(&m),

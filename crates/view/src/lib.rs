@@ -8,19 +8,30 @@
 //! crate) let a ray jump over empty space before sampling and refinement find
 //! the hit.
 //!
-//! * **CPU reference** of every marcher ([`march`]: linear, relief, POM,
-//!   zones, max-mip, cone) and an exact ground truth ([`exact`]), rendered by
-//!   [`render::render_cpu`]; bundles are read by [`load`].
-//! * **GPU layer** ([`gpu`], feature `gpu`): [`gpu::Renderer`] uploads one
-//!   bundle to the host's `wgpu::Device` and records draws into the host's
-//!   render pass — the host's depth format and compare function (standard or
-//!   reverse Z), sample count, colour encoding ([`gpu::ColorOutput`]) and
-//!   viewport; cameras from the host's matrices ([`camera::Camera::from_matrices`]);
-//!   the light in the host's world ([`camera::Camera::with_model`] carries it
-//!   into a tile's frame). Its WGSL (the package's `shaders/`) is the twin of
-//!   the CPU code, function for function.
-//! * **Meshes** ([`mesh`]; glTF files with feature `gltf`): the displaced
-//!   surface over a triangle mesh, its CPU tracer, exact oracle and GPU walk.
+//! The crate is organised by intent:
+//!
+//! * **The facade** (this root): what a host uses — the bundle as a
+//!   [`Surface`] ([`load_surface`], or [`load_surface_from`] over named byte
+//!   buffers for an engine's asset system), the [`Camera`] (from the host's
+//!   matrices: [`Camera::from_matrices`]; a tile's placement:
+//!   [`Camera::with_model`], which carries the light into the tile's frame),
+//!   the [`Light`], the [`Method`] and its [`MarchParams`], and the
+//!   [`RenderConfig`] of one frame.
+//! * **[`cpu`]**: the CPU reference of every marcher (linear, relief, POM,
+//!   zones, max-mip, cone, combined) and the exact ground truth
+//!   ([`cpu::ExactTracer`]), rendered per pixel by [`cpu::render_cpu`].
+//! * **`gpu`** (feature `gpu`): `gpu::Renderer` uploads one bundle to the
+//!   host's `wgpu::Device` and records draws of a quad or a mesh into the
+//!   host's render pass — the host's depth format and compare function
+//!   (standard or reverse Z), sample count, colour encoding and viewport.
+//!   Its WGSL (the package's `shaders/`) is the twin of the CPU code,
+//!   function for function.
+//! * **[`mesh`]** (glTF files with feature `gltf`): the displaced surface over
+//!   a triangle mesh, its CPU tracer, exact oracle and prism shells.
+//! * **[`wgsl`]**: the shader library as importable modules
+//!   (`#define_import_path safezone::…`) for a host's own composer.
+//! * **[`low_level`]**: the building blocks under all of these (rays, level
+//!   of detail, shading, the marchers' steps, shadows).
 //!
 //! A CPU-only user builds with `default-features = false` (no wgpu, no glTF).
 //!
@@ -31,15 +42,12 @@
 //! #         pass: &mut wgpu::RenderPass<'_>,
 //! #         view: [[f32; 4]; 4], proj: [[f32; 4]; 4], model: [[f32; 4]; 4])
 //! #         -> Result<(), Box<dyn std::error::Error>> {
-//! use view::camera::Camera;
 //! use view::gpu::{ColorOutput, MapEncodings, Renderer, Targets};
-//! use view::march::{MarchParams, Method, Skips};
-//! use view::render::{DebugScales, RenderConfig};
-//! use view::shade::Light;
+//! use view::{Camera, DebugScales, Light, MarchParams, Method, RenderConfig, Skips};
 //!
 //! // Once: the bundle, uploaded for the host's targets (an sRGB swapchain
 //! // with MSAA 4 and a reverse-Z depth buffer).
-//! let surface = view::load::load_surface("out/brick".as_ref(), None)?;
+//! let surface = view::load_surface("out/brick".as_ref(), None)?;
 //! let targets = Targets::new(
 //!     wgpu::TextureFormat::Bgra8UnormSrgb,
 //!     Some(wgpu::TextureFormat::Depth32Float),
@@ -67,20 +75,35 @@
 //! conventions): `docs/design.md` in the repository; meshes:
 //! `docs/meshes.md`.
 
-pub mod camera;
-pub mod exact;
+// The building blocks live in `low_level` (its own documented modules); the
+// crate uses them by their short paths (`crate::march`, …).
+pub mod low_level;
+use low_level::{camera, exact, load, lod, march, ray, render, shade, shadow, surface};
+
 #[cfg(feature = "gpu")]
 pub mod gpu;
-pub mod load;
-pub mod lod;
-pub mod march;
 pub mod mesh;
-pub mod ray;
-pub mod render;
-pub mod shade;
-pub mod shadow;
-pub mod surface;
 pub mod wgsl;
 
+pub mod cpu {
+    //! The CPU reference: every marcher, the exact ground truth and the
+    //! renderer that runs them per pixel — the twin the GPU layer is judged
+    //! against, and a renderer of its own for tools and tests.
+    //!
+    //! Meshes have their own CPU tracer ([`crate::mesh::render_mesh_cpu`]).
+
+    pub use crate::exact::{ExactHit, ExactTracer};
+    pub use crate::march::{march, MarchResult};
+    pub use crate::render::{render_cpu, trace_pixels};
+    pub use crate::shadow::{exact_occluded, shadow_error, shadow_visibility, ShadowError};
+}
+
+// The facade: what a host uses, at the crate root.
+pub use camera::{Camera, CameraError, CameraSpec};
+pub use load::{load_surface, load_surface_from, load_surface_with, LoadError, LoadOptions};
+pub use lod::Lod;
+pub use march::{Certificates, MarchParams, Method, MethodSpec, ParamError, RuntimeMap, Skips};
 pub use ray::PrismRay;
+pub use render::{DebugScales, DebugView, Frame, FrameCounts, HitRecord, PixelHit, RenderConfig};
+pub use shade::{Light, Material, MaterialError, Shadows};
 pub use surface::{Border, ConeMap, MaxMip, Surface, ZoneMap};

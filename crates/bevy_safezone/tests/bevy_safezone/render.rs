@@ -1,7 +1,7 @@
 //! Headless rendering on the machine's Vulkan driver (lavapipe in CI): a
 //! displaced unit plane drawn by the material, unlit, with a base colour
 //! texture that encodes uv, seen obliquely; every pixel's hit/miss and hit uv
-//! against the library's CPU marcher (`view::march::march`) run on the same
+//! against the library's CPU marcher (`view::cpu::march`) run on the same
 //! camera rays in prism coordinates. Ignored without a Vulkan driver
 //! (`safezone_gpu`, as the other crates' GPU tests).
 
@@ -20,7 +20,8 @@ use bevy_safezone::{
     MarchMethod, MarchSettings, SafezoneBundle, SafezoneExtension, SafezoneMaterial, SafezonePlugin,
 };
 use mapgen::{BuildOptions, Format, MapKind};
-use view::march::{march, MarchParams, Skips};
+use view::{MarchParams, Skips};
+use view::cpu::march;
 
 const N: u32 = 128;
 const DEPTH: f64 = 0.12;
@@ -227,7 +228,7 @@ fn srgb_to_linear(v: u8) -> f32 {
 
 /// The CPU reference of every pixel: Some(uv) for a hit.
 fn reference(dir: &Path, method: MarchMethod) -> Vec<Option<[f32; 2]>> {
-    let surface = view::load::load_surface(dir, None).unwrap();
+    let surface = view::load_surface(dir, None).unwrap();
     let s = MarchSettings::default();
     let params = MarchParams::new(s.samples, s.refine, Skips::Count(s.skips)).unwrap();
     let proj = PerspectiveProjection {

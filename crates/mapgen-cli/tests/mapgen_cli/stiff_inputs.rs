@@ -131,9 +131,10 @@ fn build_and_check(
 /// Loads the bundle as the viewer does and marches a fan of rays with every
 /// method and the oracle: nothing may be NaN or Inf.
 fn march_everything(bundle: &Path, name: &str) {
-    use view::march::{march, MarchParams, Method, Skips};
-    let s = view::load::load_surface(bundle, None).expect("viewer loads the bundle");
-    let tracer = view::exact::ExactTracer::new(&s);
+    use view::cpu::march;
+    use view::{MarchParams, Method, Skips};
+    let s = view::load_surface(bundle, None).expect("viewer loads the bundle");
+    let tracer = view::cpu::ExactTracer::new(&s);
     for (angle, az) in [(0.0, 0.0), (45.0, 30.0), (89.9, 90.0)] {
         for t in [[0.5, 0.5], [0.0, 0.0], [0.99, 0.01]] {
             let Some(ray) = view::PrismRay::aimed(s.width, s.height, s.depth, t, angle, az) else {

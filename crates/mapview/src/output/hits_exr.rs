@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use view::mesh::trace::MeshHit;
-use view::render::{Frame, HitRecord, PixelHit};
+use view::{Frame, HitRecord, PixelHit};
 
 /// Channel names in the order documented above.
 pub const CHANNELS: [&str; 11] = [

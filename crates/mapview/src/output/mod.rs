@@ -7,7 +7,7 @@ pub mod hits_exr;
 
 /// Writes `frame.rgba` as an 8-bit sRGB RGBA PNG, atomically (written aside
 /// and renamed into place: an earlier file at `path` survives a failed write).
-pub fn write_png<H>(frame: &view::render::Frame<H>, path: &std::path::Path) -> std::io::Result<()> {
+pub fn write_png<H>(frame: &view::Frame<H>, path: &std::path::Path) -> std::io::Result<()> {
     atomic::write_atomically(path, |file| {
         let mut enc = png::Encoder::new(file, frame.width, frame.height);
         enc.set_color(png::ColorType::Rgba);

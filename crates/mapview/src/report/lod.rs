@@ -11,12 +11,13 @@
 
 use std::fmt::Write as _;
 
-use view::camera::{Camera, CameraSpec};
-use view::load::{load_surface_with, LoadError, LoadOptions};
-use view::lod::Lod;
-use view::march::{MarchParams, Method, Skips};
-use view::render::{render_cpu, Frame};
+use view::cpu::render_cpu;
+use view::Frame;
+use view::Lod;
 use view::Surface;
+use view::{load_surface_with, LoadError, LoadOptions};
+use view::{Camera, CameraSpec};
+use view::{MarchParams, Method, Skips};
 
 use super::flip::{FlipReference, RgbImage};
 use super::sweep::{config, image_of};

@@ -33,14 +33,14 @@ use std::fmt::Write as _;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use view::camera::{Camera, CameraSpec};
-use view::march::{MarchParams, Skips};
 use view::mesh::oracle::{trace_exact, OracleHit};
 use view::mesh::trace::{pixel_ray, MeshFrame};
 use view::mesh::{render_mesh_cpu, MeshScene, Shape};
-use view::render::RenderConfig;
-use view::shade::Light;
+use view::Light;
+use view::RenderConfig;
 use view::Surface;
+use view::{Camera, CameraSpec};
+use view::{MarchParams, Skips};
 
 use super::metrics::Distribution;
 use super::plot;
@@ -793,7 +793,7 @@ mod tests {
         let oracle = oracle_view(&s, &scene, cam);
         let cfg = RenderConfig {
             camera: cam,
-            method: view::march::Method::Relief,
+            method: view::Method::Relief,
             params: MarchParams::new(200.0, 6, Skips::Count(0)).unwrap(),
             light: Light::default(),
             debug: None,

@@ -2,7 +2,7 @@
 //! measured against the exact ground truth (issue 5).
 //!
 //! For each bundle and view ([`scene::views`]) the exact hits are traced once
-//! ([`view::exact`]); then every setting of [`sweep::settings`] is marched
+//! ([`view::low_level::exact`]); then every setting of [`sweep::settings`] is marched
 //! on the CPU reference (exact fetch counts), its hits compared with the exact
 //! ones ([`metrics`]), its shaded image with the exact shaded image (RMSE and
 //! LDR-FLIP, [`flip`]), and its median frame time measured on the GPU when an
@@ -47,7 +47,7 @@ pub enum ReportError {
     Mapgen(#[from] mapgen::MapgenError),
     /// Bad data: a bundle the viewer cannot load.
     #[error(transparent)]
-    Load(#[from] view::load::LoadError),
+    Load(#[from] view::LoadError),
     /// Bad data: a bundle lacks something the report needs.
     #[error("{0}")]
     Bundle(String),
@@ -429,7 +429,7 @@ pub fn run(config: &ReportConfig) -> Result<ReportSummary, ReportError> {
             .unwrap_or_else(|| b.display().to_string());
         let manifest = mapgen::read_manifest(b)?;
         for &d in &depths {
-            let surface = view::load::load_surface(b, d)?;
+            let surface = view::load_surface(b, d)?;
             let label = match d {
                 Some(d) if depths.len() > 1 => format!("{scene} d{d}"),
                 _ => scene.clone(),
@@ -956,7 +956,7 @@ data sets at depth {} and all data sets pooled. ",
         "Images {}×{} per view; views {} (orbit camera around the prism centre: angle from the surface normal, azimuth 30°, \
 distance 1.6 quad widths, 40° field of view; close-up: 60° at 0.3 quad widths), rendered by the viewer's CPU reference \
 (`render_cpu`, default light). {depth_text}\
-Errors are against the exact first intersection with the bilinear surface (`view::exact`): wrong hit/miss % of the pixels \
+Errors are against the exact first intersection with the bilinear surface (`view::low_level::exact`): wrong hit/miss % of the pixels \
 whose ray enters the prism, hit error in texels `|(Δs·W, Δt·H)|` and in height (units of the full depth), and the shaded \
 image against the shaded exact image: RMSE (sRGB, 1 = full scale) and mean **LDR-FLIP** (Andersson et al. 2020, \
 re-implemented in `crates/mapview/src/report/flip.rs`, {:.1} pixels per degree). Fetches are exact counts from the CPU reference \

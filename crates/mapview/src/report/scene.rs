@@ -1,11 +1,11 @@
 //! The sweep's views: orbit cameras around the prism centre at the paper's
 //! angles from the normal, and a close-up. Cameras, rays and shading are the
-//! viewer's own (`view::camera`, `view::render`), so the report measures
+//! viewer's own (`view::low_level::camera`, `view::low_level::render`), so the report measures
 //! exactly what `mapview` renders.
 
 use serde::{Deserialize, Serialize};
-use view::camera::{Camera, CameraSpec};
 use view::Surface;
+use view::{Camera, CameraSpec};
 
 use super::ReportError;
 
@@ -90,9 +90,9 @@ mod tests {
         for v in views(false).into_iter().chain(views(true)) {
             let cam = v.camera(&s, 33, 33).unwrap();
             let (o, d) = cam.pixel_ray(16, 16, 33, 33);
-            let scale = view::camera::world_to_prism(s.width, s.height, s.depth);
+            let scale = view::low_level::camera::world_to_prism(s.width, s.height, s.depth);
             assert!(
-                view::camera::prism_ray(scale, o, d).is_some(),
+                view::low_level::camera::prism_ray(scale, o, d).is_some(),
                 "{}",
                 v.label
             );

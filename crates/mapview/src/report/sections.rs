@@ -58,8 +58,8 @@ pub fn settings_table(quick: bool) -> String {
             g.skips
                 .iter()
                 .map(|k| match k {
-                    view::march::Skips::Count(n) => n.to_string(),
-                    view::march::Skips::UntilNoProgress => "until".to_string(),
+                    view::Skips::Count(n) => n.to_string(),
+                    view::Skips::UntilNoProgress => "until".to_string(),
                 })
                 .collect::<Vec<_>>()
                 .join(", ")

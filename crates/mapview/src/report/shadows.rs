@@ -8,13 +8,13 @@
 //! frame rendered with shadows off (hit points do not depend on shadows).
 //! For every hit whose shading normal faces the light (`n·l > 0`; elsewhere
 //! the viewer traces no ray: attached shadow) the shadow ray of the viewer
-//! ([`view::shadow::shadow_visibility`], the CPU twin of `shadow.wgsl`, with
+//! ([`view::cpu::shadow_visibility`], the CPU twin of `shadow.wgsl`, with
 //! the frame's sample spacing `Δ` and, for zones with skips, its dilation
 //! skips) is compared with two oracles on the same segment `β ∈ [Δ, β_X]` of
 //! the same ray `Q(β) = P + β·l` (the segment is the definition of the
 //! shadow ray, design §11; the oracles judge how it is marched):
 //!
-//! * **hard**: [`view::shadow::exact_occluded`], the exact tracer's first
+//! * **hard**: [`view::cpu::exact_occluded`], the exact tracer's first
 //!   intersection of the shadow ray with the bilinear surface (f64 per-cell
 //!   quadratics). Error: the % of traced hits that the method shadows and
 //!   the oracle lights (false shadow) or the reverse (missed shadow).
@@ -41,15 +41,16 @@ use std::path::Path;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use view::camera::{stu_normal_to_world, world_to_prism};
-use view::exact::ExactTracer;
-use view::march::{MarchParams, Skips};
-use view::render::{render_cpu, Frame, RenderConfig};
-use view::shade::{facing, height_normals, normal_at, Light, Shadows};
-use view::shadow::{
-    exact_occluded, light_in_prism, penumbra_in_prism, shadow_ray, shadow_visibility,
-};
+use view::cpu::render_cpu;
+use view::cpu::ExactTracer;
+use view::cpu::{exact_occluded, shadow_visibility};
+use view::low_level::camera::{stu_normal_to_world, world_to_prism};
+use view::low_level::shade::{facing, height_normals, normal_at};
+use view::low_level::shadow::{light_in_prism, penumbra_in_prism, shadow_ray};
 use view::Surface;
+use view::{Frame, RenderConfig};
+use view::{Light, Shadows};
+use view::{MarchParams, Skips};
 
 use super::metrics::Distribution;
 use super::record::setting_label;
@@ -855,7 +856,7 @@ pub fn markdown(sec: &Section, size: (u32, u32)) -> String {
         s,
         "Shadow rays of every hit facing the light (traced hits), from the method's own hits at {}×{}, against exact oracles \
 on the same segment `[Δ, β_X]` of the same ray (`crates/mapview/src/report/shadows.rs`): **hard** — the exact tracer's \
-first intersection of the shadow ray with the bilinear surface (`view::shadow::exact_occluded`); false shadow: the \
+first intersection of the shadow ray with the bilinear surface (`view::cpu::exact_occluded`); false shadow: the \
 method shadows a hit the oracle lights, missed shadow the reverse (% of traced hits). **soft** — the viewer's penumbra \
 estimate `v = clamp(1/2 − φ/(2r), 0, 1)`, `φ = sup −g(β)/β`, computed exactly on the bilinear surface (per texel cell \
 the patch is a quadratic along the ray; no samples, no zones) against the method's sampled one: `|Δv|` over traced hits. \

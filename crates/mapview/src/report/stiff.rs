@@ -9,11 +9,11 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
-use view::exact::ExactTracer;
-use view::march::{
-    march, zones_segment, MarchParams, Method, Skips, MAX_REFINE, MAX_SKIPS, MAX_STEPS,
-};
+use view::cpu::march;
+use view::cpu::ExactTracer;
+use view::low_level::march::{zones_segment, MAX_REFINE, MAX_SKIPS, MAX_STEPS};
 use view::{Border, PrismRay, Surface, ZoneMap};
+use view::{MarchParams, Method, Skips};
 
 /// One synthetic case.
 pub struct Case {

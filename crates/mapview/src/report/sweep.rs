@@ -5,11 +5,12 @@
 //! exact shaded image, and the median frame time (GPU when an adapter
 //! exists, else CPU wall clock).
 
-use view::camera::Camera;
-use view::march::{MarchParams, Method, Skips};
-use view::render::{render_cpu, Frame, HitRecord, RenderConfig};
-use view::shade::Light;
+use view::cpu::render_cpu;
+use view::Camera;
+use view::Light;
 use view::Surface;
+use view::{Frame, HitRecord, RenderConfig};
+use view::{MarchParams, Method, Skips};
 
 use super::flip::{FlipReference, RgbImage};
 use super::metrics::{
@@ -235,7 +236,8 @@ pub fn bevy_samples(surface: &Surface, camera: &Camera, max_layers: f32) -> f32 
     let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
     let cos = if len > 0.0 { (d[2] / len).abs() } else { 1.0 };
     let layers = max_layers + (1.0 - max_layers) * cos;
-    let scale = view::camera::world_to_prism(surface.width, surface.height, surface.depth);
+    let scale =
+        view::low_level::camera::world_to_prism(surface.width, surface.height, surface.depth);
     let p = [d[0] * scale[0], d[1] * scale[1], d[2] * scale[2]];
     let plen = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
     let dz = if plen > 0.0 { (p[2] / plen).abs() } else { 1.0 };

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use serde::{Deserialize, Serialize};
-use view::march::{MarchParams, Method, Skips};
+use view::{MarchParams, Method, Skips};
 
 use super::scene::ViewSpec;
 use super::ReportError;
@@ -63,10 +63,10 @@ impl Cell {
 
     /// The light this cell is drawn with: the viewer's default, or the
     /// cell's direction and shadow mode (the default material).
-    pub fn light(&self) -> Result<view::shade::Light, ReportError> {
+    pub fn light(&self) -> Result<view::Light, ReportError> {
         let mut l = match self.light {
-            None => view::shade::Light::default(),
-            Some(d) => view::shade::Light::from_dir(d).ok_or_else(|| {
+            None => view::Light::default(),
+            Some(d) => view::Light::from_dir(d).ok_or_else(|| {
                 ReportError::Params(format!("worker: light direction {d:?} is not usable"))
             })?,
         };
@@ -154,7 +154,7 @@ pub fn time_job(job: &Job) -> Reply {
 
 fn time_job_inner(job: &Job) -> Result<(Vec<CellTime>, String), ReportError> {
     let manifest = mapgen::read_manifest(&job.bundle)?;
-    let surface = view::load::load_surface(&job.bundle, job.depth)?;
+    let surface = view::load_surface(&job.bundle, job.depth)?;
     let enc = view::gpu::MapEncodings::from_manifest(&manifest);
     let mut r = view::gpu::Offscreen::new(&surface, &enc)?;
     let mut label = String::new();

@@ -2,7 +2,7 @@
 //! boxes, cones, max-mip blocks, then the exact patch solve; design §13)
 //! against judges that do not share its rules:
 //!
-//! * the **exact oracle** (`view::exact`, an f64 DDA over the bilinear cells
+//! * the **exact oracle** (`view::low_level::exact`, an f64 DDA over the bilinear cells
 //!   with its own pyramid and patch solver) through `maxmip_oracle`'s judge
 //!   (the f32 criterion derived there: the answer is the exact first hit of
 //!   a surface within `ε_f = (3(W + H) + 16)·2⁻²⁴` of the true one; no cap,
@@ -32,12 +32,11 @@ use crate::maxmip_oracle::{
     agrees, fan_with, grid_targets, judge, size_strategy, stiff_cases, STIFF_ANGLES,
 };
 use proptest::prelude::*;
-use view::exact::ExactTracer;
-use view::march::{
-    march, march_combined, march_combined_logged, march_maxmip, Certificates, MarchParams,
-    MarchResult, Method, Skips,
-};
+use view::cpu::ExactTracer;
+use view::cpu::{march, MarchResult};
+use view::low_level::march::{march_combined, march_combined_logged, march_maxmip};
 use view::{Border, PrismRay, Surface};
+use view::{Certificates, MarchParams, Method, Skips};
 
 /// The parameters `--method combined` uses (samples and refine are unused).
 fn params() -> MarchParams {
@@ -164,7 +163,7 @@ fn build_sample(name: &str, invert: bool) -> Surface {
     ];
     opts.decode.invert = invert;
     mapgen::build(&src, &out, &opts, &|_| {}).unwrap();
-    let s = view::load::load_surface(&out, None).unwrap();
+    let s = view::load_surface(&out, None).unwrap();
     assert!(s.maxmip.is_some() && s.dilation.is_some() && s.cone.is_some());
     s
 }

@@ -30,8 +30,8 @@
 //! Outside the band every decided pixel must match: zero mismatches.
 
 use crate::embed_example::embed::{self, Layers, CLEAR};
-use view::camera::world_to_prism;
-use view::render::render_cpu;
+use view::cpu::render_cpu;
+use view::low_level::camera::world_to_prism;
 
 const W: u32 = 256;
 const H: u32 = 160;

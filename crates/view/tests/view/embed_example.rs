@@ -32,8 +32,8 @@
 pub(crate) mod embed;
 
 use embed::{Layers, CLEAR};
-use view::camera::world_to_prism;
-use view::render::render_cpu;
+use view::cpu::render_cpu;
+use view::low_level::camera::world_to_prism;
 
 const W: u32 = 256;
 const H: u32 = 160;

@@ -14,7 +14,7 @@
 
 use crate::exact_support::*;
 use proptest::prelude::*;
-use view::exact::ExactTracer;
+use view::cpu::ExactTracer;
 use view::{Border, PrismRay, Surface};
 
 const SAMPLES: usize = 100_000;

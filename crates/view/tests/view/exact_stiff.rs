@@ -3,7 +3,7 @@
 //! `exact_support`).
 
 use crate::exact_support::*;
-use view::exact::{ExactHit, ExactTracer};
+use view::cpu::{ExactHit, ExactTracer};
 use view::{Border, PrismRay, Surface};
 
 fn surf(w: usize, h: usize, border: Border, heights: Vec<f32>) -> Surface {

@@ -4,13 +4,17 @@
 //! build found no Vulkan driver (`build.rs`); with `SAFEZONE_REQUIRE_GPU=1` a
 //! missing adapter fails.
 
-use view::camera::{prism_ray, world_to_prism, Camera, CameraSpec};
+use view::{Camera, CameraSpec};
+
+use view::cpu::MarchResult;
 use view::gpu::uniforms::{GpuHit, HIT_FLAG_CAPPED, HIT_FLAG_HIT, HIT_FLAG_RAY};
 use view::gpu::{GpuError, MapEncodings, Offscreen};
-use view::march::{self, MarchParams, MarchResult, Method, Skips, ZoneMode};
-use view::render::{DebugScales, DebugView, RenderConfig};
-use view::shade::Light;
+use view::low_level::camera::{prism_ray, world_to_prism};
+use view::low_level::march::{self, ZoneMode};
+use view::Light;
 use view::{Border, PrismRay, Surface, ZoneMap};
+use view::{DebugScales, DebugView, RenderConfig};
+use view::{MarchParams, Method, Skips};
 
 pub(crate) const SIZE: u32 = 128;
 
@@ -724,7 +728,8 @@ fn inverted_cube_agrees_on_every_pixel() {
     ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
 )]
 fn misses_have_the_same_colour_on_both_backends() {
-    use view::render::{render_cpu, DebugView as Dv};
+    use view::cpu::render_cpu;
+    use view::low_level::render::DebugView as Dv;
     let (surface, enc) = brick_bundle();
     let mut r = match Offscreen::new(&surface, &enc) {
         Ok(r) => r,
@@ -793,7 +798,8 @@ fn misses_have_the_same_colour_on_both_backends() {
     ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
 )]
 fn shaded_and_debug_images_agree() {
-    use view::render::{render_cpu, DebugView as Dv};
+    use view::cpu::render_cpu;
+    use view::low_level::render::DebugView as Dv;
     let (surface, enc) = brick_bundle();
     let mut r = match Offscreen::new(&surface, &enc) {
         Ok(r) => r,

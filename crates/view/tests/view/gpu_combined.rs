@@ -19,7 +19,7 @@
 //!   within the ray-precision bound on 80% and within one grid step
 //!   `Δ = 1/75` on all but 1e-3 of the common hits.
 //!
-//! Against `exact` (the f64 oracle, `view::exact`) on the GPU's own ray:
+//! Against `exact` (the f64 oracle, `view::low_level::exact`) on the GPU's own ray:
 //! hit/miss equal and |Δα| ≤ 1e-4 (`maxmip_oracle::agrees`) on all but 1e-3
 //! of the pixels in the prism. The CPU traversal disagrees with the oracle
 //! on 0 of 81 920 pixels per scene (docs/combined.md); the GPU may add the
@@ -38,10 +38,11 @@ use crate::gpu_agreement::{
     brick_bundle, check, compare, noise, orbit, plateau, require_gpu, settings, write_png, SCALES,
 };
 use crate::maxmip_oracle::agrees;
-use view::exact::ExactTracer;
+use view::cpu::ExactTracer;
+use view::cpu::MarchResult;
 use view::gpu::uniforms::{GpuHit, HIT_FLAG_HIT, HIT_FLAG_RAY};
 use view::gpu::{GpuError, MapEncodings, Offscreen};
-use view::march::{Certificates, MarchParams, MarchResult, Method, Skips};
+use view::{Certificates, MarchParams, Method, Skips};
 use view::{PrismRay, Surface};
 
 /// The parameters `mapview --method combined` uses (samples only set the

@@ -10,12 +10,13 @@
 //! non-trivial: with shadows, ≥ 2% of the CPU's lit-facing hits are shadowed,
 //! and the shadowed image differs from the unshadowed one.
 
-use view::camera::{Camera, CameraSpec};
+use view::cpu::render_cpu;
 use view::gpu::{GpuError, MapEncodings, Offscreen};
-use view::march::{Certificates, MarchParams, Method, Skips};
-use view::render::{render_cpu, RenderConfig};
-use view::shade::{Light, Material, Shadows};
+use view::RenderConfig;
 use view::Surface;
+use view::{Camera, CameraSpec};
+use view::{Certificates, MarchParams, Method, Skips};
+use view::{Light, Material, Shadows};
 
 const SIZE: u32 = 128;
 
@@ -34,7 +35,7 @@ fn brick_bundle() -> (Surface, MapEncodings) {
     opts.validate().unwrap();
     mapgen::build(input, &out, &opts, &|_| {}).unwrap();
     let m = mapgen::read_manifest(&out).unwrap();
-    let s = view::load::load_surface(&out, None).unwrap();
+    let s = view::load_surface(&out, None).unwrap();
     (s, MapEncodings::from_manifest(&m))
 }
 
@@ -171,7 +172,7 @@ fn shadows_agree_off_hard_and_soft() {
                     light: light(shadows),
                     debug: None,
                 };
-                let name = view::march::MethodSpec {
+                let name = view::MethodSpec {
                     method,
                     certificates: params.certificates,
                 }
@@ -180,17 +181,15 @@ fn shadows_agree_off_hard_and_soft() {
                 let (bad, cpu) = compare(&tag, &mut r, &s, &cfg);
                 failures.extend(bad);
                 if shadows == Shadows::Hard {
-                    let err = view::shadow::shadow_error(&s, &cfg, &render_cpu(&s, &cfg));
+                    let err = view::cpu::shadow_error(&s, &cfg, &render_cpu(&s, &cfg));
                     let f = render_cpu(&s, &cfg);
                     let shadowed = f
                         .hits
                         .iter()
                         .filter(|h| h.hit)
                         .filter(|h| {
-                            view::shadow::shadow_visibility(
-                                &s, h.point, &cfg.light, method, &params,
-                            )
-                            .occluded
+                            view::cpu::shadow_visibility(&s, h.point, &cfg.light, method, &params)
+                                .occluded
                         })
                         .count();
                     eprintln!("{tag}: {err:?}, {shadowed} shadowed hits");

@@ -6,11 +6,12 @@
 //! is. The rotation here is written out by hand (a quarter turn about `z`,
 //! exact in f32), so the test does not share the library's matrix code.
 
-use view::camera::{Camera, CameraSpec};
-use view::march::{MarchParams, Method, Skips};
-use view::render::{render_cpu, RenderConfig};
-use view::shade::Light;
+use view::cpu::render_cpu;
+use view::Light;
+use view::RenderConfig;
 use view::{Border, Surface};
+use view::{Camera, CameraSpec};
+use view::{MarchParams, Method, Skips};
 
 /// Steep ripples, so that most pixels' shading depends on the light's azimuth.
 fn ripples(n: usize) -> Surface {
@@ -44,7 +45,7 @@ fn config(camera: Camera, light: Light) -> RenderConfig {
 
 /// Pixels whose colour differs by more than 2 levels in some channel, among
 /// those both images hit; and the number of common hits.
-fn colour_mismatches(a: &view::render::Frame, b: &view::render::Frame) -> (usize, usize) {
+fn colour_mismatches(a: &view::Frame, b: &view::Frame) -> (usize, usize) {
     let (mut bad, mut common) = (0, 0);
     for i in 0..a.hits.len() {
         if a.hits[i].hit && b.hits[i].hit {
@@ -230,7 +231,7 @@ fn cameras_from_host_matrices_see_what_the_look_at_camera_sees() {
         );
         // The written depth is the host projection's, computed here from the
         // hit's view distance: d = dot(P − eye, forward).
-        let k = view::camera::world_to_prism(s.width, s.height, s.depth);
+        let k = view::low_level::camera::world_to_prism(s.width, s.height, s.depth);
         let mut checked = 0;
         for hr in frame.hits.iter().filter(|x| x.hit) {
             let p: [f64; 3] = std::array::from_fn(|c| (hr.point[c] / k[c]) as f64);
@@ -274,7 +275,7 @@ fn a_singular_or_non_finite_projection_is_refused() {
 // channel; the written depth within 1e-5 relative on ≥ 99% of them.
 
 use view::gpu::{ColorOutput, GpuContext, MapEncodings, Renderer, Targets};
-use view::render::DebugScales;
+use view::DebugScales;
 
 fn require_gpu() -> bool {
     std::env::var("SAFEZONE_REQUIRE_GPU").is_ok_and(|v| v == "1")
@@ -507,7 +508,7 @@ fn display8(v: f32, format: wgpu::TextureFormat) -> u8 {
     if format.block_copy_size(None) == Some(4) {
         (v * 255.0).round() as u8
     } else {
-        view::shade::to_srgb8(v)
+        view::low_level::shade::to_srgb8(v)
     }
 }
 
@@ -516,7 +517,7 @@ fn display8(v: f32, format: wgpu::TextureFormat) -> u8 {
 /// (MSAA resolves partly covered silhouette pixels with the clear colour).
 fn check_against_cpu(
     name: &str,
-    cpu: &view::render::Frame,
+    cpu: &view::Frame,
     gpu: &[[f32; 4]],
     depth: Option<&[f32]>,
     host: &Host,
@@ -532,7 +533,7 @@ const CHECK_TURNED: usize = 33;
 fn check_against(
     per: usize,
     name: &str,
-    cpu: &view::render::Frame,
+    cpu: &view::Frame,
     gpu: &[[f32; 4]],
     depth: Option<&[f32]>,
     host: &Host,

@@ -1,11 +1,11 @@
-//! Bundles from memory (`view::load::load_surface_from`, for an engine's
+//! Bundles from memory (`view::load_surface_from`, for an engine's
 //! asset system): the same surface as from the directory, and the same
 //! checks — a corrupt or missing file is an error naming it under the label.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use view::load::{load_surface_from, load_surface_with, LoadOptions};
+use view::{load_surface_from, load_surface_with, LoadOptions};
 
 fn bundle() -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().unwrap();

@@ -4,15 +4,21 @@
 
 use std::path::{Path, PathBuf};
 
-use view::camera::{prism_ray, world_to_prism, Camera, CameraSpec};
+use view::{Camera, CameraSpec};
+
+use view::cpu::march;
+use view::cpu::{render_cpu, trace_pixels};
 use view::gpu::uniforms::{HIT_FLAG_HIT, HIT_FLAG_RAY, HIT_LEVEL_SHIFT};
 use view::gpu::{GpuError, MapEncodings, Offscreen};
-use view::load::{load_surface_with, surface_from_maps, LoadError, LoadOptions};
-use view::lod::Lod;
-use view::march::{march, MarchParams, Method, Skips, ZoneMode};
-use view::render::{render_cpu, trace_pixels, DebugScales, DebugView, RenderConfig};
-use view::shade::Light;
+use view::low_level::camera::{prism_ray, world_to_prism};
+use view::low_level::load::surface_from_maps;
+use view::low_level::march::ZoneMode;
+use view::Light;
+use view::Lod;
+use view::{load_surface_with, LoadError, LoadOptions};
 use view::{Border, Surface};
+use view::{DebugScales, DebugView, RenderConfig};
+use view::{MarchParams, Method, Skips};
 
 fn require_gpu() -> bool {
     std::env::var("SAFEZONE_REQUIRE_GPU").is_ok_and(|v| v == "1")
@@ -85,7 +91,7 @@ fn cfg(camera: Camera, method: Method, params: MarchParams) -> RenderConfig {
 
 // ------------------------------------------------------ level selection ---
 
-/// `log2` of the footprint in f64, computed independently of `view::lod`
+/// `log2` of the footprint in f64, computed independently of `view::low_level::lod`
 /// from the definition (design §12): the pixel position → plane-point map
 /// `q(x, y)` (the camera's `inv_view_proj` widened to f64, near and far
 /// points unprojected, the line cut with the plane), its one-pixel
@@ -233,7 +239,7 @@ fn level_grows_with_distance_and_bias() {
 /// Bit-identical frames: the same bytes and the same hit records (compared
 /// through `Debug`, which prints every f32 exactly and NaN as NaN, where `==`
 /// would call two NaN misses different).
-fn same(a: &view::render::Frame, b: &view::render::Frame) -> bool {
+fn same(a: &view::Frame, b: &view::Frame) -> bool {
     a.rgba == b.rgba && format!("{:?}", a.hits) == format!("{:?}", b.hits)
 }
 

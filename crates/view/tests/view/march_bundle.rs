@@ -6,7 +6,9 @@
 use std::path::{Path, PathBuf};
 
 use crate::common::*;
-use view::march::{march, zones_segment, EndState, MarchParams, Method, Skips};
+use view::cpu::march;
+use view::low_level::march::{zones_segment, EndState};
+use view::{MarchParams, Method, Skips};
 
 fn brick_bundle(dir: &Path) -> PathBuf {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/brick.png");
@@ -20,7 +22,7 @@ fn brick_bundle(dir: &Path) -> PathBuf {
 fn brick_bundle_loads_renders_and_its_zones_are_safe() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = brick_bundle(tmp.path());
-    let s = view::load::load_surface(&dir, None).unwrap();
+    let s = view::load_surface(&dir, None).unwrap();
     assert_eq!((s.width, s.height), (512, 512));
     let dil = s.dilation.as_ref().expect("default bundle has dilation");
     let ero = s.erosion.as_ref().expect("default bundle has erosion");

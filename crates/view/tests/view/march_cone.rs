@@ -17,11 +17,10 @@
 
 use crate::common::*;
 use proptest::prelude::*;
-use view::exact::ExactTracer;
-use view::march::{
-    cone_step, march, march_cone, march_linear, MarchParams, Method, Probe, Skips, MAX_REFINE,
-    MAX_STEPS,
-};
+use view::cpu::march;
+use view::cpu::ExactTracer;
+use view::low_level::march::{cone_step, march_cone, march_linear, Probe, MAX_REFINE, MAX_STEPS};
+use view::{MarchParams, Method, Skips};
 use view::{PrismRay, Surface};
 
 const F64_SLACK: f64 = 1e-12;
@@ -199,7 +198,7 @@ fn bundle(name: &str, invert: bool) -> Surface {
     opts.maps = vec![mapgen::MapKind::HeightNormal, mapgen::MapKind::Cone];
     opts.decode.invert = invert;
     mapgen::build(&src, &out, &opts, &|_| {}).unwrap();
-    let s = view::load::load_surface(&out, None).unwrap();
+    let s = view::load_surface(&out, None).unwrap();
     assert!(s.cone.is_some());
     s
 }

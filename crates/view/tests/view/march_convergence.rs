@@ -16,10 +16,12 @@
 
 use crate::common::*;
 use proptest::prelude::*;
-use view::march::{
-    march, march_zones_logged, regular_sampling, zone_ray, zones_segment_probe, EndState,
-    MarchParams, Method, Probe, Skips, ZoneMode, MAX_REFINE, MAX_SKIPS, MAX_STEPS,
+use view::cpu::march;
+use view::low_level::march::{
+    march_zones_logged, regular_sampling, zone_ray, zones_segment_probe, EndState, Probe, ZoneMode,
+    MAX_REFINE, MAX_SKIPS, MAX_STEPS,
 };
+use view::{MarchParams, Method, Skips};
 
 const NEAR: f64 = 1e-6;
 

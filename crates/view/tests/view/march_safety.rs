@@ -16,7 +16,8 @@
 
 use crate::common::*;
 use proptest::prelude::*;
-use view::march::{march_zones_logged, zones_segment, EndState, MarchParams, Skips, ZoneMode};
+use view::low_level::march::{march_zones_logged, zones_segment, EndState, ZoneMode};
+use view::{MarchParams, Skips};
 
 const F64_SLACK: f64 = 1e-12;
 /// How far the f64 referee may disagree with the f32 marcher about the sign of

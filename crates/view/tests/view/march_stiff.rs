@@ -3,11 +3,12 @@
 //! surface, 1×1 and 1×N maps, δ below a texel, caps.
 
 use crate::common::*;
-use view::march::{
-    march, zone_steps, zones_segment, EndState, MarchParams, Method, Skips, FAR, MAX_SKIPS,
-    MAX_STEPS, ZONE_EPS,
+use view::cpu::march;
+use view::low_level::march::{
+    zone_steps, zones_segment, EndState, FAR, MAX_SKIPS, MAX_STEPS, ZONE_EPS,
 };
 use view::{Border, PrismRay, Surface};
+use view::{MarchParams, Method, Skips};
 
 fn p(samples: f32, refine: u32, skips: Skips) -> MarchParams {
     MarchParams::new(samples, refine, skips).unwrap()
@@ -265,7 +266,7 @@ fn rays_into_a_zero_floor_always_hit() {
         Surface::from_heights(16, 16, Border::Wrap, h, 0.1),
         &[1.0 / 16.0, 0.25],
     );
-    let ex = view::exact::ExactTracer::new(&s);
+    let ex = view::cpu::ExactTracer::new(&s);
     let mut rays = 0;
     for k in 0..400 {
         let a = k as f32 * 0.731;
@@ -292,7 +293,7 @@ fn rays_into_a_zero_floor_always_hit() {
                 assert!(res.hit, "{m:?} {skips:?} misses ray {k} into the floor");
                 let z = res.point[2];
                 assert!(
-                    (2.0 * view::ray::PRISM_FLOOR..=1.0).contains(&z),
+                    (2.0 * view::low_level::ray::PRISM_FLOOR..=1.0).contains(&z),
                     "{m:?} z {z}"
                 );
             }

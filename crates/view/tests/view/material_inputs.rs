@@ -7,7 +7,9 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use view::shade::{Material, MATERIAL_BYTES_PER_TEXEL};
+use view::Material;
+
+use view::low_level::shade::MATERIAL_BYTES_PER_TEXEL;
 
 fn crc32(data: &[u8]) -> u32 {
     let mut c = 0xffff_ffffu32;

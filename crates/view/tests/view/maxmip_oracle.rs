@@ -1,4 +1,4 @@
-//! `maxmip` (f32 hierarchical walk) against the exact oracle (`view::exact`,
+//! `maxmip` (f32 hierarchical walk) against the exact oracle (`view::low_level::exact`,
 //! f64) on random rays over random surfaces, on brick and the inverted cube,
 //! and the pyramid `Surface::with_maxmip` builds against a brute force.
 //!
@@ -24,9 +24,11 @@
 
 use crate::exact_support::*;
 use proptest::prelude::*;
-use view::exact::ExactTracer;
-use view::march::{march_maxmip, MarchParams, MarchResult, Skips};
+use view::cpu::ExactTracer;
+use view::cpu::MarchResult;
+use view::low_level::march::march_maxmip;
 use view::{Border, MaxMip, PrismRay, Surface};
+use view::{MarchParams, Skips};
 
 fn params() -> MarchParams {
     MarchParams::new(100.0, 0, Skips::Count(0)).unwrap()
@@ -106,7 +108,7 @@ pub(crate) fn judge(
 }
 
 /// Plain agreement (hit/miss equal, `|Δα| ≤ 1e-4`): what the counts report.
-pub(crate) fn agrees(got: &MarchResult, want: &view::exact::ExactHit) -> bool {
+pub(crate) fn agrees(got: &MarchResult, want: &view::cpu::ExactHit) -> bool {
     got.hit == want.hit && (!got.hit || (f64::from(got.alpha) - want.alpha).abs() <= 1e-4)
 }
 
@@ -189,7 +191,7 @@ pub(crate) fn sample(name: &str, invert: bool) -> Surface {
     opts.maps = vec![mapgen::MapKind::HeightNormal, mapgen::MapKind::MaxMip];
     opts.decode.invert = invert;
     mapgen::build(&src, &out, &opts, &|_| {}).unwrap();
-    let s = view::load::load_surface(&out, None).unwrap();
+    let s = view::load_surface(&out, None).unwrap();
     assert!(s.maxmip.is_some(), "bundle has the pyramid");
     s
 }

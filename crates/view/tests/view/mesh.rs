@@ -4,13 +4,13 @@
 
 use std::path::Path;
 
-use view::camera::{Camera, CameraSpec};
-use view::march::{MarchParams, Method, Skips};
 use view::mesh::oracle::trace_exact;
 use view::mesh::prism::Face;
 use view::mesh::trace::{pixel_ray, trace_ray};
 use view::mesh::{gltf_io, MeshScene, Shape};
 use view::{Border, Surface};
+use view::{Camera, CameraSpec};
+use view::{MarchParams, Method, Skips};
 
 use crate::common::with_zones;
 
@@ -401,9 +401,10 @@ fn bad_meshes_get_clear_errors() {
 /// renderer) — hit for hit, colour within 2 levels (f64 vs f32 entry points).
 #[test]
 fn plane_mesh_reproduces_the_quad() {
+    use view::cpu::render_cpu;
     use view::mesh::render_mesh_cpu;
-    use view::render::{render_cpu, RenderConfig};
-    use view::shade::Light;
+    use view::Light;
+    use view::RenderConfig;
     let depth = 0.07;
     let s = bumps(Border::Wrap, depth);
     let scene = MeshScene::new(Shape::Plane.mesh(1), depth as f64, 1.0);

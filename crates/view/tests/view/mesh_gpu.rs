@@ -6,11 +6,9 @@
 
 use std::collections::BTreeSet;
 
-use view::camera::Camera;
 use view::gpu::mesh::{layout_entries, MeshParams};
 use view::gpu::ShaderVariant;
 use view::gpu::{GpuContext, GpuError, MapEncodings, Offscreen};
-use view::march::{MarchParams, Method, Skips};
 use view::mesh::oracle::trace_exact;
 use view::mesh::trace::{pixel_ray, trace_ray};
 use view::mesh::walk::{
@@ -18,9 +16,11 @@ use view::mesh::walk::{
     GpuPrismFrame, WalkScene,
 };
 use view::mesh::{gltf_io, MeshScene, Shape};
-use view::render::{DebugScales, DebugView, RenderConfig};
-use view::shade::Light;
+use view::Camera;
+use view::Light;
 use view::{Border, Surface};
+use view::{DebugScales, DebugView, RenderConfig};
+use view::{MarchParams, Method, Skips};
 
 use crate::mesh::{bumps, camera, hits_base, write_gltf};
 
@@ -109,7 +109,7 @@ fn mesh_structs_and_constants_match_their_rust_twins() {
         method: Method::Zones,
         dilation: true,
         erosion: true,
-        certificates: view::march::Certificates::Pyramid,
+        certificates: view::Certificates::Pyramid,
         cone: false,
         normal_map: true,
         wrap: false,
@@ -295,7 +295,7 @@ fn walk_handles_stiff_cases_without_nan() {
                 }
             }
             // The eye inside the shell of the sphere (just under the lid on +z).
-            let spec = view::camera::CameraSpec::LookAt {
+            let spec = view::CameraSpec::LookAt {
                 eye: [0.5, -0.5, 0.5 + 0.5 * depth.min(0.05)],
                 target: [0.5, -0.5, 0.0],
                 fov_deg: 60.0,

@@ -8,11 +8,11 @@
 
 use std::path::Path;
 
-use view::camera::{Camera, CameraSpec};
-use view::march::{MarchParams, Method, Skips};
 use view::mesh::trace::{pixel_ray, trace_ray};
 use view::mesh::{gltf_io, shapes, MeshScene, Shape};
 use view::{Border, Surface};
+use view::{Camera, CameraSpec};
+use view::{MarchParams, Method, Skips};
 
 use crate::common::with_zones;
 

@@ -9,16 +9,16 @@
 //! shell draw against the GPU's box draw and the f32 twin's images, and GPU
 //! watertightness of the shell draw.
 
-use view::camera::Camera;
 use view::gpu::mesh::MeshDraw;
 use view::gpu::pipeline::Geometry;
 use view::gpu::MapEncodings;
-use view::march::{MarchParams, Method, Skips};
 use view::mesh::trace::pixel_ray;
 use view::mesh::walk::{shell_ray, walk_pixel_ray, walk_ray, walk_render, GpuMeshHit, WalkScene};
 use view::mesh::{MeshScene, Shape};
-use view::render::{DebugScales, DebugView};
+use view::Camera;
 use view::{Border, Surface};
+use view::{DebugScales, DebugView};
+use view::{MarchParams, Method, Skips};
 
 use crate::mesh::{bumps, camera, hits_base};
 use crate::mesh_gpu::{cfg, offscreen, seam_quad_scene};

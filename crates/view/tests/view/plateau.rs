@@ -13,10 +13,12 @@
 //! exact zero at an exactly placed boundary point (lid entry on a plateau,
 //! floor exit on a 0-height texel); grazing rays within `TOL` are left out.
 
-use view::camera::{world_to_prism, Camera, CameraSpec};
-use view::march::{MarchParams, Method, Skips};
-use view::render::trace_pixels;
+use view::{Camera, CameraSpec};
+
+use view::cpu::trace_pixels;
+use view::low_level::camera::world_to_prism;
 use view::{Border, Surface};
+use view::{MarchParams, Method, Skips};
 
 const TOL: f64 = 1e-7;
 
@@ -250,7 +252,7 @@ fn cube_sample_has_no_holes() {
     opts.decode.invert = true;
     opts.maps.push(mapgen::MapKind::MaxMip);
     mapgen::build(&src, &out, &opts, &|_| {}).unwrap();
-    let s = view::load::load_surface(&out, None).unwrap();
+    let s = view::load_surface(&out, None).unwrap();
     let zones = MarchParams::new(75.0, 8, Skips::UntilNoProgress).unwrap();
     for angle in [0.0f32, 40.0] {
         for (method, params) in [

@@ -12,9 +12,9 @@ use view::gpu::uniforms::{
 };
 use view::gpu::ShaderVariant;
 use view::gpu::ShadingOptions;
-use view::march::Method;
-use view::render::DebugView;
 use view::wgsl::shared_constants;
+use view::DebugView;
+use view::Method;
 
 fn validate(v: &ShaderVariant) -> (naga::Module, String) {
     let src = v.source().unwrap_or_else(|e| panic!("{v:?}: {e}"));
@@ -64,7 +64,7 @@ fn variants_declare_exactly_the_bindings_their_layout_has() {
         method: Method::Relief,
         dilation: false,
         erosion: false,
-        certificates: view::march::Certificates::Pyramid,
+        certificates: view::Certificates::Pyramid,
         cone: false,
         normal_map: false,
         wrap: true,
@@ -116,7 +116,7 @@ fn variants_declare_exactly_the_bindings_their_layout_has() {
     // combined binds the pyramid and, where the bundle has them, the
     // dilation and cone maps its entry step reads (never the erosion map).
     let combined = ShaderVariant {
-        certificates: view::march::Certificates::All,
+        certificates: view::Certificates::All,
         ..maxmip
     };
     assert_eq!(
@@ -226,7 +226,7 @@ fn only_the_chosen_method_is_compiled() {
         );
         // Shadow rays, their skips, the material map: only where asked for.
         let sh = v.shading;
-        let shadows = sh.shadows != view::shade::Shadows::Off;
+        let shadows = sh.shadows != view::Shadows::Off;
         assert_eq!(names.contains("sz_march_shadow"), shadows, "{v:?}");
         assert_eq!(
             names.contains("sz_shadow_forward_skips"),
@@ -328,7 +328,7 @@ fn shared_constants_have_the_rust_values() {
         method: Method::Zones,
         dilation: true,
         erosion: true,
-        certificates: view::march::Certificates::Pyramid,
+        certificates: view::Certificates::Pyramid,
         cone: false,
         normal_map: false,
         wrap: false,
@@ -365,15 +365,15 @@ fn shared_constants_have_the_rust_values() {
     };
     assert!(matches!(
         val("SZ_ZONE_EPS"),
-        naga::Expression::Literal(naga::Literal::F32(x)) if x == view::march::ZONE_EPS
+        naga::Expression::Literal(naga::Literal::F32(x)) if x == view::low_level::march::ZONE_EPS
     ));
     assert!(matches!(
         val("SZ_PRISM_FLOOR"),
-        naga::Expression::Literal(naga::Literal::F32(x)) if x == view::ray::PRISM_FLOOR
+        naga::Expression::Literal(naga::Literal::F32(x)) if x == view::low_level::ray::PRISM_FLOOR
     ));
     assert!(matches!(
         val("SZ_MAX_STEPS"),
-        naga::Expression::Literal(naga::Literal::U32(x)) if x == view::march::MAX_STEPS
+        naga::Expression::Literal(naga::Literal::U32(x)) if x == view::low_level::march::MAX_STEPS
     ));
 }
 
@@ -409,14 +409,14 @@ fn wgsl_structs_match_their_rust_twins() {
         method: Method::Zones,
         dilation: true,
         erosion: true,
-        certificates: view::march::Certificates::Pyramid,
+        certificates: view::Certificates::Pyramid,
         cone: false,
         normal_map: true,
         wrap: false,
         view: None,
         hit_buffer: true,
         shading: ShadingOptions {
-            shadows: view::shade::Shadows::Soft,
+            shadows: view::Shadows::Soft,
             albedo: true,
             ..Default::default()
         },

@@ -4,7 +4,7 @@
 //! Oracles (neither samples on the marcher's grid nor reads a zone map):
 //! * `f_range` of `common`: the exact min/max of `g(β) = z − M` over an
 //!   interval of the same f32 shadow ray, in f64 (piecewise quadratics);
-//! * `view::shadow::exact_occluded`: the exact tracer's first intersection of
+//! * `view::cpu::exact_occluded`: the exact tracer's first intersection of
 //!   the shadow ray with the bilinear surface.
 //!
 //! Bands (derived, not tuned). `L` bounds `|dg/dβ|`:
@@ -30,8 +30,10 @@
 
 use crate::common::*;
 use proptest::prelude::*;
-use view::march::{march, MarchParams, Method, Skips};
-use view::shadow::{exact_occluded, march_shadow, shadow_ray, ShadowParams};
+use view::cpu::exact_occluded;
+use view::cpu::march;
+use view::low_level::shadow::{march_shadow, shadow_ray, ShadowParams};
+use view::{MarchParams, Method, Skips};
 use view::{PrismRay, Surface};
 
 fn lipschitz(s: &Surface, l: [f32; 3]) -> f64 {
@@ -74,7 +76,7 @@ fn check_point(
     let lip = lipschitz(s, l);
     let tau = tau(s, lip);
     let (d, end) = (delta as f64, ray.alpha_exit as f64);
-    let tracer = view::exact::ExactTracer::new(s);
+    let tracer = view::cpu::ExactTracer::new(s);
     for (budget, over) in [(0u32, false), (2, false), (64, true)] {
         let zones = if budget > 0 {
             s.dilation.as_ref()

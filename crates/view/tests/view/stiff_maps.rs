@@ -164,7 +164,7 @@ fn huge_8192_squared() {
         }
     });
     let s = with_zones(s, &[1.0 / 8192.0], false);
-    let tracer = view::exact::ExactTracer::new(&s);
+    let tracer = view::cpu::ExactTracer::new(&s);
     let mut tally = Tally::default();
     let centre = [(4096.5 / 8192.0) as f32, (4096.5 / 8192.0) as f32];
     for target in [
@@ -263,8 +263,9 @@ fn full_height_plateaus() {
 /// about half of them were discarded as entering below the surface).
 #[test]
 fn whole_map_at_one_hits_at_the_entry() {
-    use view::exact::ExactTracer;
-    use view::march::{march, MarchParams, Method, Skips};
+    use view::cpu::march;
+    use view::cpu::ExactTracer;
+    use view::{MarchParams, Method, Skips};
     let s = with_zones(map(16, 16, Border::Wrap, 0.1, |_, _| 1.0), &DELTAS, true);
     let tracer = ExactTracer::new(&s);
     let mut rays = 0;

@@ -7,7 +7,7 @@
 //! Assertions: `crate::stiff_support::check_ray`.
 
 use crate::stiff_support::{aimed_ray, check_ray, map, noise, with_zones, Tally};
-use view::exact::ExactTracer;
+use view::cpu::ExactTracer;
 use view::{Border, Surface};
 
 const W: usize = 24;

@@ -14,14 +14,14 @@ use naga_oil::compose::{
     ComposableModuleDescriptor, Composer, NagaModuleDescriptor, ShaderDefValue, ShaderLanguage,
     ShaderType,
 };
-use view::march::Method;
-use view::render::DebugView;
-use view::shade::Shadows;
 use view::wgsl::bindings::{declarations, Host, Part};
 use view::wgsl::{
     constants_module, hooks_module, ColorOutput, ShaderVariant, ShadingOptions, HOOKS, MESH_HOST,
     MODULES, PRISM_HOST,
 };
+use view::DebugView;
+use view::Method;
+use view::Shadows;
 
 fn defs(v: &ShaderVariant) -> HashMap<String, ShaderDefValue> {
     v.defines()
@@ -135,7 +135,7 @@ fn representative() -> Vec<ShaderVariant> {
         method: Method::Linear,
         dilation: false,
         erosion: false,
-        certificates: view::march::Certificates::Pyramid,
+        certificates: view::Certificates::Pyramid,
         cone: false,
         normal_map: false,
         wrap: false,
@@ -282,7 +282,7 @@ fn fragment(@location(0) entry: vec3<f32>, @location(1) dir: vec3<f32>) -> @loca
             method,
             dilation: zones,
             erosion: zones,
-            certificates: view::march::Certificates::Pyramid,
+            certificates: view::Certificates::Pyramid,
             cone: false,
             normal_map: true,
             wrap: false,

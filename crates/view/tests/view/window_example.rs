@@ -23,7 +23,7 @@
 #[allow(dead_code)]
 mod window;
 
-use view::render::render_cpu;
+use view::cpu::render_cpu;
 
 const W: u32 = 320;
 const H: u32 = 200;

@@ -1,7 +1,7 @@
 //! Independent references for the exact tracer's tests: a global (floor-based)
 //! bilinear `M` in f64, dense sampling with bisection, a piecewise-linear
 //! exact solver for rays with one horizontal component zero, map and ray
-//! generators. Nothing here calls into `view::exact`.
+//! generators. Nothing here calls into `view::low_level::exact`.
 #![allow(dead_code)]
 
 use view::{Border, PrismRay, Surface};

@@ -7,12 +7,11 @@
 //! surface. Each test file picks the maps and views it stresses.
 #![allow(dead_code)]
 
-use view::exact::ExactTracer;
-use view::march::{
-    march, zones_segment, MarchParams, MarchResult, Method, Skips, ZoneMode, MAX_REFINE, MAX_SKIPS,
-    MAX_STEPS,
-};
+use view::cpu::ExactTracer;
+use view::cpu::{march, MarchResult};
+use view::low_level::march::{zones_segment, ZoneMode, MAX_REFINE, MAX_SKIPS, MAX_STEPS};
 use view::{Border, PrismRay, Surface, ZoneMap};
+use view::{MarchParams, Method, Skips};
 
 /// Window radius of design §2: `R = ceil(δ·N + 0.5)` texels (mapgen's, the
 /// one that builds bundles).

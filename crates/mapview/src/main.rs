@@ -6,9 +6,11 @@
 //! `mapview: error: <the error and its causes joined by ": ">`; 2 a usage
 //! error, printed as one line `error: <what is wrong>` (clap's own parse
 //! errors keep clap's format and also exit 2). No backtrace is printed,
-//! whatever `RUST_BACKTRACE` says.
+//! whatever `RUST_BACKTRACE` says. Library messages name options by their
+//! fields; they are printed with the viewer's flags ([`flags`]).
 
 mod cli;
+mod flags;
 mod mesh_run;
 mod output;
 mod report;
@@ -36,12 +38,12 @@ fn chain(e: &dyn std::error::Error) -> String {
 }
 
 fn failure(e: &dyn std::error::Error) -> ExitCode {
-    eprintln!("mapview: error: {}", chain(e));
+    eprintln!("mapview: error: {}", flags::with_flags(&chain(e)));
     ExitCode::from(1)
 }
 
 fn usage(e: &dyn std::error::Error) -> ExitCode {
-    eprintln!("error: {}", chain(e));
+    eprintln!("error: {}", flags::with_flags(&chain(e)));
     ExitCode::from(2)
 }
 

@@ -360,7 +360,7 @@ fn check_material_budget(
         return Err(MaterialError::Decode {
             path: mapgen_shown(path),
             why: format!(
-                "a {}x{} material ({MATERIAL_BYTES_PER_TEXEL} bytes per texel kept, {} decoded) needs about {} MiB, over the budget of {} MiB (raise --max-bytes)",
+                "a {}x{} material ({MATERIAL_BYTES_PER_TEXEL} bytes per texel kept, {} decoded) needs about {} MiB, over the budget of {} MiB (raise `max_bytes`)",
                 hd.w,
                 hd.h,
                 (hd.frame_bytes as u64).div_ceil(px),

@@ -260,6 +260,11 @@ fn the_read_budget_refuses_before_decoding() {
         let args: Vec<&str> = base.iter().copied().chain(extra.iter().copied()).collect();
         let err = one_line(&mapview(&b, &args), 1, "budget", "over the budget");
         assert!(err.contains("brick"), "names the bundle: {err}");
+        // The library names the field (`max_bytes`); the viewer its flag.
+        assert!(
+            err.contains("raise --max-bytes") && !err.contains("max_bytes"),
+            "{err}"
+        );
     }
     for bad in ["0", "-1", "12Q", "huge"] {
         let args: Vec<&str> = base.iter().copied().chain(["--max-bytes", bad]).collect();

@@ -44,7 +44,7 @@ fn read_bounded(path: &Path, max_bytes: u64) -> Result<Vec<u8>, MeshError> {
     if len > max {
         return Err(err(
             path,
-            format!("{len} bytes, more than the limit of {max} bytes (raise --max-bytes)"),
+            format!("{len} bytes, more than the limit of {max} bytes (raise `max_bytes`)"),
         ));
     }
     let mut out = Vec::new();
@@ -732,7 +732,7 @@ fn load_checked(path: &Path, centre: [f64; 3], limits: &LoadLimits) -> Result<Me
         return Err(err(
             path,
             format!(
-                "parsing this {} MiB file needs about {} MiB, over the budget of {} MiB (raise --max-bytes)",
+                "parsing this {} MiB file needs about {} MiB, over the budget of {} MiB (raise `max_bytes`)",
                 mib(file_len),
                 mib(before),
                 mib(limits.max_bytes)
@@ -841,7 +841,7 @@ fn load_checked(path: &Path, centre: [f64; 3], limits: &LoadLimits) -> Result<Me
         return Err(err(
             path,
             format!(
-                "this mesh ({} buffers of {} MiB, {vertices} vertices and {triangles_total} triangles over {} instances) needs about {} MiB, over the budget of {} MiB (raise --max-bytes)",
+                "this mesh ({} buffers of {} MiB, {vertices} vertices and {triangles_total} triangles over {} instances) needs about {} MiB, over the budget of {} MiB (raise `max_bytes`)",
                 keys.len(),
                 mib(buffer_bytes),
                 inst.len(),

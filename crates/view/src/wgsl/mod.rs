@@ -397,13 +397,16 @@ pub const GPU_VIEWS: [Option<DebugView>; 5] = [
 
 /// `exact` asked of a shader.
 pub fn exact_unsupported() -> WgslError {
-    WgslError::Unsupported("method `exact` runs on the CPU only (--backend cpu)".into())
+    WgslError::Unsupported(
+        "method `exact` runs on the CPU only (the CPU reference, `view::cpu`)".into(),
+    )
 }
 
 /// The `error` view asked of a shader.
 pub fn error_view_unsupported() -> WgslError {
     WgslError::Unsupported(
-        "debug view `error` needs the exact tracer, CPU only (--backend cpu)".into(),
+        "debug view `error` needs the exact tracer, CPU only (the CPU reference, `view::cpu`)"
+            .into(),
     )
 }
 

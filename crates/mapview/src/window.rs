@@ -277,7 +277,11 @@ impl App {
         };
         wsurface.configure(&ctx.device, &config);
         let depth_view = depth_view(&ctx, w, h);
-        let targets = Targets::new(format, Some(DEPTH_FORMAT));
+        // A window binds its pipeline every frame: the parameter block in a
+        // storage buffer, which lavapipe does not specialize on (its
+        // per-bind recompiles were never freed; `ParamsBuffer::Storage`).
+        let targets =
+            Targets::new(format, Some(DEPTH_FORMAT)).with_params(view::gpu::ParamsBuffer::Storage);
         let renderer = match &self.mesh {
             Some(m) => Renderer::mesh_from_walk(
                 &ctx.device,

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{anyhow, Context};
-use view::gpu::{ColorOutput, GpuMaps, MapEncodings, Renderer, Targets};
+use view::gpu::{ColorOutput, GpuMaps, MapEncodings, ParamsBuffer, Renderer, Targets};
 use view::mesh::shapes::Shape;
 use view::mesh::walk::WalkScene;
 use view::mesh::MeshScene;
@@ -443,7 +443,11 @@ impl App {
         let targets = Targets::new(format, Some(DEPTH))
             .with_depth_compare(wgpu::CompareFunction::Greater)
             .with_samples(SAMPLES)
-            .with_output(ColorOutput::Linear);
+            .with_output(ColorOutput::Linear)
+            // A window binds its pipelines every frame: parameters in a
+            // storage buffer, which lavapipe does not specialize on (its
+            // per-bind recompiles are never freed; `ParamsBuffer::Storage`).
+            .with_params(ParamsBuffer::Storage);
         let s = &self.scene;
         // The bundle goes to the GPU once; the quad and the sphere share it.
         let maps = GpuMaps::upload(&device, &queue, &adapter_name, &s.surface, &s.encodings)?;

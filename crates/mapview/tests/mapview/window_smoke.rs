@@ -112,14 +112,16 @@ fn run_peak_rss(args: &[std::ffi::OsString], dir: &std::path::Path) -> (bool, u6
 
 /// Issue 21 §6: a long `--window --screenshot --frames N` run's memory. The
 /// peak RSS of 60 frames minus that of 10 (256×192, `--method linear`),
-/// per frame, stays under a bound: 2 MiB on llvmpipe, whose Mesa 22.3
-/// compiles the fragment shader anew, with its uniforms inlined, at every
-/// pipeline bind and never frees it (≈ 1.6 MB per frame for linear, 4.1 MB
-/// for zones, the same at 64×48 and 320×240; heaptrack attributes 131 MB of
-/// the 40-frame zones run's leaks to lavapipe's queue thread and 0.1 MB to
-/// mapview, docs/hardening.md), 256 KiB on any other adapter. A texture,
-/// readback or bind group leaked per frame (196 KB at this size and more)
-/// on top of lavapipe's own growth fails it on llvmpipe too.
+/// per frame, stays under 256 KiB on every adapter. Mesa 22.3's lavapipe
+/// compiles the fragment shader anew, with the uniforms it branches on
+/// inlined, at every pipeline bind and never frees it: with the parameter
+/// block in a uniform buffer the window grew ≈ 1.6 MB per frame (linear;
+/// 4.1 MB for zones; heaptrack: 131 MB of a 40-frame zones run's leaks on
+/// lavapipe's queue thread, 0.1 MB in mapview; docs/hardening.md). The
+/// window now declares it a read-only storage buffer
+/// (`view::gpu::ParamsBuffer::Storage`), which lavapipe does not inline. A
+/// texture, readback or bind group leaked per frame (196 KB at this size and
+/// more) fails it too.
 #[test]
 #[cfg_attr(
     not(safezone_display),
@@ -190,7 +192,7 @@ fn a_long_screenshot_run_grows_by_a_bounded_amount_per_frame() {
     let (n0, n1) = (10u32, 60u32);
     let (p0, p1) = (peak(n0), peak(n1));
     let per_frame = p1.saturating_sub(p0) / u64::from(n1 - n0);
-    let bound: u64 = if llvmpipe { 2 << 20 } else { 256 << 10 };
+    let bound: u64 = 256 << 10;
     eprintln!(
         "peak RSS {} MiB at {n0} frames, {} MiB at {n1}: {} KiB per frame (bound {} KiB, llvmpipe: {llvmpipe})",
         p0 >> 20,

@@ -6,11 +6,11 @@
 //! `variants_declare_exactly_the_bindings_their_layout_has` checks it).
 
 pub use crate::wgsl::bindings::{bindings, declarations, Binding, Host, Part};
-use crate::wgsl::ShaderVariant;
+use crate::wgsl::{ParamsBuffer, ShaderVariant};
 
 /// The layout entry of `b` in `host` (the uniform block's size from the Rust
 /// twin).
-pub fn layout_entry(b: Binding, host: Host) -> wgpu::BindGroupLayoutEntry {
+pub fn layout_entry(b: Binding, host: Host, params: ParamsBuffer) -> wgpu::BindGroupLayoutEntry {
     let texture = wgpu::BindingType::Texture {
         sample_type: wgpu::TextureSampleType::Float { filterable: false },
         view_dimension: wgpu::TextureViewDimension::D2,
@@ -30,7 +30,12 @@ pub fn layout_entry(b: Binding, host: Host) -> wgpu::BindGroupLayoutEntry {
             (
                 wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
                 wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
+                    ty: match params {
+                        ParamsBuffer::Uniform => wgpu::BufferBindingType::Uniform,
+                        ParamsBuffer::Storage => {
+                            wgpu::BufferBindingType::Storage { read_only: true }
+                        }
+                    },
                     has_dynamic_offset: false,
                     min_binding_size: wgpu::BufferSize::new(size as u64),
                 },
@@ -57,6 +62,6 @@ pub fn layout_entry(b: Binding, host: Host) -> wgpu::BindGroupLayoutEntry {
 pub fn layout_entries(v: &ShaderVariant, host: Host) -> Vec<wgpu::BindGroupLayoutEntry> {
     bindings(v, host)
         .into_iter()
-        .map(|b| layout_entry(b, host))
+        .map(|b| layout_entry(b, host, v.shading.params))
         .collect()
 }

@@ -41,7 +41,7 @@ pub mod uniforms;
 pub use device::GpuContext;
 pub use offscreen::{FromHitBuffer, GpuFrame, HitBuffer, Offscreen};
 pub use renderer::{GpuMaps, Renderer, Targets};
-pub use shader::{ColorOutput, ShaderVariant, ShadingOptions};
+pub use shader::{ColorOutput, ParamsBuffer, ShaderVariant, ShadingOptions};
 pub use textures::{Encoding, MapEncodings};
 pub use timing::{Timing, TimingSource};
 

@@ -30,7 +30,7 @@ use super::pipeline::{Geometry, Pipeline, PipelineCache};
 use super::shader::{error_view_on_gpu, exact_on_gpu};
 use super::textures::{self, Encoding, MapEncodings, MapTexture};
 use super::uniforms::{Params, SzSurface};
-use super::{ColorOutput, GpuError, ShaderVariant, ShadingOptions};
+use super::{ColorOutput, GpuError, ParamsBuffer, ShaderVariant, ShadingOptions};
 use crate::march::{Certificates, Method, RuntimeMap};
 use crate::render::{DebugScales, DebugView, RenderConfig};
 use crate::shade::Shadows;
@@ -58,6 +58,9 @@ pub struct Targets {
     pub samples: u32,
     /// What the colour attachment receives.
     pub output: ColorOutput,
+    /// The buffer kind of each draw's parameter block
+    /// ([`ParamsBuffer::Uniform`] unless the host asks otherwise).
+    pub params: ParamsBuffer,
 }
 
 impl Targets {
@@ -70,6 +73,7 @@ impl Targets {
             depth_compare: wgpu::CompareFunction::Less,
             samples: 1,
             output: ColorOutput::Display,
+            params: ParamsBuffer::Uniform,
         }
     }
 
@@ -88,6 +92,14 @@ impl Targets {
     /// With the colour encoding.
     pub fn with_output(mut self, output: ColorOutput) -> Targets {
         self.output = output;
+        self
+    }
+
+    /// The same targets with each draw's parameter block in a `params`
+    /// buffer ([`ParamsBuffer::Storage`] for a long-running host on a driver
+    /// that specializes shaders on uniform values, such as lavapipe).
+    pub fn with_params(mut self, params: ParamsBuffer) -> Targets {
+        self.params = params;
         self
     }
 
@@ -581,6 +593,7 @@ impl Renderer {
                     && self.targets.ordered_depth(),
                 reverse_z: self.targets.reverse_z(),
                 output: self.targets.output,
+                params: self.targets.params,
                 shadows: if cfg.debug.is_none() {
                     cfg.light.shadows
                 } else {
@@ -693,7 +706,10 @@ impl Renderer {
             None => self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("safezone params slot"),
                 size: bytes.len() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                usage: match self.targets.params {
+                    ParamsBuffer::Uniform => wgpu::BufferUsages::UNIFORM,
+                    ParamsBuffer::Storage => wgpu::BufferUsages::STORAGE,
+                } | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             }),
         };

@@ -2,8 +2,8 @@
 //! needs no wgpu), and the GPU layer's forms of its errors.
 
 pub use crate::wgsl::{
-    compose, preprocess, shared_constants, ColorOutput, Include, Module, ShaderVariant,
-    ShadingOptions, GPU_VIEWS, KNOWN_DEFINES, MODULES, PRISM_HOST,
+    compose, preprocess, shared_constants, ColorOutput, Include, Module, ParamsBuffer,
+    ShaderVariant, ShadingOptions, GPU_VIEWS, KNOWN_DEFINES, MODULES, PRISM_HOST,
 };
 
 use super::GpuError;

@@ -9,7 +9,7 @@
 //! (the naga test `variants_declare_exactly_the_bindings_their_layout_has`
 //! checks it).
 
-use super::ShaderVariant;
+use super::{ParamsBuffer, ShaderVariant};
 use crate::march::{Method, RuntimeMap};
 
 /// Which host shader a variant composes.
@@ -127,10 +127,16 @@ impl Binding {
 
     /// The WGSL variable declared for it in `host` (name and type; the hooks
     /// and entry points of the host files use these names).
-    pub fn wgsl_var(self, host: Host) -> &'static str {
+    pub fn wgsl_var(self, host: Host, params: ParamsBuffer) -> &'static str {
         match (self, host) {
-            (Binding::Params, Host::Prism) => "var<uniform> params: Params",
-            (Binding::Params, Host::Mesh) => "var<uniform> params: MeshParams",
+            (Binding::Params, Host::Prism) => match params {
+                ParamsBuffer::Uniform => "var<uniform> params: Params",
+                ParamsBuffer::Storage => "var<storage, read> params: Params",
+            },
+            (Binding::Params, Host::Mesh) => match params {
+                ParamsBuffer::Uniform => "var<uniform> params: MeshParams",
+                ParamsBuffer::Storage => "var<storage, read> params: MeshParams",
+            },
             (Binding::Height, _) => "var height_map: texture_2d<f32>",
             (Binding::Dilation, _) => "var dilation_map: texture_2d<f32>",
             (Binding::Erosion, _) => "var erosion_map: texture_2d<f32>",
@@ -180,7 +186,7 @@ pub fn declarations(v: &ShaderVariant, host: Host, part: Part) -> String {
         out.push_str(&format!(
             "@group(0) @binding({}) {};\n",
             b.index(),
-            b.wgsl_var(host)
+            b.wgsl_var(host, v.shading.params)
         ));
     }
     out

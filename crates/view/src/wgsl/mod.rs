@@ -366,6 +366,28 @@ pub struct ShadingOptions {
     /// The colour encoding (`OUTPUT_LINEAR`, and `OUTPUT_HDR` for the
     /// unclamped form).
     pub output: ColorOutput,
+    /// The buffer kind of the parameter block (its declaration and layout).
+    pub params: ParamsBuffer,
+}
+
+/// Which kind of buffer carries a draw's parameter block (`Params`,
+/// `MeshParams`; binding [`Binding::Params`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[non_exhaustive]
+pub enum ParamsBuffer {
+    /// `var<uniform>`: the usual choice, what every device supports.
+    #[default]
+    Uniform,
+    /// `var<storage, read>`, the same layout (a struct valid in the uniform
+    /// address space has the same offsets in storage). For drivers that
+    /// specialize shaders on uniform values: Mesa 22.3's lavapipe inlines the
+    /// uniforms a shader branches on and compiles a new variant at every
+    /// pipeline bind without freeing the old one, so a long-running host
+    /// grows by one compiled shader per frame (`README.md`, "Known defects");
+    /// storage buffers are not inlined. Costs a compile-time specialization
+    /// there (≈ 1.45× the frame time of the inlined shader on llvmpipe, zones
+    /// at 512², measured in `docs/hardening.md`).
+    Storage,
 }
 
 /// What the fragment writes to colour attachment 0.
@@ -617,6 +639,10 @@ fn shading_variants(base: ShaderVariant) -> Vec<ShaderVariant> {
             output: ColorOutput::LinearHdr,
             ..d
         }),
+        with(ShadingOptions {
+            params: ParamsBuffer::Storage,
+            ..d
+        }),
     ];
     if base.method.uses_lod() {
         v.push(with(ShadingOptions { lod: true, ..d }));
@@ -728,6 +754,14 @@ impl ShaderVariant {
                     ..base
                 }));
             }
+            v.push(ShaderVariant::for_mesh(ShaderVariant {
+                shading: ShadingOptions {
+                    depth_out: true,
+                    params: ParamsBuffer::Storage,
+                    ..Default::default()
+                },
+                ..base
+            }));
         }
         v
     }

@@ -274,7 +274,7 @@ fn a_singular_or_non_finite_projection_is_refused() {
 // of the image's pixels; among pixels both hit, ≥ 99% within 2 levels per
 // channel; the written depth within 1e-5 relative on ≥ 99% of them.
 
-use view::gpu::{ColorOutput, GpuContext, MapEncodings, Renderer, Targets};
+use view::gpu::{ColorOutput, GpuContext, MapEncodings, ParamsBuffer, Renderer, Targets};
 use view::DebugScales;
 
 fn require_gpu() -> bool {
@@ -654,7 +654,7 @@ fn reverse_z_and_infinite_far_planes_agree_with_the_cpu() {
     not(safezone_gpu),
     ignore = "no Vulkan driver found at build time (see crates/view/build.rs)"
 )]
-fn msaa_linear_hdr_and_viewport_rectangles_agree_with_the_cpu() {
+fn msaa_linear_hdr_storage_params_and_viewport_rectangles_agree_with_the_cpu() {
     let Some(ctx) = context() else { return };
     let s = ripples(48);
     let spec = CameraSpec::LookAt {
@@ -700,6 +700,14 @@ fn msaa_linear_hdr_and_viewport_rectangles_agree_with_the_cpu() {
                 (W, H),
             ),
             true,
+        ),
+        (
+            "parameters in a storage buffer",
+            host(
+                Targets::new(RGBA8, DEPTH).with_params(ParamsBuffer::Storage),
+                (W, H),
+            ),
+            false,
         ),
         (
             "viewport rectangle",

@@ -82,12 +82,14 @@ pub struct Args {
     /// Output PNG (8-bit sRGB RGBA, `.png`, not inside the bundle); not needed with `--window`.
     #[arg(short = 'o', long, required_unless_present = "window")]
     pub output: Option<PathBuf>,
-    /// linear | relief | pom | zones | maxmip | cone | combined | exact (maxmip and
-    /// cone need a bundle built with `--maps …,maxmip` / `--maps …,cone`;
-    /// combined, the exact traversal that also takes zone and cone steps, needs
-    /// the pyramid and uses dilation and cone maps when present; CPU only for now).
-    #[arg(long, default_value = "zones")]
-    pub method: MethodSpec,
+    /// auto | linear | relief | pom | zones | maxmip | cone | combined | exact
+    /// (maxmip and cone need a bundle built with `--maps …,maxmip` /
+    /// `--maps …,cone`; combined, the exact traversal that also takes zone and
+    /// cone steps, needs the pyramid and uses dilation and cone maps when
+    /// present; auto: the best the bundle's maps allow — combined where the
+    /// pyramid is (the quad), else zones, maxmip, cone, relief).
+    #[arg(long, default_value = "auto")]
+    pub method: MethodArg,
     /// Samples per unit ray length in prism coordinates (cone: the shortest
     /// step, 1/samples, taken where the cones are narrower).
     #[arg(long, default_value_t = 75.0, allow_negative_numbers = true)]
@@ -279,8 +281,10 @@ pub struct ViewConfig {
     pub backend: Backend,
     /// Output PNG (absent with `--window`).
     pub output: Option<PathBuf>,
-    /// Method.
+    /// Method (for `auto`, a placeholder until [`ViewConfig::resolve`]).
     pub method: Method,
+    /// `--method auto`: the method is picked when the bundle is loaded.
+    pub auto: bool,
     /// Marcher parameters.
     pub params: MarchParams,
     /// Image size.
@@ -405,10 +409,10 @@ impl Args {
         if !self.lod {
             return Ok(None);
         }
-        if !self.method.method.uses_lod() {
+        if !self.method.spec_or_placeholder().method.uses_lod() {
             return Err(CliError::Lod(format!(
                 "--lod: method {} has no mip levels to march (use linear, relief, pom or zones)",
-                self.method
+                self.method.spec_or_placeholder()
             )));
         }
         if self.mesh.is_some() {
@@ -443,7 +447,7 @@ impl Args {
         let params = MarchParams::new(self.samples, self.refine, parse_skips(&self.skips)?)?
             .with_zone_mode(self.zone_mode)
             .with_lod(self.lod_option()?)
-            .with_certificates(self.method.certificates);
+            .with_certificates(self.method.spec_or_placeholder().certificates);
         let size = parse_size(&self.size)?;
         if let Some(n) = self.frames {
             if !(1..=MAX_FRAMES).contains(&n) {
@@ -525,7 +529,8 @@ impl Args {
             bundle: self.bundle.clone(),
             backend: self.backend,
             output: self.output.clone(),
-            method: self.method.method,
+            method: self.method.spec_or_placeholder().method,
+            auto: self.method == MethodArg::Auto,
             params,
             size,
             camera,
@@ -545,12 +550,69 @@ impl Args {
 }
 
 impl ViewConfig {
+    /// The configuration with `auto` resolved over `surface`'s maps
+    /// ([`MethodSpec::auto`]): `combined` on the quad (any backend) and on a
+    /// mesh drawn on the CPU; mesh draws on the GPU and the window have no
+    /// `combined` twin yet. A named method is kept as it is.
+    pub fn resolve(&self, surface: &Surface) -> ViewConfig {
+        if !self.auto {
+            return self.clone();
+        }
+        let combined_here = !self.window && (self.mesh.is_none() || self.backend == Backend::Cpu);
+        let spec = MethodSpec::auto(
+            |m| surface.has_map(m),
+            self.params.lod.is_some(),
+            combined_here,
+        );
+        ViewConfig {
+            method: spec.method,
+            params: self.params.with_certificates(spec.certificates),
+            auto: false,
+            ..self.clone()
+        }
+    }
+
     /// The method as the command line named it (`combined` is `maxmip`
     /// with every certificate, [`view::Certificates::All`]).
     pub fn spec(&self) -> MethodSpec {
         MethodSpec {
             method: self.method,
             certificates: self.params.certificates,
+        }
+    }
+}
+
+/// `--method`: a named method, or `auto` (picked when the bundle is loaded,
+/// [`MethodSpec::auto`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MethodArg {
+    /// The best method the bundle's maps allow.
+    Auto,
+    /// This one.
+    Named(MethodSpec),
+}
+
+impl std::str::FromStr for MethodArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "auto" {
+            return Ok(MethodArg::Auto);
+        }
+        s.parse().map(MethodArg::Named).map_err(|_| {
+            format!(
+                "unknown method `{s}` (expected auto, linear, relief, pom, zones, maxmip, cone, combined or exact)"
+            )
+        })
+    }
+}
+
+impl MethodArg {
+    /// The named method, or for `auto` the placeholder `zones` (replaced by
+    /// [`ViewConfig::resolve`] once the bundle is loaded).
+    fn spec_or_placeholder(self) -> MethodSpec {
+        match self {
+            MethodArg::Named(s) => s,
+            MethodArg::Auto => Method::Zones.into(),
         }
     }
 }
@@ -661,6 +723,8 @@ pub struct RunSummary {
     pub capped: usize,
     /// `--frames`: the GPU frame timing.
     pub timing: Option<view::gpu::Timing>,
+    /// The method that rendered (`auto` resolved).
+    pub method: MethodSpec,
 }
 
 /// The summary of a rendered frame of either geometry.
@@ -678,6 +742,7 @@ pub(crate) fn summarize<H: PixelHit>(
         mean_fetches: c.mean_fetches,
         capped: c.capped,
         timing: None,
+        method: Method::Zones.into(),
     }
 }
 
@@ -891,6 +956,7 @@ pub(crate) fn open_window(
         mean_fetches: (0.0, 0.0),
         capped: 0,
         timing: None,
+        method: cfg.spec(),
     })
 }
 
@@ -923,6 +989,7 @@ pub fn run(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
         return crate::mesh_run::run_mesh(cfg, mesh);
     }
     let surface = load(cfg)?;
+    let cfg = &cfg.resolve(&surface);
     check_maps(cfg, &surface)?;
     let rc = render_config(cfg, &surface)?;
     if cfg.window {
@@ -946,7 +1013,10 @@ pub fn run(cfg: &ViewConfig) -> Result<RunSummary, RunError> {
         || timed_cpu(|| render_cpu(&surface, &rc)),
     )?;
     write_outputs(cfg, &frame)?;
-    Ok(summary)
+    Ok(RunSummary {
+        method: cfg.spec(),
+        ..summary
+    })
 }
 
 #[cfg(test)]

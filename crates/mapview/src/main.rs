@@ -105,7 +105,7 @@ fn main() -> ExitCode {
     }
     eprintln!(
         "mapview: {} {:?} {}x{} in {:.3} s: {} of {} prism pixels hit, mean fetches {:.2} height + {:.2} zone{}",
-        cfg.spec().name(),
+        s.method.name(),
         s.backend,
         cfg.size.0,
         cfg.size.1,

@@ -95,6 +95,7 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
         },
     )
     .map_err(|e: LoadError| RunError::Load(e))?;
+    let cfg = &cfg.resolve(&surface);
     crate::cli::check_maps(cfg, &surface)?;
     let mesh = match &choice.source {
         MeshSource::Shape(s) => s.mesh(SEGMENTS),
@@ -173,5 +174,8 @@ pub fn run_mesh(cfg: &ViewConfig, choice: &MeshChoice) -> Result<RunSummary, Run
         || timed_cpu(|| render_mesh_cpu(&surface, &scene, &rc)),
     )?;
     write_outputs(cfg, &frame)?;
-    Ok(summary)
+    Ok(crate::cli::RunSummary {
+        method: cfg.spec(),
+        ..summary
+    })
 }

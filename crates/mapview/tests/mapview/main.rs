@@ -1,6 +1,7 @@
 //! The `mapview` command's tests: the binary of this package as a user runs it,
 //! and the report.
 
+mod auto_cli;
 mod cli;
 mod cone_cli;
 mod gpu_cli;

@@ -341,6 +341,40 @@ impl MethodSpec {
         }
     }
 
+    /// `auto`: the best method a surface's maps allow, exact first, then
+    /// fast — the one place that picks it (`mapview --method auto`, the
+    /// default). `has` says which runtime maps are loaded; `lod`: the caller
+    /// marches mip levels (only linear, relief, pom and zones do);
+    /// `combined_here`: the caller's path runs `combined` (the quad; mesh
+    /// draws and the window have no GPU twin of it yet).
+    ///
+    /// In order: `combined` where the pyramid is there (exact, and it also
+    /// takes the zone and cone steps the bundle's maps certify); `zones`
+    /// with skips where the dilation map is (the fastest sampled method);
+    /// `maxmip` (exact, slower than zones on dense maps: the report's
+    /// "maxmip" rows); `cone`; else `relief` (heights only). With `lod`,
+    /// `zones` where its dilation map is, else `relief`.
+    pub fn auto(has: impl Fn(RuntimeMap) -> bool, lod: bool, combined_here: bool) -> MethodSpec {
+        if lod {
+            return if has(RuntimeMap::Dilation) {
+                Method::Zones.into()
+            } else {
+                Method::Relief.into()
+            };
+        }
+        if combined_here && has(RuntimeMap::MaxMip) {
+            MethodSpec::COMBINED
+        } else if has(RuntimeMap::Dilation) {
+            Method::Zones.into()
+        } else if has(RuntimeMap::MaxMip) {
+            Method::MaxMip.into()
+        } else if has(RuntimeMap::Cone) {
+            Method::Cone.into()
+        } else {
+            Method::Relief.into()
+        }
+    }
+
     /// Whether it runs on the CPU only: `exact` (the oracle). `combined`
     /// has its WGSL twin (`sz_march_combined`) for the quad; mesh draws and
     /// the window refuse it on the GPU for now (`mapview`).
@@ -704,6 +738,42 @@ pub fn horizontal_rate(dir: [f32; 3]) -> f32 {
 
 #[cfg(test)]
 mod tests {
+    /// `auto` over every set of maps, with and without level of detail and
+    /// `combined`: the pick can run (its required maps are there; with
+    /// `lod` it marches levels; without `combined_here` it is not
+    /// `combined`), and an exact method is picked whenever the pyramid is.
+    #[test]
+    fn auto_picks_a_method_the_maps_allow_exact_where_the_pyramid_is() {
+        let maps = [
+            RuntimeMap::Dilation,
+            RuntimeMap::Erosion,
+            RuntimeMap::MaxMip,
+            RuntimeMap::Cone,
+        ];
+        let params = MarchParams::new(75.0, 8, Skips::Count(2)).unwrap();
+        for bits in 0u32..16 {
+            let has = |m: RuntimeMap| bits & (1 << maps.iter().position(|&x| x == m).unwrap()) != 0;
+            for lod in [false, true] {
+                for combined_here in [false, true] {
+                    let pick = MethodSpec::auto(has, lod, combined_here);
+                    let p = params.with_certificates(pick.certificates);
+                    assert_eq!(pick.method.missing_map(&p, has), None, "{bits:04b} {pick}");
+                    assert!(!lod || pick.method.uses_lod(), "{bits:04b} lod {pick}");
+                    assert!(combined_here || !pick.is_combined(), "{bits:04b} {pick}");
+                    let exact = pick.method == Method::MaxMip;
+                    if has(RuntimeMap::MaxMip)
+                        && !lod
+                        && (combined_here || !has(RuntimeMap::Dilation))
+                    {
+                        assert!(exact, "{bits:04b} {pick}");
+                    }
+                    if combined_here && has(RuntimeMap::MaxMip) && !lod {
+                        assert!(pick.is_combined(), "{bits:04b} {pick}");
+                    }
+                }
+            }
+        }
+    }
     use super::*;
 
     #[test]

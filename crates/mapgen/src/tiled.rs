@@ -797,6 +797,7 @@ pub fn finish_tiled(
     entries: Vec<TileEntry>,
 ) -> Result<TiledManifest> {
     let r = validated_tiled(opts, tile_size).and_then(|o| {
+        remove_stale_tile_temporaries(tmp)?;
         for e in &entries {
             let (n, sha) = hash_file(&tmp.join(&e.dir).join(MANIFEST_FILE))?;
             if (n, sha.as_str()) != (e.manifest_bytes, e.manifest_sha256.as_str()) {
@@ -812,6 +813,31 @@ pub fn finish_tiled(
         let _ = fs::remove_dir_all(tmp);
     }
     r
+}
+
+/// Removes the half-written tiles of killed workers from the tiled build's
+/// temporary directory `tmp`: `write_tile` writes each tile aside, as
+/// `.{tile}.mapgen-tmp-{pid}-{n}`, and renames it into place; a worker
+/// killed in between (SIGKILL, a lost node) leaves that directory behind,
+/// and the retried task writes the tile under a new name. Everything in
+/// `tmp` is this build's own (`begin_tiled` created it empty), so such a
+/// directory is never a user's file.
+fn remove_stale_tile_temporaries(tmp: &Path) -> Result<()> {
+    let rd = fs::read_dir(tmp)
+        .map_err(|e| MapgenError::io(tmp, "cannot list the tiled build's directory", e))?;
+    for ent in rd {
+        let ent =
+            ent.map_err(|e| MapgenError::io(tmp, "cannot list the tiled build's directory", e))?;
+        let name = ent.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with(".tile_") && name.contains(".mapgen-tmp-") {
+            let p = ent.path();
+            fs::remove_dir_all(&p).map_err(|e| {
+                MapgenError::io(&p, "cannot remove a killed worker's partial tile", e)
+            })?;
+        }
+    }
+    Ok(())
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -399,6 +399,16 @@ fn cluster_entry_points_give_the_same_bytes() {
             entries.push(e);
         }
     }
+    // A worker killed while writing a tile leaves its half-written copy
+    // beside the tiles (found by test_killed_worker.py: SIGKILL of a dask
+    // worker); the retried task wrote the tile elsewhere. It is not part of
+    // the bundle.
+    let stale = tmp.join(format!(
+        ".{}.mapgen-tmp-4194303-7",
+        mapgen::tiled::tile_dir_name(nx, ny, 1, 0)
+    ));
+    std::fs::create_dir(&stale).unwrap();
+    std::fs::write(stale.join("height_normal.png"), b"half a png").unwrap();
     mapgen::tiled::finish_tiled(&tmp, &b, &o, w, h, n, None, entries).unwrap();
     assert!(!tmp.exists());
     let (ta, tb) = (walk(&a), walk(&b));

@@ -297,10 +297,10 @@ fn cmd_build(a: BuildArgs) -> Result<(), Fail> {
             jobs.push((i.clone(), a.out.join(stem)));
         }
         if let Err(e) = std::fs::create_dir_all(&a.out) {
-            eprintln!(
+            print_error(format_args!(
                 "error: {}",
                 MapgenError::io(&a.out, "cannot create output directory", e)
-            );
+            ));
             return Err(Fail::Failed);
         }
         jobs
@@ -346,7 +346,7 @@ fn cmd_build(a: BuildArgs) -> Result<(), Fail> {
             Ok(_) => {}
             Err(e) => {
                 failed += 1;
-                eprintln!("error: {e}");
+                print_error(format_args!("error: {e}"));
             }
         }
     }
@@ -407,7 +407,7 @@ fn build_tiled_jobs(
             Ok(_) => {}
             Err(e) => {
                 failed += 1;
-                eprintln!("error: {e}");
+                print_error(format_args!("error: {e}"));
             }
         }
     }
@@ -426,7 +426,7 @@ fn info_tiled(dir: &Path, limits: &ReadLimits) -> Result<(), Fail> {
     let m = match mapgen::tiled::verify_tiled(dir, limits) {
         Ok(m) => m,
         Err(e) => {
-            eprintln!("error: {e}");
+            print_error(format_args!("error: {e}"));
             return Err(Fail::Failed);
         }
     };
@@ -487,7 +487,7 @@ fn cmd_info(a: &InfoArgs) -> Result<(), Fail> {
     let m = match verify_bundle_with(dir, &limits) {
         Ok(m) => m,
         Err(e) => {
-            eprintln!("error: {e}");
+            print_error(format_args!("error: {e}"));
             return Err(Fail::Failed);
         }
     };
@@ -586,7 +586,7 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
             let mut o = DecodeOptions::default();
             o.max_bytes = a.max_bytes;
             let hf = Heightfield::from_file(p, &o).map_err(|e| {
-                eprintln!("error: {e}");
+                print_error(format_args!("error: {e}"));
                 Fail::Failed
             })?;
             let (w, h) = (hf.width(), hf.height());
@@ -654,7 +654,7 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
         return Ok(());
     }
     let fail = |e: MapgenError| {
-        eprintln!("error: {e}");
+        print_error(format_args!("error: {e}"));
         Fail::Failed
     };
     if a.input.is_none() {
@@ -728,6 +728,46 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Fail> {
     Ok(())
 }
 
+/// The flag of every option the library's messages name by field
+/// ([`mapgen::OPTION_FIELDS`], in backticks): field → flag.
+const FLAGS: &[(&str, &str)] = &[
+    ("maps", "--maps"),
+    ("deltas", "--deltas"),
+    ("format", "--format"),
+    ("border", "--border"),
+    ("depth", "--depth"),
+    ("normal_method", "--normal-method"),
+    ("normal_convention", "--normal-convention"),
+    ("mips", "--mips"),
+    ("ktx2_zstd", "--ktx2-zstd"),
+    ("channel", "--channel"),
+    ("range", "--range"),
+    ("fill_nonfinite", "--fill-nonfinite"),
+    ("invert", "--invert"),
+    ("max_pixels", "--max-pixels"),
+    ("max_bytes", "--max-bytes"),
+    ("tile_size", "--tile-size"),
+    ("full", "--full"),
+];
+
+/// A library message as the CLI says it: every backticked option field of
+/// [`FLAGS`] (`` `max_bytes` ``) becomes its flag (`--max-bytes`); any other
+/// backticked text (a value, a file name) is left as it is.
+fn with_flags(msg: &str) -> String {
+    let mut out = msg.to_string();
+    for (field, flag) in FLAGS {
+        out = out.replace(&format!("`{field}`"), flag);
+    }
+    out
+}
+
+/// Prints one error line on stderr, library messages' fields as flags
+/// ([`with_flags`]): every error the CLI reports, its own, clap's and the
+/// library's, is printed here.
+fn print_error(line: impl std::fmt::Display) {
+    eprintln!("{}", with_flags(&line.to_string()));
+}
+
 /// A clap usage error on one line, as every other error: its lines joined,
 /// without the usage synopsis (`--help` shows it).
 fn one_line(rendered: &str) -> String {
@@ -748,7 +788,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
         Err(e) if e.use_stderr() => {
-            eprintln!("{}", one_line(&e.render().to_string()));
+            print_error(one_line(&e.render().to_string()));
             return ExitCode::from(2);
         }
         Err(e) => {
@@ -766,8 +806,71 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(Fail::Failed) => ExitCode::from(1),
         Err(Fail::Usage(msg)) => {
-            eprintln!("error: {msg}");
+            print_error(format_args!("error: {msg}"));
             ExitCode::from(2)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    /// Every option the library may name has a flag here, and that flag is
+    /// one of the CLI's (a new option cannot be forgotten); no stale entry.
+    #[test]
+    fn every_option_field_has_a_flag() {
+        let cmd = Cli::command();
+        let longs: Vec<String> = cmd
+            .get_subcommands()
+            .flat_map(|c| c.get_arguments())
+            .filter_map(|a| a.get_long())
+            .map(|l| format!("--{l}"))
+            .collect();
+        for field in mapgen::OPTION_FIELDS {
+            let flag = FLAGS.iter().find(|(f, _)| f == field).map(|(_, fl)| *fl);
+            let flag = flag.unwrap_or_else(|| panic!("no flag for `{field}` in FLAGS"));
+            assert!(
+                longs.iter().any(|l| l == flag),
+                "{flag} is not a flag of mapgen"
+            );
+        }
+        for (field, _) in FLAGS {
+            assert!(
+                mapgen::OPTION_FIELDS.contains(field),
+                "`{field}` is not an option field"
+            );
+        }
+    }
+
+    #[test]
+    fn library_messages_get_the_flags() {
+        assert_eq!(
+            with_flags(
+                "a.png: 10 bytes is more than `max_bytes` allows (4 bytes) (raise `max_bytes`)"
+            ),
+            "a.png: 10 bytes is more than --max-bytes allows (4 bytes) (raise --max-bytes)"
+        );
+        assert_eq!(
+            with_flags("invalid δ `x` in `deltas`; `tile_size` `fill_nonfinite`"),
+            "invalid δ `x` in --deltas; --tile-size --fill-nonfinite"
+        );
+        // Not a field: untouched (as is a field without its backticks).
+        assert_eq!(
+            with_flags("`maxmip` maps, max_bytes"),
+            "`maxmip` maps, max_bytes"
+        );
+        let mut o = BuildOptions::default();
+        o.ktx2_zstd = true;
+        assert_eq!(
+            with_flags(&o.validate().unwrap_err().to_string()),
+            "--ktx2-zstd needs a KTX2 --format (ktx2, ktx2-unorm8, ktx2-f16, ktx2-f32), not png16"
+        );
+        let e = "nan".parse::<Fill>().unwrap_err();
+        assert_eq!(
+            with_flags(&e),
+            "invalid --fill-nonfinite `nan` (expected min, max or a finite number)"
+        );
     }
 }

@@ -104,7 +104,7 @@ pub fn heightfield_from_array(
     }
     if opts.max_pixels == 0 || opts.max_bytes == 0 {
         return Err(MapgenError::bad_params(
-            "max_pixels and max_bytes must be positive",
+            "`max_pixels` and `max_bytes` must be positive",
         ));
     }
     let px = (width as u64).saturating_mul(height as u64);
@@ -112,7 +112,7 @@ pub fn heightfield_from_array(
         return Err(MapgenError::limits(
             path,
             format!(
-                "{width}x{height} = {px} pixels exceeds the limit of {} (raise max_pixels)",
+                "{width}x{height} = {px} pixels exceeds the limit of {} (raise `max_pixels`)",
                 opts.max_pixels
             ),
         ));
@@ -123,7 +123,7 @@ pub fn heightfield_from_array(
         return Err(MapgenError::limits(
             path,
             format!(
-                "{width}x{height} at {} bytes per sample plus about {BUILD_BYTES_PER_PIXEL} for the build needs {} MiB, over the budget of {} MiB (raise max_bytes)",
+                "{width}x{height} at {} bytes per sample plus about {BUILD_BYTES_PER_PIXEL} for the build needs {} MiB, over the budget of {} MiB (raise `max_bytes`)",
                 samples.sample_bytes(),
                 need >> 20,
                 opts.max_bytes >> 20
@@ -172,7 +172,7 @@ fn heights_from_f64(
             return Err(MapgenError::bad_data(
                 path,
                 format!(
-                    "{nonfinite} non-finite samples (first {} at column {}, row {}); use --fill-nonfinite min|max|VALUE",
+                    "{nonfinite} non-finite samples (first {} at column {}, row {}); use `fill_nonfinite` min|max|VALUE",
                     vals[first],
                     first % width,
                     first / width
@@ -187,7 +187,7 @@ fn heights_from_f64(
         if !value.is_finite() {
             return Err(MapgenError::bad_data(
                 path,
-                "no finite samples to take --fill-nonfinite min|max from",
+                "no finite samples to take `fill_nonfinite` min|max from",
             ));
         }
         vals.par_iter_mut()
@@ -201,14 +201,14 @@ fn heights_from_f64(
             if !(lo.is_finite() && hi.is_finite() && lo < hi && (hi - lo).is_finite()) {
                 return Err(MapgenError::bad_params_for(
                     path,
-                    format!("--range {lo:?}:{hi:?} needs finite LO < HI with a finite HI − LO"),
+                    format!("`range` {lo:?}:{hi:?} needs finite LO < HI with a finite HI − LO"),
                 ));
             }
             if let Some(i) = vals.iter().position(|&v| v < lo || v > hi) {
                 return Err(MapgenError::bad_data(
                     path,
                     format!(
-                        "sample {} at column {}, row {} lies outside --range {lo}:{hi} (data spans {min}..{max})",
+                        "sample {} at column {}, row {} lies outside `range` {lo}:{hi} (data spans {min}..{max})",
                         vals[i],
                         i % width,
                         i / width

@@ -113,7 +113,7 @@ impl BuildOptions {
         self.maps.dedup();
         if self.maps.is_empty() {
             return Err(MapgenError::bad_params(
-                "--maps must name at least one of height-normal, dilation, erosion, cone",
+                "`maps` must name at least one of height-normal, dilation, erosion, cone",
             ));
         }
         if self.deltas.is_empty() || self.deltas.len() > 4 {
@@ -130,32 +130,32 @@ impl BuildOptions {
             return Err(MapgenError::bad_params(format!("δ {d} must lie in (0, 1]")));
         }
         if let Err(why) = check_depth(self.depth) {
-            return Err(MapgenError::bad_params(format!("--{why}")));
+            return Err(MapgenError::bad_params(format!("`depth` {why}")));
         }
         if let Some((lo, hi)) = self.decode.range {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return Err(MapgenError::bad_params(format!(
-                    "--range {lo}:{hi} needs finite LO < HI"
+                    "`range` {lo}:{hi} needs finite LO < HI"
                 )));
             }
             // −1e308:1e308: HI − LO overflows to ∞ and every height would be 0.
             if !(hi - lo).is_finite() {
                 return Err(MapgenError::bad_params(format!(
-                    "--range {lo:?}:{hi:?} is too wide: HI − LO overflows (must be a finite number)"
+                    "`range` {lo:?}:{hi:?} is too wide: HI − LO overflows (must be a finite number)"
                 )));
             }
         }
         if self.ktx2_zstd && !self.format.is_ktx2() {
             return Err(MapgenError::bad_params(format!(
-                "--ktx2-zstd needs a KTX2 --format (ktx2, ktx2-unorm8, ktx2-f16, ktx2-f32), not {}",
+                "`ktx2_zstd` needs a KTX2 `format` (ktx2, ktx2-unorm8, ktx2-f16, ktx2-f32), not {}",
                 self.format.name()
             )));
         }
         if self.decode.max_pixels == 0 {
-            return Err(MapgenError::bad_params("--max-pixels must be positive"));
+            return Err(MapgenError::bad_params("`max_pixels` must be positive"));
         }
         if self.decode.max_bytes == 0 {
-            return Err(MapgenError::bad_params("--max-bytes must be positive"));
+            return Err(MapgenError::bad_params("`max_bytes` must be positive"));
         }
         Ok(())
     }
@@ -1332,13 +1332,14 @@ fn bad_data_owned(path: &Path, why: String) -> MapgenError {
 const MAX_MANIFEST_BYTES: u64 = 1 << 20;
 
 /// A depth the renderer can use: positive, and a normal f32 (it renders in f32;
-/// 1e-300 would become 0 and 1e300 infinity, both a blank image).
+/// 1e-300 would become 0 and 1e300 infinity, both a blank image). The error
+/// follows the depth's name (`depth` option, manifest `depth`).
 fn check_depth(d: f64) -> std::result::Result<(), String> {
     if d.is_finite() && (MIN_DEPTH..=MAX_DEPTH).contains(&(d as f32)) {
         Ok(())
     } else {
         Err(format!(
-            "depth {d} must be a positive number in [{MIN_DEPTH:e}, {MAX_DEPTH}] quad widths (mapgen::MIN_DEPTH..=MAX_DEPTH, the viewer's range: its f32 camera maths overflows beyond)"
+            "{d} must be a positive number in [{MIN_DEPTH:e}, {MAX_DEPTH}] quad widths (mapgen::MIN_DEPTH..=MAX_DEPTH, the viewer's range: its f32 camera maths overflows beyond)"
         ))
     }
 }
@@ -1455,7 +1456,7 @@ pub fn read_manifest_from(src: &dyn BundleSource) -> Result<Manifest> {
     if m.width == 0 || m.height == 0 {
         return Err(MapgenError::bad_data(&path, "zero width or height"));
     }
-    check_depth(m.depth).map_err(|why| MapgenError::bad_data(&path, why))?;
+    check_depth(m.depth).map_err(|why| MapgenError::bad_data(&path, format!("depth {why}")))?;
     if let Some(s) = &m.source {
         if (s.width, s.height) != (m.width, m.height) {
             return Err(MapgenError::bad_data(
@@ -2185,7 +2186,7 @@ fn check_read_budget(dir: &Path, m: &Manifest, limits: &ReadLimits) -> Result<()
         return Err(MapgenError::limits(
             &dir.join(MANIFEST_FILE),
             format!(
-                "reading this {}x{} bundle ({}) needs about {} MiB, over the budget of {} (raise --max-bytes)",
+                "reading this {}x{} bundle ({}) needs about {} MiB, over the budget of {} (raise `max_bytes`)",
                 m.width,
                 m.height,
                 maps.join(", "),
@@ -2380,7 +2381,7 @@ fn decode_map_file(
         per_pixel: 0,
         build: None,
         pixels_hint: "",
-        bytes_hint: "raise --max-bytes",
+        bytes_hint: "raise `max_bytes`",
     };
     let raw = read_raw(path, &data, &budget).map_err(|err| match err {
         MapgenError::Limits { ref reason, .. } if reason.contains("pixels exceeds") => {

@@ -92,7 +92,7 @@ pub(crate) struct Budget {
     pub per_pixel: u64,
     /// A build's working set by its options (replaces `per_pixel` when set).
     pub build: Option<BuildCost>,
-    /// How to raise the limits, for the error (`raise --max-pixels` …).
+    /// How to raise the limits, for the error ("raise `max_pixels`" …).
     pub pixels_hint: &'static str,
     /// How to raise the byte budget, for the error.
     pub bytes_hint: &'static str,
@@ -153,8 +153,8 @@ impl Budget {
             max_bytes: opts.max_bytes,
             per_pixel: BUILD_BYTES_PER_PIXEL,
             build: None,
-            pixels_hint: "raise --max-pixels",
-            bytes_hint: "raise --max-bytes",
+            pixels_hint: "raise `max_pixels`",
+            bytes_hint: "raise `max_bytes`",
         }
     }
 }
@@ -540,7 +540,7 @@ impl std::str::FromStr for Fill {
             v => match v.parse::<f64>() {
                 Ok(x) if x.is_finite() => Ok(Fill::Value(x)),
                 _ => Err(format!(
-                    "invalid --fill-nonfinite `{v}` (expected min, max or a finite number)"
+                    "invalid `fill_nonfinite` `{v}` (expected min, max or a finite number)"
                 )),
             },
         }
@@ -724,8 +724,8 @@ pub(crate) fn decode_heightmap_for(
     cost: Option<BuildCost>,
 ) -> Result<Heightfield> {
     let f = crate::fsread::open_regular(path, true, "cannot read input")?;
-    let bytes = crate::fsread::read_at_most(path, f, opts.max_bytes, "--max-bytes", |p, why| {
-        MapgenError::limits(p, format!("{why} (raise --max-bytes)"))
+    let bytes = crate::fsread::read_at_most(path, f, opts.max_bytes, "`max_bytes`", |p, why| {
+        MapgenError::limits(p, format!("{why} (raise `max_bytes`)"))
     })?;
     let sha = hex(&Sha256::digest(&bytes));
     let mut budget = Budget::input(opts);
@@ -831,7 +831,7 @@ pub(crate) fn heights_from_raw(
         if opts.range.is_some() {
             return Err(MapgenError::bad_params_for(
                 path,
-                "--range applies to float samples only; integer samples are unorm (value/max)",
+                "`range` applies to float samples only; integer samples are unorm (value/max)",
             ));
         }
         (MappingKind::Unorm, 0.0, 1.0)
@@ -848,7 +848,7 @@ pub(crate) fn heights_from_raw(
                 return Err(MapgenError::bad_data(
                     path,
                     format!(
-                        "{nonfinite} non-finite samples (first {} at column {}, row {}); use --fill-nonfinite min|max|VALUE",
+                        "{nonfinite} non-finite samples (first {} at column {}, row {}); use `fill_nonfinite` min|max|VALUE",
                         vals[first],
                         first % raw.width,
                         first / raw.width
@@ -863,7 +863,7 @@ pub(crate) fn heights_from_raw(
             if !value.is_finite() {
                 return Err(MapgenError::bad_data(
                     path,
-                    "no finite samples to take --fill-nonfinite min|max from",
+                    "no finite samples to take `fill_nonfinite` min|max from",
                 ));
             }
             vals.par_iter_mut()
@@ -882,14 +882,14 @@ pub(crate) fn heights_from_raw(
                 if !(lo.is_finite() && hi.is_finite() && lo < hi && (hi - lo).is_finite()) {
                     return Err(MapgenError::bad_params_for(
                         path,
-                        format!("--range {lo:?}:{hi:?} needs finite LO < HI with a finite HI − LO"),
+                        format!("`range` {lo:?}:{hi:?} needs finite LO < HI with a finite HI − LO"),
                     ));
                 }
                 if let Some(i) = vals.iter().position(|&v| v < lo || v > hi) {
                     return Err(MapgenError::bad_data(
                         path,
                         format!(
-                            "sample {} at column {}, row {} lies outside --range {lo}:{hi} (data spans {min}..{max})",
+                            "sample {} at column {}, row {} lies outside `range` {lo}:{hi} (data spans {min}..{max})",
                             vals[i],
                             i % raw.width,
                             i / raw.width

@@ -3,11 +3,12 @@
 //! * [`MapgenError::BadData`]: the input file is broken or holds something we do not
 //!   accept (truncated, corrupt, unsupported sample type, NaN without a fill rule, ...).
 //! * [`MapgenError::BadParams`]: the caller asked for something invalid (a δ of 0, a
-//!   channel the image lacks, `--range` on integer samples, ...).
+//!   channel the image lacks, `range` on integer samples, ...).
 //! * [`MapgenError::Limits`]: the input is valid but larger than the configured limit.
 //! * [`MapgenError::Io`]: the environment failed (unreadable input, unwritable output).
 //!
-//! Every message is one line and names the file it concerns.
+//! Every message is one line and names the file it concerns. Options are
+//! named by their field names in backticks ([`crate::OPTION_FIELDS`]).
 
 use std::path::{Path, PathBuf};
 

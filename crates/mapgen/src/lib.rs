@@ -20,6 +20,8 @@
 //!   maps, computed from the tile's window plus a halo ([`tiled::build_tiled`],
 //!   `mapgen build --tile-size`; [`tiled::write_tile`] on a cluster's workers).
 //! * [`mod@bench`]: timing helpers of `mapgen bench`.
+//! * Errors ([`MapgenError`]) are one line naming the file; they name options
+//!   by field in backticks ("raise `max_bytes`"), from [`OPTION_FIELDS`].
 //! * Mip chains ([`BuildOptions`]`.mips`, [`Maps::mips`], [`mip_size`],
 //!   docs/design.md §9): every level's zone maps bound the surface of that
 //!   level's stored heights. [`mod@ktx2`]: the KTX2 container of
@@ -64,6 +66,7 @@ mod cone;
 mod decode;
 mod encode;
 mod error;
+mod fields;
 mod filter;
 mod fsread;
 mod maxmip;
@@ -91,6 +94,7 @@ pub use decode::{
 };
 pub use encode::{write_map, Format, MapImage};
 pub use error::{MapgenError, Result};
+pub use fields::OPTION_FIELDS;
 pub use manifest::{Manifest, MapKind, TileOf};
 pub use maxmip::{atlas_rows, level_sizes, MaxLevel, MaxMip};
 pub use mips::{children, downsample_heights, downsample_normals, mip_levels, mip_size};

@@ -170,11 +170,11 @@ pub fn check_tiled_options(opts: &BuildOptions, tile_size: usize) -> Result<()> 
     let mut o = opts.clone();
     o.validate()?;
     if tile_size == 0 {
-        return Err(MapgenError::bad_params("--tile-size must be at least 1"));
+        return Err(MapgenError::bad_params("`tile_size` must be at least 1"));
     }
     if tile_size > u32::MAX as usize {
         return Err(MapgenError::bad_params(format!(
-            "--tile-size {tile_size} is too large (at most {})",
+            "`tile_size` {tile_size} is too large (at most {})",
             u32::MAX
         )));
     }
@@ -184,14 +184,14 @@ pub fn check_tiled_options(opts: &BuildOptions, tile_size: usize) -> Result<()> 
         .find(|k| matches!(k, MapKind::MaxMip | MapKind::Cone))
     {
         return Err(MapgenError::bad_params(format!(
-            "--tile-size cannot build `{}` maps: they are not local (a {} texel depends on texels far beyond any halo); tiled bundles hold height-normal, dilation and erosion",
+            "`tile_size` cannot build `{}` maps: they are not local (a {} texel depends on texels far beyond any halo); tiled bundles hold height-normal, dilation and erosion",
             k.name(),
             if *k == MapKind::Cone { "cone-map" } else { "maximum-pyramid" }
         )));
     }
     if o.mips {
         return Err(MapgenError::bad_params(
-            "--tile-size cannot write mip chains (a tile's mip levels are not windows of the whole map's); use --no-mips",
+            "`tile_size` cannot write mip chains (a tile's mip levels are not windows of the whole map's); leave `mips` off",
         ));
     }
     Ok(())
@@ -671,7 +671,7 @@ fn write_tiled_validated(
         return Err(MapgenError::limits(
             &p,
             format!(
-                "a tiled build of this {w}x{h} map in tiles of {tile_size} needs about {} MiB, over the budget of {} MiB (raise --max-bytes or lower --tile-size)",
+                "a tiled build of this {w}x{h} map in tiles of {tile_size} needs about {} MiB, over the budget of {} MiB (raise `max_bytes` or lower `tile_size`)",
                 need >> 20,
                 opts.decode.max_bytes >> 20
             ),
@@ -680,7 +680,7 @@ fn write_tiled_validated(
     let (nx, ny) = tile_grid(w, h, tile_size);
     if nx as u64 * ny as u64 > MAX_TILES {
         return Err(MapgenError::bad_params(format!(
-            "--tile-size {tile_size} gives {nx}x{ny} tiles, more than {MAX_TILES}"
+            "`tile_size` {tile_size} gives {nx}x{ny} tiles, more than {MAX_TILES}"
         )));
     }
     let Heightfield {

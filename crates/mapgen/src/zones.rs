@@ -32,15 +32,15 @@ pub fn parse_deltas(s: &str) -> Result<Vec<f64>> {
             let a: f64 = a
                 .trim()
                 .parse()
-                .map_err(|_| MapgenError::bad_params(format!("invalid δ `{p}` in --deltas")))?;
+                .map_err(|_| MapgenError::bad_params(format!("invalid δ `{p}` in `deltas`")))?;
             let b: f64 = b
                 .trim()
                 .parse()
-                .map_err(|_| MapgenError::bad_params(format!("invalid δ `{p}` in --deltas")))?;
+                .map_err(|_| MapgenError::bad_params(format!("invalid δ `{p}` in `deltas`")))?;
             a / b
         } else {
             p.parse()
-                .map_err(|_| MapgenError::bad_params(format!("invalid δ `{p}` in --deltas")))?
+                .map_err(|_| MapgenError::bad_params(format!("invalid δ `{p}` in `deltas`")))?
         };
         if !(v.is_finite() && v > 0.0 && v <= 1.0) {
             return Err(MapgenError::bad_params(format!(
@@ -51,7 +51,7 @@ pub fn parse_deltas(s: &str) -> Result<Vec<f64>> {
     }
     if out.is_empty() || out.len() > 4 {
         return Err(MapgenError::bad_params(format!(
-            "--deltas takes 1 to 4 values, got {}",
+            "`deltas` takes 1 to 4 values, got {}",
             out.len()
         )));
     }

@@ -125,7 +125,7 @@ fn parse_opts(d: &Bound<'_, PyDict>) -> PyResult<Opts> {
                     let x: f64 = v.extract()?;
                     if !x.is_finite() {
                         return Err(bad(&format!(
-                            "invalid --fill-nonfinite `{x}` (expected min, max or a finite number)"
+                            "invalid `fill_nonfinite` `{x}` (expected min, max or a finite number)"
                         )));
                     }
                     Fill::Value(x)

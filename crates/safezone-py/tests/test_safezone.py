@@ -226,7 +226,7 @@ def test_errors_are_value_errors_with_one_line():
     nan[2, 5] = np.nan
     with pytest.raises(ValueError) as e:
         safezone.zone_maps(nan)
-    assert one_line(e) == "array: 1 non-finite samples (first NaN at column 5, row 2); use --fill-nonfinite min|max|VALUE"
+    assert one_line(e) == "array: 1 non-finite samples (first NaN at column 5, row 2); use `fill_nonfinite` min|max|VALUE"
     with pytest.raises(ValueError) as e:
         safezone.zone_maps(np.full((4, 4), np.nan, np.float32), fill_nonfinite="min")
     assert "no finite samples" in one_line(e)
@@ -259,10 +259,29 @@ def test_errors_are_value_errors_with_one_line():
     for o in bad_options:
         with pytest.raises(ValueError) as e:
             safezone.compute(ok, **o)
-        one_line(e)
+        assert "--" not in one_line(e), "options are named as keyword arguments, not flags"
+    # Messages name the keyword argument in backticks, as the library does.
+    for o, want in [
+        ({"fill_nonfinite": float("inf")}, "fill_nonfinite: invalid `fill_nonfinite` `inf`"),
+        ({"fill_nonfinite": "median"}, "fill_nonfinite: invalid `fill_nonfinite` `median`"),
+        ({"maps": []}, "`maps` must name at least one of"),
+        ({"range": (1.0, 0.0)}, "`range` 1:0 needs finite LO < HI"),
+        ({"max_bytes": 1000}, "(raise `max_bytes`)"),
+        ({"max_pixels": 100}, "(raise `max_pixels`)"),
+        ({"max_pixels": 0}, "`max_pixels` must be positive"),
+        ({"deltas": [0.1] * 5}, "1 to 4 deltas required"),
+        ({"deltas": "1/0"}, "in (0, 1]"),
+        ({"deltas": "x"}, "invalid δ `x` in `deltas`"),
+    ]:
+        with pytest.raises(ValueError) as e:
+            safezone.compute(ok, **o)
+        assert want in one_line(e), (o, one_line(e))
+    with pytest.raises(ValueError) as e:
+        safezone.build_bundle(ok, "/nonexistent-dir-never/x", ktx2_zstd=True)
+    assert one_line(e).startswith("`ktx2_zstd` needs a KTX2 `format` (ktx2,"), one_line(e)
     with pytest.raises(ValueError) as e:
         safezone.compute(ok, range=(0.0, 1.0))  # data outside the range: never clamped
-    assert "lies outside --range" in one_line(e)
+    assert "lies outside `range` 0:1 (data spans" in one_line(e)
     with pytest.raises(ValueError) as e:
         safezone.compute(sample(np.uint8), range=(0.0, 1.0))
     assert "float samples only" in one_line(e)

@@ -88,3 +88,62 @@ fn invalid_options_are_refused_by_every_entry_point() {
     assert_eq!(e.category(), "bad-params");
     assert!(!out.exists());
 }
+
+/// Option errors name the option by its field in backticks, one of
+/// `mapgen::OPTION_FIELDS` (front ends rewrite those to their own names),
+/// never by a command-line flag.
+#[test]
+fn option_errors_name_fields_not_flags() {
+    let with = |f: &dyn Fn(&mut BuildOptions)| {
+        let mut o = BuildOptions::default();
+        f(&mut o);
+        o.validate().unwrap_err().to_string()
+    };
+    let cases: Vec<(String, &str)> =
+        vec![
+        (with(&|o| o.maps.clear()), "`maps` must name at least one of"),
+        (with(&|o| o.depth = 0.0), "`depth` 0 must be a positive number"),
+        (with(&|o| o.decode.range = Some((1.0, 0.0))), "`range` 1:0 needs finite LO < HI"),
+        (
+            with(&|o| o.ktx2_zstd = true),
+            "`ktx2_zstd` needs a KTX2 `format` (ktx2, ktx2-unorm8, ktx2-f16, ktx2-f32), not png16",
+        ),
+        (with(&|o| o.decode.max_pixels = 0), "`max_pixels` must be positive"),
+        (with(&|o| o.decode.max_bytes = 0), "`max_bytes` must be positive"),
+        (
+            mapgen::parse_deltas("1/2,x").unwrap_err().to_string(),
+            "invalid δ `x` in `deltas`",
+        ),
+        (
+            mapgen::parse_deltas("1,1,1,1,1").unwrap_err().to_string(),
+            "`deltas` takes 1 to 4 values, got 5",
+        ),
+        (
+            "nan".parse::<mapgen::Fill>().unwrap_err(),
+            "invalid `fill_nonfinite` `nan`",
+        ),
+        (
+            mapgen::tiled::check_tiled_options(&BuildOptions::default(), 0)
+                .unwrap_err()
+                .to_string(),
+            "`tile_size` must be at least 1",
+        ),
+    ];
+    for (msg, want) in &cases {
+        assert!(msg.contains(want), "expected `{want}` in: {msg}");
+        assert!(!msg.contains("--"), "a flag in a library message: {msg}");
+    }
+    // Every option a message names is in the list (`x` above is a value).
+    for (msg, _) in &cases {
+        for (k, tok) in msg.split('`').enumerate() {
+            let named = k % 2 == 1 && tok.chars().all(|c| c.is_ascii_lowercase() || c == '_');
+            if named && tok != "x" && tok != "nan" {
+                assert!(mapgen::OPTION_FIELDS.contains(&tok), "`{tok}` in: {msg}");
+            }
+        }
+    }
+    let mut sorted = mapgen::OPTION_FIELDS.to_vec();
+    sorted.sort();
+    sorted.dedup();
+    assert_eq!(sorted.len(), mapgen::OPTION_FIELDS.len(), "no duplicates");
+}

@@ -208,7 +208,7 @@ fn tiff_8_16_32f() {
     });
     let e = Heightfield::from_file(&p, &o).unwrap_err();
     assert!(
-        matches!(e, MapgenError::BadData { .. }) && e.to_string().contains("outside --range"),
+        matches!(e, MapgenError::BadData { .. }) && e.to_string().contains("outside `range`"),
         "{e}"
     );
     // --range on integer samples is a parameter error

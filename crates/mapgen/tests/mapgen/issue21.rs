@@ -117,7 +117,7 @@ fn a_zstd_bomb_ktx2_is_refused_by_the_read_budget() {
     let b = crafted_ktx2_bundle(d.path(), n, n, &frame);
     let e = read_bundle(&b).unwrap_err();
     assert_eq!(e.category(), "limits", "{e}");
-    one_line_naming(&e, "manifest.json", "raise --max-bytes");
+    one_line_naming(&e, "manifest.json", "raise `max_bytes`");
     // The same file at 64²: read (zeros are valid samples), so it is the size.
     let small = crafted_ktx2_bundle(d.path(), 64, 64, &zstd_zeros(64 * 64 * 8, None));
     read_bundle(&small).unwrap();
@@ -152,7 +152,7 @@ fn the_read_budget_is_the_estimate_of_the_manifest() {
         read_bundle_with(&b, &l).unwrap();
         l.max_bytes = need - 1;
         let e = read_bundle_with(&b, &l).unwrap_err();
-        one_line_naming(&e, "manifest.json", "raise --max-bytes");
+        one_line_naming(&e, "manifest.json", "raise `max_bytes`");
     }
 }
 

@@ -150,7 +150,7 @@ fn exr_with_thousands_of_channels_is_refused_before_allocating() {
         s.contains("many.exr") && s.contains("4000 decoded bytes per pixel"),
         "{s}"
     );
-    assert!(s.contains("raise --max-bytes"), "{s}");
+    assert!(s.contains("raise `max_bytes`"), "{s}");
 }
 
 fn png_gray8(path: &Path, w: u32, h: u32) {
@@ -175,14 +175,14 @@ fn byte_budget_counts_the_build_working_set() {
     let e = Heightfield::from_file(&p, &o).unwrap_err();
     assert_eq!(e.category(), "limits", "{e}");
     assert!(
-        e.to_string().contains("a.png") && e.to_string().contains("raise --max-bytes"),
+        e.to_string().contains("a.png") && e.to_string().contains("raise `max_bytes`"),
         "{e}"
     );
     // The file itself is bounded too.
     o.max_bytes = 10;
     let e = Heightfield::from_file(&p, &o).unwrap_err();
     assert!(
-        e.to_string().contains("more than --max-bytes allows"),
+        e.to_string().contains("more than `max_bytes` allows"),
         "{e}"
     );
 }
@@ -196,7 +196,7 @@ fn default_budget_refuses_a_16384_square_bomb_header() {
     tiff_header_only(&p, 16384, 16384);
     let e = Heightfield::from_file(&p, &DecodeOptions::default()).unwrap_err();
     assert_eq!(e.category(), "limits", "{e}");
-    assert!(e.to_string().contains("raise --max-bytes"), "{e}");
+    assert!(e.to_string().contains("raise `max_bytes`"), "{e}");
 }
 
 /// A little-endian baseline TIFF header, 8-bit gray `w × h`, one uncompressed

@@ -346,7 +346,7 @@ fn tampering_and_foreign_targets_are_refused() {
     let e = mapgen::tiled::check_tiled_options(&o, 0)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("--tile-size"), "{e}");
+    assert!(e.contains("`tile_size` must be at least 1"), "{e}");
 }
 
 #[test]

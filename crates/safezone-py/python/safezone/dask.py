@@ -95,15 +95,15 @@ def stored_heights(
         if nonfinite:
             if fill_nonfinite is None:
                 raise ValueError(
-                    f"array: {nonfinite} non-finite samples; use --fill-nonfinite min|max|VALUE"
+                    f"array: {nonfinite} non-finite samples; use `fill_nonfinite` min|max|VALUE"
                 )
             if isinstance(fill_nonfinite, str):
                 if fill_nonfinite not in ("min", "max"):
                     raise ValueError(
-                        f"fill_nonfinite: invalid --fill-nonfinite `{fill_nonfinite}` (expected min, max or a finite number)"
+                        f"fill_nonfinite: invalid `fill_nonfinite` `{fill_nonfinite}` (expected min, max or a finite number)"
                     )
                 if nonfinite == h.size:
-                    raise ValueError("array: no finite samples to take --fill-nonfinite min|max from")
+                    raise ValueError("array: no finite samples to take `fill_nonfinite` min|max from")
                 value = lo if fill_nonfinite == "min" else hi
             else:
                 value = float(fill_nonfinite)

@@ -309,25 +309,25 @@ fn make_asset(
     manifest_path: &str,
     cx: &mut LoadContext<'_>,
 ) -> Result<SafezoneBundle, SafezoneLoadError> {
-    let (w, h) = (b.width as u32, b.height as u32);
+    let (w, h) = (b.maps.width as u32, b.maps.height as u32);
     // Level 0 then the mips, each with its own size.
     let mut all: Vec<&mapgen::Maps> = Vec::new();
     let maps0 = mapgen::Maps {
-        width: b.width,
-        height: b.height,
-        border: b.border,
-        depth: b.depth,
-        normal_convention: b.normal_convention,
-        heights: b.heights.take(),
-        normals: b.normals.take(),
-        dilation: b.dilation.take(),
-        erosion: b.erosion.take(),
+        width: b.maps.width,
+        height: b.maps.height,
+        border: b.maps.border,
+        depth: b.maps.depth,
+        normal_convention: b.maps.normal_convention,
+        heights: b.maps.heights.take(),
+        normals: b.maps.normals.take(),
+        dilation: b.maps.dilation.take(),
+        erosion: b.maps.erosion.take(),
         mips: Vec::new(),
         maxmip: None,
         cone: None,
     };
     all.push(&maps0);
-    all.extend(b.mips.iter());
+    all.extend(b.maps.mips.iter());
     let levels = all.len() as u32;
     let m = &b.manifest;
 
@@ -383,7 +383,7 @@ fn make_asset(
 
     // The maximum pyramid padded to powers of two (as view's upload_maxmip):
     // level k of the texture is level k of the pyramid, zeros outside.
-    let maxmip = b.maxmip.as_ref().map(|mm| {
+    let maxmip = b.maps.maxmip.as_ref().map(|mm| {
         let fmt = map_format(encoding_of(m, MapKind::HeightNormal), 1);
         let (pw, ph) = (
             mm.levels[0].width.next_power_of_two(),
@@ -406,7 +406,7 @@ fn make_asset(
         }
         cx.add_labeled_asset("maxmip".to_string(), image(fmt, ls, "safezone maxmip"))
     });
-    let cone = b.cone.as_ref().map(|c| {
+    let cone = b.maps.cone.as_ref().map(|c| {
         let fmt = map_format(encoding_of(m, MapKind::Cone), 1);
         let mut d = Vec::new();
         push_texels(&mut d, c.roots.iter().copied(), fmt);
@@ -424,8 +424,8 @@ fn make_asset(
         label: manifest_path.to_string(),
         width: w,
         height: h,
-        border: b.border,
-        depth: b.depth,
+        border: b.maps.border,
+        depth: b.maps.depth,
         height_map,
         dilation,
         erosion,

@@ -1269,58 +1269,23 @@ impl Maps {
     }
 }
 
-/// A bundle read back: the manifest and every map decoded to f32 exactly as the
-/// GPU decodes it.
+/// A bundle read back: where it is, its manifest, and every map decoded to
+/// f32 exactly as the GPU decodes it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bundle {
     /// The bundle directory.
     pub dir: PathBuf,
     /// The parsed manifest.
     pub manifest: Manifest,
-    /// Texels per row.
-    pub width: usize,
-    /// Rows.
-    pub height: usize,
-    /// Border mode.
-    pub border: Border,
-    /// Displacement depth relative to the quad width.
-    pub depth: f32,
-    /// Convention of the stored normals (already undone in `normals`).
-    pub normal_convention: NormalConvention,
-    /// Stored heights in `[0, 1]` (the height-normal map's A), if present.
-    pub heights: Option<Vec<f32>>,
-    /// Normals in (s, t, up) axes (`2v − 1`, convention undone, not renormalized), if present.
-    pub normals: Option<Vec<[f32; 3]>>,
-    /// Dilation map, if present.
-    pub dilation: Option<ZoneMap>,
-    /// Erosion map, if present.
-    pub erosion: Option<ZoneMap>,
-    /// Mip levels 1, 2, … decoded and checked as level 0 (empty without mips).
-    /// For the LOD work: the view neither reads nor uploads them yet.
-    pub mips: Vec<Maps>,
-    /// Maximum mipmaps of the stored heights, if present.
-    pub maxmip: Option<crate::MaxMip>,
-    /// Cone map (decoded `√c` per texel), if present.
-    pub cone: Option<ConeMap>,
+    /// The decoded maps (level 0; its mip levels in `maps.mips`): what
+    /// [`compute_maps`] returns for the bundle's heights and options.
+    pub maps: Maps,
 }
 
 impl Bundle {
     /// The decoded maps without the manifest (what [`compute_maps`] returns).
     pub fn into_maps(self) -> Maps {
-        Maps {
-            width: self.width,
-            height: self.height,
-            border: self.border,
-            depth: self.depth,
-            normal_convention: self.normal_convention,
-            heights: self.heights,
-            normals: self.normals,
-            dilation: self.dilation,
-            erosion: self.erosion,
-            mips: self.mips,
-            maxmip: self.maxmip,
-            cone: self.cone,
-        }
+        self.maps
     }
 }
 
@@ -2329,18 +2294,20 @@ pub fn read_bundle_from(src: &dyn BundleSource, limits: &ReadLimits) -> Result<B
     } = all.remove(0);
     Ok(Bundle {
         dir: dir.to_path_buf(),
-        width: w,
-        height: h,
-        border: m.border,
-        depth: m.depth as f32,
-        normal_convention: m.normal.convention,
-        heights,
-        normals,
-        dilation,
-        erosion,
-        mips: all,
-        maxmip,
-        cone,
+        maps: Maps {
+            width: w,
+            height: h,
+            border: m.border,
+            depth: m.depth as f32,
+            normal_convention: m.normal.convention,
+            heights,
+            normals,
+            dilation,
+            erosion,
+            mips: all,
+            maxmip,
+            cone,
+        },
         manifest: m,
     })
 }

@@ -121,8 +121,8 @@ fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
     let images = app.world().resource::<Assets<Image>>();
     let b = bundles.get(&h).unwrap();
     assert_eq!((b.width, b.height), (W, H));
-    assert_eq!(b.depth, reference.depth);
-    assert_eq!(b.levels as usize, 1 + reference.mips.len());
+    assert_eq!(b.depth, reference.maps.depth);
+    assert_eq!(b.levels as usize, 1 + reference.maps.mips.len());
     assert_eq!(b.levels, 6, "32×16: levels 32×16 … 1×1");
 
     // Height-normal: RGBA f32 (unorm16 bundle), every level, exact heights.
@@ -138,11 +138,11 @@ fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
     for (k, &(lw, lh, off, _)) in levels.iter().enumerate() {
         let maps = if k == 0 {
             (
-                reference.heights.as_ref().unwrap(),
-                reference.normals.as_ref().unwrap(),
+                reference.maps.heights.as_ref().unwrap(),
+                reference.maps.normals.as_ref().unwrap(),
             )
         } else {
-            let m = &reference.mips[k - 1];
+            let m = &reference.maps.mips[k - 1];
             (m.heights.as_ref().unwrap(), m.normals.as_ref().unwrap())
         };
         for t in 0..(lw * lh) as usize {
@@ -158,11 +158,11 @@ fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
     for (z, r) in [
         (
             b.dilation.as_ref().unwrap(),
-            reference.dilation.as_ref().unwrap(),
+            reference.maps.dilation.as_ref().unwrap(),
         ),
         (
             b.erosion.as_ref().unwrap(),
-            reference.erosion.as_ref().unwrap(),
+            reference.maps.erosion.as_ref().unwrap(),
         ),
     ] {
         assert_eq!(z.deltas, r.deltas);
@@ -176,7 +176,7 @@ fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
     }
 
     // The maximum pyramid: padded to 32×16 (already powers of two), 6 levels.
-    let mm = reference.maxmip.as_ref().unwrap();
+    let mm = reference.maps.maxmip.as_ref().unwrap();
     let img = images.get(b.maxmip.as_ref().unwrap()).unwrap();
     assert_eq!(img.texture_descriptor.format, TextureFormat::R32Float);
     assert_eq!(
@@ -201,7 +201,7 @@ fn a_bundle_loads_as_linear_images_with_its_mip_chains() {
     assert_eq!(img.texture_descriptor.format, TextureFormat::R32Float);
     assert_eq!(
         f32s(img.data.as_ref().unwrap()),
-        reference.cone.as_ref().unwrap().roots
+        reference.maps.cone.as_ref().unwrap().roots
     );
 }
 
@@ -223,7 +223,7 @@ fn the_manifest_is_an_entry_too_and_unorm8_maps_stay_8_bit() {
     assert_eq!(b.levels, 1);
     let reference = mapgen::read_bundle(&tmp.path().join("b8")).unwrap();
     let data = img.data.as_ref().unwrap();
-    for (t, &h) in reference.heights.as_ref().unwrap().iter().enumerate() {
+    for (t, &h) in reference.maps.heights.as_ref().unwrap().iter().enumerate() {
         assert_eq!(data[4 * t + 3] as f32 / 255.0, h);
     }
 }

@@ -77,8 +77,8 @@ fn cli_exit_codes_multi_input_and_info() {
     );
     for name in ["a", "b"] {
         let bundle = read_bundle(&many.join(name)).unwrap();
-        assert!(bundle.heights.is_none() && bundle.erosion.is_none());
-        assert_eq!(bundle.dilation.unwrap().deltas, vec![0.125]);
+        assert!(bundle.maps.heights.is_none() && bundle.maps.erosion.is_none());
+        assert_eq!(bundle.maps.dilation.unwrap().deltas, vec![0.125]);
     }
     assert!(!many.join("bad").exists());
     // usage errors: exit 2
@@ -162,7 +162,7 @@ fn maps_maxmip_builds_the_pyramid_only_when_listed() {
             .unwrap();
         assert!(st.success(), "{maps}");
         let b = read_bundle(&out).unwrap();
-        assert_eq!(b.maxmip.is_some(), want, "{maps}");
+        assert_eq!(b.maps.maxmip.is_some(), want, "{maps}");
         let info = mapgen()
             .args(["info", out.to_str().unwrap()])
             .output()

@@ -67,7 +67,7 @@ fn ktx2_builds_one_file_per_map_with_mips_by_default() {
             ]
         );
         let b = mapgen::read_bundle(&out).unwrap();
-        assert_eq!(b.mips.len() + 1, n_levels, "{name}");
+        assert_eq!(b.maps.mips.len() + 1, n_levels, "{name}");
         for e in &b.manifest.maps {
             assert_eq!(e.levels.len(), n_levels);
             let bytes = std::fs::read(out.join(&e.file)).unwrap();

@@ -91,7 +91,7 @@ fn build_and_check(
     let o = build(&src, &out, extra);
     assert!(o.status.success(), "{name}: mapgen failed: {}", stderr(&o));
     let b = mapgen::read_bundle(&out).expect("bundle reads back");
-    let hs = b.heights.clone().expect("height map");
+    let hs = b.maps.heights.clone().expect("height map");
     assert_eq!(hs.len(), w * h);
     let vm = &b.manifest.source.as_ref().unwrap().value_mapping;
     let (lo, hi) = (vm.lo, vm.hi);
@@ -112,13 +112,13 @@ fn build_and_check(
             );
         }
     }
-    for z in [&b.dilation, &b.erosion].into_iter().flatten() {
+    for z in [&b.maps.dilation, &b.maps.erosion].into_iter().flatten() {
         assert!(
             z.texels.iter().all(|t| t.iter().all(|c| c.is_finite())),
             "{name}: non-finite zone texel"
         );
     }
-    if let Some(n) = &b.normals {
+    if let Some(n) = &b.maps.normals {
         assert!(
             n.iter().all(|v| v.iter().all(|c| c.is_finite())),
             "{name}: non-finite normal"
@@ -182,7 +182,7 @@ fn subnormals_and_negatives() {
     let tiny = f32::from_bits(1);
     let vals = vec![0.0, tiny, 2.0 * tiny, 1e-39, 1.1e-38, 3.0 * tiny];
     let b = build_and_check(d.path(), "subnormal", 3, 2, vals, &[]);
-    let hs = b.heights.unwrap();
+    let hs = b.maps.heights.unwrap();
     assert_eq!(hs[0], 0.0);
     assert_eq!(hs.iter().cloned().fold(0.0, f32::max), 1.0);
     // All negative.
@@ -208,7 +208,7 @@ fn exact_zero_and_one_survive() {
         vals.clone(),
         &["--range", "0:1"],
     );
-    let hs = b.heights.unwrap();
+    let hs = b.maps.heights.unwrap();
     for (h, v) in hs.iter().zip(&vals) {
         if *v == 0.0 || *v == 1.0 {
             assert_eq!(h, v, "0 and 1 are exact in every encoding");
@@ -221,7 +221,7 @@ fn flat_map_is_finite() {
     let d = tempfile::tempdir().unwrap();
     let b = build_and_check(d.path(), "flat", 5, 4, vec![42.0; 20], &[]);
     assert!(
-        b.heights.unwrap().iter().all(|h| *h == 0.0),
+        b.maps.heights.unwrap().iter().all(|h| *h == 0.0),
         "a flat map maps to 0 (decode's rule)"
     );
 }
@@ -253,7 +253,7 @@ fn nan_and_inf_are_rejected_or_filled() {
                 &["--fill-nonfinite", fill],
             );
             // png16 quantization: within half a 16-bit step of the filled value.
-            let got = b.heights.unwrap()[2];
+            let got = b.maps.heights.unwrap()[2];
             assert!(
                 (got - want).abs() <= 0.5 / 65535.0,
                 "{name} filled with {fill}: {got}"
@@ -294,15 +294,15 @@ fn delta_larger_than_the_map() {
     // every window covers the whole map, so the zones are the global max/min.
     let vals: Vec<f32> = (0..15).map(|k| ((k * 7) % 15) as f32).collect();
     let b = build_and_check(d.path(), "bigdelta", 3, 5, vals, &["--deltas", "1"]);
-    let hs = b.heights.unwrap();
+    let hs = b.maps.heights.unwrap();
     let (mx, mn) = (
         hs.iter().cloned().fold(0.0, f32::max),
         hs.iter().cloned().fold(1.0, f32::min),
     );
-    let dil = b.dilation.unwrap();
+    let dil = b.maps.dilation.unwrap();
     assert_eq!(dil.radii, vec![[4, 6]]);
     assert!(dil.texels.iter().all(|t| t[0] == mx));
-    assert!(b.erosion.unwrap().texels.iter().all(|t| t[0] == mn));
+    assert!(b.maps.erosion.unwrap().texels.iter().all(|t| t[0] == mn));
     // δ beyond the whole texture size is a parameter error, named.
     let src = exr(d.path(), "toobig.exr", 3, 5, vec![0.0; 15]);
     let o = build(&src, &d.path().join("toobig_bundle"), &["--deltas", "1.5"]);

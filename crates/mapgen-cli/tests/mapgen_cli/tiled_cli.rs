@@ -109,23 +109,23 @@ fn tiles_are_windows_of_the_plain_build() {
                         let (k, g) = (j * tw + i, (y0 + j) * w as usize + x0 + i);
                         let what = format!("{border} {} ({i}, {j})", t.dir);
                         assert_eq!(
-                            b.heights.as_ref().unwrap()[k],
-                            whole.heights.as_ref().unwrap()[g],
+                            b.maps.heights.as_ref().unwrap()[k],
+                            whole.maps.heights.as_ref().unwrap()[g],
                             "{what}"
                         );
                         assert_eq!(
-                            b.normals.as_ref().unwrap()[k],
-                            whole.normals.as_ref().unwrap()[g],
+                            b.maps.normals.as_ref().unwrap()[k],
+                            whole.maps.normals.as_ref().unwrap()[g],
                             "{what}"
                         );
                         assert_eq!(
-                            b.dilation.as_ref().unwrap().texels[k],
-                            whole.dilation.as_ref().unwrap().texels[g],
+                            b.maps.dilation.as_ref().unwrap().texels[k],
+                            whole.maps.dilation.as_ref().unwrap().texels[g],
                             "{what}"
                         );
                         assert_eq!(
-                            b.erosion.as_ref().unwrap().texels[k],
-                            whole.erosion.as_ref().unwrap().texels[g],
+                            b.maps.erosion.as_ref().unwrap().texels[k],
+                            whole.maps.erosion.as_ref().unwrap().texels[g],
                             "{what}"
                         );
                     }

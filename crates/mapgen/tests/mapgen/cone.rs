@@ -216,7 +216,7 @@ fn cone_is_built_only_when_asked_and_round_trips_through_a_bundle() {
     let out = dir.path().join("plain");
     let m = mapgen::write_bundle(hf.clone(), &out, &o, &|_| {}).unwrap();
     assert!(m.maps.iter().all(|e| e.kind != MapKind::Cone));
-    assert!(mapgen::read_bundle(&out).unwrap().cone.is_none());
+    assert!(mapgen::read_bundle(&out).unwrap().maps.cone.is_none());
     assert!(compute_maps(&hf, &o).unwrap().cone.is_none());
 
     o.maps.push(MapKind::Cone);
@@ -226,7 +226,7 @@ fn cone_is_built_only_when_asked_and_round_trips_through_a_bundle() {
     assert_eq!(e.file, "cone.png");
     assert_eq!(e.channels.len(), 1);
     let b = mapgen::read_bundle(&out).unwrap();
-    assert_eq!(b.cone, compute_maps(&hf, &o).unwrap().cone);
+    assert_eq!(b.maps.cone, compute_maps(&hf, &o).unwrap().cone);
     mapgen::verify_bundle(&out).unwrap();
 }
 

@@ -101,11 +101,11 @@ proptest! {
                                          ut in prop::collection::vec(-1.0f32..=1.0, 64)) {
         let c = &cases()[case];
         let b = &c.b;
-        let (w, h) = (b.width, b.height);
-        let heights = b.heights.as_ref().unwrap();
-        let dil = b.dilation.as_ref().unwrap();
-        let ero = b.erosion.as_ref().unwrap();
-        let k = nearest(w, h, b.border, ps, pt);
+        let (w, h) = (b.maps.width, b.maps.height);
+        let heights = b.maps.heights.as_ref().unwrap();
+        let dil = b.maps.dilation.as_ref().unwrap();
+        let ero = b.maps.erosion.as_ref().unwrap();
+        let k = nearest(w, h, b.maps.border, ps, pt);
         for (ch, &delta) in dil.deltas_f64.iter().enumerate() {
             let d = delta as f32;
             // random points, plus the box's corners and edge midpoints
@@ -113,9 +113,9 @@ proptest! {
             for a in [-1.0f32, 0.0, 1.0] { for bb in [-1.0f32, 0.0, 1.0] { offs.push((a, bb)); } }
             for (a, bb) in offs {
                 let (qs, qt) = (ps + a * d, pt + bb * d);
-                let m = bilinear(heights, w, h, b.border, qs, qt);
-                prop_assert!(m <= dil.texels[k][ch], "M({qs},{qt})={m} > D={} δ={delta} {:?}", dil.texels[k][ch], b.border);
-                prop_assert!(m >= ero.texels[k][ch], "M({qs},{qt})={m} < E={} δ={delta} {:?}", ero.texels[k][ch], b.border);
+                let m = bilinear(heights, w, h, b.maps.border, qs, qt);
+                prop_assert!(m <= dil.texels[k][ch], "M({qs},{qt})={m} > D={} δ={delta} {:?}", dil.texels[k][ch], b.maps.border);
+                prop_assert!(m >= ero.texels[k][ch], "M({qs},{qt})={m} < E={} δ={delta} {:?}", ero.texels[k][ch], b.maps.border);
             }
         }
     }
@@ -127,12 +127,12 @@ proptest! {
 fn smaller_radius_breaks_the_bound() {
     let c = &cases()[1]; // png16, clamp
     let b = &c.b;
-    let (w, h) = (b.width, b.height);
-    let heights = b.heights.as_ref().unwrap();
+    let (w, h) = (b.maps.width, b.maps.height);
+    let heights = b.maps.heights.as_ref().unwrap();
     let delta = 0.07f32;
     let r = mapgen::radius(delta as f64, w);
     let rt = mapgen::radius(delta as f64, h);
-    let (small, _) = mapgen::max_min_2d(heights, w, h, r - 1, rt - 1, b.border);
+    let (small, _) = mapgen::max_min_2d(heights, w, h, r - 1, rt - 1, b.maps.border);
     let mut broken = 0;
     for j in 0..h {
         for i in 0..w {
@@ -154,8 +154,15 @@ fn smaller_radius_breaks_the_bound() {
                     (0.0, 1.0),
                     (0.0, -1.0),
                 ] {
-                    let m = bilinear(heights, w, h, b.border, ps + a * delta, pt + bb * delta);
-                    if m > small[nearest(w, h, b.border, ps, pt)] {
+                    let m = bilinear(
+                        heights,
+                        w,
+                        h,
+                        b.maps.border,
+                        ps + a * delta,
+                        pt + bb * delta,
+                    );
+                    if m > small[nearest(w, h, b.maps.border, ps, pt)] {
                         broken += 1;
                     }
                 }

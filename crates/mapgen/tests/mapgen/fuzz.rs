@@ -1310,27 +1310,30 @@ fn copy_dir(from: &Path, to: &Path) {
 /// What an accepted bundle must satisfy.
 fn bundle_ok(b: &mapgen::Bundle) -> Result<(), TestCaseError> {
     let m = &b.manifest;
-    prop_assert_eq!((b.width, b.height), (m.width as usize, m.height as usize));
-    let n = b.width * b.height;
-    prop_assert!(b.depth.is_finite() && b.depth > 0.0);
-    if let Some(hs) = &b.heights {
+    prop_assert_eq!(
+        (b.maps.width, b.maps.height),
+        (m.width as usize, m.height as usize)
+    );
+    let n = b.maps.width * b.maps.height;
+    prop_assert!(b.maps.depth.is_finite() && b.maps.depth > 0.0);
+    if let Some(hs) = &b.maps.heights {
         prop_assert_eq!(hs.len(), n);
         prop_assert!(hs.iter().all(|h| h.is_finite() && (0.0..=1.0).contains(h)));
     }
-    if let Some(ns) = &b.normals {
+    if let Some(ns) = &b.maps.normals {
         prop_assert_eq!(ns.len(), n);
         prop_assert!(ns.iter().flatten().all(|x| x.is_finite()));
     }
-    for (z, up) in [(&b.dilation, true), (&b.erosion, false)] {
+    for (z, up) in [(&b.maps.dilation, true), (&b.maps.erosion, false)] {
         let Some(z) = z else { continue };
-        prop_assert_eq!((z.width, z.height), (b.width, b.height));
+        prop_assert_eq!((z.width, z.height), (b.maps.width, b.maps.height));
         prop_assert_eq!(z.texels.len(), n);
         let c = z.channels();
         prop_assert!((1..=4).contains(&c));
         prop_assert!(z.deltas_f64.iter().all(|d| *d > 0.0 && *d <= 1.0));
         for (k, t) in z.texels.iter().enumerate() {
             prop_assert!(t[..c].iter().all(|x| x.is_finite()), "texel {k}");
-            if let Some(hs) = &b.heights {
+            if let Some(hs) = &b.maps.heights {
                 let ordered = t[..c]
                     .iter()
                     .all(|&x| if up { x >= hs[k] } else { x <= hs[k] });
@@ -1435,7 +1438,7 @@ fn ktx2_bundle_seeds(root: &Path) -> Vec<PathBuf> {
         let dir = root.join(format!("kseed{k}"));
         write_bundle(hf, &dir, &o, &|_| {}).unwrap();
         let b = read_bundle(&dir).expect("a valid KTX2 seed bundle reads");
-        assert!(!b.mips.is_empty(), "a KTX2 seed has mip levels");
+        assert!(!b.maps.mips.is_empty(), "a KTX2 seed has mip levels");
         out.push(dir);
     }
     out
@@ -1600,10 +1603,11 @@ fn bundle_map_samples_outside_zero_one_are_refused() {
         let p = b.join("height_normal.tiff");
         let mut s: Vec<f32> = read_bundle(&b)
             .unwrap()
+            .maps
             .normals
             .unwrap()
             .iter()
-            .zip(read_bundle(&b).unwrap().heights.unwrap())
+            .zip(read_bundle(&b).unwrap().maps.heights.unwrap())
             .flat_map(|(n, h)| {
                 [
                     (n[0] + 1.0) / 2.0,

@@ -356,8 +356,13 @@ fn zone_levels(bd: &mapgen::Bundle, kind: MapKind) -> Vec<Level> {
         }
         .unwrap()
     };
-    std::iter::once(z(&pick(&bd.dilation, &bd.erosion)))
-        .chain(bd.mips.iter().map(|m| z(&pick(&m.dilation, &m.erosion))))
+    std::iter::once(z(&pick(&bd.maps.dilation, &bd.maps.erosion)))
+        .chain(
+            bd.maps
+                .mips
+                .iter()
+                .map(|m| z(&pick(&m.dilation, &m.erosion))),
+        )
         .collect()
 }
 
@@ -394,9 +399,9 @@ fn zone_maps_flattened_to_the_height_are_refused_in_every_format() {
             let bd = read_bundle(&b).unwrap_or_else(|e| panic!("{name}: honest bundle: {e}"));
             let mut levels = zone_levels(&bd, kind);
             let hs = if level == 0 {
-                bd.heights.clone().unwrap()
+                bd.maps.heights.clone().unwrap()
             } else {
-                bd.mips[level - 1].heights.clone().unwrap()
+                bd.maps.mips[level - 1].heights.clone().unwrap()
             };
             let c = levels[level].2;
             levels[level].3 = hs.iter().flat_map(|&x| vec![x; c]).collect();
@@ -434,7 +439,7 @@ fn plateau_and_spike() -> (usize, usize, Vec<f32>) {
 }
 
 fn cone_level(bd: &mapgen::Bundle) -> Vec<Level> {
-    let c = bd.cone.as_ref().unwrap();
+    let c = bd.maps.cone.as_ref().unwrap();
     vec![(c.width, c.height, 1, c.roots.clone())]
 }
 
@@ -475,7 +480,7 @@ fn widened_cones_where_the_slope_is_flat_are_refused() {
             "{name}: the spike narrows the far cones"
         );
         assert!(mapgen::cone_violates_slope(
-            bd.heights.as_ref().unwrap(),
+            bd.maps.heights.as_ref().unwrap(),
             w,
             h,
             Border::Clamp,
@@ -520,7 +525,7 @@ fn a_maxmip_level_from_another_image_is_refused() {
             Border::Wrap,
         );
         let bd = read_bundle(&b).unwrap();
-        let mut atlas = bd.maxmip.as_ref().unwrap().to_atlas();
+        let mut atlas = bd.maps.maxmip.as_ref().unwrap().to_atlas();
         // Level 1 starts at row h: raise its first texel to 1.
         atlas[h * w] = 1.0;
         rewrite_map(

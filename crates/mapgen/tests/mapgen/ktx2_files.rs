@@ -167,7 +167,7 @@ fn read_back(src: Option<&Path>, w: usize, h: usize, formats: &[Format]) {
             h,
             &opts(twin(format), true, false, border),
         );
-        assert_eq!(reference.mips.len() + 1, mip_levels(w, h) as usize);
+        assert_eq!(reference.maps.mips.len() + 1, mip_levels(w, h) as usize);
         for zstd in [false, true] {
             let name = format!("{}-{zstd}", format.name());
             let b = bundle_of(
@@ -332,7 +332,7 @@ fn mips_as_extra_files_and_manifests_without_levels() {
     )
     .unwrap();
     let plain = read_bundle(&b.dir).unwrap();
-    assert!(plain.mips.is_empty());
+    assert!(plain.maps.mips.is_empty());
     assert!(plain.manifest.maps.iter().all(|e| e.levels.is_empty()));
     let json = std::fs::read_to_string(b.dir.join("manifest.json")).unwrap();
     assert!(!json.contains("levels"), "{json}");
@@ -576,11 +576,11 @@ fn maxmip_and_cone_maps_in_ktx2_and_with_mips() {
                 reference.clone().into_maps(),
                 "{name}"
             );
-            let ref_mm = reference.maxmip.clone().expect("reference pyramid");
-            let ref_cone = reference.cone.clone().expect("reference cone map");
-            assert_eq!(b.maxmip.as_ref(), Some(&ref_mm), "{name}");
-            assert_eq!(b.cone.as_ref(), Some(&ref_cone), "{name}");
-            assert_eq!(b.mips.len() + 1, mip_levels(w, h) as usize, "{name}");
+            let ref_mm = reference.maps.maxmip.clone().expect("reference pyramid");
+            let ref_cone = reference.maps.cone.clone().expect("reference cone map");
+            assert_eq!(b.maps.maxmip.as_ref(), Some(&ref_mm), "{name}");
+            assert_eq!(b.maps.cone.as_ref(), Some(&ref_cone), "{name}");
+            assert_eq!(b.maps.mips.len() + 1, mip_levels(w, h) as usize, "{name}");
             for (kind, rows) in [(MapKind::MaxMip, atlas_rows(w, h)), (MapKind::Cone, h)] {
                 let e = b.manifest.maps.iter().find(|e| e.kind == kind).unwrap();
                 assert_eq!(e.levels.len(), 1, "{name} {kind:?}");

@@ -143,10 +143,10 @@ fn bundle_round_trip_in_every_encoding() {
             assert!(json.contains("\"kind\": \"maxmip\""), "{json}");
             assert_eq!(e.encoding, fmt.encoding());
             let b = read_bundle(&out).unwrap();
-            assert_eq!(b.maxmip, mem.maxmip, "{fmt:?} {border:?}");
+            assert_eq!(b.maps.maxmip, mem.maxmip, "{fmt:?} {border:?}");
             check(
-                b.maxmip.as_ref().unwrap(),
-                b.heights.as_ref().unwrap(),
+                b.maps.maxmip.as_ref().unwrap(),
+                b.maps.heights.as_ref().unwrap(),
                 w,
                 h,
                 border,
@@ -160,7 +160,7 @@ fn bundle_round_trip_in_every_encoding() {
     let out = d.path().join("default");
     let m = write_bundle(hf, &out, &BuildOptions::default(), &|_| {}).unwrap();
     assert!(m.maps.iter().all(|e| e.kind != MapKind::MaxMip));
-    assert!(read_bundle(&out).unwrap().maxmip.is_none());
+    assert!(read_bundle(&out).unwrap().maps.maxmip.is_none());
 }
 
 /// A pyramid lowered by one code at one texel (file and manifest hash
@@ -191,7 +191,7 @@ fn verify_refuses_a_pyramid_that_does_not_bound() {
         )
         .unwrap();
         let b = read_bundle(&out).unwrap();
-        let mut atlas = b.maxmip.as_ref().unwrap().to_atlas();
+        let mut atlas = b.maps.maxmip.as_ref().unwrap().to_atlas();
         // Level 1 texel (1, 0) sits at column 1 of the first row below level 0.
         let k = h * w + 1;
         atlas[k] -= 1.0 / 65535.0;

@@ -73,14 +73,14 @@ fn every_format_round_trips() {
             let m = build(&input, &out, &opts, &noop).unwrap();
             assert_eq!(verify_bundle(&out).unwrap(), m);
             let b = read_bundle(&out).unwrap();
-            assert_eq!((b.width, b.height, b.border), (w, h, border));
+            assert_eq!((b.maps.width, b.maps.height, b.maps.border), (w, h, border));
             let enc = format.encoding();
-            let heights = b.heights.as_ref().unwrap();
+            let heights = b.maps.heights.as_ref().unwrap();
             for (k, v) in raw.iter().enumerate() {
                 let expect = requantize(enc, *v as f32 / 65535.0, Rounding::Nearest);
                 assert_eq!(heights[k], expect, "{format:?} height {k}");
             }
-            let normals = b.normals.as_ref().unwrap();
+            let normals = b.maps.normals.as_ref().unwrap();
             let tol = match enc {
                 Encoding::Unorm8 => 1.0 / 255.0 + 1e-6,
                 Encoding::F16 => 1e-3,
@@ -100,8 +100,8 @@ fn every_format_round_trips() {
                 }
             }
             for (zone, up) in [
-                (b.dilation.as_ref().unwrap(), true),
-                (b.erosion.as_ref().unwrap(), false),
+                (b.maps.dilation.as_ref().unwrap(), true),
+                (b.maps.erosion.as_ref().unwrap(), false),
             ] {
                 assert_eq!(zone.deltas_f64, vec![1.0 / 32.0, 0.1, 0.5]);
                 assert_eq!(zone.deltas, vec![1.0 / 32.0, 0.1f32.next_down(), 0.5]);
@@ -160,11 +160,17 @@ fn only_requested_maps_are_written() {
             assert_eq!(files, expect);
             let b = read_bundle(&out).unwrap();
             assert_eq!(
-                b.heights.is_some(),
+                b.maps.heights.is_some(),
                 opts.maps.contains(&MapKind::HeightNormal)
             );
-            assert_eq!(b.dilation.is_some(), opts.maps.contains(&MapKind::Dilation));
-            assert_eq!(b.erosion.is_some(), opts.maps.contains(&MapKind::Erosion));
+            assert_eq!(
+                b.maps.dilation.is_some(),
+                opts.maps.contains(&MapKind::Dilation)
+            );
+            assert_eq!(
+                b.maps.erosion.is_some(),
+                opts.maps.contains(&MapKind::Erosion)
+            );
             for e in &m.maps {
                 let want = if e.kind == MapKind::HeightNormal {
                     4
@@ -176,8 +182,8 @@ fn only_requested_maps_are_written() {
                 // above refuses a file whose channel count differs from the manifest.
                 let got = match e.kind {
                     MapKind::HeightNormal => 4,
-                    MapKind::Dilation => b.dilation.as_ref().unwrap().channels(),
-                    MapKind::Erosion => b.erosion.as_ref().unwrap().channels(),
+                    MapKind::Dilation => b.maps.dilation.as_ref().unwrap().channels(),
+                    MapKind::Erosion => b.maps.erosion.as_ref().unwrap().channels(),
                     // Not built here (tests/mapgen/maxmip.rs covers it).
                     MapKind::MaxMip => unreachable!("maxmip is not asked for"),
                     MapKind::Cone => 1,

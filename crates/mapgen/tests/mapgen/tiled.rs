@@ -72,20 +72,20 @@ fn check_tiles(out: &Path, whole: &Maps, what: &str) {
         verify_bundle(&dir).unwrap_or_else(|e| panic!("{what}: {e}"));
         let b = read_bundle(&dir).unwrap_or_else(|e| panic!("{what}: {e}"));
         let (tw, th) = (t.width as usize, t.height as usize);
-        assert_eq!((b.width, b.height), (tw, th), "{what}");
+        assert_eq!((b.maps.width, b.maps.height), (tw, th), "{what}");
         let at = |i: usize, j: usize| (t.y as usize + j) * w + t.x as usize + i;
         for j in 0..th {
             for i in 0..tw {
                 let (k, g) = (j * tw + i, at(i, j));
                 if let Some(hs) = &whole.heights {
                     assert_eq!(
-                        b.heights.as_ref().unwrap()[k].to_bits(),
+                        b.maps.heights.as_ref().unwrap()[k].to_bits(),
                         hs[g].to_bits(),
                         "{what} {} height ({i}, {j})",
                         t.dir
                     );
                     let (a, e) = (
-                        b.normals.as_ref().unwrap()[k],
+                        b.maps.normals.as_ref().unwrap()[k],
                         whole.normals.as_ref().unwrap()[g],
                     );
                     assert_eq!(
@@ -96,8 +96,8 @@ fn check_tiles(out: &Path, whole: &Maps, what: &str) {
                     );
                 }
                 for (name, tz, wz) in [
-                    ("dilation", &b.dilation, &whole.dilation),
-                    ("erosion", &b.erosion, &whole.erosion),
+                    ("dilation", &b.maps.dilation, &whole.dilation),
+                    ("erosion", &b.maps.erosion, &whole.erosion),
                 ] {
                     if let Some(wz) = wz {
                         let tz = tz.as_ref().unwrap();

@@ -181,9 +181,11 @@ pub fn run(n: usize, work_dir: &Path) -> Result<MapgenFigures, ReportError> {
         let bytes = dir_bytes(&out)?;
         let b = mapgen::read_bundle(&out)?;
         let stored = b
+            .maps
             .heights
             .ok_or_else(|| ReportError::Bundle(format!("{}: no height map", out.display())))?;
         let normals = b
+            .maps
             .normals
             .ok_or_else(|| ReportError::Bundle(format!("{}: no normal map", out.display())))?;
         let herr: Vec<f64> = stored

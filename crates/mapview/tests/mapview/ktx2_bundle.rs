@@ -61,8 +61,11 @@ fn same_image_from_every_bundle(backend: &str) -> Option<()> {
                 zstd,
             );
             let read = mapgen::read_bundle(&b).unwrap();
-            assert_eq!(read.mips.len() + 1, mapgen::mip_levels(512, 512) as usize);
-            assert!(read.maxmip.is_some() && read.cone.is_some());
+            assert_eq!(
+                read.maps.mips.len() + 1,
+                mapgen::mip_levels(512, 512) as usize
+            );
+            assert!(read.maps.maxmip.is_some() && read.maps.cone.is_some());
             (zstd, b)
         })
         .collect();

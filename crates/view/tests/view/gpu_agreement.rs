@@ -573,12 +573,18 @@ pub(crate) fn brick_bundle() -> (Surface, MapEncodings) {
     mapgen::build(input, &out, &opts, &|_| {}).unwrap();
     let b = mapgen::read_bundle(&out).unwrap();
     let enc = MapEncodings::from_manifest(&b.manifest);
-    let mut s = Surface::from_heights(b.width, b.height, b.border, b.heights.unwrap(), b.depth);
-    s.normals = b.normals;
-    s.dilation = b.dilation;
-    s.erosion = b.erosion;
-    s.maxmip = b.maxmip;
-    s.cone = b.cone;
+    let mut s = Surface::from_heights(
+        b.maps.width,
+        b.maps.height,
+        b.maps.border,
+        b.maps.heights.unwrap(),
+        b.maps.depth,
+    );
+    s.normals = b.maps.normals;
+    s.dilation = b.maps.dilation;
+    s.erosion = b.maps.erosion;
+    s.maxmip = b.maps.maxmip;
+    s.cone = b.maps.cone;
     (s, enc)
 }
 
@@ -677,17 +683,23 @@ fn cube_bundle() -> (Surface, MapEncodings) {
     mapgen::build(input, &out, &opts, &|_| {}).unwrap();
     let b = mapgen::read_bundle(&out).unwrap();
     let enc = MapEncodings::from_manifest(&b.manifest);
-    let heights = b.heights.unwrap();
+    let heights = b.maps.heights.unwrap();
     assert!(
         heights.iter().filter(|&&v| v == 1.0).count() > heights.len() / 10,
         "the inverted cube has a large plateau at exactly 1.0"
     );
-    let mut s = Surface::from_heights(b.width, b.height, b.border, heights, b.depth);
-    s.normals = b.normals;
-    s.dilation = b.dilation;
-    s.erosion = b.erosion;
-    s.maxmip = b.maxmip;
-    s.cone = b.cone;
+    let mut s = Surface::from_heights(
+        b.maps.width,
+        b.maps.height,
+        b.maps.border,
+        heights,
+        b.maps.depth,
+    );
+    s.normals = b.maps.normals;
+    s.dilation = b.maps.dilation;
+    s.erosion = b.maps.erosion;
+    s.maxmip = b.maps.maxmip;
+    s.cone = b.maps.cone;
     (s, enc)
 }
 

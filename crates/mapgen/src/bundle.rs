@@ -113,7 +113,7 @@ impl BuildOptions {
         self.maps.dedup();
         if self.maps.is_empty() {
             return Err(MapgenError::bad_params(
-                "--maps must name at least one of height-normal, dilation, erosion, cone",
+                "`maps` must name at least one of height-normal, dilation, erosion, cone",
             ));
         }
         if self.deltas.is_empty() || self.deltas.len() > 4 {
@@ -130,32 +130,32 @@ impl BuildOptions {
             return Err(MapgenError::bad_params(format!("δ {d} must lie in (0, 1]")));
         }
         if let Err(why) = check_depth(self.depth) {
-            return Err(MapgenError::bad_params(format!("--{why}")));
+            return Err(MapgenError::bad_params(format!("`depth` {why}")));
         }
         if let Some((lo, hi)) = self.decode.range {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return Err(MapgenError::bad_params(format!(
-                    "--range {lo}:{hi} needs finite LO < HI"
+                    "`range` {lo}:{hi} needs finite LO < HI"
                 )));
             }
             // −1e308:1e308: HI − LO overflows to ∞ and every height would be 0.
             if !(hi - lo).is_finite() {
                 return Err(MapgenError::bad_params(format!(
-                    "--range {lo:?}:{hi:?} is too wide: HI − LO overflows (must be a finite number)"
+                    "`range` {lo:?}:{hi:?} is too wide: HI − LO overflows (must be a finite number)"
                 )));
             }
         }
         if self.ktx2_zstd && !self.format.is_ktx2() {
             return Err(MapgenError::bad_params(format!(
-                "--ktx2-zstd needs a KTX2 --format (ktx2, ktx2-unorm8, ktx2-f16, ktx2-f32), not {}",
+                "`ktx2_zstd` needs a KTX2 `format` (ktx2, ktx2-unorm8, ktx2-f16, ktx2-f32), not {}",
                 self.format.name()
             )));
         }
         if self.decode.max_pixels == 0 {
-            return Err(MapgenError::bad_params("--max-pixels must be positive"));
+            return Err(MapgenError::bad_params("`max_pixels` must be positive"));
         }
         if self.decode.max_bytes == 0 {
-            return Err(MapgenError::bad_params("--max-bytes must be positive"));
+            return Err(MapgenError::bad_params("`max_bytes` must be positive"));
         }
         Ok(())
     }
@@ -1269,58 +1269,23 @@ impl Maps {
     }
 }
 
-/// A bundle read back: the manifest and every map decoded to f32 exactly as the
-/// GPU decodes it.
+/// A bundle read back: where it is, its manifest, and every map decoded to
+/// f32 exactly as the GPU decodes it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bundle {
     /// The bundle directory.
     pub dir: PathBuf,
     /// The parsed manifest.
     pub manifest: Manifest,
-    /// Texels per row.
-    pub width: usize,
-    /// Rows.
-    pub height: usize,
-    /// Border mode.
-    pub border: Border,
-    /// Displacement depth relative to the quad width.
-    pub depth: f32,
-    /// Convention of the stored normals (already undone in `normals`).
-    pub normal_convention: NormalConvention,
-    /// Stored heights in `[0, 1]` (the height-normal map's A), if present.
-    pub heights: Option<Vec<f32>>,
-    /// Normals in (s, t, up) axes (`2v − 1`, convention undone, not renormalized), if present.
-    pub normals: Option<Vec<[f32; 3]>>,
-    /// Dilation map, if present.
-    pub dilation: Option<ZoneMap>,
-    /// Erosion map, if present.
-    pub erosion: Option<ZoneMap>,
-    /// Mip levels 1, 2, … decoded and checked as level 0 (empty without mips).
-    /// For the LOD work: the view neither reads nor uploads them yet.
-    pub mips: Vec<Maps>,
-    /// Maximum mipmaps of the stored heights, if present.
-    pub maxmip: Option<crate::MaxMip>,
-    /// Cone map (decoded `√c` per texel), if present.
-    pub cone: Option<ConeMap>,
+    /// The decoded maps (level 0; its mip levels in `maps.mips`): what
+    /// [`compute_maps`] returns for the bundle's heights and options.
+    pub maps: Maps,
 }
 
 impl Bundle {
     /// The decoded maps without the manifest (what [`compute_maps`] returns).
     pub fn into_maps(self) -> Maps {
-        Maps {
-            width: self.width,
-            height: self.height,
-            border: self.border,
-            depth: self.depth,
-            normal_convention: self.normal_convention,
-            heights: self.heights,
-            normals: self.normals,
-            dilation: self.dilation,
-            erosion: self.erosion,
-            mips: self.mips,
-            maxmip: self.maxmip,
-            cone: self.cone,
-        }
+        self.maps
     }
 }
 
@@ -1332,13 +1297,14 @@ fn bad_data_owned(path: &Path, why: String) -> MapgenError {
 const MAX_MANIFEST_BYTES: u64 = 1 << 20;
 
 /// A depth the renderer can use: positive, and a normal f32 (it renders in f32;
-/// 1e-300 would become 0 and 1e300 infinity, both a blank image).
+/// 1e-300 would become 0 and 1e300 infinity, both a blank image). The error
+/// follows the depth's name (`depth` option, manifest `depth`).
 fn check_depth(d: f64) -> std::result::Result<(), String> {
     if d.is_finite() && (MIN_DEPTH..=MAX_DEPTH).contains(&(d as f32)) {
         Ok(())
     } else {
         Err(format!(
-            "depth {d} must be a positive number in [{MIN_DEPTH:e}, {MAX_DEPTH}] quad widths (mapgen::MIN_DEPTH..=MAX_DEPTH, the viewer's range: its f32 camera maths overflows beyond)"
+            "{d} must be a positive number in [{MIN_DEPTH:e}, {MAX_DEPTH}] quad widths (mapgen::MIN_DEPTH..=MAX_DEPTH, the viewer's range: its f32 camera maths overflows beyond)"
         ))
     }
 }
@@ -1455,7 +1421,7 @@ pub fn read_manifest_from(src: &dyn BundleSource) -> Result<Manifest> {
     if m.width == 0 || m.height == 0 {
         return Err(MapgenError::bad_data(&path, "zero width or height"));
     }
-    check_depth(m.depth).map_err(|why| MapgenError::bad_data(&path, why))?;
+    check_depth(m.depth).map_err(|why| MapgenError::bad_data(&path, format!("depth {why}")))?;
     if let Some(s) = &m.source {
         if (s.width, s.height) != (m.width, m.height) {
             return Err(MapgenError::bad_data(
@@ -2185,7 +2151,7 @@ fn check_read_budget(dir: &Path, m: &Manifest, limits: &ReadLimits) -> Result<()
         return Err(MapgenError::limits(
             &dir.join(MANIFEST_FILE),
             format!(
-                "reading this {}x{} bundle ({}) needs about {} MiB, over the budget of {} (raise --max-bytes)",
+                "reading this {}x{} bundle ({}) needs about {} MiB, over the budget of {} (raise `max_bytes`)",
                 m.width,
                 m.height,
                 maps.join(", "),
@@ -2328,18 +2294,20 @@ pub fn read_bundle_from(src: &dyn BundleSource, limits: &ReadLimits) -> Result<B
     } = all.remove(0);
     Ok(Bundle {
         dir: dir.to_path_buf(),
-        width: w,
-        height: h,
-        border: m.border,
-        depth: m.depth as f32,
-        normal_convention: m.normal.convention,
-        heights,
-        normals,
-        dilation,
-        erosion,
-        mips: all,
-        maxmip,
-        cone,
+        maps: Maps {
+            width: w,
+            height: h,
+            border: m.border,
+            depth: m.depth as f32,
+            normal_convention: m.normal.convention,
+            heights,
+            normals,
+            dilation,
+            erosion,
+            mips: all,
+            maxmip,
+            cone,
+        },
         manifest: m,
     })
 }
@@ -2380,7 +2348,7 @@ fn decode_map_file(
         per_pixel: 0,
         build: None,
         pixels_hint: "",
-        bytes_hint: "raise --max-bytes",
+        bytes_hint: "raise `max_bytes`",
     };
     let raw = read_raw(path, &data, &budget).map_err(|err| match err {
         MapgenError::Limits { ref reason, .. } if reason.contains("pixels exceeds") => {

@@ -754,11 +754,7 @@ const FLAGS: &[(&str, &str)] = &[
 /// [`FLAGS`] (`` `max_bytes` ``) becomes its flag (`--max-bytes`); any other
 /// backticked text (a value, a file name) is left as it is.
 fn with_flags(msg: &str) -> String {
-    let mut out = msg.to_string();
-    for (field, flag) in FLAGS {
-        out = out.replace(&format!("`{field}`"), flag);
-    }
-    out
+    mapgen::with_flags(msg, FLAGS)
 }
 
 /// Prints one error line on stderr, library messages' fields as flags

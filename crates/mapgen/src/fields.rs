@@ -38,3 +38,13 @@ pub const OPTION_FIELDS: &[&str] = &[
     // ReadLimits (and `max_bytes`)
     "full",
 ];
+
+/// `msg` with every `` `field` `` of `flags` replaced by the front end's
+/// spelling of it (`("max_bytes", "--max-bytes")`); any other backticked
+/// text (a value, a file name, a method) is left as it is. Each command-line
+/// tool keeps its own table and prints every error through this.
+pub fn with_flags(msg: &str, flags: &[(&str, &str)]) -> String {
+    flags.iter().fold(msg.to_string(), |out, (field, flag)| {
+        out.replace(&format!("`{field}`"), flag)
+    })
+}

@@ -94,7 +94,7 @@ pub use decode::{
 };
 pub use encode::{write_map, Format, MapImage};
 pub use error::{MapgenError, Result};
-pub use fields::OPTION_FIELDS;
+pub use fields::{with_flags, OPTION_FIELDS};
 pub use manifest::{Manifest, MapKind, TileOf};
 pub use maxmip::{atlas_rows, level_sizes, MaxLevel, MaxMip};
 pub use mips::{children, downsample_heights, downsample_normals, mip_levels, mip_size};

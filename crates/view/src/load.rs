@@ -23,7 +23,7 @@ pub enum LoadError {
     #[error("depth must be a positive finite number, got {0}")]
     Depth(f32),
     /// Level of detail asked of a bundle built without mip chains.
-    #[error("bundle {0}: no mip levels for `lod` (rebuild it with mip levels: mapgen's `mips` option, or a KTX2 format)")]
+    #[error("bundle {0}: no mip levels for `lod` (rebuild the bundle with `mips`, or with a KTX2 `format`)")]
     NoMips(std::path::PathBuf),
     /// A mip level without heights (a bundle reader invariant broken).
     #[error("bundle {0}: mip level {1} has no heights")]

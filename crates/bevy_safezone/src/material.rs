@@ -40,9 +40,9 @@ use bevy::render::render_resource::{
     AsBindGroup, RenderPipelineDescriptor, ShaderType, SpecializedMeshPipelineError,
 };
 use bevy::shader::{ShaderDefVal, ShaderRef};
-use view::{MarchParams, Method, Skips};
 use view::low_level::march::ZoneMode;
 use view::wgsl::{ShaderVariant, ShadingOptions};
+use view::{MarchParams, Method, Skips};
 
 use crate::asset::SafezoneBundle;
 use crate::shaders::MATERIAL_SHADER;

@@ -20,11 +20,14 @@ use bevy_safezone::{
     MarchMethod, MarchSettings, SafezoneBundle, SafezoneExtension, SafezoneMaterial, SafezonePlugin,
 };
 use mapgen::{BuildOptions, Format, MapKind};
-use view::{MarchParams, Skips};
 use view::cpu::march;
+use view::{MarchParams, Skips};
 
 const N: u32 = 128;
 const DEPTH: f64 = 0.12;
+/// The ordinary cube half-sunk into the floor: centre and side (world
+/// units; the floor's top is y = 0, its deepest point y = −DEPTH).
+const CUBE: ([f32; 3], f32) = ([0.12, -0.07, 0.02], 0.24);
 
 fn write_heightmap(path: &Path) {
     let s = 64u32;
@@ -86,8 +89,9 @@ fn uv_image() -> Image {
     img
 }
 
-/// Renders the scene with `method` and `msaa`; the target's sRGB bytes.
-fn render(root: &Path, method: MarchMethod, msaa: Msaa) -> Vec<u8> {
+/// Renders the scene with `method` and `msaa` (with `cube`, the ordinary
+/// cube [`CUBE`] in unlit magenta); the target's sRGB bytes.
+fn render(root: &Path, method: MarchMethod, msaa: Msaa, cube: bool) -> Vec<u8> {
     let mut app = App::new();
     // Report, do not panic on, a system whose resource is missing (the
     // minimal feature set leaves some out); the first such is printed.
@@ -137,6 +141,23 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa) -> Vec<u8> {
         .resource_mut::<Assets<Mesh>>()
         .add(Plane3d::default().mesh().size(1.0, 1.0));
     world.spawn((Floor, Mesh3d(mesh), Transform::IDENTITY));
+    if cube {
+        let m = world
+            .resource_mut::<Assets<Mesh>>()
+            .add(Cuboid::new(CUBE.1, CUBE.1, CUBE.1).mesh());
+        let c = world
+            .resource_mut::<Assets<StandardMaterial>>()
+            .add(StandardMaterial {
+                unlit: true,
+                base_color: Color::srgb(1.0, 0.0, 1.0),
+                ..Default::default()
+            });
+        world.spawn((
+            Mesh3d(m),
+            MeshMaterial3d(c),
+            Transform::from_translation(CUBE.0.into()),
+        ));
+    }
     world.spawn((
         Camera3d::default(),
         Tonemapping::None,
@@ -226,8 +247,37 @@ fn srgb_to_linear(v: u8) -> f32 {
     }
 }
 
-/// The CPU reference of every pixel: Some(uv) for a hit.
-fn reference(dir: &Path, method: MarchMethod) -> Vec<Option<[f32; 2]>> {
+/// What a pixel of the reference shows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Px {
+    /// The displaced floor at this uv.
+    Floor([f32; 2]),
+    /// The ordinary cube.
+    Cube,
+    /// Nothing (the clear colour).
+    Miss,
+}
+
+/// The ray parameter of the first intersection of `o + t·d` with the cube
+/// [`CUBE`] (a slab test in world space), if any in front of `o`.
+fn cube_t(o: Vec3, d: Vec3) -> Option<f32> {
+    let (c, side) = (Vec3::from(CUBE.0), CUBE.1);
+    let (lo, hi) = (c - Vec3::splat(side / 2.0), c + Vec3::splat(side / 2.0));
+    let (mut t0, mut t1) = (0.0f32, f32::INFINITY);
+    for k in 0..3 {
+        let (a, b) = ((lo[k] - o[k]) / d[k], (hi[k] - o[k]) / d[k]);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    (t0 <= t1).then_some(t0)
+}
+
+/// The CPU reference of every pixel: the floor's hit (the library's CPU
+/// marcher) or, with `cube`, the cube where it is nearer along the ray; and
+/// whether the pixel's ray meets the cube at all (behind the floor or not),
+/// and whether the cube it shows lies below the floor's flat top (y = 0,
+/// the mesh's own depth: a material that wrote no depth would hide it).
+fn reference_scene(dir: &Path, method: MarchMethod, cube: bool) -> Vec<(Px, bool, bool)> {
     let surface = view::load_surface(dir, None).unwrap();
     let s = MarchSettings::default();
     let params = MarchParams::new(s.samples, s.refine, Skips::Count(s.skips)).unwrap();
@@ -255,16 +305,42 @@ fn reference(dir: &Path, method: MarchMethod) -> Vec<Option<[f32; 2]>> {
                 .filter(|r| r.entry[2] >= 1.0)
                 .and_then(|r| {
                     let res = march(&surface, &r, method.method(), &params);
-                    res.hit.then_some([res.point[0], res.point[1]])
+                    res.hit.then_some(res.point)
                 });
-            out.push(hit);
+            // The floor's hit back in world space (x = s − ½, z = t − ½,
+            // y = (h − 1)·depth) and its parameter along this ray.
+            let floor_t = hit.map(|p| {
+                let w = Vec3::new(p[0] - 0.5, (p[2] - 1.0) * depth, p[1] - 0.5);
+                (w - near).dot(d) / d.length_squared()
+            });
+            let cube_t = if cube { cube_t(near, d) } else { None };
+            let px = match (hit, floor_t, cube_t) {
+                (_, Some(f), Some(c)) if c < f => Px::Cube,
+                (Some(p), Some(_), _) => Px::Floor([p[0], p[1]]),
+                (_, None, Some(_)) => Px::Cube,
+                _ => Px::Miss,
+            };
+            let top_t = -near.y / d.y;
+            let below_top = px == Px::Cube && cube_t.is_some_and(|c| c > top_t);
+            out.push((px, cube_t.is_some(), below_top));
         }
     }
     out
 }
 
-fn check(method: MarchMethod, msaa: Msaa) {
-    let tmp = crate::tmp::TempDir::new();
+/// The CPU reference of every pixel without the cube: Some(uv) for a hit.
+fn reference(dir: &Path, method: MarchMethod) -> Vec<Option<[f32; 2]>> {
+    reference_scene(dir, method, false)
+        .into_iter()
+        .map(|(p, _, _)| match p {
+            Px::Floor(uv) => Some(uv),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The bundle of the tests, built into `tmp`.
+fn build_bundle(tmp: &crate::tmp::TempDir) -> std::path::PathBuf {
     let src = tmp.path().join("h.png");
     write_heightmap(&src);
     let dir = tmp.path().join("b.safezone");
@@ -279,8 +355,14 @@ fn check(method: MarchMethod, msaa: Msaa) {
     opts.format = Format::Png16;
     opts.depth = DEPTH;
     mapgen::build(&src, &dir, &opts, &|_| {}).unwrap();
+    dir
+}
+
+fn check(method: MarchMethod, msaa: Msaa) {
+    let tmp = crate::tmp::TempDir::new();
+    let dir = build_bundle(&tmp);
     let want = reference(&dir, method);
-    let got = render(tmp.path(), method, msaa);
+    let got = render(tmp.path(), method, msaa, false);
     let (mut agree, mut mask_bad, mut uv_bad, mut hits) = (0usize, 0usize, 0usize, 0usize);
     let mut cpu_only = 0usize;
     for (k, w) in want.iter().enumerate() {
@@ -323,4 +405,72 @@ fn gpu_displaced_plane_agrees_with_the_cpu_marcher_relief_msaa1() {
 #[cfg_attr(not(safezone_gpu), ignore = "needs a Vulkan driver (safezone_gpu)")]
 fn gpu_displaced_plane_agrees_with_the_cpu_marcher_zones_msaa4() {
     check(MarchMethod::Zones, Msaa::Sample4);
+}
+
+/// Done-when of issue 18: the ordinary cube half-sunk into the displaced
+/// floor is hidden exactly where the reference's displaced surface is in
+/// front of it — the depth the material writes is the hit's, tested against
+/// the cube's rasterized depth — at MSAA 1 and 4 (≥ 99% of the pixels; the
+/// rest are MSAA-resolved and grid-sampled edge pixels).
+fn check_sunk_cube(method: MarchMethod, msaa: Msaa) {
+    let tmp = crate::tmp::TempDir::new();
+    let dir = build_bundle(&tmp);
+    let want = reference_scene(&dir, method, true);
+    let got = render(tmp.path(), method, msaa, true);
+    let (mut agree, mut cube_px, mut hidden) = (0usize, 0usize, 0usize);
+    let below_top = want.iter().filter(|w| w.2).count();
+    let mut below_top_agree = 0usize;
+    for (k, (w, on_cube_ray, below)) in want.iter().enumerate() {
+        let p = &got[4 * k..4 * k + 4];
+        let seen = if p[2] > 128 && p[0] > 128 && p[1] < 60 {
+            Px::Cube
+        } else if p[2] > 128 && p[0] < 60 && p[1] < 60 {
+            Px::Miss
+        } else {
+            Px::Floor([0.0; 2])
+        };
+        let same = match (w, seen) {
+            (Px::Floor(_), Px::Floor(_)) => true,
+            (a, b) => *a == b,
+        };
+        agree += usize::from(same);
+        below_top_agree += usize::from(same && *below);
+        cube_px += usize::from(*w == Px::Cube);
+        // The cube behind the displaced floor on this ray: the floor hides it.
+        hidden += usize::from(*on_cube_ray && matches!(w, Px::Floor(_)));
+    }
+    let total = want.len();
+    eprintln!(
+        "sunk cube, {} {msaa:?}: {agree}/{total} agree ({cube_px} cube pixels, {hidden} where the floor hides it, {below_top} of the cube below the floor's flat top ({below_top_agree} agree), in the reference)",
+        method.name()
+    );
+    assert!(cube_px > total / 50, "the cube is in view: {cube_px}");
+    assert!(
+        hidden > total / 100,
+        "the floor hides part of the cube: {hidden}"
+    );
+    // Where it matters: the cube seen below the floor's flat top. A
+    // material that wrote no depth (the mesh's, the flat top's) would hide
+    // every one of these; the hit's depth shows all but edge pixels.
+    assert!(
+        below_top > 50,
+        "cube visible below the flat top: {below_top}"
+    );
+    assert!(
+        below_top_agree as f64 >= 0.95 * below_top as f64,
+        "cube below the flat top: {below_top_agree}/{below_top} agree"
+    );
+    assert!(agree as f64 >= 0.99 * total as f64, "{agree}/{total}");
+}
+
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "needs a Vulkan driver (safezone_gpu)")]
+fn the_sunk_cube_is_hidden_where_the_displaced_floor_is_in_front_msaa1() {
+    check_sunk_cube(MarchMethod::Zones, Msaa::Off);
+}
+
+#[test]
+#[cfg_attr(not(safezone_gpu), ignore = "needs a Vulkan driver (safezone_gpu)")]
+fn the_sunk_cube_is_hidden_where_the_displaced_floor_is_in_front_msaa4() {
+    check_sunk_cube(MarchMethod::Relief, Msaa::Sample4);
 }

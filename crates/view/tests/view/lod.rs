@@ -405,7 +405,7 @@ fn lod_without_mips_is_a_one_line_error_naming_the_bundle() {
     let msg = e.to_string();
     assert!(!msg.contains('\n'), "{msg}");
     assert!(
-        msg.contains(&dir.display().to_string()) && msg.contains("--mips"),
+        msg.contains(&dir.display().to_string()) && msg.contains("`mips`") && !msg.contains("--"),
         "{msg}"
     );
     // Without --lod the same bundle loads, and a mips bundle loads without

@@ -2,7 +2,8 @@
 //! light with shadows.
 //!
 //! ```text
-//! cargo run --release --example scene -- [BUNDLE] [--method NAME] [--screenshot FILE --frames N]
+//! cargo run --release --example scene -- [BUNDLE] [--method NAME] [--bevy-parallax occlusion|relief]
+//!     [--screenshot FILE --frames N]
 //! ```
 //!
 //! `BUNDLE` is a bundle directory (default: one built from
@@ -10,7 +11,10 @@
 //! `--screenshot` it renders headless into an image (no window: works on
 //! lavapipe, `xvfb-run` not needed) and writes it as PNG after `--frames`
 //! frames (default 8). Without it, the `window` feature opens a window (M:
-//! next method, arrows: orbit).
+//! next method, B: Bevy's own parallax (occlusion) on the same floor and
+//! back, arrows: orbit). `--bevy-parallax` starts with Bevy's parallax
+//! (`StandardMaterial` with the bundle's `#parallax_depth` and
+//! `#parallax_normal`, `SafezoneBundle::stock_parallax_material`).
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -32,6 +36,8 @@ use bevy_safezone::{
 struct Args {
     bundle: PathBuf,
     method: MarchMethod,
+    /// Bevy's own parallax instead of the safezone material.
+    stock: Option<bevy::pbr::ParallaxMappingMethod>,
     screenshot: Option<PathBuf>,
     frames: u32,
 }
@@ -39,7 +45,7 @@ struct Args {
 const SIZE: u32 = 512;
 
 fn usage(msg: &str) -> ! {
-    eprintln!("scene: {msg}\nusage: scene [BUNDLE] [--method NAME] [--screenshot FILE --frames N]");
+    eprintln!("scene: {msg}\nusage: scene [BUNDLE] [--method NAME] [--bevy-parallax occlusion|relief] [--screenshot FILE --frames N]");
     std::process::exit(2);
 }
 
@@ -47,6 +53,7 @@ fn parse() -> (Args, Option<PathBuf>) {
     let mut bundle = None;
     let mut method = MarchMethod::Relief;
     let mut screenshot = None;
+    let mut stock = None;
     let mut frames = 8;
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
@@ -57,6 +64,13 @@ fn parse() -> (Args, Option<PathBuf>) {
                     .into_iter()
                     .find(|m| m.name() == n)
                     .unwrap_or_else(|| usage(&format!("unknown method `{n}`")));
+            }
+            "--bevy-parallax" => {
+                stock = Some(match it.next().as_deref() {
+                    Some("occlusion") => bevy::pbr::ParallaxMappingMethod::Occlusion,
+                    Some("relief") => bevy::pbr::ParallaxMappingMethod::Relief { max_steps: 5 },
+                    _ => usage("--bevy-parallax needs occlusion or relief"),
+                })
             }
             "--screenshot" => {
                 screenshot = Some(PathBuf::from(
@@ -102,6 +116,7 @@ fn parse() -> (Args, Option<PathBuf>) {
         Args {
             bundle,
             method,
+            stock,
             screenshot,
             frames,
         },
@@ -193,7 +208,18 @@ fn setup(
     commands.insert_resource(Loading(server.load(path.0.clone())));
     commands.spawn((
         Floor,
-        Mesh3d(meshes.add(Plane3d::default().mesh().size(2.0, 2.0))),
+        // Tangents for Bevy's normal-mapped parallax (B); the safezone
+        // material takes its frame from derivatives and ignores them.
+        Mesh3d(
+            meshes.add(
+                Plane3d::default()
+                    .mesh()
+                    .size(2.0, 2.0)
+                    .build()
+                    .with_generated_tangents()
+                    .expect("a plane has uvs and normals"),
+            ),
+        ),
         Transform::IDENTITY,
     ));
     // An ordinary cube half-sunk into the floor.
@@ -254,6 +280,7 @@ fn make_material(
     args: Res<Args>,
     floor: Query<Entity, With<Floor>>,
     mut materials: ResMut<Assets<SafezoneMaterial>>,
+    mut std_materials: ResMut<Assets<StandardMaterial>>,
     mut exit: MessageWriter<AppExit>,
 ) {
     let Some(loading) = loading else { return };
@@ -275,11 +302,26 @@ fn make_material(
         perceptual_roughness: 0.8,
         ..Default::default()
     };
+    if let Some(pm) = args.stock {
+        let h = std_materials.add(bundle.stock_parallax_material(base, pm));
+        for e in &floor {
+            commands
+                .entity(e)
+                .remove::<MeshMaterial3d<SafezoneMaterial>>()
+                .insert(MeshMaterial3d(h.clone()));
+        }
+        println!("scene: {} with Bevy's parallax ({pm:?})", bundle.label);
+        commands.remove_resource::<Loading>();
+        return;
+    }
     match SafezoneExtension::material(base, bundle, &settings) {
         Ok(m) => {
             let h = materials.add(m);
             for e in &floor {
-                commands.entity(e).insert(MeshMaterial3d(h.clone()));
+                commands
+                    .entity(e)
+                    .remove::<MeshMaterial3d<StandardMaterial>>()
+                    .insert(MeshMaterial3d(h.clone()));
             }
             println!("scene: {} with method {}", bundle.label, args.method.name());
         }
@@ -344,7 +386,7 @@ fn write_png(path: &Path, rgba: &[u8]) -> Result<(), String> {
         .map_err(|e| e.to_string())
 }
 
-/// M: next method; arrows: orbit (window mode).
+/// M: next method; B: Bevy's parallax and back; arrows: orbit (window mode).
 fn controls(
     keys: Option<Res<ButtonInput<KeyCode>>>,
     mut args: ResMut<Args>,
@@ -361,6 +403,14 @@ fn controls(
             .position(|&m| m == args.method)
             .unwrap_or(0);
         args.method = MarchMethod::ALL[(k + 1) % MarchMethod::ALL.len()];
+        args.stock = None;
+        commands.insert_resource(Loading(server.load(path.0.clone())));
+    }
+    if keys.just_pressed(KeyCode::KeyB) {
+        args.stock = match args.stock {
+            None => Some(bevy::pbr::ParallaxMappingMethod::Occlusion),
+            Some(_) => None,
+        };
         commands.insert_resource(Loading(server.load(path.0.clone())));
     }
     let dt = time.delta_secs();

@@ -25,6 +25,21 @@
 //! Unorm8 values decode exactly (`v/255`); every other encoding (unorm16,
 //! f16, f32) is uploaded as f32, which holds each decoded value exactly and
 //! needs no device feature. The shaders read them with `textureLoad` only.
+//!
+//! **Bevy's own parallax inputs** come with every bundle too, derived from
+//! the height-normal map at load time (no extra files), so the same asset
+//! works with an unmodified `StandardMaterial` as a fallback
+//! ([`SafezoneBundle::stock_parallax_material`]):
+//!
+//! | sub-asset | format | texel |
+//! |---|---|---|
+//! | `#parallax_depth` | `R8Unorm` (unorm8 bundles) or `R16Float` (filterable, as Bevy's sampler needs) | `1 − h`: white = deepest, linear |
+//! | `#parallax_normal` | `Rgba8Unorm` (linear) | `((n_s + 1)/2, (1 − n_t)/2, (n_up + 1)/2, 1)` |
+//!
+//! The normal map is in Bevy's convention (glTF's, "OpenGL"): Bevy negates
+//! mikktspace's bitangent sign, so its tangent-space Y points along
+//! decreasing v — up the image — while the bundle's `t` axis runs down the
+//! rows (increasing v); hence `−n_t`. Both carry the bundle's mip chain.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -69,6 +84,33 @@ pub struct SafezoneBundle {
     pub cone: Option<Handle<Image>>,
     /// Mip levels of the height and zone images (1 without mips).
     pub levels: u32,
+    /// Bevy's parallax depth map, `1 − h` (`#parallax_depth`, module docs).
+    pub parallax_depth: Handle<Image>,
+    /// The normal map in Bevy's tangent-space convention (`#parallax_normal`).
+    pub parallax_normal: Handle<Image>,
+}
+
+impl SafezoneBundle {
+    /// `base` turned into Bevy's own parallax-mapped material over this
+    /// bundle — the fallback that needs no safezone shader: `depth_map`
+    /// (`#parallax_depth`), `normal_map_texture` (`#parallax_normal`; the
+    /// mesh needs tangents, `Mesh::generate_tangents`),
+    /// `parallax_depth_scale` = the bundle's depth (both in uv units of a
+    /// mesh whose uv spans it once), `method` and 16 layers (Bevy's default).
+    pub fn stock_parallax_material(
+        &self,
+        base: bevy::pbr::StandardMaterial,
+        method: bevy::pbr::ParallaxMappingMethod,
+    ) -> bevy::pbr::StandardMaterial {
+        bevy::pbr::StandardMaterial {
+            depth_map: Some(self.parallax_depth.clone()),
+            normal_map_texture: Some(self.parallax_normal.clone()),
+            parallax_depth_scale: self.depth,
+            parallax_mapping_method: method,
+            max_parallax_layer_count: 16.0,
+            ..base
+        }
+    }
 }
 
 /// A zone map's image and the box half-widths δ of its channels (f32, as the
@@ -283,6 +325,36 @@ fn push_texels(out: &mut Vec<u8>, values: impl Iterator<Item = f32>, format: Tex
     }
 }
 
+/// The IEEE binary16 nearest to `x` (ties to even; overflow to infinity),
+/// for the parallax depth map's `R16Float` texels.
+fn f16_bits(x: f32) -> u16 {
+    let b = x.to_bits();
+    let sign = ((b >> 16) & 0x8000) as u16;
+    let exp = ((b >> 23) & 0xff) as i32;
+    let man = b & 0x7f_ffff;
+    if exp == 0xff {
+        return sign | 0x7c00 | if man != 0 { 0x200 } else { 0 };
+    }
+    let e = exp - 127 + 15;
+    if e >= 0x1f {
+        return sign | 0x7c00;
+    }
+    // Round the dropped bits `rem` of `kept` to nearest, ties to even; a
+    // carry into the exponent is the right result.
+    let round = |kept: u32, rem: u32, halfway: u32| {
+        kept + u32::from(rem > halfway || (rem == halfway && kept & 1 == 1))
+    };
+    if e <= 0 {
+        if e < -10 {
+            return sign;
+        }
+        let m = man | 0x80_0000;
+        let shift = (14 - e) as u32;
+        return sign | round(m >> shift, m & ((1 << shift) - 1), 1 << (shift - 1)) as u16;
+    }
+    sign | round(((e as u32) << 10) | (man >> 13), man & 0x1fff, 0x1000) as u16
+}
+
 /// An image of `levels` (sizes and row-major data, level 0 first).
 fn image(format: TextureFormat, levels: Vec<(u32, u32, Vec<u8>)>, label: &'static str) -> Image {
     let (w, h) = (levels[0].0, levels[0].1);
@@ -361,6 +433,56 @@ fn make_asset(
     }
     let height_map = cx.add_labeled_asset("height".to_string(), image(fmt, hl, "safezone height"));
 
+    // Bevy's parallax inputs (module docs): 1 − h, and the normals with t
+    // negated, per level.
+    let unorm8 = encoding_of(m, MapKind::HeightNormal) == Encoding::Unorm8;
+    let (mut dl, mut nl) = (Vec::new(), Vec::new());
+    for l in &all {
+        let (Some(hs), Some(ns)) = (&l.heights, &l.normals) else {
+            continue;
+        };
+        let mut d = Vec::new();
+        if unorm8 {
+            push_texels(&mut d, hs.iter().map(|&h| 1.0 - h), TextureFormat::R8Unorm);
+        } else {
+            for &h in hs {
+                d.extend_from_slice(&f16_bits(1.0 - h).to_le_bytes());
+            }
+        }
+        dl.push((l.width as u32, l.height as u32, d));
+        let mut n = Vec::new();
+        push_texels(
+            &mut n,
+            ns.iter().flat_map(|v| {
+                let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+                    .sqrt()
+                    .max(f32::MIN_POSITIVE);
+                let u = [v[0] / len, -v[1] / len, v[2] / len];
+                [
+                    (u[0] + 1.0) * 0.5,
+                    (u[1] + 1.0) * 0.5,
+                    (u[2] + 1.0) * 0.5,
+                    1.0,
+                ]
+            }),
+            TextureFormat::Rgba8Unorm,
+        );
+        nl.push((l.width as u32, l.height as u32, n));
+    }
+    let depth_fmt = if unorm8 {
+        TextureFormat::R8Unorm
+    } else {
+        TextureFormat::R16Float
+    };
+    let parallax_depth = cx.add_labeled_asset(
+        "parallax_depth".to_string(),
+        image(depth_fmt, dl, "safezone parallax depth"),
+    );
+    let parallax_normal = cx.add_labeled_asset(
+        "parallax_normal".to_string(),
+        image(TextureFormat::Rgba8Unorm, nl, "safezone parallax normal"),
+    );
+
     let mut zone =
         |kind: MapKind, label: &'static str, get: fn(&mapgen::Maps) -> Option<&mapgen::ZoneMap>| {
             let z0 = get(all[0])?;
@@ -432,5 +554,42 @@ fn make_asset(
         maxmip,
         cone,
         levels,
+        parallax_depth,
+        parallax_normal,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::f16_bits;
+
+    /// Against binary16's definition: every f16 value (finite, positive)
+    /// converts to itself, and a value between two neighbours goes to the
+    /// nearer one (the even one on a tie).
+    #[test]
+    fn f16_conversion_rounds_to_nearest_even() {
+        let decode = |h: u16| -> f64 {
+            let (e, m) = ((h >> 10) & 0x1f, f64::from(h & 0x3ff));
+            if e == 0 {
+                m * 2f64.powi(-24)
+            } else {
+                (1.0 + m / 1024.0) * 2f64.powi(i32::from(e) - 15)
+            }
+        };
+        for h in 0u16..0x7c00 {
+            let v = decode(h);
+            assert_eq!(f16_bits(v as f32), h, "{h:#x}");
+            if h + 1 < 0x7c00 {
+                let (lo, hi) = (v, decode(h + 1));
+                let mid = (lo + hi) / 2.0;
+                let want_tie = if h % 2 == 0 { h } else { h + 1 };
+                assert_eq!(f16_bits(mid as f32), want_tie, "tie {h:#x}");
+                let q = lo + (hi - lo) * 0.25;
+                assert_eq!(f16_bits(q as f32), h, "quarter {h:#x}");
+            }
+        }
+        assert_eq!(f16_bits(65520.0), 0x7c00);
+        assert_eq!(f16_bits(1.0), 0x3c00);
+        assert_eq!(f16_bits(0.0), 0);
+    }
 }

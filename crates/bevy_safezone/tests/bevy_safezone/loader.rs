@@ -287,3 +287,87 @@ fn a_missing_map_and_a_bad_manifest_are_named() {
     let msg = failure(tmp.path(), "absent.safezone");
     assert!(msg.contains("absent.safezone"), "{msg}");
 }
+
+/// Issue 18 point 6: every bundle also carries Bevy's plain-parallax inputs
+/// for an unmodified `StandardMaterial` — `#parallax_depth` = 1 − h (white =
+/// deepest, linear, filterable `R16Float` for a 16-bit bundle, `R8Unorm`
+/// for an 8-bit one) and `#parallax_normal` in Bevy's tangent-space
+/// convention (Y up the image: −t), each with the bundle's mip chain.
+#[test]
+fn bevys_parallax_inputs_come_with_every_bundle() {
+    let tmp = crate::tmp::TempDir::new();
+    let dir = build(tmp.path(), "b.safezone", Format::Png16, true, false);
+    let reference = mapgen::read_bundle(&dir).unwrap();
+    let (app, r) = load(tmp.path(), "b.safezone");
+    let h = r.unwrap();
+    let bundles = app.world().resource::<Assets<SafezoneBundle>>();
+    let images = app.world().resource::<Assets<Image>>();
+    let b = bundles.get(&h).unwrap();
+    let depth = images.get(&b.parallax_depth).unwrap();
+    let d = &depth.texture_descriptor;
+    assert_eq!(d.format, TextureFormat::R16Float);
+    assert!(!d.format.is_srgb());
+    assert_eq!((d.size.width, d.size.height, d.mip_level_count), (W, H, 6));
+    let bytes = depth.data.as_ref().unwrap();
+    assert_eq!(
+        bytes.len(),
+        level_bytes(W, H, 6, 2).iter().map(|l| l.3).sum::<usize>()
+    );
+    let hs = reference.maps.heights.as_ref().unwrap();
+    for (t, &hv) in hs.iter().enumerate() {
+        let bits = u16::from_le_bytes([bytes[2 * t], bytes[2 * t + 1]]);
+        let (e, m) = (i32::from((bits >> 10) & 0x1f), f64::from(bits & 0x3ff));
+        let v = if e == 0 {
+            m * 2f64.powi(-24)
+        } else {
+            (1.0 + m / 1024.0) * 2f64.powi(e - 15)
+        };
+        let want = 1.0 - f64::from(hv);
+        // Half an f16 ulp at the value (11 significant bits), plus f32's 1 − h.
+        assert!(
+            (v - want).abs() <= want.max(2f64.powi(-14)) * 2f64.powi(-11) + 1e-7,
+            "texel {t}: {v} vs {want}"
+        );
+    }
+    let normal = images.get(&b.parallax_normal).unwrap();
+    let d = &normal.texture_descriptor;
+    assert_eq!(d.format, TextureFormat::Rgba8Unorm);
+    assert_eq!((d.size.width, d.size.height, d.mip_level_count), (W, H, 6));
+    let bytes = normal.data.as_ref().unwrap();
+    for (t, n) in reference.maps.normals.as_ref().unwrap().iter().enumerate() {
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        let want = [n[0] / len, -n[1] / len, n[2] / len];
+        for c in 0..3 {
+            let got = f32::from(bytes[4 * t + c]) / 255.0 * 2.0 - 1.0;
+            assert!(
+                (got - want[c]).abs() <= 1.0 / 255.0 + 1e-6,
+                "texel {t} channel {c}: {got} vs {}",
+                want[c]
+            );
+        }
+        assert_eq!(bytes[4 * t + 3], 255);
+    }
+    // An 8-bit bundle's depth map stays 8-bit.
+    let dir8 = build(tmp.path(), "c.safezone", Format::Png8, false, false);
+    let (app, r) = load(tmp.path(), "c.safezone");
+    let h = r.unwrap();
+    let b = app
+        .world()
+        .resource::<Assets<SafezoneBundle>>()
+        .get(&h)
+        .unwrap();
+    let img = app
+        .world()
+        .resource::<Assets<Image>>()
+        .get(&b.parallax_depth)
+        .unwrap();
+    assert_eq!(img.texture_descriptor.format, TextureFormat::R8Unorm);
+    let hs8 = mapgen::read_bundle(&dir8).unwrap().maps.heights.unwrap();
+    for (t, &hv) in hs8.iter().enumerate() {
+        assert_eq!(
+            img.data.as_ref().unwrap()[t],
+            ((1.0 - hv) * 255.0).round() as u8,
+            "texel {t}"
+        );
+    }
+}

@@ -12,6 +12,7 @@ use bevy::asset::{AssetMetaCheck, RenderAssetUsages};
 use bevy::camera::{CameraProjection, RenderTarget};
 use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
 use bevy::image::ImageSampler;
+use bevy::pbr::ParallaxMappingMethod;
 use bevy::prelude::*;
 use bevy::render::gpu_readback::{Readback, ReadbackComplete};
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat, TextureUsages};
@@ -55,6 +56,8 @@ struct Scene {
     uv_texture: Handle<Image>,
     target: Handle<Image>,
     method: MarchMethod,
+    /// Bevy's own parallax instead of the safezone material.
+    stock: Option<ParallaxMappingMethod>,
     done: bool,
 }
 
@@ -89,9 +92,67 @@ fn uv_image() -> Image {
     img
 }
 
+/// An `n × n` texture whose texel (i, j) holds its own index — R = i mod
+/// 256, G = j mod 256, B = 64 + ⌊i/256⌋ + 8·⌊j/256⌋ (never 0: the clear
+/// colour is black) — in `Rgba8UnormSrgb` with nearest sampling, so an
+/// unlit material writes exactly these bytes to an sRGB target (decode on
+/// sampling, encode on store): the output names the texel the hit's uv fell
+/// in, at the map's resolution.
+fn coded_image(n: u32) -> Image {
+    let mut data = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            data.extend_from_slice(&[
+                (i % 256) as u8,
+                (j % 256) as u8,
+                (64 + i / 256 + 8 * (j / 256)) as u8,
+                255,
+            ]);
+        }
+    }
+    let mut img = Image::new(
+        Extent3d {
+            width: n,
+            height: n,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        data,
+        TextureFormat::Rgba8UnormSrgb,
+        RenderAssetUsages::default(),
+    );
+    img.sampler = ImageSampler::nearest();
+    img
+}
+
+/// The texel a coded pixel names (`coded_image`), or None for the clear colour.
+fn decode_texel(p: &[u8]) -> Option<(i32, i32)> {
+    (p[2] >= 64).then(|| {
+        let hi = i32::from(p[2] - 64);
+        (
+            i32::from(p[0]) + 256 * (hi % 8),
+            i32::from(p[1]) + 256 * (hi / 8),
+        )
+    })
+}
+
 /// Renders the scene with `method` and `msaa` (with `cube`, the ordinary
 /// cube [`CUBE`] in unlit magenta); the target's sRGB bytes.
 fn render(root: &Path, method: MarchMethod, msaa: Msaa, cube: bool) -> Vec<u8> {
+    render_with(root, method, None, msaa, cube, None).0
+}
+
+/// [`render`] with Bevy's own parallax (`stock`) instead of the safezone
+/// material, and the median time between frames (wall clock, the frames
+/// after the floor showed; llvmpipe's whole frame, not the floor's draw).
+fn render_with(
+    root: &Path,
+    method: MarchMethod,
+    stock: Option<ParallaxMappingMethod>,
+    msaa: Msaa,
+    cube: bool,
+    coded: Option<u32>,
+) -> (Vec<u8>, f64) {
     let mut app = App::new();
     // Report, do not panic on, a system whose resource is missing (the
     // minimal feature set leaves some out); the first such is printed.
@@ -111,7 +172,11 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa, cube: bool) -> Vec<u8> {
             .disable::<bevy::log::LogPlugin>(),
     )
     .add_plugins(SafezonePlugin)
-    .insert_resource(ClearColor(Color::srgb(0.0, 0.0, 1.0)));
+    .insert_resource(ClearColor(if coded.is_some() {
+        Color::BLACK
+    } else {
+        Color::srgb(0.0, 0.0, 1.0)
+    }));
     // What `App::run` does before the first update: wait for the renderer
     // (created asynchronously), then finish the plugins.
     while app.plugins_state() == bevy::app::PluginsState::Adding {
@@ -122,7 +187,8 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa, cube: bool) -> Vec<u8> {
     app.cleanup();
     let world = app.world_mut();
     let bundle = world.resource::<AssetServer>().load("b.safezone");
-    let uv_texture = world.resource_mut::<Assets<Image>>().add(uv_image());
+    let uv = coded.map(coded_image).unwrap_or_else(uv_image);
+    let uv_texture = world.resource_mut::<Assets<Image>>().add(uv);
     let mut target = Image::new_fill(
         Extent3d {
             width: N,
@@ -137,9 +203,14 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa, cube: bool) -> Vec<u8> {
     target.texture_descriptor.usage |=
         TextureUsages::RENDER_ATTACHMENT | TextureUsages::COPY_SRC | TextureUsages::TEXTURE_BINDING;
     let target = world.resource_mut::<Assets<Image>>().add(target);
-    let mesh = world
-        .resource_mut::<Assets<Mesh>>()
-        .add(Plane3d::default().mesh().size(1.0, 1.0));
+    let mesh = world.resource_mut::<Assets<Mesh>>().add(
+        Plane3d::default()
+            .mesh()
+            .size(1.0, 1.0)
+            .build()
+            .with_generated_tangents()
+            .unwrap(),
+    );
     world.spawn((Floor, Mesh3d(mesh), Transform::IDENTITY));
     if cube {
         let m = world
@@ -171,11 +242,14 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa, cube: bool) -> Vec<u8> {
         uv_texture,
         target: target.clone(),
         method,
+        stock,
         done: false,
     });
 
     let out: Arc<Mutex<Option<Vec<u8>>>> = Arc::default();
     let mut frames_since_material = 0;
+    let mut frame_times = Vec::new();
+    let mut last = std::time::Instant::now();
     for frame in 0..2000 {
         app.update();
         let world = app.world_mut();
@@ -200,17 +274,30 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa, cube: bool) -> Vec<u8> {
                     base_color_texture: Some(scene.uv_texture.clone()),
                     ..Default::default()
                 };
-                let m = SafezoneExtension::material(base, b, &settings).unwrap();
-                let h = world.resource_mut::<Assets<SafezoneMaterial>>().add(m);
+                let (stock_m, ours_m) = match scene.stock {
+                    Some(pm) => (Some(b.stock_parallax_material(base, pm)), None),
+                    None => (
+                        None,
+                        Some(SafezoneExtension::material(base, b, &settings).unwrap()),
+                    ),
+                };
                 let floor = world
                     .query_filtered::<Entity, With<Floor>>()
                     .single(world)
                     .unwrap();
-                world.entity_mut(floor).insert(MeshMaterial3d(h));
+                if let Some(m) = stock_m {
+                    let h = world.resource_mut::<Assets<StandardMaterial>>().add(m);
+                    world.entity_mut(floor).insert(MeshMaterial3d(h));
+                }
+                if let Some(m) = ours_m {
+                    let h = world.resource_mut::<Assets<SafezoneMaterial>>().add(m);
+                    world.entity_mut(floor).insert(MeshMaterial3d(h));
+                }
                 scene.done = true;
             }
         } else {
             frames_since_material += 1;
+            frame_times.push(last.elapsed().as_secs_f64());
             // Pipelines compile asynchronously: read back every 20 frames
             // until the floor shows.
             if frames_since_material % 20 == 0 {
@@ -230,9 +317,13 @@ fn render(root: &Path, method: MarchMethod, msaa: Msaa, cube: bool) -> Vec<u8> {
                 .filter(|p| p[2] > 200 && p[0] < 50)
                 .count();
             if blue < (N * N) as usize {
-                return d;
+                // The last 10 frames' times (the pipelines compiled by then).
+                let mut t: Vec<f64> = frame_times.iter().rev().take(10).copied().collect();
+                t.sort_by(f64::total_cmp);
+                return (d, t[t.len() / 2]);
             }
         }
+        last = std::time::Instant::now();
         assert!(frame < 1999, "the floor never appeared");
     }
     unreachable!()
@@ -473,4 +564,123 @@ fn the_sunk_cube_is_hidden_where_the_displaced_floor_is_in_front_msaa1() {
 #[cfg_attr(not(safezone_gpu), ignore = "needs a Vulkan driver (safezone_gpu)")]
 fn the_sunk_cube_is_hidden_where_the_displaced_floor_is_in_front_msaa4() {
     check_sunk_cube(MarchMethod::Relief, Msaa::Sample4);
+}
+
+/// The exact first hit of every pixel's ray (`view::cpu::ExactTracer`):
+/// Some(uv), and the rays that enter through the top face (the only
+/// fragments a flat mesh has).
+fn exact_reference(dir: &Path) -> Vec<(Option<[f32; 2]>, bool)> {
+    let surface = view::load_surface(dir, None).unwrap();
+    let tracer = view::cpu::ExactTracer::new(&surface);
+    let proj = PerspectiveProjection {
+        aspect_ratio: 1.0,
+        ..Default::default()
+    };
+    let inv = (proj.get_clip_from_view() * eye().to_matrix().inverse()).inverse();
+    let depth = surface.depth;
+    let mut out = Vec::new();
+    for py in 0..N {
+        for px in 0..N {
+            let x = (px as f32 + 0.5) / N as f32 * 2.0 - 1.0;
+            let y = 1.0 - (py as f32 + 0.5) / N as f32 * 2.0;
+            let near = inv.project_point3(Vec3::new(x, y, 1.0));
+            let far = inv.project_point3(Vec3::new(x, y, 0.01));
+            let d = far - near;
+            let o = [near.x + 0.5, near.z + 0.5, 1.0 + near.y / depth];
+            let dp = [d.x, d.z, d.y / depth];
+            let r = view::PrismRay::clip(o, dp);
+            let top = r.as_ref().is_some_and(|r| r.entry[2] >= 1.0);
+            // Every ray meeting the prism: the exact surface has silhouettes.
+            let hit = r.and_then(|r| {
+                let h = tracer.trace(&r);
+                h.hit.then_some([h.point[0] as f32, h.point[1] as f32])
+            });
+            out.push((hit, top));
+        }
+    }
+    out
+}
+
+/// Issue 18 point 5, the side-by-side: Bevy's own parallax (`Occlusion`
+/// 16 layers, `Relief` 5 steps) and this crate's methods on the same floor,
+/// bundle and camera — the example's brick (`testdata/brick.png`, 512², the
+/// default maps plus maxmip and cone) at depths 0.06 (the example's) and
+/// 0.12 — against the exact first hit of the same rays (128², MSAA off,
+/// unlit, the base colour names its texel: `coded_image`): wrong hit/miss
+/// pixels, hits more than one texel from the exact hit's texel and the mean
+/// distance in texels (Chebyshev, the texel grid's own ±1 included), and the
+/// median frame time (wall clock between frames on llvmpipe: the whole frame
+/// of one floor). Prints a table;
+/// `cargo test --test bevy_safezone -- --ignored --nocapture compare`.
+#[test]
+#[ignore = "a measurement: prints the comparison table (README)"]
+fn compare_with_bevys_parallax() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/brick.png");
+    for depth in [0.06, 0.12] {
+        let tmp = crate::tmp::TempDir::new();
+        let dir = tmp.path().join("b.safezone");
+        let mut opts = BuildOptions::default();
+        opts.maps = vec![
+            MapKind::HeightNormal,
+            MapKind::Dilation,
+            MapKind::Erosion,
+            MapKind::MaxMip,
+            MapKind::Cone,
+        ];
+        opts.depth = depth;
+        mapgen::build(&src, &dir, &opts, &|_| {}).unwrap();
+        let exact = exact_reference(&dir);
+        let n = 512u32;
+        let rows: Vec<(&str, MarchMethod, Option<ParallaxMappingMethod>)> = vec![
+            (
+                "Bevy Occlusion 16",
+                MarchMethod::Relief,
+                Some(ParallaxMappingMethod::Occlusion),
+            ),
+            (
+                "Bevy Relief 5",
+                MarchMethod::Relief,
+                Some(ParallaxMappingMethod::Relief { max_steps: 5 }),
+            ),
+            ("safezone relief", MarchMethod::Relief, None),
+            ("safezone zones", MarchMethod::Zones, None),
+            ("safezone maxmip (exact)", MarchMethod::MaxMip, None),
+            ("safezone cone", MarchMethod::Cone, None),
+        ];
+        println!("\ndepth {depth}:\n");
+        println!("| method | wrong hit/miss px | hits > 1 texel off | mean texels off | median frame (ms) |");
+        println!("|---|---|---|---|---|");
+        for (name, method, stock) in rows {
+            let (got, t) = render_with(tmp.path(), method, stock, Msaa::Off, false, Some(n));
+            let (mut wrong, mut far, mut sum, mut hits) = (0usize, 0usize, 0.0f64, 0usize);
+            for (k, (want, _top)) in exact.iter().enumerate() {
+                let g = decode_texel(&got[4 * k..4 * k + 4]);
+                match (want, g) {
+                    (Some(uv), Some((gi, gj))) => {
+                        let wi = ((uv[0] * n as f32).floor() as i32).clamp(0, n as i32 - 1);
+                        let wj = ((uv[1] * n as f32).floor() as i32).clamp(0, n as i32 - 1);
+                        // Wrap: the nearer way round.
+                        let dd = |a: i32, b: i32| {
+                            (a - b)
+                                .rem_euclid(n as i32)
+                                .min((b - a).rem_euclid(n as i32))
+                        };
+                        let e = dd(gi, wi).max(dd(gj, wj));
+                        sum += f64::from(e);
+                        hits += 1;
+                        far += usize::from(e > 1);
+                    }
+                    (None, None) => {}
+                    _ => wrong += 1,
+                }
+            }
+            println!(
+                "| {name} | {wrong} ({:.2}%) | {far} ({:.2}%) | {:.3} | {:.1} |",
+                100.0 * wrong as f64 / exact.len() as f64,
+                100.0 * far as f64 / hits.max(1) as f64,
+                sum / hits.max(1) as f64,
+                t * 1e3
+            );
+        }
+    }
 }

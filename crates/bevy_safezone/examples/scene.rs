@@ -4,6 +4,7 @@
 //! ```text
 //! cargo run --release --example scene -- [BUNDLE] [--method NAME] [--bevy-parallax occlusion|relief]
 //!     [--screenshot FILE --frames N]
+//! cargo run --release --features window --example scene -- [BUNDLE] --window [--screenshot FILE --frames N]
 //! ```
 //!
 //! `BUNDLE` is a bundle directory (default: one built from
@@ -15,6 +16,9 @@
 //! back, arrows: orbit). `--bevy-parallax` starts with Bevy's parallax
 //! (`StandardMaterial` with the bundle's `#parallax_depth` and
 //! `#parallax_normal`, `SafezoneBundle::stock_parallax_material`).
+//! `--window` (feature `window`) opens the window even with `--screenshot`:
+//! it draws `--frames` frames into a 512² window and saves the window's own
+//! image (Bevy's `Screenshot::primary_window`), e.g. under `xvfb-run`.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -40,6 +44,8 @@ struct Args {
     stock: Option<bevy::pbr::ParallaxMappingMethod>,
     screenshot: Option<PathBuf>,
     frames: u32,
+    /// A window even with `--screenshot`.
+    window: bool,
 }
 
 const SIZE: u32 = 512;
@@ -54,6 +60,7 @@ fn parse() -> (Args, Option<PathBuf>) {
     let mut method = MarchMethod::Relief;
     let mut screenshot = None;
     let mut stock = None;
+    let mut window = false;
     let mut frames = 8;
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
@@ -65,6 +72,7 @@ fn parse() -> (Args, Option<PathBuf>) {
                     .find(|m| m.name() == n)
                     .unwrap_or_else(|| usage(&format!("unknown method `{n}`")));
             }
+            "--window" => window = true,
             "--bevy-parallax" => {
                 stock = Some(match it.next().as_deref() {
                     Some("occlusion") => bevy::pbr::ParallaxMappingMethod::Occlusion,
@@ -119,6 +127,7 @@ fn parse() -> (Args, Option<PathBuf>) {
             stock,
             screenshot,
             frames,
+            window,
         },
         tmp,
     )
@@ -126,7 +135,7 @@ fn parse() -> (Args, Option<PathBuf>) {
 
 fn main() -> AppExit {
     let (args, tmp) = parse();
-    if args.screenshot.is_none() && cfg!(not(feature = "window")) {
+    if (args.screenshot.is_none() || args.window) && cfg!(not(feature = "window")) {
         usage("built without the `window` feature: pass --screenshot FILE (or build with --features window)");
     }
     let bundle = std::fs::canonicalize(&args.bundle)
@@ -138,7 +147,8 @@ fn main() -> AppExit {
         ..Default::default()
     };
     let mut app = App::new();
-    if args.screenshot.is_some() {
+    let headless = args.screenshot.is_some() && !args.window;
+    if headless {
         app.add_plugins((
             DefaultPlugins
                 .set(asset_plugin)
@@ -151,7 +161,14 @@ fn main() -> AppExit {
             ScheduleRunnerPlugin::run_loop(Duration::ZERO),
         ));
     } else {
-        app.add_plugins(DefaultPlugins.set(asset_plugin));
+        app.add_plugins(DefaultPlugins.set(asset_plugin).set(WindowPlugin {
+            primary_window: Some(Window {
+                title: "bevy_safezone scene".into(),
+                resolution: bevy::window::WindowResolution::new(SIZE, SIZE),
+                ..Default::default()
+            }),
+            ..Default::default()
+        }));
     }
     let name = bundle
         .file_name()
@@ -246,7 +263,7 @@ fn setup(
     let orbit = Orbit(0.6, 0.6, 2.6);
     let transform = orbit_transform(&orbit);
     let mut camera = commands.spawn((Camera3d::default(), Tonemapping::None, transform, orbit));
-    if args.screenshot.is_some() {
+    if args.screenshot.is_some() && !args.window {
         let mut image = Image::new_fill(
             Extent3d {
                 width: SIZE,
@@ -346,6 +363,41 @@ fn frames(
         return;
     }
     n.0 += 1;
+    if args.window {
+        if let (Some(path), true) = (args.screenshot.clone(), n.0 == args.frames) {
+            // The window's own image, as the swapchain presents it.
+            commands
+                .spawn(bevy::render::view::screenshot::Screenshot::primary_window())
+                .observe(
+                    move |ev: On<bevy::render::view::screenshot::ScreenshotCaptured>,
+                          mut exit: MessageWriter<AppExit>| {
+                        let img = &ev.image;
+                        let bgra = matches!(
+                            img.texture_descriptor.format,
+                            TextureFormat::Bgra8UnormSrgb | TextureFormat::Bgra8Unorm
+                        );
+                        let mut rgba = img.data.clone().unwrap_or_default();
+                        if bgra {
+                            for p in rgba.chunks_exact_mut(4) {
+                                p.swap(0, 2);
+                            }
+                        }
+                        let size = img.texture_descriptor.size;
+                        match write_png_sized(&path, &rgba, size.width, size.height) {
+                            Ok(()) => {
+                                println!("scene: wrote {} from the window", path.display());
+                                exit.write(AppExit::Success);
+                            }
+                            Err(e) => {
+                                eprintln!("scene: {}: {e}", path.display());
+                                exit.write(AppExit::error());
+                            }
+                        }
+                    },
+                );
+        }
+        return;
+    }
     let (Some(path), Some(target)) = (args.screenshot.clone(), target) else {
         return;
     };
@@ -368,21 +420,25 @@ fn frames(
 }
 
 fn write_png(path: &Path, rgba: &[u8]) -> Result<(), String> {
-    let row = (SIZE * 4) as usize;
-    if rgba.len() < row * SIZE as usize {
+    write_png_sized(path, rgba, SIZE, SIZE)
+}
+
+fn write_png_sized(path: &Path, rgba: &[u8], width: u32, height: u32) -> Result<(), String> {
+    let row = (width * 4) as usize;
+    if rgba.len() < row * height as usize {
         return Err(format!(
             "readback has {} bytes, expected {}",
             rgba.len(),
-            row * SIZE as usize
+            row * height as usize
         ));
     }
     let f = std::fs::File::create(path).map_err(|e| e.to_string())?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(f), SIZE, SIZE);
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(f), width, height);
     enc.set_color(png::ColorType::Rgba);
     enc.set_depth(png::BitDepth::Eight);
     enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
     let mut w = enc.write_header().map_err(|e| e.to_string())?;
-    w.write_image_data(&rgba[..row * SIZE as usize])
+    w.write_image_data(&rgba[..row * height as usize])
         .map_err(|e| e.to_string())
 }
 

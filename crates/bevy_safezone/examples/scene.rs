@@ -51,7 +51,7 @@ struct Args {
 const SIZE: u32 = 512;
 
 fn usage(msg: &str) -> ! {
-    eprintln!("scene: {msg}\nusage: scene [BUNDLE] [--method NAME] [--bevy-parallax occlusion|relief] [--screenshot FILE --frames N]");
+    eprintln!("scene: {msg}\nusage: scene [BUNDLE] [--method NAME] [--bevy-parallax occlusion|relief] [--window] [--screenshot FILE --frames N]");
     std::process::exit(2);
 }
 

@@ -109,6 +109,12 @@ impl Default for BuildOptions {
 impl BuildOptions {
     /// Checks every option; sorts and de-duplicates `maps`.
     pub fn validate(&mut self) -> Result<()> {
+        if cfg!(not(feature = "exr")) && matches!(self.format, Format::Exr16 | Format::Exr32) {
+            return Err(MapgenError::bad_params(format!(
+                "`format` {} needs OpenEXR support, which is not built in (mapgen's `exr` feature)",
+                self.format.name()
+            )));
+        }
         self.maps.sort();
         self.maps.dedup();
         if self.maps.is_empty() {
@@ -2477,6 +2483,31 @@ fn decode_ktx2_map(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Without the `exr` feature the EXR formats and inputs are one-line
+    /// errors naming what is missing (run by
+    /// `cargo test -p safezone-mapgen --no-default-features --lib`).
+    #[cfg(not(feature = "exr"))]
+    #[test]
+    fn without_exr_the_exr_formats_and_inputs_are_refused() {
+        let mut o = BuildOptions::default();
+        o.format = Format::Exr32;
+        let e = o.validate().unwrap_err().to_string();
+        assert!(e.contains("`exr` feature") && !e.contains('\n'), "{e}");
+        let d = tempfile::tempdir().unwrap();
+        let input = d.path().join("h.exr");
+        fs::write(&input, b"\x76\x2f\x31\x01 and then anything").unwrap();
+        let e = build(
+            &input,
+            &d.path().join("b"),
+            &BuildOptions::default(),
+            &|_| {},
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("h.exr") && e.contains("`exr` feature"), "{e}");
+        assert!(!d.path().join("b").exists());
+    }
 
     fn write_png8(path: &Path, w: u32, h: u32, seed: u32) {
         let mut s = seed | 1;

@@ -404,6 +404,16 @@ fn read_tiff(path: &Path, bytes: &[u8], budget: &Budget) -> Result<RawImage> {
     })
 }
 
+/// Without the `exr` feature: an OpenEXR input is refused, naming the file.
+#[cfg(not(feature = "exr"))]
+fn read_exr(path: &Path, _bytes: &[u8], _budget: &Budget) -> Result<RawImage> {
+    Err(MapgenError::bad_params_for(
+        path,
+        "OpenEXR support is not built in (mapgen's `exr` feature)",
+    ))
+}
+
+#[cfg(feature = "exr")]
 fn read_exr(path: &Path, bytes: &[u8], budget: &Budget) -> Result<RawImage> {
     use exr::prelude::*;
     let bad = |e: exr::error::Error| MapgenError::bad_data(path, format!("invalid OpenEXR: {e}"));
@@ -487,6 +497,7 @@ fn read_exr(path: &Path, bytes: &[u8], budget: &Budget) -> Result<RawImage> {
 /// least, and the `raw` bytes of samples fit what the compression can
 /// expand the file to (uncompressed 1:1, RLE 64:1 — a 2-byte run of 128 —,
 /// ZIP 1032:1 — deflate's limit —, PXR24 4/3 of that; others unbounded).
+#[cfg(feature = "exr")]
 fn check_exr_extent(path: &Path, meta: &exr::meta::MetaData, len: u64, raw: u64) -> Result<()> {
     use exr::compression::Compression as C;
     let chunks: u64 = meta.headers.iter().map(|h| h.chunk_count as u64).sum();

@@ -134,6 +134,7 @@ pub struct MapImage {
 }
 
 /// EXR channel names by storage position.
+#[cfg(feature = "exr")]
 pub const EXR_NAMES: [&str; 4] = ["R", "G", "B", "A"];
 
 /// Writes `img` to `path` in `format`, then fsyncs the file.
@@ -302,6 +303,17 @@ fn write_tiff<W: Write + std::io::Seek>(path: &Path, out: &mut W, img: &MapImage
     r.map_err(err)
 }
 
+/// Without the `exr` feature the EXR formats are refused before any work
+/// ([`crate::BuildOptions::validate`]); this is never reached then.
+#[cfg(not(feature = "exr"))]
+fn write_exr<W: Write + std::io::Seek>(path: &Path, _out: &mut W, _img: &MapImage) -> Result<()> {
+    Err(MapgenError::bad_params_for(
+        path,
+        "OpenEXR support is not built in (mapgen's `exr` feature)",
+    ))
+}
+
+#[cfg(feature = "exr")]
 fn write_exr<W: Write + std::io::Seek>(path: &Path, out: &mut W, img: &MapImage) -> Result<()> {
     use exr::prelude::*;
     let n = img.channels;

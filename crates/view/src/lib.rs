@@ -33,7 +33,8 @@
 //! * **[`low_level`]**: the building blocks under all of these (rays, level
 //!   of detail, shading, the marchers' steps, shadows).
 //!
-//! A CPU-only user builds with `default-features = false` (no wgpu, no glTF).
+//! A CPU-only user builds with `default-features = false` (no wgpu, no glTF,
+//! no EXR: features `gpu`, `gltf`, `exr`).
 //!
 //! ## Embedding (the lines that matter)
 //!

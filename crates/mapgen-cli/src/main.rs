@@ -309,18 +309,7 @@ fn cmd_build(a: BuildArgs) -> Result<(), Fail> {
         return build_tiled_jobs(jobs, &opts, n, a.quiet);
     }
     let show = !a.quiet && std::io::stderr().is_terminal();
-    let bar = if show {
-        let total: u64 = jobs.len() as u64 * Stage::total(&opts);
-        let b = ProgressBar::new(total);
-        b.set_style(
-            ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} {msg}")
-                .unwrap()
-                .progress_chars("=> "),
-        );
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = progress_bar(show, jobs.len() as u64 * Stage::total(&opts), "{msg}");
     let t0 = Instant::now();
     let results: Vec<(PathBuf, PathBuf, Result<mapgen::Manifest, MapgenError>)> = jobs
         .into_par_iter()
@@ -350,11 +339,34 @@ fn cmd_build(a: BuildArgs) -> Result<(), Fail> {
             }
         }
     }
+    finish_jobs(failed, results.len(), a.quiet, t0)
+}
+
+/// A progress bar of `total` steps after `{pos}/{len} ` with `suffix`, or
+/// a hidden one when not `show`n.
+fn progress_bar(show: bool, total: u64, suffix: &str) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(total);
+    b.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} {suffix}"
+        ))
+        .unwrap()
+        .progress_chars("=> "),
+    );
+    b
+}
+
+/// The end of a run over `jobs` inputs of which `failed` failed (each already
+/// printed): the count of failures (exit 1), or the time taken.
+fn finish_jobs(failed: usize, jobs: usize, quiet: bool, t0: Instant) -> Result<(), Fail> {
     if failed > 0 {
-        eprintln!("{failed} of {} inputs failed", results.len());
+        eprintln!("{failed} of {jobs} inputs failed");
         return Err(Fail::Failed);
     }
-    if !a.quiet {
+    if !quiet {
         eprintln!("done in {:.2} s", t0.elapsed().as_secs_f64());
     }
     Ok(())
@@ -372,17 +384,7 @@ fn build_tiled_jobs(
     let show = !quiet && std::io::stderr().is_terminal();
     let mut failed = 0;
     for (input, out) in &jobs {
-        let bar = if show {
-            let b = ProgressBar::new(0);
-            b.set_style(
-                ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} tiles")
-                    .unwrap()
-                    .progress_chars("=> "),
-            );
-            b
-        } else {
-            ProgressBar::hidden()
-        };
+        let bar = progress_bar(show, 0, "tiles");
         let r = mapgen::tiled::build_tiled(input, out, opts, n, &|done, total| {
             bar.set_length(total as u64);
             bar.set_position(done as u64);
@@ -411,14 +413,7 @@ fn build_tiled_jobs(
             }
         }
     }
-    if failed > 0 {
-        eprintln!("{failed} of {} inputs failed", jobs.len());
-        return Err(Fail::Failed);
-    }
-    if !quiet {
-        eprintln!("done in {:.2} s", t0.elapsed().as_secs_f64());
-    }
-    Ok(())
+    finish_jobs(failed, jobs.len(), quiet, t0)
 }
 
 /// `mapgen info` of a tiled bundle: the top manifest and every tile verified.
